@@ -1,0 +1,2 @@
+//! tandem-sitl: vehicle physics (sans-IO) and, later, the MAVLink stand-in.
+pub mod physics;
