@@ -23,6 +23,8 @@
 pub mod rover;
 
 pub use rover::{Rover, RoverCommand, RoverParams, RoverState};
+pub mod noise;
+pub use noise::{Noise, NoiseModel};
 // MODULES
 
 use std::f64::consts::PI;
