@@ -25,6 +25,10 @@ pub mod rover;
 pub use rover::{Rover, RoverCommand, RoverParams, RoverState};
 pub mod noise;
 pub use noise::{Noise, NoiseModel};
+pub mod copter;
+pub use copter::{
+    Contact, Copter, CopterCommand, CopterParams, CopterRefusal, CopterState, LandedState,
+};
 // MODULES
 
 use std::f64::consts::PI;
