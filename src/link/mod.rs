@@ -1,0 +1,3 @@
+//! All MAVLink I/O (being written).
+pub mod codec;
+pub mod frame;
