@@ -29,7 +29,11 @@ pub mod copter;
 pub use copter::{
     Contact, Copter, CopterCommand, CopterParams, CopterRefusal, CopterState, LandedState,
 };
-// MODULES
+pub mod world;
+pub use world::{
+    Collision, CopterStart, LiftOff, Obstacle, ObstacleReading, Platform, SensorNoise, StepEvents,
+    Touchdown, World, WorldConfig,
+};
 
 use std::f64::consts::PI;
 

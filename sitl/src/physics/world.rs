@@ -1,0 +1,864 @@
+//! The simulated world: one rover carrying a landing platform, one copter,
+//! round obstacles, and the contacts between them.
+//!
+//! In: a [`WorldConfig`] once, then per step a [`RoverCommand`], a
+//! [`CopterCommand`] and `dt_s`. Out: the new states (through
+//! [`World::rover`], [`World::copter`]) and the [`StepEvents`] of the step:
+//! touchdowns (on the platform or a missed landing on the ground), lift-offs,
+//! rover–obstacle overlaps and the minimum clearance seen. The rover's
+//! obstacle sensor is [`World::obstacles_in_range`].
+//!
+//! Contact: the platform is a disc of `radius_m` at `height_m`, centred at
+//! the rover's axle midpoint + `offset_m` (rover body frame). A copter coming
+//! down through the platform top within the radius lands on it and is then
+//! carried rigidly (position, velocity and yaw follow the rover); anywhere
+//! else it comes down on the ground (z = 0) and stays put. A copter lifting
+//! off the platform starts with the platform point's velocity.
+//!
+//! Known limitations: the copter is a point for contact and is only caught
+//! by the platform from above (one sliding in sideways below the top passes
+//! through it); bodies never push each other (overlaps are measured and
+//! reported, the rover drives on); the sensor sees through obstacles.
+
+use nalgebra::{Vector2, Vector3};
+use rand::rngs::SmallRng;
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+
+use super::copter::{Contact, Copter, CopterCommand, CopterParams, CopterRefusal};
+use super::noise::normal;
+use super::rover::{Rover, RoverCommand, RoverParams, RoverState};
+use super::{finite, non_negative, substeps, wrap_angle_rad, PhysicsError};
+
+/// The landing platform on the rover.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Platform {
+    /// Height of the platform top above the ground, m.
+    pub height_m: f64,
+    /// Radius of the landing disc, m.
+    pub radius_m: f64,
+    /// Disc centre relative to the rover's axle midpoint, rover body frame
+    /// (forward, left), m. Default (0, 0): a behind the control point, where
+    /// the thesis landing formation puts the UAV.
+    pub offset_m: Vector2<f64>,
+}
+
+impl Default for Platform {
+    fn default() -> Self {
+        Self {
+            height_m: 0.3,
+            radius_m: 0.25,
+            offset_m: Vector2::zeros(),
+        }
+    }
+}
+
+/// A round obstacle body (no safety margin: that is the avoider's business).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Obstacle {
+    pub centre_m: Vector2<f64>,
+    pub radius_m: f64,
+}
+
+/// Where the copter starts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CopterStart {
+    /// Resting on the platform centre, facing the rover's heading.
+    OnPlatform { armed: bool },
+    /// Resting on the ground.
+    OnGround {
+        pos_m: Vector2<f64>,
+        yaw_rad: f64,
+        armed: bool,
+    },
+    /// Armed and flying (IN_AIR), holding `vel_mps`.
+    InAir {
+        pos_m: Vector3<f64>,
+        vel_mps: Vector3<f64>,
+        yaw_rad: f64,
+    },
+}
+
+/// Seeded Gaussian noise on the distances the rover's sensor reports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorNoise {
+    pub seed: u64,
+    /// Standard deviation of the reported distance, m (≥ 0).
+    pub distance_sigma_m: f64,
+}
+
+/// Everything a [`World`] starts from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorldConfig {
+    pub rover_params: RoverParams,
+    pub rover_start: RoverState,
+    pub copter_params: CopterParams,
+    pub copter_start: CopterStart,
+    pub platform: Platform,
+    pub obstacles: Vec<Obstacle>,
+    pub sensor_noise: Option<SensorNoise>,
+}
+
+impl Default for WorldConfig {
+    fn default() -> Self {
+        Self {
+            rover_params: RoverParams::default(),
+            rover_start: RoverState::default(),
+            copter_params: CopterParams::default(),
+            copter_start: CopterStart::OnPlatform { armed: false },
+            platform: Platform::default(),
+            obstacles: Vec::new(),
+            sensor_noise: None,
+        }
+    }
+}
+
+/// The copter came down on a surface.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Touchdown {
+    pub t_s: f64,
+    /// On the platform (false: a missed landing, on the ground).
+    pub on_platform: bool,
+    /// Horizontal distance from the copter to the platform centre, m.
+    pub offset_m: f64,
+    /// Rover forward speed at that instant (negative in reverse), m/s.
+    pub rover_speed_mps: f64,
+}
+
+/// The copter left a surface.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LiftOff {
+    pub t_s: f64,
+    pub from_platform: bool,
+    /// Copter velocity at lift-off (world ENU), m/s.
+    pub vel_mps: Vector3<f64>,
+}
+
+/// The rover's body overlapped an obstacle's body during the step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Collision {
+    /// First overlapping sub-step of this step, s.
+    pub t_s: f64,
+    /// Index into the configured obstacles.
+    pub obstacle_index: usize,
+    /// Smallest clearance to this obstacle during the step (negative =
+    /// penetration depth), m.
+    pub min_clearance_m: f64,
+    /// True if the overlap began in this step (count these to count
+    /// collisions, not steps spent overlapping).
+    pub started: bool,
+}
+
+/// What happened during one [`World::step`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepEvents {
+    pub touchdowns: Vec<Touchdown>,
+    pub lift_offs: Vec<LiftOff>,
+    pub collisions: Vec<Collision>,
+    /// Smallest rover-body to obstacle-body clearance over the step's
+    /// sub-steps, m (+inf without obstacles).
+    pub min_clearance_m: f64,
+}
+
+/// One obstacle as the rover's sensor reports it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObstacleReading {
+    /// Index into the configured obstacles.
+    pub obstacle_index: usize,
+    /// True centre, world frame, m.
+    pub centre_m: Vector2<f64>,
+    pub radius_m: f64,
+    /// Measured distance from the rover's axle midpoint to the obstacle's
+    /// surface (noisy if configured, never negative), m.
+    pub distance_m: f64,
+    /// Centre as measured: along the true line of sight at the measured
+    /// distance + radius, world frame, m.
+    pub measured_centre_m: Vector2<f64>,
+}
+
+/// The copter on the platform, in the rover body frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Carried {
+    offset_m: Vector2<f64>,
+    yaw_rad: f64,
+}
+
+/// The simulated world.
+#[derive(Debug, Clone)]
+pub struct World {
+    rover: Rover,
+    copter: Copter,
+    platform: Platform,
+    obstacles: Vec<Obstacle>,
+    t_s: f64,
+    /// Steps taken: with the seed it picks the sensor noise of a step.
+    step_index: u64,
+    sensor_noise: Option<(u64, Normal<f64>)>,
+    carried: Option<Carried>,
+    /// Whether the rover overlapped each obstacle at the last sub-step.
+    overlapping: Vec<bool>,
+}
+
+impl World {
+    /// Builds the world; the error names the bad parameter.
+    pub fn new(config: WorldConfig) -> Result<Self, PhysicsError> {
+        let rover = Rover::new(config.rover_params, config.rover_start)?;
+        let platform = config.platform;
+        non_negative("platform.height_m", platform.height_m)?;
+        non_negative("platform.radius_m", platform.radius_m)?;
+        finite("platform.offset_m.x", platform.offset_m.x)?;
+        finite("platform.offset_m.y", platform.offset_m.y)?;
+        for obstacle in &config.obstacles {
+            finite("obstacle.centre_m.x", obstacle.centre_m.x)?;
+            finite("obstacle.centre_m.y", obstacle.centre_m.y)?;
+            non_negative("obstacle.radius_m", obstacle.radius_m)?;
+        }
+        let sensor_noise = match config.sensor_noise {
+            None => None,
+            Some(n) => normal("sensor_noise.distance_sigma_m", n.distance_sigma_m)?
+                .map(|dist| (n.seed, dist)),
+        };
+        let params = config.copter_params;
+        let (copter, carried) = match config.copter_start {
+            CopterStart::OnPlatform { armed } => {
+                let centre = rover.point(platform.offset_m);
+                let pos_m = Vector3::new(centre.x, centre.y, platform.height_m);
+                let mut copter =
+                    Copter::landed(params, pos_m, rover.state.yaw_rad, Contact::Platform)?;
+                copter.state.vel_mps = lift(rover.point_velocity(platform.offset_m));
+                copter.state.yaw_rate_radps = rover.state.turn_rate_radps;
+                copter.state.armed = armed;
+                let carried = Carried {
+                    offset_m: platform.offset_m,
+                    yaw_rad: 0.0,
+                };
+                (copter, Some(carried))
+            }
+            CopterStart::OnGround {
+                pos_m,
+                yaw_rad,
+                armed,
+            } => {
+                let mut copter = Copter::landed(
+                    params,
+                    Vector3::new(pos_m.x, pos_m.y, 0.0),
+                    yaw_rad,
+                    Contact::Ground,
+                )?;
+                copter.state.armed = armed;
+                (copter, None)
+            }
+            CopterStart::InAir {
+                pos_m,
+                vel_mps,
+                yaw_rad,
+            } => {
+                non_negative("copter_start.pos_m.z", pos_m.z)?;
+                (Copter::flying(params, pos_m, vel_mps, yaw_rad)?, None)
+            }
+        };
+        let mut world = Self {
+            rover,
+            copter,
+            platform,
+            overlapping: vec![false; config.obstacles.len()],
+            obstacles: config.obstacles,
+            t_s: 0.0,
+            step_index: 0,
+            sensor_noise,
+            carried,
+        };
+        world.overlapping = world.clearances().map(|c| c < 0.0).collect();
+        Ok(world)
+    }
+
+    pub fn rover(&self) -> &Rover {
+        &self.rover
+    }
+
+    pub fn copter(&self) -> &Copter {
+        &self.copter
+    }
+
+    pub fn platform(&self) -> &Platform {
+        &self.platform
+    }
+
+    pub fn obstacles(&self) -> &[Obstacle] {
+        &self.obstacles
+    }
+
+    /// Simulated time since the start, s.
+    pub fn t_s(&self) -> f64 {
+        self.t_s
+    }
+
+    /// Arms the copter (refused while airborne).
+    pub fn arm_copter(&mut self) -> Result<(), CopterRefusal> {
+        self.copter.arm()
+    }
+
+    /// Stops the copter's motors: on a surface it stays, in the air it falls.
+    pub fn disarm_copter(&mut self) {
+        self.copter.disarm();
+    }
+
+    /// World position of the platform centre (its top is at `height_m`).
+    pub fn platform_centre_m(&self) -> Vector2<f64> {
+        self.rover.point(self.platform.offset_m)
+    }
+
+    /// World velocity of the platform centre.
+    pub fn platform_velocity_mps(&self) -> Vector2<f64> {
+        self.rover.point_velocity(self.platform.offset_m)
+    }
+
+    /// Rover body to nearest obstacle body, m (+inf without obstacles).
+    pub fn min_clearance_m(&self) -> f64 {
+        self.clearances().fold(f64::INFINITY, f64::min)
+    }
+
+    /// Advances both vehicles by `dt_s` (sub-steps ≤ 10 ms) and resolves
+    /// contacts. A non-finite or non-positive `dt_s` only latches the
+    /// copter command.
+    pub fn step(
+        &mut self,
+        rover_cmd: RoverCommand,
+        copter_cmd: CopterCommand,
+        dt_s: f64,
+    ) -> StepEvents {
+        self.copter.apply_command(copter_cmd);
+        let mut events = StepEvents {
+            touchdowns: Vec::new(),
+            lift_offs: Vec::new(),
+            collisions: Vec::new(),
+            min_clearance_m: f64::INFINITY,
+        };
+        let (n, h_s) = substeps(dt_s);
+        let t_start_s = self.t_s;
+        for i in 1..=n {
+            self.rover.substep(rover_cmd, h_s);
+            // From the step's start, so rounding does not pile up per sub-step.
+            self.t_s = t_start_s + i as f64 * h_s;
+            self.copter_substep(h_s, &mut events);
+            self.record_clearances(&mut events);
+        }
+        if n > 0 {
+            self.step_index += 1;
+        } else {
+            events.min_clearance_m = self.min_clearance_m();
+        }
+        events
+    }
+
+    /// What the rover's obstacle sensor (at its axle midpoint) sees: every
+    /// obstacle whose body is within `range_m`, nearest first. With
+    /// [`SensorNoise`] the distances carry seeded noise that changes from
+    /// step to step but not between calls within one step.
+    pub fn obstacles_in_range(&self, range_m: f64) -> Vec<ObstacleReading> {
+        let sensor_m = self.rover.state.pos_m;
+        let mut readings: Vec<ObstacleReading> = self
+            .obstacles
+            .iter()
+            .enumerate()
+            .filter_map(|(i, o)| {
+                let line_of_sight = o.centre_m - sensor_m;
+                let true_distance_m = (line_of_sight.norm() - o.radius_m).max(0.0);
+                if range_m.is_nan() || true_distance_m > range_m {
+                    return None;
+                }
+                let distance_m = match &self.sensor_noise {
+                    None => true_distance_m,
+                    Some((seed, dist)) => {
+                        let mut rng = SmallRng::seed_from_u64(mix(*seed, self.step_index, i));
+                        (true_distance_m + dist.sample(&mut rng)).max(0.0)
+                    }
+                };
+                let direction = line_of_sight
+                    .try_normalize(f64::EPSILON)
+                    .unwrap_or_else(|| self.rover.heading());
+                Some(ObstacleReading {
+                    obstacle_index: i,
+                    centre_m: o.centre_m,
+                    radius_m: o.radius_m,
+                    distance_m,
+                    measured_centre_m: sensor_m + direction * (distance_m + o.radius_m),
+                })
+            })
+            .collect();
+        readings.sort_by(|a, b| a.distance_m.total_cmp(&b.distance_m));
+        readings
+    }
+
+    fn copter_substep(&mut self, h_s: f64, events: &mut StepEvents) {
+        let top_m = self.platform.height_m;
+        match self.copter.state.contact {
+            Contact::Airborne => {
+                let z_before_m = self.copter.state.pos_m.z;
+                self.copter.fly(h_s);
+                let z_m = self.copter.state.pos_m.z;
+                let offset_m = (self.copter.state.pos_m.xy() - self.platform_centre_m()).norm();
+                let through_top = z_before_m >= top_m && z_m <= top_m;
+                if through_top && offset_m <= self.platform.radius_m {
+                    self.copter.touch_down(Contact::Platform, top_m);
+                    let rel_m = self.copter.state.pos_m.xy() - self.rover.state.pos_m;
+                    self.carried = Some(Carried {
+                        offset_m: rotate(rel_m, -self.rover.state.yaw_rad),
+                        yaw_rad: self.copter.state.yaw_rad - self.rover.state.yaw_rad,
+                    });
+                    self.carry(h_s);
+                } else if z_m <= 0.0 {
+                    self.copter.touch_down(Contact::Ground, 0.0);
+                    self.copter.rest(h_s, Vector3::zeros(), 0.0);
+                } else {
+                    return;
+                }
+                events.touchdowns.push(Touchdown {
+                    t_s: self.t_s,
+                    on_platform: self.copter.state.contact == Contact::Platform,
+                    offset_m,
+                    rover_speed_mps: self.rover.state.speed_mps,
+                });
+            }
+            Contact::Platform => {
+                // The copter state is the platform point's at the start of
+                // the sub-step, so a climb starts with its velocity.
+                if self.copter.wants_to_climb() {
+                    self.copter.fly(h_s);
+                    if self.copter.state.pos_m.z > top_m {
+                        self.copter.state.contact = Contact::Airborne;
+                        self.carried = None;
+                        events.lift_offs.push(LiftOff {
+                            t_s: self.t_s,
+                            from_platform: true,
+                            vel_mps: self.copter.state.vel_mps,
+                        });
+                        return;
+                    }
+                }
+                self.carry(h_s);
+            }
+            Contact::Ground => {
+                if self.copter.wants_to_climb() {
+                    self.copter.fly(h_s);
+                    if self.copter.state.pos_m.z > 0.0 {
+                        self.copter.state.contact = Contact::Airborne;
+                        events.lift_offs.push(LiftOff {
+                            t_s: self.t_s,
+                            from_platform: false,
+                            vel_mps: self.copter.state.vel_mps,
+                        });
+                        return;
+                    }
+                    self.copter.state.pos_m.z = 0.0;
+                }
+                self.copter.rest(h_s, Vector3::zeros(), 0.0);
+            }
+        }
+    }
+
+    /// Puts the carried copter where the platform has taken it.
+    fn carry(&mut self, h_s: f64) {
+        // Always set on touchdown; the fallback (copter found on the platform
+        // without it) takes the copter as resting where it is.
+        let carried = *self.carried.get_or_insert_with(|| Carried {
+            offset_m: rotate(
+                self.copter.state.pos_m.xy() - self.rover.state.pos_m,
+                -self.rover.state.yaw_rad,
+            ),
+            yaw_rad: self.copter.state.yaw_rad - self.rover.state.yaw_rad,
+        });
+        let xy = self.rover.point(carried.offset_m);
+        let s = &mut self.copter.state;
+        s.pos_m = Vector3::new(xy.x, xy.y, self.platform.height_m);
+        s.yaw_rad = wrap_angle_rad(self.rover.state.yaw_rad + carried.yaw_rad);
+        let vel = lift(self.rover.point_velocity(carried.offset_m));
+        let yaw_rate = self.rover.state.turn_rate_radps;
+        self.copter.rest(h_s, vel, yaw_rate);
+    }
+
+    fn clearances(&self) -> impl Iterator<Item = f64> + '_ {
+        let p = self.rover.state.pos_m;
+        let r = self.rover.params.body_radius_m;
+        self.obstacles
+            .iter()
+            .map(move |o| (o.centre_m - p).norm() - r - o.radius_m)
+    }
+
+    fn record_clearances(&mut self, events: &mut StepEvents) {
+        let clearances: Vec<f64> = self.clearances().collect();
+        for (i, clearance_m) in clearances.into_iter().enumerate() {
+            events.min_clearance_m = events.min_clearance_m.min(clearance_m);
+            let overlap = clearance_m < 0.0;
+            if overlap {
+                match events.collisions.iter_mut().find(|c| c.obstacle_index == i) {
+                    Some(c) => c.min_clearance_m = c.min_clearance_m.min(clearance_m),
+                    None => events.collisions.push(Collision {
+                        t_s: self.t_s,
+                        obstacle_index: i,
+                        min_clearance_m: clearance_m,
+                        started: !self.overlapping.get(i).copied().unwrap_or(false),
+                    }),
+                }
+            }
+            if let Some(flag) = self.overlapping.get_mut(i) {
+                *flag = overlap;
+            }
+        }
+    }
+}
+
+/// A planar velocity as a 3D one with zero climb.
+fn lift(v: Vector2<f64>) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, 0.0)
+}
+
+/// Rotates `v` counter-clockwise by `angle_rad`.
+fn rotate(v: Vector2<f64>, angle_rad: f64) -> Vector2<f64> {
+    let (s, c) = angle_rad.sin_cos();
+    Vector2::new(c * v.x - s * v.y, s * v.x + c * v.y)
+}
+
+/// A per-(seed, step, obstacle) seed (SplitMix64 finaliser), so readings
+/// are repeatable without the sensor needing `&mut self`.
+fn mix(seed: u64, step_index: u64, obstacle_index: usize) -> u64 {
+    let mut z = seed
+        ^ step_index.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (obstacle_index as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::physics::copter::LandedState;
+
+    const DT_S: f64 = 0.1;
+
+    fn drive(speed_mps: f64, turn_rate_radps: f64) -> RoverCommand {
+        RoverCommand {
+            speed_mps,
+            turn_rate_radps,
+        }
+    }
+
+    fn velocity(v: Vector3<f64>) -> CopterCommand {
+        CopterCommand::Velocity {
+            vel_mps: v,
+            yaw_rate_radps: 0.0,
+        }
+    }
+
+    fn rover_moving(speed_mps: f64, turn_rate_radps: f64) -> RoverState {
+        RoverState {
+            pos_m: Vector2::zeros(),
+            yaw_rad: 0.0,
+            speed_mps,
+            turn_rate_radps,
+        }
+    }
+
+    /// A test pilot that puts the copter over the platform while it
+    /// descends: desired velocity = platform velocity + P on the offset,
+    /// turned into a setpoint through the inverse of the model's lag
+    /// (like the thesis compensator 2.36), body frame = world at yaw 0.
+    fn descend_onto_platform(world: &World) -> CopterCommand {
+        let c = world.copter();
+        let k = c.params.k;
+        let error_m = world.platform_centre_m() - c.state.pos_m.xy();
+        let wanted = world.platform_velocity_mps() + error_m * 1.5;
+        let accel = (wanted - c.state.vel_mps.xy()) * 3.0;
+        velocity(Vector3::new(
+            c.state.vel_mps.x + accel.x / k[1],
+            c.state.vel_mps.y + accel.y / k[3],
+            -0.4,
+        ))
+    }
+
+    #[test]
+    fn takeoff_from_the_moving_rover_keeps_its_velocity() {
+        // GIVEN an armed copter on the platform of a rover at 0.5 m/s
+        let mut world = World::new(WorldConfig {
+            rover_start: rover_moving(0.5, 0.0),
+            copter_start: CopterStart::OnPlatform { armed: true },
+            ..WorldConfig::default()
+        })
+        .expect("valid world");
+        let cruise = drive(0.5, 0.0);
+        for _ in 0..20 {
+            world.step(cruise, CopterCommand::Idle, DT_S);
+        }
+        assert!((world.copter().state.vel_mps.x - 0.5).abs() < 1e-9);
+        let mut states = vec![world.copter().state.landed_state];
+        // WHEN it takes off to 1 m above the platform
+        let mut lift_offs = Vec::new();
+        let mut cmd = CopterCommand::Takeoff { altitude_m: 1.0 };
+        for _ in 0..100 {
+            let events = world.step(cruise, cmd, DT_S);
+            cmd = CopterCommand::Idle;
+            lift_offs.extend(events.lift_offs);
+            let state = world.copter().state.landed_state;
+            if states.last() != Some(&state) {
+                states.push(state);
+            }
+        }
+        // THEN it left with the rover's velocity, climbed to 1.3 m and the
+        // landed state ran ON_GROUND → TAKEOFF → IN_AIR
+        assert_eq!(lift_offs.len(), 1, "{lift_offs:?}");
+        let lift_off = lift_offs[0];
+        assert!(lift_off.from_platform);
+        assert!((lift_off.vel_mps.xy() - Vector2::new(0.5, 0.0)).norm() < 1e-3);
+        assert!(world.copter().state.pos_m.z >= 1.25);
+        assert_eq!(
+            states,
+            vec![
+                LandedState::OnGround,
+                LandedState::Takeoff,
+                LandedState::InAir
+            ]
+        );
+        // With zero horizontal setpoint it brakes through the lag, not at once.
+        let vx = world.copter().state.vel_mps.x;
+        assert!(vx > 0.05 && vx < 0.5, "vx {vx}");
+    }
+
+    #[test]
+    fn landing_inside_the_platform_is_carried_by_the_turning_rover() {
+        // GIVEN a copter 1.5 m above the platform of a rover driving a curve
+        let mut world = World::new(WorldConfig {
+            rover_start: rover_moving(0.5, 0.2),
+            copter_start: CopterStart::InAir {
+                pos_m: Vector3::new(0.0, 0.0, 1.5),
+                vel_mps: Vector3::new(0.5, 0.0, 0.0),
+                yaw_rad: 0.0,
+            },
+            ..WorldConfig::default()
+        })
+        .expect("valid world");
+        let curve = drive(0.5, 0.2);
+        // WHEN it descends tracking the platform
+        let mut touchdowns = Vec::new();
+        for _ in 0..100 {
+            let cmd = descend_onto_platform(&world);
+            touchdowns.extend(world.step(curve, cmd, DT_S).touchdowns);
+            if !touchdowns.is_empty() {
+                break;
+            }
+        }
+        // THEN it touches down on the platform, inside the radius
+        assert_eq!(touchdowns.len(), 1, "{touchdowns:?}");
+        let touchdown = touchdowns[0];
+        assert!(touchdown.on_platform);
+        assert!(touchdown.offset_m <= world.platform().radius_m);
+        assert!((touchdown.rover_speed_mps - 0.5).abs() < 1e-9);
+        let rover = world.rover();
+        let on_rover_m = rotate(
+            world.copter().state.pos_m.xy() - rover.state.pos_m,
+            -rover.state.yaw_rad,
+        );
+        // AND for 10 s it rides the same platform point (within 1 mm)
+        for _ in 0..100 {
+            let cmd = descend_onto_platform(&world);
+            let events = world.step(curve, cmd, DT_S);
+            assert!(events.touchdowns.is_empty() && events.lift_offs.is_empty());
+            let c = world.copter().state;
+            let rover = world.rover();
+            assert!((c.pos_m.xy() - rover.point(on_rover_m)).norm() < 1e-3);
+            assert_eq!(c.pos_m.z, world.platform().height_m);
+            assert!((c.vel_mps.xy() - rover.point_velocity(on_rover_m)).norm() < 1e-9);
+            assert_eq!(c.contact, Contact::Platform);
+        }
+        assert_eq!(world.copter().state.landed_state, LandedState::OnGround);
+        assert!(world.rover().state.yaw_rad > 1.5, "the rover has turned");
+    }
+
+    #[test]
+    fn landing_outside_the_platform_lands_on_the_ground() {
+        for pos_m in [Vector3::new(3.0, 3.0, 1.0), Vector3::new(0.0, 0.3, 1.0)] {
+            // GIVEN a copter beside a parked rover (0.3 m is just off the disc)
+            let mut world = World::new(WorldConfig {
+                copter_start: CopterStart::InAir {
+                    pos_m,
+                    vel_mps: Vector3::zeros(),
+                    yaw_rad: 0.0,
+                },
+                ..WorldConfig::default()
+            })
+            .expect("valid world");
+            // WHEN it lands
+            let mut touchdowns = Vec::new();
+            for _ in 0..50 {
+                let events = world.step(RoverCommand::STOP, CopterCommand::Land, DT_S);
+                touchdowns.extend(events.touchdowns);
+            }
+            // THEN it is a missed landing on the ground
+            assert_eq!(touchdowns.len(), 1);
+            assert!(!touchdowns[0].on_platform);
+            let expected_offset_m = pos_m.xy().norm();
+            assert!((touchdowns[0].offset_m - expected_offset_m).abs() < 1e-9);
+            assert_eq!(world.copter().state.contact, Contact::Ground);
+            assert_eq!(world.copter().state.pos_m.z, 0.0);
+            // AND it is not carried when the rover leaves
+            let landed_at = world.copter().state.pos_m;
+            for _ in 0..50 {
+                world.step(drive(0.5, 0.5), CopterCommand::Idle, DT_S);
+            }
+            assert_eq!(world.copter().state.pos_m, landed_at);
+            assert_eq!(world.copter().state.landed_state, LandedState::OnGround);
+        }
+    }
+
+    #[test]
+    fn disarmed_in_the_air_it_falls_on_to_the_platform() {
+        // GIVEN a copter hovering 2 m above the platform
+        let mut world = World::new(WorldConfig {
+            copter_start: CopterStart::InAir {
+                pos_m: Vector3::new(0.0, 0.0, 2.3),
+                vel_mps: Vector3::zeros(),
+                yaw_rad: 0.0,
+            },
+            ..WorldConfig::default()
+        })
+        .expect("valid world");
+        // WHEN the motors stop
+        world.disarm_copter();
+        world.step(RoverCommand::STOP, CopterCommand::Idle, 0.3);
+        // THEN it falls freely
+        let fallen_m = 2.3 - world.copter().state.pos_m.z;
+        assert!((fallen_m - 0.5 * 9.80665 * 0.09).abs() < 1e-6, "{fallen_m}");
+        let mut touchdowns = Vec::new();
+        for _ in 0..10 {
+            touchdowns.extend(
+                world
+                    .step(RoverCommand::STOP, CopterCommand::Idle, DT_S)
+                    .touchdowns,
+            );
+        }
+        // AND stops on the platform below it
+        assert_eq!(touchdowns.len(), 1);
+        assert!(touchdowns[0].on_platform);
+        assert_eq!(world.copter().state.pos_m.z, 0.3);
+        assert!(world.arm_copter().is_ok(), "arming on a surface is allowed");
+    }
+
+    #[test]
+    fn rover_obstacle_collision_is_reported_once_with_its_clearance() {
+        // GIVEN an obstacle of radius 0.3 m 2 m ahead of the rover (radius 0.25)
+        let obstacle = Obstacle {
+            centre_m: Vector2::new(2.0, 0.0),
+            radius_m: 0.3,
+        };
+        let mut world = World::new(WorldConfig {
+            obstacles: vec![obstacle],
+            ..WorldConfig::default()
+        })
+        .expect("valid world");
+        assert!((world.min_clearance_m() - 1.45).abs() < 1e-12);
+        // WHEN the rover drives through it at 0.5 m/s for 8 s
+        let mut collisions = Vec::new();
+        let mut min_seen_m = f64::INFINITY;
+        for _ in 0..80 {
+            let events = world.step(drive(0.5, 0.0), CopterCommand::Idle, DT_S);
+            min_seen_m = min_seen_m.min(events.min_clearance_m);
+            collisions.extend(events.collisions);
+        }
+        // THEN one collision started, and the deepest overlap is the sum of
+        // the radii (the rover drove through the centre)
+        assert_eq!(collisions.iter().filter(|c| c.started).count(), 1);
+        assert!(collisions.len() > 1, "overlap lasts several steps");
+        let deepest_m = collisions
+            .iter()
+            .map(|c| c.min_clearance_m)
+            .fold(f64::INFINITY, f64::min);
+        assert!((deepest_m + 0.55).abs() < 0.01, "{deepest_m}");
+        assert_eq!(deepest_m, min_seen_m);
+        // The rover ends at x ≈ 3.9 m, 1.9 m past the centre.
+        let expected_m = (world.rover().state.pos_m - obstacle.centre_m).norm() - 0.55;
+        assert!((world.min_clearance_m() - expected_m).abs() < 1e-12);
+        assert!(world.min_clearance_m() > 0.0);
+    }
+
+    #[test]
+    fn no_obstacles_means_infinite_clearance() {
+        let mut world = World::new(WorldConfig::default()).expect("valid world");
+        assert_eq!(world.min_clearance_m(), f64::INFINITY);
+        let events = world.step(drive(0.3, 0.0), CopterCommand::Idle, DT_S);
+        assert_eq!(events.min_clearance_m, f64::INFINITY);
+        assert!(events.collisions.is_empty());
+    }
+
+    #[test]
+    fn the_sensor_sees_obstacles_within_range() {
+        let config = WorldConfig {
+            obstacles: vec![
+                Obstacle {
+                    centre_m: Vector2::new(3.0, 0.0),
+                    radius_m: 0.5,
+                },
+                Obstacle {
+                    centre_m: Vector2::new(0.0, 1.5),
+                    radius_m: 0.5,
+                },
+            ],
+            ..WorldConfig::default()
+        };
+        let world = World::new(config.clone()).expect("valid world");
+        let seen = world.obstacles_in_range(2.0);
+        assert_eq!(seen.len(), 1);
+        assert_eq!(seen[0].obstacle_index, 1);
+        assert!((seen[0].distance_m - 1.0).abs() < 1e-12);
+        assert!((seen[0].measured_centre_m - Vector2::new(0.0, 1.5)).norm() < 1e-12);
+        let both = world.obstacles_in_range(2.5);
+        assert_eq!(
+            both.iter().map(|r| r.obstacle_index).collect::<Vec<_>>(),
+            vec![1, 0]
+        );
+        assert!(world.obstacles_in_range(f64::NAN).is_empty());
+
+        // With noise: repeatable per seed and step, different across steps.
+        let noisy = |seed| {
+            World::new(WorldConfig {
+                sensor_noise: Some(SensorNoise {
+                    seed,
+                    distance_sigma_m: 0.05,
+                }),
+                ..config.clone()
+            })
+            .expect("valid world")
+        };
+        let (mut a, mut b) = (noisy(9), noisy(9));
+        let first = a.obstacles_in_range(10.0);
+        assert_eq!(first, a.obstacles_in_range(10.0));
+        assert_eq!(first, b.obstacles_in_range(10.0));
+        assert_ne!(first[0].distance_m, 1.0);
+        a.step(RoverCommand::STOP, CopterCommand::Idle, DT_S);
+        b.step(RoverCommand::STOP, CopterCommand::Idle, DT_S);
+        let second = a.obstacles_in_range(10.0);
+        assert_eq!(second, b.obstacles_in_range(10.0));
+        assert_ne!(first[0].distance_m, second[0].distance_m);
+    }
+
+    #[test]
+    fn bad_world_config_is_refused_by_name() {
+        let err = World::new(WorldConfig {
+            platform: Platform {
+                radius_m: -0.1,
+                ..Platform::default()
+            },
+            ..WorldConfig::default()
+        })
+        .unwrap_err();
+        assert!(err.to_string().contains("platform.radius_m"), "{err}");
+        let err = World::new(WorldConfig {
+            obstacles: vec![Obstacle {
+                centre_m: Vector2::new(f64::NAN, 0.0),
+                radius_m: 1.0,
+            }],
+            ..WorldConfig::default()
+        })
+        .unwrap_err();
+        assert!(err.to_string().contains("obstacle.centre_m.x"), "{err}");
+    }
+}
