@@ -1,0 +1,456 @@
+//! Mission files: the schema, its validation and the validated [`Mission`].
+//!
+//! In: the TOML text of a mission file (DESIGN.md section 6; examples in
+//! `missions/`). Out: a [`Mission`] whose every value has been checked, with
+//! defaults filled in and the path sampled once, or a [`MissionError`] that
+//! names the file, the 1-based line and the dotted key and says what to change,
+//! e.g. `missions/x.toml: line 12: phases[2].formation: unknown formation
+//! 'crusie' (defined: cruise, landing)`.
+//!
+//! Two stages (STYLE.md habit 7): `raw` mirrors the file (unknown keys are
+//! refused, every value keeps its span), `validate` turns it into the types
+//! below. Pure: no clocks, no I/O besides [`Mission::load`] reading the file.
+//!
+//! Conventions: SI units (the key's suffix says which), ENU mission frame,
+//! angles in radians or as expression strings (`"pi/2"`; `"psi1 + pi"` only in
+//! formations). Array indices in error keys count from 0 (`phases[0]` is the
+//! first `[[phases]]` table).
+//!
+//! Known limitations: the phase-order check follows the UAV's landed/flying
+//! state only; it does not check that a timed mission fits the path length of
+//! an open path (a `distance_m` longer than what is left of the path simply
+//! ends at the path end).
+
+mod error;
+mod raw;
+mod validate;
+
+pub use error::MissionError;
+
+use crate::expr::{Expr, ExprError};
+use crate::frames::wrap_pi;
+use crate::path::{Path, PathSpec};
+use std::collections::BTreeMap;
+
+/// A validated mission.
+#[derive(Debug, Clone)]
+pub struct Mission {
+    pub name: String,
+    pub description: String,
+    pub ugv: UgvConfig,
+    pub uav: UavConfig,
+    pub path_spec: PathSpec,
+    /// The path built from `path_spec` at load (sampled once).
+    pub path: Path,
+    pub controller: ControllerConfig,
+    pub formations: BTreeMap<String, FormationSpec>,
+    /// At least one; their order is possible for the UAV (see [`PhaseKind`]).
+    pub phases: Vec<Phase>,
+    pub avoidance: AvoidanceConfig,
+    pub world: WorldConfig,
+    pub sim: SimConfig,
+    pub failsafe: FailsafeConfig,
+    /// The TOML text as loaded (a run folder keeps it).
+    pub source: String,
+}
+
+/// A planar pose in the ENU mission frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose2 {
+    pub x_m: f64,
+    pub y_m: f64,
+    /// Counter-clockwise from east, wrapped to (−π, π].
+    pub yaw_rad: f64,
+}
+
+/// The ground rover.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UgvConfig {
+    /// MAVLink connection string (`udpin:0.0.0.0:14550`, `serial:/dev/ttyUSB0:57600`, …);
+    /// `None` when the mission is only simulated.
+    pub connection: Option<String>,
+    /// MAVLink system id, 1..=255, default [`DEFAULT_UGV_SYSTEM_ID`].
+    pub system_id: u8,
+    /// Distance a from the wheel axle centre to the control point h1, m, > 0 (2.4).
+    pub control_point_m: f64,
+    /// Top forward speed, m/s, > 0 (Pioneer 3-DX: 0.75).
+    pub max_speed_mps: f64,
+    /// Top turn rate, rad/s, > 0.
+    pub max_turn_rate_radps: f64,
+    /// Radius of a circle holding the rover's body, m, > 0.
+    pub body_radius_m: f64,
+    /// Start pose of the axle midpoint (what the autopilot reports). Default:
+    /// the path start, heading along the path.
+    pub start: Pose2,
+    /// Range of the obstacle sensor, m, > 0 and ≥ `avoidance.r_det_m` when
+    /// avoidance is on.
+    pub sensor_range_m: f64,
+}
+
+/// Where the UAV is when the mission starts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum UavStart {
+    /// Landed on the UGV's platform.
+    Platform,
+    /// At a point of the mission frame, m; flying when `z_m` >
+    /// [`FLYING_ABOVE_M`], otherwise on the ground beside the UGV.
+    At { x_m: f64, y_m: f64, z_m: f64 },
+}
+
+impl UavStart {
+    /// True when the UAV starts in the air.
+    pub fn is_flying(&self) -> bool {
+        matches!(self, UavStart::At { z_m, .. } if *z_m > FLYING_ABOVE_M)
+    }
+}
+
+/// The multicopter.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UavConfig {
+    /// MAVLink connection string; `None` when only simulated.
+    pub connection: Option<String>,
+    /// MAVLink system id, 1..=255, default [`DEFAULT_UAV_SYSTEM_ID`].
+    pub system_id: u8,
+    /// Dynamic model K1..K8 of (2.8), all > 0; default Table 1 (Bebop 2).
+    pub model_k: [f64; 8],
+    /// Top horizontal speed, m/s, > 0.
+    pub max_speed_mps: f64,
+    /// Top vertical speed, m/s, > 0.
+    pub max_climb_mps: f64,
+    /// Top yaw rate, rad/s, > 0.
+    pub max_yaw_rate_radps: f64,
+    /// Take-off height above the platform, m, > 0.
+    pub takeoff_altitude_m: f64,
+    /// Descent speed of the final landing, m/s, > 0.
+    pub land_descent_mps: f64,
+    pub start: UavStart,
+}
+
+/// Which partial task the null-space controller serves first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Priority {
+    /// No hierarchy: ẋr = J⁻¹ q̇r (2.25).
+    None,
+    /// The formation shape first (2.43).
+    Shape,
+    /// The virtual robot's position first (2.42).
+    Position,
+}
+
+/// How the shape task is expressed near β = ±π/2, where α is singular.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Singularity {
+    /// As the thesis: the spherical shape error everywhere (α is chased even
+    /// straight above the UGV, thesis 4.1.2).
+    Thesis,
+    /// Within `singular_band_rad` of the pole, control the UAV's Cartesian
+    /// offset from h1 instead.
+    Cartesian,
+}
+
+/// The formation controller (thesis chapter 2, gains 4.4).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerConfig {
+    /// Control period, s, in (0, [`MAX_PERIOD_S`]]; thesis 0.1.
+    pub period_s: f64,
+    /// Desired speed Vd, or Vmax with speed reduction, m/s, in (0, ugv.max_speed_mps].
+    pub vmax_mps: f64,
+    /// Slow down in sharp curves (2.37).
+    pub speed_reduction: bool,
+    /// |ω1| above which the reduction applies, rad/s, > 0 (2.37: 0.5).
+    pub speed_reduction_threshold_radps: f64,
+    /// Lc of (2.37), ≥ 0.
+    pub lc: f64,
+    /// Corridor half-width e_c, m, > 0: outside it Ve = 0 (2.21).
+    pub corridor_m: f64,
+    /// L1 of (2.22) for (xf, yf, zf, ρ, α, β), all > 0.
+    pub l1: [f64; 6],
+    /// L2 of (2.22), all > 0.
+    pub l2: [f64; 6],
+    /// L3, L4 of the UAV heading law (2.34), > 0.
+    pub l3: f64,
+    pub l4: f64,
+    /// Ld of the UAV dynamic compensator (2.36) for (x, y, z, ψ), all > 0.
+    pub ld: [f64; 4],
+    pub priority: Priority,
+    pub singularity: Singularity,
+    /// Half-width of the band around β = ±π/2 handled by `singularity`, rad, in (0, π/2).
+    pub singular_band_rad: f64,
+    /// Gains of the Cartesian offset law used in the band (x, y, z), all > 0.
+    pub cartesian_gains: [f64; 3],
+    /// The UAV must be within this of the landing formation before the
+    /// descent starts, m, > 0.
+    pub landing_tolerance_m: f64,
+    /// ... and stay within it this long, s, ≥ 0.
+    pub landing_settle_s: f64,
+}
+
+/// A named formation shape (the virtual structure's ρ, α, β, 2.14–2.19).
+#[derive(Debug, Clone)]
+pub struct FormationSpec {
+    /// Distance UGV control point → UAV, m, > 0.
+    pub rho_m: f64,
+    /// Azimuth of the UAV seen from h1 (ENU, rad).
+    pub alpha: Angle,
+    /// Elevation of the UAV seen from h1, rad, in (0, π/2].
+    pub beta: Angle,
+}
+
+/// A formation angle: fixed, or an expression of the UGV heading ψ1.
+#[derive(Debug, Clone)]
+pub enum Angle {
+    /// Radians.
+    Fixed(f64),
+    /// An expression in `psi1` (and `pi`), e.g. `psi1 + pi` (4.3). Boxed:
+    /// a parsed expression is about 20 kB, a fixed angle 8 bytes.
+    OfUgvHeading(Box<Expr>),
+}
+
+impl Angle {
+    /// The angle for a UGV heading `psi1_rad`, in radians. The expression sees
+    /// ψ1 wrapped to (−π, π]; load checked it is finite over that range, so
+    /// an evaluation failure can only come from a singular point between the
+    /// checked samples: the angle is then taken just beside it.
+    pub fn at(&self, psi1_rad: f64) -> f64 {
+        match self {
+            Angle::Fixed(v) => *v,
+            Angle::OfUgvHeading(expr) => {
+                let psi1 = wrap_pi(psi1_rad);
+                expr.eval(&[psi1])
+                    .or_else(|_| expr.eval(&[psi1 + ANGLE_NUDGE_RAD]))
+                    .unwrap_or(0.0)
+            }
+        }
+    }
+
+    /// Like [`Angle::at`] but reports an evaluation failure.
+    pub fn try_at(&self, psi1_rad: f64) -> Result<f64, ExprError> {
+        match self {
+            Angle::Fixed(v) => Ok(*v),
+            Angle::OfUgvHeading(expr) => expr.eval(&[wrap_pi(psi1_rad)]),
+        }
+    }
+
+    /// True when the angle depends on ψ1.
+    pub fn depends_on_heading(&self) -> bool {
+        matches!(self, Angle::OfUgvHeading(_))
+    }
+}
+
+/// What the UGV does during a take-off or landing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UgvMotion {
+    /// Stands still (thesis "pouso estático").
+    Stopped,
+    /// Keeps following the path (thesis "pouso em movimento").
+    Moving,
+}
+
+/// When a phase ends.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Until {
+    /// After this long, s, > 0.
+    Duration { s: f64 },
+    /// After the virtual robot has travelled this far along the path, m, > 0.
+    Distance { m: f64 },
+    /// After this many laps of a closed path, > 0.
+    Laps { n: f64 },
+    /// At the end of an open path.
+    PathEnd,
+}
+
+/// What a phase does. The UAV's state must allow it: take-off needs the UAV
+/// landed; navigate and land need it flying; ride needs it on the platform;
+/// hold works either way.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PhaseKind {
+    /// Lift off, then fly `formation`.
+    TakeOff { ugv: UgvMotion, formation: String },
+    /// Follow the path flying `formation`.
+    Navigate { formation: String, until: Until },
+    /// Align with the landing `formation`, then descend onto the platform.
+    Land { ugv: UgvMotion, formation: String },
+    /// UAV landed on the UGV, UGV follows the path.
+    Ride { until: Until },
+    /// UGV stopped, UAV (if flying) holds the formation; `Until::Duration` only.
+    Hold { until: Until },
+}
+
+impl PhaseKind {
+    /// The mission file's name of the kind.
+    pub fn name(&self) -> &'static str {
+        match self {
+            PhaseKind::TakeOff { .. } => "takeoff",
+            PhaseKind::Navigate { .. } => "navigate",
+            PhaseKind::Land { .. } => "land",
+            PhaseKind::Ride { .. } => "ride",
+            PhaseKind::Hold { .. } => "hold",
+        }
+    }
+}
+
+/// One phase of the mission.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Phase {
+    pub kind: PhaseKind,
+    /// 1-based line of the `[[phases]]` table in the file.
+    pub line: usize,
+}
+
+/// A circular obstacle in the mission frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Obstacle {
+    pub x_m: f64,
+    pub y_m: f64,
+    /// Radius of the obstacle's body, m, > 0.
+    pub radius_m: f64,
+    /// Its own avoidance radius, m, in (radius + ugv.body_radius, r_det);
+    /// `None`: `avoidance.r_avd_m`.
+    pub r_avd_m: Option<f64>,
+}
+
+/// Obstacle avoidance (thesis chapter 3).
+#[derive(Debug, Clone, PartialEq)]
+pub struct AvoidanceConfig {
+    pub enabled: bool,
+    /// Detection radius around the virtual robot, m, > r_avd (thesis 1.2).
+    pub r_det_m: f64,
+    /// Default avoidance radius, m, in (0, r_det) (thesis 0.8).
+    pub r_avd_m: f64,
+    /// Obstacles known before the start (a map), avoided from the start.
+    pub known_obstacles: Vec<Obstacle>,
+}
+
+/// The landing platform on the UGV.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlatformConfig {
+    /// Top of the platform above the ground, m, > 0.
+    pub height_m: f64,
+    /// Radius of the landing surface, m, > 0.
+    pub radius_m: f64,
+    /// Platform centre ahead of the axle midpoint, m (negative: behind).
+    pub offset_forward_m: f64,
+}
+
+/// Simulated measurement noise (standard deviations, ≥ 0).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoiseConfig {
+    pub position_sigma_m: f64,
+    pub yaw_sigma_rad: f64,
+}
+
+/// The simulated world.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorldConfig {
+    /// Obstacles that exist (the controller discovers them through the sensor).
+    pub obstacles: Vec<Obstacle>,
+    pub platform: PlatformConfig,
+    pub noise: NoiseConfig,
+}
+
+/// Simulation settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimConfig {
+    /// Random seed (noise), ≥ 0.
+    pub seed: u64,
+    /// The simulation gives up after this much mission time, s, > 0.
+    pub max_duration_s: f64,
+}
+
+/// What a user interrupt (Ctrl-C) does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InterruptAction {
+    /// Land the UAV where it is over the platform's formation.
+    Land,
+    /// Stop the UGV and hold the UAV in formation.
+    Hold,
+}
+
+/// Failsafes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FailsafeConfig {
+    /// Telemetry older than this is stale: stop / hold, s, > 0.
+    pub telemetry_timeout_s: f64,
+    /// After holding this long without telemetry recovering, land, s, ≥ 0.
+    pub hold_then_land_s: f64,
+    pub on_interrupt: InterruptAction,
+}
+
+/// Default UGV system id (ArduPilot's default SYSID_THISMAV).
+pub const DEFAULT_UGV_SYSTEM_ID: u8 = 1;
+/// Default UAV system id: distinct from the UGV's so one link can carry both.
+pub const DEFAULT_UAV_SYSTEM_ID: u8 = 2;
+/// UGV control point ahead of the axle, m (thesis, Pioneer 3-DX: a = 0.15).
+pub const DEFAULT_CONTROL_POINT_M: f64 = 0.15;
+/// Pioneer 3-DX top speed, m/s (thesis 4.1.1).
+pub const DEFAULT_UGV_MAX_SPEED_MPS: f64 = 0.75;
+pub const DEFAULT_UGV_MAX_TURN_RATE_RADPS: f64 = 1.75;
+pub const DEFAULT_UGV_BODY_RADIUS_M: f64 = 0.25;
+pub const DEFAULT_SENSOR_RANGE_M: f64 = 2.0;
+/// Bebop 2 model identified in thesis Table 1 (K1..K8 of 2.8).
+pub const DEFAULT_MODEL_K: [f64; 8] = [
+    0.8417, 0.18227, 0.8354, 0.17095, 3.966, 4.001, 9.8524, 4.7295,
+];
+pub const DEFAULT_UAV_MAX_SPEED_MPS: f64 = 2.0;
+pub const DEFAULT_UAV_MAX_CLIMB_MPS: f64 = 1.0;
+pub const DEFAULT_UAV_MAX_YAW_RATE_RADPS: f64 = 1.75;
+pub const DEFAULT_TAKEOFF_ALTITUDE_M: f64 = 1.0;
+pub const DEFAULT_LAND_DESCENT_MPS: f64 = 0.3;
+/// A UAV starting higher than this is flying (below: on the ground).
+pub const FLYING_ABOVE_M: f64 = 0.05;
+/// Thesis control period, s (chapter 4: 100 ms).
+pub const DEFAULT_PERIOD_S: f64 = 0.1;
+/// Slower than this and the setpoint stream is too coarse for the vehicles'
+/// velocity loops (both firmwares expect ≥ 10 Hz; 2 Hz is the floor here).
+pub const MAX_PERIOD_S: f64 = 0.5;
+/// |ω1| threshold of the speed reduction (2.37), rad/s.
+pub const DEFAULT_SPEED_REDUCTION_THRESHOLD_RADPS: f64 = 0.5;
+/// Lc of (2.37) (thesis 4.4: 1).
+pub const DEFAULT_LC: f64 = 1.0;
+pub const DEFAULT_CORRIDOR_M: f64 = 0.15;
+/// Thesis gains (4.4).
+pub const DEFAULT_L1: [f64; 6] = [1.2, 1.2, 1.0, 3.0, 1.5, 1.5];
+pub const DEFAULT_L2: [f64; 6] = [1.0; 6];
+pub const DEFAULT_L3: f64 = 1.0;
+pub const DEFAULT_L4: f64 = 1.0;
+pub const DEFAULT_LD: [f64; 4] = [2.0, 2.0, 1.8, 5.0];
+pub const DEFAULT_SINGULAR_BAND_RAD: f64 = 0.35;
+pub const DEFAULT_CARTESIAN_GAINS: [f64; 3] = [1.5, 1.5, 1.5];
+pub const DEFAULT_LANDING_TOLERANCE_M: f64 = 0.05;
+pub const DEFAULT_LANDING_SETTLE_S: f64 = 1.0;
+/// Thesis chapter 3 test values.
+pub const DEFAULT_R_DET_M: f64 = 1.2;
+pub const DEFAULT_R_AVD_M: f64 = 0.8;
+pub const DEFAULT_PLATFORM_HEIGHT_M: f64 = 0.3;
+pub const DEFAULT_PLATFORM_RADIUS_M: f64 = 0.25;
+pub const DEFAULT_SEED: u64 = 1;
+pub const DEFAULT_MAX_DURATION_S: f64 = 600.0;
+pub const DEFAULT_TELEMETRY_TIMEOUT_S: f64 = 0.5;
+pub const DEFAULT_HOLD_THEN_LAND_S: f64 = 5.0;
+/// Step beside a singular point of a heading-dependent angle, rad.
+const ANGLE_NUDGE_RAD: f64 = 1e-6;
+
+impl Mission {
+    /// Parses and validates a mission from its TOML text.
+    pub fn from_toml_str(text: &str) -> Result<Mission, MissionError> {
+        validate::mission_from_str(text)
+    }
+
+    /// Reads, parses and validates a mission file; errors name the file.
+    pub fn load(path: &std::path::Path) -> Result<Mission, MissionError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| MissionError::Io {
+            file: file.clone(),
+            source,
+        })?;
+        Mission::from_toml_str(&text).map_err(|e| e.in_file(&file))
+    }
+
+    /// The formation a phase names (validated at load, so present).
+    pub fn formation(&self, name: &str) -> Option<&FormationSpec> {
+        self.formations.get(name)
+    }
+}
+
+#[cfg(test)]
+mod tests;

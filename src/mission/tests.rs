@@ -1,0 +1,523 @@
+//! Unit tests of mission validation: one per error class, each asserting the
+//! dotted key and the line appear in the message.
+
+use super::*;
+use std::f64::consts::PI;
+
+/// A small valid mission on the thesis figure eight (4.1).
+const BASE: &str = r#"name = "unit"
+description = "test mission"
+
+[ugv]
+max_speed_mps = 0.75
+
+[uav]
+start = "platform"
+
+[path]
+x = "0.8*sin(2*pi*s/100)"
+y = "1.2*sin(pi*s/100)"
+s = [0, 200]
+closed = true
+
+[controller]
+vmax_mps = 0.5
+
+[formations.cruise]
+rho_m = 1.2
+alpha_rad = 0
+beta_rad = "pi/2"
+
+[formations.landing]
+rho_m = 0.75
+alpha_rad = "psi1 + pi"
+beta_rad = "4*pi/9"
+
+[[phases]]
+kind = "takeoff"
+ugv = "stopped"
+formation = "cruise"
+
+[[phases]]
+kind = "navigate"
+formation = "cruise"
+duration_s = 30
+
+[[phases]]
+kind = "land"
+ugv = "stopped"
+formation = "landing"
+"#;
+
+/// 1-based line of the first line containing `needle`.
+fn line_of(text: &str, needle: &str) -> usize {
+    text.lines()
+        .position(|l| l.contains(needle))
+        .map(|i| i + 1)
+        .unwrap_or_else(|| panic!("test text has no line containing {needle:?}"))
+}
+
+fn error_of(text: &str) -> String {
+    match Mission::from_toml_str(text) {
+        Ok(_) => panic!("mission was accepted but should be refused:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+/// Asserts the error reads `line {line}: {key}: ...` and mentions `says`.
+fn assert_refused(text: &str, key: &str, line: usize, says: &str) {
+    let msg = error_of(text);
+    assert!(
+        msg.contains(&format!("line {line}")) && msg.contains(&format!("{key}: ")),
+        "expected key {key} at line {line}, got: {msg}"
+    );
+    assert!(msg.contains(says), "expected {says:?} in: {msg}");
+}
+
+fn replace(from: &str, to: &str) -> String {
+    assert!(BASE.contains(from), "BASE has no {from:?}");
+    BASE.replacen(from, to, 1)
+}
+
+#[test]
+fn base_mission_loads_with_defaults() {
+    let m = Mission::from_toml_str(BASE).unwrap();
+    assert_eq!(m.name, "unit");
+    assert_eq!(m.ugv.system_id, DEFAULT_UGV_SYSTEM_ID);
+    assert_eq!(m.uav.system_id, DEFAULT_UAV_SYSTEM_ID);
+    assert_eq!(m.uav.model_k, DEFAULT_MODEL_K);
+    assert_eq!(m.uav.start, UavStart::Platform);
+    assert_eq!(m.controller.l1, DEFAULT_L1);
+    assert_eq!(m.controller.ld, DEFAULT_LD);
+    assert_eq!(m.controller.priority, Priority::None);
+    assert_eq!(m.controller.singularity, Singularity::Cartesian);
+    assert!(m.controller.speed_reduction);
+    assert!(m.avoidance.enabled);
+    assert_eq!(m.avoidance.r_det_m, DEFAULT_R_DET_M);
+    assert_eq!(m.sim.seed, DEFAULT_SEED);
+    assert_eq!(m.failsafe.on_interrupt, InterruptAction::Land);
+    assert_eq!(m.source, BASE);
+    assert!(m.path.is_closed());
+    // Figure eight: starts at the origin heading atan2(1.2π/100, 1.6π/100).
+    assert!(m.ugv.start.x_m.abs() < 1e-9 && m.ugv.start.y_m.abs() < 1e-9);
+    assert!((m.ugv.start.yaw_rad - (1.2f64).atan2(1.6)).abs() < 1e-2);
+    let kinds: Vec<&str> = m.phases.iter().map(|p| p.kind.name()).collect();
+    assert_eq!(kinds, ["takeoff", "navigate", "land"]);
+    assert_eq!(m.phases[0].line, line_of(BASE, "kind = \"takeoff\"") - 1);
+    assert_eq!(
+        m.phases[1].kind,
+        PhaseKind::Navigate {
+            formation: "cruise".into(),
+            until: Until::Duration { s: 30.0 }
+        }
+    );
+}
+
+#[test]
+fn formation_angles_fixed_and_of_ugv_heading() {
+    let m = Mission::from_toml_str(BASE).unwrap();
+    let cruise = m.formation("cruise").unwrap();
+    assert!((cruise.beta.at(0.3) - PI / 2.0).abs() < 1e-12);
+    assert!(!cruise.alpha.depends_on_heading());
+    let landing = m.formation("landing").unwrap();
+    assert!(landing.alpha.depends_on_heading());
+    assert!((landing.alpha.at(0.5) - (0.5 + PI)).abs() < 1e-12);
+    // ψ1 is wrapped before evaluation: 0.5 + 2π reads as 0.5.
+    assert!((landing.alpha.at(0.5 + 2.0 * PI) - (0.5 + PI)).abs() < 1e-9);
+    assert!((landing.beta.at(0.0) - 4.0 * PI / 9.0).abs() < 1e-12);
+}
+
+#[test]
+fn syntax_error_gives_line_and_column() {
+    let text = replace("vmax_mps = 0.5", "vmax_mps = ");
+    let msg = error_of(&text);
+    let line = line_of(&text, "vmax_mps =");
+    assert!(msg.starts_with(&format!("line {line}, column")), "{msg}");
+}
+
+#[test]
+fn unknown_key_names_its_table() {
+    let text = replace("max_speed_mps = 0.75", "max_sped_mps = 0.75");
+    let msg = error_of(&text);
+    let line = line_of(&text, "max_sped_mps");
+    assert!(
+        msg.contains(&format!(
+            "line {line}, column 1: ugv.max_sped_mps: unknown field"
+        )),
+        "{msg}"
+    );
+    let text = replace("duration_s = 30", "duration_s = 30\nspeed = 3");
+    let msg = error_of(&text);
+    assert!(
+        msg.contains(&format!("line {}", line_of(&text, "speed = 3"))),
+        "{msg}"
+    );
+    assert!(msg.contains("phases[1].speed"), "{msg}");
+    let text = format!("{BASE}\n[wrold]\nseed = 1\n");
+    assert!(error_of(&text).contains("wrold"));
+}
+
+#[test]
+fn wrong_value_type_names_the_key() {
+    let text = replace("rho_m = 1.2", "rho_m = \"far\"");
+    let msg = error_of(&text);
+    assert!(
+        msg.contains(&format!("line {}", line_of(&text, "\"far\""))),
+        "{msg}"
+    );
+    assert!(msg.contains("formations.cruise.rho_m"), "{msg}");
+}
+
+#[test]
+fn bad_expressions_are_refused() {
+    let text = replace("y = \"1.2*sin(pi*s/100)\"", "y = \"1.2*sin(pi*t/100)\"");
+    assert_refused(
+        &text,
+        "path.y",
+        line_of(&text, "pi*t"),
+        "unknown variable 't'",
+    );
+    let text = replace("beta_rad = \"pi/2\"", "beta_rad = \"pi/(2\"");
+    assert_refused(
+        &text,
+        "formations.cruise.beta_rad",
+        line_of(&text, "pi/(2"),
+        "cannot parse",
+    );
+    // psi1 is a formation variable only.
+    let text = replace(
+        "[uav]",
+        "[ugv.start]\nx_m = 0\ny_m = 0\nyaw_rad = \"psi1\"\n\n[uav]",
+    )
+    .replacen("[ugv]\nmax_speed_mps = 0.75\n", "", 1);
+    assert_refused(
+        &text,
+        "ugv.start.yaw_rad",
+        line_of(&text, "\"psi1\""),
+        "psi1",
+    );
+}
+
+#[test]
+fn non_positive_quantities_are_refused() {
+    let text = replace("rho_m = 0.75", "rho_m = 0");
+    assert_refused(
+        &text,
+        "formations.landing.rho_m",
+        line_of(&text, "rho_m = 0"),
+        "greater than 0",
+    );
+    let text = replace("vmax_mps = 0.5", "vmax_mps = 0.5\nperiod_s = -0.1");
+    assert_refused(
+        &text,
+        "controller.period_s",
+        line_of(&text, "period_s"),
+        "greater than 0",
+    );
+    let text = replace("max_speed_mps = 0.75", "max_speed_mps = -1");
+    assert_refused(
+        &text,
+        "ugv.max_speed_mps",
+        line_of(&text, "max_speed_mps"),
+        "-1",
+    );
+    let text = format!("{BASE}\n[[world.obstacles]]\nx_m = 1\ny_m = 1\nradius_m = -0.2\n");
+    assert_refused(
+        &text,
+        "world.obstacles[0].radius_m",
+        line_of(&text, "radius_m = -0.2"),
+        "-0.2",
+    );
+    let text = replace("duration_s = 30", "duration_s = 0");
+    assert_refused(
+        &text,
+        "phases[1].duration_s",
+        line_of(&text, "duration_s = 0"),
+        "greater than 0",
+    );
+}
+
+#[test]
+fn vehicle_limits_must_be_finite_and_positive() {
+    let text = replace(
+        "start = \"platform\"",
+        "start = \"platform\"\nmax_climb_mps = nan",
+    );
+    assert_refused(&text, "uav.max_climb_mps", line_of(&text, "nan"), "NaN");
+    let text = replace(
+        "max_speed_mps = 0.75",
+        "max_speed_mps = 0.75\nmax_turn_rate_radps = inf",
+    );
+    assert_refused(
+        &text,
+        "ugv.max_turn_rate_radps",
+        line_of(&text, "inf"),
+        "finite",
+    );
+    let text = replace(
+        "max_speed_mps = 0.75",
+        "max_speed_mps = 0.75\nsystem_id = 0",
+    );
+    assert_refused(
+        &text,
+        "ugv.system_id",
+        line_of(&text, "system_id"),
+        "1..=255",
+    );
+}
+
+#[test]
+fn vmax_above_the_ugv_top_speed_is_refused() {
+    let text = replace("vmax_mps = 0.5", "vmax_mps = 0.8");
+    assert_refused(
+        &text,
+        "controller.vmax_mps",
+        line_of(&text, "vmax_mps"),
+        "ugv.max_speed_mps",
+    );
+    let text = replace("[controller]\nvmax_mps = 0.5\n", "");
+    assert_refused(&text, "controller", 1, "vmax_mps");
+}
+
+#[test]
+fn model_k_needs_eight_positive_numbers() {
+    let text = replace(
+        "start = \"platform\"",
+        "start = \"platform\"\nmodel_k = [1, 2, 3]",
+    );
+    assert_refused(
+        &text,
+        "uav.model_k",
+        line_of(&text, "model_k"),
+        "has 3 values",
+    );
+    let text = replace(
+        "start = \"platform\"",
+        "start = \"platform\"\nmodel_k = [0.84, 0.18, 0.83, -0.17, 3.9, 4.0, 9.8, 4.7]",
+    );
+    assert_refused(&text, "uav.model_k", line_of(&text, "model_k"), "> 0");
+}
+
+#[test]
+fn avoidance_radius_must_be_below_detection_radius() {
+    let text = format!("{BASE}\n[avoidance]\nr_det_m = 1.0\nr_avd_m = 1.0\n");
+    assert_refused(
+        &text,
+        "avoidance.r_avd_m",
+        line_of(&text, "r_avd_m = 1.0"),
+        "r_det_m",
+    );
+    let text =
+        format!("{BASE}\n[[world.obstacles]]\nx_m = 1\ny_m = 1\nradius_m = 0.3\nr_avd_m = 1.5\n");
+    assert_refused(
+        &text,
+        "world.obstacles[0].r_avd_m",
+        line_of(&text, "r_avd_m = 1.5"),
+        "r_det_m",
+    );
+    let text = format!("{BASE}\n[[avoidance.known_obstacles]]\nx_m = 1\ny_m = 1\nradius_m = 0.6\n");
+    assert_refused(
+        &text,
+        "avoidance.known_obstacles[0].radius_m",
+        line_of(&text, "[[avoidance.known_obstacles]]"),
+        "UGV body radius",
+    );
+}
+
+#[test]
+fn empty_paths_are_refused() {
+    let no_path = replace(
+        "[path]\nx = \"0.8*sin(2*pi*s/100)\"\ny = \"1.2*sin(pi*s/100)\"\ns = [0, 200]\nclosed = true\n",
+        "",
+    );
+    assert_refused(&no_path, "path", 1, "missing");
+    let one = replace(
+        "x = \"0.8*sin(2*pi*s/100)\"\ny = \"1.2*sin(pi*s/100)\"\ns = [0, 200]\nclosed = true",
+        "waypoints = [[0, 0]]",
+    );
+    assert_refused(
+        &one,
+        "path.waypoints",
+        line_of(&one, "waypoints"),
+        "at least 2",
+    );
+    let same = replace(
+        "x = \"0.8*sin(2*pi*s/100)\"\ny = \"1.2*sin(pi*s/100)\"\ns = [0, 200]\nclosed = true",
+        "waypoints = [[1, 1], [1, 1]]",
+    )
+    .replace("duration_s = 30", "until = \"path_end\"");
+    assert_refused(
+        &same,
+        "path.waypoints",
+        line_of(&same, "waypoints"),
+        "zero length",
+    );
+    let range = replace("s = [0, 200]", "s = [10, 10]");
+    assert_refused(
+        &range,
+        "path.s",
+        line_of(&range, "s = [10"),
+        "s_end > s_start",
+    );
+    let zero = replace(
+        "x = \"0.8*sin(2*pi*s/100)\"\ny = \"1.2*sin(pi*s/100)\"",
+        "x = \"1\"\ny = \"2\"",
+    );
+    assert_refused(&zero, "path", line_of(&zero, "[path]"), "zero length");
+}
+
+#[test]
+fn phases_must_name_defined_formations() {
+    let text = replace("formation = \"landing\"", "formation = \"crusie\"");
+    let msg = error_of(&text);
+    let line = line_of(&text, "crusie");
+    assert!(
+        msg.ends_with(&format!("line {line}: phases[2].formation: unknown formation 'crusie' (defined: cruise, landing)")),
+        "{msg}"
+    );
+}
+
+#[test]
+fn navigate_needs_exactly_one_end_condition() {
+    let text = replace("duration_s = 30\n", "");
+    let line = line_of(&text, "kind = \"navigate\"") - 1;
+    assert_refused(&text, "phases[1]", line, "needs one end condition");
+    let text = replace("duration_s = 30", "duration_s = 30\nlaps = 2");
+    assert_refused(
+        &text,
+        "phases[1]",
+        line,
+        "several end conditions (duration_s, laps)",
+    );
+    let text = replace("duration_s = 30", "duration_s = 30\nugv = \"moving\"");
+    assert_refused(
+        &text,
+        "phases[1].ugv",
+        line_of(&text, "ugv = \"moving\""),
+        "does not apply",
+    );
+}
+
+#[test]
+fn path_end_needs_an_open_path_and_laps_a_closed_one() {
+    let text = replace("duration_s = 30", "until = \"path_end\"");
+    assert_refused(
+        &text,
+        "phases[1].until",
+        line_of(&text, "path_end"),
+        "closed path has no end",
+    );
+    let text = replace("closed = true", "closed = false").replace("duration_s = 30", "laps = 1");
+    assert_refused(
+        &text,
+        "phases[1].laps",
+        line_of(&text, "laps = 1"),
+        "closed path",
+    );
+    let text = replace("duration_s = 30", "laps = 1.5");
+    let m = Mission::from_toml_str(&text).unwrap();
+    assert_eq!(
+        m.phases[1].kind,
+        PhaseKind::Navigate {
+            formation: "cruise".into(),
+            until: Until::Laps { n: 1.5 }
+        }
+    );
+}
+
+#[test]
+fn impossible_phase_orders_are_refused() {
+    // Navigate first: the UAV is still on the platform.
+    let text = replace(
+        "kind = \"takeoff\"\nugv = \"stopped\"\nformation = \"cruise\"",
+        "kind = \"hold\"\nduration_s = 2",
+    );
+    let line = line_of(&text, "kind = \"navigate\"") - 1;
+    assert_refused(
+        &text,
+        "phases[1].kind",
+        line,
+        "needs the UAV flying, but it is landed on the UGV",
+    );
+    // Ride while flying.
+    let text = replace(
+        "duration_s = 30",
+        "duration_s = 30\n\n[[phases]]\nkind = \"ride\"\nduration_s = 5",
+    );
+    let line = line_of(&text, "kind = \"ride\"") - 1;
+    assert_refused(
+        &text,
+        "phases[2].kind",
+        line,
+        "ride needs the UAV on the UGV's platform",
+    );
+    // Take-off while flying, from a flying start.
+    let text = replace(
+        "start = \"platform\"",
+        "start = { x_m = 0, y_m = 0, z_m = 1.0 }",
+    );
+    assert_refused(
+        &text,
+        "phases[0].kind",
+        line_of(&text, "kind = \"takeoff\"") - 1,
+        "after uav.start",
+    );
+    // No phases at all.
+    let cut = BASE.find("[[phases]]").unwrap();
+    assert_refused(&BASE[..cut], "phases", 1, "no phases");
+}
+
+#[test]
+fn a_full_moving_landing_sequence_is_accepted() {
+    let text = replace(
+        "formation = \"landing\"\n",
+        "formation = \"landing\"\n\n[[phases]]\nkind = \"ride\"\ndistance_m = 3\n\n[[phases]]\nkind = \"takeoff\"\nugv = \"moving\"\nformation = \"cruise\"\n\n[[phases]]\nkind = \"hold\"\nduration_s = 2\n\n[[phases]]\nkind = \"land\"\nugv = \"moving\"\nformation = \"landing\"\n",
+    );
+    let m = Mission::from_toml_str(&text).unwrap();
+    let kinds: Vec<&str> = m.phases.iter().map(|p| p.kind.name()).collect();
+    assert_eq!(
+        kinds,
+        ["takeoff", "navigate", "land", "ride", "takeoff", "hold", "land"]
+    );
+    assert_eq!(
+        m.phases[6].kind,
+        PhaseKind::Land {
+            ugv: UgvMotion::Moving,
+            formation: "landing".into()
+        }
+    );
+    assert_eq!(m.phases[3].line, line_of(&text, "kind = \"ride\"") - 1);
+}
+
+#[test]
+fn elevation_must_keep_the_uav_above_the_ugv() {
+    let text = replace("beta_rad = \"4*pi/9\"", "beta_rad = \"-pi/4\"");
+    assert_refused(
+        &text,
+        "formations.landing.beta_rad",
+        line_of(&text, "-pi/4"),
+        "(0, pi/2]",
+    );
+}
+
+#[test]
+fn load_names_the_file() {
+    let dir = std::env::temp_dir().join(format!("tandem-mission-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("bad.toml");
+    std::fs::write(
+        &file,
+        replace("formation = \"landing\"", "formation = \"crusie\""),
+    )
+    .unwrap();
+    let msg = Mission::load(&file).unwrap_err().to_string();
+    assert!(
+        msg.starts_with(&format!("{}: line ", file.display())),
+        "{msg}"
+    );
+    let missing = dir.join("absent.toml");
+    let err = Mission::load(&missing).unwrap_err();
+    assert!(matches!(err, MissionError::Io { .. }));
+    assert!(err.to_string().contains("absent.toml"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

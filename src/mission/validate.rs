@@ -1,0 +1,1433 @@
+//! Stage two: raw file structs → a validated [`Mission`]. Each check names
+//! the dotted key and the line of the value (or of its table when the key is
+//! missing) and says what to change.
+
+use super::error::LineIndex;
+use super::raw::*;
+use super::*;
+use crate::path::PathError;
+use std::f64::consts::{FRAC_PI_2, PI};
+
+type Result<T> = std::result::Result<T, MissionError>;
+
+/// Samples of ψ1 over (−π, π] at which heading-dependent formation angles are
+/// checked at load (every half degree).
+const HEADING_CHECK_SAMPLES: usize = 720;
+/// Tolerance on β = π/2 (expressions such as `pi/2` round).
+const BETA_TOLERANCE_RAD: f64 = 1e-9;
+
+pub(crate) fn mission_from_str(text: &str) -> Result<Mission> {
+    let lines = LineIndex::new(text);
+    let raw: RawMission = toml::from_str(text).map_err(|e| lines.toml_error(&e))?;
+    let ctx = Ctx { lines: &lines };
+    ctx.mission(raw, text)
+}
+
+/// Whether a number must be > 0, ≥ 0 or just finite.
+#[derive(Clone, Copy)]
+enum Rule {
+    Positive,
+    NonNegative,
+    Finite,
+}
+
+struct Ctx<'a> {
+    lines: &'a LineIndex<'a>,
+}
+
+fn join(prefix: &str, field: &str) -> String {
+    if prefix.is_empty() {
+        field.to_string()
+    } else {
+        format!("{prefix}.{field}")
+    }
+}
+
+fn fmt_list(items: &[f64]) -> String {
+    let parts: Vec<String> = items.iter().map(|v| format!("{v}")).collect();
+    format!("[{}]", parts.join(", "))
+}
+
+impl<'a> Ctx<'a> {
+    fn line<T>(&self, v: &S<T>) -> usize {
+        self.lines.line(v.span().start)
+    }
+
+    /// Line of an optional table, or 1 when the table is absent.
+    fn table_line<T>(&self, v: &Option<S<T>>) -> usize {
+        v.as_ref().map(|t| self.line(t)).unwrap_or(1)
+    }
+
+    fn invalid(
+        &self,
+        key: impl Into<String>,
+        line: usize,
+        message: impl Into<String>,
+    ) -> MissionError {
+        MissionError::Invalid {
+            file: None,
+            key: key.into(),
+            line,
+            message: message.into(),
+        }
+    }
+
+    /// A number under `rule`; `default` when absent (`None`: required).
+    #[allow(clippy::too_many_arguments)] // one key's whole description; private
+    fn num(
+        &self,
+        prefix: &str,
+        field: &str,
+        value: &Option<S<f64>>,
+        rule: Rule,
+        default: Option<f64>,
+        unit: &str,
+        table_line: usize,
+    ) -> Result<f64> {
+        let key = join(prefix, field);
+        let Some(v) = value else {
+            return default.ok_or_else(|| {
+                self.invalid(
+                    &key,
+                    table_line,
+                    format!("missing: add `{field} = <{unit}>`"),
+                )
+            });
+        };
+        let x = *v.get_ref();
+        let ok = x.is_finite()
+            && match rule {
+                Rule::Positive => x > 0.0,
+                Rule::NonNegative => x >= 0.0,
+                Rule::Finite => true,
+            };
+        if ok {
+            Ok(x)
+        } else {
+            let want = match rule {
+                Rule::Positive => "a finite number greater than 0",
+                Rule::NonNegative => "a finite number ≥ 0",
+                Rule::Finite => "a finite number",
+            };
+            Err(self.invalid(
+                key,
+                self.line(v),
+                format!("{x} is not valid: give {want} ({unit})"),
+            ))
+        }
+    }
+
+    fn flag(&self, value: &Option<S<bool>>, default: bool) -> bool {
+        value.as_ref().map(|v| *v.get_ref()).unwrap_or(default)
+    }
+
+    /// One of `choices` (file spelling → value), or the default when absent.
+    fn choice<T: Copy>(
+        &self,
+        key: &str,
+        value: &Option<S<String>>,
+        choices: &[(&str, T)],
+        default: T,
+    ) -> Result<T> {
+        let Some(v) = value else { return Ok(default) };
+        let text = v.get_ref().as_str();
+        choices
+            .iter()
+            .find(|(name, _)| *name == text)
+            .map(|(_, c)| *c)
+            .ok_or_else(|| {
+                let names: Vec<String> = choices.iter().map(|(n, _)| format!("\"{n}\"")).collect();
+                self.invalid(
+                    key,
+                    self.line(v),
+                    format!("'{text}' is not one of {}", names.join(", ")),
+                )
+            })
+    }
+
+    /// N positive gains written as one number for all or a list of N.
+    fn gains<const N: usize>(
+        &self,
+        key: &str,
+        value: &Option<S<RawGains>>,
+        default: [f64; N],
+    ) -> Result<[f64; N]> {
+        let Some(v) = value else { return Ok(default) };
+        let line = self.line(v);
+        let out: [f64; N] = match v.get_ref() {
+            RawGains::All(x) => [*x; N],
+            RawGains::Each(list) => list.as_slice().try_into().map_err(|_| {
+                self.invalid(
+                    key,
+                    line,
+                    format!(
+                        "has {} values, needs {N} (one per axis) or a single number for all",
+                        list.len()
+                    ),
+                )
+            })?,
+        };
+        if out.iter().all(|g| g.is_finite() && *g > 0.0) {
+            Ok(out)
+        } else {
+            Err(self.invalid(
+                key,
+                line,
+                format!(
+                    "{} has a gain that is not a finite number > 0",
+                    fmt_list(&out)
+                ),
+            ))
+        }
+    }
+
+    fn system_id(&self, key: &str, value: &Option<S<i64>>, default: u8) -> Result<u8> {
+        let Some(v) = value else { return Ok(default) };
+        match u8::try_from(*v.get_ref()) {
+            Ok(id) if id >= 1 => Ok(id),
+            _ => Err(self.invalid(
+                key,
+                self.line(v),
+                format!(
+                    "{} is not a MAVLink system id: use 1..=255 (0 is broadcast)",
+                    v.get_ref()
+                ),
+            )),
+        }
+    }
+
+    fn connection(&self, key: &str, value: &Option<S<String>>) -> Result<Option<String>> {
+        let Some(v) = value else { return Ok(None) };
+        let text = v.get_ref().trim();
+        // The link parses the details; refuse here what cannot be a
+        // connection string at all, so a typo fails at load, not at take-off.
+        if text.is_empty() || !text.contains(':') {
+            return Err(self.invalid(
+                key,
+                self.line(v),
+                format!("'{text}' is not a connection string: use e.g. \"udpin:0.0.0.0:14550\", \"tcpout:127.0.0.1:5760\" or \"serial:/dev/ttyUSB0:57600\""),
+            ));
+        }
+        Ok(Some(text.to_string()))
+    }
+
+    /// An angle: radians or an expression (with `psi1` where allowed).
+    fn angle(&self, key: &str, value: &S<RawAngle>, allow_psi1: bool) -> Result<Angle> {
+        let line = self.line(value);
+        match value.get_ref() {
+            RawAngle::Radians(x) if x.is_finite() => Ok(Angle::Fixed(*x)),
+            RawAngle::Radians(x) => {
+                Err(self.invalid(key, line, format!("{x} is not a finite angle in radians")))
+            }
+            RawAngle::Text(text) => {
+                let allowed: &[&str] = if allow_psi1 { &["psi1"] } else { &[] };
+                let expr = Expr::parse(text, allowed).map_err(|e| {
+                    let hint = if allow_psi1 {
+                        "write radians or an expression in psi1 and pi, e.g. \"psi1 + pi\""
+                    } else {
+                        "write radians or an expression in pi, e.g. \"pi/2\""
+                    };
+                    self.invalid(key, line, format!("{e}; {hint}"))
+                })?;
+                if expr.uses(0) {
+                    // Check it over the whole heading range now, so the
+                    // controller never meets a NaN mid-mission.
+                    for i in 0..HEADING_CHECK_SAMPLES {
+                        let psi1 = -PI + (i + 1) as f64 * 2.0 * PI / HEADING_CHECK_SAMPLES as f64;
+                        expr.eval(&[psi1]).map_err(|e| {
+                            self.invalid(key, line, format!("{e}; the angle must be finite for every UGV heading psi1 in (-pi, pi]"))
+                        })?;
+                    }
+                    Ok(Angle::OfUgvHeading(Box::new(expr)))
+                } else {
+                    let v = expr
+                        .eval(&[])
+                        .map_err(|e| self.invalid(key, line, e.to_string()))?;
+                    Ok(Angle::Fixed(v))
+                }
+            }
+        }
+    }
+
+    fn mission(&self, raw: RawMission, text: &str) -> Result<Mission> {
+        let name = match &raw.name {
+            Some(n) if !n.get_ref().trim().is_empty() => n.get_ref().trim().to_string(),
+            Some(n) => {
+                return Err(self.invalid("name", self.line(n), "is empty: give the mission a name"))
+            }
+            None => {
+                return Err(self.invalid(
+                    "name",
+                    1,
+                    "missing: add `name = \"...\"` at the top of the file",
+                ))
+            }
+        };
+        let description = raw
+            .description
+            .as_ref()
+            .map(|d| d.get_ref().clone())
+            .unwrap_or_default();
+
+        let (path_spec, path) = self.path(&raw.path)?;
+        let ugv = self.ugv(&raw.ugv, &path)?;
+        let uav = self.uav(&raw.uav)?;
+        self.vehicle_ids(&raw, &ugv, &uav)?;
+        let controller = self.controller(&raw.controller, &ugv)?;
+        let formations = self.formations(&raw.formations)?;
+        let phases = self.phases(&raw.phases, &formations, &path, &uav)?;
+        let avoidance = self.avoidance(&raw.avoidance, &ugv)?;
+        let world = self.world(&raw.world, &avoidance, &ugv)?;
+        let sim = self.sim(&raw.sim, &phases)?;
+        let failsafe = self.failsafe(&raw.failsafe)?;
+        Ok(Mission {
+            name,
+            description,
+            ugv,
+            uav,
+            path_spec,
+            path,
+            controller,
+            formations,
+            phases,
+            avoidance,
+            world,
+            sim,
+            failsafe,
+            source: text.to_string(),
+        })
+    }
+
+    fn path(&self, raw: &Option<S<RawPath>>) -> Result<(PathSpec, Path)> {
+        let Some(table) = raw else {
+            return Err(self.invalid(
+                "path",
+                1,
+                "missing: add a [path] table with x, y and s = [start, end] (parametric) or waypoints = [[x, y], ...]",
+            ));
+        };
+        let table_line = self.line(table);
+        let p = table.get_ref();
+        let closed = self.flag(&p.closed, false);
+        let parametric = p.x.is_some() || p.y.is_some() || p.s.is_some();
+        let spec = match (&p.waypoints, parametric) {
+            (Some(w), true) => {
+                return Err(self.invalid(
+                    "path.waypoints",
+                    self.line(w),
+                    "a path is either parametric (x, y, s) or waypoints: remove one of them",
+                ))
+            }
+            (Some(w), false) => {
+                let mut points = Vec::with_capacity(w.get_ref().len());
+                for (i, wp) in w.get_ref().iter().enumerate() {
+                    let key = format!("path.waypoints[{i}]");
+                    match wp.get_ref().as_slice() {
+                        [x, y] if x.is_finite() && y.is_finite() => points.push([*x, *y]),
+                        other => {
+                            return Err(self.invalid(
+                                key,
+                                self.line(wp),
+                                format!("{} is not a point: write [x_m, y_m] with two finite numbers", fmt_list(other)),
+                            ))
+                        }
+                    }
+                }
+                if points.len() < 2 {
+                    return Err(self.invalid(
+                        "path.waypoints",
+                        self.line(w),
+                        format!("has {} point(s): a path needs at least 2 waypoints", points.len()),
+                    ));
+                }
+                PathSpec::Waypoints { points, closed }
+            }
+            (None, false) => {
+                return Err(self.invalid(
+                    "path",
+                    table_line,
+                    "is empty: give x, y and s = [start, end] (parametric) or waypoints = [[x, y], ...]",
+                ))
+            }
+            (None, true) => {
+                let expr = |field: &str, v: &Option<S<String>>| -> Result<String> {
+                    let key = format!("path.{field}");
+                    let v = v.as_ref().ok_or_else(|| {
+                        self.invalid(&key, table_line, format!("missing: add `{field} = \"<expression in s>\"`"))
+                    })?;
+                    Expr::parse(v.get_ref(), &["s"])
+                        .map_err(|e| self.invalid(&key, self.line(v), format!("{e}; {field} may use s and pi")))?;
+                    Ok(v.get_ref().clone())
+                };
+                let x = expr("x", &p.x)?;
+                let y = expr("y", &p.y)?;
+                let s = p.s.as_ref().ok_or_else(|| {
+                    self.invalid("path.s", table_line, "missing: add `s = [s_start, s_end]`")
+                })?;
+                let (s_start, s_end) = match s.get_ref().as_slice() {
+                    [a, b] if a.is_finite() && b.is_finite() && b > a => (*a, *b),
+                    other => {
+                        return Err(self.invalid(
+                            "path.s",
+                            self.line(s),
+                            format!("{} is not a range: write [s_start, s_end] with s_end > s_start", fmt_list(other)),
+                        ))
+                    }
+                };
+                PathSpec::Parametric { x, y, s_start, s_end, closed }
+            }
+        };
+        let key_line = |field: &str| -> (String, usize) {
+            let line = match field {
+                "x" => p.x.as_ref().map(|v| self.line(v)),
+                "y" => p.y.as_ref().map(|v| self.line(v)),
+                "s" => p.s.as_ref().map(|v| self.line(v)),
+                _ => p.waypoints.as_ref().map(|v| self.line(v)),
+            };
+            (format!("path.{field}"), line.unwrap_or(table_line))
+        };
+        let path = Path::from_spec(&spec).map_err(|e| {
+            let (key, line) = match &e {
+                PathError::Expr { axis, .. } => key_line(axis),
+                PathError::BadRange { .. } => key_line("s"),
+                PathError::TooShort { .. } => key_line("waypoints"),
+                _ if p.waypoints.is_some() => key_line("waypoints"),
+                _ => ("path".to_string(), table_line),
+            };
+            self.invalid(key, line, e.to_string())
+        })?;
+        if path.length_m().is_nan() || path.length_m() <= 0.0 {
+            return Err(self.invalid("path", table_line, "has zero length: move its points apart"));
+        }
+        Ok((spec, path))
+    }
+
+    fn ugv(&self, raw: &Option<S<RawUgv>>, path: &Path) -> Result<UgvConfig> {
+        let line = self.table_line(raw);
+        let empty;
+        let u = match raw {
+            Some(t) => t.get_ref(),
+            None => {
+                empty = RawUgv {
+                    connection: None,
+                    system_id: None,
+                    control_point_m: None,
+                    max_speed_mps: None,
+                    max_turn_rate_radps: None,
+                    body_radius_m: None,
+                    sensor_range_m: None,
+                    start: None,
+                };
+                &empty
+            }
+        };
+        let pos = |field: &str, v: &Option<S<f64>>, default: f64, unit: &str| {
+            self.num("ugv", field, v, Rule::Positive, Some(default), unit, line)
+        };
+        let start = match &u.start {
+            None => Pose2 {
+                x_m: path.start().x,
+                y_m: path.start().y,
+                yaw_rad: wrap_pi(path.heading_at(0.0)),
+            },
+            Some(s) => {
+                let sl = self.line(s);
+                let st = s.get_ref();
+                let yaw_rad = match &st.yaw_rad {
+                    Some(a) => match self.angle("ugv.start.yaw_rad", a, false)? {
+                        Angle::Fixed(v) => wrap_pi(v),
+                        // Unreachable: psi1 is not allowed here.
+                        Angle::OfUgvHeading(_) => 0.0,
+                    },
+                    None => wrap_pi(path.heading_at(0.0)),
+                };
+                Pose2 {
+                    x_m: self.num("ugv.start", "x_m", &st.x_m, Rule::Finite, None, "m", sl)?,
+                    y_m: self.num("ugv.start", "y_m", &st.y_m, Rule::Finite, None, "m", sl)?,
+                    yaw_rad,
+                }
+            }
+        };
+        Ok(UgvConfig {
+            connection: self.connection("ugv.connection", &u.connection)?,
+            system_id: self.system_id("ugv.system_id", &u.system_id, DEFAULT_UGV_SYSTEM_ID)?,
+            control_point_m: pos(
+                "control_point_m",
+                &u.control_point_m,
+                DEFAULT_CONTROL_POINT_M,
+                "m",
+            )?,
+            max_speed_mps: pos(
+                "max_speed_mps",
+                &u.max_speed_mps,
+                DEFAULT_UGV_MAX_SPEED_MPS,
+                "m/s",
+            )?,
+            max_turn_rate_radps: pos(
+                "max_turn_rate_radps",
+                &u.max_turn_rate_radps,
+                DEFAULT_UGV_MAX_TURN_RATE_RADPS,
+                "rad/s",
+            )?,
+            body_radius_m: pos(
+                "body_radius_m",
+                &u.body_radius_m,
+                DEFAULT_UGV_BODY_RADIUS_M,
+                "m",
+            )?,
+            start,
+            sensor_range_m: pos(
+                "sensor_range_m",
+                &u.sensor_range_m,
+                DEFAULT_SENSOR_RANGE_M,
+                "m",
+            )?,
+        })
+    }
+
+    fn uav(&self, raw: &Option<S<RawUav>>) -> Result<UavConfig> {
+        let line = self.table_line(raw);
+        let empty;
+        let u = match raw {
+            Some(t) => t.get_ref(),
+            None => {
+                empty = RawUav {
+                    connection: None,
+                    system_id: None,
+                    model_k: None,
+                    max_speed_mps: None,
+                    max_climb_mps: None,
+                    max_yaw_rate_radps: None,
+                    takeoff_altitude_m: None,
+                    land_descent_mps: None,
+                    start: None,
+                };
+                &empty
+            }
+        };
+        let pos = |field: &str, v: &Option<S<f64>>, default: f64, unit: &str| {
+            self.num("uav", field, v, Rule::Positive, Some(default), unit, line)
+        };
+        let model_k = match &u.model_k {
+            None => DEFAULT_MODEL_K,
+            Some(k) => {
+                let ks: [f64; 8] = k.get_ref().as_slice().try_into().map_err(|_| {
+                    self.invalid(
+                        "uav.model_k",
+                        self.line(k),
+                        format!(
+                            "has {} values: give the 8 model parameters K1..K8 of thesis (2.8)",
+                            k.get_ref().len()
+                        ),
+                    )
+                })?;
+                if !ks.iter().all(|v| v.is_finite() && *v > 0.0) {
+                    return Err(self.invalid(
+                        "uav.model_k",
+                        self.line(k),
+                        format!(
+                            "{}: every K1..K8 must be a finite number > 0",
+                            fmt_list(&ks)
+                        ),
+                    ));
+                }
+                ks
+            }
+        };
+        let start = match &u.start {
+            None => UavStart::Platform,
+            Some(s) => {
+                let sl = self.line(s);
+                match s.get_ref() {
+                    RawUavStart::Named(n) if n == "platform" => UavStart::Platform,
+                    RawUavStart::Named(n) => {
+                        return Err(self.invalid(
+                            "uav.start",
+                            sl,
+                            format!("'{n}' is not a start: write \"platform\" or {{ x_m = .., y_m = .., z_m = .. }}"),
+                        ))
+                    }
+                    RawUavStart::At(p) => UavStart::At {
+                        x_m: self.num("uav.start", "x_m", &p.x_m, Rule::Finite, None, "m", sl)?,
+                        y_m: self.num("uav.start", "y_m", &p.y_m, Rule::Finite, None, "m", sl)?,
+                        z_m: self.num("uav.start", "z_m", &p.z_m, Rule::NonNegative, None, "m", sl)?,
+                    },
+                }
+            }
+        };
+        Ok(UavConfig {
+            connection: self.connection("uav.connection", &u.connection)?,
+            system_id: self.system_id("uav.system_id", &u.system_id, DEFAULT_UAV_SYSTEM_ID)?,
+            model_k,
+            max_speed_mps: pos(
+                "max_speed_mps",
+                &u.max_speed_mps,
+                DEFAULT_UAV_MAX_SPEED_MPS,
+                "m/s",
+            )?,
+            max_climb_mps: pos(
+                "max_climb_mps",
+                &u.max_climb_mps,
+                DEFAULT_UAV_MAX_CLIMB_MPS,
+                "m/s",
+            )?,
+            max_yaw_rate_radps: pos(
+                "max_yaw_rate_radps",
+                &u.max_yaw_rate_radps,
+                DEFAULT_UAV_MAX_YAW_RATE_RADPS,
+                "rad/s",
+            )?,
+            takeoff_altitude_m: pos(
+                "takeoff_altitude_m",
+                &u.takeoff_altitude_m,
+                DEFAULT_TAKEOFF_ALTITUDE_M,
+                "m",
+            )?,
+            land_descent_mps: pos(
+                "land_descent_mps",
+                &u.land_descent_mps,
+                DEFAULT_LAND_DESCENT_MPS,
+                "m/s",
+            )?,
+            start,
+        })
+    }
+
+    /// Two vehicles on one connection must have different system ids, or the
+    /// link cannot tell their telemetry apart.
+    fn vehicle_ids(&self, raw: &RawMission, ugv: &UgvConfig, uav: &UavConfig) -> Result<()> {
+        if ugv.system_id == uav.system_id
+            && ugv.connection.is_some()
+            && ugv.connection == uav.connection
+        {
+            let line = raw
+                .uav
+                .as_ref()
+                .and_then(|u| u.get_ref().system_id.as_ref().map(|v| self.line(v)))
+                .unwrap_or_else(|| self.table_line(&raw.uav));
+            return Err(self.invalid(
+                "uav.system_id",
+                line,
+                format!(
+                    "{} is also the UGV's system id on the same connection: give the vehicles different system ids",
+                    uav.system_id
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    fn controller(
+        &self,
+        raw: &Option<S<RawController>>,
+        ugv: &UgvConfig,
+    ) -> Result<ControllerConfig> {
+        let Some(table) = raw else {
+            return Err(self.invalid(
+                "controller",
+                1,
+                "missing: add a [controller] table with at least vmax_mps (the desired speed along the path)",
+            ));
+        };
+        let line = self.line(table);
+        let c = table.get_ref();
+        let pos = |field: &str, v: &Option<S<f64>>, default: Option<f64>, unit: &str| {
+            self.num("controller", field, v, Rule::Positive, default, unit, line)
+        };
+        let period_s = pos("period_s", &c.period_s, Some(DEFAULT_PERIOD_S), "s")?;
+        if period_s > MAX_PERIOD_S {
+            let l = c.period_s.as_ref().map(|v| self.line(v)).unwrap_or(line);
+            return Err(self.invalid(
+                "controller.period_s",
+                l,
+                format!("{period_s} s is too slow for the vehicles' setpoint stream: use at most {MAX_PERIOD_S} s (the thesis uses 0.1)"),
+            ));
+        }
+        let vmax_mps = pos("vmax_mps", &c.vmax_mps, None, "m/s")?;
+        if vmax_mps > ugv.max_speed_mps {
+            let l = c.vmax_mps.as_ref().map(|v| self.line(v)).unwrap_or(line);
+            return Err(self.invalid(
+                "controller.vmax_mps",
+                l,
+                format!(
+                    "{vmax_mps} m/s is above the UGV's top speed ugv.max_speed_mps = {} m/s: lower vmax_mps or raise the UGV limit",
+                    ugv.max_speed_mps
+                ),
+            ));
+        }
+        let singular_band_rad = pos(
+            "singular_band_rad",
+            &c.singular_band_rad,
+            Some(DEFAULT_SINGULAR_BAND_RAD),
+            "rad",
+        )?;
+        if singular_band_rad >= FRAC_PI_2 {
+            let l = c
+                .singular_band_rad
+                .as_ref()
+                .map(|v| self.line(v))
+                .unwrap_or(line);
+            return Err(self.invalid(
+                "controller.singular_band_rad",
+                l,
+                format!("{singular_band_rad} rad would cover every elevation: use less than pi/2 (default {DEFAULT_SINGULAR_BAND_RAD})"),
+            ));
+        }
+        Ok(ControllerConfig {
+            period_s,
+            vmax_mps,
+            speed_reduction: self.flag(&c.speed_reduction, true),
+            speed_reduction_threshold_radps: pos(
+                "speed_reduction_threshold_radps",
+                &c.speed_reduction_threshold_radps,
+                Some(DEFAULT_SPEED_REDUCTION_THRESHOLD_RADPS),
+                "rad/s",
+            )?,
+            lc: self.num(
+                "controller",
+                "lc",
+                &c.lc,
+                Rule::NonNegative,
+                Some(DEFAULT_LC),
+                "s/rad",
+                line,
+            )?,
+            corridor_m: pos("corridor_m", &c.corridor_m, Some(DEFAULT_CORRIDOR_M), "m")?,
+            l1: self.gains("controller.l1", &c.l1, DEFAULT_L1)?,
+            l2: self.gains("controller.l2", &c.l2, DEFAULT_L2)?,
+            l3: pos("l3", &c.l3, Some(DEFAULT_L3), "rad/s")?,
+            l4: pos("l4", &c.l4, Some(DEFAULT_L4), "1/rad")?,
+            ld: self.gains("controller.ld", &c.ld, DEFAULT_LD)?,
+            priority: self.choice(
+                "controller.priority",
+                &c.priority,
+                &[
+                    ("none", Priority::None),
+                    ("shape", Priority::Shape),
+                    ("position", Priority::Position),
+                ],
+                Priority::None,
+            )?,
+            singularity: self.choice(
+                "controller.singularity",
+                &c.singularity,
+                &[
+                    ("thesis", Singularity::Thesis),
+                    ("cartesian", Singularity::Cartesian),
+                ],
+                Singularity::Cartesian,
+            )?,
+            singular_band_rad,
+            cartesian_gains: self.gains(
+                "controller.cartesian_gains",
+                &c.cartesian_gains,
+                DEFAULT_CARTESIAN_GAINS,
+            )?,
+            landing_tolerance_m: pos(
+                "landing_tolerance_m",
+                &c.landing_tolerance_m,
+                Some(DEFAULT_LANDING_TOLERANCE_M),
+                "m",
+            )?,
+            landing_settle_s: self.num(
+                "controller",
+                "landing_settle_s",
+                &c.landing_settle_s,
+                Rule::NonNegative,
+                Some(DEFAULT_LANDING_SETTLE_S),
+                "s",
+                line,
+            )?,
+        })
+    }
+
+    fn formations(
+        &self,
+        raw: &Option<S<BTreeMap<String, S<RawFormation>>>>,
+    ) -> Result<BTreeMap<String, FormationSpec>> {
+        let mut out = BTreeMap::new();
+        let Some(map) = raw else { return Ok(out) };
+        for (name, f) in map.get_ref() {
+            let prefix = format!("formations.{name}");
+            let line = self.line(f);
+            let r = f.get_ref();
+            let rho_m = self.num(&prefix, "rho_m", &r.rho_m, Rule::Positive, None, "m", line)?;
+            let alpha = match &r.alpha_rad {
+                Some(a) => self.angle(&format!("{prefix}.alpha_rad"), a, true)?,
+                None => {
+                    return Err(self.invalid(
+                        format!("{prefix}.alpha_rad"),
+                        line,
+                        "missing: add `alpha_rad = <rad or \"expression\">`",
+                    ))
+                }
+            };
+            let beta_key = format!("{prefix}.beta_rad");
+            let beta = match &r.beta_rad {
+                Some(b) => {
+                    let beta = self.angle(&beta_key, b, true)?;
+                    self.check_elevation(&beta_key, self.line(b), &beta)?;
+                    beta
+                }
+                None => {
+                    return Err(self.invalid(
+                        beta_key,
+                        line,
+                        "missing: add `beta_rad = <rad or \"expression\">`",
+                    ))
+                }
+            };
+            out.insert(name.clone(), FormationSpec { rho_m, alpha, beta });
+        }
+        Ok(out)
+    }
+
+    /// β must put the UAV above the UGV's control point: (0, π/2].
+    fn check_elevation(&self, key: &str, line: usize, beta: &Angle) -> Result<()> {
+        let bad = |v: f64| !(v > 0.0 && v <= FRAC_PI_2 + BETA_TOLERANCE_RAD);
+        let offending = match beta {
+            Angle::Fixed(v) => bad(*v).then_some(*v),
+            Angle::OfUgvHeading(_) => (0..HEADING_CHECK_SAMPLES)
+                .map(|i| beta.at(-PI + (i + 1) as f64 * 2.0 * PI / HEADING_CHECK_SAMPLES as f64))
+                .find(|v| bad(*v)),
+        };
+        match offending {
+            Some(v) => Err(self.invalid(
+                key,
+                line,
+                format!("elevation {v} rad would put the UAV at or below the UGV: use a value in (0, pi/2]"),
+            )),
+            None => Ok(()),
+        }
+    }
+
+    fn phases(
+        &self,
+        raw: &Option<S<Vec<S<RawPhase>>>>,
+        formations: &BTreeMap<String, FormationSpec>,
+        path: &Path,
+        uav: &UavConfig,
+    ) -> Result<Vec<Phase>> {
+        let list = match raw {
+            Some(l) if !l.get_ref().is_empty() => l.get_ref(),
+            _ => {
+                return Err(self.invalid(
+                    "phases",
+                    self.table_line(raw),
+                    "the mission has no phases: add at least one [[phases]] table with a kind (takeoff, navigate, land, ride, hold)",
+                ))
+            }
+        };
+        let mut state = if uav.start.is_flying() {
+            UavState::Flying
+        } else if uav.start == UavStart::Platform {
+            UavState::OnPlatform
+        } else {
+            UavState::OnGround
+        };
+        let mut cause = "uav.start".to_string();
+        let mut out = Vec::with_capacity(list.len());
+        for (i, p) in list.iter().enumerate() {
+            let prefix = format!("phases[{i}]");
+            let line = self.line(p);
+            let kind = self.phase_kind(&prefix, line, p.get_ref(), formations, path)?;
+            state = self.next_state(&prefix, line, &kind, state, &cause)?;
+            cause = format!("{prefix} ({})", kind.name());
+            out.push(Phase { kind, line });
+        }
+        Ok(out)
+    }
+
+    fn phase_kind(
+        &self,
+        prefix: &str,
+        line: usize,
+        p: &RawPhase,
+        formations: &BTreeMap<String, FormationSpec>,
+        path: &Path,
+    ) -> Result<PhaseKind> {
+        let kind_key = format!("{prefix}.kind");
+        let Some(kind_value) = &p.kind else {
+            return Err(self.invalid(
+                kind_key,
+                line,
+                "missing: add `kind = \"takeoff\" | \"navigate\" | \"land\" | \"ride\" | \"hold\"`",
+            ));
+        };
+        let kind = kind_value.get_ref().as_str();
+        let accepts: &[&str] = match kind {
+            "takeoff" | "land" => &["ugv", "formation"],
+            "navigate" => &["formation", "duration_s", "distance_m", "laps", "until"],
+            "ride" => &["duration_s", "distance_m", "laps", "until"],
+            "hold" => &["duration_s"],
+            other => {
+                return Err(self.invalid(
+                    kind_key,
+                    self.line(kind_value),
+                    format!(
+                        "'{other}' is not a phase kind: use takeoff, navigate, land, ride or hold"
+                    ),
+                ))
+            }
+        };
+        let present: [(&str, Option<usize>); 6] = [
+            ("ugv", p.ugv.as_ref().map(|v| self.line(v))),
+            ("formation", p.formation.as_ref().map(|v| self.line(v))),
+            ("duration_s", p.duration_s.as_ref().map(|v| self.line(v))),
+            ("distance_m", p.distance_m.as_ref().map(|v| self.line(v))),
+            ("laps", p.laps.as_ref().map(|v| self.line(v))),
+            ("until", p.until.as_ref().map(|v| self.line(v))),
+        ];
+        for (field, at) in present {
+            if let (Some(l), false) = (at, accepts.contains(&field)) {
+                return Err(self.invalid(
+                    join(prefix, field),
+                    l,
+                    format!(
+                        "`{field}` does not apply to a {kind} phase (it takes: {}): remove it",
+                        accepts.join(", ")
+                    ),
+                ));
+            }
+        }
+        let ugv = || {
+            self.choice(
+                &join(prefix, "ugv"),
+                &p.ugv,
+                &[
+                    ("stopped", UgvMotion::Stopped),
+                    ("moving", UgvMotion::Moving),
+                ],
+                UgvMotion::Stopped,
+            )
+        };
+        let formation = || self.formation_ref(prefix, line, &p.formation, formations);
+        Ok(match kind {
+            "takeoff" => PhaseKind::TakeOff {
+                ugv: ugv()?,
+                formation: formation()?,
+            },
+            "land" => PhaseKind::Land {
+                ugv: ugv()?,
+                formation: formation()?,
+            },
+            "navigate" => {
+                let formation = formation()?;
+                PhaseKind::Navigate {
+                    formation,
+                    until: self.until(prefix, line, kind, p, path)?,
+                }
+            }
+            "ride" => PhaseKind::Ride {
+                until: self.until(prefix, line, kind, p, path)?,
+            },
+            _ => PhaseKind::Hold {
+                until: Until::Duration {
+                    s: self.num(
+                        prefix,
+                        "duration_s",
+                        &p.duration_s,
+                        Rule::Positive,
+                        None,
+                        "s",
+                        line,
+                    )?,
+                },
+            },
+        })
+    }
+
+    fn formation_ref(
+        &self,
+        prefix: &str,
+        line: usize,
+        value: &Option<S<String>>,
+        formations: &BTreeMap<String, FormationSpec>,
+    ) -> Result<String> {
+        let key = join(prefix, "formation");
+        let defined = if formations.is_empty() {
+            "none: add a [formations.<name>] table".to_string()
+        } else {
+            formations.keys().cloned().collect::<Vec<_>>().join(", ")
+        };
+        let Some(v) = value else {
+            return Err(self.invalid(
+                key,
+                line,
+                format!("missing: name the formation to fly (defined: {defined})"),
+            ));
+        };
+        let name = v.get_ref();
+        if formations.contains_key(name) {
+            Ok(name.clone())
+        } else {
+            Err(self.invalid(
+                key,
+                self.line(v),
+                format!("unknown formation '{name}' (defined: {defined})"),
+            ))
+        }
+    }
+
+    /// Exactly one end condition among duration_s, distance_m, laps, until.
+    fn until(
+        &self,
+        prefix: &str,
+        line: usize,
+        kind: &str,
+        p: &RawPhase,
+        path: &Path,
+    ) -> Result<Until> {
+        let given: Vec<&str> = [
+            ("duration_s", p.duration_s.is_some()),
+            ("distance_m", p.distance_m.is_some()),
+            ("laps", p.laps.is_some()),
+            ("until", p.until.is_some()),
+        ]
+        .iter()
+        .filter(|(_, on)| *on)
+        .map(|(n, _)| *n)
+        .collect();
+        match given.as_slice() {
+            [] => Err(self.invalid(
+                prefix,
+                line,
+                format!("{kind} needs one end condition: add duration_s, distance_m, laps or until = \"path_end\""),
+            )),
+            [_] => {
+                if p.duration_s.is_some() {
+                    let s = self.num(prefix, "duration_s", &p.duration_s, Rule::Positive, None, "s", line)?;
+                    Ok(Until::Duration { s })
+                } else if p.distance_m.is_some() {
+                    let m = self.num(prefix, "distance_m", &p.distance_m, Rule::Positive, None, "m", line)?;
+                    Ok(Until::Distance { m })
+                } else if let Some(l) = &p.laps {
+                    let n = self.num(prefix, "laps", &p.laps, Rule::Positive, None, "laps", line)?;
+                    if !path.is_closed() {
+                        return Err(self.invalid(
+                            join(prefix, "laps"),
+                            self.line(l),
+                            "laps need a closed path: set path.closed = true or use distance_m or until = \"path_end\"",
+                        ));
+                    }
+                    Ok(Until::Laps { n })
+                } else if let Some(u) = &p.until {
+                    let key = join(prefix, "until");
+                    if u.get_ref() != "path_end" {
+                        return Err(self.invalid(
+                            key,
+                            self.line(u),
+                            format!("'{}' is not an end condition: the only one by name is \"path_end\"", u.get_ref()),
+                        ));
+                    }
+                    if path.is_closed() {
+                        return Err(self.invalid(
+                            key,
+                            self.line(u),
+                            "a closed path has no end: use laps, distance_m or duration_s",
+                        ));
+                    }
+                    Ok(Until::PathEnd)
+                } else {
+                    Err(self.invalid(prefix, line, format!("{kind} needs one end condition")))
+                }
+            }
+            several => Err(self.invalid(
+                prefix,
+                line,
+                format!("{kind} has several end conditions ({}): keep one", several.join(", ")),
+            )),
+        }
+    }
+
+    /// The UAV's state after `kind`, or why `kind` is impossible now.
+    fn next_state(
+        &self,
+        prefix: &str,
+        line: usize,
+        kind: &PhaseKind,
+        state: UavState,
+        cause: &str,
+    ) -> Result<UavState> {
+        let key = join(prefix, "kind");
+        let refuse = |needs: &str, fix: &str| {
+            Err(self.invalid(
+                &key,
+                line,
+                format!(
+                    "{} needs the UAV {needs}, but it is {} after {cause}: {fix}",
+                    kind.name(),
+                    state.describe()
+                ),
+            ))
+        };
+        match (kind, state) {
+            (PhaseKind::TakeOff { .. }, UavState::Flying) => {
+                refuse("landed", "land it first or remove this take-off")
+            }
+            (PhaseKind::TakeOff { .. }, _) => Ok(UavState::Flying),
+            (PhaseKind::Navigate { .. }, UavState::Flying) => Ok(UavState::Flying),
+            (PhaseKind::Navigate { .. }, _) => {
+                refuse("flying", "add a takeoff before it, or use a ride phase")
+            }
+            (PhaseKind::Land { .. }, UavState::Flying) => Ok(UavState::OnPlatform),
+            (PhaseKind::Land { .. }, _) => {
+                refuse("flying", "add a takeoff before it or remove this landing")
+            }
+            (PhaseKind::Ride { .. }, UavState::OnPlatform) => Ok(UavState::OnPlatform),
+            (PhaseKind::Ride { .. }, _) => refuse(
+                "on the UGV's platform",
+                "add a land phase before it, or use navigate",
+            ),
+            (PhaseKind::Hold { .. }, s) => Ok(s),
+        }
+    }
+
+    fn obstacle(
+        &self,
+        key: &str,
+        raw: &S<RawObstacle>,
+        r_det_m: f64,
+        r_avd_m: f64,
+        ugv: &UgvConfig,
+    ) -> Result<Obstacle> {
+        let line = self.line(raw);
+        let o = raw.get_ref();
+        let radius_m = self.num(
+            key,
+            "radius_m",
+            &o.radius_m,
+            Rule::Positive,
+            None,
+            "m",
+            line,
+        )?;
+        let own = match &o.r_avd_m {
+            Some(v) => Some(self.num(key, "r_avd_m", &o.r_avd_m, Rule::Positive, None, "m", line).and_then(|r| {
+                if r >= r_det_m {
+                    Err(self.invalid(
+                        join(key, "r_avd_m"),
+                        self.line(v),
+                        format!("{r} m is not below avoidance.r_det_m = {r_det_m} m: the obstacle must be detected before its avoidance circle is reached; lower r_avd_m or raise r_det_m"),
+                    ))
+                } else {
+                    Ok(r)
+                }
+            })?),
+            None => None,
+        };
+        // The control point follows the avoidance circle: it must keep the
+        // UGV's body clear of the obstacle's body.
+        let needed_m = radius_m + ugv.body_radius_m;
+        let effective = own.unwrap_or(r_avd_m);
+        if effective <= needed_m {
+            let (k, l, which) = match &o.r_avd_m {
+                Some(v) => (join(key, "r_avd_m"), self.line(v), "its r_avd_m"),
+                None => (join(key, "radius_m"), line, "avoidance.r_avd_m"),
+            };
+            return Err(self.invalid(
+                k,
+                l,
+                format!(
+                    "{which} = {effective} m does not clear the obstacle radius {radius_m} m plus the UGV body radius {} m: give an avoidance radius above {needed_m} m (and below r_det_m = {r_det_m} m)",
+                    ugv.body_radius_m
+                ),
+            ));
+        }
+        Ok(Obstacle {
+            x_m: self.num(key, "x_m", &o.x_m, Rule::Finite, None, "m", line)?,
+            y_m: self.num(key, "y_m", &o.y_m, Rule::Finite, None, "m", line)?,
+            radius_m,
+            r_avd_m: own,
+        })
+    }
+
+    fn obstacles(
+        &self,
+        key: &str,
+        raw: &Option<S<Vec<S<RawObstacle>>>>,
+        r_det_m: f64,
+        r_avd_m: f64,
+        ugv: &UgvConfig,
+    ) -> Result<Vec<Obstacle>> {
+        let Some(list) = raw else {
+            return Ok(Vec::new());
+        };
+        list.get_ref()
+            .iter()
+            .enumerate()
+            .map(|(i, o)| self.obstacle(&format!("{key}[{i}]"), o, r_det_m, r_avd_m, ugv))
+            .collect()
+    }
+
+    fn avoidance(&self, raw: &Option<S<RawAvoidance>>, ugv: &UgvConfig) -> Result<AvoidanceConfig> {
+        let line = self.table_line(raw);
+        let (enabled, r_det, r_avd, known) = match raw {
+            Some(t) => {
+                let a = t.get_ref();
+                (
+                    a.enabled.as_ref(),
+                    &a.r_det_m,
+                    &a.r_avd_m,
+                    &a.known_obstacles,
+                )
+            }
+            None => (None, &None, &None, &None),
+        };
+        let enabled = enabled.map(|v| *v.get_ref()).unwrap_or(true);
+        let r_det_m = self.num(
+            "avoidance",
+            "r_det_m",
+            r_det,
+            Rule::Positive,
+            Some(DEFAULT_R_DET_M),
+            "m",
+            line,
+        )?;
+        let r_avd_m = self.num(
+            "avoidance",
+            "r_avd_m",
+            r_avd,
+            Rule::Positive,
+            Some(DEFAULT_R_AVD_M),
+            "m",
+            line,
+        )?;
+        if r_avd_m >= r_det_m {
+            let l = r_avd
+                .as_ref()
+                .or(r_det.as_ref())
+                .map(|v| self.line(v))
+                .unwrap_or(line);
+            return Err(self.invalid(
+                "avoidance.r_avd_m",
+                l,
+                format!("{r_avd_m} m is not below r_det_m = {r_det_m} m: an obstacle must be detected before its avoidance circle is reached (thesis chapter 3); lower r_avd_m or raise r_det_m"),
+            ));
+        }
+        if enabled && ugv.sensor_range_m < r_det_m {
+            return Err(self.invalid(
+                "avoidance.r_det_m",
+                r_det.as_ref().map(|v| self.line(v)).unwrap_or(line),
+                format!(
+                    "{r_det_m} m is beyond the UGV's sensor range ugv.sensor_range_m = {} m: obstacles would be seen too late; lower r_det_m or raise the sensor range",
+                    ugv.sensor_range_m
+                ),
+            ));
+        }
+        let known_obstacles =
+            self.obstacles("avoidance.known_obstacles", known, r_det_m, r_avd_m, ugv)?;
+        Ok(AvoidanceConfig {
+            enabled,
+            r_det_m,
+            r_avd_m,
+            known_obstacles,
+        })
+    }
+
+    fn world(
+        &self,
+        raw: &Option<S<RawWorld>>,
+        avoidance: &AvoidanceConfig,
+        ugv: &UgvConfig,
+    ) -> Result<WorldConfig> {
+        let w = raw.as_ref().map(|t| t.get_ref());
+        let obstacles = match w {
+            Some(w) => self.obstacles(
+                "world.obstacles",
+                &w.obstacles,
+                avoidance.r_det_m,
+                avoidance.r_avd_m,
+                ugv,
+            )?,
+            None => Vec::new(),
+        };
+        let platform = match w.and_then(|w| w.platform.as_ref()) {
+            Some(p) => {
+                let line = self.line(p);
+                let r = p.get_ref();
+                PlatformConfig {
+                    height_m: self.num(
+                        "world.platform",
+                        "height_m",
+                        &r.height_m,
+                        Rule::Positive,
+                        Some(DEFAULT_PLATFORM_HEIGHT_M),
+                        "m",
+                        line,
+                    )?,
+                    radius_m: self.num(
+                        "world.platform",
+                        "radius_m",
+                        &r.radius_m,
+                        Rule::Positive,
+                        Some(DEFAULT_PLATFORM_RADIUS_M),
+                        "m",
+                        line,
+                    )?,
+                    offset_forward_m: self.num(
+                        "world.platform",
+                        "offset_forward_m",
+                        &r.offset_forward_m,
+                        Rule::Finite,
+                        Some(0.0),
+                        "m",
+                        line,
+                    )?,
+                }
+            }
+            None => PlatformConfig {
+                height_m: DEFAULT_PLATFORM_HEIGHT_M,
+                radius_m: DEFAULT_PLATFORM_RADIUS_M,
+                offset_forward_m: 0.0,
+            },
+        };
+        let noise = match w.and_then(|w| w.noise.as_ref()) {
+            Some(n) => {
+                let line = self.line(n);
+                let r = n.get_ref();
+                NoiseConfig {
+                    position_sigma_m: self.num(
+                        "world.noise",
+                        "position_sigma_m",
+                        &r.position_sigma_m,
+                        Rule::NonNegative,
+                        Some(0.0),
+                        "m",
+                        line,
+                    )?,
+                    yaw_sigma_rad: self.num(
+                        "world.noise",
+                        "yaw_sigma_rad",
+                        &r.yaw_sigma_rad,
+                        Rule::NonNegative,
+                        Some(0.0),
+                        "rad",
+                        line,
+                    )?,
+                }
+            }
+            None => NoiseConfig {
+                position_sigma_m: 0.0,
+                yaw_sigma_rad: 0.0,
+            },
+        };
+        Ok(WorldConfig {
+            obstacles,
+            platform,
+            noise,
+        })
+    }
+
+    fn sim(&self, raw: &Option<S<RawSim>>, phases: &[Phase]) -> Result<SimConfig> {
+        let line = self.table_line(raw);
+        let s = raw.as_ref().map(|t| t.get_ref());
+        let seed = match s.and_then(|s| s.seed.as_ref()) {
+            Some(v) => u64::try_from(*v.get_ref()).map_err(|_| {
+                self.invalid(
+                    "sim.seed",
+                    self.line(v),
+                    format!("{} is negative: give a seed ≥ 0", v.get_ref()),
+                )
+            })?,
+            None => DEFAULT_SEED,
+        };
+        let no_value = None;
+        let max_raw = s.map(|s| &s.max_duration_s).unwrap_or(&no_value);
+        let max_field = max_raw.as_ref();
+        let max_duration_s = self.num(
+            "sim",
+            "max_duration_s",
+            max_raw,
+            Rule::Positive,
+            Some(DEFAULT_MAX_DURATION_S),
+            "s",
+            line,
+        )?;
+        let timed_s: f64 = phases
+            .iter()
+            .map(|p| match &p.kind {
+                PhaseKind::Navigate {
+                    until: Until::Duration { s },
+                    ..
+                }
+                | PhaseKind::Ride {
+                    until: Until::Duration { s },
+                }
+                | PhaseKind::Hold {
+                    until: Until::Duration { s },
+                } => *s,
+                _ => 0.0,
+            })
+            .sum();
+        if timed_s > max_duration_s {
+            return Err(self.invalid(
+                "sim.max_duration_s",
+                max_field.map(|v| self.line(v)).unwrap_or(line),
+                format!("{max_duration_s} s is shorter than the {timed_s} s the timed phases need: raise it"),
+            ));
+        }
+        Ok(SimConfig {
+            seed,
+            max_duration_s,
+        })
+    }
+
+    fn failsafe(&self, raw: &Option<S<RawFailsafe>>) -> Result<FailsafeConfig> {
+        let line = self.table_line(raw);
+        let (timeout, hold, interrupt) = match raw {
+            Some(t) => {
+                let f = t.get_ref();
+                (&f.telemetry_timeout_s, &f.hold_then_land_s, &f.on_interrupt)
+            }
+            None => (&None, &None, &None),
+        };
+        Ok(FailsafeConfig {
+            telemetry_timeout_s: self.num(
+                "failsafe",
+                "telemetry_timeout_s",
+                timeout,
+                Rule::Positive,
+                Some(DEFAULT_TELEMETRY_TIMEOUT_S),
+                "s",
+                line,
+            )?,
+            hold_then_land_s: self.num(
+                "failsafe",
+                "hold_then_land_s",
+                hold,
+                Rule::NonNegative,
+                Some(DEFAULT_HOLD_THEN_LAND_S),
+                "s",
+                line,
+            )?,
+            on_interrupt: self.choice(
+                "failsafe.on_interrupt",
+                interrupt,
+                &[
+                    ("land", InterruptAction::Land),
+                    ("hold", InterruptAction::Hold),
+                ],
+                InterruptAction::Land,
+            )?,
+        })
+    }
+}
+
+/// The UAV's state while the phase order is checked.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum UavState {
+    OnPlatform,
+    OnGround,
+    Flying,
+}
+
+impl UavState {
+    fn describe(self) -> &'static str {
+        match self {
+            UavState::OnPlatform => "landed on the UGV",
+            UavState::OnGround => "on the ground",
+            UavState::Flying => "flying",
+        }
+    }
+}
