@@ -517,6 +517,89 @@ impl Path {
     }
 }
 
+/// Where a path crosses a circle (see [`Path::circle_crossings`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CircleCrossing {
+    /// Arc length from the search start to the crossing, metres (≥ 0).
+    pub ahead_m: f64,
+    /// Arc of the crossing on the path, in [0, length].
+    pub arc_m: f64,
+    pub point: Point,
+    /// The path enters the circle here (otherwise it leaves it).
+    pub inward: bool,
+}
+
+impl Path {
+    /// The crossings of the circle (`centre`, `radius_m`) met when walking the
+    /// path forward from `from_arc_m` for at most `max_ahead_m` (a closed path
+    /// at most one lap), in the order met. Tangent touches are not crossings.
+    pub fn circle_crossings(
+        &self,
+        centre: Point,
+        radius_m: f64,
+        from_arc_m: f64,
+        max_ahead_m: f64,
+    ) -> Vec<CircleCrossing> {
+        let mut out = Vec::new();
+        if !(radius_m > 0.0 && radius_m.is_finite() && centre.x.is_finite() && centre.y.is_finite())
+        {
+            return out;
+        }
+        let length = self.length_m();
+        let limit = if self.closed {
+            max_ahead_m.min(length)
+        } else {
+            max_ahead_m
+        };
+        let n = self.n_segments();
+        let (k0, t0) = self.locate(from_arc_m);
+        let mut base = -t0 * (self.arc[k0 + 1] - self.arc[k0]);
+        let visits = if self.closed { n + 1 } else { n - k0 };
+        for i in 0..visits {
+            if base > limit {
+                break;
+            }
+            let k = (k0 + i) % n;
+            let a = self.points[k];
+            let d = self.seg_end(k) - a;
+            let len = self.arc[k + 1] - self.arc[k];
+            let qa = d.norm_squared();
+            let m = a - centre;
+            let qb = 2.0 * d.dot(&m);
+            let qc = m.norm_squared() - radius_m * radius_m;
+            let disc = qb * qb - 4.0 * qa * qc;
+            if qa > 0.0 && disc > 0.0 {
+                let sq = disc.sqrt();
+                // The smaller root enters the circle, the larger leaves it.
+                for (t, inward) in [
+                    ((-qb - sq) / (2.0 * qa), true),
+                    ((-qb + sq) / (2.0 * qa), false),
+                ] {
+                    // [0, 1) so a crossing on a vertex counts once; the very
+                    // end of an open path is included.
+                    let last_open = !self.closed && k == n - 1;
+                    if !(t >= 0.0 && (t < 1.0 || (last_open && t <= 1.0))) {
+                        continue;
+                    }
+                    let ahead = base + t * len;
+                    let in_range =
+                        ahead >= 0.0 && ahead <= limit && !(self.closed && ahead >= length);
+                    if in_range {
+                        out.push(CircleCrossing {
+                            ahead_m: ahead,
+                            arc_m: self.arc[k] + t * len,
+                            point: a + t * d,
+                            inward,
+                        });
+                    }
+                }
+            }
+            base += len;
+        }
+        out
+    }
+}
+
 fn check_range(s_start: f64, s_end: f64) -> Result<(), PathError> {
     if s_start.is_finite() && s_end.is_finite() && s_end > s_start {
         Ok(())
@@ -984,6 +1067,45 @@ mod tests {
         assert!((square.heading_at(3.5) + PI / 2.0).abs() < 1e-12);
         let c = square.closest_in_window(Point::new(-0.1, 0.2), 0.1, 0.5);
         assert!((c.arc_m - 3.8).abs() < 1e-12, "{c:?}");
+    }
+
+    #[test]
+    fn circle_crossings_of_a_line_and_a_closed_path() {
+        let l = line();
+        let c = l.circle_crossings(Point::new(5.0, 0.6), 1.0, 0.0, 100.0);
+        assert_eq!(c.len(), 2);
+        assert!(c[0].inward && !c[1].inward);
+        assert!((c[0].arc_m - 4.2).abs() < 1e-9 && (c[1].arc_m - 5.8).abs() < 1e-9);
+        // Only ahead of the search start, and within the look-ahead.
+        let c = l.circle_crossings(Point::new(5.0, 0.6), 1.0, 5.0, 100.0);
+        assert_eq!(c.len(), 1);
+        assert!(!c[0].inward && (c[0].ahead_m - 0.8).abs() < 1e-9);
+        assert!(l
+            .circle_crossings(Point::new(5.0, 0.6), 1.0, 0.0, 4.0)
+            .is_empty());
+        // Tangent or missing circles give nothing.
+        assert!(l
+            .circle_crossings(Point::new(5.0, 1.0), 1.0, 0.0, 100.0)
+            .is_empty());
+        assert!(l
+            .circle_crossings(Point::new(5.0, 3.0), 1.0, 0.0, 100.0)
+            .is_empty());
+        // A closed square, searched from near its end, wraps past the start.
+        let square = Path::from_points(
+            vec![
+                Point::new(0.0, 0.0),
+                Point::new(2.0, 0.0),
+                Point::new(2.0, 2.0),
+                Point::new(0.0, 2.0),
+            ],
+            true,
+        )
+        .unwrap();
+        let c = square.circle_crossings(Point::new(0.0, 0.0), 0.5, 7.0, 10.0);
+        assert_eq!(c.len(), 2, "{c:?}");
+        assert!(c[0].inward && (c[0].arc_m - 7.5).abs() < 1e-9);
+        assert!(!c[1].inward && (c[1].arc_m - 0.5).abs() < 1e-9);
+        assert!((c[1].ahead_m - 1.5).abs() < 1e-9);
     }
 
     proptest! {
