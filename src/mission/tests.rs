@@ -521,3 +521,54 @@ fn load_names_the_file() {
     assert!(err.to_string().contains("absent.toml"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn gains_accept_one_number_for_every_axis_and_obstacles_their_own_radius() {
+    let text = replace(
+        "vmax_mps = 0.5",
+        "vmax_mps = 0.5\nl2 = 2\nld = [1, 1, 1, 1]",
+    );
+    let text = format!("{text}\n[[world.obstacles]]\nx_m = 1\ny_m = 1\nradius_m = 0.3\nr_avd_m = 0.9\n\n[[world.obstacles]]\nx_m = -1\ny_m = 0\nradius_m = 0.2\n");
+    let m = Mission::from_toml_str(&text).unwrap();
+    assert_eq!(m.controller.l2, [2.0; 6]);
+    assert_eq!(m.controller.ld, [1.0; 4]);
+    assert_eq!(m.world.obstacles.len(), 2);
+    assert_eq!(m.world.obstacles[0].r_avd_m, Some(0.9));
+    assert_eq!(m.world.obstacles[1].r_avd_m, None);
+    let text = replace("vmax_mps = 0.5", "vmax_mps = 0.5\nl1 = [1, 2]");
+    assert_refused(
+        &text,
+        "controller.l1",
+        line_of(&text, "l1 = [1, 2]"),
+        "needs 6",
+    );
+}
+
+#[test]
+fn one_connection_needs_two_system_ids() {
+    let text = replace(
+        "max_speed_mps = 0.75",
+        "max_speed_mps = 0.75\nconnection = \"udpin:0.0.0.0:14550\"",
+    )
+    .replacen(
+        "start = \"platform\"",
+        "start = \"platform\"\nconnection = \"udpin:0.0.0.0:14550\"\nsystem_id = 1",
+        1,
+    );
+    assert_refused(
+        &text,
+        "uav.system_id",
+        line_of(&text, "system_id = 1"),
+        "different system ids",
+    );
+    let text = replace(
+        "max_speed_mps = 0.75",
+        "max_speed_mps = 0.75\nconnection = \"14550\"",
+    );
+    assert_refused(
+        &text,
+        "ugv.connection",
+        line_of(&text, "\"14550\""),
+        "not a connection string",
+    );
+}
