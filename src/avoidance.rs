@@ -1,0 +1,922 @@
+//! Obstacle avoidance planner (thesis chapter 3, DESIGN.md section 2).
+//!
+//! In, each control step: the virtual robot position xf (the UGV control
+//! point), the obstacles seen so far, the mission path and the robot's arc on
+//! it. Out: a [`Guidance`]: follow the mission, follow an avoidance arc (with
+//! the closest point on it already computed), or stop at a hold point.
+//!
+//! The method: an obstacle is a circle of avoidance radius r_avd. When a known
+//! circle cuts the path being followed ahead of the robot, the robot leaves the
+//! path at the first crossing c_avd_f, follows the circle to the crossing where
+//! the path leaves it, c_avd_l, and rejoins the path there. The arc is built in
+//! the obstacle frame (3.1–3.7: origin at the centre, x axis from c_avd_f
+//! towards the centre, so c_avd_f sits at angle ±π and the arc parameter never
+//! crosses the ±π cut), short arc by (3.8–3.11), long arc by (3.12–3.14). An
+//! obstacle met while on an arc gets an arc that starts on the current arc;
+//! of its short and long arcs the one farther from the previous obstacle is
+//! taken (3.15). Chains of any length are kept as a stack: each arc rejoins
+//! the path below it (the previous arc or the mission).
+//!
+//! Readings of the thesis, and the answers to cases it leaves open:
+//! - Detection: an obstacle becomes known when its *centre* is within r_det of
+//!   xf (the thesis' detection zone is a circle of radius r_det around xf, and
+//!   it requires r_det > r_avd so that detection comes before the robot
+//!   reaches the avoidance circle). Known obstacles stay known, so a path that
+//!   comes back to an obstacle later (the figure eight) still avoids it.
+//! - "Ahead within this pass": c_avd_f is the first crossing into the circle
+//!   ahead of the robot on the path being followed, within
+//!   [`PLAN_HORIZON_M`]; c_avd_l is the next crossing out of it, searched on
+//!   the path being followed and then on the paths below it in the chain. A
+//!   later re-entry of the same circle (the other lobe of a figure eight) is a
+//!   new pass, handled when it comes.
+//! - A new obstacle while on an arc: the thesis switches when the new centre
+//!   is closer than the current one. Here the switch is geometric: the new
+//!   circle cuts the rest of the current arc ahead. That covers the thesis'
+//!   case and never leaves the robot on an arc that runs into a circle.
+//! - A lone obstacle takes the short arc (3.9); if that one enters another
+//!   known circle, the long arc. An arc is free when none of its points is
+//!   inside another known circle by more than [`FREE_TOLERANCE_M`].
+//! - No free arc (overlapping circles), or the path ends inside a circle (an
+//!   open path whose end is covered): [`Guidance::Stop`] at a hold point
+//!   [`STOP_BACKOFF_M`] before c_avd_f on the path being followed (never
+//!   behind the robot). Decided as soon as the entry is within the horizon, so
+//!   the robot stops before it reaches the circle.
+//! - The robot inside a known circle by more than [`INSIDE_TOLERANCE_M`] (an
+//!   obstacle that appeared on top of it, or a tracking error far larger than
+//!   the controller's): stop where it is. Moving out radially would drive an
+//!   unplanned path next to an obstacle whose shape is only known as a circle
+//!   and may hit something not yet detected; holding still is the safe answer
+//!   and the reason tells the operator what happened.
+//! - The point the robot is heading for on the followed path (its closest
+//!   point) inside a known circle while the robot is outside (for example the
+//!   start of the mission path lies in a circle): stop where it is, outside.
+//!
+//! Known limitations: circles only (the thesis model); obstacles are static;
+//! an arc around a circle that meets another circle is refused rather than
+//! bent around both (the thesis' future-work ellipse).
+//!
+//! Pure: no I/O, no clocks.
+
+use crate::path::{Closest, Path, PathTracker, Point, MAX_SAMPLE_SPACING_M};
+use std::f64::consts::PI;
+
+/// Detection radius around xf, thesis section 4.3.1.
+pub const DEFAULT_R_DET_M: f64 = 1.2;
+/// Avoidance radius (body + margin), thesis section 4.3.1.
+pub const DEFAULT_R_AVD_M: f64 = 0.8;
+/// Entries farther than this ahead along the followed path wait for later
+/// (bounds the work per step; twice r_det is more warning than detection gives).
+pub const PLAN_HORIZON_M: f64 = 2.0 * DEFAULT_R_DET_M;
+/// The robot switches onto an arc when its closest point is this close to
+/// c_avd_f: more than it travels in one 100 ms step at the UGV's top speed
+/// (0.75 m/s), so the entry is never stepped over.
+pub const SWITCH_LEAD_M: f64 = 0.1;
+/// A stop's hold point lies this far before c_avd_f along the followed path.
+pub const STOP_BACKOFF_M: f64 = 0.3;
+/// The robot may be this far inside a circle (path-following error on an arc)
+/// before the planner calls it "inside" and stops.
+pub const INSIDE_TOLERANCE_M: f64 = 0.1;
+/// An arc may dip this far into another circle and still count as free
+/// (numerical slack: a chained arc starts exactly on the previous circle).
+pub const FREE_TOLERANCE_M: f64 = 0.01;
+/// A path that only grazes a circle (entry and exit closer than this) is no threat.
+pub const MIN_CHORD_M: f64 = 0.01;
+
+/// An obstacle as a circle in the ENU mission frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Obstacle {
+    pub centre_m: Point,
+    /// Avoidance radius (body + safety margin); not positive = the default.
+    pub r_avd_m: f64,
+    pub id: u32,
+}
+
+/// Planner radii (thesis 4.3.1: r_det = 1.2 m, r_avd = 0.8 m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AvoidanceParams {
+    pub r_det_m: f64,
+    pub default_r_avd_m: f64,
+}
+
+impl Default for AvoidanceParams {
+    fn default() -> Self {
+        AvoidanceParams {
+            r_det_m: DEFAULT_R_DET_M,
+            default_r_avd_m: DEFAULT_R_AVD_M,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ArcDirection {
+    CounterClockwise,
+    Clockwise,
+}
+
+/// Which of the two arcs between c_avd_f and c_avd_l.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ArcKind {
+    /// (3.9): at most half the circle.
+    Short,
+    /// (3.12): the complement.
+    Long,
+}
+
+/// Where an arc ends and the robot continues.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Rejoin {
+    /// On the mission path at this arc length.
+    Mission { arc_m: f64 },
+    /// On the earlier avoidance arc `seq`, at this arc length of its path.
+    Arc { seq: u64, arc_m: f64 },
+}
+
+/// The geometry of one circular arc in the obstacle frame (3.1–3.14).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArcGeometry {
+    /// ψo (3.2): heading of the obstacle frame's x axis, from c_avd_f to the centre.
+    pub frame_heading_rad: f64,
+    /// ψf^o: ±π (3.9 short, 3.12 long).
+    pub psi_f_rad: f64,
+    /// ψl^o: angle of c_avd_l in the obstacle frame, in (−π, π].
+    pub psi_l_rad: f64,
+    pub direction: ArcDirection,
+    /// c_avd(s) in the world frame (3.10–3.11), sampled at ≤ 1 cm.
+    pub path: Path,
+}
+
+/// An avoidance arc the robot follows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArcPath {
+    /// Unique per planner: a new value means a new path to follow.
+    pub seq: u64,
+    pub obstacle_id: u32,
+    pub centre_m: Point,
+    pub r_avd_m: f64,
+    pub kind: ArcKind,
+    pub geometry: ArcGeometry,
+    pub rejoin: Rejoin,
+    /// The arc as a path (same as `geometry.path`, for convenience).
+    pub path: Path,
+}
+
+/// What the robot follows this step.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Guidance<'a> {
+    /// Follow the mission path. `rejoin_arc_m` is set on the step the robot
+    /// comes back from an arc: seed the mission tracker there
+    /// ([`PathTracker::seed_at`]) so the closest point does not jump.
+    FollowMission { rejoin_arc_m: Option<f64> },
+    /// Follow an avoidance arc; `closest` is the robot's closest point on it
+    /// (use it instead of a tracker of your own).
+    FollowArc { arc: &'a ArcPath, closest: Closest },
+    /// Stop and hold at `hold_point`; `reason` is for the run summary.
+    Stop { reason: String, hold_point: Point },
+}
+
+/// The circle arc from `entry` to `exit` around `centre_m` (3.1–3.14):
+/// `None` when the points coincide or the radius is not positive.
+pub fn arc_geometry(
+    centre_m: Point,
+    r_avd_m: f64,
+    entry: Point,
+    exit: Point,
+    kind: ArcKind,
+) -> Option<ArcGeometry> {
+    let to_centre = centre_m - entry;
+    if !(r_avd_m > 0.0) || to_centre.norm() < MIN_CHORD_M || (exit - entry).norm() < MIN_CHORD_M {
+        return None;
+    }
+    // (3.1)–(3.2): x axis of the obstacle frame from c_avd_f through the centre,
+    // so c_avd_f^o = (−r_avd, 0) (3.7).
+    let psi_o = to_centre.y.atan2(to_centre.x);
+    let (sin_o, cos_o) = psi_o.sin_cos();
+    // (3.3)–(3.6): c_avd_l in the obstacle frame.
+    let d = exit - centre_m;
+    let exit_o = Point::new(cos_o * d.x + sin_o * d.y, -sin_o * d.x + cos_o * d.y);
+    let psi_l = exit_o.y.atan2(exit_o.x);
+    // (3.9) short: start at −π when c_avd_l is below the x axis, so s rises
+    // to ψl through the lower half; (3.12) long: the opposite start.
+    let below = psi_l < 0.0;
+    let psi_f = match (kind, below) {
+        (ArcKind::Short, true) | (ArcKind::Long, false) => -PI,
+        (ArcKind::Short, false) | (ArcKind::Long, true) => PI,
+    };
+    let sweep = psi_l - psi_f;
+    let samples = ((r_avd_m * sweep.abs() / MAX_SAMPLE_SPACING_M).ceil() as usize + 1).max(3);
+    // (3.10)–(3.11): c_avd(s) = centre + R(ψo)·r_avd·[cos s, sin s].
+    let path = Path::from_fn(
+        |u| {
+            let s = psi_f + u * sweep;
+            let (sin_s, cos_s) = s.sin_cos();
+            centre_m
+                + r_avd_m * Point::new(cos_o * cos_s - sin_o * sin_s, sin_o * cos_s + cos_o * sin_s)
+        },
+        0.0,
+        1.0,
+        samples,
+        false,
+    )
+    .ok()?;
+    Some(ArcGeometry {
+        frame_heading_rad: psi_o,
+        psi_f_rad: psi_f,
+        psi_l_rad: psi_l,
+        direction: if sweep > 0.0 {
+            ArcDirection::CounterClockwise
+        } else {
+            ArcDirection::Clockwise
+        },
+        path,
+    })
+}
+
+/// Smallest distance from the points of `path` to `centre`.
+fn min_distance_m(path: &Path, centre: Point) -> f64 {
+    path.points()
+        .iter()
+        .map(|p| (p - centre).norm())
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// One arc of the chain and the planner's tracker on it.
+#[derive(Debug, Clone)]
+struct Level {
+    arc: ArcPath,
+    tracker: PathTracker,
+}
+
+/// Which path a leg of the look-ahead lies on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum LegOn {
+    /// Stack index.
+    Level(usize),
+    Mission,
+}
+
+/// A found threat: an entry into a circle on the followed path.
+#[derive(Debug, Clone, Copy)]
+struct Threat {
+    obstacle: Obstacle,
+    entry_ahead_m: f64,
+    entry: Point,
+}
+
+/// The avoidance planner: call [`Planner::update`] every control step.
+#[derive(Debug, Clone)]
+pub struct Planner {
+    params: AvoidanceParams,
+    known: Vec<Obstacle>,
+    /// The chain of arcs; the last is the one followed now.
+    stack: Vec<Level>,
+    next_seq: u64,
+    /// The stop in force: (reason, hold point), kept so the hold point does
+    /// not creep while the robot slows down.
+    stopped: Option<(String, Point)>,
+}
+
+impl Planner {
+    pub fn new(params: AvoidanceParams) -> Self {
+        Planner {
+            params,
+            known: Vec::new(),
+            stack: Vec::new(),
+            next_seq: 1,
+            stopped: None,
+        }
+    }
+
+    /// Obstacles detected so far.
+    pub fn known_obstacles(&self) -> &[Obstacle] {
+        &self.known
+    }
+
+    /// The arc followed now, if any.
+    pub fn active_arc(&self) -> Option<&ArcPath> {
+        self.stack.last().map(|l| &l.arc)
+    }
+
+    /// Each control step: the virtual robot position, the obstacles known so
+    /// far (only those within r_det of the robot are taken; detections
+    /// accumulate inside the planner), the mission path and the mission
+    /// tracker's current arc on it. Returns what to follow. While an arc is
+    /// followed, `mission_arc_m` is not used: keep the mission tracker frozen
+    /// and seed it when [`Guidance::FollowMission`] carries a rejoin arc.
+    pub fn update(
+        &mut self,
+        robot: Point,
+        obstacles: &[Obstacle],
+        mission: &Path,
+        mission_arc_m: f64,
+    ) -> Guidance<'_> {
+        self.detect(robot, obstacles);
+
+        if let Some(o) = self
+            .known
+            .iter()
+            .find(|o| (robot - o.centre_m).norm() < o.r_avd_m - INSIDE_TOLERANCE_M)
+        {
+            let d = (robot - o.centre_m).norm();
+            let reason = format!(
+                "robot is {d:.2} m from the centre of obstacle {} (avoidance radius {:.2} m): \
+                 inside its circle, where no avoidance arc starts; holding still, move it out by hand",
+                o.id, o.r_avd_m
+            );
+            return self.stop(reason, robot);
+        }
+
+        // Advance along the chain: an arc whose end is reached hands over to
+        // the path below it, at its rejoin point.
+        let mut rejoin_arc_m = None;
+        let mut closest_on_arc = None;
+        while let Some(top) = self.stack.last_mut() {
+            let c = top.tracker.update(&top.arc.path, robot);
+            if !c.at_end {
+                closest_on_arc = Some(c);
+                break;
+            }
+            let rejoin = top.arc.rejoin;
+            self.stack.pop();
+            match rejoin {
+                Rejoin::Mission { arc_m } => {
+                    self.stack.clear();
+                    rejoin_arc_m = Some(arc_m);
+                }
+                Rejoin::Arc { seq, arc_m } => {
+                    while self.stack.last().is_some_and(|l| l.arc.seq != seq) {
+                        self.stack.pop();
+                    }
+                    if let Some(below) = self.stack.last_mut() {
+                        below.tracker.reset();
+                        below.tracker.seed_at(&below.arc.path, arc_m);
+                    }
+                }
+            }
+        }
+        let from_arc_m = match (closest_on_arc, rejoin_arc_m) {
+            (Some(c), _) => c.arc_m,
+            (None, Some(a)) => a,
+            (None, None) => mission_arc_m,
+        };
+
+        match self.plan_step(robot, mission, from_arc_m) {
+            Err(stop) => stop,
+            Ok(Some(new_closest)) => {
+                let arc = &self.stack[self.stack.len() - 1].arc;
+                Guidance::FollowArc {
+                    arc,
+                    closest: new_closest,
+                }
+            }
+            Ok(None) => {
+                self.stopped = None;
+                match (self.stack.last(), closest_on_arc) {
+                    (Some(level), Some(closest)) => Guidance::FollowArc {
+                        arc: &level.arc,
+                        closest,
+                    },
+                    _ => Guidance::FollowMission { rejoin_arc_m },
+                }
+            }
+        }
+    }
+
+    fn detect(&mut self, robot: Point, obstacles: &[Obstacle]) {
+        for o in obstacles {
+            let finite = o.centre_m.x.is_finite() && o.centre_m.y.is_finite();
+            if !finite || (o.centre_m - robot).norm() > self.params.r_det_m {
+                continue;
+            }
+            let r_avd_m = if o.r_avd_m.is_finite() && o.r_avd_m > 0.0 {
+                o.r_avd_m
+            } else {
+                self.params.default_r_avd_m
+            };
+            let seen = Obstacle { r_avd_m, ..*o };
+            match self.known.iter_mut().find(|k| k.id == o.id) {
+                Some(k) => *k = seen,
+                None => self.known.push(seen),
+            }
+        }
+    }
+
+    fn stop<'a>(&mut self, reason: String, hold_point: Point) -> Guidance<'a> {
+        let hold_point = match &self.stopped {
+            Some((r, p)) if *r == reason => *p,
+            _ => hold_point,
+        };
+        self.stopped = Some((reason.clone(), hold_point));
+        Guidance::Stop { reason, hold_point }
+    }
+
+    /// The path being followed now and the robot's arc on it.
+    fn followed<'p>(&'p self, mission: &'p Path) -> &'p Path {
+        self.stack.last().map_or(mission, |l| &l.arc.path)
+    }
+
+    /// Looks for threats ahead; commits a new arc when the robot reaches its
+    /// entry (returns the closest point on it), stops when no safe arc exists.
+    fn plan_step(
+        &mut self,
+        robot: Point,
+        mission: &Path,
+        from_arc_m: f64,
+    ) -> Result<Option<Closest>, Guidance<'static>> {
+        let followed = self.followed(mission);
+        let here = followed.point_at(from_arc_m);
+        if let Some(o) = self
+            .known
+            .iter()
+            .find(|o| (here - o.centre_m).norm() < o.r_avd_m - INSIDE_TOLERANCE_M)
+        {
+            let reason = format!(
+                "the path point the robot heads for ({:.2}, {:.2}) lies inside the avoidance \
+                 circle of obstacle {} (radius {:.2} m); holding outside, move the path or the obstacle",
+                here.x, here.y, o.id, o.r_avd_m
+            );
+            return Err(self.stop(reason, robot));
+        }
+        let Some(threat) = self.first_threat(followed, from_arc_m) else {
+            return Ok(None);
+        };
+        match self.plan_arc(&threat, mission, from_arc_m) {
+            Err(reason) => {
+                let followed = self.followed(mission);
+                let back = (threat.entry_ahead_m - STOP_BACKOFF_M).max(0.0);
+                let hold = followed.point_at(from_arc_m + back);
+                Err(self.stop(reason, hold))
+            }
+            Ok(_) if threat.entry_ahead_m > SWITCH_LEAD_M => Ok(None),
+            Ok((mut arc, keep_levels)) => {
+                arc.seq = self.next_seq;
+                self.next_seq += 1;
+                self.stack.truncate(keep_levels);
+                let mut tracker = PathTracker::default();
+                tracker.seed_at(&arc.path, 0.0);
+                let closest = tracker.update(&arc.path, robot);
+                self.stack.push(Level { arc, tracker });
+                self.stopped = None;
+                Ok(Some(closest))
+            }
+        }
+    }
+
+    /// The known obstacle whose circle the followed path enters first, within
+    /// the horizon (the obstacle of the current arc excluded: the arc runs on
+    /// its circle).
+    fn first_threat(&self, followed: &Path, from_arc_m: f64) -> Option<Threat> {
+        let own = self.stack.last().map(|l| l.arc.obstacle_id);
+        let mut best: Option<Threat> = None;
+        for o in self.known.iter().filter(|o| Some(o.id) != own) {
+            let crossings = followed.circle_crossings(
+                o.centre_m,
+                o.r_avd_m,
+                from_arc_m,
+                PLAN_HORIZON_M + 2.0 * o.r_avd_m,
+            );
+            let Some(i) = crossings.iter().position(|c| c.inward) else {
+                continue;
+            };
+            let entry = crossings[i];
+            if entry.ahead_m > PLAN_HORIZON_M {
+                continue;
+            }
+            // A graze (in and straight out again within a centimetre) is no threat.
+            let grazes = crossings
+                .get(i + 1)
+                .is_some_and(|x| !x.inward && (x.point - entry.point).norm() < MIN_CHORD_M);
+            if grazes {
+                continue;
+            }
+            if best.is_none_or(|b| entry.ahead_m < b.entry_ahead_m) {
+                best = Some(Threat {
+                    obstacle: *o,
+                    entry_ahead_m: entry.ahead_m,
+                    entry: entry.point,
+                });
+            }
+        }
+        best
+    }
+
+    /// The arc for `threat` and how many stack levels stay below it, or the
+    /// reason no safe arc exists.
+    fn plan_arc(
+        &self,
+        threat: &Threat,
+        mission: &Path,
+        from_arc_m: f64,
+    ) -> Result<(ArcPath, usize), String> {
+        let o = threat.obstacle;
+        let (exit, exit_on) = self.find_exit(threat, mission, from_arc_m).ok_or_else(|| {
+            format!(
+                "obstacle {} (centre ({:.2}, {:.2}), radius {:.2} m) covers the end of the path: \
+                 the path enters its circle and never leaves it; move the path end or the obstacle",
+                o.id, o.centre_m.x, o.centre_m.y, o.r_avd_m
+            )
+        })?;
+        let (exit_point, exit_arc_m) = exit;
+        let previous = self.stack.last().map(|l| l.arc.centre_m);
+        let short = arc_geometry(
+            o.centre_m,
+            o.r_avd_m,
+            threat.entry,
+            exit_point,
+            ArcKind::Short,
+        );
+        let long = arc_geometry(
+            o.centre_m,
+            o.r_avd_m,
+            threat.entry,
+            exit_point,
+            ArcKind::Long,
+        );
+        let mut order = vec![(ArcKind::Short, short), (ArcKind::Long, long)];
+        if let Some(prev) = previous {
+            // (3.15): the arc whose closest approach to the previous obstacle
+            // is larger goes first.
+            let d = |g: &Option<ArcGeometry>| {
+                g.as_ref()
+                    .map_or(f64::NEG_INFINITY, |g| min_distance_m(&g.path, prev))
+            };
+            if !(d(&order[0].1) > d(&order[1].1)) {
+                order.swap(0, 1);
+            }
+        }
+        let mut blocked_by: Vec<u32> = Vec::new();
+        for (kind, geometry) in order {
+            let Some(geometry) = geometry else { continue };
+            let blocker = self.known.iter().find(|k| {
+                k.id != o.id
+                    && min_distance_m(&geometry.path, k.centre_m) < k.r_avd_m - FREE_TOLERANCE_M
+            });
+            if let Some(b) = blocker {
+                blocked_by.push(b.id);
+                continue;
+            }
+            let (rejoin, keep_levels) = match exit_on {
+                LegOn::Mission => (Rejoin::Mission { arc_m: exit_arc_m }, 0),
+                LegOn::Level(i) => (
+                    Rejoin::Arc {
+                        seq: self.stack[i].arc.seq,
+                        arc_m: exit_arc_m,
+                    },
+                    i + 1,
+                ),
+            };
+            let arc = ArcPath {
+                seq: 0, // assigned when committed
+                obstacle_id: o.id,
+                centre_m: o.centre_m,
+                r_avd_m: o.r_avd_m,
+                kind,
+                path: geometry.path.clone(),
+                geometry,
+                rejoin,
+            };
+            return Ok((arc, keep_levels));
+        }
+        Err(format!(
+            "no free arc around obstacle {} (centre ({:.2}, {:.2}), radius {:.2} m): \
+             both arcs enter the avoidance circles of obstacles {:?}; the gap is too narrow, \
+             holding before it",
+            o.id, o.centre_m.x, o.centre_m.y, o.r_avd_m, blocked_by
+        ))
+    }
+
+    /// c_avd_l: the first crossing out of the threat's circle after its entry,
+    /// along the followed path and then the paths below it in the chain.
+    fn find_exit(
+        &self,
+        threat: &Threat,
+        mission: &Path,
+        from_arc_m: f64,
+    ) -> Option<((Point, f64), LegOn)> {
+        let o = threat.obstacle;
+        // Legs of the look-ahead: (which path, the path, from arc, offset).
+        let mut legs: Vec<(LegOn, &Path, f64)> = Vec::new();
+        let mut next_from = from_arc_m;
+        for i in (0..self.stack.len()).rev() {
+            legs.push((LegOn::Level(i), &self.stack[i].arc.path, next_from));
+            next_from = match self.stack[i].arc.rejoin {
+                Rejoin::Arc { arc_m, .. } | Rejoin::Mission { arc_m } => arc_m,
+            };
+        }
+        legs.push((LegOn::Mission, mission, next_from));
+        let mut entered = false;
+        for (on, path, from) in legs {
+            let ahead_limit = if path.is_closed() {
+                path.length_m()
+            } else {
+                f64::INFINITY
+            };
+            for c in path.circle_crossings(o.centre_m, o.r_avd_m, from, ahead_limit) {
+                if !entered {
+                    // The first leg holds the entry; skip up to it.
+                    if c.inward && (c.point - threat.entry).norm() < 1e-9 {
+                        entered = true;
+                    }
+                    continue;
+                }
+                if !c.inward {
+                    return Some(((c.point, c.arc_m), on));
+                }
+            }
+            // Past the first leg the path is already inside the circle.
+            entered = true;
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frames::wrap_pi;
+    use crate::path::PathSpec;
+
+    fn line_through(start: Point, heading_rad: f64, length_m: f64) -> Path {
+        let end = start + length_m * Point::new(heading_rad.cos(), heading_rad.sin());
+        Path::from_points(vec![start, end], false).unwrap()
+    }
+
+    fn obstacle(id: u32, x: f64, y: f64) -> Obstacle {
+        Obstacle {
+            centre_m: Point::new(x, y),
+            r_avd_m: DEFAULT_R_AVD_M,
+            id,
+        }
+    }
+
+    /// What a closed-loop run did.
+    #[derive(Debug, Default)]
+    struct Trace {
+        arcs: Vec<(u32, ArcKind, ArcDirection)>,
+        /// (entry distance to arc start, heading change at the entry).
+        entries: Vec<(f64, f64)>,
+        rejoins: Vec<f64>,
+        stop: Option<(String, Point, Point)>,
+        /// Smallest (distance to centre − r_avd) over all obstacles.
+        min_clearance_m: f64,
+        max_mission_arc_m: f64,
+        end: Point,
+    }
+
+    /// A kinematic virtual robot (0.4 m/s along the tangent plus a pull
+    /// towards the closest point, 100 ms steps) driven by the planner, with
+    /// the mission tracker frozen on arcs and re-seeded on rejoin.
+    fn drive(
+        params: AvoidanceParams,
+        mission: &Path,
+        obstacles: &[Obstacle],
+        start: Point,
+        steps: usize,
+    ) -> Trace {
+        let mut planner = Planner::new(params);
+        let mut tracker = PathTracker::default();
+        let mut robot = start;
+        let mut on_arc = false;
+        let mut last_seq = 0;
+        let mut trace = Trace {
+            min_clearance_m: f64::INFINITY,
+            ..Trace::default()
+        };
+        for _ in 0..steps {
+            let mission_closest = (!on_arc).then(|| tracker.update(mission, robot));
+            let mission_arc = mission_closest.map_or(0.0, |c| c.arc_m);
+            let g = planner.update(robot, obstacles, mission, mission_arc);
+            let target = match g {
+                Guidance::FollowMission { rejoin_arc_m } => {
+                    on_arc = false;
+                    match (rejoin_arc_m, mission_closest) {
+                        (Some(a), _) => {
+                            trace.rejoins.push(a);
+                            tracker.seed_at(mission, a);
+                            tracker.update(mission, robot)
+                        }
+                        (None, Some(c)) => c,
+                        (None, None) => tracker.update(mission, robot),
+                    }
+                }
+                Guidance::FollowArc { arc, closest } => {
+                    if arc.seq != last_seq {
+                        last_seq = arc.seq;
+                        trace
+                            .arcs
+                            .push((arc.obstacle_id, arc.kind, arc.geometry.direction));
+                        let mission_heading = mission_closest.map(|c| c.heading_rad);
+                        let entry_gap = (arc.path.start() - robot).norm();
+                        let turn =
+                            mission_heading.map_or(0.0, |h| wrap_pi(arc.path.heading_at(0.0) - h));
+                        trace.entries.push((entry_gap, turn));
+                    }
+                    on_arc = true;
+                    closest
+                }
+                Guidance::Stop { reason, hold_point } => {
+                    trace.stop = Some((reason, hold_point, robot));
+                    break;
+                }
+            };
+            if !on_arc {
+                trace.max_mission_arc_m = trace.max_mission_arc_m.max(target.arc_m);
+            }
+            let tangent = Point::new(target.heading_rad.cos(), target.heading_rad.sin());
+            let speed = if target.at_end { 0.0 } else { 0.4 };
+            robot += 0.1 * (speed * tangent + 2.0 * (target.point - robot));
+            for o in obstacles {
+                trace.min_clearance_m = trace
+                    .min_clearance_m
+                    .min((robot - o.centre_m).norm() - o.r_avd_m);
+            }
+        }
+        trace.end = robot;
+        trace
+    }
+
+    #[test]
+    fn arc_geometry_runs_from_entry_to_exit_without_crossing_the_cut() {
+        let centre = Point::new(1.0, 2.0);
+        let r = 0.8;
+        let at = |a: f64| centre + r * Point::new(a.cos(), a.sin());
+        for (entry_a, exit_a) in [(3.0, 0.5), (-2.0, 2.5), (0.1, -0.1), (1.0, -2.9)] {
+            for kind in [ArcKind::Short, ArcKind::Long] {
+                let g = arc_geometry(centre, r, at(entry_a), at(exit_a), kind).unwrap();
+                assert!((g.path.start() - at(entry_a)).norm() < 1e-3);
+                assert!((g.path.end() - at(exit_a)).norm() < 1e-3);
+                assert_eq!(g.psi_f_rad.abs(), PI);
+                let sweep = (g.psi_l_rad - g.psi_f_rad).abs();
+                match kind {
+                    ArcKind::Short => assert!(sweep <= PI + 1e-12),
+                    ArcKind::Long => assert!(sweep >= PI - 1e-12),
+                }
+                let want = r * sweep;
+                assert!((g.path.length_m() - want).abs() / want < 1e-4);
+                for p in g.path.points() {
+                    assert!(((p - centre).norm() - r).abs() < 1e-9);
+                }
+            }
+        }
+        assert!(arc_geometry(centre, r, at(1.0), at(1.0), ArcKind::Short).is_none());
+        assert!(arc_geometry(centre, 0.0, at(1.0), at(2.0), ArcKind::Short).is_none());
+    }
+
+    #[test]
+    fn lone_obstacle_takes_the_short_arc_on_the_far_side_in_every_heading() {
+        for heading in [0.0, PI / 2.0, PI, -PI / 2.0] {
+            let forward = Point::new(heading.cos(), heading.sin());
+            let left = Point::new(-forward.y, forward.x);
+            let start = Point::new(0.5, -0.3);
+            let mission = line_through(start, heading, 8.0);
+            for side in [1.0, -1.0] {
+                // GIVEN an obstacle 0.3 m to one side of a straight path,
+                let centre = start + 4.0 * forward + side * 0.3 * left;
+                let obs = [Obstacle {
+                    centre_m: centre,
+                    r_avd_m: 0.8,
+                    id: 7,
+                }];
+                // WHEN the robot drives the path,
+                let t = drive(AvoidanceParams::default(), &mission, &obs, start, 400);
+                // THEN it goes round the far side once and rejoins the path.
+                assert!(t.stop.is_none(), "{:?}", t.stop);
+                assert_eq!(
+                    t.arcs.len(),
+                    1,
+                    "heading {heading} side {side}: {:?}",
+                    t.arcs
+                );
+                let (id, kind, dir) = t.arcs[0];
+                assert_eq!((id, kind), (7, ArcKind::Short));
+                // Obstacle on the left: pass it on the right, keeping it on
+                // the left, which is counter-clockwise around it.
+                let want = if side > 0.0 {
+                    ArcDirection::CounterClockwise
+                } else {
+                    ArcDirection::Clockwise
+                };
+                assert_eq!(dir, want, "heading {heading} side {side}");
+                assert!(t.min_clearance_m > -0.06, "clearance {}", t.min_clearance_m);
+                assert_eq!(t.rejoins.len(), 1);
+                assert!((t.end - mission.end()).norm() < 0.1, "ended at {:?}", t.end);
+            }
+        }
+    }
+
+    #[test]
+    fn arc_meets_the_path_continuously_at_entry_and_rejoin() {
+        let mission = line_through(Point::new(0.0, 0.0), 0.0, 8.0);
+        let o = obstacle(1, 4.0, -0.4);
+        let mut planner = Planner::new(AvoidanceParams::default());
+        // GIVEN the robot on the path just before the entry c_avd_f,
+        let entry_x = 4.0 - (0.8_f64.powi(2) - 0.4_f64.powi(2)).sqrt();
+        let robot = Point::new(entry_x - 0.05, 0.0);
+        let g = planner.update(robot, &[o], &mission, robot.x);
+        // THEN it switches to an arc that starts on the entry point,
+        let Guidance::FollowArc { arc, closest } = g else {
+            panic!("expected an arc, got {g:?}");
+        };
+        assert!((arc.path.start() - Point::new(entry_x, 0.0)).norm() < 1e-3);
+        assert!(closest.distance_m < 0.06);
+        let turn = wrap_pi(arc.path.heading_at(0.0) - mission.heading_at(entry_x));
+        // The thesis arc leaves the line at the crossing angle (here 60°, the
+        // circle cuts the line at 4 ± 0.69): a corner, but less than a right angle.
+        assert!(turn > 0.0 && turn < PI / 2.0, "turn {turn}");
+        // and ends on the exit c_avd_l, where it rejoins the mission.
+        let exit_x = 2.0 * 4.0 - entry_x;
+        assert!((arc.path.end() - Point::new(exit_x, 0.0)).norm() < 1e-3);
+        assert!(matches!(arc.rejoin, Rejoin::Mission { arc_m } if (arc_m - exit_x).abs() < 1e-9));
+        // WHEN the robot reaches the arc's end,
+        let end = arc.path.end() + Point::new(0.02, 0.0);
+        let g = planner.update(end, &[o], &mission, robot.x);
+        // THEN it is sent back to the mission at the exit arc.
+        match g {
+            Guidance::FollowMission {
+                rejoin_arc_m: Some(a),
+            } => assert!((a - exit_x).abs() < 1e-9),
+            other => panic!("expected rejoin, got {other:?}"),
+        }
+        let t = drive(
+            AvoidanceParams::default(),
+            &mission,
+            &[o],
+            Point::new(0.0, 0.0),
+            300,
+        );
+        let (gap, turn) = t.entries[0];
+        assert!(
+            gap < SWITCH_LEAD_M + 0.05 && turn.abs() < PI / 2.0,
+            "{gap} {turn}"
+        );
+        // The mission arc never jumps backwards after the rejoin.
+        assert!((t.rejoins[0] - exit_x).abs() < 1e-9);
+        assert!(t.max_mission_arc_m > 7.9);
+    }
+
+    #[test]
+    fn detection_needs_the_centre_within_r_det_and_then_accumulates() {
+        let mission = line_through(Point::new(0.0, 0.0), 0.0, 8.0);
+        let o = obstacle(3, 4.0, 0.0);
+        let mut planner = Planner::new(AvoidanceParams::default());
+        planner.update(Point::new(2.7, 0.0), &[o], &mission, 2.7);
+        assert!(planner.known_obstacles().is_empty());
+        planner.update(Point::new(2.85, 0.0), &[o], &mission, 2.85);
+        assert_eq!(planner.known_obstacles().len(), 1);
+        // No longer passed in (out of sensor range): still known.
+        planner.update(Point::new(2.9, 0.0), &[], &mission, 2.9);
+        assert_eq!(planner.known_obstacles()[0].id, 3);
+        // A circle that misses the path is no threat.
+        let mut p2 = Planner::new(AvoidanceParams::default());
+        let far = obstacle(4, 4.0, 0.9);
+        let g = p2.update(Point::new(3.3, 0.0), &[far], &mission, 3.3);
+        assert_eq!(g, Guidance::FollowMission { rejoin_arc_m: None });
+        assert_eq!(p2.known_obstacles().len(), 1);
+        // A bad radius takes the default.
+        let mut p3 = Planner::new(AvoidanceParams::default());
+        let bad = Obstacle {
+            r_avd_m: f64::NAN,
+            ..obstacle(5, 3.0, 0.0)
+        };
+        p3.update(Point::new(2.0, 0.0), &[bad], &mission, 2.0);
+        assert_eq!(p3.known_obstacles()[0].r_avd_m, DEFAULT_R_AVD_M);
+    }
+
+    #[test]
+    fn figure_eight_counts_only_the_crossing_ahead_in_this_pass() {
+        let eight = Path::from_spec(&PathSpec::Parametric {
+            x: "0.8*sin(2*pi*s/100)".into(),
+            y: "1.2*sin(pi*s/100)".into(),
+            s_start: 0.0,
+            s_end: 200.0,
+            closed: true,
+        })
+        .unwrap();
+        // GIVEN a small obstacle on the crossing, cut by both branches,
+        let o = Obstacle {
+            centre_m: Point::new(0.0, 0.0),
+            r_avd_m: 0.25,
+            id: 9,
+        };
+        let mut planner = Planner::new(AvoidanceParams::default());
+        // WHEN the robot on branch 1 reaches the entry,
+        let length = eight.length_m();
+        let mut arc_m = length - 0.35;
+        let g = loop {
+            let p = eight.point_at(arc_m);
+            let g = planner.update(p, &[o], &eight, arc_m);
+            if matches!(g, Guidance::FollowArc { .. }) || arc_m > length {
+                break g;
+            }
+            arc_m += 0.03;
+        };
+        // THEN the arc rejoins branch 1 just past the crossing, not branch 2.
+        let Guidance::FollowArc { arc, .. } = g else {
+            panic!("no arc planned: {g:?}");
+        };
+        let Rejoin::Mission { arc_m: rejoin } = arc.rejoin else {
+            panic!("{:?}", arc.rejoin);
+        };
+        assert!(rejoin > 0.2 && rejoin < 0.3, "rejoin arc {rejoin}");
+        assert!(arc.path.length_m() < PI * 0.25 + 1e-3);
+    }
+}
