@@ -1,2 +1,28 @@
+//! tandem: a MAVLink field controller that drives a ground rover (UGV) and a
+//! multicopter (UAV) as one formation (thesis method, DESIGN.md).
+//!
+//! # Layout
+//! - [`frames`]: ENU / NED newtypes and the one place they convert.
+//! - [`expr`]: mission-file expressions (`0.8*sin(2*pi*s/100)`, `psi1 + pi`).
+//! - [`path`]: sampled mission paths, windowed closest point, tangent, curvature.
+//! - [`formation`]: formation transforms and Jacobians (thesis 2.16–2.19, 2.26–2.27, 2.41).
+//! - [`control`]: the control layers (2.20–2.43) and the controller that joins them.
+//! - [`avoidance`]: the obstacle avoidance planner of chapter 3.
+//! - [`mission`]: mission files, validation, phases.
+//! - [`phases`]: the mission phases (take off, navigate, land, ride, hold) as a pure executor.
+//! - [`summary`]: the run summary (DESIGN.md section 7) and its recorder.
+//! - [`sim`]: the in-process lockstep simulation against the `tandem-sitl` physics.
+//! - [`link`]: all MAVLink I/O.
+//!
+//! Everything above `link` is pure: numbers in, numbers out, no sockets or clocks.
+pub mod avoidance;
+pub mod control;
 pub mod expr;
+pub mod formation;
 pub mod frames;
+pub mod link;
+pub mod mission;
+pub mod path;
+pub mod phases;
+pub mod sim;
+pub mod summary;

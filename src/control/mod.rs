@@ -87,8 +87,9 @@ pub struct ControlParams {
     pub priority: Priority,
     pub singularity: Singularity,
     pub singular_band_rad: f64,
-    /// Saturation of the Cartesian shape law per axis (m/s); its gain is L2 of β.
+    /// Saturation (m/s) and slope (1/m) of the Cartesian shape law per axis.
     pub cartesian_gains: [f64; 3],
+    pub cartesian_l2: [f64; 3],
     pub limits: Limits,
 }
 
@@ -115,6 +116,7 @@ impl ControlParams {
             singularity: Singularity::Cartesian,
             singular_band_rad: 0.35,
             cartesian_gains: [1.5, 1.5, 1.5],
+            cartesian_l2: [2.0, 2.0, 2.0],
             limits: Limits {
                 ugv_max_speed_mps: 0.75,
                 ugv_max_turn_rate_radps: 1.75,
@@ -408,8 +410,7 @@ impl Controller {
             // Δ̇r = Δ̇d + Kc tanh(L2 (Δd − Δ)), with Δ̇d the rotation of Δd.
             let ff = Vector3::new(-rate_radps * delta_d.y, rate_radps * delta_d.x, 0.0);
             let err = delta_d - delta;
-            let gains = [p.l2[BETA]; 3];
-            let mut ddelta = law::saturated_law(&ff, &err, &p.cartesian_gains, &gains);
+            let mut ddelta = law::saturated_law(&ff, &err, &p.cartesian_gains, &p.cartesian_l2);
             if let Some(rate) = descent {
                 ddelta.z = -rate;
             }
@@ -484,9 +485,12 @@ impl Controller {
         }
     }
 
-    /// The UAV's own frame (2.28–2.29), the dynamic compensator (2.36), then
-    /// the limits. The compensator's u becomes a velocity setpoint through
-    /// the model's steady-state gain K_odd/K_even (DESIGN.md section 1).
+    /// The UAV's own frame (2.28–2.29), the dynamic compensator (2.36), and
+    /// the limits. The reference velocity is bounded by the vehicle's speed,
+    /// climb and yaw-rate limits; the compensator's output u by |u| ≤ 1, the
+    /// vehicle's command range, and it becomes a velocity setpoint through the
+    /// model's steady-state gain K_odd/K_even (DESIGN.md section 1) — so the
+    /// setpoint may exceed the reference while accelerating, never the range.
     fn uav_command(
         &mut self,
         dt_s: f64,
@@ -495,9 +499,20 @@ impl Controller {
         yaw_rate_ref: f64,
     ) -> UavCommand {
         let p = &self.params;
+        let l = &p.limits;
+        let mut reference = *xdot2;
+        let horizontal = reference.xy().norm();
+        if horizontal > l.uav_max_speed_mps {
+            let k = l.uav_max_speed_mps / horizontal;
+            reference.x *= k;
+            reference.y *= k;
+        }
+        reference.z = reference.z.clamp(-l.uav_max_climb_mps, l.uav_max_climb_mps);
+        let yaw_rate_ref = yaw_rate_ref.clamp(-l.uav_max_yaw_rate_radps, l.uav_max_yaw_rate_radps);
+
         let (s, c) = uav.yaw_rad.sin_cos();
         let to_body = |v: &Vector3<f64>| Vector3::new(c * v.x + s * v.y, -s * v.x + c * v.y, v.z);
-        let vr = to_body(xdot2);
+        let vr = to_body(&reference);
         let vr2 = [vr.x, vr.y, vr.z, yaw_rate_ref];
         let setpoint_body = if p.dynamic_compensator {
             let v = to_body(&uav.velocity.0);
@@ -521,25 +536,12 @@ impl Controller {
         self.previous_vr2 = Some(vr2);
 
         // Back to the world frame for a LOCAL_NED-style setpoint.
-        let mut vel = Vector3::new(
+        let vel = [
             c * setpoint_body[0] - s * setpoint_body[1],
             s * setpoint_body[0] + c * setpoint_body[1],
             setpoint_body[2],
-        );
-        let horizontal = vel.xy().norm();
-        if horizontal > p.limits.uav_max_speed_mps {
-            let k = p.limits.uav_max_speed_mps / horizontal;
-            vel.x *= k;
-            vel.y *= k;
-        }
-        vel.z = vel
-            .z
-            .clamp(-p.limits.uav_max_climb_mps, p.limits.uav_max_climb_mps);
-        let yaw_rate = setpoint_body[3].clamp(
-            -p.limits.uav_max_yaw_rate_radps,
-            p.limits.uav_max_yaw_rate_radps,
-        );
-        if !(vel.iter().all(|v| v.is_finite()) && yaw_rate.is_finite()) {
+        ];
+        if !(vel.iter().all(|v| v.is_finite()) && setpoint_body[3].is_finite()) {
             // Never send NaN: hover in place instead.
             return UavCommand {
                 velocity: [0.0; 3],
@@ -547,8 +549,27 @@ impl Controller {
             };
         }
         UavCommand {
-            velocity: [vel.x, vel.y, vel.z],
-            yaw_rate_radps: yaw_rate,
+            velocity: vel,
+            yaw_rate_radps: setpoint_body[3],
+        }
+    }
+
+    /// The largest setpoint this controller can send per axis (x, y, z, ψ):
+    /// the vehicle's command range |u| ≤ 1 through K_odd/K_even with the
+    /// compensator, the reference limits without it.
+    pub fn setpoint_bounds(&self) -> [f64; 4] {
+        let p = &self.params;
+        let l = &p.limits;
+        if p.dynamic_compensator {
+            let k = &p.model_k;
+            [k[0] / k[1], k[2] / k[3], k[4] / k[5], k[6] / k[7]]
+        } else {
+            [
+                l.uav_max_speed_mps,
+                l.uav_max_speed_mps,
+                l.uav_max_climb_mps,
+                l.uav_max_yaw_rate_radps,
+            ]
         }
     }
 }
@@ -684,6 +705,9 @@ mod tests {
         let uav = out.uav.unwrap();
         assert!(uav.velocity.iter().all(|v| v.is_finite()));
         assert!(uav.yaw_rate_radps.is_finite());
+        let b = c.setpoint_bounds();
+        assert!(uav.velocity[0].hypot(uav.velocity[1]) <= b[0].max(b[1]) + 1e-9);
+        assert!(uav.velocity[2].abs() <= b[2] + 1e-9 && uav.yaw_rate_radps.abs() <= b[3] + 1e-9);
     }
 
     #[test]

@@ -176,8 +176,13 @@ pub struct ControllerConfig {
     pub singularity: Singularity,
     /// Half-width of the band around β = ±π/2 handled by `singularity`, rad, in (0, π/2).
     pub singular_band_rad: f64,
-    /// Gains of the Cartesian offset law used in the band (x, y, z), all > 0.
+    /// Saturation of the Cartesian offset law used in the band (x, y, z),
+    /// m/s, all > 0 (the L1 of that law).
     pub cartesian_gains: [f64; 3],
+    /// Slope of the Cartesian offset law inside its tanh (x, y, z), 1/m, all
+    /// > 0 (the L2 of that law): near zero error the UAV corrects at
+    /// `cartesian_gains · cartesian_l2` m/s per metre.
+    pub cartesian_l2: [f64; 3],
     /// The UAV must be within this of the landing formation before the
     /// descent starts, m, > 0.
     pub landing_tolerance_m: f64,
@@ -416,6 +421,11 @@ pub const DEFAULT_L4: f64 = 1.0;
 pub const DEFAULT_LD: [f64; 4] = [2.0, 2.0, 1.8, 5.0];
 pub const DEFAULT_SINGULAR_BAND_RAD: f64 = 0.35;
 pub const DEFAULT_CARTESIAN_GAINS: [f64; 3] = [1.5, 1.5, 1.5];
+/// Default slope of the Cartesian law: with the default saturation, 3 m/s per
+/// metre of UAV offset error — twice the thesis' β gain at ρ = 1, which keeps
+/// the UAV within the 8 cm at Vmax 0.65 while the velocity loop
+/// (Ld = 2 rad/s) keeps about 40° of phase margin.
+pub const DEFAULT_CARTESIAN_L2: [f64; 3] = [2.0, 2.0, 2.0];
 pub const DEFAULT_LANDING_TOLERANCE_M: f64 = 0.05;
 pub const DEFAULT_LANDING_SETTLE_S: f64 = 1.0;
 /// Thesis chapter 3 test values.

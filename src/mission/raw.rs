@@ -126,6 +126,7 @@ pub(crate) struct RawController {
     pub singularity: Option<S<String>>,
     pub singular_band_rad: Option<S<f64>>,
     pub cartesian_gains: Option<S<RawGains>>,
+    pub cartesian_l2: Option<S<RawGains>>,
     pub landing_tolerance_m: Option<S<f64>>,
     pub landing_settle_s: Option<S<f64>>,
 }

@@ -723,6 +723,11 @@ impl<'a> Ctx<'a> {
                 &c.cartesian_gains,
                 DEFAULT_CARTESIAN_GAINS,
             )?,
+            cartesian_l2: self.gains(
+                "controller.cartesian_l2",
+                &c.cartesian_l2,
+                DEFAULT_CARTESIAN_L2,
+            )?,
             landing_tolerance_m: pos(
                 "landing_tolerance_m",
                 &c.landing_tolerance_m,

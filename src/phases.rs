@@ -1,0 +1,686 @@
+//! The mission's phases: take off, navigate, land (UGV stopped or moving),
+//! ride, hold — the logic that turns a mission and an observation into the
+//! controller's goal and each vehicle's action.
+//!
+//! In, each control period: the mission time and what the vehicles report
+//! (poses, the UAV's armed and landed state). Out: the UGV command, the UAV
+//! action (arm, take off, a velocity setpoint, disarm, or nothing), the
+//! formation variables, and whether the mission has ended. Pure: the same
+//! [`Executor`] drives the in-process simulation and real vehicles.
+//!
+//! Landing: align with the phase's landing formation until the UAV is within
+//! `landing_tolerance_m` of it for `landing_settle_s`, then an aligned
+//! descent over the platform centre (horizontal offset held, rotating with
+//! the UGV), touchdown when the UAV reports it is on the ground, then disarm.
+//! A descent that drifts off the platform near touchdown climbs back and
+//! aligns again (a missed approach) instead of landing beside the UGV.
+
+use crate::control::{
+    self, ControlParams, ControlVars, Controller, PathRef, ShapeGoal, StepInput, UavCommand,
+    UavState, UgvCommand, UgvState,
+};
+use crate::frames::Enu;
+use crate::mission::{self, Mission, PhaseKind, UgvMotion, Until};
+use crate::path::{Path, PathTracker, DEFAULT_HALF_WINDOW_M};
+use nalgebra::Vector2;
+
+/// The UAV's landed state, as MAVLink's EXTENDED_SYS_STATE reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LandedState {
+    OnGround,
+    Takeoff,
+    InAir,
+    Landing,
+}
+
+/// What the UAV reports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UavReport {
+    pub state: UavState,
+    pub armed: bool,
+    pub landed: LandedState,
+}
+
+/// One observation of both vehicles, in the mission ENU frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Observation {
+    /// Mission time (s): the simulation clock or the vehicles' timestamps.
+    pub t_s: f64,
+    pub ugv: UgvState,
+    pub uav: UavReport,
+    /// Obstacles the UGV's sensor reports this step (centres, mission frame).
+    pub obstacles_seen: Vec<Vector2<f64>>,
+}
+
+/// What the UAV should do this step.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case", tag = "action")]
+pub enum UavAction {
+    /// Nothing: no setpoint (taking off, landed, carried).
+    None,
+    Arm,
+    TakeOff {
+        altitude_m: f64,
+    },
+    Velocity(UavCommand),
+    Disarm,
+}
+
+/// How a mission ended.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case", tag = "outcome", content = "reason")]
+pub enum Outcome {
+    Completed,
+    /// Stopped safely short of the goal (for example no safe arc around an obstacle).
+    Stopped(String),
+    Failed(String),
+}
+
+/// One step's decision.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    pub ugv: UgvCommand,
+    pub uav: UavAction,
+    pub vars: ControlVars,
+    pub phase_index: usize,
+    pub phase: &'static str,
+    pub stage: Stage,
+    /// |h2 − desired h2| counted for the run summary (navigate phases, flying,
+    /// not within [`SETTLE_AFTER_TAKEOFF_S`] of a take-off).
+    pub uav_formation_error_m: Option<f64>,
+    /// Distance from the virtual robot to the path being followed.
+    pub path_error_m: f64,
+    /// True when following an avoidance arc instead of the mission path.
+    pub on_arc: bool,
+    pub outcome: Option<Outcome>,
+}
+
+/// Where the executor is within the current phase.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    Arming,
+    TakingOff,
+    Flying,
+    Aligning,
+    Descending,
+    Disarming,
+    Landed,
+    Done,
+}
+
+/// Take-offs are excluded from the UAV formation error for this long (DESIGN.md 7).
+pub const SETTLE_AFTER_TAKEOFF_S: f64 = 5.0;
+/// A descent whose horizontal offset exceeds this fraction of the platform
+/// radius within [`MISSED_APPROACH_HEIGHT_M`] of the platform climbs back.
+pub const MISSED_APPROACH_RADIUS_FRACTION: f64 = 0.6;
+pub const MISSED_APPROACH_HEIGHT_M: f64 = 0.15;
+/// A moving landing waits at most this long for a gentle stretch of path (s).
+pub const STRAIGHT_WAIT_S: f64 = 30.0;
+const MIN_LOOKAHEAD_M: f64 = 0.5;
+const LOOKAHEAD_STEP_M: f64 = 0.05;
+/// A take-off or landing that does not progress for this long fails the mission.
+pub const STAGE_TIMEOUT_S: f64 = 30.0;
+
+/// Converts the mission's controller section into the controller's parameters.
+pub fn control_params(m: &Mission) -> ControlParams {
+    let c = &m.controller;
+    let mut p = ControlParams::thesis(c.vmax_mps);
+    p.control_point_m = m.ugv.control_point_m;
+    p.l1 = c.l1;
+    p.l2 = c.l2;
+    p.l3 = c.l3;
+    p.l4 = c.l4;
+    p.ld = c.ld;
+    p.model_k = m.uav.model_k;
+    p.speed_reduction = c.speed_reduction;
+    p.speed_reduction_threshold_radps = c.speed_reduction_threshold_radps;
+    p.lc = c.lc;
+    p.corridor_m = c.corridor_m;
+    p.priority = match c.priority {
+        mission::Priority::None => control::Priority::None,
+        mission::Priority::Shape => control::Priority::Shape,
+        mission::Priority::Position => control::Priority::Position,
+    };
+    p.singularity = match c.singularity {
+        mission::Singularity::Thesis => control::Singularity::Thesis,
+        mission::Singularity::Cartesian => control::Singularity::Cartesian,
+    };
+    p.singular_band_rad = c.singular_band_rad;
+    p.cartesian_gains = c.cartesian_gains;
+    p.cartesian_l2 = c.cartesian_l2;
+    p.limits = control::Limits {
+        ugv_max_speed_mps: m.ugv.max_speed_mps,
+        ugv_max_turn_rate_radps: m.ugv.max_turn_rate_radps,
+        uav_max_speed_mps: m.uav.max_speed_mps,
+        uav_max_climb_mps: m.uav.max_climb_mps,
+        uav_max_yaw_rate_radps: m.uav.max_yaw_rate_radps,
+    };
+    p
+}
+
+/// The mission executor.
+#[derive(Debug, Clone)]
+pub struct Executor {
+    mission: Mission,
+    controller: Controller,
+    tracker: PathTracker,
+    arc_tracker: PathTracker,
+    /// Obstacles detected so far (they stay known once seen).
+    known: Vec<KnownObstacle>,
+    phase: usize,
+    stage: Stage,
+    phase_start_t_s: Option<f64>,
+    phase_start_progress_m: f64,
+    stage_start_t_s: f64,
+    aligned_since_t_s: Option<f64>,
+    last_takeoff_t_s: Option<f64>,
+    last_t_s: Option<f64>,
+    outcome: Option<Outcome>,
+    current_arc: Option<u32>,
+}
+
+impl Executor {
+    pub fn new(mission: Mission) -> Executor {
+        let controller = Controller::new(control_params(&mission));
+        let mut known = Vec::new();
+        for (i, o) in mission.avoidance.known_obstacles.iter().enumerate() {
+            known.push(KnownObstacle {
+                centre_m: Vector2::new(o.x_m, o.y_m),
+                r_avd_m: o.r_avd_m.unwrap_or(mission.avoidance.r_avd_m),
+                id: KNOWN_ID_BASE + i as u32,
+            });
+        }
+        Executor {
+            controller,
+            tracker: PathTracker::new(DEFAULT_HALF_WINDOW_M),
+            arc_tracker: PathTracker::new(DEFAULT_HALF_WINDOW_M),
+            known,
+            phase: 0,
+            stage: Stage::Done,
+            phase_start_t_s: None,
+            phase_start_progress_m: 0.0,
+            stage_start_t_s: 0.0,
+            aligned_since_t_s: None,
+            last_takeoff_t_s: None,
+            last_t_s: None,
+            outcome: None,
+            current_arc: None,
+            mission,
+        }
+    }
+
+    pub fn mission(&self) -> &Mission {
+        &self.mission
+    }
+
+    pub fn outcome(&self) -> Option<&Outcome> {
+        self.outcome.as_ref()
+    }
+
+    /// Obstacles known to the planner so far.
+    pub fn known_obstacles(&self) -> &[KnownObstacle] {
+        &self.known
+    }
+
+    /// The platform centre (world) for a UGV pose.
+    pub fn platform_centre(&self, ugv: &UgvState) -> Vector2<f64> {
+        platform_centre(&self.mission, ugv)
+    }
+
+    /// Ends the mission from outside (a failsafe, an interrupt).
+    pub fn abort(&mut self, outcome: Outcome) {
+        self.outcome = Some(outcome);
+        self.stage = Stage::Done;
+    }
+
+    /// One control period.
+    pub fn step(&mut self, obs: &Observation) -> Step {
+        let dt = match self.last_t_s {
+            Some(t) => (obs.t_s - t).max(0.0),
+            None => self.mission.controller.period_s,
+        };
+        self.last_t_s = Some(obs.t_s);
+        if self.phase_start_t_s.is_none() && self.outcome.is_none() {
+            self.enter_phase(0, obs);
+        }
+
+        let a = self.mission.ugv.control_point_m;
+        let h1 = obs.ugv.control_point(a);
+        let mission_closest = self.tracker.update(&self.mission.path, h1.xy());
+
+        // Obstacles: accumulate detections, then ask the planner what to follow.
+        self.remember_obstacles(&obs.obstacles_seen);
+        let guidance = self.guidance(h1, &mission_closest);
+        let (path_ref, on_arc, stop_hold) = self.path_reference(guidance, h1, mission_closest);
+        if let (Some(reason), None) = (&stop_hold, &self.outcome) {
+            // No safe way past: hold before the obstacle, land the UAV if flying.
+            tracing::warn!("avoidance: {reason}");
+        }
+
+        let mut uav_action = UavAction::None;
+        let mut shape = ShapeGoal::None;
+        let mut ugv_moving = false;
+        let mut counts_formation = false;
+
+        if self.outcome.is_none() {
+            let kind = self.mission.phases[self.phase].kind.clone();
+            let phase_t = obs.t_s - self.phase_start_t_s.unwrap_or(obs.t_s);
+            match kind {
+                PhaseKind::TakeOff { ugv, .. } => {
+                    ugv_moving = ugv == UgvMotion::Moving;
+                    uav_action = self.take_off(obs);
+                }
+                PhaseKind::Navigate { formation, until } => {
+                    ugv_moving = true;
+                    shape = self.formation_goal(&formation, &obs.ugv);
+                    counts_formation = self
+                        .last_takeoff_t_s
+                        .is_none_or(|t| obs.t_s - t >= SETTLE_AFTER_TAKEOFF_S);
+                    if self.until_reached(until, phase_t, &mission_closest) {
+                        self.next_phase(obs);
+                    }
+                }
+                PhaseKind::Land { ugv, formation } => {
+                    ugv_moving = ugv == UgvMotion::Moving;
+                    let (goal, action) = self.land(obs, &formation, h1);
+                    shape = goal;
+                    uav_action = action;
+                }
+                PhaseKind::Ride { until } => {
+                    ugv_moving = true;
+                    if self.until_reached(until, phase_t, &mission_closest) {
+                        self.next_phase(obs);
+                    }
+                }
+                PhaseKind::Hold { until } => {
+                    if obs.uav.landed == LandedState::InAir {
+                        shape = self.hold_goal(obs);
+                    }
+                    if self.until_reached(until, phase_t, &mission_closest) {
+                        self.next_phase(obs);
+                    }
+                }
+            }
+        }
+        if stop_hold.is_some() {
+            ugv_moving = false;
+        }
+
+        let uav_flying = obs.uav.armed && obs.uav.landed == LandedState::InAir;
+        let input = StepInput {
+            ugv: obs.ugv,
+            uav: uav_flying.then_some(obs.uav.state),
+            path: path_ref,
+            shape: if uav_flying { shape } else { ShapeGoal::None },
+            ugv_moving,
+        };
+        let out = self.controller.step(dt, &input);
+        if let (Some(cmd), UavAction::None) = (out.uav, uav_action) {
+            uav_action = UavAction::Velocity(cmd);
+        }
+        let ugv_cmd = if self.outcome.is_some() {
+            UgvCommand::default()
+        } else {
+            out.ugv
+        };
+        if self.outcome.is_some() && uav_flying {
+            // Mission over with the UAV in the air: hover, never drift.
+            uav_action = UavAction::Velocity(UavCommand {
+                velocity: [0.0; 3],
+                yaw_rate_radps: 0.0,
+            });
+        }
+
+        Step {
+            ugv: ugv_cmd,
+            uav: uav_action,
+            vars: out.vars,
+            phase_index: self.phase,
+            phase: self.mission.phases[self.phase].kind.name(),
+            stage: self.stage,
+            uav_formation_error_m: (counts_formation && uav_flying).then_some(out.vars.uav_error_m),
+            path_error_m: path_ref.distance_m,
+            on_arc,
+            outcome: self.outcome.clone(),
+        }
+    }
+
+    fn remember_obstacles(&mut self, seen: &[Vector2<f64>]) {
+        for centre in seen {
+            let already = self
+                .known
+                .iter()
+                .any(|o| (o.centre_m - centre).norm() < SAME_OBSTACLE_M);
+            if !already {
+                let id = self.known.len() as u32;
+                self.known.push(KnownObstacle {
+                    centre_m: *centre,
+                    r_avd_m: self.mission.avoidance.r_avd_m,
+                    id,
+                });
+            }
+        }
+    }
+
+    /// What to follow: the mission path until the avoidance planner says otherwise.
+    fn guidance(&mut self, _h1: Enu, _closest: &crate::path::Closest) -> Guidance {
+        Guidance::FollowMission
+    }
+
+    /// The reference on the path being followed: the mission path, an
+    /// avoidance arc, or a hold point when no safe arc exists.
+    fn path_reference(
+        &mut self,
+        guidance: Guidance,
+        h1: Enu,
+        mission_closest: crate::path::Closest,
+    ) -> (PathRef, bool, Option<String>) {
+        let mission_ref = PathRef {
+            closest: mission_closest.point,
+            distance_m: mission_closest.distance_m,
+            heading_rad: mission_closest.heading_rad,
+        };
+        match guidance {
+            Guidance::FollowMission => {
+                if self.current_arc.take().is_some() {
+                    self.arc_tracker.reset();
+                }
+                (mission_ref, false, None)
+            }
+            Guidance::FollowArc { id, path } => {
+                if self.current_arc != Some(id) {
+                    self.current_arc = Some(id);
+                    self.arc_tracker.reset();
+                }
+                let c = self.arc_tracker.update(&path, h1.xy());
+                (
+                    PathRef {
+                        closest: c.point,
+                        distance_m: c.distance_m,
+                        heading_rad: c.heading_rad,
+                    },
+                    true,
+                    None,
+                )
+            }
+            Guidance::Stop { reason, hold_point } => (
+                PathRef {
+                    closest: hold_point,
+                    distance_m: (hold_point - h1.xy()).norm(),
+                    heading_rad: mission_closest.heading_rad,
+                },
+                false,
+                Some(reason),
+            ),
+        }
+    }
+
+    fn formation_goal(&self, name: &str, ugv: &UgvState) -> ShapeGoal {
+        match self.mission.formation(name) {
+            Some(f) => ShapeGoal::Formation {
+                rho_m: f.rho_m,
+                alpha_rad: f.alpha.at(ugv.yaw_rad),
+                beta_rad: f.beta.at(ugv.yaw_rad),
+                alpha_rate_radps: if f.alpha.depends_on_heading() {
+                    ugv.turn_rate_radps
+                } else {
+                    0.0
+                },
+            },
+            // Validation refuses unknown formations; hold where it is otherwise.
+            None => ShapeGoal::None,
+        }
+    }
+
+    /// Hold: keep the last navigate formation if any, else the UAV's offset now.
+    fn hold_goal(&self, obs: &Observation) -> ShapeGoal {
+        let last = self.mission.phases[..self.phase]
+            .iter()
+            .rev()
+            .find_map(|p| match &p.kind {
+                PhaseKind::Navigate { formation, .. } => Some(formation.clone()),
+                _ => None,
+            });
+        match last {
+            Some(name) => self.formation_goal(&name, &obs.ugv),
+            None => ShapeGoal::None,
+        }
+    }
+
+    fn take_off(&mut self, obs: &Observation) -> UavAction {
+        let uav = &obs.uav;
+        let action = match (uav.armed, uav.landed) {
+            (_, LandedState::InAir) => {
+                self.last_takeoff_t_s = Some(obs.t_s);
+                self.controller.reset_uav();
+                self.next_phase(obs);
+                return UavAction::None;
+            }
+            (false, LandedState::OnGround) => {
+                self.set_stage(Stage::Arming, obs.t_s);
+                UavAction::Arm
+            }
+            (true, LandedState::OnGround) => {
+                self.set_stage(Stage::TakingOff, obs.t_s);
+                UavAction::TakeOff {
+                    altitude_m: self.mission.uav.takeoff_altitude_m,
+                }
+            }
+            // Climbing: send nothing, a setpoint would cancel the take-off.
+            (_, LandedState::Takeoff) => {
+                self.set_stage(Stage::TakingOff, obs.t_s);
+                UavAction::None
+            }
+            (_, LandedState::Landing) => UavAction::None,
+        };
+        if obs.t_s - self.stage_start_t_s > STAGE_TIMEOUT_S {
+            self.abort(Outcome::Failed(format!(
+                "take-off did not complete within {STAGE_TIMEOUT_S} s (UAV armed: {}, landed state: {:?})",
+                uav.armed, uav.landed
+            )));
+        }
+        action
+    }
+
+    /// A moving landing descends only where the UGV will not slow down for a
+    /// curve before touchdown: over the path ahead that the UGV covers during
+    /// the descent (plus a second), the curvature stays below what would make
+    /// the speed reduction (2.37) act at Vmax. Touchdown then happens at speed
+    /// on a gentle stretch, not in the middle of a sharp turn.
+    fn straight_ahead(&self, uav: &UavReport) -> bool {
+        let c = &self.mission.controller;
+        let Some(arc) = self.tracker.arc_m() else {
+            return false;
+        };
+        let height_m = (uav.state.position.up() - self.mission.world.platform.height_m).max(0.0);
+        let descent_s = height_m / self.mission.uav.land_descent_mps + 1.0;
+        let lookahead_m = (c.vmax_mps * descent_s).max(MIN_LOOKAHEAD_M);
+        let max_curvature = c.speed_reduction_threshold_radps / c.vmax_mps.max(1e-3);
+        let samples = (lookahead_m / LOOKAHEAD_STEP_M).ceil() as usize;
+        (0..=samples).all(|i| {
+            let at = arc + i as f64 * LOOKAHEAD_STEP_M;
+            self.mission.path.curvature_at(at).abs() <= max_curvature
+        })
+    }
+
+    fn land(&mut self, obs: &Observation, formation: &str, h1: Enu) -> (ShapeGoal, UavAction) {
+        let uav = &obs.uav;
+        let moving = matches!(
+            self.mission.phases[self.phase].kind,
+            PhaseKind::Land {
+                ugv: UgvMotion::Moving,
+                ..
+            }
+        );
+        let c = &self.mission.controller;
+        if self.stage_start_t_s + STAGE_TIMEOUT_S * 2.0 < obs.t_s {
+            self.abort(Outcome::Failed(format!(
+                "landing did not complete within {} s (stage {:?})",
+                STAGE_TIMEOUT_S * 2.0,
+                self.stage
+            )));
+            return (ShapeGoal::None, UavAction::None);
+        }
+        match self.stage {
+            Stage::Aligning | Stage::Flying => {
+                self.stage = Stage::Aligning;
+                let goal = self.formation_goal(formation, &obs.ugv);
+                if let ShapeGoal::Formation {
+                    rho_m,
+                    alpha_rad,
+                    beta_rad,
+                    ..
+                } = goal
+                {
+                    let desired = h1.0 + crate::formation::shape_offset(rho_m, alpha_rad, beta_rad);
+                    let error = (desired - uav.state.position.0).norm();
+                    if error <= c.landing_tolerance_m {
+                        let since = *self.aligned_since_t_s.get_or_insert(obs.t_s);
+                        let settled = obs.t_s - since >= c.landing_settle_s;
+                        let waited_s = obs.t_s - self.stage_start_t_s;
+                        if settled
+                            && (!moving || waited_s > STRAIGHT_WAIT_S || self.straight_ahead(uav))
+                        {
+                            self.stage = Stage::Descending;
+                        }
+                    } else {
+                        self.aligned_since_t_s = None;
+                    }
+                }
+                (goal, UavAction::None)
+            }
+            Stage::Descending => {
+                let centre = self.platform_centre(&obs.ugv);
+                let offset = centre - uav.state.position.xy();
+                let height = uav.state.position.up() - self.mission.world.platform.height_m;
+                if uav.landed == LandedState::OnGround {
+                    self.stage = Stage::Disarming;
+                    return (ShapeGoal::None, UavAction::Disarm);
+                }
+                let radius = self.mission.world.platform.radius_m;
+                if height < MISSED_APPROACH_HEIGHT_M
+                    && offset.norm() > MISSED_APPROACH_RADIUS_FRACTION * radius
+                {
+                    tracing::warn!(
+                        "missed approach: {:.3} m off the platform centre at {:.2} m; aligning again",
+                        offset.norm(),
+                        height
+                    );
+                    self.stage = Stage::Aligning;
+                    self.aligned_since_t_s = None;
+                }
+                (
+                    ShapeGoal::Descend {
+                        offset_xy_m: centre - h1.xy(),
+                        offset_rate_radps: obs.ugv.turn_rate_radps,
+                        descent_mps: self.mission.uav.land_descent_mps,
+                    },
+                    UavAction::None,
+                )
+            }
+            Stage::Disarming => {
+                if !uav.armed {
+                    self.controller.reset_uav();
+                    self.next_phase(obs);
+                    (ShapeGoal::None, UavAction::None)
+                } else {
+                    (ShapeGoal::None, UavAction::Disarm)
+                }
+            }
+            _ => (ShapeGoal::None, UavAction::None),
+        }
+    }
+
+    fn until_reached(&self, until: Until, phase_t_s: f64, closest: &crate::path::Closest) -> bool {
+        let progress = self.tracker.progress_m() - self.phase_start_progress_m;
+        match until {
+            Until::Duration { s } => phase_t_s >= s,
+            Until::Distance { m } => progress >= m,
+            Until::Laps { n } => progress >= n * self.mission.path.length_m(),
+            Until::PathEnd => {
+                closest.at_end && closest.distance_m <= self.mission.controller.corridor_m
+            }
+        }
+    }
+
+    fn set_stage(&mut self, stage: Stage, t_s: f64) {
+        if self.stage != stage {
+            self.stage = stage;
+            self.stage_start_t_s = t_s;
+        }
+    }
+
+    fn next_phase(&mut self, obs: &Observation) {
+        if self.phase + 1 >= self.mission.phases.len() {
+            self.outcome = Some(Outcome::Completed);
+            self.stage = Stage::Done;
+        } else {
+            self.enter_phase(self.phase + 1, obs);
+        }
+    }
+
+    fn enter_phase(&mut self, index: usize, obs: &Observation) {
+        self.phase = index;
+        self.phase_start_t_s = Some(obs.t_s);
+        self.phase_start_progress_m = self.tracker.progress_m();
+        self.aligned_since_t_s = None;
+        self.stage_start_t_s = obs.t_s;
+        self.stage = match self.mission.phases[index].kind {
+            PhaseKind::TakeOff { .. } => Stage::Arming,
+            PhaseKind::Navigate { .. } | PhaseKind::Hold { .. } => Stage::Flying,
+            PhaseKind::Land { .. } => Stage::Aligning,
+            PhaseKind::Ride { .. } => Stage::Landed,
+        };
+        tracing::info!(
+            t_s = obs.t_s,
+            "phase {}: {} (mission line {})",
+            index + 1,
+            self.mission.phases[index].kind.name(),
+            self.mission.phases[index].line
+        );
+    }
+}
+
+/// An obstacle the executor knows of (from the mission file or detected).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KnownObstacle {
+    pub centre_m: Vector2<f64>,
+    pub r_avd_m: f64,
+    pub id: u32,
+}
+
+/// What the virtual robot follows this step.
+#[derive(Debug, Clone)]
+enum Guidance {
+    FollowMission,
+    FollowArc {
+        id: u32,
+        path: Path,
+    },
+    Stop {
+        reason: String,
+        hold_point: Vector2<f64>,
+    },
+}
+
+/// Two detections closer than this are the same obstacle (m).
+pub const SAME_OBSTACLE_M: f64 = 0.3;
+/// Known obstacles from the mission file get ids from here on.
+const KNOWN_ID_BASE: u32 = 1_000_000;
+
+/// The platform centre (world) for a UGV pose: the axle midpoint plus the
+/// platform's forward offset.
+pub fn platform_centre(m: &Mission, ugv: &UgvState) -> Vector2<f64> {
+    let f = m.world.platform.offset_forward_m;
+    Vector2::new(
+        ugv.position.0.x + f * ugv.yaw_rad.cos(),
+        ugv.position.0.y + f * ugv.yaw_rad.sin(),
+    )
+}
+
+/// The path a mission follows (for plots and tools).
+pub fn mission_path(m: &Mission) -> &Path {
+    &m.path
+}

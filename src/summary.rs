@@ -1,0 +1,253 @@
+//! The run summary (DESIGN.md section 7): the contract that tests and tools
+//! read, accumulated step by step from what the controller observed.
+//!
+//! In: each step's observation and decision, plus touchdowns and obstacle
+//! clearances. Out: a [`RunSummary`] (serialised as JSON by `tandem sim --json`).
+//! Pure.
+//!
+//! Definitions (where DESIGN.md leaves room):
+//! - `path_error_*`: distance ñ from the virtual robot to the path being
+//!   followed (mission path or avoidance arc), every step from the first entry
+//!   into the corridor on.
+//! - `uav_formation_error_*`: |h2 − desired h2| in navigate phases while the
+//!   UAV flies, excluding 5 s after each take-off.
+//! - `ugv_mean_speed_mps`: the mean of the UGV's measured |speed| over the
+//!   steps of navigate phases (where the formation travels).
+//! - `landings`: one per touchdown of the UAV; `offset_m` is the horizontal
+//!   distance from the UAV to the platform centre at touchdown and
+//!   `on_platform` says whether that is within the platform radius.
+//! - `min_obstacle_clearance_m`: UGV body to obstacle body (null without
+//!   obstacles); `collisions`: how many times the bodies started to overlap.
+
+use crate::phases::{LandedState, Observation, Outcome, Step};
+use serde::Serialize;
+
+/// One touchdown of the UAV.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Landing {
+    pub t_s: f64,
+    pub ugv_speed_mps: f64,
+    pub offset_m: f64,
+    pub on_platform: bool,
+}
+
+/// The run summary.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunSummary {
+    pub mission: String,
+    pub completed: bool,
+    pub outcome: Outcome,
+    pub duration_s: f64,
+    pub path_error_rms_m: f64,
+    pub path_error_max_m: f64,
+    pub uav_formation_error_rms_m: f64,
+    pub uav_formation_error_max_m: f64,
+    pub ugv_mean_speed_mps: f64,
+    pub landings: Vec<Landing>,
+    pub takeoffs: usize,
+    pub min_obstacle_clearance_m: Option<f64>,
+    pub collisions: usize,
+    /// Steps spent following an avoidance arc.
+    pub avoidance_steps: usize,
+    /// Control steps run.
+    pub steps: usize,
+    /// Seed of the simulation (None for real vehicles).
+    pub seed: Option<u64>,
+    /// Messages sent / received / dropped, filled by the MAVLink runner.
+    pub link: Option<LinkCounts>,
+    /// What the failsafes did, in order.
+    pub events: Vec<String>,
+}
+
+/// MAVLink traffic counts of a run over the wire.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct LinkCounts {
+    pub sent: u64,
+    pub received: u64,
+    pub dropped: u64,
+}
+
+/// Accumulates a [`RunSummary`].
+#[derive(Debug, Clone, Default)]
+pub struct Recorder {
+    entered_corridor: bool,
+    path_sq_sum: f64,
+    path_n: usize,
+    path_max: f64,
+    uav_sq_sum: f64,
+    uav_n: usize,
+    uav_max: f64,
+    speed_sum: f64,
+    speed_n: usize,
+    landings: Vec<Landing>,
+    takeoffs: usize,
+    last_landed: Option<LandedState>,
+    min_clearance: Option<f64>,
+    collisions: usize,
+    in_collision: bool,
+    avoidance_steps: usize,
+    steps: usize,
+    first_t_s: Option<f64>,
+    last_t_s: f64,
+    events: Vec<String>,
+}
+
+impl Recorder {
+    pub fn new() -> Recorder {
+        Recorder::default()
+    }
+
+    /// Records one control step. `platform_centre` and `platform_radius_m`
+    /// place the platform for the touchdown offset.
+    pub fn record(
+        &mut self,
+        obs: &Observation,
+        step: &Step,
+        corridor_m: f64,
+        platform_centre: nalgebra::Vector2<f64>,
+        platform_radius_m: f64,
+    ) {
+        self.steps += 1;
+        self.first_t_s.get_or_insert(obs.t_s);
+        self.last_t_s = obs.t_s;
+        if step.path_error_m <= corridor_m {
+            self.entered_corridor = true;
+        }
+        if self.entered_corridor {
+            self.path_sq_sum += step.path_error_m.powi(2);
+            self.path_n += 1;
+            self.path_max = self.path_max.max(step.path_error_m);
+        }
+        if let Some(e) = step.uav_formation_error_m {
+            self.uav_sq_sum += e * e;
+            self.uav_n += 1;
+            self.uav_max = self.uav_max.max(e);
+        }
+        if step.phase == "navigate" {
+            self.speed_sum += obs.ugv.speed_mps.abs();
+            self.speed_n += 1;
+        }
+        if step.on_arc {
+            self.avoidance_steps += 1;
+        }
+        let landed = obs.uav.landed;
+        match (self.last_landed, landed) {
+            (Some(LandedState::InAir | LandedState::Landing), LandedState::OnGround) => {
+                let offset = (obs.uav.state.position.xy() - platform_centre).norm();
+                self.landings.push(Landing {
+                    t_s: obs.t_s,
+                    ugv_speed_mps: obs.ugv.speed_mps.abs(),
+                    offset_m: offset,
+                    on_platform: offset <= platform_radius_m,
+                });
+            }
+            (Some(LandedState::OnGround), LandedState::Takeoff | LandedState::InAir) => {
+                self.takeoffs += 1;
+            }
+            _ => {}
+        }
+        self.last_landed = Some(landed);
+    }
+
+    /// Records the UGV-body to obstacle-body clearance (m) seen this step.
+    pub fn record_clearance(&mut self, clearance_m: f64) {
+        if !clearance_m.is_finite() {
+            return;
+        }
+        self.min_clearance = Some(
+            self.min_clearance
+                .map_or(clearance_m, |c| c.min(clearance_m)),
+        );
+        let overlapping = clearance_m < 0.0;
+        if overlapping && !self.in_collision {
+            self.collisions += 1;
+        }
+        self.in_collision = overlapping;
+    }
+
+    /// Notes something a failsafe or the runner did.
+    pub fn event(&mut self, t_s: f64, what: impl Into<String>) {
+        self.events.push(format!("t={t_s:.1}s: {}", what.into()));
+    }
+
+    pub fn finish(
+        self,
+        mission: &str,
+        outcome: Outcome,
+        seed: Option<u64>,
+        link: Option<LinkCounts>,
+    ) -> RunSummary {
+        let rms = |sum: f64, n: usize| if n == 0 { 0.0 } else { (sum / n as f64).sqrt() };
+        RunSummary {
+            mission: mission.to_string(),
+            completed: outcome == Outcome::Completed,
+            outcome,
+            duration_s: self.last_t_s - self.first_t_s.unwrap_or(self.last_t_s),
+            path_error_rms_m: rms(self.path_sq_sum, self.path_n),
+            path_error_max_m: self.path_max,
+            uav_formation_error_rms_m: rms(self.uav_sq_sum, self.uav_n),
+            uav_formation_error_max_m: self.uav_max,
+            ugv_mean_speed_mps: if self.speed_n == 0 {
+                0.0
+            } else {
+                self.speed_sum / self.speed_n as f64
+            },
+            landings: self.landings,
+            takeoffs: self.takeoffs,
+            min_obstacle_clearance_m: self.min_clearance,
+            collisions: self.collisions,
+            avoidance_steps: self.avoidance_steps,
+            steps: self.steps,
+            seed,
+            link,
+            events: self.events,
+        }
+    }
+}
+
+impl RunSummary {
+    /// A few human lines for the terminal.
+    pub fn human(&self) -> String {
+        let mut s = format!(
+            "mission {}: {}\n  duration {:.1} s, {} steps\n  path error rms {:.4} m, max {:.4} m\n  UAV formation error rms {:.4} m, max {:.4} m\n  UGV mean speed {:.3} m/s\n  take-offs {}, landings {}",
+            self.mission,
+            match &self.outcome {
+                Outcome::Completed => "completed".to_string(),
+                Outcome::Stopped(r) => format!("stopped: {r}"),
+                Outcome::Failed(r) => format!("FAILED: {r}"),
+            },
+            self.duration_s,
+            self.steps,
+            self.path_error_rms_m,
+            self.path_error_max_m,
+            self.uav_formation_error_rms_m,
+            self.uav_formation_error_max_m,
+            self.ugv_mean_speed_mps,
+            self.takeoffs,
+            self.landings.len()
+        );
+        for l in &self.landings {
+            s += &format!(
+                "\n    landing at {:.1} s: UGV {:.2} m/s, offset {:.3} m, {}",
+                l.t_s,
+                l.ugv_speed_mps,
+                l.offset_m,
+                if l.on_platform {
+                    "on the platform"
+                } else {
+                    "MISSED the platform"
+                }
+            );
+        }
+        if let Some(c) = self.min_obstacle_clearance_m {
+            s += &format!(
+                "\n  min obstacle clearance {:.3} m, collisions {}",
+                c, self.collisions
+            );
+        }
+        for e in &self.events {
+            s += &format!("\n  event {e}");
+        }
+        s
+    }
+}
