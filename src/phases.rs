@@ -15,6 +15,7 @@
 //! A descent that drifts off the platform near touchdown climbs back and
 //! aligns again (a missed approach) instead of landing beside the UGV.
 
+use crate::avoidance::{self, Planner};
 use crate::control::{
     self, ControlParams, ControlVars, Controller, PathRef, ShapeGoal, StepInput, UavCommand,
     UavState, UgvCommand, UgvState,
@@ -166,9 +167,12 @@ pub struct Executor {
     mission: Mission,
     controller: Controller,
     tracker: PathTracker,
-    arc_tracker: PathTracker,
     /// Obstacles detected so far (they stay known once seen).
-    known: Vec<KnownObstacle>,
+    known: Vec<avoidance::Obstacle>,
+    planner: Option<Planner>,
+    /// Mission time since which the UGV has been held by an avoidance stop.
+    stopped_since_t_s: Option<f64>,
+    last_mission_closest: Option<crate::path::Closest>,
     phase: usize,
     stage: Stage,
     phase_start_t_s: Option<f64>,
@@ -178,15 +182,21 @@ pub struct Executor {
     last_takeoff_t_s: Option<f64>,
     last_t_s: Option<f64>,
     outcome: Option<Outcome>,
-    current_arc: Option<u32>,
+    current_arc: Option<u64>,
 }
 
 impl Executor {
     pub fn new(mission: Mission) -> Executor {
         let controller = Controller::new(control_params(&mission));
+        let planner = mission.avoidance.enabled.then(|| {
+            Planner::new(avoidance::AvoidanceParams {
+                r_det_m: mission.avoidance.r_det_m,
+                default_r_avd_m: mission.avoidance.r_avd_m,
+            })
+        });
         let mut known = Vec::new();
         for (i, o) in mission.avoidance.known_obstacles.iter().enumerate() {
-            known.push(KnownObstacle {
+            known.push(avoidance::Obstacle {
                 centre_m: Vector2::new(o.x_m, o.y_m),
                 r_avd_m: o.r_avd_m.unwrap_or(mission.avoidance.r_avd_m),
                 id: KNOWN_ID_BASE + i as u32,
@@ -195,8 +205,10 @@ impl Executor {
         Executor {
             controller,
             tracker: PathTracker::new(DEFAULT_HALF_WINDOW_M),
-            arc_tracker: PathTracker::new(DEFAULT_HALF_WINDOW_M),
             known,
+            planner,
+            stopped_since_t_s: None,
+            last_mission_closest: None,
             phase: 0,
             stage: Stage::Done,
             phase_start_t_s: None,
@@ -220,7 +232,7 @@ impl Executor {
     }
 
     /// Obstacles known to the planner so far.
-    pub fn known_obstacles(&self) -> &[KnownObstacle] {
+    pub fn known_obstacles(&self) -> &[avoidance::Obstacle] {
         &self.known
     }
 
@@ -243,20 +255,35 @@ impl Executor {
         };
         self.last_t_s = Some(obs.t_s);
         if self.phase_start_t_s.is_none() && self.outcome.is_none() {
+            // A UAV that starts in the air is still forming up: its first
+            // seconds count like those after a take-off.
+            if obs.uav.landed == LandedState::InAir {
+                self.last_takeoff_t_s = Some(obs.t_s);
+            }
             self.enter_phase(0, obs);
         }
 
         let a = self.mission.ugv.control_point_m;
         let h1 = obs.ugv.control_point(a);
-        let mission_closest = self.tracker.update(&self.mission.path, h1.xy());
-
         // Obstacles: accumulate detections, then ask the planner what to follow.
         self.remember_obstacles(&obs.obstacles_seen);
-        let guidance = self.guidance(h1, &mission_closest);
+        let (guidance, mission_closest) = self.guidance(h1);
         let (path_ref, on_arc, stop_hold) = self.path_reference(guidance, h1, mission_closest);
-        if let (Some(reason), None) = (&stop_hold, &self.outcome) {
-            // No safe way past: hold before the obstacle, land the UAV if flying.
-            tracing::warn!("avoidance: {reason}");
+        match (&stop_hold, self.stopped_since_t_s) {
+            (Some(reason), None) => {
+                tracing::warn!("avoidance: {reason}");
+                self.stopped_since_t_s = Some(obs.t_s);
+            }
+            (Some(reason), Some(since)) => {
+                // Once the UGV has come to rest, the mission ends stopped, short of its goal.
+                let at_rest = obs.ugv.speed_mps.abs() < STOPPED_SPEED_MPS;
+                if obs.t_s - since > STOP_SETTLE_S && at_rest && self.outcome.is_none() {
+                    self.abort(Outcome::Stopped(format!(
+                        "no safe way past an obstacle: {reason}"
+                    )));
+                }
+            }
+            (None, _) => self.stopped_since_t_s = None,
         }
 
         let mut uav_action = UavAction::None;
@@ -355,7 +382,7 @@ impl Executor {
                 .any(|o| (o.centre_m - centre).norm() < SAME_OBSTACLE_M);
             if !already {
                 let id = self.known.len() as u32;
-                self.known.push(KnownObstacle {
+                self.known.push(avoidance::Obstacle {
                     centre_m: *centre,
                     r_avd_m: self.mission.avoidance.r_avd_m,
                     id,
@@ -364,9 +391,44 @@ impl Executor {
         }
     }
 
-    /// What to follow: the mission path until the avoidance planner says otherwise.
-    fn guidance(&mut self, _h1: Enu, _closest: &crate::path::Closest) -> Guidance {
-        Guidance::FollowMission
+    /// What to follow, and the closest point on the mission path. While an
+    /// avoidance arc is followed the mission tracker is frozen (the robot is
+    /// off the path on purpose) and re-seeded at the rejoin point after it.
+    fn guidance(&mut self, h1: Enu) -> (Guidance, crate::path::Closest) {
+        let path = &self.mission.path;
+        let Some(planner) = self.planner.as_mut() else {
+            return (Guidance::FollowMission, self.tracker.update(path, h1.xy()));
+        };
+        let on_arc = planner.active_arc().is_some();
+        let mission_closest = match (on_arc, self.last_mission_closest) {
+            (true, Some(c)) => c,
+            _ => self.tracker.update(path, h1.xy()),
+        };
+        let guidance = match planner.update(h1.xy(), &self.known, path, mission_closest.arc_m) {
+            avoidance::Guidance::FollowMission { rejoin_arc_m } => {
+                if let Some(arc) = rejoin_arc_m {
+                    self.tracker.seed_at(path, arc);
+                    let c = self.tracker.update(path, h1.xy());
+                    self.last_mission_closest = Some(c);
+                    return (Guidance::FollowMission, c);
+                }
+                Guidance::FollowMission
+            }
+            avoidance::Guidance::FollowArc { arc, closest } => Guidance::FollowArc {
+                id: arc.seq,
+                closest,
+            },
+            avoidance::Guidance::Stop { reason, hold_point } => {
+                Guidance::Stop { reason, hold_point }
+            }
+        };
+        self.last_mission_closest = Some(mission_closest);
+        (guidance, mission_closest)
+    }
+
+    /// The active avoidance arc, for plots and logs.
+    pub fn active_arc(&self) -> Option<&avoidance::ArcPath> {
+        self.planner.as_ref().and_then(|p| p.active_arc())
     }
 
     /// The reference on the path being followed: the mission path, an
@@ -384,17 +446,11 @@ impl Executor {
         };
         match guidance {
             Guidance::FollowMission => {
-                if self.current_arc.take().is_some() {
-                    self.arc_tracker.reset();
-                }
+                self.current_arc = None;
                 (mission_ref, false, None)
             }
-            Guidance::FollowArc { id, path } => {
-                if self.current_arc != Some(id) {
-                    self.current_arc = Some(id);
-                    self.arc_tracker.reset();
-                }
-                let c = self.arc_tracker.update(&path, h1.xy());
+            Guidance::FollowArc { id, closest: c } => {
+                self.current_arc = Some(id);
                 (
                     PathRef {
                         closest: c.point,
@@ -643,27 +699,24 @@ impl Executor {
     }
 }
 
-/// An obstacle the executor knows of (from the mission file or detected).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct KnownObstacle {
-    pub centre_m: Vector2<f64>,
-    pub r_avd_m: f64,
-    pub id: u32,
-}
-
 /// What the virtual robot follows this step.
 #[derive(Debug, Clone)]
 enum Guidance {
     FollowMission,
     FollowArc {
-        id: u32,
-        path: Path,
+        id: u64,
+        closest: crate::path::Closest,
     },
     Stop {
         reason: String,
         hold_point: Vector2<f64>,
     },
 }
+
+/// An avoidance stop ends the mission once the UGV has been held this long (s)...
+pub const STOP_SETTLE_S: f64 = 2.0;
+/// ... and is slower than this (m/s).
+pub const STOPPED_SPEED_MPS: f64 = 0.02;
 
 /// Two detections closer than this are the same obstacle (m).
 pub const SAME_OBSTACLE_M: f64 = 0.3;
