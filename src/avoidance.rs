@@ -79,7 +79,7 @@ pub const INSIDE_TOLERANCE_M: f64 = 0.1;
 /// An arc may dip this far into another circle and still count as free
 /// (numerical slack: a chained arc starts exactly on the previous circle).
 pub const FREE_TOLERANCE_M: f64 = 0.01;
-/// A path that only grazes a circle (entry and exit closer than this) is no threat.
+/// Entry and exit points closer than this make no arc.
 pub const MIN_CHORD_M: f64 = 0.01;
 
 /// An obstacle as a circle in the ENU mission frame.
@@ -184,7 +184,11 @@ pub fn arc_geometry(
     kind: ArcKind,
 ) -> Option<ArcGeometry> {
     let to_centre = centre_m - entry;
-    if !(r_avd_m > 0.0) || to_centre.norm() < MIN_CHORD_M || (exit - entry).norm() < MIN_CHORD_M {
+    if r_avd_m.is_nan()
+        || r_avd_m <= 0.0
+        || to_centre.norm() < MIN_CHORD_M
+        || (exit - entry).norm() < MIN_CHORD_M
+    {
         return None;
     }
     // (3.1)–(3.2): x axis of the obstacle frame from c_avd_f through the centre,
@@ -481,11 +485,16 @@ impl Planner {
             if entry.ahead_m > PLAN_HORIZON_M {
                 continue;
             }
-            // A graze (in and straight out again within a centimetre) is no threat.
-            let grazes = crossings
+            // Only a real cut is a threat: the path must go deeper into the
+            // circle than FREE_TOLERANCE_M between the entry and the next
+            // crossing. A graze, or the end of an arc that rejoins the
+            // previous obstacle's circle exactly on its boundary, is not.
+            let span_m = crossings
                 .get(i + 1)
-                .is_some_and(|x| !x.inward && (x.point - entry.point).norm() < MIN_CHORD_M);
-            if grazes {
+                .map_or(2.0 * o.r_avd_m, |x| x.ahead_m - entry.ahead_m);
+            let deepest =
+                followed.closest_in_window(o.centre_m, entry.arc_m + 0.5 * span_m, 0.5 * span_m);
+            if deepest.distance_m > o.r_avd_m - FREE_TOLERANCE_M {
                 continue;
             }
             if best.is_none_or(|b| entry.ahead_m < b.entry_ahead_m) {
@@ -539,7 +548,8 @@ impl Planner {
                 g.as_ref()
                     .map_or(f64::NEG_INFINITY, |g| min_distance_m(&g.path, prev))
             };
-            if !(d(&order[0].1) > d(&order[1].1)) {
+            // Ties (and a missing arc) go to the long arc, as in (3.15).
+            if d(&order[0].1) <= d(&order[1].1) {
                 order.swap(0, 1);
             }
         }
@@ -676,7 +686,7 @@ mod tests {
         let mut tracker = PathTracker::default();
         let mut robot = start;
         let mut on_arc = false;
-        let mut last_seq = 0;
+        let mut seen_seqs: Vec<u64> = Vec::new();
         let mut trace = Trace {
             min_clearance_m: f64::INFINITY,
             ..Trace::default()
@@ -699,8 +709,8 @@ mod tests {
                     }
                 }
                 Guidance::FollowArc { arc, closest } => {
-                    if arc.seq != last_seq {
-                        last_seq = arc.seq;
+                    if !seen_seqs.contains(&arc.seq) {
+                        seen_seqs.push(arc.seq);
                         trace
                             .arcs
                             .push((arc.obstacle_id, arc.kind, arc.geometry.direction));
@@ -918,5 +928,198 @@ mod tests {
         };
         assert!(rejoin > 0.2 && rejoin < 0.3, "rejoin arc {rejoin}");
         assert!(arc.path.length_m() < PI * 0.25 + 1e-3);
+    }
+
+    #[test]
+    fn second_close_obstacle_takes_the_arc_farther_from_the_first_3_15() {
+        // GIVEN the thesis two-close-obstacles layout: the first circle cuts
+        // the path from below, the second sits above the first's short arc.
+        let mission = line_through(Point::new(0.0, 0.0), 0.0, 10.0);
+        let first = obstacle(1, 3.0, -0.3);
+        let second = obstacle(2, 3.9, 0.6);
+        let mut planner = Planner::new(AvoidanceParams::default());
+        // WHEN the robot is on the first arc and reaches the second circle,
+        let mut robot = Point::new(2.2, 0.0);
+        let mut chosen = None;
+        for _ in 0..200 {
+            let arc_m = robot.x.min(10.0);
+            match planner.update(robot, &[first, second], &mission, arc_m) {
+                Guidance::FollowArc { arc, closest } => {
+                    if arc.obstacle_id == 2 {
+                        chosen = Some(arc.clone());
+                        break;
+                    }
+                    let dir = Point::new(closest.heading_rad.cos(), closest.heading_rad.sin());
+                    robot = closest.point + 0.04 * dir;
+                }
+                Guidance::FollowMission { .. } => robot.x += 0.04,
+                stop => panic!("unexpected {stop:?}"),
+            }
+        }
+        let arc = chosen.expect("an arc around the second obstacle");
+        // THEN the short arc would run back towards the first obstacle, so the
+        // long one is taken (3.15), and it never enters the first circle.
+        assert_eq!(arc.kind, ArcKind::Long);
+        let other = arc_geometry(
+            second.centre_m,
+            second.r_avd_m,
+            arc.path.start(),
+            arc.path.end(),
+            ArcKind::Short,
+        )
+        .unwrap();
+        let d_long = min_distance_m(&arc.path, first.centre_m);
+        let d_short = min_distance_m(&other.path, first.centre_m);
+        assert!(d_long > d_short, "{d_long} vs {d_short}");
+        assert!(d_long >= first.r_avd_m - FREE_TOLERANCE_M);
+        // The arc starts on the first arc (on the first circle) and rejoins the mission.
+        assert!(((arc.path.start() - first.centre_m).norm() - first.r_avd_m).abs() < 1e-3);
+        assert!(matches!(arc.rejoin, Rejoin::Mission { .. }));
+        let t = drive(
+            AvoidanceParams::default(),
+            &mission,
+            &[first, second],
+            Point::new(0.0, 0.0),
+            500,
+        );
+        let kinds: Vec<ArcKind> = t.arcs.iter().map(|a| a.1).collect();
+        assert_eq!(kinds, vec![ArcKind::Short, ArcKind::Long]);
+        assert!((t.end - mission.end()).norm() < 0.05);
+    }
+
+    #[test]
+    fn chains_of_close_obstacles_stay_clear_and_reach_the_end() {
+        let mission = line_through(Point::new(0.0, 0.0), 0.0, 10.0);
+        let layouts: [&[(f64, f64)]; 5] = [
+            &[(3.0, -0.3), (3.6, 1.1)],
+            &[(3.0, -0.3), (4.0, 0.9)],
+            &[(3.0, -0.3), (4.2, 0.7)],
+            &[(3.0, -0.3), (3.9, 0.6), (5.2, -0.4)],
+            &[(3.0, 0.3), (3.9, -0.6), (5.0, -1.6), (7.0, 0.1)],
+        ];
+        for layout in layouts {
+            let obs: Vec<Obstacle> = layout
+                .iter()
+                .enumerate()
+                .map(|(i, &(x, y))| obstacle(i as u32, x, y))
+                .collect();
+            let t = drive(
+                AvoidanceParams::default(),
+                &mission,
+                &obs,
+                Point::new(0.0, 0.0),
+                800,
+            );
+            assert!(t.stop.is_none(), "{layout:?}: {:?}", t.stop);
+            assert!(
+                t.arcs.len() >= layout.len().min(2),
+                "{layout:?}: {:?}",
+                t.arcs
+            );
+            // Tracking error at the corners of the kinematic robot only.
+            assert!(
+                t.min_clearance_m > -0.05,
+                "{layout:?}: {}",
+                t.min_clearance_m
+            );
+            assert!(
+                (t.end - mission.end()).norm() < 0.05,
+                "{layout:?}: {:?}",
+                t.end
+            );
+        }
+    }
+
+    #[test]
+    fn a_circle_over_the_end_of_an_open_path_stops_before_it() {
+        let mission = line_through(Point::new(0.0, 0.0), 0.0, 5.0);
+        let o = obstacle(4, 5.0, 0.2);
+        let t = drive(
+            AvoidanceParams::default(),
+            &mission,
+            &[o],
+            Point::new(0.0, 0.0),
+            300,
+        );
+        let (reason, hold, robot) = t.stop.expect("a stop");
+        assert!(reason.contains("covers the end"), "{reason}");
+        let entry_x = 5.0 - (0.64_f64 - 0.04).sqrt();
+        assert!(
+            (hold - Point::new(entry_x - STOP_BACKOFF_M, 0.0)).norm() < 1e-9,
+            "{hold:?}"
+        );
+        assert!(robot.x < hold.x && t.min_clearance_m > 0.0);
+        // The hold point is latched while the robot slows down.
+        let mut planner = Planner::new(AvoidanceParams::default());
+        let hold_of = |g: Guidance<'_>| match g {
+            Guidance::Stop { hold_point, .. } => hold_point,
+            other => panic!("expected a stop, got {other:?}"),
+        };
+        let first = hold_of(planner.update(Point::new(3.85, 0.0), &[o], &mission, 3.85));
+        let later = hold_of(planner.update(Point::new(3.9, 0.0), &[o], &mission, 3.9));
+        assert_eq!(first, later);
+    }
+
+    #[test]
+    fn overlapping_circles_with_no_free_arc_stop_before_the_first() {
+        // GIVEN circles above and below the one on the path, overlapping it,
+        let mission = line_through(Point::new(0.0, 0.0), 0.0, 8.0);
+        let obs = [
+            obstacle(1, 3.0, 0.0),
+            obstacle(2, 3.0, 1.0),
+            obstacle(3, 3.0, -1.0),
+        ];
+        let params = AvoidanceParams {
+            r_det_m: 5.0,
+            ..AvoidanceParams::default()
+        };
+        let mut planner = Planner::new(params);
+        // WHEN the robot approaches,
+        let g = planner.update(Point::new(0.0, 0.0), &obs, &mission, 0.0);
+        // THEN it is told to hold before the first circle.
+        let Guidance::Stop { reason, hold_point } = g else {
+            panic!("expected a stop, got {g:?}");
+        };
+        assert!(reason.contains("no free arc around obstacle 1"), "{reason}");
+        assert!(reason.contains('2') && reason.contains('3'), "{reason}");
+        assert!((hold_point - Point::new(2.2 - STOP_BACKOFF_M, 0.0)).norm() < 1e-9);
+        // One side open again: the arc goes through the gap.
+        let open = [obs[0], obs[1]];
+        let t = drive(params, &mission, &open, Point::new(0.0, 0.0), 400);
+        assert!(t.stop.is_none(), "{:?}", t.stop);
+        assert_eq!(t.arcs[0].2, ArcDirection::CounterClockwise);
+    }
+
+    #[test]
+    fn robot_inside_a_circle_or_heading_into_one_stops_where_it_is() {
+        let mission = line_through(Point::new(0.0, 0.0), 0.0, 5.0);
+        // An obstacle that appears on top of the robot.
+        let mut planner = Planner::new(AvoidanceParams::default());
+        let robot = Point::new(1.0, 0.0);
+        let g = planner.update(robot, &[obstacle(5, 1.2, 0.1)], &mission, 1.0);
+        match g {
+            Guidance::Stop { reason, hold_point } => {
+                assert!(reason.contains("inside its circle"), "{reason}");
+                assert_eq!(hold_point, robot);
+            }
+            other => panic!("expected a stop, got {other:?}"),
+        }
+        // The path start lies in a circle; the robot, off the path, does not.
+        let mut planner = Planner::new(AvoidanceParams {
+            r_det_m: 3.0,
+            ..AvoidanceParams::default()
+        });
+        let robot = Point::new(-1.5, 0.5);
+        let g = planner.update(robot, &[obstacle(6, 0.2, 0.0)], &mission, 0.0);
+        match g {
+            Guidance::Stop { reason, hold_point } => {
+                assert!(
+                    reason.contains("lies inside the avoidance circle of obstacle 6"),
+                    "{reason}"
+                );
+                assert_eq!(hold_point, robot);
+            }
+            other => panic!("expected a stop, got {other:?}"),
+        }
     }
 }

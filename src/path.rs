@@ -214,7 +214,7 @@ impl Path {
         for p in raw {
             if points
                 .last()
-                .map_or(true, |q: &Point| (p - q).norm() > SAME_POINT_M)
+                .is_none_or(|q: &Point| (p - q).norm() > SAME_POINT_M)
             {
                 points.push(p);
             }
@@ -451,7 +451,7 @@ impl Path {
                 None => (0.0, 1.0),
             };
             let (arc, q, d2, t) = self.project(k, p, t_lo, t_hi);
-            if best.as_ref().map_or(true, |b| d2 < b.3) {
+            if best.as_ref().is_none_or(|b| d2 < b.3) {
                 best = Some((k, arc, q, d2, t));
             }
         }
