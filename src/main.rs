@@ -95,7 +95,7 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
                 };
             let bar = progress_bar(m.sim.max_duration_s);
             let mut csv_error = None;
-            let summary = sim::run_lockstep(&m, &SimOptions { seed }, &mut |row: &Row| {
+            let run = sim::run_lockstep(&m, &SimOptions { seed }, &mut |row: &Row| {
                 if let Some(w) = writer.as_mut() {
                     if let Err(e) = w.serialize(row) {
                         csv_error.get_or_insert(e);
@@ -110,6 +110,7 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
                 ));
             })?;
             bar.finish_and_clear();
+            let summary = run.summary;
             if let Some(e) = csv_error {
                 return Err(e).context("writing the CSV failed");
             }

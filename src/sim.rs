@@ -149,6 +149,35 @@ impl Row {
     }
 }
 
+/// An avoidance arc the formation was given, for plots.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ArcTrace {
+    pub seq: u64,
+    pub obstacle_id: u32,
+    pub centre_m: [f64; 2],
+    pub r_avd_m: f64,
+    /// The arc's points, thinned to about 5 cm.
+    pub points_m: Vec<[f64; 2]>,
+    /// Mission time when the formation started following it.
+    pub t_s: f64,
+}
+
+/// An obstacle of the run: where it is and whether the formation knew of it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ObstacleTrace {
+    pub centre_m: [f64; 2],
+    pub radius_m: f64,
+    pub r_avd_m: f64,
+}
+
+/// Everything a lockstep run leaves besides its rows.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SimRun {
+    pub summary: RunSummary,
+    pub arcs: Vec<ArcTrace>,
+    pub obstacles: Vec<ObstacleTrace>,
+}
+
 /// Builds the simulated world a mission describes.
 pub fn world_for(m: &Mission) -> Result<World, SimError> {
     let rover_params = RoverParams {
@@ -212,7 +241,7 @@ pub fn run_lockstep(
     mission: &Mission,
     options: &SimOptions,
     on_row: &mut dyn FnMut(&Row),
-) -> Result<RunSummary, SimError> {
+) -> Result<SimRun, SimError> {
     let seed = options.seed.unwrap_or(mission.sim.seed);
     let mut world = world_for(mission)?;
     let mut noise = Noise::new(
@@ -230,6 +259,7 @@ pub fn run_lockstep(
     let max_steps = (mission.sim.max_duration_s / dt).ceil() as usize;
 
     let mut outcome = None;
+    let mut arcs: Vec<ArcTrace> = Vec::new();
     for _ in 0..=max_steps {
         let obs = observe(&world, &mut noise, mission.ugv.sensor_range_m);
         let step = executor.step(&obs);
@@ -241,6 +271,11 @@ pub fn run_lockstep(
             mission.world.platform.radius_m,
         );
         on_row(&Row::new(&obs, &step, a));
+        if let Some(arc) = executor.active_arc() {
+            if arcs.last().is_none_or(|last| last.seq != arc.seq) {
+                arcs.push(trace_arc(arc, obs.t_s));
+            }
+        }
         if let Some(o) = step.outcome.clone() {
             outcome = Some(o);
             break;
@@ -287,7 +322,39 @@ pub fn run_lockstep(
             mission.sim.max_duration_s
         ))
     });
-    Ok(recorder.finish(&mission.name, outcome, Some(seed), None))
+    let obstacles = mission
+        .world
+        .obstacles
+        .iter()
+        .map(|o| ObstacleTrace {
+            centre_m: [o.x_m, o.y_m],
+            radius_m: o.radius_m,
+            r_avd_m: o.r_avd_m.unwrap_or(mission.avoidance.r_avd_m),
+        })
+        .collect();
+    Ok(SimRun {
+        summary: recorder.finish(&mission.name, outcome, Some(seed), None),
+        arcs,
+        obstacles,
+    })
+}
+
+/// Keeps about one point every 5 cm of an arc.
+fn trace_arc(arc: &crate::avoidance::ArcPath, t_s: f64) -> ArcTrace {
+    let pts = arc.path.points();
+    let every = ((0.05 / crate::path::MAX_SAMPLE_SPACING_M) as usize).max(1);
+    let mut points_m: Vec<[f64; 2]> = pts.iter().step_by(every).map(|p| [p.x, p.y]).collect();
+    if let Some(last) = pts.last() {
+        points_m.push([last.x, last.y]);
+    }
+    ArcTrace {
+        seq: arc.seq,
+        obstacle_id: arc.obstacle_id,
+        centre_m: [arc.centre_m.x, arc.centre_m.y],
+        r_avd_m: arc.r_avd_m,
+        points_m,
+        t_s,
+    }
 }
 
 /// What the controller sees of the world: positions with the mission's noise.
