@@ -1,0 +1,56 @@
+//! Shared helpers of the integration tests: load missions, fly them in-process.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use tandem::mission::Mission;
+use tandem::sim::{self, Row, SimOptions, SimRun};
+use tandem::summary::RunSummary;
+
+/// The repository's `missions/` folder.
+pub fn missions_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("missions")
+}
+
+/// Loads `missions/<name>`, panicking with the loader's message if it fails.
+pub fn mission(name: &str) -> Mission {
+    let path = missions_dir().join(name);
+    Mission::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Every mission file in `missions/`, sorted.
+pub fn all_mission_files() -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(missions_dir())
+        .expect("missions/ exists")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    files
+}
+
+/// Flies a mission in lockstep and returns the whole run.
+pub fn fly(m: &Mission) -> SimRun {
+    sim::run_lockstep(m, &SimOptions::default(), &mut |_| {}).expect("mission simulates")
+}
+
+/// Flies a mission in lockstep and returns its summary and rows.
+pub fn fly_rows(m: &Mission) -> (RunSummary, Vec<Row>) {
+    let mut rows = Vec::new();
+    let run = sim::run_lockstep(m, &SimOptions::default(), &mut |r| rows.push(r.clone()))
+        .expect("mission simulates");
+    (run.summary, rows)
+}
+
+/// Asserts every landing of a run is on the platform within `max_offset_m`.
+pub fn assert_landings_on_platform(s: &RunSummary, max_offset_m: f64) {
+    assert!(!s.landings.is_empty(), "{}: no landing at all: {s:#?}", s.mission);
+    for l in &s.landings {
+        assert!(
+            l.on_platform && l.offset_m <= max_offset_m,
+            "{}: landing at {:.1} s off the platform centre by {:.3} m (limit {max_offset_m} m)",
+            s.mission,
+            l.t_s,
+            l.offset_m
+        );
+    }
+}

@@ -1,0 +1,131 @@
+//! The thesis experiments of chapter 4, flown in-process against the
+//! `tandem-sitl` physics, with their run summaries asserted (issue 2).
+
+mod common;
+
+use common::*;
+use tandem::mission::Priority;
+
+/// GIVEN every mission in missions/, WHEN flown in lockstep, THEN each
+/// completes, collides with nothing, and lands every time on the platform.
+#[test]
+fn every_mission_completes_and_lands_on_the_platform() {
+    let files = all_mission_files();
+    assert!(files.len() >= 7, "expected the thesis missions, found {files:?}");
+    for file in files {
+        let m = tandem::mission::Mission::load(&file).unwrap_or_else(|e| panic!("{e}"));
+        let s = fly(&m).summary;
+        assert!(s.completed, "{}: {:?}\n{}", file.display(), s.outcome, s.human());
+        assert_eq!(s.collisions, 0, "{}", file.display());
+        for l in &s.landings {
+            assert!(l.on_platform, "{}: missed the platform: {l:?}", file.display());
+        }
+        assert!(s.path_error_max_m < 0.3, "{}: {}", file.display(), s.human());
+    }
+}
+
+/// Thesis 4.1.1, Fig. 20: Vmax 0.65 m/s with speed reduction, no noise.
+#[test]
+fn figure_eight_at_vmax_065_meets_the_issue_thresholds() {
+    let m = mission("thesis_4_1_1_vmax065.toml");
+    assert_eq!(m.world.noise.position_sigma_m, 0.0);
+    let s = fly(&m).summary;
+    assert!(s.completed, "{}", s.human());
+    assert!(s.path_error_rms_m <= 0.02, "{}", s.human());
+    assert!(s.uav_formation_error_rms_m <= 0.08, "{}", s.human());
+    assert_landings_on_platform(&s, 0.05);
+    // The formation really travelled: a 30 s navigate at up to 0.65 m/s.
+    assert!(s.ugv_mean_speed_mps > 0.4, "{}", s.human());
+}
+
+/// Thesis 4.1.1 at Vmax 0.45 with speed reduction: the same thresholds.
+#[test]
+fn figure_eight_at_vmax_045() {
+    let s = fly(&mission("thesis_4_1_1_vmax045.toml")).summary;
+    assert!(s.completed, "{}", s.human());
+    assert!(s.path_error_rms_m <= 0.02, "{}", s.human());
+    assert!(s.uav_formation_error_rms_m <= 0.08, "{}", s.human());
+    assert_landings_on_platform(&s, 0.05);
+}
+
+/// Thesis 4.1.1 without speed reduction (Vd 0.45 and 0.5): the speed
+/// reduction of 2.37 lowers the speed in the sharp lobes.
+#[test]
+fn constant_speed_runs_are_faster_in_the_curves_than_speed_reduction() {
+    let fixed = fly_rows(&mission("thesis_4_1_1_vd045.toml"));
+    let reduced = fly_rows(&mission("thesis_4_1_1_vmax045.toml"));
+    for (s, _) in [&fixed, &reduced] {
+        assert!(s.completed, "{}", s.human());
+        assert!(s.path_error_rms_m <= 0.03, "{}", s.human());
+        assert_landings_on_platform(s, 0.05);
+    }
+    // Vd stays at 0.45 without the reduction and drops below it with it.
+    let min_vd = |rows: &[tandem::sim::Row]| {
+        rows.iter()
+            .filter(|r| r.phase == "navigate")
+            .map(|r| r.vd_mps)
+            .fold(f64::INFINITY, f64::min)
+    };
+    assert!((min_vd(&fixed.1) - 0.45).abs() < 1e-9);
+    assert!(min_vd(&reduced.1) < 0.35, "speed reduction never acted");
+    assert!(fixed.0.ugv_mean_speed_mps > reduced.0.ugv_mean_speed_mps);
+    let s = fly(&mission("thesis_4_1_1_vd050.toml")).summary;
+    assert!(s.completed, "{}", s.human());
+}
+
+/// Thesis 4.1.2: take off from the stopped UGV, land on the moving UGV,
+/// ride, take off from the moving UGV, land on the stopped UGV.
+#[test]
+fn moving_landing_touches_down_at_speed_on_the_platform() {
+    let s = fly(&mission("thesis_4_1_2.toml")).summary;
+    assert!(s.completed, "{}", s.human());
+    assert_eq!(s.takeoffs, 2, "{}", s.human());
+    assert_eq!(s.landings.len(), 2, "{}", s.human());
+    assert!(s.landings[0].ugv_speed_mps >= 0.3, "{}", s.human());
+    assert!(s.landings[1].ugv_speed_mps < 0.05, "{}", s.human());
+    assert_landings_on_platform(&s, 0.05);
+    assert!(s.path_error_rms_m <= 0.02, "{}", s.human());
+    assert!(s.uav_formation_error_rms_m <= 0.08, "{}", s.human());
+}
+
+/// Thesis 4.2: shape priority (2.43) holds the formation tighter than no
+/// priority and pays with UGV speed, as the thesis reports (Fig. 26).
+#[test]
+fn shape_priority_trades_ugv_speed_for_formation_error() {
+    for file in ["thesis_4_2_1.toml", "thesis_4_2_2.toml"] {
+        let shape = mission(file);
+        assert_eq!(shape.controller.priority, Priority::Shape);
+        let mut none = shape.clone();
+        none.controller.priority = Priority::None;
+        let s = fly(&shape).summary;
+        let n = fly(&none).summary;
+        assert!(s.completed && n.completed, "{}\n{}", s.human(), n.human());
+        assert!(
+            s.uav_formation_error_rms_m < n.uav_formation_error_rms_m,
+            "{file}: shape {:.4} vs none {:.4}",
+            s.uav_formation_error_rms_m,
+            n.uav_formation_error_rms_m
+        );
+        assert!(
+            s.ugv_mean_speed_mps < n.ugv_mean_speed_mps,
+            "{file}: shape {:.3} vs none {:.3}",
+            s.ugv_mean_speed_mps,
+            n.ugv_mean_speed_mps
+        );
+        assert_landings_on_platform(&s, 0.05);
+    }
+}
+
+/// The same mission and seed fly the same way twice (lockstep is deterministic),
+/// also with position noise.
+#[test]
+fn lockstep_is_deterministic_for_a_seed() {
+    let mut m = mission("thesis_4_1_2.toml");
+    m.world.noise.position_sigma_m = 0.01;
+    let a = fly(&m).summary;
+    let b = fly(&m).summary;
+    assert_eq!(a, b);
+    m.sim.seed += 1;
+    let c = fly(&m).summary;
+    assert_ne!(a.path_error_rms_m, c.path_error_rms_m);
+}
