@@ -7,8 +7,16 @@
 //!   (unicycle), the copter (thesis model 2.8), the world with the landing
 //!   platform, obstacles and contacts, and seeded measurement noise. Pure
 //!   `step(command, dt_s)`; no clocks, sockets or MAVLink.
-//! - The MAVLink stand-in (ArduPilot-like modes, commands, telemetry) is to
-//!   come, built on top of [`physics::World`].
+//! - [`vehicle`]: the sans-IO ArduPilot stand-in — ArduCopter / ArduRover
+//!   modes, commands, acks, refusals and telemetry streams — taking decoded
+//!   MAVLink and sim time, driving [`physics::World`] ([`vehicle::Sim`]).
+//! - [`config`]: what a run starts from (world, vehicles, EKF origins, link
+//!   impairments, sockets) and the lenient mission-file reader.
+//! - [`server`]: tokio UDP server, one socket per vehicle, sim time at a
+//!   speed-up factor, latency / loss / cut-outs, [`server::Sitl::start`].
+//! - `main.rs`: the `tandem-sitl` binary.
+pub mod config;
 pub mod physics;
+pub mod vehicle;
 
 pub use physics::{World, WorldConfig};

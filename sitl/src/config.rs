@@ -1,0 +1,644 @@
+//! What a SITL run starts from: the simulated world and vehicles
+//! ([`SimConfig`]), the MAVLink link and its impairments ([`LinkConfig`]),
+//! the sockets ([`SitlConfig`]), and a lenient reader for the `[world]`,
+//! `[ugv]` and `[uav]` sections of a tandem mission file ([`load_world_file`]).
+//!
+//! Units: metres, seconds, radians; latitudes and longitudes in degrees
+//! (the only place degrees appear). Every field has a default that gives an
+//! ArduPilot-like run; the defaults are named constants.
+//!
+//! Known limitations: the mission-file reader takes numbers or the angle
+//! forms `pi`, `pi/N`, `K*pi`, `K*pi/N` (optionally negative) and nothing
+//! else; the mission loader of `tandem` remains the strict one.
+
+use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use std::path::Path;
+use std::str::FromStr;
+
+use nalgebra::{Vector2, Vector3};
+use serde::Deserialize;
+
+use crate::physics::{CopterStart, NoiseModel, Obstacle, Platform, RoverState, WorldConfig};
+
+/// ArduPilot SITL's default home (CMAC, Canberra): the geodetic datum of the
+/// world frame unless configured.
+pub const DEFAULT_DATUM: Geodetic = Geodetic {
+    lat_deg: -35.363_261,
+    lon_deg: 149.165_230,
+    alt_m: 584.0,
+};
+/// Sim time without an EKF origin after start-up, s. ArduPilot SITL takes
+/// about 40 s; short here so tests stay fast.
+pub const DEFAULT_EKF_DELAY_S: f64 = 2.0;
+/// ArduCopter / ArduRover GUID_TIMEOUT default, s.
+pub const DEFAULT_GUIDED_TIMEOUT_S: f64 = 3.0;
+/// ArduCopter DISARM_DELAY default, s: armed and landed this long → disarm.
+pub const DEFAULT_DISARM_DELAY_S: f64 = 10.0;
+/// Range of the rover's obstacle sensor, m.
+pub const DEFAULT_SENSOR_RANGE_M: f64 = 5.0;
+/// Physics step, s of sim time.
+pub const PHYSICS_STEP_S: f64 = 0.01;
+/// Default UDP ports of the binary: one above MAVProxy's usual 14550 each.
+pub const DEFAULT_UGV_PORT: u16 = 14551;
+pub const DEFAULT_UAV_PORT: u16 = 14552;
+
+/// Bad SITL configuration; each message names the input and what to change.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read world file {path:?}: {source}; check the path")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("world file {path:?} is not valid TOML for the SITL: {message}")]
+    Parse { path: String, message: String },
+    #[error("`{key}` is {value:?}; give a number of radians or a form like `pi/2`")]
+    Angle { key: String, value: String },
+    #[error("`{key}` is {value}; {expected}")]
+    OutOfRange {
+        key: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
+    #[error("link cut {value:?}; write VEHICLE:START_S:DURATION_S, e.g. `uav:10:2.5`")]
+    Cut { value: String },
+    #[error("vehicle {value:?}; write `ugv` or `uav`")]
+    Vehicle { value: String },
+    #[error("physics: {0}")]
+    Physics(#[from] crate::physics::PhysicsError),
+}
+
+/// Which simulated vehicle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum VehicleId {
+    /// The rover (ArduRover stand-in).
+    Ugv,
+    /// The multicopter (ArduCopter stand-in).
+    Uav,
+}
+
+impl FromStr for VehicleId {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "ugv" | "rover" => Ok(Self::Ugv),
+            "uav" | "copter" => Ok(Self::Uav),
+            _ => Err(ConfigError::Vehicle {
+                value: s.to_string(),
+            }),
+        }
+    }
+}
+
+/// A geodetic position (WGS-84 degrees, altitude above mean sea level).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Geodetic {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub alt_m: f64,
+}
+
+/// Mean equatorial radius used by the flat-earth conversion, m.
+pub const EARTH_RADIUS_M: f64 = 6_378_137.0;
+
+impl Geodetic {
+    /// The point `enu_m` (east, north, up) away from `self`, flat earth:
+    /// exact enough over the few hundred metres of a field test.
+    pub fn offset(&self, enu_m: Vector3<f64>) -> Geodetic {
+        let lat0_rad = self.lat_deg.to_radians();
+        Geodetic {
+            lat_deg: self.lat_deg + (enu_m.y / EARTH_RADIUS_M).to_degrees(),
+            lon_deg: self.lon_deg + (enu_m.x / (EARTH_RADIUS_M * lat0_rad.cos())).to_degrees(),
+            alt_m: self.alt_m + enu_m.z,
+        }
+    }
+
+    /// East, north, up of `other` from `self` (inverse of [`Self::offset`]).
+    pub fn enu_to(&self, other: &Geodetic) -> Vector3<f64> {
+        let lat0_rad = self.lat_deg.to_radians();
+        Vector3::new(
+            (other.lon_deg - self.lon_deg).to_radians() * EARTH_RADIUS_M * lat0_rad.cos(),
+            (other.lat_deg - self.lat_deg).to_radians() * EARTH_RADIUS_M,
+            other.alt_m - self.alt_m,
+        )
+    }
+}
+
+/// One vehicle's identity and EKF origin.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleSetup {
+    /// MAVLink system id (ArduPilot SYSID_THISMAV, default 1).
+    pub system_id: u8,
+    /// Where its local frame (LOCAL_POSITION_NED) starts. `None`: where the
+    /// vehicle stands at start-up, as the EKF sets it on the first GPS fix.
+    pub ekf_origin: Option<Geodetic>,
+}
+
+impl Default for VehicleSetup {
+    fn default() -> Self {
+        Self {
+            system_id: 1,
+            ekf_origin: None,
+        }
+    }
+}
+
+/// The simulation: world physics plus the firmware stand-in's parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimConfig {
+    pub world: WorldConfig,
+    /// Geodetic position of the world frame's origin (ground level).
+    pub datum: Geodetic,
+    pub ugv: VehicleSetup,
+    pub uav: VehicleSetup,
+    /// Sim time before the EKF origin exists, s (≥ 0).
+    pub ekf_delay_s: f64,
+    /// GUID_TIMEOUT, s (> 0).
+    pub guided_timeout_s: f64,
+    /// DISARM_DELAY, s (≥ 0).
+    pub disarm_delay_s: f64,
+    /// Rover obstacle sensor range, m (> 0).
+    pub sensor_range_m: f64,
+    /// Measurement noise on reported positions and yaw.
+    pub noise: NoiseModel,
+    /// Seed of the measurement noise.
+    pub noise_seed: u64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            world: WorldConfig::default(),
+            datum: DEFAULT_DATUM,
+            ugv: VehicleSetup::default(),
+            uav: VehicleSetup::default(),
+            ekf_delay_s: DEFAULT_EKF_DELAY_S,
+            guided_timeout_s: DEFAULT_GUIDED_TIMEOUT_S,
+            disarm_delay_s: DEFAULT_DISARM_DELAY_S,
+            sensor_range_m: DEFAULT_SENSOR_RANGE_M,
+            noise: NoiseModel::default(),
+            noise_seed: 0,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Checks the stand-in's own parameters (the world checks its own).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let check = |key, value: f64, ok: bool, expected| {
+            if value.is_finite() && ok {
+                Ok(())
+            } else {
+                Err(ConfigError::OutOfRange {
+                    key,
+                    value,
+                    expected,
+                })
+            }
+        };
+        check(
+            "ekf_delay_s",
+            self.ekf_delay_s,
+            self.ekf_delay_s >= 0.0,
+            "give 0 s or more",
+        )?;
+        check(
+            "guided_timeout_s",
+            self.guided_timeout_s,
+            self.guided_timeout_s > 0.0,
+            "give more than 0 s",
+        )?;
+        check(
+            "disarm_delay_s",
+            self.disarm_delay_s,
+            self.disarm_delay_s >= 0.0,
+            "give 0 s or more",
+        )?;
+        check(
+            "sensor_range_m",
+            self.sensor_range_m,
+            self.sensor_range_m > 0.0,
+            "give more than 0 m",
+        )?;
+        for (key, v) in [
+            ("datum.lat_deg", self.datum.lat_deg),
+            ("datum.lon_deg", self.datum.lon_deg),
+            ("datum.alt_m", self.datum.alt_m),
+        ] {
+            check(key, v, true, "give a finite number")?;
+        }
+        check(
+            "datum.lat_deg",
+            self.datum.lat_deg,
+            self.datum.lat_deg.abs() < 89.0,
+            "give a latitude within ±89°",
+        )?;
+        Ok(())
+    }
+}
+
+/// A window of sim time during which nothing reaches or leaves a vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkCut {
+    pub vehicle: VehicleId,
+    pub start_s: f64,
+    pub duration_s: f64,
+}
+
+impl LinkCut {
+    /// Whether the link is cut at sim time `t_s`.
+    pub fn covers(&self, vehicle: VehicleId, t_s: f64) -> bool {
+        vehicle == self.vehicle && t_s >= self.start_s && t_s < self.start_s + self.duration_s
+    }
+}
+
+impl FromStr for LinkCut {
+    type Err = ConfigError;
+    /// `VEHICLE:START_S:DURATION_S`, e.g. `uav:10:2.5`.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let bad = || ConfigError::Cut {
+            value: s.to_string(),
+        };
+        let mut parts = s.split(':');
+        let (Some(v), Some(start), Some(duration), None) =
+            (parts.next(), parts.next(), parts.next(), parts.next())
+        else {
+            return Err(bad());
+        };
+        let vehicle = v.parse()?;
+        let start_s: f64 = start.trim().parse().map_err(|_| bad())?;
+        let duration_s: f64 = duration.trim().parse().map_err(|_| bad())?;
+        if !(start_s.is_finite() && start_s >= 0.0 && duration_s.is_finite() && duration_s >= 0.0) {
+            return Err(bad());
+        }
+        Ok(Self {
+            vehicle,
+            start_s,
+            duration_s,
+        })
+    }
+}
+
+/// Link impairments, applied per datagram in both directions.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LinkConfig {
+    /// Delay of datagrams towards the vehicles, ms of sim time (≥ 0).
+    pub uplink_latency_ms: f64,
+    /// Delay of datagrams from the vehicles, ms of sim time (≥ 0).
+    pub downlink_latency_ms: f64,
+    /// Fraction of datagrams dropped in each direction, [0, 1].
+    pub loss: f64,
+    /// Seed of the loss draws.
+    pub seed: u64,
+    pub cuts: Vec<LinkCut>,
+}
+
+impl LinkConfig {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        for (key, v) in [
+            ("uplink_latency_ms", self.uplink_latency_ms),
+            ("downlink_latency_ms", self.downlink_latency_ms),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ConfigError::OutOfRange {
+                    key,
+                    value: v,
+                    expected: "give 0 ms or more",
+                });
+            }
+        }
+        if !(self.loss.is_finite() && (0.0..=1.0).contains(&self.loss)) {
+            return Err(ConfigError::OutOfRange {
+                key: "loss",
+                value: self.loss,
+                expected: "give a fraction between 0 and 1",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Everything [`crate::server::Sitl::start`] needs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SitlConfig {
+    pub sim: SimConfig,
+    pub link: LinkConfig,
+    /// Sim time per wall-clock time (> 0; 1 = real time).
+    pub speedup: f64,
+    /// Address the two sockets bind to.
+    pub bind_ip: IpAddr,
+    /// UDP ports; 0 lets the OS choose (the handle reports the bound ones).
+    pub ugv_port: u16,
+    pub uav_port: u16,
+    /// Fixed destinations that get everything a vehicle sends, besides the
+    /// last peer that spoke to it (like ArduPilot's `--serial0 udpclient:`).
+    pub ugv_udpout: Option<SocketAddr>,
+    pub uav_udpout: Option<SocketAddr>,
+}
+
+impl Default for SitlConfig {
+    fn default() -> Self {
+        Self {
+            sim: SimConfig::default(),
+            link: LinkConfig::default(),
+            speedup: 1.0,
+            bind_ip: IpAddr::V4(Ipv4Addr::LOCALHOST),
+            ugv_port: 0,
+            uav_port: 0,
+            ugv_udpout: None,
+            uav_udpout: None,
+        }
+    }
+}
+
+impl SitlConfig {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.sim.validate()?;
+        self.link.validate()?;
+        if !(self.speedup.is_finite() && self.speedup > 0.0 && self.speedup <= 1000.0) {
+            return Err(ConfigError::OutOfRange {
+                key: "speedup",
+                value: self.speedup,
+                expected: "give a factor above 0 and at most 1000",
+            });
+        }
+        Ok(())
+    }
+}
+
+// ---- the mission file, read leniently -------------------------------------
+
+#[derive(Debug, Default, Deserialize)]
+struct FileRoot {
+    #[serde(default)]
+    world: Option<FileWorld>,
+    #[serde(default)]
+    ugv: Option<FileUgv>,
+    #[serde(default)]
+    uav: Option<FileUav>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+struct FileWorld {
+    #[serde(default)]
+    obstacles: Vec<FileObstacle>,
+    platform: Option<FilePlatform>,
+    noise: Option<FileNoise>,
+}
+
+#[derive(Debug, Deserialize)]
+struct FileObstacle {
+    x_m: f64,
+    y_m: f64,
+    radius_m: f64,
+}
+
+#[derive(Debug, Deserialize)]
+struct FilePlatform {
+    height_m: Option<f64>,
+    radius_m: Option<f64>,
+    offset_forward_m: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+struct FileNoise {
+    position_sigma_m: Option<f64>,
+    yaw_sigma_rad: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+struct FileUgv {
+    system_id: Option<u8>,
+    start: Option<FilePose>,
+}
+
+#[derive(Debug, Deserialize)]
+struct FilePose {
+    x_m: Option<f64>,
+    y_m: Option<f64>,
+    yaw_rad: Option<toml::Value>,
+}
+
+#[derive(Debug, Deserialize)]
+struct FileUav {
+    system_id: Option<u8>,
+    start: Option<FileUavStart>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+enum FileUavStart {
+    Named(String),
+    Point {
+        x_m: Option<f64>,
+        y_m: Option<f64>,
+        z_m: Option<f64>,
+    },
+}
+
+/// Reads the `[world]`, `[ugv] start/system_id` and `[uav] start/system_id`
+/// of a tandem mission file into `sim` (other sections and keys are ignored:
+/// the SITL must not depend on tandem's mission schema).
+pub fn load_world_file(path: &Path, sim: &mut SimConfig) -> Result<(), ConfigError> {
+    let shown = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        path: shown.clone(),
+        source,
+    })?;
+    apply_world_text(&text, &shown, sim)
+}
+
+/// [`load_world_file`] on text already read; `origin` names it in errors.
+pub fn apply_world_text(text: &str, origin: &str, sim: &mut SimConfig) -> Result<(), ConfigError> {
+    let root: FileRoot = toml::from_str(text).map_err(|e| ConfigError::Parse {
+        path: origin.to_string(),
+        message: e.to_string(),
+    })?;
+    if let Some(world) = root.world {
+        sim.world.obstacles = world
+            .obstacles
+            .iter()
+            .map(|o| Obstacle {
+                centre_m: Vector2::new(o.x_m, o.y_m),
+                radius_m: o.radius_m,
+            })
+            .collect();
+        if let Some(p) = world.platform {
+            let d = Platform::default();
+            sim.world.platform = Platform {
+                height_m: p.height_m.unwrap_or(d.height_m),
+                radius_m: p.radius_m.unwrap_or(d.radius_m),
+                offset_m: Vector2::new(p.offset_forward_m.unwrap_or(0.0), 0.0),
+            };
+        }
+        if let Some(n) = world.noise {
+            sim.noise = NoiseModel {
+                position_sigma_m: n.position_sigma_m.unwrap_or(0.0),
+                yaw_sigma_rad: n.yaw_sigma_rad.unwrap_or(0.0),
+            };
+        }
+    }
+    if let Some(ugv) = root.ugv {
+        if let Some(id) = ugv.system_id {
+            sim.ugv.system_id = id;
+        }
+        if let Some(start) = ugv.start {
+            let yaw_rad = match start.yaw_rad {
+                None => 0.0,
+                Some(v) => angle("ugv.start.yaw_rad", &v)?,
+            };
+            sim.world.rover_start = RoverState::at_rest(
+                Vector2::new(start.x_m.unwrap_or(0.0), start.y_m.unwrap_or(0.0)),
+                yaw_rad,
+            );
+        }
+    }
+    if let Some(uav) = root.uav {
+        if let Some(id) = uav.system_id {
+            sim.uav.system_id = id;
+        }
+        match uav.start {
+            None => {}
+            Some(FileUavStart::Named(name)) if name == "platform" => {
+                sim.world.copter_start = CopterStart::OnPlatform { armed: false };
+            }
+            Some(FileUavStart::Named(name)) => {
+                return Err(ConfigError::Parse {
+                    path: origin.to_string(),
+                    message: format!(
+                        "uav.start is {name:?}; write \"platform\" or {{ x_m, y_m, z_m }}"
+                    ),
+                })
+            }
+            Some(FileUavStart::Point { x_m, y_m, z_m }) => {
+                let pos = Vector2::new(x_m.unwrap_or(0.0), y_m.unwrap_or(0.0));
+                let z_m = z_m.unwrap_or(0.0);
+                sim.world.copter_start = if z_m > 0.0 {
+                    CopterStart::InAir {
+                        pos_m: Vector3::new(pos.x, pos.y, z_m),
+                        vel_mps: Vector3::zeros(),
+                        yaw_rad: 0.0,
+                    }
+                } else {
+                    CopterStart::OnGround {
+                        pos_m: pos,
+                        yaw_rad: 0.0,
+                        armed: false,
+                    }
+                };
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A number, or `[-][K*]pi[/N]`.
+fn angle(key: &str, value: &toml::Value) -> Result<f64, ConfigError> {
+    let bad = || ConfigError::Angle {
+        key: key.to_string(),
+        value: value.to_string(),
+    };
+    match value {
+        toml::Value::Float(f) => Ok(*f),
+        toml::Value::Integer(i) => Ok(*i as f64),
+        toml::Value::String(s) => parse_pi_expr(s).ok_or_else(bad),
+        _ => Err(bad()),
+    }
+}
+
+fn parse_pi_expr(text: &str) -> Option<f64> {
+    let s: String = text.chars().filter(|c| !c.is_whitespace()).collect();
+    if let Ok(v) = s.parse::<f64>() {
+        return Some(v);
+    }
+    let (sign, s) = match s.strip_prefix('-') {
+        Some(rest) => (-1.0, rest),
+        None => (1.0, s.as_str()),
+    };
+    let (num, den) = match s.split_once('/') {
+        Some((n, d)) => (n, d.parse::<f64>().ok()?),
+        None => (s, 1.0),
+    };
+    let k = match num.split_once('*') {
+        Some((k, "pi")) => k.parse::<f64>().ok()?,
+        None if num == "pi" => 1.0,
+        _ => return None,
+    };
+    let v = sign * k * std::f64::consts::PI / den;
+    v.is_finite().then_some(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    #[test]
+    fn flat_earth_offset_round_trips() {
+        let enu = Vector3::new(11.0, -4.0, 2.5);
+        let p = DEFAULT_DATUM.offset(enu);
+        assert!((DEFAULT_DATUM.enu_to(&p) - enu).norm() < 1e-6);
+        // 1e-5 degree of latitude is about 1.11 m.
+        let north = DEFAULT_DATUM.offset(Vector3::new(0.0, 1.113_195, 0.0));
+        assert!((north.lat_deg - DEFAULT_DATUM.lat_deg - 1e-5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn cut_parses_and_refuses_by_example() {
+        let cut: LinkCut = "uav:10:2.5".parse().expect("valid cut");
+        assert_eq!(cut.vehicle, VehicleId::Uav);
+        assert!(cut.covers(VehicleId::Uav, 11.0));
+        assert!(!cut.covers(VehicleId::Ugv, 11.0));
+        assert!(!cut.covers(VehicleId::Uav, 12.5));
+        let err = "boat:1:2".parse::<LinkCut>().unwrap_err();
+        assert!(err.to_string().contains("boat"), "{err}");
+        assert!("uav:1".parse::<LinkCut>().is_err());
+        assert!("uav:-1:2".parse::<LinkCut>().is_err());
+    }
+
+    #[test]
+    fn mission_world_sections_are_read_and_the_rest_ignored() {
+        let text = r#"
+name = "x"
+[ugv]
+system_id = 3
+connection = "udpin:0.0.0.0:14551"
+start = { x_m = 1.0, y_m = 2.0, yaw_rad = "pi/2" }
+[uav]
+system_id = 4
+start = { x_m = 5.0, y_m = 0.0, z_m = 0.0 }
+[path]
+x = "s"
+[world]
+platform = { height_m = 0.4, radius_m = 0.3, offset_forward_m = -0.1 }
+obstacles = [{ x_m = 3.0, y_m = 1.0, radius_m = 0.2, r_avd_m = 0.9 }]
+"#;
+        let mut sim = SimConfig::default();
+        apply_world_text(text, "test", &mut sim).expect("lenient read");
+        assert_eq!(sim.ugv.system_id, 3);
+        assert_eq!(sim.uav.system_id, 4);
+        assert!((sim.world.rover_start.yaw_rad - PI / 2.0).abs() < 1e-12);
+        assert_eq!(sim.world.obstacles.len(), 1);
+        assert_eq!(sim.world.platform.height_m, 0.4);
+        assert!(matches!(
+            sim.world.copter_start,
+            CopterStart::OnGround { .. }
+        ));
+        let err = apply_world_text(
+            "[ugv]\nstart = { yaw_rad = \"psi1\" }",
+            "t",
+            &mut SimConfig::default(),
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("ugv.start.yaw_rad"), "{err}");
+    }
+
+    #[test]
+    fn pi_forms() {
+        assert_eq!(parse_pi_expr("pi"), Some(PI));
+        assert_eq!(parse_pi_expr("-pi/2"), Some(-PI / 2.0));
+        assert_eq!(parse_pi_expr("4*pi/9"), Some(4.0 * PI / 9.0));
+        assert_eq!(parse_pi_expr("0.5"), Some(0.5));
+        assert_eq!(parse_pi_expr("psi1 + pi"), None);
+    }
+}

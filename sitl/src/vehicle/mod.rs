@@ -1,0 +1,903 @@
+//! The sans-IO ArduPilot stand-in: decoded MAVLink in, MAVLink out, driving
+//! the shared physics [`World`]. No sockets and no clocks: [`Sim::receive`]
+//! takes a message, [`Sim::step`] advances sim time, [`Sim::drain`] returns
+//! what each vehicle wants to send.
+//!
+//! # ArduPilot behaviours reproduced (ArduCopter / ArduRover 4.x)
+//! - HEARTBEAT at 1 Hz always (MAV_AUTOPILOT_ARDUPILOTMEGA; base_mode has
+//!   CUSTOM_MODE_ENABLED, SAFETY_ARMED when armed, GUIDED_ENABLED in GUIDED;
+//!   custom_mode = mode number; system_status STANDBY / ACTIVE).
+//! - No other telemetry until asked: MAV_CMD_SET_MESSAGE_INTERVAL (per
+//!   message; −1 stops, 0 = default rate) and REQUEST_DATA_STREAM (groups
+//!   POSITION, EXTRA1, EXTENDED_STATUS, ALL). EXTENDED_SYS_STATE and
+//!   OBSTACLE_DISTANCE_3D only through SET_MESSAGE_INTERVAL.
+//!   MAV_CMD_REQUEST_MESSAGE sends one message (GPS_GLOBAL_ORIGIN: FAILED
+//!   until the origin exists).
+//! - Start-up without EKF origin for `ekf_delay_s` of sim time: arming fails
+//!   with STATUSTEXT "PreArm: Need Position Estimate", no LOCAL_POSITION_NED
+//!   / GLOBAL_POSITION_INT / GPS_GLOBAL_ORIGIN, the rover ignores setpoints
+//!   silently. When the origin is set: STATUSTEXT "EKF3 IMU0 origin set" and
+//!   one GPS_GLOBAL_ORIGIN, as the firmware does.
+//! - Refusals ack MAV_RESULT_FAILED, as ArduPilot's command handlers do
+//!   (arming checks, NAV_TAKEOFF preconditions, unknown custom modes);
+//!   commands not handled ack UNSUPPORTED. Every COMMAND_LONG / COMMAND_INT
+//!   addressed to the vehicle (or broadcast) gets one COMMAND_ACK; SET_MODE
+//!   is acked as MAV_CMD_DO_SET_MODE.
+//! - Mode changes are accepted while disarmed whatever the position state
+//!   (ArduPilot leaves that to the arming checks).
+//! - GUID_TIMEOUT (`guided_timeout_s`, 3 s): a velocity setpoint older than
+//!   this stops the vehicle (copter holds, rover stops). Position targets
+//!   do not time out.
+//! - Copter: DISARM_DELAY (`disarm_delay_s`, 10 s) disarms when armed and
+//!   landed; LAND mode disarms at once on landing; the land descent speed is
+//!   the physics' `land_descent_mps` (LAND_SPEED). Details in [`copter`],
+//!   [`rover`].
+//! - LOCAL_POSITION_NED is relative to each vehicle's own EKF origin;
+//!   GLOBAL_POSITION_INT is the world datum + world position, flat earth.
+//! - All timers and time_boot_ms run in sim time.
+//!
+//! # Not reproduced
+//! Parameters (PARAM_* messages go unanswered), missions, RC input and the
+//! manual modes' stick handling (STABILIZE / LOITER / BRAKE hold position
+//! when flying), fences, battery, GCS failsafe, MAVLink signing, COMMAND_LONG
+//! with a command id unknown to the dialect (the frame cannot be decoded,
+//! so it is counted and not acked), the accel-only copter setpoint (stops).
+
+// ArduPilot still speaks the messages and frames MAVLink marks superseded
+// (SET_MODE, REQUEST_DATA_STREAM, MAV_FRAME_BODY_NED): the stand-in must too.
+#![allow(deprecated)]
+
+pub mod copter;
+pub mod rover;
+
+use std::collections::BTreeMap;
+
+use mavlink::dialects::ardupilotmega as apm;
+use mavlink::{MavHeader, MessageData};
+use nalgebra::{Vector2, Vector3};
+
+use crate::config::{ConfigError, Geodetic, SimConfig, VehicleId};
+use crate::physics::{wrap_angle_rad, Noise, NoiseModel, StepEvents, World};
+
+pub use copter::CopterVehicle;
+pub use rover::RoverVehicle;
+
+/// Our component id (MAV_COMP_ID_AUTOPILOT1).
+pub const COMPONENT_ID: u8 = 1;
+/// Rate of a stream asked for with interval 0 ("default rate"), Hz.
+pub const DEFAULT_STREAM_HZ: f64 = 4.0;
+/// Fastest stream served: one per physics step, s.
+pub const MIN_STREAM_INTERVAL_S: f64 = 0.01;
+/// Bytes of text in one STATUSTEXT.
+pub const STATUSTEXT_CHUNK: usize = 50;
+/// HEARTBEAT period, s.
+pub const HEARTBEAT_PERIOD_S: f64 = 1.0;
+/// ArduPilot's "force" value for param2 of MAV_CMD_COMPONENT_ARM_DISARM
+/// when disarming in flight.
+pub const FORCE_DISARM_MAGIC: f32 = 21196.0;
+/// ArduPilot's "force" value for param2 when arming (skips the prearm checks).
+pub const FORCE_ARM_MAGIC: f32 = 2989.0;
+/// Prearm failure text before the EKF has an origin (ArduCopter wording).
+pub const PREARM_NO_POSITION: &str = "PreArm: Need Position Estimate";
+/// ArduRover's rejection of a mask without the acceleration-ignore bits.
+pub const ROVER_ACC_IGNORE_TEXT: &str =
+    "Ignoring SET_POSITION_TARGET_LOCAL_NED; set ACC_IGNORE in mask";
+
+/// Counters of inputs the vehicles dropped on purpose.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct VehicleCounters {
+    /// Messages handled (addressed to this vehicle or broadcast).
+    pub messages_handled: u64,
+    /// Messages addressed to another system id.
+    pub messages_for_others: u64,
+    /// Setpoints with a NaN or infinite value in a used field.
+    pub non_finite_setpoints: u64,
+    /// Setpoints ignored for mode, frame, mask or missing EKF origin.
+    pub setpoints_ignored: u64,
+    /// COMMAND_ACKs sent.
+    pub acks_sent: u64,
+}
+
+/// A command, from COMMAND_LONG or COMMAND_INT.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Command {
+    pub command: apm::MavCmd,
+    pub params: [f32; 7],
+}
+
+/// A stream of one message id.
+#[derive(Debug, Clone, Copy)]
+struct Stream {
+    interval_s: f64,
+    next_s: f64,
+}
+
+/// What every vehicle shares: identity, mode, EKF origin, streams, outbox.
+#[derive(Debug, Clone)]
+pub(crate) struct Core {
+    pub system_id: u8,
+    pub mav_type: apm::MavType,
+    pub mode: u32,
+    pub armed: bool,
+    /// World ENU position of the local frame's origin, m.
+    pub origin_enu_m: Vector3<f64>,
+    pub origin_geo: Geodetic,
+    pub datum: Geodetic,
+    ekf_ready_at_s: f64,
+    origin_announced: bool,
+    pub guided_timeout_s: f64,
+    streams: BTreeMap<u32, Stream>,
+    next_heartbeat_s: f64,
+    outbox: Vec<apm::MavMessage>,
+    noise: Noise,
+    statustext_id: u16,
+    pub counters: VehicleCounters,
+}
+
+/// A vehicle's true motion in the world ENU frame.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Kinematics {
+    pub pos_m: Vector3<f64>,
+    pub vel_mps: Vector3<f64>,
+    pub yaw_rad: f64,
+    pub yaw_rate_radps: f64,
+}
+
+/// ENU → NED for a vector: (e, n, u) → (n, e, −u).
+pub(crate) fn enu_to_ned(v: Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(v.y, v.x, -v.z)
+}
+
+/// NED → ENU for a vector.
+pub(crate) fn ned_to_enu(v: Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(v.y, v.x, -v.z)
+}
+
+/// ψ_ned = π/2 − ψ_enu (and back: the map is its own inverse).
+pub(crate) fn yaw_flip(yaw_rad: f64) -> f64 {
+    wrap_angle_rad(std::f64::consts::FRAC_PI_2 - yaw_rad)
+}
+
+/// A body-frame (forward, right, down) vector of a vehicle at ENU yaw
+/// `yaw_rad`, in world ENU.
+pub(crate) fn body_frd_to_enu(v: Vector3<f64>, yaw_rad: f64) -> Vector3<f64> {
+    let (s, c) = yaw_rad.sin_cos();
+    let forward = Vector2::new(c, s);
+    let right = Vector2::new(s, -c);
+    let xy = forward * v.x + right * v.y;
+    Vector3::new(xy.x, xy.y, -v.z)
+}
+
+/// Seconds → milliseconds since boot, saturating.
+pub(crate) fn boot_ms(t_s: f64) -> u32 {
+    (t_s * 1000.0).clamp(0.0, u32::MAX as f64) as u32
+}
+
+/// Frames the firmware accepts for SET_POSITION_TARGET_LOCAL_NED.
+pub(crate) fn supported_local_frame(frame: apm::MavFrame) -> bool {
+    matches!(
+        frame,
+        apm::MavFrame::MAV_FRAME_LOCAL_NED
+            | apm::MavFrame::MAV_FRAME_LOCAL_OFFSET_NED
+            | apm::MavFrame::MAV_FRAME_BODY_NED
+            | apm::MavFrame::MAV_FRAME_BODY_OFFSET_NED
+    )
+}
+
+/// Whether the used fields of a setpoint are all finite.
+pub(crate) fn setpoint_is_finite(sp: &apm::SET_POSITION_TARGET_LOCAL_NED_DATA, mask: u16) -> bool {
+    let groups: [(u16, [f32; 3]); 2] = [
+        (0b111, [sp.x, sp.y, sp.z]),
+        (0b111_000, [sp.vx, sp.vy, sp.vz]),
+    ];
+    let vectors_ok = groups
+        .iter()
+        .all(|(bits, v)| mask & bits == *bits || v.iter().all(|x| x.is_finite()));
+    let yaw_ok = mask & 1024 != 0 || sp.yaw.is_finite();
+    let rate_ok = mask & 2048 != 0 || sp.yaw_rate.is_finite();
+    vectors_ok && yaw_ok && rate_ok
+}
+
+impl Core {
+    pub fn new(
+        system_id: u8,
+        mav_type: apm::MavType,
+        mode: u32,
+        start_enu_m: Vector3<f64>,
+        config: &SimConfig,
+        ekf_origin: Option<Geodetic>,
+        noise_seed: u64,
+        noise: NoiseModel,
+    ) -> Result<Self, ConfigError> {
+        let datum = config.datum;
+        // Without a configured origin the EKF sets it where the vehicle
+        // stands (on the ground) when it gets its first fix.
+        let origin_geo = ekf_origin
+            .unwrap_or_else(|| datum.offset(Vector3::new(start_enu_m.x, start_enu_m.y, 0.0)));
+        Ok(Self {
+            system_id,
+            mav_type,
+            mode,
+            armed: false,
+            origin_enu_m: datum.enu_to(&origin_geo),
+            origin_geo,
+            datum,
+            ekf_ready_at_s: config.ekf_delay_s,
+            origin_announced: false,
+            guided_timeout_s: config.guided_timeout_s,
+            streams: BTreeMap::new(),
+            next_heartbeat_s: 0.0,
+            outbox: Vec::new(),
+            noise: Noise::new(noise_seed, noise)?,
+            statustext_id: 0,
+            counters: VehicleCounters::default(),
+        })
+    }
+
+    pub fn ekf_ready(&self, t_s: f64) -> bool {
+        t_s >= self.ekf_ready_at_s
+    }
+
+    pub fn push(&mut self, msg: apm::MavMessage) {
+        self.outbox.push(msg);
+    }
+
+    pub fn drain(&mut self) -> Vec<apm::MavMessage> {
+        std::mem::take(&mut self.outbox)
+    }
+
+    /// STATUSTEXT; texts over 50 bytes go in chunks sharing a non-zero
+    /// `id` with rising `chunk_seq`, as ArduPilot sends them over MAVLink 2.
+    pub fn statustext(&mut self, severity: apm::MavSeverity, text: &str) {
+        let bytes = text.as_bytes();
+        if bytes.len() <= STATUSTEXT_CHUNK {
+            self.push(apm::MavMessage::STATUSTEXT(apm::STATUSTEXT_DATA {
+                severity,
+                text: text.into(),
+                id: 0,
+                chunk_seq: 0,
+            }));
+            return;
+        }
+        self.statustext_id = self.statustext_id.wrapping_add(1).max(1);
+        for (seq, chunk) in bytes.chunks(STATUSTEXT_CHUNK).enumerate() {
+            let mut buf = [0u8; STATUSTEXT_CHUNK];
+            buf[..chunk.len()].copy_from_slice(chunk);
+            self.push(apm::MavMessage::STATUSTEXT(apm::STATUSTEXT_DATA {
+                severity,
+                text: buf.into(),
+                id: self.statustext_id,
+                chunk_seq: seq.min(u8::MAX as usize) as u8,
+            }));
+        }
+    }
+
+    pub fn ack(&mut self, from: &MavHeader, command: apm::MavCmd, result: apm::MavResult) {
+        self.counters.acks_sent += 1;
+        self.push(apm::MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA {
+            command,
+            result,
+            progress: 0,
+            result_param2: 0,
+            target_system: u8::try_from(from.system_id).unwrap_or(0),
+            target_component: from.component_id,
+        }));
+    }
+
+    /// Whether a message with this target system is for us (0 = broadcast).
+    pub fn addressed(&mut self, target_system: u8) -> bool {
+        let ours = target_system == 0 || target_system == self.system_id;
+        if ours {
+            self.counters.messages_handled += 1;
+        } else {
+            self.counters.messages_for_others += 1;
+        }
+        ours
+    }
+
+    pub fn heartbeat(&self, guided_mode: u32) -> apm::MavMessage {
+        let mut base_mode = apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+        if self.armed {
+            base_mode |= apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+        }
+        if self.mode == guided_mode {
+            base_mode |= apm::MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
+        }
+        apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+            custom_mode: self.mode,
+            mavtype: self.mav_type,
+            autopilot: apm::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            base_mode,
+            system_status: if self.armed {
+                apm::MavState::MAV_STATE_ACTIVE
+            } else {
+                apm::MavState::MAV_STATE_STANDBY
+            },
+            mavlink_version: 3,
+        })
+    }
+
+    /// Sets the rate of `msg_id`; `interval_s` ≤ 0 after the MAVLink
+    /// conventions is handled by the caller.
+    fn set_stream(&mut self, msg_id: u32, interval_s: Option<f64>, t_s: f64) {
+        match interval_s {
+            None => {
+                self.streams.remove(&msg_id);
+            }
+            Some(interval_s) => {
+                let interval_s = interval_s.max(MIN_STREAM_INTERVAL_S);
+                self.streams.insert(
+                    msg_id,
+                    Stream {
+                        interval_s,
+                        next_s: t_s,
+                    },
+                );
+            }
+        }
+    }
+
+    /// Message ids whose stream is due at `t_s`.
+    pub fn due_streams(&mut self, t_s: f64) -> Vec<u32> {
+        let mut due = Vec::new();
+        for (id, s) in self.streams.iter_mut() {
+            if t_s + 1e-9 >= s.next_s {
+                due.push(*id);
+                // Keep the phase, but never queue a burst after a stall.
+                s.next_s = (s.next_s + s.interval_s).max(t_s);
+            }
+        }
+        due
+    }
+
+    pub fn heartbeat_due(&mut self, t_s: f64) -> bool {
+        if t_s + 1e-9 >= self.next_heartbeat_s {
+            self.next_heartbeat_s = (self.next_heartbeat_s + HEARTBEAT_PERIOD_S).max(t_s);
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Announces the origin once it exists (STATUSTEXT + GPS_GLOBAL_ORIGIN).
+    pub fn announce_origin(&mut self, t_s: f64) {
+        if !self.origin_announced && self.ekf_ready(t_s) {
+            self.origin_announced = true;
+            self.statustext(apm::MavSeverity::MAV_SEVERITY_INFO, "EKF3 IMU0 origin set");
+            if let Some(m) = self.gps_global_origin(t_s) {
+                self.push(m);
+            }
+        }
+    }
+
+    pub fn gps_global_origin(&self, t_s: f64) -> Option<apm::MavMessage> {
+        self.ekf_ready(t_s).then(|| {
+            apm::MavMessage::GPS_GLOBAL_ORIGIN(apm::GPS_GLOBAL_ORIGIN_DATA {
+                latitude: (self.origin_geo.lat_deg * 1e7).round() as i32,
+                longitude: (self.origin_geo.lon_deg * 1e7).round() as i32,
+                altitude: (self.origin_geo.alt_m * 1000.0).round() as i32,
+                time_usec: (t_s.max(0.0) * 1e6) as u64,
+            })
+        })
+    }
+
+    /// The standard telemetry messages; `None` when the message cannot be
+    /// produced now (no EKF origin) or is not one of these.
+    pub fn telemetry(
+        &mut self,
+        msg_id: u32,
+        t_s: f64,
+        kin: &Kinematics,
+        landed_state: apm::MavLandedState,
+    ) -> Option<apm::MavMessage> {
+        let time_boot_ms = boot_ms(t_s);
+        let ready = self.ekf_ready(t_s);
+        match msg_id {
+            apm::LOCAL_POSITION_NED_DATA::ID if ready => {
+                let pos = enu_to_ned(self.noise.measure_position(kin.pos_m) - self.origin_enu_m);
+                let vel = enu_to_ned(kin.vel_mps);
+                Some(apm::MavMessage::LOCAL_POSITION_NED(
+                    apm::LOCAL_POSITION_NED_DATA {
+                        time_boot_ms,
+                        x: pos.x as f32,
+                        y: pos.y as f32,
+                        z: pos.z as f32,
+                        vx: vel.x as f32,
+                        vy: vel.y as f32,
+                        vz: vel.z as f32,
+                    },
+                ))
+            }
+            apm::GLOBAL_POSITION_INT_DATA::ID if ready => {
+                let pos_m = self.noise.measure_position(kin.pos_m);
+                let geo = self.datum.offset(pos_m);
+                let vel = enu_to_ned(kin.vel_mps) * 100.0;
+                let hdg_deg = yaw_flip(kin.yaw_rad).to_degrees().rem_euclid(360.0);
+                let cm = |v: f64| v.round().clamp(i16::MIN as f64, i16::MAX as f64) as i16;
+                Some(apm::MavMessage::GLOBAL_POSITION_INT(
+                    apm::GLOBAL_POSITION_INT_DATA {
+                        time_boot_ms,
+                        lat: (geo.lat_deg * 1e7).round() as i32,
+                        lon: (geo.lon_deg * 1e7).round() as i32,
+                        alt: (geo.alt_m * 1000.0).round() as i32,
+                        // Above home; home is the EKF origin here.
+                        relative_alt: ((geo.alt_m - self.origin_geo.alt_m) * 1000.0).round() as i32,
+                        vx: cm(vel.x),
+                        vy: cm(vel.y),
+                        vz: cm(vel.z),
+                        hdg: ((hdg_deg * 100.0).round() as u16) % 36000,
+                    },
+                ))
+            }
+            apm::ATTITUDE_DATA::ID => {
+                let yaw = yaw_flip(self.noise.measure_yaw(kin.yaw_rad));
+                Some(apm::MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
+                    time_boot_ms,
+                    roll: 0.0,
+                    pitch: 0.0,
+                    yaw: yaw as f32,
+                    rollspeed: 0.0,
+                    pitchspeed: 0.0,
+                    yawspeed: (-kin.yaw_rate_radps) as f32,
+                }))
+            }
+            apm::EXTENDED_SYS_STATE_DATA::ID => Some(apm::MavMessage::EXTENDED_SYS_STATE(
+                apm::EXTENDED_SYS_STATE_DATA {
+                    vtol_state: apm::MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+                    landed_state,
+                },
+            )),
+            apm::GPS_GLOBAL_ORIGIN_DATA::ID => self.gps_global_origin(t_s),
+            apm::SYS_STATUS_DATA::ID => Some(apm::MavMessage::SYS_STATUS(apm::SYS_STATUS_DATA {
+                voltage_battery: 12_600,
+                current_battery: -1,
+                battery_remaining: 100,
+                ..Default::default()
+            })),
+            _ => None,
+        }
+    }
+
+    /// Commands every vehicle handles the same way (message intervals and
+    /// requests); anything else is acked UNSUPPORTED. `produce` builds one
+    /// message by id for MAV_CMD_REQUEST_MESSAGE.
+    pub fn common_command(
+        &mut self,
+        from: &MavHeader,
+        cmd: &Command,
+        t_s: f64,
+        supported: &[u32],
+        produce: &mut dyn FnMut(&mut Core, u32) -> Option<apm::MavMessage>,
+    ) {
+        use apm::MavCmd::*;
+        use apm::MavResult::*;
+        let p = cmd.params;
+        let result = match cmd.command {
+            MAV_CMD_SET_MESSAGE_INTERVAL => {
+                let id = p[0];
+                if !(id.is_finite() && id >= 0.0 && id <= u32::MAX as f32) || !p[1].is_finite() {
+                    MAV_RESULT_DENIED
+                } else if !supported.contains(&(id as u32)) {
+                    MAV_RESULT_DENIED
+                } else {
+                    let interval = if p[1] < 0.0 {
+                        None
+                    } else if p[1] == 0.0 {
+                        Some(1.0 / DEFAULT_STREAM_HZ)
+                    } else {
+                        Some(f64::from(p[1]) * 1e-6)
+                    };
+                    self.set_stream(id as u32, interval, t_s);
+                    MAV_RESULT_ACCEPTED
+                }
+            }
+            MAV_CMD_REQUEST_MESSAGE => {
+                let id = p[0];
+                if !(id.is_finite() && id >= 0.0) || !supported.contains(&(id as u32)) {
+                    MAV_RESULT_DENIED
+                } else {
+                    match produce(self, id as u32) {
+                        Some(m) => {
+                            // The ack first, then the message (ArduPilot order).
+                            self.ack(from, cmd.command, MAV_RESULT_ACCEPTED);
+                            self.push(m);
+                            return;
+                        }
+                        None => MAV_RESULT_FAILED,
+                    }
+                }
+            }
+            _ => MAV_RESULT_UNSUPPORTED,
+        };
+        self.ack(from, cmd.command, result);
+    }
+
+    /// REQUEST_DATA_STREAM: sets the streams of a group.
+    pub fn request_data_stream(
+        &mut self,
+        d: &apm::REQUEST_DATA_STREAM_DATA,
+        t_s: f64,
+        extra_all: &[u32],
+    ) {
+        use apm::MavDataStream::*;
+        let mut ids: Vec<u32> = match d.req_stream_id {
+            MAV_DATA_STREAM_EXTENDED_STATUS => vec![apm::SYS_STATUS_DATA::ID],
+            MAV_DATA_STREAM_POSITION => vec![
+                apm::LOCAL_POSITION_NED_DATA::ID,
+                apm::GLOBAL_POSITION_INT_DATA::ID,
+            ],
+            MAV_DATA_STREAM_EXTRA1 => vec![apm::ATTITUDE_DATA::ID],
+            MAV_DATA_STREAM_ALL => vec![
+                apm::SYS_STATUS_DATA::ID,
+                apm::LOCAL_POSITION_NED_DATA::ID,
+                apm::GLOBAL_POSITION_INT_DATA::ID,
+                apm::ATTITUDE_DATA::ID,
+            ],
+            _ => Vec::new(),
+        };
+        if d.req_stream_id == MAV_DATA_STREAM_ALL {
+            ids.extend_from_slice(extra_all);
+        }
+        let interval = (d.start_stop != 0 && d.req_message_rate > 0)
+            .then(|| 1.0 / f64::from(d.req_message_rate));
+        for id in ids {
+            self.set_stream(id, interval, t_s);
+        }
+    }
+}
+
+/// The messages every vehicle can stream.
+pub(crate) const COMMON_STREAMS: [u32; 6] = [
+    apm::LOCAL_POSITION_NED_DATA::ID,
+    apm::GLOBAL_POSITION_INT_DATA::ID,
+    apm::ATTITUDE_DATA::ID,
+    apm::EXTENDED_SYS_STATE_DATA::ID,
+    apm::GPS_GLOBAL_ORIGIN_DATA::ID,
+    apm::SYS_STATUS_DATA::ID,
+];
+
+/// COMMAND_LONG / COMMAND_INT as a [`Command`] with its target system.
+pub(crate) fn as_command(msg: &apm::MavMessage) -> Option<(u8, Command)> {
+    match msg {
+        apm::MavMessage::COMMAND_LONG(c) => Some((
+            c.target_system,
+            Command {
+                command: c.command,
+                params: [
+                    c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
+                ],
+            },
+        )),
+        apm::MavMessage::COMMAND_INT(c) => Some((
+            c.target_system,
+            Command {
+                command: c.command,
+                params: [
+                    c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
+                ],
+            },
+        )),
+        _ => None,
+    }
+}
+
+/// The world and both vehicle stand-ins, in lockstep.
+#[derive(Debug, Clone)]
+pub struct Sim {
+    world: World,
+    rover: RoverVehicle,
+    copter: CopterVehicle,
+}
+
+impl Sim {
+    /// Builds the world and the two vehicles; the error names the bad input.
+    pub fn new(config: &SimConfig) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let world = World::new(config.world.clone())?;
+        let rover = RoverVehicle::new(config, &world)?;
+        let copter = CopterVehicle::new(config, &world)?;
+        Ok(Self {
+            world,
+            rover,
+            copter,
+        })
+    }
+
+    /// Sim time, s.
+    pub fn t_s(&self) -> f64 {
+        self.world.t_s()
+    }
+
+    /// The physics, for observation (ground truth).
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    pub fn system_id(&self, vehicle: VehicleId) -> u8 {
+        match vehicle {
+            VehicleId::Ugv => self.rover.core.system_id,
+            VehicleId::Uav => self.copter.core.system_id,
+        }
+    }
+
+    /// What a vehicle dropped on purpose so far.
+    pub fn counters(&self, vehicle: VehicleId) -> VehicleCounters {
+        match vehicle {
+            VehicleId::Ugv => self.rover.core.counters,
+            VehicleId::Uav => self.copter.core.counters,
+        }
+    }
+
+    /// Hands a decoded message to a vehicle; replies go to its outbox.
+    pub fn receive(&mut self, vehicle: VehicleId, header: &MavHeader, msg: &apm::MavMessage) {
+        let t_s = self.world.t_s();
+        match vehicle {
+            VehicleId::Ugv => self.rover.handle(header, msg, t_s, &self.world),
+            VehicleId::Uav => self.copter.handle(header, msg, t_s, &mut self.world),
+        }
+    }
+
+    /// Advances the world by `dt_s` of sim time under the vehicles'
+    /// autopilots, then queues due heartbeats and telemetry.
+    pub fn step(&mut self, dt_s: f64) -> StepEvents {
+        let t_s = self.world.t_s();
+        let rover_cmd = self.rover.command(t_s, &self.world);
+        let copter_cmd = self.copter.command(t_s, &self.world);
+        let events = self.world.step(rover_cmd, copter_cmd, dt_s);
+        self.copter.after_step(dt_s, &mut self.world);
+        let t_s = self.world.t_s();
+        self.rover.emit(t_s, &self.world);
+        self.copter.emit(t_s, &self.world);
+        events
+    }
+
+    /// Takes what a vehicle has to send.
+    pub fn drain(&mut self, vehicle: VehicleId) -> Vec<apm::MavMessage> {
+        match vehicle {
+            VehicleId::Ugv => self.rover.core.drain(),
+            VehicleId::Uav => self.copter.core.drain(),
+        }
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod test_util {
+    use super::*;
+
+    pub const GCS: MavHeader = MavHeader {
+        system_id: 255,
+        component_id: 190,
+        sequence: 0,
+    };
+
+    pub fn command_long(command: apm::MavCmd, params: [f32; 7]) -> apm::MavMessage {
+        apm::MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+            param1: params[0],
+            param2: params[1],
+            param3: params[2],
+            param4: params[3],
+            param5: params[4],
+            param6: params[5],
+            param7: params[6],
+            command,
+            target_system: 1,
+            target_component: 1,
+            confirmation: 0,
+        })
+    }
+
+    pub fn set_mode(mode: u32) -> apm::MavMessage {
+        command_long(
+            apm::MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, mode as f32, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+    }
+
+    pub fn arm(arm: bool, force: f32) -> apm::MavMessage {
+        command_long(
+            apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [if arm { 1.0 } else { 0.0 }, force, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+    }
+
+    pub fn interval(msg_id: u32, interval_us: f32) -> apm::MavMessage {
+        command_long(
+            apm::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            [msg_id as f32, interval_us, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+    }
+
+    pub fn setpoint(
+        frame: apm::MavFrame,
+        mask: u16,
+        v_ned: [f32; 3],
+        yaw_rate: f32,
+    ) -> apm::MavMessage {
+        apm::MavMessage::SET_POSITION_TARGET_LOCAL_NED(apm::SET_POSITION_TARGET_LOCAL_NED_DATA {
+            vx: v_ned[0],
+            vy: v_ned[1],
+            vz: v_ned[2],
+            yaw_rate,
+            type_mask: apm::PositionTargetTypemask::from_bits_truncate(mask),
+            target_system: 1,
+            target_component: 1,
+            coordinate_frame: frame,
+            ..Default::default()
+        })
+    }
+
+    /// The results of the acks in `msgs` for `command`.
+    pub fn acks(msgs: &[apm::MavMessage], command: apm::MavCmd) -> Vec<apm::MavResult> {
+        msgs.iter()
+            .filter_map(|m| match m {
+                apm::MavMessage::COMMAND_ACK(a) if a.command == command => Some(a.result),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// STATUSTEXTs, chunks joined.
+    pub fn texts(msgs: &[apm::MavMessage]) -> Vec<String> {
+        let mut out: Vec<(u16, String)> = Vec::new();
+        for m in msgs {
+            if let apm::MavMessage::STATUSTEXT(s) = m {
+                let raw: [u8; STATUSTEXT_CHUNK] = s.text.into();
+                let text: String = raw
+                    .iter()
+                    .take_while(|b| **b != 0)
+                    .map(|b| *b as char)
+                    .collect();
+                match out.last_mut() {
+                    Some((id, t)) if s.id != 0 && *id == s.id => t.push_str(&text),
+                    _ => out.push((s.id, text)),
+                }
+            }
+        }
+        out.into_iter().map(|(_, t)| t).collect()
+    }
+
+    /// Steps `sim` for `duration_s` in physics steps, collecting a vehicle's output.
+    pub fn run(sim: &mut Sim, vehicle: VehicleId, duration_s: f64) -> Vec<apm::MavMessage> {
+        let steps = (duration_s / crate::config::PHYSICS_STEP_S).round() as usize;
+        let mut out = Vec::new();
+        for _ in 0..steps {
+            sim.step(crate::config::PHYSICS_STEP_S);
+            out.extend(sim.drain(vehicle));
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::test_util::*;
+    use super::*;
+
+    #[test]
+    fn frame_conversions() {
+        let v = Vector3::new(1.0, 2.0, 3.0);
+        assert_eq!(enu_to_ned(v), Vector3::new(2.0, 1.0, -3.0));
+        assert_eq!(ned_to_enu(enu_to_ned(v)), v);
+        assert!((yaw_flip(0.0) - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        // Facing north (ENU yaw π/2), "forward 1, right 1" is north-east.
+        let w = body_frd_to_enu(Vector3::new(1.0, 1.0, 0.5), std::f64::consts::FRAC_PI_2);
+        assert!((w - Vector3::new(1.0, 1.0, -0.5)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn heartbeat_at_one_hz_and_nothing_else_until_asked() {
+        let mut sim = Sim::new(&SimConfig::default()).expect("default sim");
+        // Heartbeats at t = 0.01 (first step), 1, 2.
+        let out = run(&mut sim, VehicleId::Uav, 2.5);
+        let heartbeats = out
+            .iter()
+            .filter(|m| matches!(m, apm::MavMessage::HEARTBEAT(_)))
+            .count();
+        assert_eq!(heartbeats, 3);
+        assert!(out.iter().all(|m| matches!(
+            m,
+            apm::MavMessage::HEARTBEAT(_)
+                | apm::MavMessage::STATUSTEXT(_)
+                | apm::MavMessage::GPS_GLOBAL_ORIGIN(_)
+        )));
+        // WHEN asked for LOCAL_POSITION_NED at 10 Hz
+        sim.receive(
+            VehicleId::Uav,
+            &GCS,
+            &interval(apm::LOCAL_POSITION_NED_DATA::ID, 100_000.0),
+        );
+        let out = run(&mut sim, VehicleId::Uav, 1.0);
+        assert_eq!(
+            acks(&out, apm::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL),
+            vec![apm::MavResult::MAV_RESULT_ACCEPTED]
+        );
+        let n = out
+            .iter()
+            .filter(|m| matches!(m, apm::MavMessage::LOCAL_POSITION_NED(_)))
+            .count();
+        assert!((9..=11).contains(&n), "{n} messages in 1 s at 10 Hz");
+        // AND −1 stops it
+        sim.receive(
+            VehicleId::Uav,
+            &GCS,
+            &interval(apm::LOCAL_POSITION_NED_DATA::ID, -1.0),
+        );
+        let out = run(&mut sim, VehicleId::Uav, 1.0);
+        assert!(!out
+            .iter()
+            .any(|m| matches!(m, apm::MavMessage::LOCAL_POSITION_NED(_))));
+    }
+
+    #[test]
+    fn unknown_command_is_unsupported_and_others_ignored() {
+        let mut sim = Sim::new(&SimConfig::default()).expect("default sim");
+        let cmd = apm::MavCmd::MAV_CMD_DO_SET_SERVO;
+        sim.receive(VehicleId::Ugv, &GCS, &command_long(cmd, [0.0; 7]));
+        let out = sim.drain(VehicleId::Ugv);
+        assert_eq!(
+            acks(&out, cmd),
+            vec![apm::MavResult::MAV_RESULT_UNSUPPORTED]
+        );
+        // A command for system 7 is not ours.
+        let mut other = command_long(cmd, [0.0; 7]);
+        if let apm::MavMessage::COMMAND_LONG(c) = &mut other {
+            c.target_system = 7;
+        }
+        sim.receive(VehicleId::Ugv, &GCS, &other);
+        assert!(sim.drain(VehicleId::Ugv).is_empty());
+        assert_eq!(sim.counters(VehicleId::Ugv).messages_for_others, 1);
+    }
+
+    #[test]
+    fn origins_differ_and_local_positions_follow() {
+        // GIVEN the rover at the world origin and the copter on the ground
+        // 11 m east, each with the origin where it stands
+        let mut config = SimConfig {
+            ekf_delay_s: 0.0,
+            ..SimConfig::default()
+        };
+        config.world.copter_start = crate::physics::CopterStart::OnGround {
+            pos_m: Vector2::new(11.0, 0.0),
+            yaw_rad: 0.0,
+            armed: false,
+        };
+        let mut sim = Sim::new(&config).expect("sim");
+        for v in [VehicleId::Ugv, VehicleId::Uav] {
+            sim.receive(
+                v,
+                &GCS,
+                &interval(apm::LOCAL_POSITION_NED_DATA::ID, 100_000.0),
+            );
+            sim.receive(
+                v,
+                &GCS,
+                &interval(apm::GPS_GLOBAL_ORIGIN_DATA::ID, 1_000_000.0),
+            );
+        }
+        let ugv = run(&mut sim, VehicleId::Ugv, 0.2);
+        let uav = sim.drain(VehicleId::Uav);
+        let first_local = |out: &[apm::MavMessage]| {
+            out.iter().find_map(|m| match m {
+                apm::MavMessage::LOCAL_POSITION_NED(p) => Some((p.x, p.y)),
+                _ => None,
+            })
+        };
+        let origin_lon = |out: &[apm::MavMessage]| {
+            out.iter().find_map(|m| match m {
+                apm::MavMessage::GPS_GLOBAL_ORIGIN(o) => Some(o.longitude),
+                _ => None,
+            })
+        };
+        // THEN both report ~(0, 0) locally, and the origins are 11 m apart
+        let (ux, uy) = first_local(&ugv).expect("ugv position");
+        let (cx, cy) = first_local(&uav).expect("uav position");
+        assert!(ux.abs() < 1e-6 && uy.abs() < 1e-6 && cx.abs() < 1e-6 && cy.abs() < 1e-6);
+        let dlon_deg = (origin_lon(&uav).expect("uav origin")
+            - origin_lon(&ugv).expect("ugv origin")) as f64
+            * 1e-7;
+        let east_m = dlon_deg.to_radians()
+            * crate::config::EARTH_RADIUS_M
+            * config.datum.lat_deg.to_radians().cos();
+        assert!((east_m - 11.0).abs() < 0.05, "{east_m}");
+    }
+}

@@ -1,0 +1,535 @@
+//! ArduRover stand-in (MAV_TYPE_GROUND_ROVER) on the physics rover.
+//!
+//! Modes: MANUAL 0, HOLD 4 (start), GUIDED 15. Reproduced:
+//! - Arming refused (FAILED, "PreArm: Need Position Estimate") before the
+//!   EKF origin; allowed in any of the three modes after it. Disarm always
+//!   accepted. MAV_CMD_NAV_TAKEOFF is UNSUPPORTED.
+//! - SET_POSITION_TARGET_LOCAL_NED only in GUIDED with an EKF origin, and
+//!   silently ignored otherwise. Frames other than 1, 7, 8, 9 ignored. A mask
+//!   without all three acceleration-ignore bits is rejected with STATUSTEXT
+//!   "Ignoring SET_POSITION_TARGET_LOCAL_NED; set ACC_IGNORE in mask".
+//!   Velocity + yaw rate (1511 in MAV_FRAME_BODY_NED): speed = vx (negative
+//!   = reverse; in the local frames the velocity's length, signed by its
+//!   projection on the heading), turn rate = −yaw_rate. Velocity only:
+//!   drive at its length along its direction. Position only: drive to the
+//!   point and stop within WP_RADIUS.
+//! - GUID_TIMEOUT: no setpoint for 3 s → stop. HOLD and MANUAL (no RC
+//!   input here) stop; disarmed, it stops.
+//! - EXTENDED_SYS_STATE landed_state 0 (UNDEFINED), as ArduRover reports.
+//! - OBSTACLE_DISTANCE_3D (only through MAV_CMD_SET_MESSAGE_INTERVAL, id
+//!   11037): one message per obstacle within the sensor range, in
+//!   MAV_FRAME_BODY_FRD (x forward, y right, z down, m) relative to the axle
+//!   midpoint, the frame ArduPilot's proximity library reads. x/y is the
+//!   measured obstacle centre (the measured surface distance + radius along
+//!   the line of sight), z = 0 (the obstacle stands on the ground plane),
+//!   min_distance / max_distance the sensor's limits, obstacle_id the
+//!   obstacle's index in the world.
+
+use mavlink::dialects::ardupilotmega as apm;
+use mavlink::{MavHeader, MessageData};
+use nalgebra::{Vector2, Vector3};
+
+use super::{
+    as_command, body_frd_to_enu, boot_ms, ned_to_enu, setpoint_is_finite, supported_local_frame,
+    Command, Core, Kinematics, COMMON_STREAMS, FORCE_ARM_MAGIC, PREARM_NO_POSITION,
+    ROVER_ACC_IGNORE_TEXT,
+};
+use crate::config::{ConfigError, SimConfig};
+use crate::physics::{wrap_angle_rad, RoverCommand, World};
+
+pub const MODE_MANUAL: u32 = 0;
+pub const MODE_HOLD: u32 = 4;
+pub const MODE_GUIDED: u32 = 15;
+const KNOWN_MODES: [u32; 3] = [MODE_MANUAL, MODE_HOLD, MODE_GUIDED];
+
+/// Closest the obstacle sensor reports, m.
+pub const SENSOR_MIN_DISTANCE_M: f64 = 0.1;
+/// ArduRover WP_RADIUS-like arrival distance of position targets, m.
+const WP_RADIUS_M: f64 = 0.3;
+/// Heading P gain, (rad/s)/rad.
+const HEADING_GAIN_PER_S: f64 = 2.0;
+/// Position target P gain and speed limit.
+const POSITION_GAIN_PER_S: f64 = 0.5;
+const POSITION_MAX_SPEED_MPS: f64 = 0.5;
+
+/// What GUIDED is doing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Guided {
+    None,
+    SpeedTurn {
+        speed_mps: f64,
+        turn_rate_radps: f64,
+    },
+    SpeedHeading {
+        speed_mps: f64,
+        heading_rad: f64,
+    },
+    Position {
+        pos_m: Vector2<f64>,
+    },
+}
+
+/// The ArduRover stand-in.
+#[derive(Debug, Clone)]
+pub struct RoverVehicle {
+    pub(crate) core: Core,
+    guided: Guided,
+    setpoint_s: f64,
+    sensor_range_m: f64,
+}
+
+impl RoverVehicle {
+    pub fn new(config: &SimConfig, world: &World) -> Result<Self, ConfigError> {
+        let p = world.rover().state.pos_m;
+        let core = Core::new(
+            config.ugv.system_id,
+            apm::MavType::MAV_TYPE_GROUND_ROVER,
+            MODE_HOLD,
+            Vector3::new(p.x, p.y, 0.0),
+            config,
+            config.ugv.ekf_origin,
+            config.noise_seed,
+            config.noise,
+        )?;
+        Ok(Self {
+            core,
+            guided: Guided::None,
+            setpoint_s: 0.0,
+            sensor_range_m: config.sensor_range_m,
+        })
+    }
+
+    fn kinematics(world: &World) -> Kinematics {
+        let r = world.rover();
+        let v = r.velocity();
+        Kinematics {
+            pos_m: Vector3::new(r.state.pos_m.x, r.state.pos_m.y, 0.0),
+            vel_mps: Vector3::new(v.x, v.y, 0.0),
+            yaw_rad: r.state.yaw_rad,
+            yaw_rate_radps: r.state.turn_rate_radps,
+        }
+    }
+
+    pub(crate) fn handle(
+        &mut self,
+        from: &MavHeader,
+        msg: &apm::MavMessage,
+        t_s: f64,
+        world: &World,
+    ) {
+        if let Some((target, cmd)) = as_command(msg) {
+            if self.core.addressed(target) {
+                self.command_long(from, &cmd, t_s, world);
+            }
+            return;
+        }
+        match msg {
+            apm::MavMessage::SET_MODE(m) => {
+                if self.core.addressed(m.target_system) {
+                    let result = if m
+                        .base_mode
+                        .contains(apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+                    {
+                        self.set_mode(m.custom_mode)
+                    } else {
+                        apm::MavResult::MAV_RESULT_FAILED
+                    };
+                    self.core
+                        .ack(from, apm::MavCmd::MAV_CMD_DO_SET_MODE, result);
+                }
+            }
+            apm::MavMessage::REQUEST_DATA_STREAM(d) => {
+                if self.core.addressed(d.target_system) {
+                    self.core
+                        .request_data_stream(d, t_s, &[apm::OBSTACLE_DISTANCE_3D_DATA::ID]);
+                }
+            }
+            apm::MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
+                if self.core.addressed(sp.target_system) {
+                    self.setpoint(sp, t_s, world);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn set_mode(&mut self, mode: u32) -> apm::MavResult {
+        if !KNOWN_MODES.contains(&mode) {
+            self.core.statustext(
+                apm::MavSeverity::MAV_SEVERITY_WARNING,
+                "Mode change failed: unknown mode",
+            );
+            return apm::MavResult::MAV_RESULT_FAILED;
+        }
+        if mode != self.core.mode {
+            self.core.mode = mode;
+            self.guided = Guided::None;
+        }
+        apm::MavResult::MAV_RESULT_ACCEPTED
+    }
+
+    fn supported_streams() -> Vec<u32> {
+        let mut ids = COMMON_STREAMS.to_vec();
+        ids.push(apm::OBSTACLE_DISTANCE_3D_DATA::ID);
+        ids
+    }
+
+    fn command_long(&mut self, from: &MavHeader, cmd: &Command, t_s: f64, world: &World) {
+        use apm::MavCmd::*;
+        use apm::MavResult::*;
+        let p = cmd.params;
+        let result = match cmd.command {
+            MAV_CMD_DO_SET_MODE => {
+                if p[0].is_finite() && (p[0] as u32) & 1 != 0 && p[1].is_finite() && p[1] >= 0.0 {
+                    self.set_mode(p[1] as u32)
+                } else {
+                    MAV_RESULT_FAILED
+                }
+            }
+            MAV_CMD_COMPONENT_ARM_DISARM => {
+                if p[0] == 1.0 {
+                    if self.core.armed {
+                        MAV_RESULT_ACCEPTED
+                    } else if !self.core.ekf_ready(t_s) && p[1] != FORCE_ARM_MAGIC {
+                        self.core.statustext(
+                            apm::MavSeverity::MAV_SEVERITY_CRITICAL,
+                            PREARM_NO_POSITION,
+                        );
+                        MAV_RESULT_FAILED
+                    } else {
+                        self.core.armed = true;
+                        MAV_RESULT_ACCEPTED
+                    }
+                } else if p[0] == 0.0 {
+                    self.core.armed = false;
+                    MAV_RESULT_ACCEPTED
+                } else {
+                    MAV_RESULT_DENIED
+                }
+            }
+            _ => {
+                let supported = Self::supported_streams();
+                let kin = Self::kinematics(world);
+                let range_m = self.sensor_range_m;
+                self.core
+                    .common_command(from, cmd, t_s, &supported, &mut |core, id| {
+                        if id == apm::OBSTACLE_DISTANCE_3D_DATA::ID {
+                            obstacle_messages(world, t_s, range_m).into_iter().next()
+                        } else {
+                            core.telemetry(
+                                id,
+                                t_s,
+                                &kin,
+                                apm::MavLandedState::MAV_LANDED_STATE_UNDEFINED,
+                            )
+                        }
+                    });
+                return;
+            }
+        };
+        self.core.ack(from, cmd.command, result);
+    }
+
+    fn setpoint(&mut self, sp: &apm::SET_POSITION_TARGET_LOCAL_NED_DATA, t_s: f64, world: &World) {
+        // Silently ignored outside GUIDED, before the origin, in other frames.
+        if self.core.mode != MODE_GUIDED
+            || !self.core.ekf_ready(t_s)
+            || !supported_local_frame(sp.coordinate_frame)
+        {
+            self.core.counters.setpoints_ignored += 1;
+            return;
+        }
+        let mask = sp.type_mask.bits();
+        if mask & 0b111_000_000 != 0b111_000_000 {
+            self.core.counters.setpoints_ignored += 1;
+            self.core.statustext(
+                apm::MavSeverity::MAV_SEVERITY_WARNING,
+                ROVER_ACC_IGNORE_TEXT,
+            );
+            return;
+        }
+        if !setpoint_is_finite(sp, mask) {
+            self.core.counters.non_finite_setpoints += 1;
+            return;
+        }
+        let pos_ignore = mask & 0b11 == 0b11;
+        let vel_ignore = mask & 0b11_000 == 0b11_000;
+        let yaw_rate_ignore = mask & 2048 != 0;
+        let r = world.rover().state;
+        let body = matches!(
+            sp.coordinate_frame,
+            apm::MavFrame::MAV_FRAME_BODY_NED | apm::MavFrame::MAV_FRAME_BODY_OFFSET_NED
+        );
+        let to_world = |v: Vector3<f64>| {
+            if body {
+                body_frd_to_enu(v, r.yaw_rad).xy()
+            } else {
+                ned_to_enu(v).xy()
+            }
+        };
+        let vel_ned = Vector3::new(f64::from(sp.vx), f64::from(sp.vy), 0.0);
+        let guided = if pos_ignore && !vel_ignore {
+            let v_world = to_world(vel_ned);
+            let heading = Vector2::new(r.yaw_rad.cos(), r.yaw_rad.sin());
+            if !yaw_rate_ignore {
+                let speed_mps = if body {
+                    vel_ned.x
+                } else {
+                    v_world.norm().copysign(v_world.dot(&heading))
+                };
+                Some(Guided::SpeedTurn {
+                    speed_mps,
+                    turn_rate_radps: -f64::from(sp.yaw_rate),
+                })
+            } else if v_world.norm() > 0.0 {
+                Some(Guided::SpeedHeading {
+                    speed_mps: v_world.norm(),
+                    heading_rad: v_world.y.atan2(v_world.x),
+                })
+            } else {
+                Some(Guided::SpeedTurn {
+                    speed_mps: 0.0,
+                    turn_rate_radps: 0.0,
+                })
+            }
+        } else if !pos_ignore && vel_ignore {
+            let p_ned = Vector3::new(f64::from(sp.x), f64::from(sp.y), 0.0);
+            let pos_m = match sp.coordinate_frame {
+                apm::MavFrame::MAV_FRAME_LOCAL_NED => {
+                    self.core.origin_enu_m.xy() + ned_to_enu(p_ned).xy()
+                }
+                _ => r.pos_m + to_world(p_ned),
+            };
+            Some(Guided::Position { pos_m })
+        } else {
+            None
+        };
+        match guided {
+            Some(g) => {
+                self.guided = g;
+                self.setpoint_s = t_s;
+            }
+            None => self.core.counters.setpoints_ignored += 1,
+        }
+    }
+
+    /// The physics command for the next step.
+    pub(crate) fn command(&mut self, t_s: f64, world: &World) -> RoverCommand {
+        if !self.core.armed || self.core.mode != MODE_GUIDED {
+            return RoverCommand::STOP;
+        }
+        let timed_out = t_s - self.setpoint_s > self.core.guided_timeout_s;
+        let r = world.rover();
+        let max_turn = r.params.max_turn_rate_radps;
+        match self.guided {
+            Guided::None => RoverCommand::STOP,
+            Guided::SpeedTurn { .. } | Guided::SpeedHeading { .. } if timed_out => {
+                self.guided = Guided::None;
+                RoverCommand::STOP
+            }
+            Guided::SpeedTurn {
+                speed_mps,
+                turn_rate_radps,
+            } => RoverCommand {
+                speed_mps,
+                turn_rate_radps,
+            },
+            Guided::SpeedHeading {
+                speed_mps,
+                heading_rad,
+            } => RoverCommand {
+                speed_mps,
+                turn_rate_radps: (HEADING_GAIN_PER_S
+                    * wrap_angle_rad(heading_rad - r.state.yaw_rad))
+                .clamp(-max_turn, max_turn),
+            },
+            Guided::Position { pos_m } => {
+                let to_go = pos_m - r.state.pos_m;
+                if to_go.norm() < WP_RADIUS_M {
+                    self.guided = Guided::None;
+                    return RoverCommand::STOP;
+                }
+                let error = wrap_angle_rad(to_go.y.atan2(to_go.x) - r.state.yaw_rad);
+                // Slow down when facing away, so it turns on the spot.
+                let speed_mps = (to_go.norm() * POSITION_GAIN_PER_S).min(POSITION_MAX_SPEED_MPS)
+                    * error.cos().max(0.0);
+                RoverCommand {
+                    speed_mps,
+                    turn_rate_radps: (HEADING_GAIN_PER_S * error).clamp(-max_turn, max_turn),
+                }
+            }
+        }
+    }
+
+    /// Queues the heartbeat and the due telemetry.
+    pub(crate) fn emit(&mut self, t_s: f64, world: &World) {
+        if self.core.heartbeat_due(t_s) {
+            let hb = self.core.heartbeat(MODE_GUIDED);
+            self.core.push(hb);
+        }
+        self.core.announce_origin(t_s);
+        let kin = Self::kinematics(world);
+        for id in self.core.due_streams(t_s) {
+            if id == apm::OBSTACLE_DISTANCE_3D_DATA::ID {
+                for m in obstacle_messages(world, t_s, self.sensor_range_m) {
+                    self.core.push(m);
+                }
+            } else if let Some(m) = self.core.telemetry(
+                id,
+                t_s,
+                &kin,
+                apm::MavLandedState::MAV_LANDED_STATE_UNDEFINED,
+            ) {
+                self.core.push(m);
+            }
+        }
+    }
+}
+
+/// One OBSTACLE_DISTANCE_3D per obstacle in range, body FRD.
+fn obstacle_messages(world: &World, t_s: f64, range_m: f64) -> Vec<apm::MavMessage> {
+    let r = world.rover().state;
+    let (s, c) = r.yaw_rad.sin_cos();
+    world
+        .obstacles_in_range(range_m)
+        .into_iter()
+        .map(|o| {
+            let rel = o.measured_centre_m - r.pos_m;
+            apm::MavMessage::OBSTACLE_DISTANCE_3D(apm::OBSTACLE_DISTANCE_3D_DATA {
+                time_boot_ms: boot_ms(t_s),
+                x: (rel.x * c + rel.y * s) as f32,
+                y: (rel.x * s - rel.y * c) as f32,
+                z: 0.0,
+                min_distance: SENSOR_MIN_DISTANCE_M as f32,
+                max_distance: range_m as f32,
+                obstacle_id: o.obstacle_index.min(u16::MAX as usize) as u16,
+                sensor_type: apm::MavDistanceSensor::MAV_DISTANCE_SENSOR_LASER,
+                frame: apm::MavFrame::MAV_FRAME_BODY_FRD,
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_util::*;
+    use super::super::Sim;
+    use super::*;
+    use crate::config::VehicleId;
+    use crate::physics::Obstacle;
+    use apm::MavCmd::*;
+    use apm::MavResult::*;
+
+    const UGV: VehicleId = VehicleId::Ugv;
+    const BODY: apm::MavFrame = apm::MavFrame::MAV_FRAME_BODY_NED;
+
+    fn send(sim: &mut Sim, msg: apm::MavMessage) -> Vec<apm::MavMessage> {
+        sim.receive(UGV, &GCS, &msg);
+        sim.drain(UGV)
+    }
+
+    #[test]
+    fn setpoints_ignored_until_guided_and_origin() {
+        // GIVEN an armed-by-force rover in GUIDED before the EKF origin
+        let mut sim = Sim::new(&SimConfig::default()).expect("sim");
+        send(&mut sim, set_mode(MODE_GUIDED));
+        assert_eq!(
+            acks(
+                &send(&mut sim, arm(true, 0.0)),
+                MAV_CMD_COMPONENT_ARM_DISARM
+            ),
+            vec![MAV_RESULT_FAILED]
+        );
+        assert_eq!(
+            acks(
+                &send(&mut sim, arm(true, FORCE_ARM_MAGIC)),
+                MAV_CMD_COMPONENT_ARM_DISARM
+            ),
+            vec![MAV_RESULT_ACCEPTED]
+        );
+        for _ in 0..10 {
+            let out = send(&mut sim, setpoint(BODY, 1511, [0.5, 0.0, 0.0], 0.0));
+            assert!(texts(&out).is_empty(), "silently");
+            run(&mut sim, UGV, 0.1);
+        }
+        assert!(sim.world().rover().state.pos_m.norm() < 1e-9);
+        // WHEN the origin exists THEN it drives
+        run(&mut sim, UGV, 1.5);
+        for _ in 0..20 {
+            send(&mut sim, setpoint(BODY, 1511, [0.5, 0.0, 0.0], -0.2));
+            run(&mut sim, UGV, 0.1);
+        }
+        let r = sim.world().rover().state;
+        assert!(r.pos_m.norm() > 0.5, "{r:?}");
+        assert!(r.turn_rate_radps > 0.15, "yaw_rate −0.2 NED = +0.2 ENU");
+        // AND HOLD stops it
+        send(&mut sim, set_mode(MODE_HOLD));
+        run(&mut sim, UGV, 1.0);
+        assert!(sim.world().rover().state.speed_mps.abs() < 1e-3);
+    }
+
+    #[test]
+    fn mask_without_acc_ignore_is_rejected_and_timeout_stops() {
+        let mut sim = Sim::new(&SimConfig {
+            ekf_delay_s: 0.0,
+            ..SimConfig::default()
+        })
+        .expect("sim");
+        send(&mut sim, set_mode(MODE_GUIDED));
+        send(&mut sim, arm(true, 0.0));
+        let out = send(
+            &mut sim,
+            setpoint(BODY, 1511 & !0b111_000_000, [0.5, 0.0, 0.0], 0.0),
+        );
+        assert_eq!(texts(&out), vec![ROVER_ACC_IGNORE_TEXT.to_string()]);
+        send(&mut sim, setpoint(BODY, 1511, [-0.5, 0.0, 0.0], 0.0));
+        run(&mut sim, UGV, 2.0);
+        assert!(sim.world().rover().state.speed_mps < -0.4, "reverse");
+        run(&mut sim, UGV, 0.9);
+        assert!(sim.world().rover().state.speed_mps < -0.4, "not yet");
+        run(&mut sim, UGV, 1.5);
+        assert!(
+            sim.world().rover().state.speed_mps.abs() < 1e-3,
+            "GUID_TIMEOUT"
+        );
+    }
+
+    #[test]
+    fn obstacles_in_range_come_in_body_frd() {
+        let mut config = SimConfig::default();
+        // Rover at the origin facing north; obstacle 2 m east = to its right.
+        config.world.rover_start =
+            crate::physics::RoverState::at_rest(Vector2::zeros(), std::f64::consts::FRAC_PI_2);
+        config.world.obstacles = vec![
+            Obstacle {
+                centre_m: Vector2::new(2.0, 0.0),
+                radius_m: 0.5,
+            },
+            Obstacle {
+                centre_m: Vector2::new(50.0, 0.0),
+                radius_m: 0.5,
+            },
+        ];
+        let mut sim = Sim::new(&config).expect("sim");
+        send(
+            &mut sim,
+            interval(apm::OBSTACLE_DISTANCE_3D_DATA::ID, 500_000.0),
+        );
+        let out = run(&mut sim, UGV, 0.05);
+        let seen: Vec<_> = out
+            .iter()
+            .filter_map(|m| match m {
+                apm::MavMessage::OBSTACLE_DISTANCE_3D(o) => Some(o.clone()),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(seen.len(), 1);
+        assert!(
+            seen[0].x.abs() < 1e-5 && (seen[0].y - 2.0).abs() < 1e-5,
+            "{:?}",
+            seen[0]
+        );
+        assert_eq!(seen[0].frame, apm::MavFrame::MAV_FRAME_BODY_FRD);
+        assert_eq!(seen[0].obstacle_id, 0);
+    }
+}
