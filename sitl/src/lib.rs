@@ -17,6 +17,7 @@
 //! - `main.rs`: the `tandem-sitl` binary.
 pub mod config;
 pub mod physics;
+pub mod server;
 pub mod vehicle;
 
 pub use physics::{World, WorldConfig};
