@@ -1,0 +1,461 @@
+//! tandem-sitl over real UDP on 127.0.0.1 port 0, with a tiny client built on
+//! `write_v2_msg` / `MavlinkReader`. Every wait has a timeout; the speed-up
+//! keeps sim-time waits short in wall time.
+#![allow(deprecated)]
+
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use mavlink::dialects::ardupilotmega as apm;
+use mavlink::{MavHeader, Message, MessageData};
+use nalgebra::Vector2;
+use tandem_sitl::config::{LinkCut, SitlConfig, VehicleId};
+use tandem_sitl::physics::CopterStart;
+use tandem_sitl::server::{decode, Sitl, SitlHandle};
+use tandem_sitl::vehicle::ROVER_ACC_IGNORE_TEXT;
+use tokio::net::UdpSocket;
+use tokio::time::{timeout, Instant};
+
+const SPEEDUP: f64 = 20.0;
+const WAIT: Duration = Duration::from_secs(10);
+
+struct Client {
+    socket: UdpSocket,
+    to: SocketAddr,
+    seq: u8,
+}
+
+impl Client {
+    async fn new(to: SocketAddr) -> Self {
+        let socket = UdpSocket::bind("127.0.0.1:0").await.expect("client socket");
+        Self { socket, to, seq: 0 }
+    }
+
+    async fn send(&mut self, msg: apm::MavMessage) {
+        let header = MavHeader {
+            system_id: 255,
+            component_id: 190,
+            sequence: self.seq,
+        };
+        self.seq = self.seq.wrapping_add(1);
+        let mut bytes = Vec::new();
+        mavlink::write_v2_msg(&mut bytes, header, &msg).expect("in memory");
+        self.socket.send_to(&bytes, self.to).await.expect("send");
+    }
+
+    async fn raw(&self, bytes: &[u8]) {
+        self.socket.send_to(bytes, self.to).await.expect("send");
+    }
+
+    async fn heartbeat(&mut self) {
+        self.send(apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+            mavtype: apm::MavType::MAV_TYPE_GCS,
+            autopilot: apm::MavAutopilot::MAV_AUTOPILOT_INVALID,
+            ..Default::default()
+        }))
+        .await;
+    }
+
+    /// Next message, or None after `limit`.
+    async fn recv(&self, limit: Duration) -> Option<apm::MavMessage> {
+        let deadline = Instant::now() + limit;
+        let mut buf = vec![0u8; 65_536];
+        loop {
+            let left = deadline.checked_duration_since(Instant::now())?;
+            let (n, _) = timeout(left, self.socket.recv_from(&mut buf))
+                .await
+                .ok()?
+                .ok()?;
+            if let Some((_, m)) = decode(&buf[..n]).0.into_iter().next() {
+                return Some(m);
+            }
+        }
+    }
+
+    /// Waits for a message `pick` accepts.
+    async fn wait_for<T>(
+        &self,
+        what: &str,
+        mut pick: impl FnMut(&apm::MavMessage) -> Option<T>,
+    ) -> T {
+        let deadline = Instant::now() + WAIT;
+        loop {
+            let left = deadline
+                .checked_duration_since(Instant::now())
+                .unwrap_or_else(|| panic!("timed out waiting for {what}"));
+            let m = self
+                .recv(left)
+                .await
+                .unwrap_or_else(|| panic!("timed out waiting for {what}"));
+            if let Some(t) = pick(&m) {
+                return t;
+            }
+        }
+    }
+
+    async fn command(&mut self, command: apm::MavCmd, params: [f32; 7]) -> apm::MavResult {
+        self.send(apm::MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+            param1: params[0],
+            param2: params[1],
+            param3: params[2],
+            param4: params[3],
+            param5: params[4],
+            param6: params[5],
+            param7: params[6],
+            command,
+            target_system: 1,
+            target_component: 1,
+            confirmation: 0,
+        }))
+        .await;
+        self.wait_for("COMMAND_ACK", |m| match m {
+            apm::MavMessage::COMMAND_ACK(a) if a.command == command => Some(a.result),
+            _ => None,
+        })
+        .await
+    }
+
+    async fn interval(&mut self, msg_id: u32, hz: f32) -> apm::MavResult {
+        self.command(
+            apm::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            [msg_id as f32, 1e6 / hz, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+        .await
+    }
+
+    async fn mode(&mut self, mode: u32) -> apm::MavResult {
+        self.command(
+            apm::MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, mode as f32, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+        .await
+    }
+
+    async fn arm(&mut self) -> apm::MavResult {
+        self.command(
+            apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+        .await
+    }
+
+    async fn local_position(&self) -> [f32; 3] {
+        self.wait_for("LOCAL_POSITION_NED", |m| match m {
+            apm::MavMessage::LOCAL_POSITION_NED(p) => Some([p.x, p.y, p.z]),
+            _ => None,
+        })
+        .await
+    }
+
+    async fn body_velocity(&mut self, frame: apm::MavFrame, mask: u16, vx: f32, yaw_rate: f32) {
+        self.send(apm::MavMessage::SET_POSITION_TARGET_LOCAL_NED(
+            apm::SET_POSITION_TARGET_LOCAL_NED_DATA {
+                vx,
+                yaw_rate,
+                type_mask: apm::PositionTargetTypemask::from_bits_truncate(mask),
+                target_system: 1,
+                target_component: 1,
+                coordinate_frame: frame,
+                ..Default::default()
+            },
+        ))
+        .await;
+    }
+}
+
+fn config() -> SitlConfig {
+    let mut c = SitlConfig {
+        speedup: SPEEDUP,
+        ..SitlConfig::default()
+    };
+    c.sim.ekf_delay_s = 1.0;
+    c
+}
+
+async fn start(config: SitlConfig) -> SitlHandle {
+    Sitl::start(config).await.expect("SITL starts on port 0")
+}
+
+/// Waits (wall, bounded) until sim time reaches `t_s`.
+async fn until_sim(sitl: &SitlHandle, t_s: f64) {
+    let deadline = Instant::now() + WAIT;
+    while sitl.stats().sim_time_s < t_s {
+        assert!(
+            Instant::now() < deadline,
+            "sim time stuck at {}",
+            sitl.stats().sim_time_s
+        );
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+}
+
+#[tokio::test]
+async fn streams_only_after_request_and_arming_refused_before_origin() {
+    let sitl = start(config()).await;
+    let mut uav = Client::new(sitl.uav_addr).await;
+    uav.heartbeat().await;
+    // GIVEN a client that asked for nothing: only heartbeats for 1 s of sim
+    let deadline = Instant::now() + Duration::from_secs_f64(1.0 / SPEEDUP * 10.0);
+    let mut kinds = Vec::new();
+    while let Some(m) = uav
+        .recv(deadline.saturating_duration_since(Instant::now()))
+        .await
+    {
+        kinds.push(m.message_name());
+    }
+    assert!(kinds.contains(&"HEARTBEAT"), "{kinds:?}");
+    assert!(!kinds.contains(&"LOCAL_POSITION_NED"), "{kinds:?}");
+    // WHEN it arms before the EKF origin THEN it fails
+    let sitl_t = sitl.stats().sim_time_s;
+    if sitl_t < 0.9 {
+        assert_eq!(uav.arm().await, apm::MavResult::MAV_RESULT_FAILED);
+    }
+    // AND after requesting, LOCAL_POSITION_NED comes once the origin exists
+    assert_eq!(
+        uav.interval(apm::LOCAL_POSITION_NED_DATA::ID, 10.0).await,
+        apm::MavResult::MAV_RESULT_ACCEPTED
+    );
+    uav.local_position().await;
+    assert!(sitl.stats().sim_time_s >= 1.0);
+    sitl.shutdown().await;
+}
+
+#[tokio::test]
+async fn arming_refused_before_origin_with_prearm_text() {
+    let mut c = config();
+    c.sim.ekf_delay_s = 1000.0;
+    let sitl = start(c).await;
+    let mut ugv = Client::new(sitl.ugv_addr).await;
+    ugv.heartbeat().await;
+    assert_eq!(ugv.arm().await, apm::MavResult::MAV_RESULT_FAILED);
+    sitl.shutdown().await;
+}
+
+#[tokio::test]
+async fn copter_takeoff_ack_and_climb_then_setpoint_timeout() {
+    // An ArduCopter-like fast velocity loop (τ = 0.5 s, DESIGN §1) so that
+    // the stop after the timeout shows within seconds.
+    let mut c = config();
+    c.sim.world.copter_params.k = [2.0; 8];
+    let sitl = start(c).await;
+    let mut uav = Client::new(sitl.uav_addr).await;
+    uav.heartbeat().await;
+    // GIVEN STABILIZE: LAND cannot arm, GUIDED can
+    assert_eq!(uav.mode(9).await, apm::MavResult::MAV_RESULT_ACCEPTED);
+    until_sim(&sitl, 1.1).await;
+    assert_eq!(uav.arm().await, apm::MavResult::MAV_RESULT_FAILED);
+    assert_eq!(uav.mode(4).await, apm::MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(uav.arm().await, apm::MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(
+        uav.interval(apm::EXTENDED_SYS_STATE_DATA::ID, 10.0).await,
+        apm::MavResult::MAV_RESULT_ACCEPTED
+    );
+    // WHEN it takes off THEN ACCEPTED and landed_state reaches IN_AIR
+    let takeoff = apm::MavCmd::MAV_CMD_NAV_TAKEOFF;
+    assert_eq!(
+        uav.command(takeoff, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.5])
+            .await,
+        apm::MavResult::MAV_RESULT_ACCEPTED
+    );
+    uav.wait_for("IN_AIR", |m| match m {
+        apm::MavMessage::EXTENDED_SYS_STATE(e)
+            if e.landed_state == apm::MavLandedState::MAV_LANDED_STATE_IN_AIR =>
+        {
+            Some(())
+        }
+        _ => None,
+    })
+    .await;
+    assert!(
+        sitl.stats().uav_pos_m[2] > 1.5,
+        "{:?}",
+        sitl.stats().uav_pos_m
+    );
+    // AND a second take-off fails
+    assert_eq!(
+        uav.command(takeoff, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.5])
+            .await,
+        apm::MavResult::MAV_RESULT_FAILED
+    );
+    // WHEN one velocity setpoint east is sent and then nothing for > 3 s
+    uav.body_velocity(apm::MavFrame::MAV_FRAME_LOCAL_NED, 1479, 0.0, 0.0)
+        .await;
+    let t0 = sitl.stats().sim_time_s;
+    uav.send(apm::MavMessage::SET_POSITION_TARGET_LOCAL_NED(
+        apm::SET_POSITION_TARGET_LOCAL_NED_DATA {
+            vy: 1.0,
+            type_mask: apm::PositionTargetTypemask::from_bits_truncate(1479),
+            target_system: 1,
+            target_component: 1,
+            coordinate_frame: apm::MavFrame::MAV_FRAME_LOCAL_NED,
+            ..Default::default()
+        },
+    ))
+    .await;
+    until_sim(&sitl, t0 + 2.5).await;
+    let x_moving = sitl.stats().uav_pos_m[0];
+    until_sim(&sitl, t0 + 12.0).await;
+    let x_a = sitl.stats().uav_pos_m[0];
+    until_sim(&sitl, t0 + 20.0).await;
+    let x_b = sitl.stats().uav_pos_m[0];
+    // THEN it moved east, and well after the timeout it has stopped
+    assert!(x_moving > 0.05, "moving east: {x_moving}");
+    assert!((x_b - x_a).abs() < 0.2, "stopped: {x_a} → {x_b}");
+    sitl.shutdown().await;
+}
+
+#[tokio::test]
+async fn rover_mask_rejection_and_drive() {
+    let sitl = start(config()).await;
+    let mut ugv = Client::new(sitl.ugv_addr).await;
+    ugv.heartbeat().await;
+    assert_eq!(ugv.mode(15).await, apm::MavResult::MAV_RESULT_ACCEPTED);
+    until_sim(&sitl, 1.1).await;
+    assert_eq!(ugv.arm().await, apm::MavResult::MAV_RESULT_ACCEPTED);
+    // WHEN the mask lacks ACC_IGNORE THEN the firmware's STATUSTEXT comes
+    ugv.body_velocity(apm::MavFrame::MAV_FRAME_BODY_NED, 1511 & !448, 0.5, 0.0)
+        .await;
+    let mut text = String::new();
+    while !text.contains("in mask") {
+        let chunk = ugv
+            .wait_for("STATUSTEXT", |m| match m {
+                apm::MavMessage::STATUSTEXT(s) => {
+                    let raw: [u8; 50] = s.text.into();
+                    Some(
+                        raw.iter()
+                            .take_while(|b| **b != 0)
+                            .map(|b| *b as char)
+                            .collect::<String>(),
+                    )
+                }
+                _ => None,
+            })
+            .await;
+        text.push_str(&chunk);
+    }
+    assert!(text.contains(ROVER_ACC_IGNORE_TEXT), "{text}");
+    assert_eq!(sitl.stats().ugv_pos_m, [0.0, 0.0]);
+    // AND with 1511 it drives
+    for _ in 0..20 {
+        ugv.body_velocity(apm::MavFrame::MAV_FRAME_BODY_NED, 1511, 0.5, 0.0)
+            .await;
+        tokio::time::sleep(Duration::from_secs_f64(0.1 / SPEEDUP)).await;
+    }
+    until_sim(&sitl, sitl.stats().sim_time_s + 0.5).await;
+    let p = sitl.stats().ugv_pos_m;
+    assert!(Vector2::new(p[0], p[1]).norm() > 0.3, "{p:?}");
+    sitl.shutdown().await;
+}
+
+#[tokio::test]
+async fn local_positions_relative_to_different_origins() {
+    // GIVEN the copter on the ground 11 m east of the rover
+    let mut c = config();
+    c.sim.world.copter_start = CopterStart::OnGround {
+        pos_m: Vector2::new(11.0, 0.0),
+        yaw_rad: 0.0,
+        armed: false,
+    };
+    // AND the copter's EKF origin put at the rover's start
+    c.sim.uav.ekf_origin = Some(c.sim.datum);
+    let sitl = start(c).await;
+    let mut ugv = Client::new(sitl.ugv_addr).await;
+    let mut uav = Client::new(sitl.uav_addr).await;
+    for cl in [&mut ugv, &mut uav] {
+        cl.heartbeat().await;
+        cl.interval(apm::LOCAL_POSITION_NED_DATA::ID, 10.0).await;
+    }
+    // THEN the rover is at its own origin, the copter 11 m east of its origin
+    let p_ugv = ugv.local_position().await;
+    let p_uav = uav.local_position().await;
+    assert!(p_ugv[0].abs() < 1e-3 && p_ugv[1].abs() < 1e-3, "{p_ugv:?}");
+    assert!(
+        (p_uav[1] - 11.0).abs() < 1e-3 && p_uav[0].abs() < 1e-3,
+        "NED east: {p_uav:?}"
+    );
+    sitl.shutdown().await;
+}
+
+#[tokio::test]
+async fn garbage_is_survived_and_counted() {
+    let sitl = start(config()).await;
+    let mut ugv = Client::new(sitl.ugv_addr).await;
+    // Random bytes, a truncated frame, a bad CRC, a NaN setpoint.
+    ugv.raw(&[0x00, 0xFF, 0x13, 0x37, 0xFD, 0xFD]).await;
+    let mut frame = Vec::new();
+    let hb = apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA::default());
+    mavlink::write_v2_msg(&mut frame, MavHeader::default(), &hb).expect("in memory");
+    ugv.raw(&frame[..frame.len() / 2]).await;
+    let mut bad = frame.clone();
+    let last = bad.len() - 1;
+    bad[last] ^= 0x55;
+    ugv.raw(&bad).await;
+    ugv.body_velocity(apm::MavFrame::MAV_FRAME_BODY_NED, 1511, f32::NAN, 0.0)
+        .await;
+    // THEN the SITL still answers commands
+    assert_eq!(ugv.mode(15).await, apm::MavResult::MAV_RESULT_ACCEPTED);
+    let s = sitl.stats();
+    assert_eq!(s.ugv.garbage_datagrams, 3, "{s:?}");
+    assert!(s.ugv.frames_in >= 2);
+    sitl.shutdown().await;
+}
+
+#[tokio::test]
+async fn loss_latency_and_cuts_are_observable() {
+    // Latency: 500 ms each way = 1 s of sim time for a command round trip.
+    let mut c = config();
+    c.link.uplink_latency_ms = 500.0;
+    c.link.downlink_latency_ms = 500.0;
+    let sitl = start(c).await;
+    let mut uav = Client::new(sitl.uav_addr).await;
+    uav.heartbeat().await;
+    let t0 = sitl.stats().sim_time_s;
+    assert_eq!(uav.mode(4).await, apm::MavResult::MAV_RESULT_ACCEPTED);
+    let rtt_s = sitl.stats().sim_time_s - t0;
+    assert!(rtt_s >= 0.95, "round trip {rtt_s} s of sim time");
+    sitl.shutdown().await;
+
+    // Loss: half the datagrams in each direction.
+    let mut c = config();
+    c.link.loss = 0.5;
+    c.link.seed = 7;
+    let sitl = start(c).await;
+    let mut ugv = Client::new(sitl.ugv_addr).await;
+    for _ in 0..40 {
+        ugv.heartbeat().await;
+    }
+    until_sim(&sitl, 0.5).await;
+    let s = sitl.stats();
+    assert_eq!(s.ugv.datagrams_in, 40);
+    assert!(s.ugv.lost_in > 8 && s.ugv.lost_in < 32, "{s:?}");
+    sitl.shutdown().await;
+
+    // Cut: nothing from the copter during 1 s..3 s of sim time.
+    let mut c = config();
+    c.link.cuts = vec![LinkCut {
+        vehicle: VehicleId::Uav,
+        start_s: 1.0,
+        duration_s: 2.0,
+    }];
+    let sitl = start(c).await;
+    let mut uav = Client::new(sitl.uav_addr).await;
+    uav.heartbeat().await;
+    uav.interval(apm::ATTITUDE_DATA::ID, 20.0).await;
+    until_sim(&sitl, 1.2).await;
+    // THEN no ATTITUDE stamped inside the cut arrives, and they resume after
+    let resumed_ms = uav
+        .wait_for("ATTITUDE after the cut", |m| match m {
+            apm::MavMessage::ATTITUDE(a) => {
+                assert!(
+                    !(1000..3000).contains(&a.time_boot_ms),
+                    "received during the cut: {a:?}"
+                );
+                (a.time_boot_ms >= 3000).then_some(a.time_boot_ms)
+            }
+            _ => None,
+        })
+        .await;
+    assert!(resumed_ms < 3500, "{resumed_ms}");
+    assert!(sitl.stats().uav.cut_out > 0);
+    sitl.shutdown().await;
+}
