@@ -221,7 +221,7 @@ async fn streams_only_after_request_and_arming_refused_before_origin() {
 }
 
 #[tokio::test]
-async fn arming_refused_before_origin_with_prearm_text() {
+async fn rover_arming_refused_before_origin() {
     let mut c = config();
     c.sim.ekf_delay_s = 1000.0;
     let sitl = start(c).await;
