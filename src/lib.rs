@@ -13,9 +13,14 @@
 //! - [`summary`]: the run summary (DESIGN.md section 7) and its recorder.
 //! - [`sim`]: the in-process lockstep simulation against the `tandem-sitl` physics.
 //! - [`link`]: all MAVLink I/O.
+//! - [`tlog`]: MAVLink telemetry logs (`.tlog`) written and read back.
+//! - [`runlog`]: run folders (mission, steps CSV, tlog, summary, arcs, plots) and reports.
+//! - [`plots`]: the thesis-style SVG plots of a run folder.
+//! - [`batch`]: seeded variations of a mission flown in parallel, with percentiles.
 //!
 //! Everything above `link` is pure: numbers in, numbers out, no sockets or clocks.
 pub mod avoidance;
+pub mod batch;
 pub mod control;
 pub mod expr;
 pub mod formation;
@@ -23,6 +28,9 @@ pub mod frames;
 pub mod link;
 pub mod mission;
 pub mod path;
+pub mod plots;
 pub mod phases;
+pub mod runlog;
 pub mod sim;
 pub mod summary;
+pub mod tlog;

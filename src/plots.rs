@@ -1,0 +1,823 @@
+//! Plots of a run, like the thesis figures (chapter 4, Figs 13–33), as SVG.
+//!
+//! In: a run folder's `steps.csv`, `arcs.json` and `mission.toml` — nothing
+//! else, so `tandem report` can redraw an old run. Out: `plots/*.svg`:
+//! - `path.svg`: XY view (equal axis scale) of the mission path, the UGV
+//!   control point h1 and UAV tracks, both vehicles at every phase change
+//!   (UGV: triangle pointing along its heading, UAV: dot, phase number),
+//!   obstacles with their dashed avoidance circles and the arcs taken.
+//! - `errors.svg`: x̃, ỹ, ρ̃, α̃, β̃ over time, five subplots (Figs 14 / 22),
+//!   grey bands where the UAV is landed.
+//! - `ugv_speed.svg`: UGV linear and angular speed against the commands and
+//!   Vd (Figs 15 / 33).
+//! - `height.svg`: UAV height over time (side view), the platform height,
+//!   take-offs (▲) and touchdowns (●).
+//!
+//! Each series has its own colour (the `*_COLOUR` constants), which is how
+//! the tests find them in the SVG. Known limitations: SVG only — PNG would
+//! need plotters' bitmap backend with a font rasteriser and image codecs;
+//! text is laid out with plotters' built-in size estimate (no font files),
+//! so legends may be a little wider than their text.
+
+use crate::mission::Mission;
+use crate::runlog::{ArcsFile, ARCS_FILE, MISSION_FILE, PLOTS_DIR, STEPS_FILE};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+
+pub const PATH_COLOUR: RGBColor = RGBColor(0x70, 0x70, 0x70);
+pub const UGV_COLOUR: RGBColor = RGBColor(0x1F, 0x77, 0xB4);
+pub const UAV_COLOUR: RGBColor = RGBColor(0xD6, 0x27, 0x28);
+pub const ARC_COLOUR: RGBColor = RGBColor(0x2C, 0xA0, 0x2C);
+pub const OBSTACLE_COLOUR: RGBColor = RGBColor(0x40, 0x40, 0x40);
+pub const AVOIDANCE_COLOUR: RGBColor = RGBColor(0xFF, 0x7F, 0x0E);
+pub const COMMAND_COLOUR: RGBColor = RGBColor(0x94, 0x67, 0xBD);
+pub const VD_COLOUR: RGBColor = RGBColor(0x17, 0xBE, 0xCF);
+pub const PLATFORM_COLOUR: RGBColor = RGBColor(0x8C, 0x56, 0x4B);
+pub const TAKEOFF_COLOUR: RGBColor = RGBColor(0x2C, 0xA0, 0x2C);
+pub const LANDED_SHADE: RGBColor = RGBColor(0xE4, 0xE4, 0xE4);
+
+pub const PATH_SVG: &str = "path.svg";
+pub const ERRORS_SVG: &str = "errors.svg";
+pub const UGV_SPEED_SVG: &str = "ugv_speed.svg";
+pub const HEIGHT_SVG: &str = "height.svg";
+
+/// The y-axis labels of the five subplots of `errors.svg`.
+pub const ERROR_LABELS: [&str; 5] = ["x̃ (m)", "ỹ (m)", "ρ̃ (m)", "α̃ (rad)", "β̃ (rad)"];
+const ERROR_COLUMNS: [&str; 5] = [
+    "x_err_m",
+    "y_err_m",
+    "rho_err_m",
+    "alpha_err_rad",
+    "beta_err_rad",
+];
+
+const MARGIN_PX: u32 = 12;
+const X_LABEL_PX: u32 = 40;
+const Y_LABEL_PX: u32 = 65;
+/// Vehicle triangle size in the XY plot, m (small: the thesis paths are 1.6 m wide).
+const UGV_GLYPH_M: f64 = 0.05;
+const CIRCLE_VERTICES: usize = 72;
+
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    #[error("cannot read '{path}': {source} (plots need a run folder with steps.csv, arcs.json and mission.toml)")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("cannot read the steps CSV '{path}': {source}")]
+    Csv { path: String, source: csv::Error },
+    #[error(
+        "'{path}' has no column '{column}' (was it written by an older tandem? re-run the mission)"
+    )]
+    MissingColumn { path: String, column: String },
+    #[error("'{path}' row {row}, column '{column}': '{value}' is not a number")]
+    BadValue {
+        path: String,
+        row: usize,
+        column: String,
+        value: String,
+    },
+    #[error("'{path}' has no steps to plot")]
+    Empty { path: String },
+    #[error("'{path}' is not a valid arcs file: {reason}")]
+    Arcs { path: String, reason: String },
+    #[error(transparent)]
+    Mission(#[from] crate::mission::MissionError),
+    #[error("drawing {plot} failed: {reason}")]
+    Draw { plot: &'static str, reason: String },
+}
+
+/// The per-step CSV, by column.
+#[derive(Debug, Clone)]
+pub struct StepTable {
+    path: String,
+    headers: Vec<String>,
+    rows: Vec<Vec<String>>,
+}
+
+impl StepTable {
+    pub fn read(path: &Path) -> Result<StepTable, PlotError> {
+        let name = path.display().to_string();
+        let csv_err = |source| PlotError::Csv {
+            path: name.clone(),
+            source,
+        };
+        let mut reader = csv::Reader::from_path(path).map_err(csv_err)?;
+        let headers = reader
+            .headers()
+            .map_err(csv_err)?
+            .iter()
+            .map(str::to_string)
+            .collect();
+        let mut rows = Vec::new();
+        for record in reader.records() {
+            rows.push(
+                record
+                    .map_err(csv_err)?
+                    .iter()
+                    .map(str::to_string)
+                    .collect(),
+            );
+        }
+        if rows.is_empty() {
+            return Err(PlotError::Empty { path: name });
+        }
+        Ok(StepTable {
+            path: name,
+            headers,
+            rows,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.rows.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+
+    fn index(&self, column: &str) -> Result<usize, PlotError> {
+        self.headers
+            .iter()
+            .position(|h| h == column)
+            .ok_or_else(|| PlotError::MissingColumn {
+                path: self.path.clone(),
+                column: column.to_string(),
+            })
+    }
+
+    /// A column as text.
+    pub fn text(&self, column: &str) -> Result<Vec<&str>, PlotError> {
+        let i = self.index(column)?;
+        Ok(self
+            .rows
+            .iter()
+            .map(|r| r.get(i).map(String::as_str).unwrap_or(""))
+            .collect())
+    }
+
+    /// A numeric column (`true` / `false` read as 1 / 0).
+    pub fn numbers(&self, column: &str) -> Result<Vec<f64>, PlotError> {
+        let i = self.index(column)?;
+        self.rows
+            .iter()
+            .enumerate()
+            .map(|(row, r)| {
+                let cell = r.get(i).map(String::as_str).unwrap_or("");
+                match cell {
+                    "true" => Ok(1.0),
+                    "false" => Ok(0.0),
+                    _ => cell.parse::<f64>().map_err(|_| PlotError::BadValue {
+                        path: self.path.clone(),
+                        row: row + 1,
+                        column: column.to_string(),
+                        value: cell.to_string(),
+                    }),
+                }
+            })
+            .collect()
+    }
+}
+
+/// Everything the plots are drawn from.
+#[derive(Debug, Clone)]
+pub struct PlotInput {
+    pub mission: Mission,
+    pub steps: StepTable,
+    pub arcs: ArcsFile,
+}
+
+impl PlotInput {
+    /// Reads the three files of a run folder.
+    pub fn from_run_folder(dir: &Path) -> Result<PlotInput, PlotError> {
+        let mission = Mission::load(&dir.join(MISSION_FILE))?;
+        let steps = StepTable::read(&dir.join(STEPS_FILE))?;
+        let arcs_path = dir.join(ARCS_FILE);
+        let text = std::fs::read_to_string(&arcs_path).map_err(|source| PlotError::Read {
+            path: arcs_path.display().to_string(),
+            source,
+        })?;
+        let arcs = serde_json::from_str(&text).map_err(|e| PlotError::Arcs {
+            path: arcs_path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        Ok(PlotInput {
+            mission,
+            steps,
+            arcs,
+        })
+    }
+}
+
+/// (Re)draws every plot of a run folder into `dir/plots/`; returns the files.
+pub fn render_run_folder(dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
+    let input = PlotInput::from_run_folder(dir)?;
+    let out = dir.join(PLOTS_DIR);
+    std::fs::create_dir_all(&out).map_err(|source| PlotError::Read {
+        path: out.display().to_string(),
+        source,
+    })?;
+    render_all(&input, &out)
+}
+
+/// Draws every plot of `input` into the folder `out`.
+pub fn render_all(input: &PlotInput, out: &Path) -> Result<Vec<PathBuf>, PlotError> {
+    let files = [
+        (
+            PATH_SVG,
+            render_path as fn(&PlotInput, &Path) -> Result<(), PlotError>,
+        ),
+        (ERRORS_SVG, render_errors),
+        (UGV_SPEED_SVG, render_ugv_speed),
+        (HEIGHT_SVG, render_height),
+    ];
+    let mut written = Vec::new();
+    for (name, draw) in files {
+        let path = out.join(name);
+        draw(input, &path)?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+fn draw_err<E: std::fmt::Display>(plot: &'static str) -> impl Fn(E) -> PlotError {
+    move |e| PlotError::Draw {
+        plot,
+        reason: e.to_string(),
+    }
+}
+
+/// Index ranges `[start, end)` of consecutive steps where `flag` holds.
+fn intervals(flag: &[bool]) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    let mut start = None;
+    for (i, &f) in flag.iter().enumerate() {
+        match (f, start) {
+            (true, None) => start = Some(i),
+            (false, Some(s)) => {
+                out.push((s, i));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(s) = start {
+        out.push((s, flag.len()));
+    }
+    out
+}
+
+/// A landed-state cell without case or underscores (`on_ground`, `OnGround` → `onground`).
+fn landed_key(cell: &str) -> String {
+    cell.chars()
+        .filter(|c| *c != '_')
+        .map(|c| c.to_ascii_lowercase())
+        .collect()
+}
+
+fn landed_flags(steps: &StepTable) -> Result<Vec<bool>, PlotError> {
+    Ok(steps
+        .text("uav_landed")?
+        .iter()
+        .map(|s| landed_key(s) == "onground")
+        .collect())
+}
+
+/// Landed intervals as (t_start, t_end), s.
+fn landed_spans(steps: &StepTable, t: &[f64]) -> Result<Vec<(f64, f64)>, PlotError> {
+    let flags = landed_flags(steps)?;
+    let last = t.last().copied().unwrap_or(0.0);
+    Ok(intervals(&flags)
+        .into_iter()
+        .map(|(a, b)| (t[a], t.get(b).copied().unwrap_or(last)))
+        .collect())
+}
+
+/// (min, max) of finite values, padded; never an empty range.
+fn padded_range<'a>(values: impl IntoIterator<Item = &'a f64>, pad_fraction: f64) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for &v in values {
+        if v.is_finite() {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+    }
+    if !lo.is_finite() {
+        return (-1.0, 1.0);
+    }
+    let span = (hi - lo).max(1e-3);
+    (lo - pad_fraction * span, hi + pad_fraction * span)
+}
+
+fn circle_points(centre: [f64; 2], r: f64) -> Vec<(f64, f64)> {
+    (0..=CIRCLE_VERTICES)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / CIRCLE_VERTICES as f64;
+            (centre[0] + r * a.cos(), centre[1] + r * a.sin())
+        })
+        .collect()
+}
+
+fn legend_bar(colour: RGBColor) -> impl Fn((i32, i32)) -> Rectangle<(i32, i32)> {
+    move |(x, y)| Rectangle::new([(x, y - 2), (x + 18, y + 2)], colour.filled())
+}
+
+/// Root area with a title; the title is drawn above the returned area.
+fn titled_root<'a>(
+    path: &'a Path,
+    size: (u32, u32),
+    title: &str,
+    plot: &'static str,
+) -> Result<DrawingArea<SVGBackend<'a>, Shift>, PlotError> {
+    let root = SVGBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_err(plot))?;
+    root.titled(title, ("sans-serif", 20))
+        .map_err(draw_err(plot))
+}
+
+/// The XY view (thesis Figs 13, 21, 26–31).
+pub fn render_path(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
+    const PLOT: &str = "path.svg";
+    let s = &input.steps;
+    let (h1x, h1y) = (s.numbers("h1_x_m")?, s.numbers("h1_y_m")?);
+    let (ugvx, ugvy, ugvyaw) = (
+        s.numbers("ugv_x_m")?,
+        s.numbers("ugv_y_m")?,
+        s.numbers("ugv_yaw_rad")?,
+    );
+    let (uavx, uavy) = (s.numbers("uav_x_m")?, s.numbers("uav_y_m")?);
+    let phase = s.numbers("phase_index")?;
+    let mut path_pts: Vec<(f64, f64)> = input
+        .mission
+        .path
+        .points()
+        .iter()
+        .map(|p| (p.x, p.y))
+        .collect();
+    if input.mission.path.is_closed() {
+        if let Some(&first) = path_pts.first() {
+            path_pts.push(first);
+        }
+    }
+
+    // Bounds of everything drawn, then widened to an equal axis scale.
+    let mut xs: Vec<f64> = path_pts.iter().map(|p| p.0).collect();
+    let mut ys: Vec<f64> = path_pts.iter().map(|p| p.1).collect();
+    xs.extend(h1x.iter().chain(&uavx));
+    ys.extend(h1y.iter().chain(&uavy));
+    for o in &input.arcs.obstacles {
+        let r = o.r_avd_m.max(o.radius_m);
+        xs.extend([o.centre_m[0] - r, o.centre_m[0] + r]);
+        ys.extend([o.centre_m[1] - r, o.centre_m[1] + r]);
+    }
+    let (mut x0, mut x1) = padded_range(&xs, 0.06);
+    let (mut y0, mut y1) = padded_range(&ys, 0.06);
+
+    let area = titled_root(
+        out,
+        (900, 860),
+        &format!("{} — XY", input.mission.name),
+        PLOT,
+    )?;
+    let (aw, ah) = area.dim_in_pixel();
+    let plot_w = f64::from(aw.saturating_sub(2 * MARGIN_PX + Y_LABEL_PX).max(1));
+    let plot_h = f64::from(ah.saturating_sub(2 * MARGIN_PX + X_LABEL_PX).max(1));
+    let m_per_px = ((x1 - x0) / plot_w).max((y1 - y0) / plot_h);
+    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+    (x0, x1) = (cx - m_per_px * plot_w / 2.0, cx + m_per_px * plot_w / 2.0);
+    (y0, y1) = (cy - m_per_px * plot_h / 2.0, cy + m_per_px * plot_h / 2.0);
+
+    let mut chart = ChartBuilder::on(&area)
+        .margin(MARGIN_PX)
+        .x_label_area_size(X_LABEL_PX)
+        .y_label_area_size(Y_LABEL_PX)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(draw_err(PLOT))?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m, east)")
+        .y_desc("y (m, north)")
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(draw_err(PLOT))?;
+
+    for (i, o) in input.arcs.obstacles.iter().enumerate() {
+        let body = chart
+            .draw_series(std::iter::once(Polygon::new(
+                circle_points(o.centre_m, o.radius_m),
+                OBSTACLE_COLOUR.mix(0.7).filled(),
+            )))
+            .map_err(draw_err(PLOT))?;
+        if i == 0 {
+            body.label("obstacle").legend(legend_bar(OBSTACLE_COLOUR));
+        }
+        let ring = chart
+            .draw_series(DashedLineSeries::new(
+                circle_points(o.centre_m, o.r_avd_m),
+                6,
+                4,
+                AVOIDANCE_COLOUR.stroke_width(1),
+            ))
+            .map_err(draw_err(PLOT))?;
+        if i == 0 {
+            ring.label("avoidance circle r_avd")
+                .legend(legend_bar(AVOIDANCE_COLOUR));
+        }
+    }
+    chart
+        .draw_series(LineSeries::new(path_pts, PATH_COLOUR.stroke_width(2)))
+        .map_err(draw_err(PLOT))?
+        .label("mission path")
+        .legend(legend_bar(PATH_COLOUR));
+    for (i, arc) in input.arcs.arcs.iter().enumerate() {
+        let series = chart
+            .draw_series(LineSeries::new(
+                arc.points_m.iter().map(|p| (p[0], p[1])),
+                ARC_COLOUR.stroke_width(3),
+            ))
+            .map_err(draw_err(PLOT))?;
+        if i == 0 {
+            series.label("avoidance arc").legend(legend_bar(ARC_COLOUR));
+        }
+    }
+    chart
+        .draw_series(LineSeries::new(
+            h1x.iter().copied().zip(h1y.iter().copied()),
+            UGV_COLOUR.stroke_width(1),
+        ))
+        .map_err(draw_err(PLOT))?
+        .label("UGV control point h1")
+        .legend(legend_bar(UGV_COLOUR));
+    chart
+        .draw_series(LineSeries::new(
+            uavx.iter().copied().zip(uavy.iter().copied()),
+            UAV_COLOUR.stroke_width(1),
+        ))
+        .map_err(draw_err(PLOT))?
+        .label("UAV")
+        .legend(legend_bar(UAV_COLOUR));
+
+    // The vehicles at the start and at every phase change.
+    let changes: Vec<usize> = (0..phase.len())
+        .filter(|&i| i == 0 || phase[i] != phase[i - 1])
+        .collect();
+    let glyph = |i: usize| {
+        let (px, py, yaw) = (ugvx[i], ugvy[i], ugvyaw[i]);
+        let (sn, cs) = yaw.sin_cos();
+        let l = UGV_GLYPH_M;
+        let pt = |f: f64, s: f64| (px + f * cs - s * sn, py + f * sn + s * cs);
+        Polygon::new(
+            vec![
+                pt(1.2 * l, 0.0),
+                pt(-0.6 * l, 0.6 * l),
+                pt(-0.6 * l, -0.6 * l),
+            ],
+            UGV_COLOUR.filled(),
+        )
+    };
+    chart
+        .draw_series(changes.iter().map(|&i| glyph(i)))
+        .map_err(draw_err(PLOT))?
+        .label("UGV at phase change")
+        .legend(|(x, y)| {
+            Polygon::new(
+                vec![(x + 14, y), (x, y - 5), (x, y + 5)],
+                UGV_COLOUR.filled(),
+            )
+        });
+    chart
+        .draw_series(
+            changes
+                .iter()
+                .map(|&i| Circle::new((uavx[i], uavy[i]), 4, UAV_COLOUR.filled())),
+        )
+        .map_err(draw_err(PLOT))?
+        .label("UAV at phase change")
+        .legend(|(x, y)| Circle::new((x + 8, y), 4, UAV_COLOUR.filled()));
+    chart
+        .draw_series(changes.iter().map(|&i| {
+            Text::new(
+                format!("{}", phase[i] as i64 + 1),
+                (uavx[i] + 2.0 * m_per_px * 4.0, uavy[i]),
+                ("sans-serif", 13).into_font().color(&BLACK),
+            )
+        }))
+        .map_err(draw_err(PLOT))?;
+
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(draw_err(PLOT))?;
+    area.present().map_err(draw_err(PLOT))
+}
+
+/// One time subplot: landed bands, then the series; returns nothing.
+struct Series<'a> {
+    label: &'a str,
+    values: &'a [f64],
+    colour: RGBColor,
+    dashed: bool,
+}
+
+fn time_subplot(
+    area: &DrawingArea<SVGBackend<'_>, Shift>,
+    plot: &'static str,
+    t: &[f64],
+    y_desc: &str,
+    series: &[Series<'_>],
+    landed: &[(f64, f64)],
+    x_desc: Option<&str>,
+) -> Result<(), PlotError> {
+    let (t0, t1) = (
+        t.first().copied().unwrap_or(0.0),
+        t.last()
+            .copied()
+            .unwrap_or(1.0)
+            .max(t.first().copied().unwrap_or(0.0) + 1e-3),
+    );
+    let (y0, y1) = padded_range(series.iter().flat_map(|s| s.values.iter()), 0.08);
+    let mut chart = ChartBuilder::on(area)
+        .margin(MARGIN_PX)
+        .x_label_area_size(if x_desc.is_some() { X_LABEL_PX } else { 22 })
+        .y_label_area_size(Y_LABEL_PX)
+        .build_cartesian_2d(t0..t1, y0..y1)
+        .map_err(draw_err(plot))?;
+    chart
+        .draw_series(
+            landed
+                .iter()
+                .map(|&(a, b)| Rectangle::new([(a, y0), (b, y1)], LANDED_SHADE.filled())),
+        )
+        .map_err(draw_err(plot))?;
+    let mut mesh = chart.configure_mesh();
+    mesh.y_desc(y_desc).light_line_style(WHITE.mix(0.0));
+    if let Some(x) = x_desc {
+        mesh.x_desc(x);
+    }
+    mesh.draw().map_err(draw_err(plot))?;
+    for s in series {
+        let pts = t.iter().copied().zip(s.values.iter().copied());
+        if s.dashed {
+            chart
+                .draw_series(DashedLineSeries::new(pts, 5, 3, s.colour.stroke_width(1)))
+                .map_err(draw_err(plot))?
+                .label(s.label)
+                .legend(legend_bar(s.colour));
+        } else {
+            chart
+                .draw_series(LineSeries::new(pts, s.colour.stroke_width(2)))
+                .map_err(draw_err(plot))?
+                .label(s.label)
+                .legend(legend_bar(s.colour));
+        }
+    }
+    if series.len() > 1 {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(draw_err(plot))?;
+    }
+    Ok(())
+}
+
+/// Formation errors over time (thesis Figs 14, 22).
+pub fn render_errors(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
+    const PLOT: &str = "errors.svg";
+    let s = &input.steps;
+    let t = s.numbers("t_s")?;
+    let landed = landed_spans(s, &t)?;
+    let area = titled_root(
+        out,
+        (900, 1100),
+        &format!(
+            "{} — formation errors (grey: UAV landed)",
+            input.mission.name
+        ),
+        PLOT,
+    )?;
+    let rows = area.split_evenly((ERROR_COLUMNS.len(), 1));
+    for (k, (column, label)) in ERROR_COLUMNS.iter().zip(ERROR_LABELS).enumerate() {
+        let values = s.numbers(column)?;
+        let last = k + 1 == ERROR_COLUMNS.len();
+        time_subplot(
+            &rows[k],
+            PLOT,
+            &t,
+            label,
+            &[Series {
+                label,
+                values: &values,
+                colour: UAV_COLOUR,
+                dashed: false,
+            }],
+            &landed,
+            last.then_some("t (s)"),
+        )?;
+    }
+    area.present().map_err(draw_err(PLOT))
+}
+
+/// UGV speeds against commands and Vd (thesis Figs 15, 33).
+pub fn render_ugv_speed(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
+    const PLOT: &str = "ugv_speed.svg";
+    let s = &input.steps;
+    let t = s.numbers("t_s")?;
+    let landed = landed_spans(s, &t)?;
+    let v = s.numbers("ugv_speed_mps")?;
+    let v_cmd = s.numbers("cmd_ugv_speed_mps")?;
+    let vd = s.numbers("vd_mps")?;
+    let w = s.numbers("ugv_turn_rate_radps")?;
+    let w_cmd = s.numbers("cmd_ugv_turn_rate_radps")?;
+    let area = titled_root(
+        out,
+        (900, 700),
+        &format!("{} — UGV speeds", input.mission.name),
+        PLOT,
+    )?;
+    let rows = area.split_evenly((2, 1));
+    time_subplot(
+        &rows[0],
+        PLOT,
+        &t,
+        "v (m/s)",
+        &[
+            Series {
+                label: "Vd",
+                values: &vd,
+                colour: VD_COLOUR,
+                dashed: false,
+            },
+            Series {
+                label: "commanded v",
+                values: &v_cmd,
+                colour: COMMAND_COLOUR,
+                dashed: true,
+            },
+            Series {
+                label: "measured v",
+                values: &v,
+                colour: UGV_COLOUR,
+                dashed: false,
+            },
+        ],
+        &landed,
+        None,
+    )?;
+    time_subplot(
+        &rows[1],
+        PLOT,
+        &t,
+        "ω (rad/s)",
+        &[
+            Series {
+                label: "commanded ω",
+                values: &w_cmd,
+                colour: COMMAND_COLOUR,
+                dashed: true,
+            },
+            Series {
+                label: "measured ω",
+                values: &w,
+                colour: UGV_COLOUR,
+                dashed: false,
+            },
+        ],
+        &landed,
+        Some("t (s)"),
+    )?;
+    area.present().map_err(draw_err(PLOT))
+}
+
+/// Take-off and touchdown step indices from the landed-state column.
+pub fn takeoffs_and_touchdowns(steps: &StepTable) -> Result<(Vec<usize>, Vec<usize>), PlotError> {
+    let landed: Vec<String> = steps
+        .text("uav_landed")?
+        .iter()
+        .map(|s| landed_key(s))
+        .collect();
+    let (mut up, mut down) = (Vec::new(), Vec::new());
+    for i in 1..landed.len() {
+        match (landed[i - 1].as_str(), landed[i].as_str()) {
+            ("onground", "takeoff" | "inair") => up.push(i),
+            ("inair" | "landing" | "takeoff", "onground") => down.push(i),
+            _ => {}
+        }
+    }
+    Ok((up, down))
+}
+
+/// UAV height over time (side view, thesis Figs 23, 32).
+pub fn render_height(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
+    const PLOT: &str = "height.svg";
+    let s = &input.steps;
+    let t = s.numbers("t_s")?;
+    let z = s.numbers("uav_z_m")?;
+    let landed = landed_spans(s, &t)?;
+    let platform_m = input.mission.world.platform.height_m;
+    let (up, down) = takeoffs_and_touchdowns(s)?;
+    let area = titled_root(
+        out,
+        (900, 450),
+        &format!("{} — UAV height (grey: landed)", input.mission.name),
+        PLOT,
+    )?;
+    let (t0, t1) = (
+        t.first().copied().unwrap_or(0.0),
+        t.last().copied().unwrap_or(1.0),
+    );
+    let t1 = t1.max(t0 + 1e-3);
+    let (_, z1) = padded_range(z.iter().chain(std::iter::once(&platform_m)), 0.1);
+    let z0 = 0.0_f64.min(z.iter().copied().fold(f64::INFINITY, f64::min));
+    let mut chart = ChartBuilder::on(&area)
+        .margin(MARGIN_PX)
+        .x_label_area_size(X_LABEL_PX)
+        .y_label_area_size(Y_LABEL_PX)
+        .build_cartesian_2d(t0..t1, z0..z1)
+        .map_err(draw_err(PLOT))?;
+    chart
+        .draw_series(
+            landed
+                .iter()
+                .map(|&(a, b)| Rectangle::new([(a, z0), (b, z1)], LANDED_SHADE.filled())),
+        )
+        .map_err(draw_err(PLOT))?;
+    chart
+        .configure_mesh()
+        .x_desc("t (s)")
+        .y_desc("UAV height z (m)")
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(draw_err(PLOT))?;
+    chart
+        .draw_series(DashedLineSeries::new(
+            [(t0, platform_m), (t1, platform_m)],
+            8,
+            4,
+            PLATFORM_COLOUR.stroke_width(1),
+        ))
+        .map_err(draw_err(PLOT))?
+        .label(format!("platform top {platform_m:.2} m"))
+        .legend(legend_bar(PLATFORM_COLOUR));
+    chart
+        .draw_series(LineSeries::new(
+            t.iter().copied().zip(z.iter().copied()),
+            UAV_COLOUR.stroke_width(2),
+        ))
+        .map_err(draw_err(PLOT))?
+        .label("UAV height")
+        .legend(legend_bar(UAV_COLOUR));
+    chart
+        .draw_series(
+            up.iter()
+                .map(|&i| TriangleMarker::new((t[i], z[i]), 7, TAKEOFF_COLOUR.filled())),
+        )
+        .map_err(draw_err(PLOT))?
+        .label("take-off")
+        .legend(|(x, y)| TriangleMarker::new((x + 8, y), 6, TAKEOFF_COLOUR.filled()));
+    chart
+        .draw_series(
+            down.iter()
+                .map(|&i| Circle::new((t[i], z[i]), 5, UAV_COLOUR.filled())),
+        )
+        .map_err(draw_err(PLOT))?
+        .label("touchdown")
+        .legend(|(x, y)| Circle::new((x + 8, y), 5, UAV_COLOUR.filled()));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(draw_err(PLOT))?;
+    area.present().map_err(draw_err(PLOT))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn intervals_cover_runs_of_true() {
+        assert_eq!(
+            intervals(&[true, true, false, true, false, false, true]),
+            vec![(0, 2), (3, 4), (6, 7)]
+        );
+        assert!(intervals(&[false, false]).is_empty());
+    }
+
+    #[test]
+    fn padded_range_is_never_empty() {
+        let (a, b) = padded_range(&[2.0, 2.0], 0.1);
+        assert!(b > a);
+        assert_eq!(padded_range(&[f64::NAN], 0.1), (-1.0, 1.0));
+    }
+}
