@@ -78,12 +78,17 @@ fn formation_converges_from_random_starts() {
             .iter()
             .position(|row| row.path_error_m <= corridor)
             .unwrap_or_else(|| panic!("case {case} {ugv:?} {uav:?}: never entered the corridor"));
-        // Once inside, it stays close to the path.
-        let worst_after = rows[entered..]
+        // Once inside, it settles on the path within 10 s and stays there.
+        let settle = entered + 100;
+        assert!(settle < rows.len() - 50, "case {case}: entered the corridor too late ({entered} steps)");
+        let worst_after = rows[settle..]
             .iter()
             .map(|row| row.path_error_m)
             .fold(0.0, f64::max);
-        assert!(worst_after < 0.1, "case {case}: left the corridor after entering it ({worst_after:.3} m)");
+        assert!(
+            worst_after < 0.05,
+            "case {case} {ugv:?}: {worst_after:.3} m off the path 10 s after entering the corridor"
+        );
         // The UAV has reached the formation by the end and holds it.
         let tail = &rows[rows.len() - 50..];
         let worst_uav = tail.iter().map(|row| row.uav_error_m).fold(0.0, f64::max);
