@@ -58,6 +58,8 @@ const Y_LABEL_PX: u32 = 65;
 /// Vehicle triangle size in the XY plot, m (small: the thesis paths are 1.6 m wide).
 const UGV_GLYPH_M: f64 = 0.05;
 const CIRCLE_VERTICES: usize = 72;
+/// Two avoidance circles closer than this (centre and radius, m) are the same.
+const CIRCLE_MATCH_M: f64 = 0.01;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
@@ -373,6 +375,10 @@ pub fn render_path(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
         xs.extend([o.centre_m[0] - r, o.centre_m[0] + r]);
         ys.extend([o.centre_m[1] - r, o.centre_m[1] + r]);
     }
+    for a in &input.arcs.arcs {
+        xs.extend([a.centre_m[0] - a.r_avd_m, a.centre_m[0] + a.r_avd_m]);
+        ys.extend([a.centre_m[1] - a.r_avd_m, a.centre_m[1] + a.r_avd_m]);
+    }
     let (mut x0, mut x1) = padded_range(&xs, 0.06);
     let (mut y0, mut y1) = padded_range(&ys, 0.06);
 
@@ -425,6 +431,38 @@ pub fn render_path(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
         if i == 0 {
             ring.label("avoidance circle r_avd")
                 .legend(legend_bar(AVOIDANCE_COLOUR));
+        }
+    }
+    // The circle the planner actually used, where it differs from the
+    // obstacle's configured one (e.g. the default r_avd, or a measured centre).
+    let mut used_circles: Vec<([f64; 2], f64)> = Vec::new();
+    for arc in &input.arcs.arcs {
+        let same = |c: [f64; 2], r: f64| {
+            (c[0] - arc.centre_m[0]).hypot(c[1] - arc.centre_m[1]) < CIRCLE_MATCH_M
+                && (r - arc.r_avd_m).abs() < CIRCLE_MATCH_M
+        };
+        let known = input
+            .arcs
+            .obstacles
+            .iter()
+            .any(|o| same(o.centre_m, o.r_avd_m))
+            || used_circles.iter().any(|&(c, r)| same(c, r));
+        if !known {
+            used_circles.push((arc.centre_m, arc.r_avd_m));
+        }
+    }
+    for (i, (c, r)) in used_circles.iter().enumerate() {
+        let ring = chart
+            .draw_series(DashedLineSeries::new(
+                circle_points(*c, *r),
+                3,
+                5,
+                ARC_COLOUR.stroke_width(1),
+            ))
+            .map_err(draw_err(PLOT))?;
+        if i == 0 {
+            ring.label("circle the arcs follow")
+                .legend(legend_bar(ARC_COLOUR));
         }
     }
     chart
