@@ -1,0 +1,51 @@
+//! pymavlink reads tandem's .tlog with the message counts the run summary reports.
+
+use std::path::Path;
+use tandem::mission::Mission;
+use tandem::sim::SimOptions;
+
+#[test]
+fn pymavlink_reads_the_tlog_with_the_summary_counts() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    // GIVEN a lockstep run of thesis 4.1.2 written to a run folder
+    let m = Mission::load(&root.join("missions/thesis_4_1_2.toml")).expect("mission loads");
+    let dir = std::env::temp_dir().join(format!("tandem-pymavlink-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let run =
+        tandem::runlog::sim_to_folder(&m, &SimOptions::default(), &dir, &mut |_| {}).expect("sim");
+    let link = run.summary.link.expect("link counts");
+    let tlog = dir.join(tandem::runlog::TLOG_FILE);
+    // WHEN pymavlink's mavlink_connection reads the log
+    let out = std::process::Command::new("python3")
+        .arg(root.join("tests/interop/read_tlog.py"))
+        .arg(&tlog)
+        .output()
+        .expect("python3 runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.code() != Some(3),
+        "pymavlink is missing: pip install pymavlink ({stderr})"
+    );
+    assert!(out.status.success(), "read_tlog.py failed: {stderr}");
+    let counts: serde_json::Value =
+        serde_json::from_slice(&out.stdout).expect("read_tlog.py prints JSON");
+    // THEN it sees every frame, none bad, split by sender as the summary says
+    assert_eq!(counts["bad_data"].as_u64(), Some(0));
+    assert_eq!(counts["total"].as_u64(), Some(link.sent + link.received));
+    assert_eq!(counts["by_system"]["255"].as_u64(), Some(link.sent));
+    let from_vehicles: u64 = [m.ugv.system_id, m.uav.system_id]
+        .iter()
+        .filter_map(|id| counts["by_system"][id.to_string()].as_u64())
+        .sum();
+    assert_eq!(from_vehicles, link.received);
+    // ... and the same counts per message type as tandem's own reader
+    let ours = tandem::tlog::read_tlog(&tlog).expect("tlog reads back");
+    for (kind, n) in ours.counts_by_type() {
+        assert_eq!(counts["by_type"][&kind].as_u64(), Some(n), "{kind}");
+    }
+    assert_eq!(
+        counts["by_type"].as_object().map(|o| o.len()),
+        Some(ours.counts_by_type().len())
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
