@@ -29,6 +29,8 @@ pub const PATH_COLOUR: RGBColor = RGBColor(0x70, 0x70, 0x70);
 pub const UGV_COLOUR: RGBColor = RGBColor(0x1F, 0x77, 0xB4);
 pub const UAV_COLOUR: RGBColor = RGBColor(0xD6, 0x27, 0x28);
 pub const ARC_COLOUR: RGBColor = RGBColor(0x2C, 0xA0, 0x2C);
+/// Dashed circle the arcs follow where it differs from the obstacle's own.
+pub const ARC_CIRCLE_COLOUR: RGBColor = RGBColor(0x98, 0xDF, 0x8A);
 pub const OBSTACLE_COLOUR: RGBColor = RGBColor(0x40, 0x40, 0x40);
 pub const AVOIDANCE_COLOUR: RGBColor = RGBColor(0xFF, 0x7F, 0x0E);
 pub const COMMAND_COLOUR: RGBColor = RGBColor(0x94, 0x67, 0xBD);
@@ -457,12 +459,12 @@ pub fn render_path(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
                 circle_points(*c, *r),
                 3,
                 5,
-                ARC_COLOUR.stroke_width(1),
+                ARC_CIRCLE_COLOUR.stroke_width(1),
             ))
             .map_err(draw_err(PLOT))?;
         if i == 0 {
             ring.label("circle the arcs follow")
-                .legend(legend_bar(ARC_COLOUR));
+                .legend(legend_bar(ARC_CIRCLE_COLOUR));
         }
     }
     chart

@@ -1,0 +1,159 @@
+//! The plots of the thesis missions are valid SVG and show what they claim.
+
+use std::path::{Path, PathBuf};
+use tandem::mission::Mission;
+use tandem::plots::{self, ERROR_LABELS};
+use tandem::runlog::{self, PLOTS_DIR};
+use tandem::sim::{SimOptions, SimRun};
+
+fn fly(mission_text: &str, name: &str) -> (PathBuf, SimRun) {
+    let m = Mission::from_toml_str(mission_text).expect("mission validates");
+    let dir = std::env::temp_dir().join(format!("tandem-plots-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let run = runlog::sim_to_folder(&m, &SimOptions::default(), &dir, &mut |_| {}).expect("sim");
+    (dir, run)
+}
+
+fn thesis_4_1_2() -> String {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("missions/thesis_4_1_2.toml");
+    std::fs::read_to_string(p).expect("mission file")
+}
+
+fn hex(c: plotters::style::RGBColor) -> String {
+    format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2)
+}
+
+/// Elements named `tag` whose attribute `attr` is colour `c`.
+fn count(doc: &roxmltree::Document, tag: &str, attr: &str, c: plotters::style::RGBColor) -> usize {
+    let want = hex(c);
+    doc.descendants()
+        .filter(|n| n.has_tag_name(tag) && n.attribute(attr) == Some(want.as_str()))
+        .count()
+}
+
+fn texts(doc: &roxmltree::Document) -> Vec<String> {
+    doc.descendants()
+        .filter(|n| n.has_tag_name("text"))
+        .map(|n| n.text().unwrap_or("").trim().to_string())
+        .collect()
+}
+
+fn parse(dir: &Path, file: &str) -> String {
+    std::fs::read_to_string(dir.join(PLOTS_DIR).join(file)).expect("plot written")
+}
+
+#[test]
+fn thesis_4_1_2_plots_show_tracks_errors_speeds_and_landings() {
+    // GIVEN thesis 4.1.2 (two take-offs, a landing on the moving UGV, no obstacles)
+    let (dir, run) = fly(&thesis_4_1_2(), "4-1-2");
+    let s = &run.summary;
+
+    // path.svg: one polyline per track (legend entries are bars, not lines)
+    let text = parse(&dir, plots::PATH_SVG);
+    let doc = roxmltree::Document::parse(&text).expect("path.svg is XML");
+    assert_eq!(
+        count(&doc, "polyline", "stroke", plots::PATH_COLOUR),
+        1,
+        "mission path"
+    );
+    assert_eq!(
+        count(&doc, "polyline", "stroke", plots::UGV_COLOUR),
+        1,
+        "UGV h1 track"
+    );
+    assert_eq!(
+        count(&doc, "polyline", "stroke", plots::UAV_COLOUR),
+        1,
+        "UAV track"
+    );
+    assert_eq!(
+        count(&doc, "polyline", "stroke", plots::ARC_COLOUR),
+        0,
+        "no arcs"
+    );
+    assert_eq!(
+        count(&doc, "polygon", "fill", plots::OBSTACLE_COLOUR),
+        0,
+        "no obstacles"
+    );
+    // The 7 phases: a UGV triangle and a UAV dot at each start (+1 legend glyph each).
+    assert_eq!(count(&doc, "polygon", "fill", plots::UGV_COLOUR), 7 + 1);
+    assert_eq!(count(&doc, "circle", "fill", plots::UAV_COLOUR), 7 + 1);
+    // Equal axis scale: the root is the declared size.
+    let svg = doc.root_element();
+    assert_eq!(svg.attribute("width"), Some("900"));
+
+    // errors.svg: five subplots, landed intervals shaded
+    let text = parse(&dir, plots::ERRORS_SVG);
+    let doc = roxmltree::Document::parse(&text).expect("errors.svg is XML");
+    let labels = texts(&doc);
+    for l in ERROR_LABELS {
+        assert_eq!(labels.iter().filter(|t| t.as_str() == l).count(), 1, "{l}");
+    }
+    assert_eq!(
+        count(&doc, "polyline", "stroke", plots::UAV_COLOUR),
+        5,
+        "one curve per subplot"
+    );
+    // Landed at the start, during the ride and after the final landing: 3 bands x 5.
+    assert_eq!(count(&doc, "rect", "fill", plots::LANDED_SHADE), 3 * 5);
+
+    // ugv_speed.svg: measured v and ω, Vd; commands dashed (a polyline per dash)
+    let text = parse(&dir, plots::UGV_SPEED_SVG);
+    let doc = roxmltree::Document::parse(&text).expect("ugv_speed.svg is XML");
+    assert_eq!(count(&doc, "polyline", "stroke", plots::UGV_COLOUR), 2);
+    assert_eq!(count(&doc, "polyline", "stroke", plots::VD_COLOUR), 1);
+    assert!(count(&doc, "polyline", "stroke", plots::COMMAND_COLOUR) > 10);
+
+    // height.svg: a take-off marker per take-off, a dot per landing (+ legend)
+    let text = parse(&dir, plots::HEIGHT_SVG);
+    let doc = roxmltree::Document::parse(&text).expect("height.svg is XML");
+    assert_eq!(s.takeoffs, 2);
+    assert_eq!(
+        count(&doc, "polygon", "fill", plots::TAKEOFF_COLOUR),
+        s.takeoffs + 1
+    );
+    assert_eq!(
+        count(&doc, "circle", "fill", plots::UAV_COLOUR),
+        s.landings.len() + 1
+    );
+    assert!(
+        count(&doc, "polyline", "stroke", plots::PLATFORM_COLOUR) > 0,
+        "platform line"
+    );
+    assert!(texts(&doc)
+        .iter()
+        .any(|t| t.starts_with("platform top 0.30 m")));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn obstacles_are_drawn_with_their_avoidance_circles_and_arcs() {
+    // GIVEN thesis 4.1.2 with avoidance on and an obstacle on the path's right lobe
+    let text = thesis_4_1_2().replace(
+        "[avoidance]\nenabled = false",
+        "[avoidance]\nenabled = true",
+    ) + "\n[[world.obstacles]]\nx_m = 0.8\ny_m = 0.85\nradius_m = 0.1\nr_avd_m = 0.45\n";
+    let (dir, run) = fly(&text, "obstacle");
+    assert!(
+        !run.arcs.is_empty(),
+        "the formation went around the obstacle"
+    );
+    // THEN path.svg has the obstacle body, its dashed circle and one line per arc
+    let svg = parse(&dir, plots::PATH_SVG);
+    let doc = roxmltree::Document::parse(&svg).expect("path.svg is XML");
+    assert_eq!(count(&doc, "polygon", "fill", plots::OBSTACLE_COLOUR), 1);
+    assert!(
+        count(&doc, "polyline", "stroke", plots::AVOIDANCE_COLOUR) > 10,
+        "dashed circle"
+    );
+    assert_eq!(
+        count(&doc, "polyline", "stroke", plots::ARC_COLOUR),
+        run.arcs.len()
+    );
+    // ... and `report` redraws the same file from the folder alone
+    std::fs::remove_dir_all(dir.join(PLOTS_DIR)).expect("remove plots");
+    plots::render_run_folder(&dir).expect("redraw");
+    assert_eq!(parse(&dir, plots::PATH_SVG), svg);
+    std::fs::remove_dir_all(&dir).ok();
+}
