@@ -30,6 +30,7 @@ pub mod mission;
 pub mod path;
 pub mod plots;
 pub mod phases;
+pub mod runner;
 pub mod runlog;
 pub mod sim;
 pub mod summary;

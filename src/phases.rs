@@ -50,8 +50,18 @@ pub struct Observation {
     pub t_s: f64,
     pub ugv: UgvState,
     pub uav: UavReport,
-    /// Obstacles the UGV's sensor reports this step (centres, mission frame).
-    pub obstacles_seen: Vec<Vector2<f64>>,
+    /// Obstacles the UGV's sensor reports this step.
+    pub obstacles_seen: Vec<SeenObstacle>,
+}
+
+/// An obstacle the UGV's sensor reports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeenObstacle {
+    /// Centre in the mission frame.
+    pub centre_m: Vector2<f64>,
+    /// Its own avoidance radius when the sensor (or the world) tells it;
+    /// `None` takes the mission's default `avoidance.r_avd_m`.
+    pub r_avd_m: Option<f64>,
 }
 
 /// What the UAV should do this step.
@@ -374,8 +384,9 @@ impl Executor {
         }
     }
 
-    fn remember_obstacles(&mut self, seen: &[Vector2<f64>]) {
-        for centre in seen {
+    fn remember_obstacles(&mut self, seen: &[SeenObstacle]) {
+        for o in seen {
+            let centre = &o.centre_m;
             let already = self
                 .known
                 .iter()
@@ -384,7 +395,7 @@ impl Executor {
                 let id = self.known.len() as u32;
                 self.known.push(avoidance::Obstacle {
                     centre_m: *centre,
-                    r_avd_m: self.mission.avoidance.r_avd_m,
+                    r_avd_m: o.r_avd_m.unwrap_or(self.mission.avoidance.r_avd_m),
                     id,
                 });
             }
@@ -736,4 +747,11 @@ pub fn platform_centre(m: &Mission, ugv: &UgvState) -> Vector2<f64> {
 /// The path a mission follows (for plots and tools).
 pub fn mission_path(m: &Mission) -> &Path {
     &m.path
+}
+
+/// The largest UAV setpoint (x, y, z, yaw rate) the mission's controller can
+/// send: the link's limits must admit these, or it would refuse setpoints
+/// the compensator needs (see [`Controller::setpoint_bounds`]).
+pub fn uav_setpoint_bounds(m: &Mission) -> [f64; 4] {
+    Controller::new(control_params(m)).setpoint_bounds()
 }

@@ -9,7 +9,7 @@ use crate::control::{UavState, UgvState};
 use crate::frames::Enu;
 use crate::mission::{Mission, UavStart};
 use crate::phases::{
-    Executor, LandedState, Observation, Outcome, Stage, Step, UavAction, UavReport,
+    Executor, LandedState, Observation, Outcome, SeenObstacle, Stage, Step, UavAction, UavReport,
 };
 use crate::summary::{Recorder, RunSummary};
 use nalgebra::{Vector2, Vector3};
@@ -180,6 +180,11 @@ pub struct SimRun {
 
 /// Builds the simulated world a mission describes.
 pub fn world_for(m: &Mission) -> Result<World, SimError> {
+    World::new(world_config_for(m)).map_err(|e| SimError::World(e.to_string()))
+}
+
+/// The physics configuration a mission describes (also the SITL's world).
+pub fn world_config_for(m: &Mission) -> WorldConfig {
     let rover_params = RoverParams {
         control_point_m: m.ugv.control_point_m,
         max_speed_mps: m.ugv.max_speed_mps,
@@ -224,7 +229,7 @@ pub fn world_for(m: &Mission) -> Result<World, SimError> {
             radius_m: o.radius_m,
         })
         .collect();
-    World::new(WorldConfig {
+    WorldConfig {
         rover_params,
         rover_start,
         copter_params,
@@ -232,8 +237,7 @@ pub fn world_for(m: &Mission) -> Result<World, SimError> {
         platform,
         obstacles,
         sensor_noise: None,
-    })
-    .map_err(|e| SimError::World(e.to_string()))
+    }
 }
 
 /// Flies `mission` in lockstep; `on_row` sees every control step (progress, CSV).
@@ -258,10 +262,11 @@ pub fn run_lockstep(
     let a = mission.ugv.control_point_m;
     let max_steps = (mission.sim.max_duration_s / dt).ceil() as usize;
 
+    let r_avd: Vec<Option<f64>> = mission.world.obstacles.iter().map(|o| o.r_avd_m).collect();
     let mut outcome = None;
     let mut arcs: Vec<ArcTrace> = Vec::new();
     for _ in 0..=max_steps {
-        let obs = observe(&world, &mut noise, mission.ugv.sensor_range_m);
+        let obs = observe(&world, &mut noise, mission.ugv.sensor_range_m, &r_avd);
         let step = executor.step(&obs);
         recorder.record(
             &obs,
@@ -358,7 +363,12 @@ fn trace_arc(arc: &crate::avoidance::ArcPath, t_s: f64) -> ArcTrace {
 }
 
 /// What the controller sees of the world: positions with the mission's noise.
-fn observe(world: &World, noise: &mut Noise, sensor_range_m: f64) -> Observation {
+fn observe(
+    world: &World,
+    noise: &mut Noise,
+    sensor_range_m: f64,
+    mission_r_avd: &[Option<f64>],
+) -> Observation {
     let rover = &world.rover().state;
     let rover_pos = noise.measure_position(Vector3::new(rover.pos_m.x, rover.pos_m.y, 0.0));
     let copter = &world.copter().state;
@@ -389,7 +399,12 @@ fn observe(world: &World, noise: &mut Noise, sensor_range_m: f64) -> Observation
         obstacles_seen: world
             .obstacles_in_range(sensor_range_m)
             .iter()
-            .map(|r| r.measured_centre_m)
+            .map(|r| SeenObstacle {
+                centre_m: r.measured_centre_m,
+                // The simulated sensor knows which world obstacle it sees,
+                // so an obstacle's own avoidance radius reaches the planner.
+                r_avd_m: mission_r_avd.get(r.obstacle_index).copied().flatten(),
+            })
             .collect(),
     }
 }

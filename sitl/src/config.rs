@@ -163,6 +163,10 @@ pub struct SimConfig {
     pub noise: NoiseModel,
     /// Seed of the measurement noise.
     pub noise_seed: u64,
+    /// A failing pre-arm check of the copter ("Battery below minimum"): every
+    /// arm is refused with STATUSTEXT "PreArm: <text>", as ArduCopter does
+    /// when a check fails. `None`: all checks pass.
+    pub prearm_failure: Option<String>,
 }
 
 impl Default for SimConfig {
@@ -178,6 +182,7 @@ impl Default for SimConfig {
             sensor_range_m: DEFAULT_SENSOR_RANGE_M,
             noise: NoiseModel::default(),
             noise_seed: 0,
+            prearm_failure: None,
         }
     }
 }

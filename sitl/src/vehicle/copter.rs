@@ -305,6 +305,13 @@ impl CopterVehicle {
                 .statustext(apm::MavSeverity::MAV_SEVERITY_CRITICAL, PREARM_NO_POSITION);
             return apm::MavResult::MAV_RESULT_FAILED;
         }
+        if let (Some(check), false) = (self.core.prearm_failure.clone(), force == FORCE_ARM_MAGIC) {
+            self.core.statustext(
+                apm::MavSeverity::MAV_SEVERITY_CRITICAL,
+                &format!("PreArm: {check}"),
+            );
+            return apm::MavResult::MAV_RESULT_FAILED;
+        }
         if matches!(self.core.mode, MODE_RTL | MODE_LAND | MODE_BRAKE) {
             self.core.statustext(
                 apm::MavSeverity::MAV_SEVERITY_CRITICAL,

@@ -124,6 +124,8 @@ pub(crate) struct Core {
     pub origin_geo: Geodetic,
     pub datum: Geodetic,
     ekf_ready_at_s: f64,
+    /// A failing pre-arm check (see `SimConfig::prearm_failure`).
+    pub prearm_failure: Option<String>,
     origin_announced: bool,
     pub guided_timeout_s: f64,
     streams: BTreeMap<u32, Stream>,
@@ -223,6 +225,7 @@ impl Core {
             origin_geo,
             datum,
             ekf_ready_at_s: config.ekf_delay_s,
+            prearm_failure: config.prearm_failure.clone(),
             origin_announced: false,
             guided_timeout_s: config.guided_timeout_s,
             streams: BTreeMap::new(),
