@@ -451,7 +451,14 @@ impl Path {
                 None => (0.0, 1.0),
             };
             let (arc, q, d2, t) = self.project(k, p, t_lo, t_hi);
-            if best.as_ref().is_none_or(|b| d2 < b.3) {
+            // Past a corner (outside it) both segments clamp to the shared
+            // vertex at the same distance: take the next segment, whose
+            // heading leads on along the path; the previous one's would drive
+            // the robot straight on off the corner, then back, for ever.
+            let next_at_vertex = |b: &(usize, f64, Point, f64, f64)| {
+                d2 == b.3 && b.4 >= 1.0 && t <= 0.0 && k == (b.0 + 1) % self.n_segments()
+            };
+            if best.as_ref().is_none_or(|b| d2 < b.3 || next_at_vertex(b)) {
                 best = Some((k, arc, q, d2, t));
             }
         }
@@ -831,6 +838,33 @@ mod tests {
             closed: false,
         })
         .unwrap()
+    }
+
+    #[test]
+    fn past_a_polyline_corner_the_closest_point_takes_the_next_segment() {
+        // GIVEN an L (east, then north) and a robot just past the corner,
+        // outside it, where both segments' closest point is the vertex,
+        let l = Path::from_points(
+            vec![
+                Point::new(0.0, 0.0),
+                Point::new(6.0, 0.0),
+                Point::new(6.0, 6.0),
+            ],
+            false,
+        )
+        .unwrap();
+        for p in [Point::new(6.1, 0.0), Point::new(6.1, -0.05)] {
+            // THEN the tangent is the north-going segment's (the robot turns
+            // onto it), both from a global and a windowed search.
+            for c in [l.closest_global(p), l.closest_in_window(p, 6.0, 0.5)] {
+                assert_eq!(c.point, Point::new(6.0, 0.0));
+                assert!((c.heading_rad - PI / 2.0).abs() < 1e-12, "{c:?}");
+                assert!((c.arc_m - 6.0).abs() < 1e-12);
+            }
+        }
+        // Before the corner, the east-going segment as before.
+        let c = l.closest_global(Point::new(5.9, -0.05));
+        assert_eq!(c.heading_rad, 0.0);
     }
 
     #[test]
