@@ -28,11 +28,31 @@ struct Cli {
 enum Command {
     /// Fly a mission on the built-in simulator and print its run summary.
     ///
-    /// Runs in-process in lockstep: deterministic for a given seed, as fast
-    /// as the machine allows.
+    /// By default starts the tandem-sitl rover and copter in-process on
+    /// loopback and flies over real MAVLink/UDP sockets through the same
+    /// runner as `tandem run`, at --speedup times real time. --lockstep runs
+    /// controller and physics in one loop instead: deterministic for a seed,
+    /// as fast as the machine allows (for batch runs and tests).
     Sim {
         /// The mission file (TOML, see missions/).
         mission: PathBuf,
+        /// In-process lockstep instead of MAVLink over UDP.
+        #[arg(long)]
+        lockstep: bool,
+        /// Simulated seconds per wall second (UDP mode). Use 1 to watch with a
+        /// ground station.
+        #[arg(long, default_value_t = tandem::runner::DEFAULT_SITL_SPEEDUP)]
+        speedup: f64,
+        /// One-way link latency in milliseconds (UDP mode).
+        #[arg(long, default_value_t = 0.0)]
+        latency_ms: f64,
+        /// Fraction of datagrams lost each way, 0..1 (UDP mode).
+        #[arg(long, default_value_t = 0.0)]
+        loss: f64,
+        /// Cut a vehicle's link: VEHICLE:START_S:DURATION_S in simulated time,
+        /// e.g. uav:20:2 (repeatable; UDP mode).
+        #[arg(long, value_name = "VEHICLE:START_S:DURATION_S")]
+        cut: Vec<String>,
         /// Print the run summary as one JSON object on stdout.
         #[arg(long)]
         json: bool,
@@ -45,6 +65,32 @@ enum Command {
         /// The run folder to write (mission.toml, steps.csv, telemetry.tlog,
         /// summary.json, arcs.json, plots/*.svg). Default:
         /// runs/<mission-file-stem>-<YYYYmmdd-HHMMSS> (UTC).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
+    /// Fly a mission against real MAVLink vehicles (ArduRover + ArduCopter in
+    /// GUIDED), showing the phase and the errors live.
+    ///
+    /// Connections come from the mission file (ugv.connection,
+    /// uav.connection) unless given here: udpin:HOST:PORT, udpout:HOST:PORT,
+    /// tcpout:HOST:PORT or serial:/dev/ttyUSB0:57600. Ctrl-C stops the UGV
+    /// and lands or holds the UAV (failsafe.on_interrupt).
+    Run {
+        /// The mission file (TOML).
+        mission: PathBuf,
+        /// The UGV's connection string (overrides ugv.connection).
+        #[arg(long)]
+        ugv: Option<String>,
+        /// The UAV's connection string (overrides uav.connection).
+        #[arg(long)]
+        uav: Option<String>,
+        /// Our MAVLink system id (ArduPilot's GCS failsafe listens to SYSID_MYGCS).
+        #[arg(long, default_value_t = 255)]
+        sysid: u8,
+        /// Print the run summary as one JSON object on stdout.
+        #[arg(long)]
+        json: bool,
+        /// The run folder to write. Default: runs/<mission-file-stem>-<YYYYmmdd-HHMMSS> (UTC).
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
     },
@@ -117,11 +163,64 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
     match cli.command {
         Command::Sim {
             mission,
+            lockstep: true,
             json,
             csv,
             seed,
             out,
+            ..
         } => sim_command(&mission, json, csv.as_deref(), seed, out),
+        Command::Sim {
+            mission,
+            lockstep: false,
+            speedup,
+            latency_ms,
+            loss,
+            cut,
+            json,
+            csv,
+            seed,
+            out,
+        } => {
+            let link = tandem_sitl::config::LinkConfig {
+                uplink_latency_ms: latency_ms,
+                downlink_latency_ms: latency_ms,
+                loss,
+                seed: seed.unwrap_or(1),
+                cuts: cut
+                    .iter()
+                    .map(|c| c.parse().map_err(|e| anyhow::anyhow!("--cut '{c}': {e}")))
+                    .collect::<anyhow::Result<_>>()?,
+            };
+            let opts = tandem::runner::SitlRunOptions {
+                speedup,
+                link,
+                ..Default::default()
+            };
+            flight_command(
+                &mission,
+                Flight::Sitl(opts),
+                json,
+                csv.as_deref(),
+                seed,
+                out,
+            )
+        }
+        Command::Run {
+            mission,
+            ugv,
+            uav,
+            sysid,
+            json,
+            out,
+        } => flight_command(
+            &mission,
+            Flight::Real { ugv, uav, sysid },
+            json,
+            None,
+            None,
+            out,
+        ),
         Command::Report { runs, json } => report_command(&runs, json),
         Command::Batch {
             mission,
@@ -211,6 +310,111 @@ fn sim_command(
     if json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
         // stdout stays one JSON object; the folder goes to stderr.
+        eprintln!("run folder: {}", dir.display());
+    } else {
+        println!("{}", summary.human());
+        println!("run folder: {}", dir.display());
+    }
+    Ok(if summary.completed {
+        std::process::ExitCode::SUCCESS
+    } else {
+        std::process::ExitCode::from(1)
+    })
+}
+
+/// Where a MAVLink flight goes.
+enum Flight {
+    Sitl(tandem::runner::SitlRunOptions),
+    Real {
+        ugv: Option<String>,
+        uav: Option<String>,
+        sysid: u8,
+    },
+}
+
+/// `tandem sim` over UDP and `tandem run`: fly through the MAVLink runner,
+/// write the run folder, print the summary.
+fn flight_command(
+    mission: &std::path::Path,
+    flight: Flight,
+    json: bool,
+    csv: Option<&std::path::Path>,
+    seed: Option<u64>,
+    out: Option<PathBuf>,
+) -> anyhow::Result<std::process::ExitCode> {
+    let mut m = Mission::load(mission)?;
+    if let Some(seed) = seed {
+        m.sim.seed = seed;
+    }
+    let dir = out.unwrap_or_else(|| tandem::runlog::default_run_dir(mission, wall_clock_unix_s()));
+    let mut folder = tandem::runlog::FlightFolder::create(&dir, &m)?;
+    let tlog_path = folder.tlog_path();
+    let mut writer = match csv {
+        Some(path) => Some(
+            csv::Writer::from_path(path)
+                .with_context(|| format!("cannot write the CSV file '{}'", path.display()))?,
+        ),
+        None => None,
+    };
+    let bar = progress_bar(m.sim.max_duration_s);
+    let mut on_row = |row: &Row| {
+        folder.row(row);
+        if let Some(w) = writer.as_mut() {
+            let _ = w.serialize(row);
+        }
+        bar.set_position(row.t_s as u64);
+        bar.set_message(format!(
+            "phase {} {} ({})  path error {:.3} m  UAV error {:.3} m",
+            row.phase_index + 1,
+            row.phase,
+            tandem::runner::stage_name(row.stage),
+            row.path_error_m,
+            row.uav_error_m
+        ));
+    };
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")?;
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    let run = runtime.block_on(async {
+        match flight {
+            Flight::Sitl(mut opts) => {
+                opts.tlog = Some(tlog_path.clone());
+                tandem::runner::fly_on_sitl(&m, &opts, ctrl_c, &mut on_row)
+                    .await
+                    .map(|(run, _)| run)
+            }
+            Flight::Real { ugv, uav, sysid } => {
+                let endpoint = |given: Option<String>, from_file: &Option<String>, key: &str| {
+                    let text = given.or_else(|| from_file.clone()).ok_or_else(|| {
+                        anyhow::anyhow!("no connection for the {key}: give --{key} or set {key}.connection in the mission")
+                    })?;
+                    text.parse::<tandem::link::Endpoint>()
+                        .with_context(|| format!("{key} connection '{text}'"))
+                };
+                let mut options = tandem::runner::RunOptions::new(
+                    endpoint(ugv, &m.ugv.connection, "ugv")?,
+                    endpoint(uav, &m.uav.connection, "uav")?,
+                );
+                options.our_system_id = sysid;
+                options.tlog = Some(tlog_path.clone());
+                Ok(tandem::runner::fly(&m, &options, ctrl_c, &mut on_row).await?)
+            }
+        }
+        .map_err(anyhow::Error::from)
+    });
+    bar.finish_and_clear();
+    let run = run?;
+    if let Some(mut w) = writer {
+        w.flush().context("writing the CSV failed")?;
+    }
+    folder.finish(&run)?;
+    let summary = run.summary;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
         eprintln!("run folder: {}", dir.display());
     } else {
         println!("{}", summary.human());

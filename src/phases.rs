@@ -127,6 +127,8 @@ pub const SETTLE_AFTER_TAKEOFF_S: f64 = 5.0;
 /// radius within [`MISSED_APPROACH_HEIGHT_M`] of the platform climbs back.
 pub const MISSED_APPROACH_RADIUS_FRACTION: f64 = 0.6;
 pub const MISSED_APPROACH_HEIGHT_M: f64 = 0.15;
+/// Time constant of the landing-alignment error filter (s).
+pub const ALIGN_FILTER_S: f64 = 0.5;
 /// A moving landing waits at most this long for a gentle stretch of path (s).
 pub const STRAIGHT_WAIT_S: f64 = 30.0;
 const MIN_LOOKAHEAD_M: f64 = 0.5;
@@ -189,6 +191,8 @@ pub struct Executor {
     phase_start_progress_m: f64,
     stage_start_t_s: f64,
     aligned_since_t_s: Option<f64>,
+    /// The low-passed distance to the landing formation while aligning.
+    align_error_m: Option<f64>,
     last_takeoff_t_s: Option<f64>,
     last_t_s: Option<f64>,
     outcome: Option<Outcome>,
@@ -225,6 +229,7 @@ impl Executor {
             phase_start_progress_m: 0.0,
             stage_start_t_s: 0.0,
             aligned_since_t_s: None,
+            align_error_m: None,
             last_takeoff_t_s: None,
             last_t_s: None,
             outcome: None,
@@ -321,7 +326,7 @@ impl Executor {
                 }
                 PhaseKind::Land { ugv, formation } => {
                     ugv_moving = ugv == UgvMotion::Moving;
-                    let (goal, action) = self.land(obs, &formation, h1);
+                    let (goal, action) = self.land(obs, &formation, h1, dt);
                     shape = goal;
                     uav_action = action;
                 }
@@ -572,7 +577,13 @@ impl Executor {
         })
     }
 
-    fn land(&mut self, obs: &Observation, formation: &str, h1: Enu) -> (ShapeGoal, UavAction) {
+    fn land(
+        &mut self,
+        obs: &Observation,
+        formation: &str,
+        h1: Enu,
+        dt_s: f64,
+    ) -> (ShapeGoal, UavAction) {
         let uav = &obs.uav;
         let moving = matches!(
             self.mission.phases[self.phase].kind,
@@ -602,7 +613,15 @@ impl Executor {
                 } = goal
                 {
                     let desired = h1.0 + crate::formation::shape_offset(rho_m, alpha_rad, beta_rad);
-                    let error = (desired - uav.state.position.0).norm();
+                    // Low-passed, so position noise does not keep resetting
+                    // the settle timer; the descent still waits for a steady fit.
+                    let raw = (desired - uav.state.position.0).norm();
+                    let k = (dt_s / ALIGN_FILTER_S).min(1.0);
+                    let error = match self.align_error_m {
+                        Some(e) => e + k * (raw - e),
+                        None => raw,
+                    };
+                    self.align_error_m = Some(error);
                     if error <= c.landing_tolerance_m {
                         let since = *self.aligned_since_t_s.get_or_insert(obs.t_s);
                         let settled = obs.t_s - since >= c.landing_settle_s;
@@ -693,6 +712,7 @@ impl Executor {
         self.phase_start_t_s = Some(obs.t_s);
         self.phase_start_progress_m = self.tracker.progress_m();
         self.aligned_since_t_s = None;
+        self.align_error_m = None;
         self.stage_start_t_s = obs.t_s;
         self.stage = match self.mission.phases[index].kind {
             PhaseKind::TakeOff { .. } => Stage::Arming,

@@ -203,20 +203,9 @@ impl VirtualLink {
             tlog,
             ugv: target(mission.ugv.system_id),
             uav: target(mission.uav.system_id),
-            ugv_limits: SetpointLimits {
-                max_speed_mps: mission.ugv.max_speed_mps,
-                max_turn_rate_radps: mission.ugv.max_turn_rate_radps,
-                max_climb_mps: mission.uav.max_climb_mps,
-                max_descent_mps: mission.uav.max_climb_mps,
-                max_altitude_m: mission.uav.takeoff_altitude_m.max(1.0),
-            },
-            uav_limits: SetpointLimits {
-                max_speed_mps: mission.uav.max_speed_mps,
-                max_turn_rate_radps: mission.uav.max_yaw_rate_radps,
-                max_climb_mps: mission.uav.max_climb_mps,
-                max_descent_mps: mission.uav.max_climb_mps.max(mission.uav.land_descent_mps),
-                max_altitude_m: mission.uav.takeoff_altitude_m.max(1.0),
-            },
+            // The same limits as the real link: what the controller may send.
+            ugv_limits: crate::runner::link_limits(mission).0,
+            uav_limits: crate::runner::link_limits(mission).1,
             counts: LinkCounts::default(),
             next_heartbeat_s: f64::NEG_INFINITY,
             last_uav_yaw: None,
@@ -686,5 +675,70 @@ mod tests {
         assert_eq!(get("min_obstacle_clearance_m"), None);
         let table = compare_summaries("a", &v, "b", &v);
         assert!(table.contains("path_error_rms_m"));
+    }
+}
+
+/// A run folder being written by a flight over MAVLink (`tandem run`, and
+/// `tandem sim` over UDP): the mission and the steps as they come, the
+/// `.tlog` by the runner itself (see [`FlightFolder::tlog_path`]), then the
+/// summary, the arcs and the plots at the end.
+pub struct FlightFolder {
+    dir: std::path::PathBuf,
+    steps: csv::Writer<std::fs::File>,
+    csv_error: Option<csv::Error>,
+}
+
+impl FlightFolder {
+    /// Creates the folder and writes `mission.toml`.
+    pub fn create(dir: &Path, mission: &Mission) -> Result<FlightFolder, RunLogError> {
+        std::fs::create_dir_all(dir).map_err(write_err(dir))?;
+        let mission_path = dir.join(MISSION_FILE);
+        std::fs::write(&mission_path, &mission.source).map_err(write_err(&mission_path))?;
+        let steps_path = dir.join(STEPS_FILE);
+        let steps = csv::Writer::from_path(&steps_path).map_err(|source| RunLogError::Csv {
+            path: steps_path.display().to_string(),
+            source,
+        })?;
+        Ok(FlightFolder {
+            dir: dir.to_path_buf(),
+            steps,
+            csv_error: None,
+        })
+    }
+
+    /// Where the runner writes the telemetry log.
+    pub fn tlog_path(&self) -> std::path::PathBuf {
+        self.dir.join(TLOG_FILE)
+    }
+
+    /// One control step; the first write error is kept for [`FlightFolder::finish`].
+    pub fn row(&mut self, row: &Row) {
+        if self.csv_error.is_none() {
+            if let Err(e) = self.steps.serialize(row) {
+                self.csv_error = Some(e);
+            }
+        }
+    }
+
+    /// Writes the summary, the arcs and the plots.
+    pub fn finish(mut self, run: &SimRun) -> Result<(), RunLogError> {
+        let steps_path = self.dir.join(STEPS_FILE);
+        let csv_fail = |source| RunLogError::Csv {
+            path: steps_path.display().to_string(),
+            source,
+        };
+        if let Some(e) = self.csv_error.take() {
+            return Err(csv_fail(e));
+        }
+        self.steps
+            .flush()
+            .map_err(|e| csv_fail(csv::Error::from(e)))?;
+        write_json(&self.dir.join(SUMMARY_FILE), &run.summary)?;
+        write_json(
+            &self.dir.join(ARCS_FILE),
+            &ArcsFile::from_run(&run.arcs, &run.obstacles),
+        )?;
+        crate::plots::render_run_folder(&self.dir)?;
+        Ok(())
     }
 }

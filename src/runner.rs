@@ -34,6 +34,7 @@ use crate::control::{UavState, UgvState};
 use crate::frames::{yaw_rate_ned_to_enu, Enu};
 use crate::link::codec::{LandedState as MavLanded, ObstaclePosition};
 use crate::link::vehicle::Telemetry;
+use crate::link::vehicle::{FrameTap, TapDirection};
 use crate::link::{
     CopterMode, Endpoint, LinkConfig, LinkError, MissionFrame, RoverMode, SetpointLimits,
     TelemetryMessage, VehicleLink, VehicleMode,
@@ -42,8 +43,9 @@ use crate::mission::{InterruptAction, Mission};
 use crate::phases::{
     self, Executor, LandedState, Observation, Outcome, SeenObstacle, Stage, UavAction, UavReport,
 };
-use crate::sim::Row;
-use crate::summary::{LinkCounts, Recorder, RunSummary};
+use crate::sim::{ArcTrace, Row, SimRun};
+use crate::summary::{LinkCounts, Recorder};
+use crate::tlog::TlogWriter;
 use nalgebra::Vector2;
 use std::future::Future;
 use std::sync::Arc;
@@ -59,6 +61,8 @@ pub enum RunError {
     Link(#[from] LinkError),
     #[error("{vehicle}: no GPS_GLOBAL_ORIGIN within {timeout_s:.0} s of vehicle time; the EKF has no origin yet (check GPS fix / EKF status on the ground station, or set one with SET_GPS_GLOBAL_ORIGIN)")]
     NoEkfOrigin { vehicle: String, timeout_s: f64 },
+    #[error("cannot write the telemetry log {0}")]
+    Tlog(String),
     #[error("the built-in SITL could not start: {0}")]
     Sitl(String),
     #[error("the UGV's EKF origin cannot anchor the mission frame: {0}")]
@@ -86,6 +90,9 @@ pub struct RunOptions {
     /// How long to wait for the vehicles to appear / get an EKF origin (vehicle s).
     pub connect_timeout_s: f64,
     pub ekf_timeout_s: f64,
+    /// Write every frame sent and received here (`.tlog`: 8-byte big-endian
+    /// µs timestamp, in vehicle time since the run started, before each frame).
+    pub tlog: Option<std::path::PathBuf>,
 }
 
 impl RunOptions {
@@ -97,16 +104,19 @@ impl RunOptions {
             clock_rate: 1.0,
             connect_timeout_s: 30.0,
             ekf_timeout_s: 90.0,
+            tlog: None,
         }
     }
 }
 
 /// The link limits of each vehicle for a mission: what the controller may send.
 pub fn link_limits(m: &Mission) -> (SetpointLimits, SetpointLimits) {
-    let b = phases::uav_setpoint_bounds(m);
+    // A hair above the bounds: a setpoint exactly at them must pass the
+    // encoder's check despite rounding.
+    let b = phases::uav_setpoint_bounds(m).map(|v| v * LIMIT_MARGIN);
     let ugv = SetpointLimits {
-        max_speed_mps: m.ugv.max_speed_mps,
-        max_turn_rate_radps: m.ugv.max_turn_rate_radps,
+        max_speed_mps: m.ugv.max_speed_mps * LIMIT_MARGIN,
+        max_turn_rate_radps: m.ugv.max_turn_rate_radps * LIMIT_MARGIN,
         max_climb_mps: 0.0,
         max_descent_mps: 0.0,
         max_altitude_m: 0.0,
@@ -121,14 +131,21 @@ pub fn link_limits(m: &Mission) -> (SetpointLimits, SetpointLimits) {
     (ugv, uav)
 }
 
+/// Relative margin of the link limits over the controller's own bounds.
+const LIMIT_MARGIN: f64 = 1.0 + 1e-6;
+/// How long the safe end keeps trying to put a vehicle in its safe mode (vehicle s).
+const SAFE_MODE_PERSIST_S: f64 = 15.0;
+
 /// Streams requested from each vehicle (Hz).
 const POSITION_HZ: f64 = 10.0;
 const STATE_HZ: f64 = 5.0;
 /// A UAV command is not re-sent within this (vehicle s) after it succeeded:
 /// telemetry needs a moment to show its effect.
 const COMMAND_COOLDOWN_S: f64 = 2.0;
-/// Obstacle reports older than this (vehicle s) are not used.
-const OBSTACLE_FRESH_S: f64 = 1.0;
+/// Obstacle reports older than this (vehicle s) are not used: a body-frame
+/// reading is placed with the UGV pose of the step that uses it, so an old
+/// one would land where the UGV has moved since (0.75 m/s × 0.15 s ≈ 11 cm).
+const OBSTACLE_FRESH_S: f64 = 0.15;
 
 /// A command running in the background, so setpoints keep streaming.
 struct Pending {
@@ -147,8 +164,29 @@ pub async fn fly(
     options: &RunOptions,
     shutdown: impl Future<Output = ()>,
     on_row: &mut (dyn FnMut(&Row) + Send),
-) -> Result<RunSummary, RunError> {
+) -> Result<SimRun, RunError> {
     let rate = options.clock_rate.max(1e-3);
+    let started = Instant::now();
+    let tlog = match &options.tlog {
+        Some(path) => Some(Arc::new(std::sync::Mutex::new(
+            TlogWriter::create(path)
+                .map_err(|e| RunError::Tlog(format!("{}: {e}", path.display())))?,
+        ))),
+        None => None,
+    };
+    let tap: Option<FrameTap> = tlog.clone().map(|writer| {
+        let tap: FrameTap = Arc::new(
+            move |_dir: TapDirection,
+                  header: &mavlink::MavHeader,
+                  msg: &mavlink::dialects::ardupilotmega::MavMessage| {
+                let t_us = (started.elapsed().as_secs_f64() * rate * 1e6) as u64;
+                if let Ok(mut w) = writer.lock() {
+                    let _ = w.write_message(t_us, header, msg);
+                }
+            },
+        );
+        tap
+    });
     let wall = |vehicle_s: f64| Duration::from_secs_f64((vehicle_s / rate).max(0.0));
     let (ugv_limits, uav_limits) = link_limits(mission);
     let mut ugv_config = LinkConfig::new("ugv", mission.ugv.system_id, ugv_limits);
@@ -160,8 +198,8 @@ pub async fn fly(
         c.heartbeat_period = wall(1.0).max(Duration::from_millis(20));
     }
     let v = Vehicles {
-        ugv: Arc::new(VehicleLink::connect_with(&options.ugv, ugv_config).await?),
-        uav: Arc::new(VehicleLink::connect_with(&options.uav, uav_config).await?),
+        ugv: Arc::new(VehicleLink::connect_tapped(&options.ugv, ugv_config, tap.clone()).await?),
+        uav: Arc::new(VehicleLink::connect_tapped(&options.uav, uav_config, tap).await?),
     };
     let frame = setup(&v, options, &wall).await?;
     tracing::info!("both vehicles ready; flying '{}'", mission.name);
@@ -179,7 +217,7 @@ pub async fn fly(
     let mut ugv_rx = v.ugv.subscribe();
     tokio::pin!(shutdown);
     let max_wall = wall(mission.sim.max_duration_s.max(60.0) * 4.0);
-    let started = Instant::now();
+    let mut arcs: Vec<ArcTrace> = Vec::new();
 
     let (outcome, land_uav) = loop {
         // Wake on a new UGV report, or often enough to notice silence.
@@ -192,10 +230,13 @@ pub async fn fly(
             _ = tokio::time::sleep(wall(timeout_s / 2.0)) => {}
         }
         if started.elapsed() > max_wall {
-            break (Outcome::Failed(format!(
-                "mission did not finish within {:.0} s of wall time",
-                max_wall.as_secs_f64()
-            )), true);
+            break (
+                Outcome::Failed(format!(
+                    "mission did not finish within {:.0} s of wall time",
+                    max_wall.as_secs_f64()
+                )),
+                true,
+            );
         }
         let now = Instant::now();
         let ugv_t = v.ugv.telemetry();
@@ -240,12 +281,17 @@ pub async fn fly(
         }
         if let Some((since, what)) = stale_since.take() {
             let gap = now_vehicle_s(started, rate) - since;
-            recorder.event(last_t_s, format!("telemetry from {what} back after {gap:.1} s: mission resumed"));
+            recorder.event(
+                last_t_s,
+                format!("telemetry from {what} back after {gap:.1} s: mission resumed"),
+            );
             tracing::info!("telemetry back after {gap:.1} s; resuming");
         }
 
         // One step per new UGV position report.
-        let Some(ugv_pos) = ugv_t.local_position else { continue };
+        let Some(ugv_pos) = ugv_t.local_position else {
+            continue;
+        };
         if last_ugv_ms == Some(ugv_pos.value.time_boot_ms) {
             continue;
         }
@@ -260,8 +306,13 @@ pub async fn fly(
             break (Outcome::Failed(reason), uav_in_guided(&uav_t));
         }
 
-        let Some(obs) = observe(&ugv_t, &uav_t, &frame, t_s, now, rate) else { continue };
+        let Some(obs) = observe(&ugv_t, &uav_t, &frame, t_s, now, rate) else {
+            continue;
+        };
         let step = executor.step(&obs);
+        if let Some(c) = clearance_m(mission, &obs.ugv) {
+            recorder.record_clearance(c);
+        }
         recorder.record(
             &obs,
             &step,
@@ -270,6 +321,11 @@ pub async fn fly(
             mission.world.platform.radius_m,
         );
         on_row(&Row::new(&obs, &step, a));
+        if let Some(arc) = executor.active_arc() {
+            if arcs.last().is_none_or(|last| last.seq != arc.seq) {
+                arcs.push(crate::sim::trace_arc(arc, obs.t_s));
+            }
+        }
         if let Some(o) = step.outcome.clone() {
             break (o, false);
         }
@@ -297,7 +353,11 @@ pub async fn fly(
         }
 
         // The UGV's setpoint every step.
-        if let Err(e) = v.ugv.send_ugv_setpoint(step.ugv.speed_mps, step.ugv.turn_rate_radps).await {
+        if let Err(e) = v
+            .ugv
+            .send_ugv_setpoint(step.ugv.speed_mps, step.ugv.turn_rate_radps)
+            .await
+        {
             recorder.event(t_s, format!("ugv setpoint not sent: {e}"));
         }
         // The UAV's action.
@@ -339,9 +399,30 @@ pub async fn fly(
     if let Some(p) = pending.take() {
         p.task.abort();
     }
-    safe_end(&v, land_uav, mission.failsafe.on_interrupt, &outcome, &mut recorder, last_t_s, &wall).await;
+    safe_end(
+        &v,
+        land_uav,
+        mission.failsafe.on_interrupt,
+        &outcome,
+        &mut recorder,
+        last_t_s,
+        &wall,
+    )
+    .await;
     let counts = link_counts(&v);
-    Ok(recorder.finish(&mission.name, outcome, None, Some(counts)))
+    drop(v);
+    if let Some(writer) = tlog {
+        // The links' tasks may still hold the tap: flush through the lock.
+        let mut w = writer
+            .lock()
+            .map_err(|_| RunError::Tlog("writer poisoned".into()))?;
+        w.flush().map_err(|e| RunError::Tlog(e.to_string()))?;
+    }
+    Ok(SimRun {
+        summary: recorder.finish(&mission.name, outcome, None, Some(counts)),
+        arcs,
+        obstacles: crate::sim::obstacle_traces(mission),
+    })
 }
 
 fn now_vehicle_s(started: Instant, rate: f64) -> f64 {
@@ -397,7 +478,9 @@ async fn setup(
                     timeout_s: options.ekf_timeout_s,
                 });
             }
-            let _ = link.request_message(TelemetryMessage::GpsGlobalOrigin).await;
+            let _ = link
+                .request_message(TelemetryMessage::GpsGlobalOrigin)
+                .await;
             link.wait_for(wall(1.0), |t| t.ekf_origin.is_some()).await;
         }
         if link
@@ -405,7 +488,9 @@ async fn setup(
             .await
             .is_none()
         {
-            return Err(RunError::NoPosition { vehicle: name.into() });
+            return Err(RunError::NoPosition {
+                vehicle: name.into(),
+            });
         }
     }
     let origin = v
@@ -422,9 +507,7 @@ async fn setup(
     if v.ugv.telemetry().armed() != Some(true) {
         v.ugv.arm().await?;
         // The ack comes before the heartbeat shows it.
-        v.ugv
-            .wait_for(wall(3.0), |t| t.armed() == Some(true))
-            .await;
+        v.ugv.wait_for(wall(3.0), |t| t.armed() == Some(true)).await;
     }
     MissionFrame::new(origin).map_err(|e| RunError::Frame(e.to_string()))
 }
@@ -460,7 +543,9 @@ fn check_types(v: &Vehicles) -> Result<(), RunError> {
 fn control_lost(ugv: &Telemetry, uav: &Telemetry, executor: &Executor) -> Option<String> {
     if let Some(mode) = ugv.mode() {
         if mode != VehicleMode::Rover(RoverMode::Guided) {
-            return Some(format!("ugv left GUIDED (now {mode}): someone else took control; mission ended"));
+            return Some(format!(
+                "ugv left GUIDED (now {mode}): someone else took control; mission ended"
+            ));
         }
     }
     if ugv.armed() == Some(false) {
@@ -468,7 +553,9 @@ fn control_lost(ugv: &Telemetry, uav: &Telemetry, executor: &Executor) -> Option
     }
     if let Some(mode) = uav.mode() {
         if mode != VehicleMode::Copter(CopterMode::Guided) {
-            return Some(format!("uav left GUIDED (now {mode}): someone else took control; mission ended"));
+            return Some(format!(
+                "uav left GUIDED (now {mode}): someone else took control; mission ended"
+            ));
         }
     }
     let flying = uav.landed_state.map(|l| l.value) == Some(MavLanded::InAir);
@@ -517,9 +604,7 @@ fn observe(
         .filter(|o| o.age(now).as_secs_f64() * rate < OBSTACLE_FRESH_S)
         .filter_map(|o| match o.value.position {
             ObstaclePosition::BodyFrd {
-                forward_m,
-                right_m,
-                ..
+                forward_m, right_m, ..
             } => {
                 let (s, c) = ugv_yaw.sin_cos();
                 // FRD: y is to the right, ENU's left is +y.
@@ -567,6 +652,20 @@ fn observe(
     })
 }
 
+/// UGV body to the nearest obstacle body of the mission's world (m): for runs
+/// against the SITL, whose world the mission describes; `None` without one.
+fn clearance_m(m: &Mission, ugv: &UgvState) -> Option<f64> {
+    m.world
+        .obstacles
+        .iter()
+        .map(|o| {
+            (Vector2::new(o.x_m, o.y_m) - ugv.position.xy()).norm()
+                - o.radius_m
+                - m.ugv.body_radius_m
+        })
+        .reduce(f64::min)
+}
+
 /// Leaves both vehicles safe: the UGV stopped in HOLD, the UAV landed or holding.
 async fn safe_end(
     v: &Vehicles,
@@ -600,10 +699,24 @@ async fn safe_end(
     } else {
         (CopterMode::Loiter, "uav holding (LOITER)")
     };
-    match tokio::time::timeout(wall(5.0), v.uav.set_mode(mode)).await {
-        Ok(Ok(())) => recorder.event(t_s, what),
-        Ok(Err(e)) => recorder.event(t_s, format!("{what} failed: {e}")),
-        Err(_) => recorder.event(t_s, format!("{what} not confirmed in time")),
+    // Keep trying: the link may still be down (that may be why we are here).
+    let deadline = Instant::now() + wall(SAFE_MODE_PERSIST_S);
+    loop {
+        match tokio::time::timeout(wall(5.0), v.uav.set_mode(mode)).await {
+            Ok(Ok(())) => {
+                recorder.event(t_s, what);
+                break;
+            }
+            Ok(Err(e)) if Instant::now() > deadline => {
+                recorder.event(t_s, format!("{what} failed: {e}"));
+                break;
+            }
+            Err(_) if Instant::now() > deadline => {
+                recorder.event(t_s, format!("{what} not confirmed in time"));
+                break;
+            }
+            _ => tokio::time::sleep(wall(0.5)).await,
+        }
     }
 }
 
@@ -613,7 +726,8 @@ fn link_counts(v: &Vehicles) -> LinkCounts {
         let k = link.telemetry().counters;
         c.sent += k.sent;
         c.received += k.received;
-        c.dropped += k.dropped_unknown_sysid + k.decode_errors + k.rejected_values + k.send_failures;
+        c.dropped +=
+            k.dropped_unknown_sysid + k.decode_errors + k.rejected_values + k.send_failures;
     }
     c
 }
@@ -644,6 +758,8 @@ pub struct SitlRunOptions {
     pub uav_origin_offset_m: Option<[f64; 2]>,
     /// A prearm failure the SITL copter reports, to test a refused arm.
     pub uav_prearm_failure: Option<String>,
+    /// Where to write the run's `.tlog`.
+    pub tlog: Option<std::path::PathBuf>,
 }
 
 impl Default for SitlRunOptions {
@@ -653,6 +769,7 @@ impl Default for SitlRunOptions {
             link: tandem_sitl::config::LinkConfig::default(),
             uav_origin_offset_m: None,
             uav_prearm_failure: None,
+            tlog: None,
         }
     }
 }
@@ -661,10 +778,7 @@ impl Default for SitlRunOptions {
 pub const DEFAULT_SITL_SPEEDUP: f64 = 10.0;
 
 /// The SITL configuration a mission describes (world, vehicles, noise).
-pub fn sitl_config_for(
-    m: &Mission,
-    opts: &SitlRunOptions,
-) -> tandem_sitl::config::SitlConfig {
+pub fn sitl_config_for(m: &Mission, opts: &SitlRunOptions) -> tandem_sitl::config::SitlConfig {
     use tandem_sitl::config::{SimConfig, SitlConfig, VehicleSetup};
     let world = crate::sim::world_config_for(m);
     let mut sim = SimConfig {
@@ -685,12 +799,13 @@ pub fn sitl_config_for(
         ..SimConfig::default()
     };
     sim.world = world;
+    // The mission frame is the UGV's EKF origin (see `fly`): put it at the
+    // world's origin, so the mission's coordinates are the world's. The UAV
+    // keeps its own origin where it starts (ArduPilot sets it at the first
+    // fix), or one offset from the world's origin by the option.
+    sim.ugv.ekf_origin = Some(sim.datum);
     if let Some([e, n]) = opts.uav_origin_offset_m {
-        let start = sim.world.rover_start.pos_m;
-        sim.uav.ekf_origin = Some(
-            sim.datum
-                .offset(nalgebra::Vector3::new(start.x + e, start.y + n, 0.0)),
-        );
+        sim.uav.ekf_origin = Some(sim.datum.offset(nalgebra::Vector3::new(e, n, 0.0)));
     }
     sim.prearm_failure = opts.uav_prearm_failure.clone();
     SitlConfig {
@@ -709,7 +824,7 @@ pub async fn fly_on_sitl(
     opts: &SitlRunOptions,
     shutdown: impl Future<Output = ()>,
     on_row: &mut (dyn FnMut(&Row) + Send),
-) -> Result<(RunSummary, tandem_sitl::server::ServerStats), RunError> {
+) -> Result<(SimRun, tandem_sitl::server::ServerStats), RunError> {
     let config = sitl_config_for(m, opts);
     let sitl = tandem_sitl::server::Sitl::start(config)
         .await
@@ -721,6 +836,7 @@ pub async fn fly_on_sitl(
     };
     let mut options = RunOptions::new(endpoint(sitl.ugv_addr)?, endpoint(sitl.uav_addr)?);
     options.clock_rate = opts.speedup;
+    options.tlog = opts.tlog.clone();
     let result = fly(m, &options, shutdown, on_row).await;
     let stats = sitl.stats();
     sitl.shutdown().await;

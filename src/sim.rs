@@ -327,7 +327,17 @@ pub fn run_lockstep(
             mission.sim.max_duration_s
         ))
     });
-    let obstacles = mission
+    let obstacles = obstacle_traces(mission);
+    Ok(SimRun {
+        summary: recorder.finish(&mission.name, outcome, Some(seed), None),
+        arcs,
+        obstacles,
+    })
+}
+
+/// The world's obstacles, for plots.
+pub fn obstacle_traces(mission: &Mission) -> Vec<ObstacleTrace> {
+    mission
         .world
         .obstacles
         .iter()
@@ -336,16 +346,11 @@ pub fn run_lockstep(
             radius_m: o.radius_m,
             r_avd_m: o.r_avd_m.unwrap_or(mission.avoidance.r_avd_m),
         })
-        .collect();
-    Ok(SimRun {
-        summary: recorder.finish(&mission.name, outcome, Some(seed), None),
-        arcs,
-        obstacles,
-    })
+        .collect()
 }
 
 /// Keeps about one point every 5 cm of an arc.
-fn trace_arc(arc: &crate::avoidance::ArcPath, t_s: f64) -> ArcTrace {
+pub fn trace_arc(arc: &crate::avoidance::ArcPath, t_s: f64) -> ArcTrace {
     let pts = arc.path.points();
     let every = ((0.05 / crate::path::MAX_SAMPLE_SPACING_M) as usize).max(1);
     let mut points_m: Vec<[f64; 2]> = pts.iter().step_by(every).map(|p| [p.x, p.y]).collect();

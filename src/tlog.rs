@@ -109,6 +109,11 @@ impl TlogWriter {
     }
 
     /// Frames written so far.
+    /// Writes out what is buffered (the writer stays usable).
+    pub fn flush(&mut self) -> io::Result<()> {
+        self.out.flush()
+    }
+
     pub fn frames_written(&self) -> u64 {
         self.frames
     }

@@ -6,14 +6,13 @@ mod common;
 use tandem::runner::{self, SitlRunOptions};
 use tandem::summary::RunSummary;
 
-/// Simulated time runs this many times faster than the wall clock.
-const SPEEDUP: f64 = 10.0;
+const SPEEDUP: f64 = common::UDP_TEST_SPEEDUP;
 
 async fn fly_udp(m: &tandem::mission::Mission, opts: SitlRunOptions) -> RunSummary {
-    let (summary, _stats) = runner::fly_on_sitl(m, &opts, std::future::pending(), &mut |_| {})
+    let (run, _stats) = runner::fly_on_sitl(m, &opts, std::future::pending(), &mut |_| {})
         .await
         .unwrap_or_else(|e| panic!("{e:#}"));
-    summary
+    run.summary
 }
 
 fn opts() -> SitlRunOptions {
@@ -27,6 +26,7 @@ fn opts() -> SitlRunOptions {
 /// WHEN flown over UDP, THEN the issue-2 thresholds hold.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn figure_eight_vmax065_over_udp() {
+    let _one_at_a_time = common::udp_flight_lock();
     let m = common::mission("thesis_4_1_1_vmax065.toml");
     let s = fly_udp(&m, opts()).await;
     assert!(s.completed, "{}", s.human());
@@ -35,4 +35,85 @@ async fn figure_eight_vmax065_over_udp() {
     common::assert_landings_on_platform(&s, 0.05);
     let link = s.link.expect("link counts");
     assert!(link.sent > 500 && link.received > 1000, "{link:?}");
+}
+
+/// GIVEN thesis 4.1.2 over UDP (default link: no latency, no noise) THEN it
+/// lands on the moving UGV at ≥ 0.3 m/s and on the stopped UGV at the end,
+/// both on the platform, with the issue-2 error thresholds.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn moving_landing_over_udp() {
+    let _one_at_a_time = common::udp_flight_lock();
+    let m = common::mission("thesis_4_1_2.toml");
+    let s = fly_udp(&m, opts()).await;
+    assert!(s.completed, "{}", s.human());
+    assert_eq!(s.landings.len(), 2, "{}", s.human());
+    assert!(s.landings[0].ugv_speed_mps >= 0.3, "{}", s.human());
+    common::assert_landings_on_platform(&s, 0.05);
+    assert!(s.path_error_rms_m <= 0.02, "{}", s.human());
+    assert!(s.uav_formation_error_rms_m <= 0.08, "{}", s.human());
+}
+
+/// GIVEN the UAV's EKF origin 11 m away from the UGV's WHEN 4.1.1 flies over
+/// UDP THEN both vehicles are placed in one mission frame and it completes
+/// as well as with a shared origin.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn different_ekf_origins_land_in_one_frame() {
+    let _one_at_a_time = common::udp_flight_lock();
+    let m = common::mission("thesis_4_1_1_vmax065.toml");
+    let mut o = opts();
+    o.uav_origin_offset_m = Some([11.0, -3.0]);
+    let s = fly_udp(&m, o).await;
+    assert!(s.completed, "{}", s.human());
+    assert!(s.uav_formation_error_rms_m <= 0.08, "{}", s.human());
+    common::assert_landings_on_platform(&s, 0.05);
+}
+
+/// GIVEN every avoidance scenario (thesis Figure 30) and the 4.3.2 lemniscate
+/// WHEN flown over UDP (obstacles reach the controller as OBSTACLE_DISTANCE_3D
+/// from the SITL rover's sensor) THEN each completes without a collision, at
+/// least `MIN_CLEARANCE_M` body to body, back on the mission path at the end.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn avoidance_scenarios_over_udp() {
+    let _one_at_a_time = common::udp_flight_lock();
+    const MIN_CLEARANCE_M: f64 = 0.2;
+    let files: Vec<_> = common::all_mission_files()
+        .into_iter()
+        .filter(|p| {
+            let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            name.starts_with("avoid_") || name == "thesis_4_3_2.toml"
+        })
+        .collect();
+    assert!(files.len() >= 7, "{files:?}");
+    for file in files {
+        let m = tandem::mission::Mission::load(&file).unwrap_or_else(|e| panic!("{e}"));
+        let (run, _) = runner::fly_on_sitl(&m, &opts(), std::future::pending(), &mut |_| {})
+            .await
+            .unwrap_or_else(|e| panic!("{}: {e:#}", file.display()));
+        let s = &run.summary;
+        assert!(s.completed, "{}: {}", file.display(), s.human());
+        assert_eq!(s.collisions, 0, "{}", file.display());
+        let clearance = s.min_obstacle_clearance_m.expect("the world has obstacles");
+        assert!(
+            clearance > MIN_CLEARANCE_M,
+            "{}: {}",
+            file.display(),
+            s.human()
+        );
+        assert!(
+            !run.arcs.is_empty(),
+            "{}: no avoidance arc taken",
+            file.display()
+        );
+        assert!(
+            s.path_error_max_m < 0.2,
+            "{}: {}",
+            file.display(),
+            s.human()
+        );
+        eprintln!(
+            "{}: clearance {clearance:.3} m, path max {:.3} m",
+            file.display(),
+            s.path_error_max_m
+        );
+    }
 }

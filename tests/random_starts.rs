@@ -80,7 +80,10 @@ fn formation_converges_from_random_starts() {
             .unwrap_or_else(|| panic!("case {case} {ugv:?} {uav:?}: never entered the corridor"));
         // Once inside, it settles on the path within 10 s and stays there.
         let settle = entered + 100;
-        assert!(settle < rows.len() - 50, "case {case}: entered the corridor too late ({entered} steps)");
+        assert!(
+            settle < rows.len() - 50,
+            "case {case}: entered the corridor too late ({entered} steps)"
+        );
         let worst_after = rows[settle..]
             .iter()
             .map(|row| row.path_error_m)
@@ -92,6 +95,9 @@ fn formation_converges_from_random_starts() {
         // The UAV has reached the formation by the end and holds it.
         let tail = &rows[rows.len() - 50..];
         let worst_uav = tail.iter().map(|row| row.uav_error_m).fold(0.0, f64::max);
-        assert!(worst_uav < 0.1, "case {case} {ugv:?} {uav:?}: UAV {worst_uav:.3} m from the formation at the end");
+        assert!(
+            worst_uav < 0.1,
+            "case {case} {ugv:?} {uav:?}: UAV {worst_uav:.3} m from the formation at the end"
+        );
     }
 }

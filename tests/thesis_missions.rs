@@ -11,16 +11,34 @@ use tandem::mission::Priority;
 #[test]
 fn every_mission_completes_and_lands_on_the_platform() {
     let files = all_mission_files();
-    assert!(files.len() >= 7, "expected the thesis missions, found {files:?}");
+    assert!(
+        files.len() >= 7,
+        "expected the thesis missions, found {files:?}"
+    );
     for file in files {
         let m = tandem::mission::Mission::load(&file).unwrap_or_else(|e| panic!("{e}"));
         let s = fly(&m).summary;
-        assert!(s.completed, "{}: {:?}\n{}", file.display(), s.outcome, s.human());
+        assert!(
+            s.completed,
+            "{}: {:?}\n{}",
+            file.display(),
+            s.outcome,
+            s.human()
+        );
         assert_eq!(s.collisions, 0, "{}", file.display());
         for l in &s.landings {
-            assert!(l.on_platform, "{}: missed the platform: {l:?}", file.display());
+            assert!(
+                l.on_platform,
+                "{}: missed the platform: {l:?}",
+                file.display()
+            );
         }
-        assert!(s.path_error_max_m < 0.3, "{}: {}", file.display(), s.human());
+        assert!(
+            s.path_error_max_m < 0.3,
+            "{}: {}",
+            file.display(),
+            s.human()
+        );
     }
 }
 

@@ -279,8 +279,19 @@ fn refusal_hint(request: &CommandRequest) -> &'static str {
     }
 }
 
+/// Which way a frame went.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TapDirection {
+    Sent,
+    Received,
+}
+
+/// Sees every frame the link sends or receives (for the run's `.tlog`).
+pub type FrameTap = Arc<dyn Fn(TapDirection, &MavHeader, &MavMessage) + Send + Sync>;
+
 struct Inner {
     config: LinkConfig,
+    tap: Option<FrameTap>,
     /// "ugv (sysid 1)": how errors name the vehicle.
     who: String,
     endpoint: Endpoint,
@@ -310,6 +321,9 @@ impl Inner {
     async fn send(&self, msg: &MavMessage) -> Result<(), LinkError> {
         let result = self.connection.send(&self.header(), msg).await;
         let sent = matches!(result, Ok(n) if n > 0);
+        if let (true, Some(tap)) = (sent, &self.tap) {
+            tap(TapDirection::Sent, &self.header(), msg);
+        }
         self.telemetry.send_modify(|t| {
             if sent {
                 t.counters.sent += 1;
@@ -441,7 +455,12 @@ async fn read_loop(inner: Arc<Inner>) {
     loop {
         match tokio::time::timeout(READ_POLL, inner.connection.try_recv()).await {
             Err(_) => continue,
-            Ok(Ok((header, msg))) => inner.handle(header, &msg, Instant::now()),
+            Ok(Ok((header, msg))) => {
+                if let Some(tap) = &inner.tap {
+                    tap(TapDirection::Received, &header, &msg);
+                }
+                inner.handle(header, &msg, Instant::now())
+            }
             Ok(Err(MessageReadError::Parse(e))) => {
                 tracing::debug!(error = %e, vehicle = %inner.who, "undecodable frame");
                 inner
@@ -512,6 +531,15 @@ impl VehicleLink {
         endpoint: &Endpoint,
         config: LinkConfig,
     ) -> Result<VehicleLink, LinkError> {
+        VehicleLink::connect_tapped(endpoint, config, None).await
+    }
+
+    /// Opens `endpoint`; `tap` sees every frame sent and received.
+    pub async fn connect_tapped(
+        endpoint: &Endpoint,
+        config: LinkConfig,
+        tap: Option<FrameTap>,
+    ) -> Result<VehicleLink, LinkError> {
         let who = format!("{} (sysid {})", config.name, config.target_system_id);
         let opened = connection::open(endpoint, config.open_timeout)
             .await
@@ -523,6 +551,7 @@ impl VehicleLink {
         let (acks, _) = broadcast::channel(ACK_CHANNEL_CAPACITY);
         let inner = Arc::new(Inner {
             config,
+            tap,
             who,
             endpoint: endpoint.clone(),
             connection: opened.connection,

@@ -43,7 +43,11 @@ pub fn fly_rows(m: &Mission) -> (RunSummary, Vec<Row>) {
 
 /// Asserts every landing of a run is on the platform within `max_offset_m`.
 pub fn assert_landings_on_platform(s: &RunSummary, max_offset_m: f64) {
-    assert!(!s.landings.is_empty(), "{}: no landing at all: {s:#?}", s.mission);
+    assert!(
+        !s.landings.is_empty(),
+        "{}: no landing at all: {s:#?}",
+        s.mission
+    );
     for l in &s.landings {
         assert!(
             l.on_platform && l.offset_m <= max_offset_m,
@@ -54,3 +58,16 @@ pub fn assert_landings_on_platform(s: &RunSummary, max_offset_m: f64) {
         );
     }
 }
+
+/// Flights over UDP run against the wall clock (the SITL at a speed-up):
+/// one at a time per test binary, so two of them never share the two cores
+/// and starve each other's telemetry into a failsafe.
+pub fn udp_flight_lock() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// Simulated seconds per wall second in the UDP tests: at 5x the 0.5 s
+/// stale-telemetry timeout is 100 ms of wall time, a margin over scheduling
+/// hiccups of a loaded 2-core machine.
+pub const UDP_TEST_SPEEDUP: f64 = 5.0;
