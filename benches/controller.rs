@@ -12,7 +12,9 @@ use tandem::mission::Mission;
 use tandem::sim::{self, SimOptions};
 
 fn mission(name: &str) -> Mission {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("missions").join(name);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("missions")
+        .join(name);
     Mission::load(&path).expect("mission loads")
 }
 
@@ -44,9 +46,10 @@ fn controller_step(c: &mut Criterion) {
         },
         ugv_moving: true,
     };
-    c.bench_function("controller step (formation law + mapping + compensator)", |b| {
-        b.iter(|| black_box(controller.step(0.1, black_box(&input))))
-    });
+    c.bench_function(
+        "controller step (formation law + mapping + compensator)",
+        |b| b.iter(|| black_box(controller.step(0.1, black_box(&input)))),
+    );
     let mut shape = controller.params().clone();
     shape.priority = tandem::control::Priority::Shape;
     let mut shape_controller = Controller::new(shape);
