@@ -244,6 +244,8 @@ pub struct StepOutput {
 pub struct Controller {
     params: ControlParams,
     previous_vr2: Option<[f64; 4]>,
+    /// v̇r2 low-passed (2.36 differentiates a reference made of noisy errors).
+    filtered_dvr2: [f64; 4],
 }
 
 /// Indices of the shape block in q.
@@ -256,6 +258,7 @@ impl Controller {
         Controller {
             params,
             previous_vr2: None,
+            filtered_dvr2: [0.0; 4],
         }
     }
 
@@ -266,6 +269,7 @@ impl Controller {
     /// Forget the UAV reference history (after a landing or a take-off).
     pub fn reset_uav(&mut self) {
         self.previous_vr2 = None;
+        self.filtered_dvr2 = [0.0; 4];
     }
 
     /// One control period of `dt_s` seconds.
@@ -521,11 +525,17 @@ impl Controller {
             let mut sp = [0.0; 4];
             for i in 0..4 {
                 let (ku, kv) = (k[2 * i], k[2 * i + 1]);
-                // v̇r2 by finite difference, bounded by what the vehicle can do.
-                let dvr = match self.previous_vr2 {
+                // v̇r2 by finite difference, bounded by what the vehicle can
+                // do, then low-passed: the reference is made of measured
+                // errors, and a raw difference turns position noise into
+                // full-range commands.
+                let raw = match self.previous_vr2 {
                     Some(prev) if dt_s > 0.0 => ((vr2[i] - prev[i]) / dt_s).clamp(-ku, ku),
                     _ => 0.0,
                 };
+                let k_f = dt_s / (REFERENCE_RATE_FILTER_S + dt_s);
+                self.filtered_dvr2[i] += k_f * (raw - self.filtered_dvr2[i]);
+                let dvr = self.filtered_dvr2[i];
                 let u = ((dvr + p.ld[i] * (vr2[i] - v2[i]) + kv * v2[i]) / ku).clamp(-1.0, 1.0);
                 sp[i] = u * ku / kv;
             }
@@ -573,6 +583,11 @@ impl Controller {
         }
     }
 }
+
+/// Time constant of the low-pass on v̇r2 in the compensator (s): two control
+/// periods, which keeps the feed-forward of real manoeuvres (seconds long)
+/// and removes most of the step-to-step noise.
+pub const REFERENCE_RATE_FILTER_S: f64 = 0.2;
 
 /// Jp⁺ = [I; 0] (Jp = [I 0]).
 fn position_pinv() -> TaskPinv {
