@@ -310,7 +310,7 @@ pub async fn fly(
             continue;
         };
         let step = executor.step(&obs);
-        if let Some(c) = clearance_m(mission, &obs.ugv) {
+        if let Some(c) = clearance_m(mission, &obs.ugv, obs.t_s) {
             recorder.record_clearance(c);
         }
         recorder.record(
@@ -652,12 +652,14 @@ fn observe(
     })
 }
 
-/// UGV body to the nearest obstacle body of the mission's world (m): for runs
-/// against the SITL, whose world the mission describes; `None` without one.
-fn clearance_m(m: &Mission, ugv: &UgvState) -> Option<f64> {
+/// UGV body to the nearest obstacle body of the mission's world standing at
+/// mission time `t_s` (m): for runs against the SITL, whose world the mission
+/// describes; `None` without one.
+fn clearance_m(m: &Mission, ugv: &UgvState, t_s: f64) -> Option<f64> {
     m.world
         .obstacles
         .iter()
+        .filter(|o| o.present_at(t_s))
         .map(|o| {
             (Vector2::new(o.x_m, o.y_m) - ugv.position.xy()).norm()
                 - o.radius_m

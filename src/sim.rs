@@ -227,6 +227,10 @@ pub fn world_config_for(m: &Mission) -> WorldConfig {
         .map(|o| Obstacle {
             centre_m: Vector2::new(o.x_m, o.y_m),
             radius_m: o.radius_m,
+            // Mission time is world time here (both start at 0 in lockstep);
+            // over UDP the SITL's clock runs ahead by its start-up delay.
+            appears_s: o.appears_after_s,
+            disappears_s: o.disappears_after_s,
         })
         .collect();
     WorldConfig {

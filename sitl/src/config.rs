@@ -396,6 +396,9 @@ struct FileObstacle {
     x_m: f64,
     y_m: f64,
     radius_m: f64,
+    /// Mission time, read as world time (see [`apply_world_text`]).
+    appears_after_s: Option<f64>,
+    disappears_after_s: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -444,6 +447,11 @@ enum FileUavStart {
 /// Reads the `[world]`, `[ugv] start/system_id` and `[uav] start/system_id`
 /// of a tandem mission file into `sim` (other sections and keys are ignored:
 /// the SITL must not depend on tandem's mission schema).
+///
+/// An obstacle's `appears_after_s` / `disappears_after_s` (mission time) are
+/// taken as world time: the world clock starts with the SITL, so a
+/// controller that starts its mission later sees the windows early by that
+/// start-up delay.
 pub fn load_world_file(path: &Path, sim: &mut SimConfig) -> Result<(), ConfigError> {
     let shown = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
@@ -466,6 +474,8 @@ pub fn apply_world_text(text: &str, origin: &str, sim: &mut SimConfig) -> Result
             .map(|o| Obstacle {
                 centre_m: Vector2::new(o.x_m, o.y_m),
                 radius_m: o.radius_m,
+                appears_s: o.appears_after_s.unwrap_or(0.0),
+                disappears_s: o.disappears_after_s,
             })
             .collect();
         if let Some(p) = world.platform {
@@ -616,14 +626,19 @@ start = { x_m = 5.0, y_m = 0.0, z_m = 0.0 }
 x = "s"
 [world]
 platform = { height_m = 0.4, radius_m = 0.3, offset_forward_m = -0.1 }
-obstacles = [{ x_m = 3.0, y_m = 1.0, radius_m = 0.2, r_avd_m = 0.9 }]
+obstacles = [{ x_m = 3.0, y_m = 1.0, radius_m = 0.2, r_avd_m = 0.9 },
+  { x_m = 0.0, y_m = 4.0, radius_m = 0.2, appears_after_s = 30.0, disappears_after_s = 60.5 }]
 "#;
         let mut sim = SimConfig::default();
         apply_world_text(text, "test", &mut sim).expect("lenient read");
         assert_eq!(sim.ugv.system_id, 3);
         assert_eq!(sim.uav.system_id, 4);
         assert!((sim.world.rover_start.yaw_rad - PI / 2.0).abs() < 1e-12);
-        assert_eq!(sim.world.obstacles.len(), 1);
+        assert_eq!(sim.world.obstacles.len(), 2);
+        assert_eq!(sim.world.obstacles[0].appears_s, 0.0);
+        assert_eq!(sim.world.obstacles[0].disappears_s, None);
+        assert_eq!(sim.world.obstacles[1].appears_s, 30.0);
+        assert_eq!(sim.world.obstacles[1].disappears_s, Some(60.5));
         assert_eq!(sim.world.platform.height_m, 0.4);
         assert!(matches!(
             sim.world.copter_start,

@@ -312,6 +312,20 @@ pub struct Obstacle {
     /// Its own avoidance radius, m, in (radius + ugv.body_radius, r_det);
     /// `None`: `avoidance.r_avd_m`.
     pub r_avd_m: Option<f64>,
+    /// Mission time at which it is put down, s, ≥ 0 (0: there from the
+    /// start). World obstacles only (`appears_after_s`).
+    pub appears_after_s: f64,
+    /// Mission time at which it is taken away, s, > `appears_after_s`;
+    /// `None`: it stays (`disappears_after_s`). The planner keeps an obstacle
+    /// it has detected after it is gone.
+    pub disappears_after_s: Option<f64>,
+}
+
+impl Obstacle {
+    /// Whether it stands at mission time `t_s`.
+    pub fn present_at(&self, t_s: f64) -> bool {
+        t_s >= self.appears_after_s && self.disappears_after_s.is_none_or(|end_s| t_s < end_s)
+    }
 }
 
 /// Obstacle avoidance (thesis chapter 3).

@@ -231,6 +231,8 @@ pub(crate) struct RawObstacle {
     pub y_m: Option<S<f64>>,
     pub radius_m: Option<S<f64>>,
     pub r_avd_m: Option<S<f64>>,
+    pub appears_after_s: Option<S<f64>>,
+    pub disappears_after_s: Option<S<f64>>,
 }
 
 #[derive(Debug, Deserialize)]

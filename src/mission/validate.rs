@@ -1095,6 +1095,7 @@ impl<'a> Ctx<'a> {
         r_det_m: f64,
         r_avd_m: f64,
         ugv: &UgvConfig,
+        timed: bool,
     ) -> Result<Obstacle> {
         let line = self.line(raw);
         let o = raw.get_ref();
@@ -1139,12 +1140,72 @@ impl<'a> Ctx<'a> {
                 ),
             ));
         }
+        let (appears_after_s, disappears_after_s) = self.obstacle_window(key, o, timed, line)?;
         Ok(Obstacle {
             x_m: self.num(key, "x_m", &o.x_m, Rule::Finite, None, "m", line)?,
             y_m: self.num(key, "y_m", &o.y_m, Rule::Finite, None, "m", line)?,
             radius_m,
             r_avd_m: own,
+            appears_after_s,
+            disappears_after_s,
         })
+    }
+
+    /// The mission-time window in which an obstacle stands: `[appears,
+    /// disappears)`, s. Only world obstacles (`timed`) may have one: a known
+    /// obstacle is a map the planner holds from the start.
+    fn obstacle_window(
+        &self,
+        key: &str,
+        o: &RawObstacle,
+        timed: bool,
+        line: usize,
+    ) -> Result<(f64, Option<f64>)> {
+        if !timed {
+            let given = [
+                ("appears_after_s", &o.appears_after_s),
+                ("disappears_after_s", &o.disappears_after_s),
+            ];
+            if let Some((field, Some(v))) = given.iter().find(|(_, v)| v.is_some()) {
+                return Err(self.invalid(
+                    join(key, field),
+                    self.line(v),
+                    "a known obstacle is on the map from the start and cannot appear or disappear: remove the key, or list it under [[world.obstacles]]",
+                ));
+            }
+        }
+        let appears_s = self.num(
+            key,
+            "appears_after_s",
+            &o.appears_after_s,
+            Rule::NonNegative,
+            Some(0.0),
+            "s",
+            line,
+        )?;
+        let disappears_s = match &o.disappears_after_s {
+            None => None,
+            Some(v) => {
+                let end_s = self.num(
+                    key,
+                    "disappears_after_s",
+                    &o.disappears_after_s,
+                    Rule::NonNegative,
+                    None,
+                    "s",
+                    line,
+                )?;
+                if end_s <= appears_s {
+                    return Err(self.invalid(
+                        join(key, "disappears_after_s"),
+                        self.line(v),
+                        format!("{end_s} s is not after appears_after_s = {appears_s} s: the obstacle would never stand; give a later time or remove the key"),
+                    ));
+                }
+                Some(end_s)
+            }
+        };
+        Ok((appears_s, disappears_s))
     }
 
     fn obstacles(
@@ -1154,6 +1215,7 @@ impl<'a> Ctx<'a> {
         r_det_m: f64,
         r_avd_m: f64,
         ugv: &UgvConfig,
+        timed: bool,
     ) -> Result<Vec<Obstacle>> {
         let Some(list) = raw else {
             return Ok(Vec::new());
@@ -1161,7 +1223,7 @@ impl<'a> Ctx<'a> {
         list.get_ref()
             .iter()
             .enumerate()
-            .map(|(i, o)| self.obstacle(&format!("{key}[{i}]"), o, r_det_m, r_avd_m, ugv))
+            .map(|(i, o)| self.obstacle(&format!("{key}[{i}]"), o, r_det_m, r_avd_m, ugv, timed))
             .collect()
     }
 
@@ -1220,8 +1282,14 @@ impl<'a> Ctx<'a> {
                 ),
             ));
         }
-        let known_obstacles =
-            self.obstacles("avoidance.known_obstacles", known, r_det_m, r_avd_m, ugv)?;
+        let known_obstacles = self.obstacles(
+            "avoidance.known_obstacles",
+            known,
+            r_det_m,
+            r_avd_m,
+            ugv,
+            false,
+        )?;
         Ok(AvoidanceConfig {
             enabled,
             r_det_m,
@@ -1244,6 +1312,7 @@ impl<'a> Ctx<'a> {
                 avoidance.r_det_m,
                 avoidance.r_avd_m,
                 ugv,
+                true,
             )?,
             None => Vec::new(),
         };

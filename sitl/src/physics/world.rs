@@ -6,7 +6,9 @@
 //! [`World::rover`], [`World::copter`]) and the [`StepEvents`] of the step:
 //! touchdowns (on the platform or a missed landing on the ground), lift-offs,
 //! rover–obstacle overlaps and the minimum clearance seen. The rover's
-//! obstacle sensor is [`World::obstacles_in_range`].
+//! obstacle sensor is [`World::obstacles_in_range`]. An obstacle may stand
+//! only during a window of world time ([`Obstacle::present_at`]); outside it
+//! the sensor, the clearance and the collisions ignore it.
 //!
 //! Contact: the platform is a disc of `radius_m` at `height_m`, centred at
 //! the rover's axle midpoint + `offset_m` (rover body frame). A copter coming
@@ -28,7 +30,7 @@ use rand_distr::{Distribution, Normal};
 use super::copter::{Contact, Copter, CopterCommand, CopterParams, CopterRefusal};
 use super::noise::normal;
 use super::rover::{Rover, RoverCommand, RoverParams, RoverState};
-use super::{finite, non_negative, substeps, wrap_angle_rad, PhysicsError};
+use super::{finite, non_negative, positive, substeps, wrap_angle_rad, PhysicsError};
 
 /// The landing platform on the rover.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -54,10 +56,36 @@ impl Default for Platform {
 }
 
 /// A round obstacle body (no safety margin: that is the avoider's business).
+///
+/// It exists only during its window `[appears_s, disappears_s)` of world
+/// simulation time (someone puts a box down between laps and takes it away
+/// later): outside it the sensor does not see it and the rover drives
+/// through its place freely.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Obstacle {
     pub centre_m: Vector2<f64>,
     pub radius_m: f64,
+    /// World time at which it appears, s (0: there from the start).
+    pub appears_s: f64,
+    /// World time at which it disappears, s, after `appears_s`; `None`: never.
+    pub disappears_s: Option<f64>,
+}
+
+impl Obstacle {
+    /// An obstacle that stands for the whole run.
+    pub fn permanent(centre_m: Vector2<f64>, radius_m: f64) -> Self {
+        Self {
+            centre_m,
+            radius_m,
+            appears_s: 0.0,
+            disappears_s: None,
+        }
+    }
+
+    /// Whether it exists at world time `t_s`.
+    pub fn present_at(&self, t_s: f64) -> bool {
+        t_s >= self.appears_s && self.disappears_s.is_none_or(|end_s| t_s < end_s)
+    }
 }
 
 /// Where the copter starts.
@@ -212,6 +240,15 @@ impl World {
             finite("obstacle.centre_m.x", obstacle.centre_m.x)?;
             finite("obstacle.centre_m.y", obstacle.centre_m.y)?;
             non_negative("obstacle.radius_m", obstacle.radius_m)?;
+            finite("obstacle.appears_s", obstacle.appears_s)?;
+            if let Some(end_s) = obstacle.disappears_s {
+                finite("obstacle.disappears_s", end_s)?;
+                // An empty window is almost surely a typo, not an intent.
+                positive(
+                    "obstacle.disappears_s - obstacle.appears_s",
+                    end_s - obstacle.appears_s,
+                )?;
+            }
         }
         let sensor_noise = match config.sensor_noise {
             None => None,
@@ -313,7 +350,7 @@ impl World {
         self.rover.point_velocity(self.platform.offset_m)
     }
 
-    /// Rover body to nearest obstacle body, m (+inf without obstacles).
+    /// Rover body to nearest present obstacle body, m (+inf without any).
     pub fn min_clearance_m(&self) -> f64 {
         self.clearances().fold(f64::INFINITY, f64::min)
     }
@@ -352,7 +389,7 @@ impl World {
     }
 
     /// What the rover's obstacle sensor (at its axle midpoint) sees: every
-    /// obstacle whose body is within `range_m`, nearest first. With
+    /// present obstacle whose body is within `range_m`, nearest first. With
     /// [`SensorNoise`] the distances carry seeded noise that changes from
     /// step to step but not between calls within one step.
     pub fn obstacles_in_range(&self, range_m: f64) -> Vec<ObstacleReading> {
@@ -361,6 +398,7 @@ impl World {
             .obstacles
             .iter()
             .enumerate()
+            .filter(|(_, o)| o.present_at(self.t_s))
             .filter_map(|(i, o)| {
                 let line_of_sight = o.centre_m - sensor_m;
                 let true_distance_m = (line_of_sight.norm() - o.radius_m).max(0.0);
@@ -477,12 +515,19 @@ impl World {
         self.copter.rest(h_s, vel, yaw_rate);
     }
 
+    /// Clearance to each configured obstacle, in index order; +inf for one
+    /// outside its time window (it is not there to hit).
     fn clearances(&self) -> impl Iterator<Item = f64> + '_ {
         let p = self.rover.state.pos_m;
         let r = self.rover.params.body_radius_m;
-        self.obstacles
-            .iter()
-            .map(move |o| (o.centre_m - p).norm() - r - o.radius_m)
+        let t_s = self.t_s;
+        self.obstacles.iter().map(move |o| {
+            if o.present_at(t_s) {
+                (o.centre_m - p).norm() - r - o.radius_m
+            } else {
+                f64::INFINITY
+            }
+        })
     }
 
     fn record_clearances(&mut self, events: &mut StepEvents) {
@@ -746,10 +791,7 @@ mod tests {
     #[test]
     fn rover_obstacle_collision_is_reported_once_with_its_clearance() {
         // GIVEN an obstacle of radius 0.3 m 2 m ahead of the rover (radius 0.25)
-        let obstacle = Obstacle {
-            centre_m: Vector2::new(2.0, 0.0),
-            radius_m: 0.3,
-        };
+        let obstacle = Obstacle::permanent(Vector2::new(2.0, 0.0), 0.3);
         let mut world = World::new(WorldConfig {
             obstacles: vec![obstacle],
             ..WorldConfig::default()
@@ -793,14 +835,8 @@ mod tests {
     fn the_sensor_sees_obstacles_within_range() {
         let config = WorldConfig {
             obstacles: vec![
-                Obstacle {
-                    centre_m: Vector2::new(3.0, 0.0),
-                    radius_m: 0.5,
-                },
-                Obstacle {
-                    centre_m: Vector2::new(0.0, 1.5),
-                    radius_m: 0.5,
-                },
+                Obstacle::permanent(Vector2::new(3.0, 0.0), 0.5),
+                Obstacle::permanent(Vector2::new(0.0, 1.5), 0.5),
             ],
             ..WorldConfig::default()
         };
@@ -841,6 +877,103 @@ mod tests {
     }
 
     #[test]
+    fn an_obstacle_exists_only_in_its_time_window() {
+        // GIVEN an obstacle 0.5 m ahead of the parked rover's body that is put
+        // down at 1 s and taken away at 2 s, and a permanent one far away
+        let window = Obstacle {
+            appears_s: 1.0,
+            disappears_s: Some(2.0),
+            ..Obstacle::permanent(Vector2::new(1.0, 0.0), 0.25)
+        };
+        let far = Obstacle::permanent(Vector2::new(20.0, 0.0), 0.5);
+        let mut world = World::new(WorldConfig {
+            obstacles: vec![window, far],
+            ..WorldConfig::default()
+        })
+        .expect("valid world");
+        let far_clearance_m = 20.0 - 0.25 - 0.5;
+        let seen_ids = |w: &World| -> Vec<usize> {
+            w.obstacles_in_range(5.0)
+                .iter()
+                .map(|r| r.obstacle_index)
+                .collect()
+        };
+        // THEN before 1 s the sensor and the clearance ignore it
+        assert!(!window.present_at(0.999) && window.present_at(1.0));
+        assert!(window.present_at(1.999) && !window.present_at(2.0));
+        assert!(seen_ids(&world).is_empty());
+        assert!((world.min_clearance_m() - far_clearance_m).abs() < 1e-12);
+        let mut minima_m = Vec::new();
+        // WHEN time runs to 3 s, in steps of 0.1 s
+        for _ in 0..30 {
+            let events = world.step(RoverCommand::STOP, CopterCommand::Idle, DT_S);
+            let t_s = world.t_s();
+            minima_m.push((t_s, events.min_clearance_m, seen_ids(&world)));
+            if (1.05..1.95).contains(&t_s) {
+                // THEN in the window it is seen (the far one out of range)
+                // and is the nearest body, 0.5 m away
+                assert_eq!(seen_ids(&world), vec![0], "at {t_s} s");
+                assert!((world.min_clearance_m() - 0.5).abs() < 1e-12);
+            } else if !(0.95..2.05).contains(&t_s) {
+                // AND outside it, it is gone again
+                assert!(seen_ids(&world).is_empty(), "at {t_s} s");
+                assert!((world.min_clearance_m() - far_clearance_m).abs() < 1e-12);
+            }
+        }
+        let in_window = minima_m.iter().filter(|(_, c, _)| (*c - 0.5).abs() < 1e-12);
+        assert_eq!(in_window.count(), 10, "{minima_m:?}");
+    }
+
+    #[test]
+    fn an_obstacle_put_down_on_the_rover_is_a_collision_only_while_it_stands() {
+        // GIVEN the rover driving through where an obstacle will stand for 1 s
+        let mut world = World::new(WorldConfig {
+            obstacles: vec![Obstacle {
+                appears_s: 2.0,
+                disappears_s: Some(3.0),
+                ..Obstacle::permanent(Vector2::new(1.25, 0.0), 0.3)
+            }],
+            ..WorldConfig::default()
+        })
+        .expect("valid world");
+        // WHEN it drives at 0.5 m/s for 8 s (it is over the spot at 2-3 s)
+        let mut collisions = Vec::new();
+        for _ in 0..80 {
+            collisions.extend(
+                world
+                    .step(drive(0.5, 0.0), CopterCommand::Idle, DT_S)
+                    .collisions,
+            );
+        }
+        // THEN the overlap starts when the obstacle appears, once, and no
+        // overlap is reported outside the window
+        assert!(!collisions.is_empty());
+        assert_eq!(collisions.iter().filter(|c| c.started).count(), 1);
+        assert!(
+            collisions
+                .iter()
+                .all(|c| (2.0..3.0 + 1e-9).contains(&c.t_s)),
+            "{collisions:?}"
+        );
+        assert!((collisions[0].t_s - 2.0).abs() < 0.011, "{collisions:?}");
+        // AND a window driven through while the obstacle is away is harmless
+        let mut early = World::new(WorldConfig {
+            obstacles: vec![Obstacle {
+                appears_s: 20.0,
+                disappears_s: None,
+                ..Obstacle::permanent(Vector2::new(1.25, 0.0), 0.3)
+            }],
+            ..WorldConfig::default()
+        })
+        .expect("valid world");
+        for _ in 0..80 {
+            let events = early.step(drive(0.5, 0.0), CopterCommand::Idle, DT_S);
+            assert!(events.collisions.is_empty());
+            assert_eq!(events.min_clearance_m, f64::INFINITY);
+        }
+    }
+
+    #[test]
     fn bad_world_config_is_refused_by_name() {
         let err = World::new(WorldConfig {
             platform: Platform {
@@ -852,13 +985,29 @@ mod tests {
         .unwrap_err();
         assert!(err.to_string().contains("platform.radius_m"), "{err}");
         let err = World::new(WorldConfig {
-            obstacles: vec![Obstacle {
-                centre_m: Vector2::new(f64::NAN, 0.0),
-                radius_m: 1.0,
-            }],
+            obstacles: vec![Obstacle::permanent(Vector2::new(f64::NAN, 0.0), 1.0)],
             ..WorldConfig::default()
         })
         .unwrap_err();
         assert!(err.to_string().contains("obstacle.centre_m.x"), "{err}");
+        let err = World::new(WorldConfig {
+            obstacles: vec![Obstacle {
+                appears_s: 5.0,
+                disappears_s: Some(5.0),
+                ..Obstacle::permanent(Vector2::new(1.0, 0.0), 1.0)
+            }],
+            ..WorldConfig::default()
+        })
+        .unwrap_err();
+        assert!(err.to_string().contains("obstacle.disappears_s"), "{err}");
+        let err = World::new(WorldConfig {
+            obstacles: vec![Obstacle {
+                appears_s: f64::INFINITY,
+                ..Obstacle::permanent(Vector2::new(1.0, 0.0), 1.0)
+            }],
+            ..WorldConfig::default()
+        })
+        .unwrap_err();
+        assert!(err.to_string().contains("obstacle.appears_s"), "{err}");
     }
 }

@@ -501,14 +501,8 @@ mod tests {
         config.world.rover_start =
             crate::physics::RoverState::at_rest(Vector2::zeros(), std::f64::consts::FRAC_PI_2);
         config.world.obstacles = vec![
-            Obstacle {
-                centre_m: Vector2::new(2.0, 0.0),
-                radius_m: 0.5,
-            },
-            Obstacle {
-                centre_m: Vector2::new(50.0, 0.0),
-                radius_m: 0.5,
-            },
+            Obstacle::permanent(Vector2::new(2.0, 0.0), 0.5),
+            Obstacle::permanent(Vector2::new(50.0, 0.0), 0.5),
         ];
         let mut sim = Sim::new(&config).expect("sim");
         send(
