@@ -357,7 +357,19 @@ fn flight_command(
         None => None,
     };
     let bar = progress_bar(m.sim.max_duration_s);
+    let mut last_phase = None;
     let mut on_row = |row: &Row| {
+        if last_phase != Some(row.phase_index) {
+            last_phase = Some(row.phase_index);
+            bar.suspend(|| {
+                tracing::info!(
+                    "t = {:.1} s: phase {} ({})",
+                    row.t_s,
+                    row.phase_index + 1,
+                    row.phase
+                )
+            });
+        }
         folder.row(row);
         if let Some(w) = writer.as_mut() {
             let _ = w.serialize(row);

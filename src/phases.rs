@@ -720,7 +720,7 @@ impl Executor {
             PhaseKind::Land { .. } => Stage::Aligning,
             PhaseKind::Ride { .. } => Stage::Landed,
         };
-        tracing::info!(
+        tracing::debug!(
             t_s = obs.t_s,
             "phase {}: {} (mission line {})",
             index + 1,

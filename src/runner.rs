@@ -842,5 +842,9 @@ pub async fn fly_on_sitl(
     let result = fly(m, &options, shutdown, on_row).await;
     let stats = sitl.stats();
     sitl.shutdown().await;
-    result.map(|s| (s, stats))
+    result.map(|mut run| {
+        // The SITL's noise and link impairments ran from this seed.
+        run.summary.seed = Some(m.sim.seed);
+        (run, stats)
+    })
 }
