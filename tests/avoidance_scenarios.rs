@@ -283,13 +283,21 @@ fn scenario_6_two_clusters_are_two_chains() {
         .all(|r| !r.on_arc && r.path_error_m < SETTLED_PATH_ERROR_M));
 }
 
-/// Thesis 4.3.2: take-off from the stopped UGV, three laps of the lemniscate
-/// (4.10) avoiding the obstacles on it, landing on the moving UGV. The path
-/// error stays within the thesis' peak of about 20 cm.
+/// Thesis 4.3.2: GIVEN the lemniscate (4.10) flown as three one-lap navigate
+/// phases, lap 1 without obstacles, two separate obstacles put down for lap 2
+/// and a cluster of three close ones for lap 3, WHEN the formation takes off
+/// from the stopped UGV, flies the laps and lands, THEN lap 1 has no arc, lap
+/// 2 avoids the two obstacles, lap 3 avoids the cluster as one chain (3.15),
+/// nothing is hit, the path error stays within the thesis' peak of about
+/// 20 cm and the UAV lands on the platform of the moving UGV.
 #[test]
 fn thesis_4_3_2_lemniscate_with_obstacles_lands_on_the_moving_ugv() {
+    // Phase indices of the file: take-off, lap 1, lap 2, lap 3, land.
+    const LAP_1: usize = 1;
+    const LAP_2: usize = 2;
+    const LAP_3: usize = 3;
     let m = mission("thesis_4_3_2.toml");
-    let (run, _) = fly_all(&m);
+    let (run, rows) = fly_all(&m);
     let s = &run.summary;
     println!(
         "thesis_4_3_2: path error max {:.3} m rms {:.4} m, clearance {:.3} m, \
@@ -311,12 +319,72 @@ fn thesis_4_3_2_lemniscate_with_obstacles_lands_on_the_moving_ugv() {
         "{}",
         s.human()
     );
-    // Every obstacle is avoided on each of the three laps.
-    assert!(
-        run.arcs.len() >= 3 * m.world.obstacles.len(),
-        "{:?}",
+
+    // Which world obstacle an arc goes round (ids are the planner's own).
+    let world_index = |arc: &ArcTrace| -> usize {
+        let d = |i: usize| {
+            let o = &m.world.obstacles[i];
+            (o.x_m - arc.centre_m[0]).hypot(o.y_m - arc.centre_m[1])
+        };
+        (0..m.world.obstacles.len())
+            .min_by(|&a, &b| d(a).total_cmp(&d(b)))
+            .expect("the mission has obstacles")
+    };
+    let lap_span_s = |phase: usize| -> (f64, f64) {
+        let t: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.phase_index == phase)
+            .map(|r| r.t_s)
+            .collect();
+        assert!(!t.is_empty(), "no rows in phase {phase}");
+        (t[0], t[t.len() - 1])
+    };
+    let arcs_in = |phase: usize| -> Vec<&ArcTrace> {
+        let (from_s, to_s) = lap_span_s(phase);
         run.arcs
-    );
+            .iter()
+            .filter(|a| a.t_s >= from_s && a.t_s <= to_s)
+            .collect()
+    };
+    // The file's order: two lap-2 obstacles, then the cluster.
+    let lap_2_obstacles: Vec<usize> = (0..2).collect();
+    let cluster: Vec<usize> = (2..5).collect();
+    assert_eq!(m.world.obstacles.len(), 5);
+
+    // Lap 1: clear, no avoidance at all.
+    assert!(arcs_in(LAP_1).is_empty(), "{:?}", arcs_in(LAP_1));
+    assert!(rows
+        .iter()
+        .filter(|r| r.phase_index == LAP_1)
+        .all(|r| !r.on_arc));
+    // Lap 2: one arc round each of the two separate obstacles, no other.
+    let mut lap_2: Vec<usize> = arcs_in(LAP_2).into_iter().map(world_index).collect();
+    lap_2.sort();
+    assert_eq!(lap_2, lap_2_obstacles, "{:?}", arcs_in(LAP_2));
+    // Lap 3: the cluster as one chain, arcs round three different obstacles,
+    // each after the first starting on the arc before it; lap 2's obstacles
+    // are remembered and passed again.
+    let lap_3 = arcs_in(LAP_3);
+    let chain: Vec<&ArcTrace> = lap_3
+        .iter()
+        .copied()
+        .filter(|a| cluster.contains(&world_index(a)))
+        .collect();
+    let ids: std::collections::BTreeSet<u32> = chain.iter().map(|a| a.obstacle_id).collect();
+    assert_eq!(ids.len(), 3, "{chain:?}");
+    assert_eq!(chain.len(), 3, "{chain:?}");
+    for w in chain.windows(2) {
+        assert!(w[0].t_s < w[1].t_s);
+        assert!(
+            on_circle(w[0], w[1].points_m[0]),
+            "arc {} not chained",
+            w[1].seq
+        );
+    }
+    assert!(lap_3
+        .iter()
+        .all(|a| cluster.contains(&world_index(a)) || lap_2_obstacles.contains(&world_index(a))));
+
     assert_eq!(s.takeoffs, 1);
     assert_eq!(s.landings.len(), 1, "{}", s.human());
     assert!(
