@@ -1505,3 +1505,104 @@ impl UavState {
         }
     }
 }
+
+/// The time window of world obstacles (`appears_after_s`, `disappears_after_s`).
+#[cfg(test)]
+mod obstacle_window_tests {
+    use crate::mission::Mission;
+
+    const BASE: &str = r#"name = "window"
+[uav]
+start = { x_m = 0.0, y_m = 0.0, z_m = 1.0 }
+[path]
+waypoints = [[0, 0], [10, 0]]
+[controller]
+vmax_mps = 0.4
+[formations.cruise]
+rho_m = 1.5
+alpha_rad = 0
+beta_rad = "pi/2"
+[[phases]]
+kind = "navigate"
+formation = "cruise"
+until = "path_end"
+"#;
+
+    fn with_obstacle(table: &str, keys: &str) -> String {
+        format!("{BASE}\n[[{table}]]\nx_m = 5\ny_m = 0.3\nradius_m = 0.2\n{keys}")
+    }
+
+    fn refusal(text: &str) -> String {
+        match Mission::from_toml_str(text) {
+            Ok(_) => panic!("accepted but should be refused:\n{text}"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    /// 1-based line of the first line holding `needle`.
+    fn line_of(text: &str, needle: &str) -> usize {
+        text.lines()
+            .position(|l| l.contains(needle))
+            .map_or(0, |i| i + 1)
+    }
+
+    #[test]
+    fn a_world_obstacle_stands_in_its_window_and_by_default_always() {
+        let m =
+            Mission::from_toml_str(&with_obstacle("world.obstacles", "")).expect("valid mission");
+        let o = m.world.obstacles[0];
+        assert_eq!((o.appears_after_s, o.disappears_after_s), (0.0, None));
+        assert!(o.present_at(0.0) && o.present_at(1e6));
+
+        let text = with_obstacle(
+            "world.obstacles",
+            "appears_after_s = 40\ndisappears_after_s = 80.5\n",
+        );
+        let o = Mission::from_toml_str(&text)
+            .expect("valid mission")
+            .world
+            .obstacles[0];
+        assert_eq!(
+            (o.appears_after_s, o.disappears_after_s),
+            (40.0, Some(80.5))
+        );
+        assert!(!o.present_at(39.9) && o.present_at(40.0) && o.present_at(80.4));
+        assert!(!o.present_at(80.5), "gone at disappears_after_s");
+    }
+
+    #[test]
+    fn bad_windows_are_refused_by_key_and_line() {
+        let text = with_obstacle("world.obstacles", "appears_after_s = -1\n");
+        let msg = refusal(&text);
+        let line = line_of(&text, "appears_after_s");
+        assert!(
+            msg.contains(&format!("line {line}"))
+                && msg.contains("world.obstacles[0].appears_after_s: "),
+            "{msg}"
+        );
+
+        let text = with_obstacle(
+            "world.obstacles",
+            "appears_after_s = 50\ndisappears_after_s = 50\n",
+        );
+        let msg = refusal(&text);
+        let line = line_of(&text, "disappears_after_s");
+        assert!(
+            msg.contains(&format!("line {line}"))
+                && msg.contains("world.obstacles[0].disappears_after_s: ")
+                && msg.contains("not after appears_after_s = 50"),
+            "{msg}"
+        );
+
+        // A known obstacle is a map held from the start: no window.
+        let text = with_obstacle("avoidance.known_obstacles", "disappears_after_s = 9\n");
+        let msg = refusal(&text);
+        let line = line_of(&text, "disappears_after_s");
+        assert!(
+            msg.contains(&format!("line {line}"))
+                && msg.contains("avoidance.known_obstacles[0].disappears_after_s: ")
+                && msg.contains("[[world.obstacles]]"),
+            "{msg}"
+        );
+    }
+}
