@@ -147,6 +147,14 @@ const COMMAND_COOLDOWN_S: f64 = 2.0;
 /// one would land where the UGV has moved since (0.75 m/s × 0.15 s ≈ 11 cm).
 const OBSTACLE_FRESH_S: f64 = 0.15;
 
+/// The run's `.tlog` behind the links' tap, with what it holds.
+struct TapLog {
+    writer: TlogWriter,
+    sent: u64,
+    received: u64,
+    closed: bool,
+}
+
 /// A command running in the background, so setpoints keep streaming.
 struct Pending {
     what: &'static str,
@@ -168,20 +176,28 @@ pub async fn fly(
     let rate = options.clock_rate.max(1e-3);
     let started = Instant::now();
     let tlog = match &options.tlog {
-        Some(path) => Some(Arc::new(std::sync::Mutex::new(
-            TlogWriter::create(path)
+        Some(path) => Some(Arc::new(std::sync::Mutex::new(TapLog {
+            writer: TlogWriter::create(path)
                 .map_err(|e| RunError::Tlog(format!("{}: {e}", path.display())))?,
-        ))),
+            sent: 0,
+            received: 0,
+            closed: false,
+        }))),
         None => None,
     };
     let tap: Option<FrameTap> = tlog.clone().map(|writer| {
         let tap: FrameTap = Arc::new(
-            move |_dir: TapDirection,
+            move |dir: TapDirection,
                   header: &mavlink::MavHeader,
                   msg: &mavlink::dialects::ardupilotmega::MavMessage| {
                 let t_us = (started.elapsed().as_secs_f64() * rate * 1e6) as u64;
-                if let Ok(mut w) = writer.lock() {
-                    let _ = w.write_message(t_us, header, msg);
+                if let Ok(mut log) = writer.lock() {
+                    if !log.closed && log.writer.write_message(t_us, header, msg).is_ok() {
+                        match dir {
+                            TapDirection::Sent => log.sent += 1,
+                            TapDirection::Received => log.received += 1,
+                        }
+                    }
                 }
             },
         );
@@ -409,15 +425,21 @@ pub async fn fly(
         &wall,
     )
     .await;
-    let counts = link_counts(&v);
-    drop(v);
+    let mut counts = link_counts(&v);
     if let Some(writer) = tlog {
-        // The links' tasks may still hold the tap: flush through the lock.
-        let mut w = writer
+        // Close the log: the links' tasks may still hold the tap. The
+        // summary's counts are the log's, so the two always agree.
+        let mut log = writer
             .lock()
             .map_err(|_| RunError::Tlog("writer poisoned".into()))?;
-        w.flush().map_err(|e| RunError::Tlog(e.to_string()))?;
+        log.closed = true;
+        log.writer
+            .flush()
+            .map_err(|e| RunError::Tlog(e.to_string()))?;
+        counts.sent = log.sent;
+        counts.received = log.received;
     }
+    drop(v);
     Ok(SimRun {
         summary: recorder.finish(&mission.name, outcome, None, Some(counts)),
         arcs,

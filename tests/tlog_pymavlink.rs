@@ -49,3 +49,78 @@ fn pymavlink_reads_the_tlog_with_the_summary_counts() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// GIVEN a flight over MAVLink/UDP against the SITL (the real wire) WHEN its
+/// run folder's .tlog is read by pymavlink THEN it holds exactly the frames
+/// the summary counts as sent and received, and the folder is complete.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn pymavlink_reads_a_udp_flight_tlog_with_the_summary_counts() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let m = Mission::load(&root.join("missions/thesis_4_1_1_vmax065.toml")).expect("mission loads");
+    let dir = std::env::temp_dir().join(format!("tandem-udp-tlog-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut folder = tandem::runlog::FlightFolder::create(&dir, &m).expect("folder");
+    let opts = tandem::runner::SitlRunOptions {
+        speedup: 5.0,
+        tlog: Some(folder.tlog_path()),
+        ..Default::default()
+    };
+    let (run, _) = tandem::runner::fly_on_sitl(&m, &opts, std::future::pending(), &mut |row| {
+        folder.row(row)
+    })
+    .await
+    .expect("flies");
+    folder.finish(&run).expect("folder finishes");
+    assert!(run.summary.completed, "{}", run.summary.human());
+    for f in [
+        "mission.toml",
+        "steps.csv",
+        "telemetry.tlog",
+        "summary.json",
+        "arcs.json",
+        "plots/path.svg",
+    ] {
+        let len = std::fs::metadata(dir.join(f)).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 0, "{f} missing or empty");
+    }
+    let link = run.summary.link.expect("link counts");
+    let out = std::process::Command::new("python3")
+        .arg(root.join("tests/interop/read_tlog.py"))
+        .arg(dir.join(tandem::runlog::TLOG_FILE))
+        .output()
+        .expect("python3 runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.code() != Some(3),
+        "pymavlink is missing: pip install pymavlink ({stderr})"
+    );
+    assert!(out.status.success(), "read_tlog.py failed: {stderr}");
+    let counts: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(counts["bad_data"].as_u64(), Some(0));
+    assert_eq!(
+        counts["total"].as_u64(),
+        Some(link.sent + link.received),
+        "{counts}"
+    );
+    assert_eq!(
+        counts["by_system"]["255"].as_u64(),
+        Some(link.sent),
+        "{counts}"
+    );
+    // The real wire carries what the controller reads and sends.
+    for kind in [
+        "HEARTBEAT",
+        "LOCAL_POSITION_NED",
+        "ATTITUDE",
+        "EXTENDED_SYS_STATE",
+        "SET_POSITION_TARGET_LOCAL_NED",
+        "COMMAND_LONG",
+        "COMMAND_ACK",
+    ] {
+        assert!(
+            counts["by_type"][kind].as_u64().unwrap_or(0) > 0,
+            "no {kind} in {counts}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
