@@ -307,19 +307,7 @@ fn sim_command(
     if let Some(mut w) = writer {
         w.flush().context("writing the CSV failed")?;
     }
-    if json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
-        // stdout stays one JSON object; the folder goes to stderr.
-        eprintln!("run folder: {}", dir.display());
-    } else {
-        println!("{}", summary.human());
-        println!("run folder: {}", dir.display());
-    }
-    Ok(if summary.completed {
-        std::process::ExitCode::SUCCESS
-    } else {
-        std::process::ExitCode::from(1)
-    })
+    print_summary(&summary, &dir, json)
 }
 
 /// Where a MAVLink flight goes.
@@ -425,8 +413,19 @@ fn flight_command(
     }
     folder.finish(&run)?;
     let summary = run.summary;
+    print_summary(&summary, &dir, json)
+}
+
+/// Prints the run summary (JSON or human) and the run folder; the exit code
+/// says whether the mission completed.
+fn print_summary(
+    summary: &tandem::summary::RunSummary,
+    dir: &std::path::Path,
+    json: bool,
+) -> anyhow::Result<std::process::ExitCode> {
     if json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
+        println!("{}", serde_json::to_string_pretty(summary)?);
+        // stdout stays one JSON object; the folder goes to stderr.
         eprintln!("run folder: {}", dir.display());
     } else {
         println!("{}", summary.human());

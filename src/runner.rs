@@ -222,7 +222,6 @@ pub async fn fly(
 
     let mut executor = Executor::new(mission.clone());
     let mut recorder = Recorder::new();
-    let a = mission.ugv.control_point_m;
     let timeout_s = mission.failsafe.telemetry_timeout_s;
     let mut pending: Option<Pending> = None;
     let mut last_command_ok: Option<(&'static str, f64)> = None;
@@ -329,19 +328,15 @@ pub async fn fly(
         if let Some(c) = clearance_m(mission, &obs.ugv, obs.t_s) {
             recorder.record_clearance(c);
         }
-        recorder.record(
+        crate::sim::record_step(
+            mission,
+            &executor,
+            &mut recorder,
+            &mut arcs,
             &obs,
             &step,
-            mission.controller.corridor_m,
-            executor.platform_centre(&obs.ugv),
-            mission.world.platform.radius_m,
+            on_row,
         );
-        on_row(&Row::new(&obs, &step, a));
-        if let Some(arc) = executor.active_arc() {
-            if arcs.last().is_none_or(|last| last.seq != arc.seq) {
-                arcs.push(crate::sim::trace_arc(arc, obs.t_s));
-            }
-        }
         if let Some(o) = step.outcome.clone() {
             break (o, false);
         }

@@ -263,7 +263,6 @@ pub fn run_lockstep(
     let mut executor = Executor::new(mission.clone());
     let mut recorder = Recorder::new();
     let dt = mission.controller.period_s;
-    let a = mission.ugv.control_point_m;
     let max_steps = (mission.sim.max_duration_s / dt).ceil() as usize;
 
     let r_avd: Vec<Option<f64>> = mission.world.obstacles.iter().map(|o| o.r_avd_m).collect();
@@ -272,19 +271,15 @@ pub fn run_lockstep(
     for _ in 0..=max_steps {
         let obs = observe(&world, &mut noise, mission.ugv.sensor_range_m, &r_avd);
         let step = executor.step(&obs);
-        recorder.record(
+        record_step(
+            mission,
+            &executor,
+            &mut recorder,
+            &mut arcs,
             &obs,
             &step,
-            mission.controller.corridor_m,
-            executor.platform_centre(&obs.ugv),
-            mission.world.platform.radius_m,
+            on_row,
         );
-        on_row(&Row::new(&obs, &step, a));
-        if let Some(arc) = executor.active_arc() {
-            if arcs.last().is_none_or(|last| last.seq != arc.seq) {
-                arcs.push(trace_arc(arc, obs.t_s));
-            }
-        }
         if let Some(o) = step.outcome.clone() {
             outcome = Some(o);
             break;
@@ -337,6 +332,31 @@ pub fn run_lockstep(
         arcs,
         obstacles,
     })
+}
+
+/// What every runner does with a step: the summary, the row, a new arc.
+pub(crate) fn record_step(
+    mission: &Mission,
+    executor: &Executor,
+    recorder: &mut Recorder,
+    arcs: &mut Vec<ArcTrace>,
+    obs: &Observation,
+    step: &Step,
+    on_row: &mut dyn FnMut(&Row),
+) {
+    recorder.record(
+        obs,
+        step,
+        mission.controller.corridor_m,
+        executor.platform_centre(&obs.ugv),
+        mission.world.platform.radius_m,
+    );
+    on_row(&Row::new(obs, step, mission.ugv.control_point_m));
+    if let Some(arc) = executor.active_arc() {
+        if arcs.last().is_none_or(|last| last.seq != arc.seq) {
+            arcs.push(trace_arc(arc, obs.t_s));
+        }
+    }
 }
 
 /// The world's obstacles, for plots.

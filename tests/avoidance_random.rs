@@ -6,6 +6,8 @@
 
 mod common;
 
+use common::SplitMix;
+
 use std::f64::consts::PI;
 use tandem::mission::Mission;
 use tandem::phases::Outcome;
@@ -22,22 +24,6 @@ const BODY_RADIUS_M: (f64, f64) = (0.1, 0.3);
 const START_CLEARANCE_M: f64 = 0.3;
 /// A UGV that has stopped moves slower than this.
 const AT_REST_MPS: f64 = 0.02;
-
-/// SplitMix64: a tiny deterministic generator, so the fields are the same on
-/// every run and a failure names its case.
-struct SplitMix(u64);
-impl SplitMix {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next()
-    }
-}
 
 #[derive(Debug, Clone, Copy)]
 enum TestPath {
