@@ -493,6 +493,12 @@ pub fn apply_world_text(text: &str, origin: &str, sim: &mut SimConfig) -> Result
             };
         }
     }
+    // tandem's mission frame is the rover's EKF origin: anchor it at the
+    // world origin so the mission's coordinates are the world's (the copter
+    // keeps its own origin where it starts, as ArduPilot would set it).
+    if sim.ugv.ekf_origin.is_none() {
+        sim.ugv.ekf_origin = Some(sim.datum);
+    }
     if let Some(ugv) = root.ugv {
         if let Some(id) = ugv.system_id {
             sim.ugv.system_id = id;
@@ -508,6 +514,9 @@ pub fn apply_world_text(text: &str, origin: &str, sim: &mut SimConfig) -> Result
             );
         }
     }
+    // A tandem mission's UAV is system 2 unless it says otherwise
+    // (tandem's `uav.system_id` default), its UGV system 1.
+    sim.uav.system_id = 2;
     if let Some(uav) = root.uav {
         if let Some(id) = uav.system_id {
             sim.uav.system_id = id;
