@@ -384,7 +384,7 @@ pub fn run_batch(
         }
     };
     let panicked = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..jobs).map(|_| scope.spawn(&worker)).collect();
+        let handles: Vec<_> = (0..jobs).map(|_| scope.spawn(worker)).collect();
         handles.into_iter().any(|h| h.join().is_err())
     });
     if panicked {

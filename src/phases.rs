@@ -22,7 +22,7 @@ use crate::control::{
 };
 use crate::frames::Enu;
 use crate::mission::{self, Mission, PhaseKind, UgvMotion, Until};
-use crate::path::{Path, PathTracker, DEFAULT_HALF_WINDOW_M};
+use crate::path::{PathTracker, DEFAULT_HALF_WINDOW_M};
 use nalgebra::Vector2;
 
 /// The UAV's landed state, as MAVLink's EXTENDED_SYS_STATE reports it.
@@ -762,11 +762,6 @@ pub fn platform_centre(m: &Mission, ugv: &UgvState) -> Vector2<f64> {
         ugv.position.0.x + f * ugv.yaw_rad.cos(),
         ugv.position.0.y + f * ugv.yaw_rad.sin(),
     )
-}
-
-/// The path a mission follows (for plots and tools).
-pub fn mission_path(m: &Mission) -> &Path {
-    &m.path
 }
 
 /// The largest UAV setpoint (x, y, z, yaw rate) the mission's controller can

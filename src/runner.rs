@@ -27,6 +27,7 @@
 //!   and a flying UAV we still control lands (LAND).
 //! - Shutdown (Ctrl-C): UGV to HOLD; the UAV lands or holds (LOITER) as
 //!   `failsafe.on_interrupt` says.
+//!
 //! Every setpoint passes the link's encoder, which refuses NaN and
 //! out-of-limit values; a refusal is counted and nothing is sent.
 
@@ -316,7 +317,7 @@ pub async fn fly(
         last_t_s = t_s;
 
         // Someone else took a vehicle, or it disarmed under us.
-        if let Some(reason) = control_lost(&ugv_t, &uav_t, &executor) {
+        if let Some(reason) = control_lost(&ugv_t, &uav_t) {
             recorder.event(t_s, reason.clone());
             break (Outcome::Failed(reason), uav_in_guided(&uav_t));
         }
@@ -557,7 +558,7 @@ fn check_types(v: &Vehicles) -> Result<(), RunError> {
 }
 
 /// A vehicle out of GUIDED, or disarmed while it should be armed.
-fn control_lost(ugv: &Telemetry, uav: &Telemetry, executor: &Executor) -> Option<String> {
+fn control_lost(ugv: &Telemetry, uav: &Telemetry) -> Option<String> {
     if let Some(mode) = ugv.mode() {
         if mode != VehicleMode::Rover(RoverMode::Guided) {
             return Some(format!(
@@ -576,7 +577,6 @@ fn control_lost(ugv: &Telemetry, uav: &Telemetry, executor: &Executor) -> Option
         }
     }
     let flying = uav.landed_state.map(|l| l.value) == Some(MavLanded::InAir);
-    let _ = executor;
     if flying && uav.armed() == Some(false) {
         return Some("uav disarmed unexpectedly in the air; mission ended".into());
     }

@@ -22,7 +22,7 @@
 
 pub mod law;
 
-use crate::formation::{self, FormationVars, RobotVars, TaskJacobian, TaskPinv};
+use crate::formation::{self, RobotVars, TaskJacobian, TaskPinv};
 use crate::frames::{wrap_pi, Enu};
 use nalgebra::{Matrix3, Vector2, Vector3, Vector6};
 use std::f64::consts::FRAC_PI_2;
@@ -615,16 +615,6 @@ fn cartesian_shape_pinv() -> TaskPinv {
     p.fixed_view_mut::<3, 3>(3, 0)
         .copy_from(&(0.5 * Matrix3::identity()));
     p
-}
-
-/// The formation the phase wants, as formation variables around h1.
-pub fn desired_formation(h1: Enu, rho_m: f64, alpha_rad: f64, beta_rad: f64) -> FormationVars {
-    FormationVars {
-        pos: h1,
-        rho_m,
-        alpha_rad,
-        beta_rad,
-    }
 }
 
 #[cfg(test)]

@@ -180,7 +180,7 @@ pub struct ControllerConfig {
     /// m/s, all > 0 (the L1 of that law).
     pub cartesian_gains: [f64; 3],
     /// Slope of the Cartesian offset law inside its tanh (x, y, z), 1/m, all
-    /// > 0 (the L2 of that law): near zero error the UAV corrects at
+    /// positive (the L2 of that law): near zero error the UAV corrects at
     /// `cartesian_gains · cartesian_l2` m/s per metre.
     pub cartesian_l2: [f64; 3],
     /// The UAV must be within this of the landing formation before the
