@@ -29,10 +29,11 @@ use mavlink::dialects::ardupilotmega as apm;
 use mavlink::MavHeader;
 use nalgebra::{Vector2, Vector3};
 
+#[cfg(test)]
+use super::PREARM_NO_POSITION;
 use super::{
-    as_command, body_frd_to_enu, ned_to_enu, setpoint_is_finite, supported_local_frame, yaw_flip,
-    Command, Core, Kinematics, COMMON_STREAMS, FORCE_ARM_MAGIC, FORCE_DISARM_MAGIC,
-    PREARM_NO_POSITION,
+    body_frd_to_enu, ned_to_enu, setpoint_is_finite, supported_local_frame, yaw_flip, Command,
+    Core, Inbound, Kinematics, ModeChange, COMMON_STREAMS, FORCE_ARM_MAGIC, FORCE_DISARM_MAGIC,
 };
 use crate::config::{ConfigError, SimConfig};
 use crate::physics::{wrap_angle_rad, Contact, CopterCommand, LandedState, World};
@@ -165,51 +166,31 @@ impl CopterVehicle {
         t_s: f64,
         world: &mut World,
     ) {
-        if let Some((target, cmd)) = as_command(msg) {
-            if self.core.addressed(target) {
-                self.command_long(from, &cmd, t_s, world);
+        match self.core.route(from, msg, t_s, &[]) {
+            Some(Inbound::SetMode(mode)) => {
+                let result = self.set_mode(mode, world);
+                self.core
+                    .ack(from, apm::MavCmd::MAV_CMD_DO_SET_MODE, result);
             }
-            return;
-        }
-        match msg {
-            apm::MavMessage::SET_MODE(m) => {
-                if self.core.addressed(m.target_system) {
-                    let result = if m
-                        .base_mode
-                        .contains(apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
-                    {
-                        self.set_mode(m.custom_mode, world)
-                    } else {
-                        apm::MavResult::MAV_RESULT_FAILED
-                    };
-                    self.core
-                        .ack(from, apm::MavCmd::MAV_CMD_DO_SET_MODE, result);
-                }
+            Some(Inbound::Arm { force }) => {
+                let result = self.arm(force, t_s, world);
+                self.core
+                    .ack(from, apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, result);
             }
-            apm::MavMessage::REQUEST_DATA_STREAM(d) => {
-                if self.core.addressed(d.target_system) {
-                    self.core.request_data_stream(d, t_s, &[]);
-                }
+            Some(Inbound::Disarm { force }) => {
+                let result = self.disarm(force, world);
+                self.core
+                    .ack(from, apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, result);
             }
-            apm::MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
-                if self.core.addressed(sp.target_system) {
-                    self.setpoint(sp, t_s, world);
-                }
-            }
-            _ => {}
+            Some(Inbound::Command(cmd)) => self.command_long(from, &cmd, t_s, world),
+            Some(Inbound::Setpoint(sp)) => self.setpoint(sp, t_s, world),
+            None => {}
         }
     }
 
     fn set_mode(&mut self, mode: u32, world: &World) -> apm::MavResult {
-        if !KNOWN_MODES.contains(&mode) {
-            self.core.statustext(
-                apm::MavSeverity::MAV_SEVERITY_WARNING,
-                "Mode change failed: unknown mode",
-            );
-            return apm::MavResult::MAV_RESULT_FAILED;
-        }
-        if mode != self.core.mode {
-            self.core.mode = mode;
+        let change = self.core.set_mode(mode, &KNOWN_MODES);
+        if change == ModeChange::Changed {
             // Entering GUIDED holds where it is (ArduCopter's guided init).
             self.guided = if Self::is_landed(world) {
                 Guided::None
@@ -217,41 +198,15 @@ impl CopterVehicle {
                 Guided::Stop
             };
         }
-        apm::MavResult::MAV_RESULT_ACCEPTED
+        change.result()
     }
 
+    /// Commands other than mode and arming.
     fn command_long(&mut self, from: &MavHeader, cmd: &Command, t_s: f64, world: &mut World) {
         use apm::MavCmd::*;
         use apm::MavResult::*;
         let p = cmd.params;
         let result = match cmd.command {
-            MAV_CMD_DO_SET_MODE => {
-                if p[0].is_finite() && (p[0] as u32) & 1 != 0 && p[1].is_finite() && p[1] >= 0.0 {
-                    self.set_mode(p[1] as u32, world)
-                } else {
-                    MAV_RESULT_FAILED
-                }
-            }
-            MAV_CMD_COMPONENT_ARM_DISARM => {
-                if p[0] == 1.0 {
-                    self.arm(p[1], t_s, world)
-                } else if p[0] == 0.0 {
-                    if Self::is_landed(world) || p[1] == FORCE_DISARM_MAGIC {
-                        world.disarm_copter();
-                        self.core.armed = false;
-                        self.guided = Guided::None;
-                        MAV_RESULT_ACCEPTED
-                    } else {
-                        self.core.statustext(
-                            apm::MavSeverity::MAV_SEVERITY_CRITICAL,
-                            "Disarm: vehicle is flying",
-                        );
-                        MAV_RESULT_FAILED
-                    }
-                } else {
-                    MAV_RESULT_DENIED
-                }
-            }
             MAV_CMD_NAV_TAKEOFF => {
                 let altitude_m = f64::from(p[6]);
                 let refusal = if self.core.mode != MODE_GUIDED {
@@ -296,14 +251,25 @@ impl CopterVehicle {
         self.core.ack(from, cmd.command, result);
     }
 
-    fn arm(&mut self, force: f32, t_s: f64, world: &mut World) -> apm::MavResult {
-        if self.core.armed {
-            return apm::MavResult::MAV_RESULT_ACCEPTED;
+    /// Disarm: refused while flying unless forced (ArduPilot's 21196).
+    fn disarm(&mut self, force: f32, world: &mut World) -> apm::MavResult {
+        if Self::is_landed(world) || force == FORCE_DISARM_MAGIC {
+            world.disarm_copter();
+            self.core.armed = false;
+            self.guided = Guided::None;
+            apm::MavResult::MAV_RESULT_ACCEPTED
+        } else {
+            self.core.statustext(
+                apm::MavSeverity::MAV_SEVERITY_CRITICAL,
+                "Disarm: vehicle is flying",
+            );
+            apm::MavResult::MAV_RESULT_FAILED
         }
-        if !self.core.ekf_ready(t_s) && force != FORCE_ARM_MAGIC {
-            self.core
-                .statustext(apm::MavSeverity::MAV_SEVERITY_CRITICAL, PREARM_NO_POSITION);
-            return apm::MavResult::MAV_RESULT_FAILED;
+    }
+
+    fn arm(&mut self, force: f32, t_s: f64, world: &mut World) -> apm::MavResult {
+        if let Some(result) = self.core.arm_precheck(force, t_s) {
+            return result;
         }
         if let (Some(check), false) = (self.core.prearm_failure.clone(), force == FORCE_ARM_MAGIC) {
             self.core.statustext(
@@ -530,11 +496,7 @@ impl CopterVehicle {
 
     /// Queues the heartbeat and the due telemetry.
     pub(crate) fn emit(&mut self, t_s: f64, world: &World) {
-        if self.core.heartbeat_due(t_s) {
-            let hb = self.core.heartbeat(MODE_GUIDED);
-            self.core.push(hb);
-        }
-        self.core.announce_origin(t_s);
+        self.core.emit_heartbeat_and_origin(t_s, MODE_GUIDED);
         let kin = Self::kinematics(world);
         let landed = Self::landed_state(world);
         for id in self.core.due_streams(t_s) {

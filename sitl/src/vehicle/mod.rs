@@ -105,6 +105,47 @@ pub(crate) struct Command {
     pub params: [f32; 7],
 }
 
+/// An inbound message after what both vehicles handle the same way
+/// (addressing, malformed mode and arming requests, REQUEST_DATA_STREAM):
+/// what is left for the vehicle itself.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Inbound<'a> {
+    /// SET_MODE, or MAV_CMD_DO_SET_MODE, with a custom mode number; the
+    /// vehicle acks it as MAV_CMD_DO_SET_MODE.
+    SetMode(u32),
+    /// MAV_CMD_COMPONENT_ARM_DISARM param1 = 1; `force` is param2.
+    Arm {
+        force: f32,
+    },
+    /// MAV_CMD_COMPONENT_ARM_DISARM param1 = 0; `force` is param2.
+    Disarm {
+        force: f32,
+    },
+    /// Any other COMMAND_LONG / COMMAND_INT.
+    Command(Command),
+    Setpoint(&'a apm::SET_POSITION_TARGET_LOCAL_NED_DATA),
+}
+
+/// What a mode request did to [`Core::mode`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum ModeChange {
+    /// Not one of the vehicle's modes (FAILED, with ArduPilot's STATUSTEXT).
+    Unknown,
+    /// Already in that mode: accepted, nothing to reset.
+    Unchanged,
+    /// Switched: the vehicle resets what its new mode starts from.
+    Changed,
+}
+
+impl ModeChange {
+    pub fn result(self) -> apm::MavResult {
+        match self {
+            ModeChange::Unknown => apm::MavResult::MAV_RESULT_FAILED,
+            ModeChange::Unchanged | ModeChange::Changed => apm::MavResult::MAV_RESULT_ACCEPTED,
+        }
+    }
+}
+
 /// A stream of one message id.
 #[derive(Debug, Clone, Copy)]
 struct Stream {
@@ -360,6 +401,118 @@ impl Core {
         } else {
             false
         }
+    }
+
+    /// Sorts an inbound message: drops it when it is for another system,
+    /// acks malformed mode and arming requests itself (as the firmware does:
+    /// SET_MODE without CUSTOM_MODE_ENABLED or a bad DO_SET_MODE → FAILED,
+    /// an ARM_DISARM param1 other than 0 / 1 → DENIED), serves
+    /// REQUEST_DATA_STREAM (`extra_all_streams` join the ALL group), and
+    /// returns the rest for the vehicle.
+    pub fn route<'a>(
+        &mut self,
+        from: &MavHeader,
+        msg: &'a apm::MavMessage,
+        t_s: f64,
+        extra_all_streams: &[u32],
+    ) -> Option<Inbound<'a>> {
+        use apm::MavCmd::*;
+        use apm::MavResult::*;
+        if let Some((target, cmd)) = as_command(msg) {
+            if !self.addressed(target) {
+                return None;
+            }
+            let p = cmd.params;
+            return match cmd.command {
+                MAV_CMD_DO_SET_MODE => {
+                    if p[0].is_finite() && (p[0] as u32) & 1 != 0 && p[1].is_finite() && p[1] >= 0.0
+                    {
+                        Some(Inbound::SetMode(p[1] as u32))
+                    } else {
+                        self.ack(from, cmd.command, MAV_RESULT_FAILED);
+                        None
+                    }
+                }
+                MAV_CMD_COMPONENT_ARM_DISARM => {
+                    if p[0] == 1.0 {
+                        Some(Inbound::Arm { force: p[1] })
+                    } else if p[0] == 0.0 {
+                        Some(Inbound::Disarm { force: p[1] })
+                    } else {
+                        self.ack(from, cmd.command, MAV_RESULT_DENIED);
+                        None
+                    }
+                }
+                _ => Some(Inbound::Command(cmd)),
+            };
+        }
+        match msg {
+            apm::MavMessage::SET_MODE(m) => {
+                if !self.addressed(m.target_system) {
+                    return None;
+                }
+                if m.base_mode
+                    .contains(apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+                {
+                    Some(Inbound::SetMode(m.custom_mode))
+                } else {
+                    self.ack(from, MAV_CMD_DO_SET_MODE, MAV_RESULT_FAILED);
+                    None
+                }
+            }
+            apm::MavMessage::REQUEST_DATA_STREAM(d) => {
+                if self.addressed(d.target_system) {
+                    self.request_data_stream(d, t_s, extra_all_streams);
+                }
+                None
+            }
+            apm::MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => self
+                .addressed(sp.target_system)
+                .then_some(Inbound::Setpoint(sp)),
+            _ => None,
+        }
+    }
+
+    /// Switches to `mode` if it is one of `known_modes`; an unknown number
+    /// gets ArduPilot's "Mode change failed" STATUSTEXT.
+    pub fn set_mode(&mut self, mode: u32, known_modes: &[u32]) -> ModeChange {
+        if !known_modes.contains(&mode) {
+            self.statustext(
+                apm::MavSeverity::MAV_SEVERITY_WARNING,
+                "Mode change failed: unknown mode",
+            );
+            return ModeChange::Unknown;
+        }
+        if mode == self.mode {
+            return ModeChange::Unchanged;
+        }
+        self.mode = mode;
+        ModeChange::Changed
+    }
+
+    /// The arming answer both vehicles give before their own checks:
+    /// ACCEPTED when already armed, FAILED ("PreArm: Need Position
+    /// Estimate") without an EKF origin unless `force` is ArduPilot's
+    /// force-arm value; `None` when the vehicle's own checks decide.
+    pub fn arm_precheck(&mut self, force: f32, t_s: f64) -> Option<apm::MavResult> {
+        if self.armed {
+            return Some(apm::MavResult::MAV_RESULT_ACCEPTED);
+        }
+        if !self.ekf_ready(t_s) && force != FORCE_ARM_MAGIC {
+            self.statustext(apm::MavSeverity::MAV_SEVERITY_CRITICAL, PREARM_NO_POSITION);
+            return Some(apm::MavResult::MAV_RESULT_FAILED);
+        }
+        None
+    }
+
+    /// The heartbeat when due, and the origin announcement once: what each
+    /// vehicle queues every step before its telemetry.
+    pub fn emit_heartbeat_and_origin(&mut self, t_s: f64, guided_mode: u32) {
+        if self.heartbeat_due(t_s) {
+            let hb = self.heartbeat(guided_mode);
+            self.push(hb);
+        }
+        self.announce_origin(t_s);
     }
 
     /// Announces the origin once it exists (STATUSTEXT + GPS_GLOBAL_ORIGIN).

@@ -29,10 +29,11 @@ use mavlink::dialects::ardupilotmega as apm;
 use mavlink::{MavHeader, MessageData};
 use nalgebra::{Vector2, Vector3};
 
+#[cfg(test)]
+use super::FORCE_ARM_MAGIC;
 use super::{
-    as_command, body_frd_to_enu, boot_ms, ned_to_enu, setpoint_is_finite, supported_local_frame,
-    Command, Core, Kinematics, COMMON_STREAMS, FORCE_ARM_MAGIC, PREARM_NO_POSITION,
-    ROVER_ACC_IGNORE_TEXT,
+    body_frd_to_enu, boot_ms, ned_to_enu, setpoint_is_finite, supported_local_frame, Command, Core,
+    Inbound, Kinematics, ModeChange, COMMON_STREAMS, ROVER_ACC_IGNORE_TEXT,
 };
 use crate::config::{ConfigError, SimConfig};
 use crate::physics::{wrap_angle_rad, RoverCommand, World};
@@ -117,55 +118,42 @@ impl RoverVehicle {
         t_s: f64,
         world: &World,
     ) {
-        if let Some((target, cmd)) = as_command(msg) {
-            if self.core.addressed(target) {
-                self.command_long(from, &cmd, t_s, world);
+        let extra_all_streams = [apm::OBSTACLE_DISTANCE_3D_DATA::ID];
+        match self.core.route(from, msg, t_s, &extra_all_streams) {
+            Some(Inbound::SetMode(mode)) => {
+                let result = self.set_mode(mode);
+                self.core
+                    .ack(from, apm::MavCmd::MAV_CMD_DO_SET_MODE, result);
             }
-            return;
-        }
-        match msg {
-            apm::MavMessage::SET_MODE(m) => {
-                if self.core.addressed(m.target_system) {
-                    let result = if m
-                        .base_mode
-                        .contains(apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
-                    {
-                        self.set_mode(m.custom_mode)
-                    } else {
-                        apm::MavResult::MAV_RESULT_FAILED
-                    };
-                    self.core
-                        .ack(from, apm::MavCmd::MAV_CMD_DO_SET_MODE, result);
-                }
+            Some(Inbound::Arm { force }) => {
+                let result = self.core.arm_precheck(force, t_s).unwrap_or_else(|| {
+                    self.core.armed = true;
+                    apm::MavResult::MAV_RESULT_ACCEPTED
+                });
+                self.core
+                    .ack(from, apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, result);
             }
-            apm::MavMessage::REQUEST_DATA_STREAM(d) => {
-                if self.core.addressed(d.target_system) {
-                    self.core
-                        .request_data_stream(d, t_s, &[apm::OBSTACLE_DISTANCE_3D_DATA::ID]);
-                }
+            // ArduRover disarms whenever asked.
+            Some(Inbound::Disarm { force: _ }) => {
+                self.core.armed = false;
+                self.core.ack(
+                    from,
+                    apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                    apm::MavResult::MAV_RESULT_ACCEPTED,
+                );
             }
-            apm::MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
-                if self.core.addressed(sp.target_system) {
-                    self.setpoint(sp, t_s, world);
-                }
-            }
-            _ => {}
+            Some(Inbound::Command(cmd)) => self.command_long(from, &cmd, t_s, world),
+            Some(Inbound::Setpoint(sp)) => self.setpoint(sp, t_s, world),
+            None => {}
         }
     }
 
     fn set_mode(&mut self, mode: u32) -> apm::MavResult {
-        if !KNOWN_MODES.contains(&mode) {
-            self.core.statustext(
-                apm::MavSeverity::MAV_SEVERITY_WARNING,
-                "Mode change failed: unknown mode",
-            );
-            return apm::MavResult::MAV_RESULT_FAILED;
-        }
-        if mode != self.core.mode {
-            self.core.mode = mode;
+        let change = self.core.set_mode(mode, &KNOWN_MODES);
+        if change == ModeChange::Changed {
             self.guided = Guided::None;
         }
-        apm::MavResult::MAV_RESULT_ACCEPTED
+        change.result()
     }
 
     fn supported_streams() -> Vec<u32> {
@@ -174,60 +162,25 @@ impl RoverVehicle {
         ids
     }
 
+    /// Commands other than mode and arming: the rover has none of its own
+    /// (MAV_CMD_NAV_TAKEOFF is UNSUPPORTED), so all go to the shared handler.
     fn command_long(&mut self, from: &MavHeader, cmd: &Command, t_s: f64, world: &World) {
-        use apm::MavCmd::*;
-        use apm::MavResult::*;
-        let p = cmd.params;
-        let result = match cmd.command {
-            MAV_CMD_DO_SET_MODE => {
-                if p[0].is_finite() && (p[0] as u32) & 1 != 0 && p[1].is_finite() && p[1] >= 0.0 {
-                    self.set_mode(p[1] as u32)
+        let supported = Self::supported_streams();
+        let kin = Self::kinematics(world);
+        let range_m = self.sensor_range_m;
+        self.core
+            .common_command(from, cmd, t_s, &supported, &mut |core, id| {
+                if id == apm::OBSTACLE_DISTANCE_3D_DATA::ID {
+                    obstacle_messages(world, t_s, range_m).into_iter().next()
                 } else {
-                    MAV_RESULT_FAILED
+                    core.telemetry(
+                        id,
+                        t_s,
+                        &kin,
+                        apm::MavLandedState::MAV_LANDED_STATE_UNDEFINED,
+                    )
                 }
-            }
-            MAV_CMD_COMPONENT_ARM_DISARM => {
-                if p[0] == 1.0 {
-                    if self.core.armed {
-                        MAV_RESULT_ACCEPTED
-                    } else if !self.core.ekf_ready(t_s) && p[1] != FORCE_ARM_MAGIC {
-                        self.core.statustext(
-                            apm::MavSeverity::MAV_SEVERITY_CRITICAL,
-                            PREARM_NO_POSITION,
-                        );
-                        MAV_RESULT_FAILED
-                    } else {
-                        self.core.armed = true;
-                        MAV_RESULT_ACCEPTED
-                    }
-                } else if p[0] == 0.0 {
-                    self.core.armed = false;
-                    MAV_RESULT_ACCEPTED
-                } else {
-                    MAV_RESULT_DENIED
-                }
-            }
-            _ => {
-                let supported = Self::supported_streams();
-                let kin = Self::kinematics(world);
-                let range_m = self.sensor_range_m;
-                self.core
-                    .common_command(from, cmd, t_s, &supported, &mut |core, id| {
-                        if id == apm::OBSTACLE_DISTANCE_3D_DATA::ID {
-                            obstacle_messages(world, t_s, range_m).into_iter().next()
-                        } else {
-                            core.telemetry(
-                                id,
-                                t_s,
-                                &kin,
-                                apm::MavLandedState::MAV_LANDED_STATE_UNDEFINED,
-                            )
-                        }
-                    });
-                return;
-            }
-        };
-        self.core.ack(from, cmd.command, result);
+            });
     }
 
     fn setpoint(&mut self, sp: &apm::SET_POSITION_TARGET_LOCAL_NED_DATA, t_s: f64, world: &World) {
@@ -363,11 +316,7 @@ impl RoverVehicle {
 
     /// Queues the heartbeat and the due telemetry.
     pub(crate) fn emit(&mut self, t_s: f64, world: &World) {
-        if self.core.heartbeat_due(t_s) {
-            let hb = self.core.heartbeat(MODE_GUIDED);
-            self.core.push(hb);
-        }
-        self.core.announce_origin(t_s);
+        self.core.emit_heartbeat_and_origin(t_s, MODE_GUIDED);
         let kin = Self::kinematics(world);
         for id in self.core.due_streams(t_s) {
             if id == apm::OBSTACLE_DISTANCE_3D_DATA::ID {
