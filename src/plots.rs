@@ -21,6 +21,7 @@
 
 use crate::mission::Mission;
 use crate::runlog::{ArcsFile, ARCS_FILE, MISSION_FILE, PLOTS_DIR, STEPS_FILE};
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -342,6 +343,123 @@ fn titled_root<'a>(
         .map_err(draw_err(plot))
 }
 
+/// An SVG chart with metre / second axes, as every plot here draws.
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A chart on `area` with the common margins; `x_label_px` is the height
+/// of the x-axis label area.
+fn chart_on<'a, 'b>(
+    area: &'a DrawingArea<SVGBackend<'b>, Shift>,
+    plot: &'static str,
+    x_label_px: u32,
+    x: (f64, f64),
+    y: (f64, f64),
+) -> Result<Chart<'a, 'b>, PlotError> {
+    ChartBuilder::on(area)
+        .margin(MARGIN_PX)
+        .x_label_area_size(x_label_px)
+        .y_label_area_size(Y_LABEL_PX)
+        .build_cartesian_2d(x.0..x.1, y.0..y.1)
+        .map_err(draw_err(plot))
+}
+
+/// Axes and tick labels without the light grid; no x description on the
+/// upper subplots of a stack.
+fn draw_mesh(
+    chart: &mut Chart<'_, '_>,
+    plot: &'static str,
+    x_desc: Option<&str>,
+    y_desc: &str,
+) -> Result<(), PlotError> {
+    let mut mesh = chart.configure_mesh();
+    mesh.y_desc(y_desc).light_line_style(WHITE.mix(0.0));
+    if let Some(x) = x_desc {
+        mesh.x_desc(x);
+    }
+    mesh.draw().map_err(draw_err(plot))
+}
+
+/// Grey bands over the time spans where the UAV is landed, full height.
+fn shade_landed(
+    chart: &mut Chart<'_, '_>,
+    plot: &'static str,
+    landed: &[(f64, f64)],
+    (y0, y1): (f64, f64),
+) -> Result<(), PlotError> {
+    chart
+        .draw_series(
+            landed
+                .iter()
+                .map(|&(a, b)| Rectangle::new([(a, y0), (b, y1)], LANDED_SHADE.filled())),
+        )
+        .map_err(draw_err(plot))?;
+    Ok(())
+}
+
+/// A solid line of `colour`; with a label, a legend entry in that colour.
+fn draw_line(
+    chart: &mut Chart<'_, '_>,
+    plot: &'static str,
+    points: impl IntoIterator<Item = (f64, f64)>,
+    colour: RGBColor,
+    width_px: u32,
+    label: Option<&str>,
+) -> Result<(), PlotError> {
+    let series = chart
+        .draw_series(LineSeries::new(points, colour.stroke_width(width_px)))
+        .map_err(draw_err(plot))?;
+    if let Some(label) = label {
+        series.label(label).legend(legend_bar(colour));
+    }
+    Ok(())
+}
+
+/// A dashed 1 px line of `colour` (`dash_px` on, `gap_px` off); with a
+/// label, a legend entry in that colour.
+fn draw_dashed<P>(
+    chart: &mut Chart<'_, '_>,
+    plot: &'static str,
+    points: P,
+    (dash_px, gap_px): (u32, u32),
+    colour: RGBColor,
+    label: Option<&str>,
+) -> Result<(), PlotError>
+where
+    P: IntoIterator<Item = (f64, f64)>,
+    P::IntoIter: Clone,
+{
+    let series = chart
+        .draw_series(DashedLineSeries::new(
+            points,
+            dash_px,
+            gap_px,
+            colour.stroke_width(1),
+        ))
+        .map_err(draw_err(plot))?;
+    if let Some(label) = label {
+        series.label(label).legend(legend_bar(colour));
+    }
+    Ok(())
+}
+
+/// The legend box, upper right, as on every plot with more than one series.
+fn draw_legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, plot: &'static str) -> Result<(), PlotError> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(draw_err(plot))
+}
+
+/// First and last time of a run, s; never an empty range.
+fn time_range(t: &[f64]) -> (f64, f64) {
+    let t0 = t.first().copied().unwrap_or(0.0);
+    let t1 = t.last().copied().unwrap_or(1.0);
+    (t0, t1.max(t0 + 1e-3))
+}
+
 /// The XY view (thesis Figs 13, 21, 26–31).
 pub fn render_path(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
     const PLOT: &str = "path.svg";
@@ -398,19 +516,8 @@ pub fn render_path(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
     (x0, x1) = (cx - m_per_px * plot_w / 2.0, cx + m_per_px * plot_w / 2.0);
     (y0, y1) = (cy - m_per_px * plot_h / 2.0, cy + m_per_px * plot_h / 2.0);
 
-    let mut chart = ChartBuilder::on(&area)
-        .margin(MARGIN_PX)
-        .x_label_area_size(X_LABEL_PX)
-        .y_label_area_size(Y_LABEL_PX)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(draw_err(PLOT))?;
-    chart
-        .configure_mesh()
-        .x_desc("x (m, east)")
-        .y_desc("y (m, north)")
-        .light_line_style(WHITE.mix(0.0))
-        .draw()
-        .map_err(draw_err(PLOT))?;
+    let mut chart = chart_on(&area, PLOT, X_LABEL_PX, (x0, x1), (y0, y1))?;
+    draw_mesh(&mut chart, PLOT, Some("x (m, east)"), "y (m, north)")?;
 
     for (i, o) in input.arcs.obstacles.iter().enumerate() {
         let body = chart
@@ -422,18 +529,14 @@ pub fn render_path(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
         if i == 0 {
             body.label("obstacle").legend(legend_bar(OBSTACLE_COLOUR));
         }
-        let ring = chart
-            .draw_series(DashedLineSeries::new(
-                circle_points(o.centre_m, o.r_avd_m),
-                6,
-                4,
-                AVOIDANCE_COLOUR.stroke_width(1),
-            ))
-            .map_err(draw_err(PLOT))?;
-        if i == 0 {
-            ring.label("avoidance circle r_avd")
-                .legend(legend_bar(AVOIDANCE_COLOUR));
-        }
+        draw_dashed(
+            &mut chart,
+            PLOT,
+            circle_points(o.centre_m, o.r_avd_m),
+            (6, 4),
+            AVOIDANCE_COLOUR,
+            (i == 0).then_some("avoidance circle r_avd"),
+        )?;
     }
     // The circle the planner actually used, where it differs from the
     // obstacle's configured one (e.g. the default r_avd, or a measured centre).
@@ -454,51 +557,49 @@ pub fn render_path(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
         }
     }
     for (i, (c, r)) in used_circles.iter().enumerate() {
-        let ring = chart
-            .draw_series(DashedLineSeries::new(
-                circle_points(*c, *r),
-                3,
-                5,
-                ARC_CIRCLE_COLOUR.stroke_width(1),
-            ))
-            .map_err(draw_err(PLOT))?;
-        if i == 0 {
-            ring.label("circle the arcs follow")
-                .legend(legend_bar(ARC_CIRCLE_COLOUR));
-        }
+        draw_dashed(
+            &mut chart,
+            PLOT,
+            circle_points(*c, *r),
+            (3, 5),
+            ARC_CIRCLE_COLOUR,
+            (i == 0).then_some("circle the arcs follow"),
+        )?;
     }
-    chart
-        .draw_series(LineSeries::new(path_pts, PATH_COLOUR.stroke_width(2)))
-        .map_err(draw_err(PLOT))?
-        .label("mission path")
-        .legend(legend_bar(PATH_COLOUR));
+    draw_line(
+        &mut chart,
+        PLOT,
+        path_pts,
+        PATH_COLOUR,
+        2,
+        Some("mission path"),
+    )?;
     for (i, arc) in input.arcs.arcs.iter().enumerate() {
-        let series = chart
-            .draw_series(LineSeries::new(
-                arc.points_m.iter().map(|p| (p[0], p[1])),
-                ARC_COLOUR.stroke_width(3),
-            ))
-            .map_err(draw_err(PLOT))?;
-        if i == 0 {
-            series.label("avoidance arc").legend(legend_bar(ARC_COLOUR));
-        }
+        draw_line(
+            &mut chart,
+            PLOT,
+            arc.points_m.iter().map(|p| (p[0], p[1])),
+            ARC_COLOUR,
+            3,
+            (i == 0).then_some("avoidance arc"),
+        )?;
     }
-    chart
-        .draw_series(LineSeries::new(
-            h1x.iter().copied().zip(h1y.iter().copied()),
-            UGV_COLOUR.stroke_width(1),
-        ))
-        .map_err(draw_err(PLOT))?
-        .label("UGV control point h1")
-        .legend(legend_bar(UGV_COLOUR));
-    chart
-        .draw_series(LineSeries::new(
-            uavx.iter().copied().zip(uavy.iter().copied()),
-            UAV_COLOUR.stroke_width(1),
-        ))
-        .map_err(draw_err(PLOT))?
-        .label("UAV")
-        .legend(legend_bar(UAV_COLOUR));
+    draw_line(
+        &mut chart,
+        PLOT,
+        h1x.iter().copied().zip(h1y.iter().copied()),
+        UGV_COLOUR,
+        1,
+        Some("UGV control point h1"),
+    )?;
+    draw_line(
+        &mut chart,
+        PLOT,
+        uavx.iter().copied().zip(uavy.iter().copied()),
+        UAV_COLOUR,
+        1,
+        Some("UAV"),
+    )?;
 
     // The vehicles at the start and at every phase change.
     let changes: Vec<usize> = (0..phase.len())
@@ -547,13 +648,7 @@ pub fn render_path(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
         }))
         .map_err(draw_err(PLOT))?;
 
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(draw_err(PLOT))?;
+    draw_legend(&mut chart, PLOT)?;
     area.present().map_err(draw_err(PLOT))
 }
 
@@ -574,57 +669,21 @@ fn time_subplot(
     landed: &[(f64, f64)],
     x_desc: Option<&str>,
 ) -> Result<(), PlotError> {
-    let (t0, t1) = (
-        t.first().copied().unwrap_or(0.0),
-        t.last()
-            .copied()
-            .unwrap_or(1.0)
-            .max(t.first().copied().unwrap_or(0.0) + 1e-3),
-    );
-    let (y0, y1) = padded_range(series.iter().flat_map(|s| s.values.iter()), 0.08);
-    let mut chart = ChartBuilder::on(area)
-        .margin(MARGIN_PX)
-        .x_label_area_size(if x_desc.is_some() { X_LABEL_PX } else { 22 })
-        .y_label_area_size(Y_LABEL_PX)
-        .build_cartesian_2d(t0..t1, y0..y1)
-        .map_err(draw_err(plot))?;
-    chart
-        .draw_series(
-            landed
-                .iter()
-                .map(|&(a, b)| Rectangle::new([(a, y0), (b, y1)], LANDED_SHADE.filled())),
-        )
-        .map_err(draw_err(plot))?;
-    let mut mesh = chart.configure_mesh();
-    mesh.y_desc(y_desc).light_line_style(WHITE.mix(0.0));
-    if let Some(x) = x_desc {
-        mesh.x_desc(x);
-    }
-    mesh.draw().map_err(draw_err(plot))?;
+    let y_range = padded_range(series.iter().flat_map(|s| s.values.iter()), 0.08);
+    let x_label_px = if x_desc.is_some() { X_LABEL_PX } else { 22 };
+    let mut chart = chart_on(area, plot, x_label_px, time_range(t), y_range)?;
+    shade_landed(&mut chart, plot, landed, y_range)?;
+    draw_mesh(&mut chart, plot, x_desc, y_desc)?;
     for s in series {
         let pts = t.iter().copied().zip(s.values.iter().copied());
         if s.dashed {
-            chart
-                .draw_series(DashedLineSeries::new(pts, 5, 3, s.colour.stroke_width(1)))
-                .map_err(draw_err(plot))?
-                .label(s.label)
-                .legend(legend_bar(s.colour));
+            draw_dashed(&mut chart, plot, pts, (5, 3), s.colour, Some(s.label))?;
         } else {
-            chart
-                .draw_series(LineSeries::new(pts, s.colour.stroke_width(2)))
-                .map_err(draw_err(plot))?
-                .label(s.label)
-                .legend(legend_bar(s.colour));
+            draw_line(&mut chart, plot, pts, s.colour, 2, Some(s.label))?;
         }
     }
     if series.len() > 1 {
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(draw_err(plot))?;
+        draw_legend(&mut chart, plot)?;
     }
     Ok(())
 }
@@ -770,51 +829,28 @@ pub fn render_height(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
         &format!("{} — UAV height (grey: landed)", input.mission.name),
         PLOT,
     )?;
-    let (t0, t1) = (
-        t.first().copied().unwrap_or(0.0),
-        t.last().copied().unwrap_or(1.0),
-    );
-    let t1 = t1.max(t0 + 1e-3);
+    let (t0, t1) = time_range(&t);
     let (_, z1) = padded_range(z.iter().chain(std::iter::once(&platform_m)), 0.1);
     let z0 = 0.0_f64.min(z.iter().copied().fold(f64::INFINITY, f64::min));
-    let mut chart = ChartBuilder::on(&area)
-        .margin(MARGIN_PX)
-        .x_label_area_size(X_LABEL_PX)
-        .y_label_area_size(Y_LABEL_PX)
-        .build_cartesian_2d(t0..t1, z0..z1)
-        .map_err(draw_err(PLOT))?;
-    chart
-        .draw_series(
-            landed
-                .iter()
-                .map(|&(a, b)| Rectangle::new([(a, z0), (b, z1)], LANDED_SHADE.filled())),
-        )
-        .map_err(draw_err(PLOT))?;
-    chart
-        .configure_mesh()
-        .x_desc("t (s)")
-        .y_desc("UAV height z (m)")
-        .light_line_style(WHITE.mix(0.0))
-        .draw()
-        .map_err(draw_err(PLOT))?;
-    chart
-        .draw_series(DashedLineSeries::new(
-            [(t0, platform_m), (t1, platform_m)],
-            8,
-            4,
-            PLATFORM_COLOUR.stroke_width(1),
-        ))
-        .map_err(draw_err(PLOT))?
-        .label(format!("platform top {platform_m:.2} m"))
-        .legend(legend_bar(PLATFORM_COLOUR));
-    chart
-        .draw_series(LineSeries::new(
-            t.iter().copied().zip(z.iter().copied()),
-            UAV_COLOUR.stroke_width(2),
-        ))
-        .map_err(draw_err(PLOT))?
-        .label("UAV height")
-        .legend(legend_bar(UAV_COLOUR));
+    let mut chart = chart_on(&area, PLOT, X_LABEL_PX, (t0, t1), (z0, z1))?;
+    shade_landed(&mut chart, PLOT, &landed, (z0, z1))?;
+    draw_mesh(&mut chart, PLOT, Some("t (s)"), "UAV height z (m)")?;
+    draw_dashed(
+        &mut chart,
+        PLOT,
+        [(t0, platform_m), (t1, platform_m)],
+        (8, 4),
+        PLATFORM_COLOUR,
+        Some(&format!("platform top {platform_m:.2} m")),
+    )?;
+    draw_line(
+        &mut chart,
+        PLOT,
+        t.iter().copied().zip(z.iter().copied()),
+        UAV_COLOUR,
+        2,
+        Some("UAV height"),
+    )?;
     chart
         .draw_series(
             up.iter()
@@ -831,13 +867,7 @@ pub fn render_height(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
         .map_err(draw_err(PLOT))?
         .label("touchdown")
         .legend(|(x, y)| Circle::new((x + 8, y), 5, UAV_COLOUR.filled()));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(draw_err(PLOT))?;
+    draw_legend(&mut chart, PLOT)?;
     area.present().map_err(draw_err(PLOT))
 }
 
