@@ -36,9 +36,22 @@
 //! - A lone obstacle takes the short arc (3.9); if that one enters another
 //!   known circle, the long arc. An arc is free when none of its points is
 //!   inside another known circle by more than [`FREE_TOLERANCE_M`].
-//! - No free arc (overlapping circles), or the path ends inside a circle (an
-//!   open path whose end is covered): [`Guidance::Stop`] at a hold point
-//!   [`STOP_BACKOFF_M`] before c_avd_f on the path being followed (never
+//! - Circles known before the robot reaches them (a second lap past a
+//!   cluster, a sensor that sees all of it): an arc that enters other known
+//!   circles is still taken when the chain gets through, that is when
+//!   walking it as the planner will follow it (onto the next circle where it
+//!   cuts the arc ahead, 3.15, and back down the chain) reaches the mission
+//!   path without entering a circle, a circle twice, or more than
+//!   [`MAX_CHAIN_ARCS`] arcs. Free arcs go first; among arcs that chain, the
+//!   thesis order. A committed arc meets the same walk at each next circle,
+//!   so the robot follows the chain that was checked.
+//! - A wall: leaving the mission path, the short and the long arc each run
+//!   into different circles (the cluster reaches out on both sides of the
+//!   path). Stop; going round its far end, away from the path, is not
+//!   attempted.
+//! - No free arc and no chain (overlapping circles), or the path ends inside
+//!   a circle (an open path whose end is covered): [`Guidance::Stop`] at a
+//!   hold point [`STOP_BACKOFF_M`] before c_avd_f on the path being followed (never
 //!   behind the robot). Decided as soon as the entry is within the horizon, so
 //!   the robot stops before it reaches the circle.
 //! - The robot inside a known circle by more than [`INSIDE_TOLERANCE_M`] (an
@@ -52,8 +65,9 @@
 //!   start of the mission path lies in a circle): stop where it is, outside.
 //!
 //! Known limitations: circles only (the thesis model); obstacles are static;
-//! an arc around a circle that meets another circle is refused rather than
-//! bent around both (the thesis' future-work ellipse).
+//! a wall across the path stops the robot even where going round its end
+//! would be free; the chain looks ahead only through circles already known
+//! (one detected later is met as in the thesis, or stops the robot).
 //!
 //! Pure: no I/O, no clocks.
 
@@ -81,6 +95,9 @@ pub const INSIDE_TOLERANCE_M: f64 = 0.1;
 pub const FREE_TOLERANCE_M: f64 = 0.01;
 /// Entry and exit points closer than this make no arc.
 pub const MIN_CHORD_M: f64 = 0.01;
+/// Most arcs a chain looked ahead through known circles may hold; each circle
+/// is gone round at most once, so this bounds the search, not a real cluster.
+pub const MAX_CHAIN_ARCS: usize = 8;
 
 /// An obstacle as a circle in the ENU mission frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -263,6 +280,8 @@ enum LegOn {
 struct Threat {
     obstacle: Obstacle,
     entry_ahead_m: f64,
+    /// Arc length of the entry on the followed path.
+    entry_arc_m: f64,
     entry: Point,
 }
 
@@ -440,10 +459,12 @@ impl Planner {
             );
             return Err(self.stop(reason, robot));
         }
-        let Some(threat) = self.first_threat(followed, from_arc_m) else {
+        let own = self.stack.last().map(|l| l.arc.obstacle_id);
+        let Some(threat) = self.first_threat(followed, own, from_arc_m, PLAN_HORIZON_M) else {
             return Ok(None);
         };
-        match self.plan_arc(&threat, mission, from_arc_m) {
+        let chain: Vec<&ArcPath> = self.stack.iter().map(|l| &l.arc).collect();
+        match self.plan_arc(&chain, &threat, mission, from_arc_m, 0) {
             Err(reason) => {
                 let followed = self.followed(mission);
                 let back = (threat.entry_ahead_m - STOP_BACKOFF_M).max(0.0);
@@ -466,23 +487,28 @@ impl Planner {
     }
 
     /// The known obstacle whose circle the followed path enters first, within
-    /// the horizon (the obstacle of the current arc excluded: the arc runs on
-    /// its circle).
-    fn first_threat(&self, followed: &Path, from_arc_m: f64) -> Option<Threat> {
-        let own = self.stack.last().map(|l| l.arc.obstacle_id);
+    /// `horizon_m` ahead of `from_arc_m` (`own`, the obstacle of the arc
+    /// followed, excluded: the arc runs on its circle).
+    fn first_threat(
+        &self,
+        followed: &Path,
+        own: Option<u32>,
+        from_arc_m: f64,
+        horizon_m: f64,
+    ) -> Option<Threat> {
         let mut best: Option<Threat> = None;
         for o in self.known.iter().filter(|o| Some(o.id) != own) {
             let crossings = followed.circle_crossings(
                 o.centre_m,
                 o.r_avd_m,
                 from_arc_m,
-                PLAN_HORIZON_M + 2.0 * o.r_avd_m,
+                horizon_m + 2.0 * o.r_avd_m,
             );
             let Some(i) = crossings.iter().position(|c| c.inward) else {
                 continue;
             };
             let entry = crossings[i];
-            if entry.ahead_m > PLAN_HORIZON_M {
+            if entry.ahead_m > horizon_m {
                 continue;
             }
             // Only a real cut is a threat: the path must go deeper into the
@@ -501,6 +527,7 @@ impl Planner {
                 best = Some(Threat {
                     obstacle: *o,
                     entry_ahead_m: entry.ahead_m,
+                    entry_arc_m: entry.arc_m,
                     entry: entry.point,
                 });
             }
@@ -508,24 +535,30 @@ impl Planner {
         best
     }
 
-    /// The arc for `threat` and how many stack levels stay below it, or the
-    /// reason no safe arc exists.
+    /// The arc for `threat` met on the top of `chain` (the arcs followed, the
+    /// first rejoining the mission; empty while on the mission) and how many
+    /// chain levels stay below it, or the reason no arc gets through. `depth`
+    /// counts the arcs looked ahead of the robot's own chain.
     fn plan_arc(
         &self,
+        chain: &[&ArcPath],
         threat: &Threat,
         mission: &Path,
         from_arc_m: f64,
+        depth: usize,
     ) -> Result<(ArcPath, usize), String> {
         let o = threat.obstacle;
-        let (exit, exit_on) = self.find_exit(threat, mission, from_arc_m).ok_or_else(|| {
-            format!(
-                "obstacle {} (centre ({:.2}, {:.2}), radius {:.2} m) covers the end of the path: \
-                 the path enters its circle and never leaves it; move the path end or the obstacle",
-                o.id, o.centre_m.x, o.centre_m.y, o.r_avd_m
-            )
-        })?;
+        let (exit, exit_on) = self
+            .find_exit(chain, threat, mission, from_arc_m)
+            .ok_or_else(|| {
+                format!(
+                    "obstacle {} (centre ({:.2}, {:.2}), radius {:.2} m) covers the end of the path: \
+                     the path enters its circle and never leaves it; move the path end or the obstacle",
+                    o.id, o.centre_m.x, o.centre_m.y, o.r_avd_m
+                )
+            })?;
         let (exit_point, exit_arc_m) = exit;
-        let previous = self.stack.last().map(|l| l.arc.centre_m);
+        let previous = chain.last().map(|a| a.centre_m);
         let short = arc_geometry(
             o.centre_m,
             o.r_avd_m,
@@ -540,6 +573,24 @@ impl Planner {
             exit_point,
             ArcKind::Long,
         );
+        if short.is_none() && long.is_none() {
+            // Seen once as a stop listing no obstacle: the followed path dips
+            // into the circle and the exit found below it lies next to the
+            // entry, so no arc exists, and nothing blocks one either.
+            return Err(format!(
+                "no arc around obstacle {} (centre ({:.2}, {:.2}), radius {:.2} m): the path \
+                 enters its circle at ({:.2}, {:.2}) and leaves it at ({:.2}, {:.2}), closer than \
+                 {MIN_CHORD_M} m; holding before it, move the obstacle or the path",
+                o.id,
+                o.centre_m.x,
+                o.centre_m.y,
+                o.r_avd_m,
+                threat.entry.x,
+                threat.entry.y,
+                exit_point.x,
+                exit_point.y
+            ));
+        }
         let mut order = vec![(ArcKind::Short, short), (ArcKind::Long, long)];
         if let Some(prev) = previous {
             // (3.15): the arc whose closest approach to the previous obstacle
@@ -553,22 +604,46 @@ impl Planner {
                 order.swap(0, 1);
             }
         }
-        let mut blocked_by: Vec<u32> = Vec::new();
-        for (kind, geometry) in order {
+        // The circles each arc enters (its own excluded).
+        let entered: Vec<Vec<u32>> = order
+            .iter()
+            .map(|(_, g)| {
+                g.as_ref()
+                    .map_or(Vec::new(), |g| self.entered_by(&g.path, o.id))
+            })
+            .collect();
+        let mut blocked_by: Vec<u32> = entered.iter().flatten().copied().collect();
+        blocked_by.sort_unstable();
+        blocked_by.dedup();
+        let wall = chain.is_empty()
+            && order.iter().all(|(_, g)| g.is_some())
+            && entered.iter().all(|e| !e.is_empty())
+            && !entered[0].iter().any(|id| entered[1].contains(id));
+        if wall {
+            // Leaving the mission path, each arc runs into a different
+            // circle: the cluster reaches out on both sides of the path, a
+            // wall across the way. Going round it means going round its far
+            // end, away from the path, and is not attempted.
+            return Err(format!(
+                "no free arc around obstacle {} (centre ({:.2}, {:.2}), radius {:.2} m): \
+                 its arcs enter the avoidance circles of obstacles {:?} on either side of the path, \
+                 a wall of overlapping circles across the way; holding before it",
+                o.id, o.centre_m.x, o.centre_m.y, o.r_avd_m, blocked_by
+            ));
+        }
+        // A free arc first (the thesis choice among the free ones), then one
+        // that enters other circles and chains on round them.
+        let (free, chained): (Vec<_>, Vec<_>) = order
+            .into_iter()
+            .zip(&entered)
+            .partition(|(_, e)| e.is_empty());
+        for ((kind, geometry), _) in free.into_iter().chain(chained) {
             let Some(geometry) = geometry else { continue };
-            let blocker = self.known.iter().find(|k| {
-                k.id != o.id
-                    && min_distance_m(&geometry.path, k.centre_m) < k.r_avd_m - FREE_TOLERANCE_M
-            });
-            if let Some(b) = blocker {
-                blocked_by.push(b.id);
-                continue;
-            }
             let (rejoin, keep_levels) = match exit_on {
                 LegOn::Mission => (Rejoin::Mission { arc_m: exit_arc_m }, 0),
                 LegOn::Level(i) => (
                     Rejoin::Arc {
-                        seq: self.stack[i].arc.seq,
+                        seq: chain[i].seq,
                         arc_m: exit_arc_m,
                     },
                     i + 1,
@@ -584,31 +659,101 @@ impl Planner {
                 geometry,
                 rejoin,
             };
-            return Ok((arc, keep_levels));
+            let mut ahead: Vec<&ArcPath> = chain[..keep_levels].to_vec();
+            ahead.push(&arc);
+            if self.chain_gets_through(&ahead, mission, depth) {
+                return Ok((arc, keep_levels));
+            }
         }
         Err(format!(
             "no free arc around obstacle {} (centre ({:.2}, {:.2}), radius {:.2} m): \
-             both arcs enter the avoidance circles of obstacles {:?}; the gap is too narrow, \
-             holding before it",
+             both arcs enter the avoidance circles of obstacles {:?} and no chain of arcs \
+             round them gets through; the gap is too narrow, holding before it",
             o.id, o.centre_m.x, o.centre_m.y, o.r_avd_m, blocked_by
         ))
     }
 
+    /// Known circles (other than `own`) that `path` enters by more than
+    /// [`FREE_TOLERANCE_M`].
+    fn entered_by(&self, path: &Path, own: u32) -> Vec<u32> {
+        self.known
+            .iter()
+            .filter(|k| {
+                k.id != own && min_distance_m(path, k.centre_m) < k.r_avd_m - FREE_TOLERANCE_M
+            })
+            .map(|k| k.id)
+            .collect()
+    }
+
+    /// Whether the samples of `path` from `from_arc_m` to `to_arc_m` stay out
+    /// of every known circle but `own` (to [`FREE_TOLERANCE_M`]).
+    fn free_between(&self, path: &Path, own: u32, from_arc_m: f64, to_arc_m: f64) -> bool {
+        let points = path.points();
+        (0..points.len())
+            .filter(|&i| {
+                let a = path.arc_of_sample(i);
+                a >= from_arc_m - MAX_SAMPLE_SPACING_M && a <= to_arc_m
+            })
+            .all(|i| {
+                self.known.iter().all(|k| {
+                    k.id == own || (points[i] - k.centre_m).norm() >= k.r_avd_m - FREE_TOLERANCE_M
+                })
+            })
+    }
+
+    /// Walks the chain `ahead` (its top a candidate arc, not yet followed)
+    /// as the planner will follow it through the circles known now: along
+    /// the top arc until a known circle cuts it, there onto the arc the
+    /// planner would choose (3.15), and back down the chain at each rejoin,
+    /// until it reaches the mission path. True when every arc on the way is
+    /// free or chains on: the thesis' chaining of close obstacles (3.12–3.15)
+    /// done ahead, for circles that are all known at once.
+    fn chain_gets_through(&self, ahead: &[&ArcPath], mission: &Path, depth: usize) -> bool {
+        let mut levels: Vec<&ArcPath> = ahead.to_vec();
+        let mut from_arc_m = 0.0;
+        while let Some(top) = levels.last() {
+            let own = top.obstacle_id;
+            let threat = self.first_threat(&top.path, Some(own), from_arc_m, f64::INFINITY);
+            let until_m = threat.map_or(top.path.length_m(), |t| t.entry_arc_m);
+            if !self.free_between(&top.path, own, from_arc_m, until_m) {
+                return false;
+            }
+            let Some(threat) = threat else {
+                from_arc_m = match top.rejoin {
+                    Rejoin::Mission { arc_m } | Rejoin::Arc { arc_m, .. } => arc_m,
+                };
+                levels.pop();
+                continue;
+            };
+            // A chain never comes back to a circle it is going round: the
+            // arc would run into the previous obstacle (what 3.15 avoids).
+            let revisits = levels.iter().any(|l| l.obstacle_id == threat.obstacle.id);
+            if revisits || depth + levels.len() >= MAX_CHAIN_ARCS {
+                return false;
+            }
+            return self
+                .plan_arc(&levels, &threat, mission, from_arc_m, depth + 1)
+                .is_ok();
+        }
+        true
+    }
+
     /// c_avd_l: the first crossing out of the threat's circle after its entry,
-    /// along the followed path and then the paths below it in the chain.
+    /// along the top of `chain` and then the paths below it (the mission last).
     fn find_exit(
         &self,
+        chain: &[&ArcPath],
         threat: &Threat,
         mission: &Path,
         from_arc_m: f64,
     ) -> Option<((Point, f64), LegOn)> {
         let o = threat.obstacle;
-        // Legs of the look-ahead: (which path, the path, from arc, offset).
+        // Legs of the look-ahead: (which path, the path, from arc).
         let mut legs: Vec<(LegOn, &Path, f64)> = Vec::new();
         let mut next_from = from_arc_m;
-        for i in (0..self.stack.len()).rev() {
-            legs.push((LegOn::Level(i), &self.stack[i].arc.path, next_from));
-            next_from = match self.stack[i].arc.rejoin {
+        for i in (0..chain.len()).rev() {
+            legs.push((LegOn::Level(i), &chain[i].path, next_from));
+            next_from = match chain[i].rejoin {
                 Rejoin::Arc { arc_m, .. } | Rejoin::Mission { arc_m } => arc_m,
             };
         }
@@ -1028,6 +1173,86 @@ mod tests {
                 t.end
             );
         }
+    }
+
+    #[test]
+    fn a_cluster_known_all_at_once_is_passed_by_a_chain() {
+        // GIVEN the thesis three-close-obstacles layout, all known from the
+        // start (a second lap, or a sensor that sees the whole cluster),
+        let mission = line_through(Point::new(0.0, 0.0), 0.0, 10.0);
+        let obs = [
+            obstacle(1, 3.0, -0.3),
+            obstacle(2, 3.9, 0.6),
+            obstacle(3, 5.2, -0.4),
+        ];
+        let params = AvoidanceParams {
+            r_det_m: 20.0,
+            ..AvoidanceParams::default()
+        };
+        // where both arcs of the first circle enter the second one,
+        let entry_x = 3.0 - (0.64_f64 - 0.09).sqrt();
+        let exit_x = 6.0 - entry_x;
+        for kind in [ArcKind::Short, ArcKind::Long] {
+            let g = arc_geometry(
+                obs[0].centre_m,
+                0.8,
+                Point::new(entry_x, 0.0),
+                Point::new(exit_x, 0.0),
+                kind,
+            )
+            .unwrap();
+            assert!(min_distance_m(&g.path, obs[1].centre_m) < 0.8 - FREE_TOLERANCE_M);
+        }
+        // WHEN the robot drives the path,
+        let t = drive(params, &mission, &obs, Point::new(0.0, 0.0), 900);
+        // THEN it takes the short arc of the first, chains onto the second
+        // with (3.15), passes the third and reaches the end without a stop.
+        assert!(t.stop.is_none(), "{:?}", t.stop);
+        let ids: Vec<u32> = t.arcs.iter().map(|a| a.0).collect();
+        assert_eq!(ids, vec![1, 2, 3], "{:?}", t.arcs);
+        assert_eq!(t.arcs[0].1, ArcKind::Short);
+        assert_eq!(t.arcs[1].1, ArcKind::Long);
+        assert!(t.min_clearance_m > -0.05, "clearance {}", t.min_clearance_m);
+        assert!(
+            (t.end - mission.end()).norm() < 0.05,
+            "ended at {:?}",
+            t.end
+        );
+        // The same arcs as when the circles are met one at a time.
+        let met = drive(
+            AvoidanceParams::default(),
+            &mission,
+            &obs,
+            Point::new(0.0, 0.0),
+            900,
+        );
+        assert_eq!(met.arcs, t.arcs);
+    }
+
+    #[test]
+    fn a_wall_of_overlapping_circles_known_at_once_still_stops_before_it() {
+        // GIVEN circles across the path, each arc of the one on the path
+        // running into another circle on its side, all known at once,
+        let mission = line_through(Point::new(0.0, 0.0), 0.0, 8.0);
+        let wall = [
+            obstacle(1, 3.0, 0.1),
+            obstacle(2, 3.2, 1.1),
+            obstacle(3, 2.9, -0.9),
+        ];
+        let params = AvoidanceParams {
+            r_det_m: 20.0,
+            ..AvoidanceParams::default()
+        };
+        // WHEN the robot drives towards it,
+        let t = drive(params, &mission, &wall, Point::new(0.0, 0.0), 400);
+        // THEN it holds on the path before the first circle, never inside one,
+        // and the reason names the circles that block both sides.
+        let (reason, hold, robot) = t.stop.expect("a stop before the wall");
+        assert!(reason.contains("no free arc around obstacle 1"), "{reason}");
+        assert!(reason.contains("[2, 3]"), "{reason}");
+        assert!(hold.y.abs() < 1e-9 && hold.x < 3.0 - 0.79 - STOP_BACKOFF_M + 1e-3);
+        assert!(robot.x <= hold.x + 1e-9, "robot {robot:?} hold {hold:?}");
+        assert!(t.min_clearance_m > 0.0 && t.arcs.is_empty());
     }
 
     #[test]
