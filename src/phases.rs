@@ -127,6 +127,11 @@ pub const SETTLE_AFTER_TAKEOFF_S: f64 = 5.0;
 /// radius within [`MISSED_APPROACH_HEIGHT_M`] of the platform climbs back.
 pub const MISSED_APPROACH_RADIUS_FRACTION: f64 = 0.6;
 pub const MISSED_APPROACH_HEIGHT_M: f64 = 0.15;
+/// The landing tolerance grows by its own size every this many seconds of
+/// alignment (s)...
+pub const ALIGN_WIDEN_S: f64 = 10.0;
+/// ... up to this fraction of the platform radius.
+pub const ALIGN_TOLERANCE_MAX_RADIUS_FRACTION: f64 = 0.4;
 /// Time constant of the landing-alignment error filter (s).
 pub const ALIGN_FILTER_S: f64 = 0.5;
 /// A moving landing waits at most this long for a gentle stretch of path (s).
@@ -622,10 +627,18 @@ impl Executor {
                         None => raw,
                     };
                     self.align_error_m = Some(error);
-                    if error <= c.landing_tolerance_m {
+                    // A noisy or late link may never hold the UAV within the
+                    // tolerance: widen it the longer the alignment takes, up
+                    // to a fraction of the platform radius (the descent's
+                    // missed-approach check still guards the touchdown).
+                    let waited_s = obs.t_s - self.stage_start_t_s;
+                    let widest =
+                        ALIGN_TOLERANCE_MAX_RADIUS_FRACTION * self.mission.world.platform.radius_m;
+                    let tolerance = (c.landing_tolerance_m * (1.0 + waited_s / ALIGN_WIDEN_S))
+                        .min(widest.max(c.landing_tolerance_m));
+                    if error <= tolerance {
                         let since = *self.aligned_since_t_s.get_or_insert(obs.t_s);
                         let settled = obs.t_s - since >= c.landing_settle_s;
-                        let waited_s = obs.t_s - self.stage_start_t_s;
                         if settled
                             && (!moving || waited_s > STRAIGHT_WAIT_S || self.straight_ahead(uav))
                         {

@@ -64,6 +64,8 @@ pub enum RunError {
     NoEkfOrigin { vehicle: String, timeout_s: f64 },
     #[error("cannot write the telemetry log {0}")]
     Tlog(String),
+    #[error("pre-flight check: {0}")]
+    PreFlight(String),
     #[error("the built-in SITL could not start: {0}")]
     Sitl(String),
     #[error("the UGV's EKF origin cannot anchor the mission frame: {0}")]
@@ -218,7 +220,7 @@ pub async fn fly(
         ugv: Arc::new(VehicleLink::connect_tapped(&options.ugv, ugv_config, tap.clone()).await?),
         uav: Arc::new(VehicleLink::connect_tapped(&options.uav, uav_config, tap).await?),
     };
-    let frame = setup(&v, options, &wall).await?;
+    let frame = setup(mission, &v, options, &wall).await?;
     tracing::info!("both vehicles ready; flying '{}'", mission.name);
 
     let mut executor = Executor::new(mission.clone());
@@ -351,6 +353,16 @@ pub async fn fly(
             };
             match result {
                 Ok(Ok(())) => last_command_ok = Some((what, t_s)),
+                // A retry whose first attempt worked but whose ACK was lost
+                // is refused by the vehicle (it already took off): the
+                // telemetry, not the last ACK, says what happened.
+                Ok(Err(e)) if already_done(what, &v.uav.telemetry()) => {
+                    recorder.event(
+                        t_s,
+                        format!("{what}: {e}; but the uav shows it done (a lost ack), carrying on"),
+                    );
+                    last_command_ok = Some((what, t_s));
+                }
                 Ok(Err(e)) => {
                     let reason = format!("{what}: {e}");
                     recorder.event(t_s, reason.clone());
@@ -447,12 +459,25 @@ fn now_vehicle_s(started: Instant, rate: f64) -> f64 {
     started.elapsed().as_secs_f64() * rate
 }
 
+/// Whether the UAV's telemetry shows the effect of a command already.
+fn already_done(what: &str, uav: &Telemetry) -> bool {
+    let landed = uav.landed_state.map(|l| l.value);
+    match what {
+        "arm" => uav.armed() == Some(true),
+        "takeoff" => matches!(landed, Some(MavLanded::Takeoff | MavLanded::InAir)),
+        "disarm" => uav.armed() == Some(false),
+        _ => false,
+    }
+}
+
 fn uav_in_guided(t: &Telemetry) -> bool {
     t.mode() == Some(VehicleMode::Copter(CopterMode::Guided))
 }
 
-/// Heartbeats, streams, EKF origins, GUIDED, UGV armed. Returns the mission frame.
+/// Heartbeats, streams, EKF origins, the pre-flight check, GUIDED, UGV
+/// armed. Returns the mission frame.
 async fn setup(
+    mission: &Mission,
     v: &Vehicles,
     options: &RunOptions,
     wall: &impl Fn(f64) -> Duration,
@@ -520,6 +545,9 @@ async fn setup(
             vehicle: "ugv".into(),
             timeout_s: options.ekf_timeout_s,
         })?;
+    let frame = MissionFrame::new(origin).map_err(|e| RunError::Frame(e.to_string()))?;
+    // Before anything is armed or switched to GUIDED.
+    preflight_check(mission, v, &frame)?;
     v.ugv.set_mode(RoverMode::Guided).await?;
     v.uav.set_mode(CopterMode::Guided).await?;
     if v.ugv.telemetry().armed() != Some(true) {
@@ -527,8 +555,57 @@ async fn setup(
         // The ack comes before the heartbeat shows it.
         v.ugv.wait_for(wall(3.0), |t| t.armed() == Some(true)).await;
     }
-    MissionFrame::new(origin).map_err(|e| RunError::Frame(e.to_string()))
+    Ok(frame)
 }
+
+/// The vehicles are where the mission's first phase expects them: a UAV that
+/// starts on the platform is landed, disarmed and on the UGV's platform; one
+/// that starts flying is in the air.
+fn preflight_check(m: &Mission, v: &Vehicles, frame: &MissionFrame) -> Result<(), RunError> {
+    let ugv = v.ugv.telemetry();
+    let uav = v.uav.telemetry();
+    let landed = uav.landed_state.map(|l| l.value);
+    let flying = matches!(landed, Some(MavLanded::InAir | MavLanded::Takeoff));
+    match m.uav.start {
+        crate::mission::UavStart::Platform => {
+            if flying {
+                return Err(RunError::PreFlight(
+                    "the uav is flying, but the mission starts with it on the platform (uav.start = \"platform\"): land it on the UGV first".into(),
+                ));
+            }
+            let (Some(ugv_pos), Some(ugv_yaw), Some(uav_pos)) = (
+                ugv.position_in(frame),
+                ugv.yaw_enu(),
+                uav.position_in(frame),
+            ) else {
+                return Ok(());
+            };
+            let state = UgvState {
+                position: ugv_pos,
+                yaw_rad: ugv_yaw.0,
+                speed_mps: 0.0,
+                turn_rate_radps: 0.0,
+            };
+            let offset = (phases::platform_centre(m, &state) - uav_pos.xy()).norm();
+            if offset > m.world.platform.radius_m + PREFLIGHT_PLATFORM_SLACK_M {
+                return Err(RunError::PreFlight(format!(
+                    "the uav is {offset:.2} m from the UGV's platform centre (radius {:.2} m): put it on the platform, or set uav.start to where it is",
+                    m.world.platform.radius_m
+                )));
+            }
+        }
+        crate::mission::UavStart::At { .. } if m.uav.start.is_flying() && !flying => {
+            return Err(RunError::PreFlight(
+                "the mission starts with the uav flying (uav.start has z_m > 0), but it reports it is on the ground: take it off first or set uav.start = \"platform\"".into(),
+            ));
+        }
+        crate::mission::UavStart::At { .. } => {}
+    }
+    Ok(())
+}
+
+/// GPS and EKF noise allowance over the platform radius in the pre-flight check (m).
+const PREFLIGHT_PLATFORM_SLACK_M: f64 = 0.5;
 
 fn check_types(v: &Vehicles) -> Result<(), RunError> {
     use crate::link::codec::VehicleType;
