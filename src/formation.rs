@@ -187,9 +187,15 @@ pub fn shape_pinv(q: &FormationVars) -> TaskPinv {
     p
 }
 
-/// Moore–Penrose pseudo-inverse of a full-row-rank task Jacobian (SVD).
+/// Moore–Penrose pseudo-inverse of a task Jacobian: Jᵀ(JJᵀ)⁻¹ when J has
+/// full row rank (exact), the SVD's otherwise. (nalgebra's SVD can stop short
+/// of full accuracy on ill-conditioned 3×6 inputs: seen at β = 1.4 rad.)
 pub fn pinv(j: &TaskJacobian) -> Option<TaskPinv> {
-    j.pseudo_inverse(PINV_EPS).ok()
+    let gram = j * j.transpose();
+    match gram.try_inverse() {
+        Some(inv) if inv.iter().all(|v| v.is_finite()) => Some(j.transpose() * inv),
+        _ => j.pseudo_inverse(PINV_EPS).ok(),
+    }
 }
 
 /// Singular values below this are treated as zero by [`pinv`].
@@ -253,13 +259,20 @@ mod tests {
             prop_assert!((prod - Matrix6::identity()).norm() < 1e-9);
         }
 
-        /// The closed-form Js⁺ equals the SVD pseudo-inverse where J exists.
+        /// The closed-form Js⁺ is the Moore–Penrose pseudo-inverse where J
+        /// exists: it meets the four Penrose conditions and equals Jᵀ(JJᵀ)⁻¹.
         #[test]
-        fn shape_pinv_closed_form_matches_svd(rho in 0.2..3.0f64, alpha in -3.1..3.1f64, beta in -1.4..1.4f64) {
+        fn shape_pinv_closed_form_is_the_pseudo_inverse(rho in 0.2..3.0f64, alpha in -3.1..3.1f64, beta in -1.4..1.4f64) {
             let q = formation([1.0, 2.0, 0.0], rho, alpha, beta);
             let js = shape_jacobian(&inverse(&q)).unwrap();
-            let svd = pinv(&js).unwrap();
-            prop_assert!((svd - shape_pinv(&q)).norm() < 1e-6 * (1.0 + svd.norm()));
+            let p = shape_pinv(&q);
+            let scale = 1.0 + js.norm() * p.norm();
+            prop_assert!((js * p * js - js).norm() < 1e-9 * scale * js.norm());
+            prop_assert!((p * js * p - p).norm() < 1e-9 * scale * p.norm());
+            prop_assert!(((js * p).transpose() - js * p).norm() < 1e-9 * scale);
+            prop_assert!(((p * js).transpose() - p * js).norm() < 1e-9 * scale);
+            let normal = pinv(&js).unwrap();
+            prop_assert!((normal - p).norm() < 1e-9 * scale * (1.0 + p.norm()));
         }
 
         /// Null-space projectors are idempotent, and the higher-priority task
