@@ -276,13 +276,7 @@ fn sim_command(
 ) -> anyhow::Result<std::process::ExitCode> {
     let m = Mission::load(mission)?;
     let dir = out.unwrap_or_else(|| tandem::runlog::default_run_dir(mission, wall_clock_unix_s()));
-    let mut writer = match csv {
-        Some(path) => Some(
-            csv::Writer::from_path(path)
-                .with_context(|| format!("cannot write the CSV file '{}'", path.display()))?,
-        ),
-        None => None,
-    };
+    let mut writer = open_csv(csv)?;
     let bar = progress_bar(m.sim.max_duration_s);
     let mut csv_error = None;
     let run = tandem::runlog::sim_to_folder(&m, &SimOptions { seed }, &dir, &mut |row: &Row| {
@@ -337,13 +331,7 @@ fn flight_command(
     let dir = out.unwrap_or_else(|| tandem::runlog::default_run_dir(mission, wall_clock_unix_s()));
     let mut folder = tandem::runlog::FlightFolder::create(&dir, &m)?;
     let tlog_path = folder.tlog_path();
-    let mut writer = match csv {
-        Some(path) => Some(
-            csv::Writer::from_path(path)
-                .with_context(|| format!("cannot write the CSV file '{}'", path.display()))?,
-        ),
-        None => None,
-    };
+    let mut writer = open_csv(csv)?;
     let bar = progress_bar(m.sim.max_duration_s);
     let mut last_phase = None;
     let mut on_row = |row: &Row| {
@@ -414,6 +402,15 @@ fn flight_command(
     folder.finish(&run)?;
     let summary = run.summary;
     print_summary(&summary, &dir, json)
+}
+
+/// The `--csv FILE` writer, if one was asked for.
+fn open_csv(csv: Option<&std::path::Path>) -> anyhow::Result<Option<csv::Writer<std::fs::File>>> {
+    csv.map(|path| {
+        csv::Writer::from_path(path)
+            .with_context(|| format!("cannot write the CSV file '{}'", path.display()))
+    })
+    .transpose()
 }
 
 /// Prints the run summary (JSON or human) and the run folder; the exit code

@@ -94,47 +94,16 @@ pub struct ArcsFile {
     pub obstacles: Vec<ObstacleRecord>,
 }
 
-/// An avoidance arc taken (mirror of [`ArcTrace`] that can be read back).
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct ArcRecord {
-    pub seq: u64,
-    pub obstacle_id: u32,
-    pub centre_m: [f64; 2],
-    pub r_avd_m: f64,
-    pub points_m: Vec<[f64; 2]>,
-    pub t_s: f64,
-}
-
-/// An obstacle of the world (mirror of [`ObstacleTrace`]).
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct ObstacleRecord {
-    pub centre_m: [f64; 2],
-    pub radius_m: f64,
-    pub r_avd_m: f64,
-}
+/// An avoidance arc as `arcs.json` holds it (the sim's own trace type).
+pub type ArcRecord = ArcTrace;
+/// An obstacle as `arcs.json` holds it.
+pub type ObstacleRecord = ObstacleTrace;
 
 impl ArcsFile {
     pub fn from_run(arcs: &[ArcTrace], obstacles: &[ObstacleTrace]) -> ArcsFile {
         ArcsFile {
-            arcs: arcs
-                .iter()
-                .map(|a| ArcRecord {
-                    seq: a.seq,
-                    obstacle_id: a.obstacle_id,
-                    centre_m: a.centre_m,
-                    r_avd_m: a.r_avd_m,
-                    points_m: a.points_m.clone(),
-                    t_s: a.t_s,
-                })
-                .collect(),
-            obstacles: obstacles
-                .iter()
-                .map(|o| ObstacleRecord {
-                    centre_m: o.centre_m,
-                    radius_m: o.radius_m,
-                    r_avd_m: o.r_avd_m,
-                })
-                .collect(),
+            arcs: arcs.to_vec(),
+            obstacles: obstacles.to_vec(),
         }
     }
 }

@@ -150,7 +150,7 @@ impl Row {
 }
 
 /// An avoidance arc the formation was given, for plots.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct ArcTrace {
     pub seq: u64,
     pub obstacle_id: u32,
@@ -163,7 +163,7 @@ pub struct ArcTrace {
 }
 
 /// An obstacle of the run: where it is and whether the formation knew of it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct ObstacleTrace {
     pub centre_m: [f64; 2],
     pub radius_m: f64,
