@@ -167,6 +167,13 @@ pub struct SimConfig {
     /// arm is refused with STATUSTEXT "PreArm: <text>", as ArduCopter does
     /// when a check fails. `None`: all checks pass.
     pub prearm_failure: Option<String>,
+    /// After the EKF origin is set, the pre-arm checks keep failing this
+    /// long with [`crate::vehicle::PREARM_SETTLING`] (a cold firmware says
+    /// "Arm: Gyros inconsistent" for up to a minute), s (≥ 0).
+    pub prearm_settle_s: f64,
+    /// The rover's companion computer reports the obstacles in range this
+    /// often (Hz, ≥ 0; 0: no companion).
+    pub companion_hz: f64,
 }
 
 impl Default for SimConfig {
@@ -183,6 +190,8 @@ impl Default for SimConfig {
             noise: NoiseModel::default(),
             noise_seed: 0,
             prearm_failure: None,
+            prearm_settle_s: 0.0,
+            companion_hz: crate::vehicle::companion::DEFAULT_COMPANION_HZ,
         }
     }
 }

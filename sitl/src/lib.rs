@@ -19,5 +19,6 @@ pub mod config;
 pub mod physics;
 pub mod server;
 pub mod vehicle;
+pub mod wire;
 
 pub use physics::{World, WorldConfig};

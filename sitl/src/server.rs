@@ -40,6 +40,7 @@ use tokio::task::JoinHandle;
 use tokio::time::{sleep_until, Duration, Instant};
 
 use crate::config::{ConfigError, LinkConfig, SitlConfig, VehicleId, PHYSICS_STEP_S};
+use crate::vehicle::companion::COMPANION_COMPONENT_ID;
 use crate::vehicle::{Sim, VehicleCounters, COMPONENT_ID};
 
 /// Largest sim-time lag made up in one wake-up, s.
@@ -88,7 +89,7 @@ pub struct LinkStats {
 }
 
 /// A snapshot of the server's counters and of the ground truth.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct ServerStats {
     pub sim_time_s: f64,
     pub ugv: LinkStats,
@@ -100,6 +101,8 @@ pub struct ServerStats {
     /// True copter position, world ENU, m.
     pub uav_pos_m: [f64; 3],
     pub uav_armed: bool,
+    /// The world's own record of the run (touchdowns, clearance, collisions).
+    pub truth: crate::physics::Truth,
 }
 
 impl ServerStats {
@@ -127,8 +130,8 @@ impl SitlHandle {
     /// The latest counters.
     pub fn stats(&self) -> ServerStats {
         match self.stats.lock() {
-            Ok(s) => *s,
-            Err(poisoned) => *poisoned.into_inner(),
+            Ok(s) => s.clone(),
+            Err(poisoned) => poisoned.into_inner().clone(),
         }
     }
 
@@ -175,6 +178,7 @@ impl Sitl {
             uav: Endpoint::new(uav, config.uav_udpout),
             rng: SmallRng::seed_from_u64(config.link.seed),
             stats: Arc::clone(&stats),
+            truth: crate::physics::Truth::default(),
         };
         let task = tokio::spawn(server.run(async move {
             let _ = stop_rx.await;
@@ -258,6 +262,7 @@ struct Server {
     uav: Endpoint,
     rng: SmallRng,
     stats: Arc<Mutex<ServerStats>>,
+    truth: crate::physics::Truth,
 }
 
 impl Server {
@@ -294,7 +299,8 @@ impl Server {
             let target_s = Instant::now().duration_since(epoch).as_secs_f64() * self.speedup;
             while self.sim.t_s() + PHYSICS_STEP_S <= target_s + 1e-9 {
                 self.deliver_uplink();
-                self.sim.step(PHYSICS_STEP_S);
+                let events = self.sim.step(PHYSICS_STEP_S);
+                self.truth.record(&events);
                 self.collect_downlink();
             }
             self.deliver_uplink();
@@ -371,8 +377,17 @@ impl Server {
     /// Serialises what the vehicles produced; queues it behind the latency.
     fn collect_downlink(&mut self) {
         let due_s = self.sim.t_s() + self.link.downlink_latency_ms * 1e-3;
-        for vehicle in [VehicleId::Ugv, VehicleId::Uav] {
-            let msgs = self.sim.drain(vehicle);
+        // The rover's companion computer talks on the rover's link.
+        let outgoing = [
+            (VehicleId::Ugv, COMPONENT_ID, self.sim.drain(VehicleId::Ugv)),
+            (
+                VehicleId::Ugv,
+                COMPANION_COMPONENT_ID,
+                self.sim.drain_companion(),
+            ),
+            (VehicleId::Uav, COMPONENT_ID, self.sim.drain(VehicleId::Uav)),
+        ];
+        for (vehicle, component_id, msgs) in outgoing {
             if msgs.is_empty() {
                 continue;
             }
@@ -395,7 +410,7 @@ impl Server {
                 }
                 let header = MavHeader {
                     system_id,
-                    component_id: COMPONENT_ID,
+                    component_id,
                     sequence: ep.sequence,
                 };
                 ep.sequence = ep.sequence.wrapping_add(1);
@@ -445,6 +460,7 @@ impl Server {
             ugv_pos_m: [rover.x, rover.y],
             uav_pos_m: [copter.pos_m.x, copter.pos_m.y, copter.pos_m.z],
             uav_armed: copter.armed,
+            truth: self.truth.clone(),
         };
         match self.stats.lock() {
             Ok(mut s) => *s = snapshot,

@@ -32,7 +32,7 @@ pub use copter::{
 pub mod world;
 pub use world::{
     Collision, CopterStart, LiftOff, Obstacle, ObstacleReading, Platform, SensorNoise, StepEvents,
-    Touchdown, World, WorldConfig,
+    Touchdown, Truth, World, WorldConfig,
 };
 
 use std::f64::consts::PI;

@@ -188,6 +188,32 @@ pub struct StepEvents {
     pub min_clearance_m: f64,
 }
 
+/// What really happened in the world over a run: the referee's record
+/// that a simulated run is judged by (not the controller's view).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Truth {
+    /// Every touchdown of the copter (world time).
+    pub touchdowns: Vec<Touchdown>,
+    /// Smallest rover-body to obstacle-body clearance, m (`None` without obstacles).
+    pub min_clearance_m: Option<f64>,
+    /// Overlaps that began.
+    pub collisions: usize,
+}
+
+impl Truth {
+    /// Adds one step's events.
+    pub fn record(&mut self, events: &StepEvents) {
+        self.touchdowns.extend_from_slice(&events.touchdowns);
+        if events.min_clearance_m.is_finite() {
+            self.min_clearance_m = Some(
+                self.min_clearance_m
+                    .map_or(events.min_clearance_m, |c| c.min(events.min_clearance_m)),
+            );
+        }
+        self.collisions += events.collisions.iter().filter(|c| c.started).count();
+    }
+}
+
 /// One obstacle as the rover's sensor reports it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObstacleReading {

@@ -47,6 +47,7 @@
 // (SET_MODE, REQUEST_DATA_STREAM, MAV_FRAME_BODY_NED): the stand-in must too.
 #![allow(deprecated)]
 
+pub mod companion;
 pub mod copter;
 pub mod rover;
 
@@ -79,6 +80,20 @@ pub const FORCE_DISARM_MAGIC: f32 = 21196.0;
 pub const FORCE_ARM_MAGIC: f32 = 2989.0;
 /// Prearm failure text before the EKF has an origin (ArduCopter wording).
 pub const PREARM_NO_POSITION: &str = "PreArm: Need Position Estimate";
+/// Failing pre-arm checks are reported this often while disarmed (s).
+pub const PREARM_REPORT_PERIOD_S: f64 = 30.0;
+/// What a cold ArduPilot says while its pre-arm checks settle (measured:
+/// ArduCopter and ArduRover 4.7 SITL, for up to a minute after the origin).
+pub const PREARM_SETTLING: &str = "Arm: Gyros inconsistent";
+/// MAV_SYS_STATUS_SENSOR bits a vehicle reports in SYS_STATUS.
+const SYS_STATUS_SENSORS: apm::MavSysStatusSensor = apm::MavSysStatusSensor::from_bits_truncate(
+    apm::MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_GYRO.bits()
+        | apm::MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_ACCEL.bits()
+        | apm::MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS.bits()
+        | apm::MavSysStatusSensor::MAV_SYS_STATUS_AHRS.bits()
+        | apm::MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK.bits(),
+);
+
 /// ArduRover's rejection of a mask without the acceleration-ignore bits.
 pub const ROVER_ACC_IGNORE_TEXT: &str =
     "Ignoring SET_POSITION_TARGET_LOCAL_NED; set ACC_IGNORE in mask";
@@ -167,6 +182,10 @@ pub(crate) struct Core {
     ekf_ready_at_s: f64,
     /// A failing pre-arm check (see `SimConfig::prearm_failure`).
     pub prearm_failure: Option<String>,
+    /// The pre-arm checks pass from this sim time on (EKF origin + settling).
+    prearm_ok_at_s: f64,
+    /// While they fail, the words are repeated from this sim time on.
+    next_prearm_report_s: f64,
     origin_announced: bool,
     pub guided_timeout_s: f64,
     streams: BTreeMap<u32, Stream>,
@@ -267,6 +286,8 @@ impl Core {
             datum,
             ekf_ready_at_s: config.ekf_delay_s,
             prearm_failure: config.prearm_failure.clone(),
+            prearm_ok_at_s: config.ekf_delay_s + config.prearm_settle_s,
+            next_prearm_report_s: PREARM_REPORT_PERIOD_S,
             origin_announced: false,
             guided_timeout_s: config.guided_timeout_s,
             streams: BTreeMap::new(),
@@ -280,6 +301,12 @@ impl Core {
 
     pub fn ekf_ready(&self, t_s: f64) -> bool {
         t_s >= self.ekf_ready_at_s
+    }
+
+    /// Whether the pre-arm checks pass now (what SYS_STATUS's
+    /// MAV_SYS_STATUS_PREARM_CHECK health bit says).
+    pub fn prearm_ok(&self, t_s: f64) -> bool {
+        t_s >= self.prearm_ok_at_s && self.prearm_failure.is_none()
     }
 
     pub fn push(&mut self, msg: apm::MavMessage) {
@@ -502,6 +529,10 @@ impl Core {
             self.statustext(apm::MavSeverity::MAV_SEVERITY_CRITICAL, PREARM_NO_POSITION);
             return Some(apm::MavResult::MAV_RESULT_FAILED);
         }
+        if t_s < self.prearm_ok_at_s && force != FORCE_ARM_MAGIC {
+            self.statustext(apm::MavSeverity::MAV_SEVERITY_CRITICAL, PREARM_SETTLING);
+            return Some(apm::MavResult::MAV_RESULT_FAILED);
+        }
         None
     }
 
@@ -513,6 +544,24 @@ impl Core {
             self.push(hb);
         }
         self.announce_origin(t_s);
+        self.report_prearm(t_s);
+    }
+
+    /// While disarmed with failing pre-arm checks, says why every
+    /// [`PREARM_REPORT_PERIOD_S`] (ArduPilot's AP_Arming does every 30 s).
+    fn report_prearm(&mut self, t_s: f64) {
+        if self.armed || self.prearm_ok(t_s) || t_s < self.next_prearm_report_s {
+            return;
+        }
+        self.next_prearm_report_s = t_s + PREARM_REPORT_PERIOD_S;
+        let words = if !self.ekf_ready(t_s) {
+            PREARM_NO_POSITION.to_string()
+        } else if let Some(check) = &self.prearm_failure {
+            format!("PreArm: {check}")
+        } else {
+            PREARM_SETTLING.to_string()
+        };
+        self.statustext(apm::MavSeverity::MAV_SEVERITY_CRITICAL, &words);
     }
 
     /// Announces the origin once it exists (STATUSTEXT + GPS_GLOBAL_ORIGIN).
@@ -604,12 +653,50 @@ impl Core {
                 },
             )),
             apm::GPS_GLOBAL_ORIGIN_DATA::ID => self.gps_global_origin(t_s),
-            apm::SYS_STATUS_DATA::ID => Some(apm::MavMessage::SYS_STATUS(apm::SYS_STATUS_DATA {
-                voltage_battery: 12_600,
-                current_battery: -1,
-                battery_remaining: 100,
-                ..Default::default()
-            })),
+            apm::SYS_STATUS_DATA::ID => {
+                // Healthy sensors; the pre-arm bit set only while arming would pass.
+                let mut health = SYS_STATUS_SENSORS;
+                health.set(
+                    apm::MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK,
+                    self.prearm_ok(t_s),
+                );
+                Some(apm::MavMessage::SYS_STATUS(apm::SYS_STATUS_DATA {
+                    onboard_control_sensors_present: SYS_STATUS_SENSORS,
+                    onboard_control_sensors_enabled: SYS_STATUS_SENSORS,
+                    onboard_control_sensors_health: health,
+                    voltage_battery: 12_600,
+                    current_battery: -1,
+                    battery_remaining: 100,
+                    ..Default::default()
+                }))
+            }
+            apm::EKF_STATUS_REPORT_DATA::ID => {
+                use apm::EkfStatusFlags as F;
+                let flags = if ready {
+                    F::EKF_ATTITUDE
+                        | F::EKF_VELOCITY_HORIZ
+                        | F::EKF_VELOCITY_VERT
+                        | F::EKF_POS_HORIZ_REL
+                        | F::EKF_POS_HORIZ_ABS
+                        | F::EKF_POS_VERT_ABS
+                        | F::EKF_PRED_POS_HORIZ_REL
+                        | F::EKF_PRED_POS_HORIZ_ABS
+                } else {
+                    // Attitude only, no GPS yet: constant-position mode.
+                    F::EKF_ATTITUDE | F::EKF_CONST_POS_MODE
+                };
+                Some(apm::MavMessage::EKF_STATUS_REPORT(
+                    apm::EKF_STATUS_REPORT_DATA {
+                        velocity_variance: 0.05,
+                        pos_horiz_variance: 0.02,
+                        pos_vert_variance: 0.02,
+                        compass_variance: 0.01,
+                        terrain_alt_variance: 0.0,
+                        flags,
+                        airspeed_variance: 0.0,
+                    },
+                ))
+            }
             _ => None,
         }
     }
@@ -634,6 +721,11 @@ impl Core {
                 if !(id.is_finite() && id >= 0.0 && id <= u32::MAX as f32) || !p[1].is_finite() {
                     MAV_RESULT_DENIED
                 } else if !supported.contains(&(id as u32)) {
+                    // ArduPilot's words for a message it does not produce.
+                    self.statustext(
+                        apm::MavSeverity::MAV_SEVERITY_INFO,
+                        &format!("No ap_message for mavlink id ({})", id as u32),
+                    );
                     MAV_RESULT_DENIED
                 } else {
                     let interval = if p[1] < 0.0 {
@@ -703,13 +795,14 @@ impl Core {
 }
 
 /// The messages every vehicle can stream.
-pub(crate) const COMMON_STREAMS: [u32; 6] = [
+pub(crate) const COMMON_STREAMS: [u32; 7] = [
     apm::LOCAL_POSITION_NED_DATA::ID,
     apm::GLOBAL_POSITION_INT_DATA::ID,
     apm::ATTITUDE_DATA::ID,
     apm::EXTENDED_SYS_STATE_DATA::ID,
     apm::GPS_GLOBAL_ORIGIN_DATA::ID,
     apm::SYS_STATUS_DATA::ID,
+    apm::EKF_STATUS_REPORT_DATA::ID,
 ];
 
 /// COMMAND_LONG / COMMAND_INT as a [`Command`] with its target system.
@@ -743,6 +836,7 @@ pub struct Sim {
     world: World,
     rover: RoverVehicle,
     copter: CopterVehicle,
+    companion: companion::Companion,
 }
 
 impl Sim {
@@ -752,10 +846,12 @@ impl Sim {
         let world = World::new(config.world.clone())?;
         let rover = RoverVehicle::new(config, &world)?;
         let copter = CopterVehicle::new(config, &world)?;
+        let companion = companion::Companion::new(config.companion_hz, config.sensor_range_m);
         Ok(Self {
             world,
             rover,
             copter,
+            companion,
         })
     }
 
@@ -804,7 +900,14 @@ impl Sim {
         let t_s = self.world.t_s();
         self.rover.emit(t_s, &self.world);
         self.copter.emit(t_s, &self.world);
+        self.companion.emit(t_s, &self.world);
         events
+    }
+
+    /// Takes what the rover's companion computer has to send (from the
+    /// rover's system id, component [`companion::COMPANION_COMPONENT_ID`]).
+    pub fn drain_companion(&mut self) -> Vec<apm::MavMessage> {
+        self.companion.drain()
     }
 
     /// Takes what a vehicle has to send.

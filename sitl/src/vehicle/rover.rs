@@ -16,24 +16,20 @@
 //! - GUID_TIMEOUT: no setpoint for 3 s → stop. HOLD and MANUAL (no RC
 //!   input here) stop; disarmed, it stops.
 //! - EXTENDED_SYS_STATE landed_state 0 (UNDEFINED), as ArduRover reports.
-//! - OBSTACLE_DISTANCE_3D (only through MAV_CMD_SET_MESSAGE_INTERVAL, id
-//!   11037): one message per obstacle within the sensor range, in
-//!   MAV_FRAME_BODY_FRD (x forward, y right, z down, m) relative to the axle
-//!   midpoint, the frame ArduPilot's proximity library reads. x/y is the
-//!   measured obstacle centre (the measured surface distance + radius along
-//!   the line of sight), z = 0 (the obstacle stands on the ground plane),
-//!   min_distance / max_distance the sensor's limits, obstacle_id the
-//!   obstacle's index in the world.
+//! - No OBSTACLE_DISTANCE_3D: asking for it is DENIED with "No ap_message
+//!   for mavlink id (11037)", as the firmware answers (companions send it
+//!   *to* the autopilot). The obstacles come from the rover's companion
+//!   computer ([`super::companion`]).
 
 use mavlink::dialects::ardupilotmega as apm;
-use mavlink::{MavHeader, MessageData};
+use mavlink::MavHeader;
 use nalgebra::{Vector2, Vector3};
 
 #[cfg(test)]
 use super::FORCE_ARM_MAGIC;
 use super::{
-    body_frd_to_enu, boot_ms, ned_to_enu, setpoint_is_finite, supported_local_frame, Command, Core,
-    Inbound, Kinematics, ModeChange, COMMON_STREAMS, ROVER_ACC_IGNORE_TEXT,
+    body_frd_to_enu, ned_to_enu, setpoint_is_finite, supported_local_frame, Command, Core, Inbound,
+    Kinematics, ModeChange, COMMON_STREAMS, ROVER_ACC_IGNORE_TEXT,
 };
 use crate::config::{ConfigError, SimConfig};
 use crate::physics::{wrap_angle_rad, RoverCommand, World};
@@ -43,8 +39,6 @@ pub const MODE_HOLD: u32 = 4;
 pub const MODE_GUIDED: u32 = 15;
 const KNOWN_MODES: [u32; 3] = [MODE_MANUAL, MODE_HOLD, MODE_GUIDED];
 
-/// Closest the obstacle sensor reports, m.
-pub const SENSOR_MIN_DISTANCE_M: f64 = 0.1;
 /// ArduRover WP_RADIUS-like arrival distance of position targets, m.
 const WP_RADIUS_M: f64 = 0.3;
 /// Heading P gain, (rad/s)/rad.
@@ -76,13 +70,12 @@ pub struct RoverVehicle {
     pub(crate) core: Core,
     guided: Guided,
     setpoint_s: f64,
-    sensor_range_m: f64,
 }
 
 impl RoverVehicle {
     pub fn new(config: &SimConfig, world: &World) -> Result<Self, ConfigError> {
         let p = world.rover().state.pos_m;
-        let core = Core::new(
+        let mut core = Core::new(
             config.ugv.system_id,
             apm::MavType::MAV_TYPE_GROUND_ROVER,
             MODE_HOLD,
@@ -92,11 +85,12 @@ impl RoverVehicle {
             config.noise_seed,
             config.noise,
         )?;
+        // The simulated pre-arm failure is the copter's.
+        core.prearm_failure = None;
         Ok(Self {
             core,
             guided: Guided::None,
             setpoint_s: 0.0,
-            sensor_range_m: config.sensor_range_m,
         })
     }
 
@@ -118,8 +112,7 @@ impl RoverVehicle {
         t_s: f64,
         world: &World,
     ) {
-        let extra_all_streams = [apm::OBSTACLE_DISTANCE_3D_DATA::ID];
-        match self.core.route(from, msg, t_s, &extra_all_streams) {
+        match self.core.route(from, msg, t_s, &[]) {
             Some(Inbound::SetMode(mode)) => {
                 let result = self.set_mode(mode);
                 self.core
@@ -156,30 +149,18 @@ impl RoverVehicle {
         change.result()
     }
 
-    fn supported_streams() -> Vec<u32> {
-        let mut ids = COMMON_STREAMS.to_vec();
-        ids.push(apm::OBSTACLE_DISTANCE_3D_DATA::ID);
-        ids
-    }
-
     /// Commands other than mode and arming: the rover has none of its own
     /// (MAV_CMD_NAV_TAKEOFF is UNSUPPORTED), so all go to the shared handler.
     fn command_long(&mut self, from: &MavHeader, cmd: &Command, t_s: f64, world: &World) {
-        let supported = Self::supported_streams();
         let kin = Self::kinematics(world);
-        let range_m = self.sensor_range_m;
         self.core
-            .common_command(from, cmd, t_s, &supported, &mut |core, id| {
-                if id == apm::OBSTACLE_DISTANCE_3D_DATA::ID {
-                    obstacle_messages(world, t_s, range_m).into_iter().next()
-                } else {
-                    core.telemetry(
-                        id,
-                        t_s,
-                        &kin,
-                        apm::MavLandedState::MAV_LANDED_STATE_UNDEFINED,
-                    )
-                }
+            .common_command(from, cmd, t_s, &COMMON_STREAMS, &mut |core, id| {
+                core.telemetry(
+                    id,
+                    t_s,
+                    &kin,
+                    apm::MavLandedState::MAV_LANDED_STATE_UNDEFINED,
+                )
             });
     }
 
@@ -319,11 +300,7 @@ impl RoverVehicle {
         self.core.emit_heartbeat_and_origin(t_s, MODE_GUIDED);
         let kin = Self::kinematics(world);
         for id in self.core.due_streams(t_s) {
-            if id == apm::OBSTACLE_DISTANCE_3D_DATA::ID {
-                for m in obstacle_messages(world, t_s, self.sensor_range_m) {
-                    self.core.push(m);
-                }
-            } else if let Some(m) = self.core.telemetry(
+            if let Some(m) = self.core.telemetry(
                 id,
                 t_s,
                 &kin,
@@ -335,37 +312,12 @@ impl RoverVehicle {
     }
 }
 
-/// One OBSTACLE_DISTANCE_3D per obstacle in range, body FRD.
-fn obstacle_messages(world: &World, t_s: f64, range_m: f64) -> Vec<apm::MavMessage> {
-    let r = world.rover().state;
-    let (s, c) = r.yaw_rad.sin_cos();
-    world
-        .obstacles_in_range(range_m)
-        .into_iter()
-        .map(|o| {
-            let rel = o.measured_centre_m - r.pos_m;
-            apm::MavMessage::OBSTACLE_DISTANCE_3D(apm::OBSTACLE_DISTANCE_3D_DATA {
-                time_boot_ms: boot_ms(t_s),
-                x: (rel.x * c + rel.y * s) as f32,
-                y: (rel.x * s - rel.y * c) as f32,
-                z: 0.0,
-                min_distance: SENSOR_MIN_DISTANCE_M as f32,
-                max_distance: range_m as f32,
-                obstacle_id: o.obstacle_index.min(u16::MAX as usize) as u16,
-                sensor_type: apm::MavDistanceSensor::MAV_DISTANCE_SENSOR_LASER,
-                frame: apm::MavFrame::MAV_FRAME_BODY_FRD,
-            })
-        })
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::super::test_util::*;
     use super::super::Sim;
     use super::*;
     use crate::config::VehicleId;
-    use crate::physics::Obstacle;
     use apm::MavCmd::*;
     use apm::MavResult::*;
 
@@ -441,38 +393,5 @@ mod tests {
             sim.world().rover().state.speed_mps.abs() < 1e-3,
             "GUID_TIMEOUT"
         );
-    }
-
-    #[test]
-    fn obstacles_in_range_come_in_body_frd() {
-        let mut config = SimConfig::default();
-        // Rover at the origin facing north; obstacle 2 m east = to its right.
-        config.world.rover_start =
-            crate::physics::RoverState::at_rest(Vector2::zeros(), std::f64::consts::FRAC_PI_2);
-        config.world.obstacles = vec![
-            Obstacle::permanent(Vector2::new(2.0, 0.0), 0.5),
-            Obstacle::permanent(Vector2::new(50.0, 0.0), 0.5),
-        ];
-        let mut sim = Sim::new(&config).expect("sim");
-        send(
-            &mut sim,
-            interval(apm::OBSTACLE_DISTANCE_3D_DATA::ID, 500_000.0),
-        );
-        let out = run(&mut sim, UGV, 0.05);
-        let seen: Vec<_> = out
-            .iter()
-            .filter_map(|m| match m {
-                apm::MavMessage::OBSTACLE_DISTANCE_3D(o) => Some(o.clone()),
-                _ => None,
-            })
-            .collect();
-        assert_eq!(seen.len(), 1);
-        assert!(
-            seen[0].x.abs() < 1e-5 && (seen[0].y - 2.0).abs() < 1e-5,
-            "{:?}",
-            seen[0]
-        );
-        assert_eq!(seen[0].frame, apm::MavFrame::MAV_FRAME_BODY_FRD);
-        assert_eq!(seen[0].obstacle_id, 0);
     }
 }
