@@ -368,13 +368,20 @@ pub fn run_batch(
             }
             let seed = base_seed.wrapping_add(i as u64);
             let (varied, _) = vary_mission(base, seed);
-            let result = sim::run_lockstep(&varied, &SimOptions { seed: Some(seed) }, &mut |_| {})
-                .map(|run| BatchRow::from_summary(seed, &run.summary))
-                .map_err(|source| BatchError::Sim {
-                    index: i,
-                    seed,
-                    source,
-                });
+            let result = sim::run_lockstep(
+                &varied,
+                &SimOptions {
+                    seed: Some(seed),
+                    ..SimOptions::default()
+                },
+                &mut |_| {},
+            )
+            .map(|run| BatchRow::from_summary(seed, &run.summary))
+            .map_err(|source| BatchError::Sim {
+                index: i,
+                seed,
+                source,
+            });
             if let Ok(row) = &result {
                 on_done(row);
             }

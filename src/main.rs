@@ -84,9 +84,20 @@ enum Command {
         /// The UAV's connection string (overrides uav.connection).
         #[arg(long)]
         uav: Option<String>,
+        /// A perception source (companion computer) sending
+        /// OBSTACLE_DISTANCE_3D on its own connection (overrides
+        /// perception.connection). Obstacle reports on the vehicles' links are
+        /// used too.
+        #[arg(long)]
+        perception: Option<String>,
         /// Our MAVLink system id (ArduPilot's GCS failsafe listens to SYSID_MYGCS).
         #[arg(long, default_value_t = 255)]
         sysid: u8,
+        /// How long the vehicles may take to be ready (valid position, pre-arm
+        /// checks passing), in seconds of vehicle time. A cold ArduCopter
+        /// needs about 40 s for its position and up to a minute more.
+        #[arg(long, default_value_t = tandem::supervisor::DEFAULT_STARTUP_TIMEOUT_S, value_name = "S")]
+        startup_timeout_s: f64,
         /// Print the run summary as one JSON object on stdout.
         #[arg(long)]
         json: bool,
@@ -194,8 +205,11 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
             };
             let opts = tandem::runner::SitlRunOptions {
                 speedup,
-                link,
-                ..Default::default()
+                sim: SimOptions {
+                    link,
+                    seed,
+                    ..SimOptions::default()
+                },
             };
             flight_command(
                 &mission,
@@ -210,12 +224,20 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
             mission,
             ugv,
             uav,
+            perception,
             sysid,
+            startup_timeout_s,
             json,
             out,
         } => flight_command(
             &mission,
-            Flight::Real { ugv, uav, sysid },
+            Flight::Real {
+                ugv,
+                uav,
+                perception,
+                sysid,
+                startup_timeout_s,
+            },
             json,
             None,
             None,
@@ -279,20 +301,28 @@ fn sim_command(
     let mut writer = open_csv(csv)?;
     let bar = progress_bar(m.sim.max_duration_s);
     let mut csv_error = None;
-    let run = tandem::runlog::sim_to_folder(&m, &SimOptions { seed }, &dir, &mut |row: &Row| {
-        if let Some(w) = writer.as_mut() {
-            if let Err(e) = w.serialize(row) {
-                csv_error.get_or_insert(e);
+    let run = tandem::runlog::sim_to_folder(
+        &m,
+        &SimOptions {
+            seed,
+            ..SimOptions::default()
+        },
+        &dir,
+        &mut |row: &Row| {
+            if let Some(w) = writer.as_mut() {
+                if let Err(e) = w.serialize(row) {
+                    csv_error.get_or_insert(e);
+                }
             }
-        }
-        bar.set_position(row.t_s as u64);
-        bar.set_message(format!(
-            "phase {} {} ({:?})",
-            row.phase_index + 1,
-            row.phase,
-            row.stage
-        ));
-    })?;
+            bar.set_position(row.t_s as u64);
+            bar.set_message(format!(
+                "phase {} {} ({:?})",
+                row.phase_index + 1,
+                row.phase,
+                row.stage
+            ));
+        },
+    )?;
     bar.finish_and_clear();
     let summary = run.summary;
     if let Some(e) = csv_error {
@@ -310,7 +340,9 @@ enum Flight {
     Real {
         ugv: Option<String>,
         uav: Option<String>,
+        perception: Option<String>,
         sysid: u8,
+        startup_timeout_s: f64,
     },
 }
 
@@ -352,10 +384,10 @@ fn flight_command(
         }
         bar.set_position(row.t_s as u64);
         bar.set_message(format!(
-            "phase {} {} ({})  path error {:.3} m  UAV error {:.3} m",
+            "phase {} {} ({:?})  path error {:.3} m  UAV error {:.3} m",
             row.phase_index + 1,
             row.phase,
-            tandem::runner::stage_name(row.stage),
+            row.stage,
             row.path_error_m,
             row.uav_error_m
         ));
@@ -364,18 +396,22 @@ fn flight_command(
         .enable_all()
         .build()
         .context("cannot start the async runtime")?;
-    let ctrl_c = async {
-        let _ = tokio::signal::ctrl_c().await;
-    };
     let run = runtime.block_on(async {
+        let shutdown = signals()?;
         match flight {
             Flight::Sitl(mut opts) => {
-                opts.tlog = Some(tlog_path.clone());
-                tandem::runner::fly_on_sitl(&m, &opts, ctrl_c, &mut on_row)
+                opts.sim.tlog = Some(tlog_path.clone());
+                tandem::runner::fly_on_sitl(&m, &opts, shutdown, &mut on_row)
                     .await
                     .map(|(run, _)| run)
             }
-            Flight::Real { ugv, uav, sysid } => {
+            Flight::Real {
+                ugv,
+                uav,
+                perception,
+                sysid,
+                startup_timeout_s,
+            } => {
                 let endpoint = |given: Option<String>, from_file: &Option<String>, key: &str| {
                     let text = given.or_else(|| from_file.clone()).ok_or_else(|| {
                         anyhow::anyhow!("no connection for the {key}: give --{key} or set {key}.connection in the mission")
@@ -387,9 +423,20 @@ fn flight_command(
                     endpoint(ugv, &m.ugv.connection, "ugv")?,
                     endpoint(uav, &m.uav.connection, "uav")?,
                 );
-                options.our_system_id = sysid;
+                options.perception = match perception.or_else(|| m.perception.connection.clone()) {
+                    Some(text) => Some(
+                        text.parse::<tandem::link::Endpoint>()
+                            .with_context(|| format!("perception connection '{text}'"))?,
+                    ),
+                    None => None,
+                };
+                options.supervisor.our_system_id = sysid;
+                options.supervisor.startup_timeout_s = startup_timeout_s;
+                options.supervisor.perception.system_id = m.perception.system_id;
                 options.tlog = Some(tlog_path.clone());
-                Ok(tandem::runner::fly(&m, &options, ctrl_c, &mut on_row).await?)
+                Ok(tandem::runner::fly(&m, &options, shutdown, &mut on_row)
+                    .await?
+                    .0)
             }
         }
         .map_err(anyhow::Error::from)
@@ -402,6 +449,31 @@ fn flight_command(
     folder.finish(&run)?;
     let summary = run.summary;
     print_summary(&summary, &dir, json)
+}
+
+/// Ctrl-C, SIGTERM and SIGHUP all stop a run the same way: the supervisor
+/// makes both vehicles safe. Once these handlers exist, a second signal no
+/// longer kills the process, so it cannot skip the safe end.
+fn signals() -> anyhow::Result<tandem::runner::Shutdown> {
+    use tandem::outcome::Signal;
+    use tokio::signal::unix::{signal, SignalKind};
+    let (tx, shutdown) = tandem::runner::Shutdown::channel();
+    for (kind, which) in [
+        (SignalKind::interrupt(), Signal::Interrupt),
+        (SignalKind::terminate(), Signal::Terminate),
+        (SignalKind::hangup(), Signal::Hangup),
+    ] {
+        let mut stream = signal(kind).context("cannot install the signal handlers")?;
+        let tx = tx.clone();
+        tokio::spawn(async move {
+            while stream.recv().await.is_some() {
+                if tx.send(which).is_err() {
+                    break;
+                }
+            }
+        });
+    }
+    Ok(shutdown)
 }
 
 /// The `--csv FILE` writer, if one was asked for.

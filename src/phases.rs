@@ -18,10 +18,11 @@
 use crate::avoidance::{self, Planner};
 use crate::control::{
     self, ControlParams, ControlVars, Controller, PathRef, ShapeGoal, StepInput, UavCommand,
-    UavState, UgvCommand, UgvState,
+    UavOutput, UavState, UavTrajectory, UgvCommand, UgvState,
 };
 use crate::frames::Enu;
-use crate::mission::{self, Mission, PhaseKind, UgvMotion, Until};
+use crate::mission::{self, Mission, PhaseKind, PhaseTag, UgvMotion, Until};
+pub use crate::outcome::{FailReason, Outcome, StopReason};
 use crate::path::{PathTracker, DEFAULT_HALF_WINDOW_M};
 use nalgebra::Vector2;
 
@@ -75,17 +76,40 @@ pub enum UavAction {
         altitude_m: f64,
     },
     Velocity(UavCommand),
+    /// Position + velocity + acceleration targets (`uav.command = "trajectory"`).
+    Trajectory(UavTrajectory),
     Disarm,
 }
 
-/// How a mission ended.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-#[serde(rename_all = "snake_case", tag = "outcome", content = "reason")]
-pub enum Outcome {
-    Completed,
-    /// Stopped safely short of the goal (for example no safe arc around an obstacle).
-    Stopped(String),
-    Failed(String),
+/// The kind of a [`UavAction`], for rows and plots.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UavActionKind {
+    None,
+    Arm,
+    #[serde(rename = "takeoff")]
+    TakeOff,
+    Velocity,
+    Trajectory,
+    Disarm,
+}
+
+impl UavAction {
+    pub fn kind(&self) -> UavActionKind {
+        match self {
+            UavAction::None => UavActionKind::None,
+            UavAction::Arm => UavActionKind::Arm,
+            UavAction::TakeOff { .. } => UavActionKind::TakeOff,
+            UavAction::Velocity(_) => UavActionKind::Velocity,
+            UavAction::Trajectory(_) => UavActionKind::Trajectory,
+            UavAction::Disarm => UavActionKind::Disarm,
+        }
+    }
+
+    /// True for a setpoint that steers the flying UAV.
+    pub fn steers(&self) -> bool {
+        matches!(self, UavAction::Velocity(_) | UavAction::Trajectory(_))
+    }
 }
 
 /// One step's decision.
@@ -95,7 +119,7 @@ pub struct Step {
     pub uav: UavAction,
     pub vars: ControlVars,
     pub phase_index: usize,
-    pub phase: &'static str,
+    pub phase: PhaseTag,
     pub stage: Stage,
     /// |h2 − desired h2| counted for the run summary (navigate phases, flying,
     /// not within [`SETTLE_AFTER_TAKEOFF_S`] of a take-off).
@@ -174,7 +198,10 @@ pub fn control_params(m: &Mission) -> ControlParams {
         uav_max_speed_mps: m.uav.max_speed_mps,
         uav_max_climb_mps: m.uav.max_climb_mps,
         uav_max_yaw_rate_radps: m.uav.max_yaw_rate_radps,
+        uav_max_accel_mps2: m.uav.max_accel_mps2,
     };
+    p.uav_command = m.uav.command;
+    p.trajectory_lead_s = m.uav.trajectory_lead_s;
     p
 }
 
@@ -298,9 +325,9 @@ impl Executor {
                 // Once the UGV has come to rest, the mission ends stopped, short of its goal.
                 let at_rest = obs.ugv.speed_mps.abs() < STOPPED_SPEED_MPS;
                 if obs.t_s - since > STOP_SETTLE_S && at_rest && self.outcome.is_none() {
-                    self.abort(Outcome::Stopped(format!(
-                        "no safe way past an obstacle: {reason}"
-                    )));
+                    self.abort(Outcome::Stopped(StopReason::NoSafeWay {
+                        reason: reason.clone(),
+                    }));
                 }
             }
             (None, _) => self.stopped_since_t_s = None,
@@ -364,8 +391,12 @@ impl Executor {
             ugv_moving,
         };
         let out = self.controller.step(dt, &input);
-        if let (Some(cmd), UavAction::None) = (out.uav, uav_action) {
-            uav_action = UavAction::Velocity(cmd);
+        if uav_action == UavAction::None {
+            match out.uav {
+                Some(UavOutput::Velocity(cmd)) => uav_action = UavAction::Velocity(cmd),
+                Some(UavOutput::Trajectory(t)) => uav_action = UavAction::Trajectory(t),
+                None => {}
+            }
         }
         let ugv_cmd = if self.outcome.is_some() {
             UgvCommand::default()
@@ -385,7 +416,7 @@ impl Executor {
             uav: uav_action,
             vars: out.vars,
             phase_index: self.phase,
-            phase: self.mission.phases[self.phase].kind.name(),
+            phase: self.mission.phases[self.phase].kind.tag(),
             stage: self.stage,
             uav_formation_error_m: (counts_formation && uav_flying).then_some(out.vars.uav_error_m),
             path_error_m: path_ref.distance_m,
@@ -553,10 +584,11 @@ impl Executor {
             (_, LandedState::Landing) => UavAction::None,
         };
         if obs.t_s - self.stage_start_t_s > STAGE_TIMEOUT_S {
-            self.abort(Outcome::Failed(format!(
-                "take-off did not complete within {STAGE_TIMEOUT_S} s (UAV armed: {}, landed state: {:?})",
-                uav.armed, uav.landed
-            )));
+            self.abort(Outcome::Failed(FailReason::TakeoffTimeout {
+                timeout_s: STAGE_TIMEOUT_S,
+                armed: uav.armed,
+                landed: format!("{:?}", uav.landed),
+            }));
         }
         action
     }
@@ -599,11 +631,10 @@ impl Executor {
         );
         let c = &self.mission.controller;
         if self.stage_start_t_s + STAGE_TIMEOUT_S * 2.0 < obs.t_s {
-            self.abort(Outcome::Failed(format!(
-                "landing did not complete within {} s (stage {:?})",
-                STAGE_TIMEOUT_S * 2.0,
-                self.stage
-            )));
+            self.abort(Outcome::Failed(FailReason::LandingTimeout {
+                timeout_s: STAGE_TIMEOUT_S * 2.0,
+                stage: format!("{:?}", self.stage),
+            }));
             return (ShapeGoal::None, UavAction::None);
         }
         match self.stage {

@@ -12,32 +12,14 @@
 //! clock with [`default_run_dir`]; this module never reads a clock). Out: the
 //! files, and the [`SimRun`] with `summary.link` filled.
 //!
-//! The lockstep sim has no wire, so [`VirtualLink`] logs what a MAVLink run
-//! would have carried each control step: from each vehicle a HEARTBEAT at
-//! 1 Hz, LOCAL_POSITION_NED and ATTITUDE (and the UAV's EXTENDED_SYS_STATE)
-//! every step; from the controller its HEARTBEAT at 1 Hz and the
-//! SET_POSITION_TARGET_LOCAL_NED setpoints (UGV body frame, mask 1511; UAV
-//! local frame, mask 1479) built by the link's own encoders.
-//!
-//! Known limitations of the virtual log: both vehicles' local frames are the
-//! mission frame (no EKF origin offset); the UAV's arm / take-off commands,
-//! their acks and the telemetry requests are not logged (the lockstep sim
-//! drives those directly); a setpoint the encoder refuses is counted as
-//! dropped and not logged, as the real link would not send it.
+//! Every mode writes its folder through [`FlightFolder`]; the `.tlog` holds
+//! the frames that crossed the link (the virtual one of a lockstep run
+//! too), written by the run itself.
 
-use crate::frames::{wrap_pi, yaw_rate_enu_to_ned, Enu, YawEnu};
-use crate::link::codec::{
-    encode_controller_heartbeat, encode_uav_velocity, encode_ugv_setpoint, ControllerKind,
-    CopterMode, RoverMode, SetpointLimits, Target, AUTOPILOT_COMPONENT_ID,
-};
-use crate::link::vehicle::{DEFAULT_OUR_COMPONENT_ID, DEFAULT_OUR_SYSTEM_ID};
 use crate::mission::Mission;
-use crate::phases::LandedState;
 use crate::sim::{self, ArcTrace, ObstacleTrace, Row, SimError, SimOptions, SimRun};
-use crate::summary::{LinkCounts, RunSummary};
-use crate::tlog::{TlogError, TlogWriter};
-use mavlink::dialects::ardupilotmega as apm;
-use mavlink::MavHeader;
+use crate::summary::RunSummary;
+use crate::tlog::TlogError;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -49,8 +31,6 @@ pub const ARCS_FILE: &str = "arcs.json";
 pub const PLOTS_DIR: &str = "plots";
 /// Where the CLI puts run folders unless told otherwise.
 pub const DEFAULT_RUNS_DIR: &str = "runs";
-/// Vehicles and controller send HEARTBEAT at 1 Hz (DESIGN.md section 4).
-pub const HEARTBEAT_PERIOD_S: f64 = 1.0;
 
 /// Why a run folder could not be written or read.
 #[derive(Debug, thiserror::Error)]
@@ -145,252 +125,6 @@ fn civil_from_days(days: i64) -> (i64, u32, u32) {
     (y, m, d)
 }
 
-/// The MAVLink traffic a lockstep run would have carried, written to a tlog.
-pub struct VirtualLink {
-    tlog: TlogWriter,
-    ugv: Target,
-    uav: Target,
-    ugv_limits: SetpointLimits,
-    uav_limits: SetpointLimits,
-    counts: LinkCounts,
-    next_heartbeat_s: f64,
-    last_uav_yaw: Option<(f64, f64)>,
-    seq_controller: u8,
-    seq_ugv: u8,
-    seq_uav: u8,
-    /// The first refusal of an encoder, for the run's events.
-    pub first_refusal: Option<String>,
-}
-
-impl VirtualLink {
-    pub fn new(tlog: TlogWriter, mission: &Mission) -> VirtualLink {
-        let target = |system_id| Target {
-            system_id,
-            component_id: AUTOPILOT_COMPONENT_ID,
-        };
-        VirtualLink {
-            tlog,
-            ugv: target(mission.ugv.system_id),
-            uav: target(mission.uav.system_id),
-            // The same limits as the real link: what the controller may send.
-            ugv_limits: crate::runner::link_limits(mission).0,
-            uav_limits: crate::runner::link_limits(mission).1,
-            counts: LinkCounts::default(),
-            next_heartbeat_s: f64::NEG_INFINITY,
-            last_uav_yaw: None,
-            seq_controller: 0,
-            seq_ugv: 0,
-            seq_uav: 0,
-            first_refusal: None,
-        }
-    }
-
-    fn header(system_id: u8, component_id: u8, seq: &mut u8) -> MavHeader {
-        let h = MavHeader {
-            system_id: u32::from(system_id),
-            component_id,
-            sequence: *seq,
-        };
-        *seq = seq.wrapping_add(1);
-        h
-    }
-
-    fn from_vehicle(
-        &mut self,
-        t_us: u64,
-        ugv: bool,
-        msg: &apm::MavMessage,
-    ) -> Result<(), TlogError> {
-        let (sys, seq) = if ugv {
-            (self.ugv.system_id, &mut self.seq_ugv)
-        } else {
-            (self.uav.system_id, &mut self.seq_uav)
-        };
-        let h = Self::header(sys, AUTOPILOT_COMPONENT_ID, seq);
-        self.tlog.write_message(t_us, &h, msg)?;
-        self.counts.received += 1;
-        Ok(())
-    }
-
-    fn from_controller(&mut self, t_us: u64, msg: &apm::MavMessage) -> Result<(), TlogError> {
-        let h = Self::header(
-            DEFAULT_OUR_SYSTEM_ID,
-            DEFAULT_OUR_COMPONENT_ID,
-            &mut self.seq_controller,
-        );
-        self.tlog.write_message(t_us, &h, msg)?;
-        self.counts.sent += 1;
-        Ok(())
-    }
-
-    /// Logs the traffic of one control step.
-    pub fn record(&mut self, row: &Row) -> Result<(), TlogError> {
-        let t_us = (row.t_s.max(0.0) * 1e6).round() as u64;
-        let time_boot_ms = (row.t_s.max(0.0) * 1e3).round() as u32;
-        if row.t_s >= self.next_heartbeat_s {
-            self.next_heartbeat_s = if self.next_heartbeat_s.is_finite() {
-                self.next_heartbeat_s + HEARTBEAT_PERIOD_S
-            } else {
-                row.t_s + HEARTBEAT_PERIOD_S
-            };
-            self.from_vehicle(
-                t_us,
-                true,
-                &vehicle_heartbeat(true, true, RoverMode::Guided.custom_mode()),
-            )?;
-            let copter_mode = if row.uav_landed == LandedState::Landing {
-                CopterMode::Land
-            } else {
-                CopterMode::Guided
-            };
-            self.from_vehicle(
-                t_us,
-                false,
-                &vehicle_heartbeat(false, row.uav_armed, copter_mode.custom_mode()),
-            )?;
-            self.from_controller(t_us, &encode_controller_heartbeat(ControllerKind::Gcs))?;
-        }
-        // UGV telemetry: the axle midpoint, its velocity from speed and yaw.
-        let (s, c) = row.ugv_yaw_rad.sin_cos();
-        let ugv_vel = Enu::new(c * row.ugv_speed_mps, s * row.ugv_speed_mps, 0.0);
-        self.from_vehicle(
-            t_us,
-            true,
-            &local_position(
-                time_boot_ms,
-                Enu::new(row.ugv_x_m, row.ugv_y_m, 0.0),
-                ugv_vel,
-            ),
-        )?;
-        self.from_vehicle(
-            t_us,
-            true,
-            &attitude(time_boot_ms, row.ugv_yaw_rad, row.ugv_turn_rate_radps),
-        )?;
-        // UAV telemetry; its yaw rate is not in the row, so difference the yaw.
-        let uav_yaw_rate = match self.last_uav_yaw {
-            Some((t0, y0)) if row.t_s > t0 => wrap_pi(row.uav_yaw_rad - y0) / (row.t_s - t0),
-            _ => 0.0,
-        };
-        self.last_uav_yaw = Some((row.t_s, row.uav_yaw_rad));
-        self.from_vehicle(
-            t_us,
-            false,
-            &local_position(
-                time_boot_ms,
-                Enu::new(row.uav_x_m, row.uav_y_m, row.uav_z_m),
-                Enu::new(row.uav_vx_mps, row.uav_vy_mps, row.uav_vz_mps),
-            ),
-        )?;
-        self.from_vehicle(
-            t_us,
-            false,
-            &attitude(time_boot_ms, row.uav_yaw_rad, uav_yaw_rate),
-        )?;
-        self.from_vehicle(t_us, false, &extended_sys_state(row.uav_landed))?;
-        // Controller setpoints.
-        match encode_ugv_setpoint(
-            self.ugv,
-            row.cmd_ugv_speed_mps,
-            row.cmd_ugv_turn_rate_radps,
-            &self.ugv_limits,
-        ) {
-            Ok(msg) => self.from_controller(t_us, &msg)?,
-            Err(e) => self.refused(row.t_s, "UGV", &e.to_string()),
-        }
-        if row.uav_action == "velocity" {
-            match encode_uav_velocity(
-                self.uav,
-                Enu::new(row.cmd_uav_vx_mps, row.cmd_uav_vy_mps, row.cmd_uav_vz_mps),
-                row.cmd_uav_yaw_rate_radps,
-                &self.uav_limits,
-            ) {
-                Ok(msg) => self.from_controller(t_us, &msg)?,
-                Err(e) => self.refused(row.t_s, "UAV", &e.to_string()),
-            }
-        }
-        Ok(())
-    }
-
-    fn refused(&mut self, t_s: f64, vehicle: &str, why: &str) {
-        self.counts.dropped += 1;
-        self.first_refusal
-            .get_or_insert_with(|| format!("t={t_s:.1}s: {vehicle} setpoint not sent: {why}"));
-    }
-
-    /// What the log holds so far.
-    pub fn counts(&self) -> LinkCounts {
-        self.counts
-    }
-
-    /// Flushes the log; returns the traffic counts.
-    pub fn finish(self) -> std::io::Result<LinkCounts> {
-        self.tlog.finish()?;
-        Ok(self.counts)
-    }
-}
-
-fn vehicle_heartbeat(rover: bool, armed: bool, custom_mode: u32) -> apm::MavMessage {
-    let mut base_mode = apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
-    if armed {
-        base_mode |= apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
-    }
-    apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
-        custom_mode,
-        mavtype: if rover {
-            apm::MavType::MAV_TYPE_GROUND_ROVER
-        } else {
-            apm::MavType::MAV_TYPE_QUADROTOR
-        },
-        autopilot: apm::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
-        base_mode,
-        system_status: if armed {
-            apm::MavState::MAV_STATE_ACTIVE
-        } else {
-            apm::MavState::MAV_STATE_STANDBY
-        },
-        mavlink_version: 3,
-    })
-}
-
-fn local_position(time_boot_ms: u32, position: Enu, velocity: Enu) -> apm::MavMessage {
-    let p = position.to_ned();
-    let v = velocity.to_ned();
-    apm::MavMessage::LOCAL_POSITION_NED(apm::LOCAL_POSITION_NED_DATA {
-        time_boot_ms,
-        x: p.north() as f32,
-        y: p.east() as f32,
-        z: p.down() as f32,
-        vx: v.north() as f32,
-        vy: v.east() as f32,
-        vz: v.down() as f32,
-    })
-}
-
-fn attitude(time_boot_ms: u32, yaw_enu_rad: f64, yaw_rate_enu_radps: f64) -> apm::MavMessage {
-    apm::MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
-        time_boot_ms,
-        roll: 0.0,
-        pitch: 0.0,
-        yaw: YawEnu(yaw_enu_rad).to_ned().0 as f32,
-        rollspeed: 0.0,
-        pitchspeed: 0.0,
-        yawspeed: yaw_rate_enu_to_ned(yaw_rate_enu_radps) as f32,
-    })
-}
-
-fn extended_sys_state(landed: LandedState) -> apm::MavMessage {
-    apm::MavMessage::EXTENDED_SYS_STATE(apm::EXTENDED_SYS_STATE_DATA {
-        vtol_state: apm::MavVtolState::MAV_VTOL_STATE_UNDEFINED,
-        landed_state: match landed {
-            LandedState::OnGround => apm::MavLandedState::MAV_LANDED_STATE_ON_GROUND,
-            LandedState::Takeoff => apm::MavLandedState::MAV_LANDED_STATE_TAKEOFF,
-            LandedState::InAir => apm::MavLandedState::MAV_LANDED_STATE_IN_AIR,
-            LandedState::Landing => apm::MavLandedState::MAV_LANDED_STATE_LANDING,
-        },
-    })
-}
-
 /// Flies `mission` in lockstep and writes its run folder into `dir`
 /// (created if missing). `on_row` still sees every step (progress bars).
 pub fn sim_to_folder(
@@ -399,58 +133,14 @@ pub fn sim_to_folder(
     dir: &Path,
     on_row: &mut dyn FnMut(&Row),
 ) -> Result<SimRun, RunLogError> {
-    std::fs::create_dir_all(dir).map_err(write_err(dir))?;
-    let mission_path = dir.join(MISSION_FILE);
-    std::fs::write(&mission_path, &mission.source).map_err(write_err(&mission_path))?;
-
-    let steps_path = dir.join(STEPS_FILE);
-    let mut steps = csv::Writer::from_path(&steps_path).map_err(|source| RunLogError::Csv {
-        path: steps_path.display().to_string(),
-        source,
-    })?;
-    let tlog_path = dir.join(TLOG_FILE);
-    let tlog = TlogWriter::create(&tlog_path).map_err(write_err(&tlog_path))?;
-    let mut link = VirtualLink::new(tlog, mission);
-
-    // The row callback cannot fail: keep the first error and report it after.
-    let mut csv_error: Option<csv::Error> = None;
-    let mut tlog_error: Option<TlogError> = None;
-    let mut run = sim::run_lockstep(mission, options, &mut |row: &Row| {
-        if csv_error.is_none() {
-            if let Err(e) = steps.serialize(row) {
-                csv_error = Some(e);
-            }
-        }
-        if tlog_error.is_none() {
-            if let Err(e) = link.record(row) {
-                tlog_error = Some(e);
-            }
-        }
+    let mut folder = FlightFolder::create(dir, mission)?;
+    let mut options = options.clone();
+    options.tlog = Some(folder.tlog_path());
+    let run = sim::run_lockstep(mission, &options, &mut |row: &Row| {
+        folder.row(row);
         on_row(row);
     })?;
-    let csv_fail = |source| RunLogError::Csv {
-        path: steps_path.display().to_string(),
-        source,
-    };
-    if let Some(e) = csv_error {
-        return Err(csv_fail(e));
-    }
-    steps.flush().map_err(|e| csv_fail(csv::Error::from(e)))?;
-    if let Some(e) = tlog_error {
-        return Err(e.into());
-    }
-    if let Some(refusal) = link.first_refusal.clone() {
-        run.summary.events.push(refusal);
-    }
-    let counts = link.finish().map_err(write_err(&tlog_path))?;
-    run.summary.link = Some(counts);
-
-    write_json(&dir.join(SUMMARY_FILE), &run.summary)?;
-    write_json(
-        &dir.join(ARCS_FILE),
-        &ArcsFile::from_run(&run.arcs, &run.obstacles),
-    )?;
-    crate::plots::render_run_folder(dir)?;
+    folder.finish(&run)?;
     Ok(run)
 }
 
@@ -558,8 +248,10 @@ pub fn human_summary(summary: &serde_json::Value) -> String {
         }
     }
     if let Some(events) = summary.get("events").and_then(|v| v.as_array()) {
-        for e in events.iter().filter_map(|e| e.as_str()) {
-            s += &format!("\n  event {e}");
+        for e in events {
+            let t = e.get("t_s").and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
+            let kind = e.get("kind").and_then(|v| v.as_str()).unwrap_or("?");
+            s += &format!("\n  event t={t:.1}s: {kind} {e}");
         }
     }
     s

@@ -1,181 +1,94 @@
-//! In-process lockstep simulation: the mission's [`Executor`] against the
-//! `tandem-sitl` physics, one control period at a time, no sockets and no
-//! wall clock — deterministic for a given seed.
+//! In-process lockstep simulation: the mission's [`Supervisor`] — the same
+//! control path as a flight over MAVLink — against tandem-sitl's sans-IO
+//! ArduPilot stand-ins, in simulated time, with no sockets and no wall
+//! clock: deterministic for a seed, as fast as the machine allows.
 //!
-//! In: a mission (and an optional per-step observer for progress and CSV).
-//! Out: the run summary and, per control step, a [`Row`] of the CSV.
+//! In: a mission and [`SimOptions`] (seed, link impairments, EKF origins, a
+//! simulated pre-arm failure); a per-step observer for progress and CSV.
+//! Out: the run ([`SimRun`]: summary, arcs, obstacles) whose landing,
+//! clearance and collision figures are the simulated world's truth, and —
+//! when asked — the telemetry log of every frame that crossed the virtual
+//! link (the frames a real run would carry, with their sequence numbers).
+//!
+//! Each 10 ms of sim time: frames due on the uplink reach the vehicles, the
+//! physics steps, the vehicles' telemetry goes onto the downlink (latency,
+//! loss and cuts as the UDP server has them, [`tandem_sitl::wire`]), frames
+//! due on the downlink reach the supervisor, and the supervisor gets a tick
+//! when its deadline has come.
 
-use crate::control::{UavState, UgvState};
-use crate::frames::Enu;
-use crate::mission::{Mission, UavStart};
-use crate::phases::{
-    Executor, LandedState, Observation, Outcome, SeenObstacle, Stage, Step, UavAction, UavReport,
-};
-use crate::summary::{Recorder, RunSummary};
+use crate::mission::{Mission, SimUavDynamics, UavStart};
+use crate::outcome::{Outcome, Vehicle};
+use crate::record::StepRecorder;
+pub use crate::record::{ArcTrace, ObstacleTrace, Row, SimRun};
+use crate::summary::{LinkCounts, WorldTouchdown, WorldTruth};
+use crate::supervisor::{Action, Input, LinkId, Supervisor, SupervisorConfig};
+use mavlink::MavHeader;
 use nalgebra::{Vector2, Vector3};
-use serde::Serialize;
-use tandem_sitl::physics::copter::{CopterCommand, CopterParams, LandedState as SitlLanded};
-use tandem_sitl::physics::noise::{Noise, NoiseModel};
-use tandem_sitl::physics::rover::{RoverCommand, RoverParams, RoverState};
+use tandem_sitl::config::{SimConfig, SitlConfig, VehicleId, VehicleSetup, PHYSICS_STEP_S};
+use tandem_sitl::physics::copter::CopterParams;
+use tandem_sitl::physics::rover::{RoverParams, RoverState};
 use tandem_sitl::physics::world::{CopterStart, Obstacle, Platform, World, WorldConfig};
+use tandem_sitl::vehicle::companion::COMPANION_COMPONENT_ID;
+use tandem_sitl::vehicle::{Sim, COMPONENT_ID};
+use tandem_sitl::wire::{Direction, Wire};
 
 /// Why a simulation could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
     #[error("the mission's world cannot be simulated: {0}")]
     World(String),
+    #[error("the run did not start: {0}")]
+    Start(#[from] crate::supervisor::StartError),
+    #[error("cannot write the telemetry log {path}: {error}")]
+    Tlog { path: String, error: String },
 }
 
-/// Options of a lockstep run.
+/// Options of a simulated run (lockstep or over UDP).
 #[derive(Debug, Clone, Default)]
 pub struct SimOptions {
     /// Overrides the mission's `sim.seed`.
     pub seed: Option<u64>,
+    /// The link's impairments (latency, loss, cut-outs).
+    pub link: tandem_sitl::config::LinkConfig,
+    /// Different EKF origins per vehicle: the UAV's origin this far (m,
+    /// east/north) from the world's, to test the mission-frame placement.
+    pub uav_origin_offset_m: Option<[f64; 2]>,
+    /// A pre-arm failure the simulated copter reports, to test a refused arm.
+    pub uav_prearm_failure: Option<String>,
+    /// Write every frame of the virtual link here (`.tlog`).
+    pub tlog: Option<std::path::PathBuf>,
+    /// Things that happen to the run from outside (lockstep only): another
+    /// ground station's command, an operator's signal.
+    pub script: Vec<Scripted>,
+    /// Changes to the SITL's configuration after the mission's (a start pose
+    /// the mission does not describe, a longer EKF start-up, ...).
+    pub adjust: Option<fn(&mut SitlConfig)>,
 }
 
-/// One CSV row: one control step.
-#[derive(Debug, Clone, Serialize)]
-pub struct Row {
-    pub t_s: f64,
-    pub phase_index: usize,
-    pub phase: &'static str,
-    pub stage: Stage,
-    pub ugv_x_m: f64,
-    pub ugv_y_m: f64,
-    pub ugv_yaw_rad: f64,
-    pub ugv_speed_mps: f64,
-    pub ugv_turn_rate_radps: f64,
-    pub h1_x_m: f64,
-    pub h1_y_m: f64,
-    pub uav_x_m: f64,
-    pub uav_y_m: f64,
-    pub uav_z_m: f64,
-    pub uav_yaw_rad: f64,
-    pub uav_vx_mps: f64,
-    pub uav_vy_mps: f64,
-    pub uav_vz_mps: f64,
-    pub uav_armed: bool,
-    pub uav_landed: LandedState,
-    pub cmd_ugv_speed_mps: f64,
-    pub cmd_ugv_turn_rate_radps: f64,
-    pub cmd_uav_vx_mps: f64,
-    pub cmd_uav_vy_mps: f64,
-    pub cmd_uav_vz_mps: f64,
-    pub cmd_uav_yaw_rate_radps: f64,
-    pub uav_action: &'static str,
-    pub xf_m: f64,
-    pub yf_m: f64,
-    pub rho_m: f64,
-    pub alpha_rad: f64,
-    pub beta_rad: f64,
-    pub xf_d_m: f64,
-    pub yf_d_m: f64,
-    pub rho_d_m: f64,
-    pub alpha_d_rad: f64,
-    pub beta_d_rad: f64,
-    pub x_err_m: f64,
-    pub y_err_m: f64,
-    pub rho_err_m: f64,
-    pub alpha_err_rad: f64,
-    pub beta_err_rad: f64,
-    pub vd_mps: f64,
-    pub ve_mps: f64,
-    pub path_error_m: f64,
-    pub uav_error_m: f64,
-    pub on_arc: bool,
+/// Something from outside the run, at mission time `at_s` (lockstep).
+#[derive(Debug, Clone)]
+pub enum Scripted {
+    /// A frame from another system reaches `vehicle` (e.g. a second ground
+    /// station changing its mode).
+    Foreign {
+        at_s: f64,
+        vehicle: Vehicle,
+        header: MavHeader,
+        msg: mavlink::dialects::ardupilotmega::MavMessage,
+    },
+    /// The operator sends `signal`.
+    Signal {
+        at_s: f64,
+        signal: crate::outcome::Signal,
+    },
 }
 
-impl Row {
-    pub fn new(obs: &Observation, step: &Step, a_m: f64) -> Row {
-        let h1 = obs.ugv.control_point(a_m);
-        let (cmd_v, cmd_yaw, action) = match step.uav {
-            UavAction::Velocity(c) => (c.velocity, c.yaw_rate_radps, "velocity"),
-            UavAction::None => ([0.0; 3], 0.0, "none"),
-            UavAction::Arm => ([0.0; 3], 0.0, "arm"),
-            UavAction::TakeOff { .. } => ([0.0; 3], 0.0, "takeoff"),
-            UavAction::Disarm => ([0.0; 3], 0.0, "disarm"),
-        };
-        let v = &step.vars;
-        let u = &obs.uav.state;
-        Row {
-            t_s: obs.t_s,
-            phase_index: step.phase_index,
-            phase: step.phase,
-            stage: step.stage,
-            ugv_x_m: obs.ugv.position.east(),
-            ugv_y_m: obs.ugv.position.north(),
-            ugv_yaw_rad: obs.ugv.yaw_rad,
-            ugv_speed_mps: obs.ugv.speed_mps,
-            ugv_turn_rate_radps: obs.ugv.turn_rate_radps,
-            h1_x_m: h1.east(),
-            h1_y_m: h1.north(),
-            uav_x_m: u.position.east(),
-            uav_y_m: u.position.north(),
-            uav_z_m: u.position.up(),
-            uav_yaw_rad: u.yaw_rad,
-            uav_vx_mps: u.velocity.east(),
-            uav_vy_mps: u.velocity.north(),
-            uav_vz_mps: u.velocity.up(),
-            uav_armed: obs.uav.armed,
-            uav_landed: obs.uav.landed,
-            cmd_ugv_speed_mps: step.ugv.speed_mps,
-            cmd_ugv_turn_rate_radps: step.ugv.turn_rate_radps,
-            cmd_uav_vx_mps: cmd_v[0],
-            cmd_uav_vy_mps: cmd_v[1],
-            cmd_uav_vz_mps: cmd_v[2],
-            cmd_uav_yaw_rate_radps: cmd_yaw,
-            uav_action: action,
-            xf_m: v.q[0],
-            yf_m: v.q[1],
-            rho_m: v.q[3],
-            alpha_rad: v.q[4],
-            beta_rad: v.q[5],
-            xf_d_m: v.qd[0],
-            yf_d_m: v.qd[1],
-            rho_d_m: v.qd[3],
-            alpha_d_rad: v.qd[4],
-            beta_d_rad: v.qd[5],
-            x_err_m: v.q_err[0],
-            y_err_m: v.q_err[1],
-            rho_err_m: v.q_err[3],
-            alpha_err_rad: v.q_err[4],
-            beta_err_rad: v.q_err[5],
-            vd_mps: v.vd_mps,
-            ve_mps: v.ve_mps,
-            path_error_m: step.path_error_m,
-            uav_error_m: v.uav_error_m,
-            on_arc: step.on_arc,
+impl Scripted {
+    fn at_s(&self) -> f64 {
+        match self {
+            Scripted::Foreign { at_s, .. } | Scripted::Signal { at_s, .. } => *at_s,
         }
     }
-}
-
-/// An avoidance arc the formation was given, for plots.
-#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
-pub struct ArcTrace {
-    pub seq: u64,
-    pub obstacle_id: u32,
-    pub centre_m: [f64; 2],
-    pub r_avd_m: f64,
-    /// The arc's points, thinned to about 5 cm.
-    pub points_m: Vec<[f64; 2]>,
-    /// Mission time when the formation started following it.
-    pub t_s: f64,
-}
-
-/// An obstacle of the run: where it is and whether the formation knew of it.
-#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
-pub struct ObstacleTrace {
-    pub centre_m: [f64; 2],
-    pub radius_m: f64,
-    pub r_avd_m: f64,
-}
-
-/// Everything a lockstep run leaves besides its rows.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct SimRun {
-    pub summary: RunSummary,
-    pub arcs: Vec<ArcTrace>,
-    pub obstacles: Vec<ObstacleTrace>,
 }
 
 /// Builds the simulated world a mission describes.
@@ -196,9 +109,17 @@ pub fn world_config_for(m: &Mission) -> WorldConfig {
         Vector2::new(m.ugv.start.x_m, m.ugv.start.y_m),
         m.ugv.start.yaw_rad,
     );
-    let copter_params = CopterParams {
-        k: m.uav.model_k,
-        ..CopterParams::default()
+    let copter_params = match m.world.uav_dynamics {
+        // Until tandem-sitl's copter has its ArduCopter-like model, both
+        // fly the thesis model (2.8).
+        SimUavDynamics::Bebop { k } => CopterParams {
+            k,
+            ..CopterParams::default()
+        },
+        SimUavDynamics::ArduCopter => CopterParams {
+            k: m.uav.model_k,
+            ..CopterParams::default()
+        },
     };
     let copter_start = match m.uav.start {
         UavStart::Platform => CopterStart::OnPlatform { armed: false },
@@ -244,6 +165,58 @@ pub fn world_config_for(m: &Mission) -> WorldConfig {
     }
 }
 
+/// The SITL configuration a mission describes (world, vehicles, noise, link).
+pub fn sitl_config_for(m: &Mission, opts: &SimOptions) -> SitlConfig {
+    let seed = opts.seed.unwrap_or(m.sim.seed);
+    let mut sim = SimConfig {
+        ugv: VehicleSetup {
+            system_id: m.ugv.system_id,
+            ekf_origin: None,
+        },
+        uav: VehicleSetup {
+            system_id: m.uav.system_id,
+            ekf_origin: None,
+        },
+        sensor_range_m: m.ugv.sensor_range_m,
+        noise: tandem_sitl::physics::noise::NoiseModel {
+            position_sigma_m: m.world.noise.position_sigma_m,
+            yaw_sigma_rad: m.world.noise.yaw_sigma_rad,
+        },
+        noise_seed: seed,
+        ..SimConfig::default()
+    };
+    sim.world = world_config_for(m);
+    // The mission frame is the UGV's EKF origin: put it at the world's
+    // origin, so the mission's coordinates are the world's. The UAV keeps
+    // its own origin where it starts (ArduPilot sets it at the first fix),
+    // or one offset from the world's origin by the option.
+    sim.ugv.ekf_origin = Some(sim.datum);
+    if let Some([e, n]) = opts.uav_origin_offset_m {
+        sim.uav.ekf_origin = Some(sim.datum.offset(Vector3::new(e, n, 0.0)));
+    }
+    sim.prearm_failure = opts.uav_prearm_failure.clone();
+    let mut link = opts.link.clone();
+    if opts.seed.is_some() {
+        link.seed = seed;
+    }
+    let mut config = SitlConfig {
+        sim,
+        link,
+        ..SitlConfig::default()
+    };
+    if let Some(adjust) = opts.adjust {
+        adjust(&mut config);
+    }
+    config
+}
+
+fn sitl_vehicle(v: Vehicle) -> VehicleId {
+    match v {
+        Vehicle::Ugv => VehicleId::Ugv,
+        Vehicle::Uav => VehicleId::Uav,
+    }
+}
+
 /// Flies `mission` in lockstep; `on_row` sees every control step (progress, CSV).
 pub fn run_lockstep(
     mission: &Mission,
@@ -251,189 +224,209 @@ pub fn run_lockstep(
     on_row: &mut dyn FnMut(&Row),
 ) -> Result<SimRun, SimError> {
     let seed = options.seed.unwrap_or(mission.sim.seed);
-    let mut world = world_for(mission)?;
-    let mut noise = Noise::new(
-        seed,
-        NoiseModel {
-            position_sigma_m: mission.world.noise.position_sigma_m,
-            yaw_sigma_rad: mission.world.noise.yaw_sigma_rad,
-        },
-    )
-    .map_err(|e| SimError::World(e.to_string()))?;
-    let mut executor = Executor::new(mission.clone());
-    let mut recorder = Recorder::new();
-    let dt = mission.controller.period_s;
-    let max_steps = (mission.sim.max_duration_s / dt).ceil() as usize;
-
-    let r_avd: Vec<Option<f64>> = mission.world.obstacles.iter().map(|o| o.r_avd_m).collect();
-    let mut outcome = None;
-    let mut arcs: Vec<ArcTrace> = Vec::new();
-    for _ in 0..=max_steps {
-        let obs = observe(&world, &mut noise, mission.ugv.sensor_range_m, &r_avd);
-        let step = executor.step(&obs);
-        record_step(
-            mission,
-            &executor,
-            &mut recorder,
-            &mut arcs,
-            &obs,
-            &step,
-            on_row,
-        );
-        if let Some(o) = step.outcome.clone() {
-            outcome = Some(o);
+    let config = sitl_config_for(mission, options);
+    let mut sim = Sim::new(&config.sim).map_err(|e| SimError::World(e.to_string()))?;
+    let mut wire: Wire<(MavHeader, mavlink::dialects::ardupilotmega::MavMessage)> =
+        Wire::new(config.link.clone());
+    let sup_config = SupervisorConfig::default();
+    let our = MavHeader {
+        system_id: u32::from(sup_config.our_system_id),
+        component_id: sup_config.our_component_id,
+        sequence: 0,
+    };
+    let mut sup = Supervisor::new(mission.clone(), sup_config);
+    let mut tlog = match &options.tlog {
+        Some(path) => Some(
+            crate::tlog::TlogWriter::create(path).map_err(|e| SimError::Tlog {
+                path: path.display().to_string(),
+                error: e.to_string(),
+            })?,
+        ),
+        None => None,
+    };
+    let mut sequences = SequenceCounters::default();
+    let mut recorder = StepRecorder::new(mission);
+    let mut truth = tandem_sitl::physics::Truth::default();
+    let mut counts = LinkCounts::default();
+    // Start-up (the SITL's EKF delay, arming) plus the mission's own limit.
+    let give_up_s = mission.sim.max_duration_s
+        + crate::supervisor::DEFAULT_STARTUP_TIMEOUT_S
+        + crate::supervisor::DEFAULT_CONNECT_TIMEOUT_S;
+    let mut end = None;
+    let mut script: Vec<Scripted> = options.script.clone();
+    script.sort_by(|a, b| a.at_s().total_cmp(&b.at_s()));
+    let mut script = std::collections::VecDeque::from(script);
+    sup.handle(0.0, Input::Tick);
+    while end.is_none() {
+        let t = sim.t_s();
+        // What the script says happens now (mission time).
+        while let (Some(next), Some(t0)) = (script.front(), sup.mission_start_s()) {
+            if t - t0 < next.at_s() {
+                break;
+            }
+            match script.pop_front() {
+                Some(Scripted::Foreign {
+                    vehicle,
+                    header,
+                    msg,
+                    ..
+                }) => sim.receive(sitl_vehicle(vehicle), &header, &msg),
+                Some(Scripted::Signal { signal, .. }) => sup.handle(t, Input::Shutdown(signal)),
+                None => {}
+            }
+        }
+        // The supervisor's actions at t.
+        while let Some(action) = sup.poll_action() {
+            match action {
+                Action::Send { link, msg } => {
+                    let Some(v) = link.vehicle() else { continue };
+                    let header = MavHeader {
+                        sequence: sequences.next(link),
+                        ..our
+                    };
+                    counts.sent += 1;
+                    if let Some(w) = tlog.as_mut() {
+                        let _ = w.write_message((t * 1e6) as u64, &header, &msg);
+                    }
+                    wire.push(sitl_vehicle(v), Direction::Up, t, (header, msg));
+                }
+                Action::Step(rec) => recorder.step(&rec, on_row),
+                Action::Event(e) => {
+                    tracing::debug!("{e}");
+                    recorder.event(&e);
+                }
+                Action::Finished(e) => end = Some(e),
+            }
+        }
+        if end.is_some() {
             break;
         }
-        let copter_cmd = match step.uav {
-            UavAction::None => CopterCommand::Idle,
-            UavAction::Arm => {
-                if let Err(refusal) = world.arm_copter() {
-                    recorder.event(obs.t_s, format!("arm refused: {refusal}"));
+        if t > give_up_s {
+            end = Some(Ok(Outcome::Failed(
+                crate::outcome::FailReason::MaxDuration {
+                    limit_s: mission.sim.max_duration_s,
+                },
+            )));
+            break;
+        }
+        // Uplink, physics, downlink.
+        for v in Vehicle::BOTH {
+            let id = sitl_vehicle(v);
+            while let Some((header, msg)) = wire.pop_due(id, Direction::Up, t) {
+                sim.receive(id, &header, &msg);
+            }
+        }
+        let events = sim.step(PHYSICS_STEP_S);
+        truth.record(&events);
+        let t = sim.t_s();
+        for v in Vehicle::BOTH {
+            let id = sitl_vehicle(v);
+            // The rover's companion computer talks on the rover's link.
+            let companion = match v {
+                Vehicle::Ugv => sim.drain_companion(),
+                Vehicle::Uav => Vec::new(),
+            };
+            let from_vehicle = sim.drain(id).into_iter().map(|m| (COMPONENT_ID, m));
+            let from_companion = companion.into_iter().map(|m| (COMPANION_COMPONENT_ID, m));
+            for (component_id, msg) in from_vehicle.chain(from_companion) {
+                let header = MavHeader {
+                    system_id: u32::from(sim.system_id(id)),
+                    component_id,
+                    sequence: sequences.next_vehicle(v),
+                };
+                wire.push(id, Direction::Down, t, (header, msg));
+            }
+        }
+        for v in Vehicle::BOTH {
+            let id = sitl_vehicle(v);
+            while let Some((header, msg)) = wire.pop_due(id, Direction::Down, t) {
+                counts.received += 1;
+                if let Some(w) = tlog.as_mut() {
+                    let _ = w.write_message((t * 1e6) as u64, &header, &msg);
                 }
-                CopterCommand::Idle
-            }
-            UavAction::TakeOff { altitude_m } => CopterCommand::Takeoff { altitude_m },
-            UavAction::Velocity(c) => CopterCommand::Velocity {
-                vel_mps: Vector3::from(c.velocity),
-                yaw_rate_radps: c.yaw_rate_radps,
-            },
-            UavAction::Disarm => {
-                world.disarm_copter();
-                CopterCommand::Idle
-            }
-        };
-        let rover_cmd = RoverCommand {
-            speed_mps: step.ugv.speed_mps,
-            turn_rate_radps: step.ugv.turn_rate_radps,
-        };
-        let events = world.step(rover_cmd, copter_cmd, dt);
-        recorder.record_clearance(events.min_clearance_m);
-        for touchdown in &events.touchdowns {
-            if !touchdown.on_platform {
-                recorder.event(
-                    touchdown.t_s,
-                    format!(
-                        "UAV touched the ground {:.2} m from the platform centre",
-                        touchdown.offset_m
-                    ),
+                sup.handle(
+                    t,
+                    Input::Frame {
+                        link: v.into(),
+                        header: &header,
+                        msg: &msg,
+                    },
                 );
             }
         }
-    }
-    let outcome = outcome.unwrap_or_else(|| {
-        Outcome::Failed(format!(
-            "mission did not finish within sim.max_duration_s = {} s",
-            mission.sim.max_duration_s
-        ))
-    });
-    let obstacles = obstacle_traces(mission);
-    Ok(SimRun {
-        summary: recorder.finish(&mission.name, outcome, Some(seed), None),
-        arcs,
-        obstacles,
-    })
-}
-
-/// What every runner does with a step: the summary, the row, a new arc.
-pub(crate) fn record_step(
-    mission: &Mission,
-    executor: &Executor,
-    recorder: &mut Recorder,
-    arcs: &mut Vec<ArcTrace>,
-    obs: &Observation,
-    step: &Step,
-    on_row: &mut dyn FnMut(&Row),
-) {
-    recorder.record(
-        obs,
-        step,
-        mission.controller.corridor_m,
-        executor.platform_centre(&obs.ugv),
-        mission.world.platform.radius_m,
-    );
-    on_row(&Row::new(obs, step, mission.ugv.control_point_m));
-    if let Some(arc) = executor.active_arc() {
-        if arcs.last().is_none_or(|last| last.seq != arc.seq) {
-            arcs.push(trace_arc(arc, obs.t_s));
+        if t >= sup.next_deadline_s() {
+            sup.handle(t, Input::Tick);
         }
     }
-}
-
-/// The world's obstacles, for plots.
-pub fn obstacle_traces(mission: &Mission) -> Vec<ObstacleTrace> {
-    mission
-        .world
-        .obstacles
-        .iter()
-        .map(|o| ObstacleTrace {
-            centre_m: [o.x_m, o.y_m],
-            radius_m: o.radius_m,
-            r_avd_m: o.r_avd_m.unwrap_or(mission.avoidance.r_avd_m),
-        })
-        .collect()
-}
-
-/// Keeps about one point every 5 cm of an arc.
-pub fn trace_arc(arc: &crate::avoidance::ArcPath, t_s: f64) -> ArcTrace {
-    let pts = arc.path.points();
-    let every = ((0.05 / crate::path::MAX_SAMPLE_SPACING_M) as usize).max(1);
-    let mut points_m: Vec<[f64; 2]> = pts.iter().step_by(every).map(|p| [p.x, p.y]).collect();
-    if let Some(last) = pts.last() {
-        points_m.push([last.x, last.y]);
+    if let Some(w) = tlog.take() {
+        w.finish().map_err(|e| SimError::Tlog {
+            path: options
+                .tlog
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default(),
+            error: e.to_string(),
+        })?;
     }
-    ArcTrace {
-        seq: arc.seq,
-        obstacle_id: arc.obstacle_id,
-        centre_m: [arc.centre_m.x, arc.centre_m.y],
-        r_avd_m: arc.r_avd_m,
-        points_m,
-        t_s,
-    }
+    counts.dropped = wire.stats.lost + wire.stats.cut;
+    let outcome = match end {
+        Some(Ok(o)) => o,
+        Some(Err(e)) => return Err(SimError::Start(e)),
+        None => unreachable!("the loop ends with an end"),
+    };
+    let mut run = recorder.finish(mission, outcome, Some(seed), Some(counts));
+    // Lockstep: sim time is the supervisor's run time.
+    let t0 = sup.mission_start_s().unwrap_or(0.0);
+    run.summary.judge_by_world(&world_truth(&truth, t0));
+    Ok(run)
 }
 
-/// What the controller sees of the world: positions with the mission's noise.
-fn observe(
-    world: &World,
-    noise: &mut Noise,
-    sensor_range_m: f64,
-    mission_r_avd: &[Option<f64>],
-) -> Observation {
-    let rover = &world.rover().state;
-    let rover_pos = noise.measure_position(Vector3::new(rover.pos_m.x, rover.pos_m.y, 0.0));
-    let copter = &world.copter().state;
-    let copter_pos = noise.measure_position(copter.pos_m);
-    Observation {
-        t_s: world.t_s(),
-        ugv: UgvState {
-            position: Enu::new(rover_pos.x, rover_pos.y, 0.0),
-            yaw_rad: noise.measure_yaw(rover.yaw_rad),
-            speed_mps: rover.speed_mps,
-            turn_rate_radps: rover.turn_rate_radps,
-        },
-        uav: UavReport {
-            state: UavState {
-                position: Enu(copter_pos),
-                velocity: Enu(copter.vel_mps),
-                yaw_rad: noise.measure_yaw(copter.yaw_rad),
-                yaw_rate_radps: copter.yaw_rate_radps,
-            },
-            armed: copter.armed,
-            landed: match copter.landed_state {
-                SitlLanded::OnGround => LandedState::OnGround,
-                SitlLanded::Takeoff => LandedState::Takeoff,
-                SitlLanded::InAir => LandedState::InAir,
-                SitlLanded::Landing => LandedState::Landing,
-            },
-        },
-        obstacles_seen: world
-            .obstacles_in_range(sensor_range_m)
+/// The world's record in mission time; `world_t0_s` is the world time the
+/// mission started at.
+pub fn world_truth(truth: &tandem_sitl::physics::Truth, world_t0_s: f64) -> WorldTruth {
+    WorldTruth {
+        touchdowns: truth
+            .touchdowns
             .iter()
-            .map(|r| SeenObstacle {
-                centre_m: r.measured_centre_m,
-                // The simulated sensor knows which world obstacle it sees,
-                // so an obstacle's own avoidance radius reaches the planner.
-                r_avd_m: mission_r_avd.get(r.obstacle_index).copied().flatten(),
+            // A touchdown before the mission is the start-up's, not a landing.
+            .filter(|td| td.t_s >= world_t0_s)
+            .map(|td| WorldTouchdown {
+                t_s: td.t_s - world_t0_s,
+                ugv_speed_mps: td.rover_speed_mps,
+                offset_m: td.offset_m,
+                on_platform: td.on_platform,
             })
             .collect(),
+        min_clearance_m: truth.min_clearance_m,
+        collisions: truth.collisions,
+    }
+}
+
+/// MAVLink sequence numbers, per sender and link.
+#[derive(Debug, Default)]
+struct SequenceCounters {
+    ours: [u8; 3],
+    vehicles: [u8; 2],
+}
+
+impl SequenceCounters {
+    fn next(&mut self, link: LinkId) -> u8 {
+        let i = match link {
+            LinkId::Ugv => 0,
+            LinkId::Uav => 1,
+            LinkId::Perception => 2,
+        };
+        let s = self.ours[i];
+        self.ours[i] = s.wrapping_add(1);
+        s
+    }
+    fn next_vehicle(&mut self, v: Vehicle) -> u8 {
+        let i = match v {
+            Vehicle::Ugv => 0,
+            Vehicle::Uav => 1,
+        };
+        let s = self.vehicles[i];
+        self.vehicles[i] = s.wrapping_add(1);
+        s
     }
 }

@@ -19,7 +19,9 @@
 //! - `min_obstacle_clearance_m`: UGV body to obstacle body (null without
 //!   obstacles); `collisions`: how many times the bodies started to overlap.
 
+use crate::mission::PhaseTag;
 use crate::phases::{LandedState, Observation, Outcome, Step};
+use crate::supervisor::events::Event;
 use serde::Serialize;
 
 /// One touchdown of the UAV.
@@ -29,12 +31,35 @@ pub struct Landing {
     pub ugv_speed_mps: f64,
     pub offset_m: f64,
     pub on_platform: bool,
+    /// What the controller saw at that touchdown, when the figures above
+    /// are the simulated world's truth (`None` on real vehicles, where the
+    /// controller's view is all there is).
+    pub estimated: Option<LandingEstimate>,
+}
+
+/// The controller's view of a touchdown.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LandingEstimate {
+    pub offset_m: f64,
+    pub on_platform: bool,
+}
+
+/// Where a summary's figures come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FigureSource {
+    /// The simulated world's ground truth (landings, clearance, collisions).
+    World,
+    /// The controller's view of the vehicles' telemetry (real vehicles).
+    Telemetry,
 }
 
 /// The run summary.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunSummary {
     pub mission: String,
+    /// Where the landing, clearance and collision figures come from.
+    pub source: FigureSource,
     pub completed: bool,
     pub outcome: Outcome,
     pub duration_s: f64,
@@ -56,7 +81,7 @@ pub struct RunSummary {
     /// Messages sent / received / dropped, filled by the MAVLink runner.
     pub link: Option<LinkCounts>,
     /// What the failsafes did, in order.
-    pub events: Vec<String>,
+    pub events: Vec<Event>,
 }
 
 /// MAVLink traffic counts of a run over the wire.
@@ -66,6 +91,10 @@ pub struct LinkCounts {
     pub received: u64,
     pub dropped: u64,
 }
+
+/// A world touchdown and the controller's are the same landing when this
+/// close in time (s).
+pub const ESTIMATE_MATCH_S: f64 = 3.0;
 
 /// Accumulates a [`RunSummary`].
 #[derive(Debug, Clone, Default)]
@@ -89,7 +118,7 @@ pub struct Recorder {
     steps: usize,
     first_t_s: Option<f64>,
     last_t_s: f64,
-    events: Vec<String>,
+    events: Vec<Event>,
 }
 
 impl Recorder {
@@ -123,7 +152,7 @@ impl Recorder {
             self.uav_n += 1;
             self.uav_max = self.uav_max.max(e);
         }
-        if step.phase == "navigate" {
+        if step.phase == PhaseTag::Navigate {
             self.speed_sum += obs.ugv.speed_mps.abs();
             self.speed_n += 1;
         }
@@ -139,6 +168,7 @@ impl Recorder {
                     ugv_speed_mps: obs.ugv.speed_mps.abs(),
                     offset_m: offset,
                     on_platform: offset <= platform_radius_m,
+                    estimated: None,
                 });
             }
             (Some(LandedState::OnGround), LandedState::Takeoff | LandedState::InAir) => {
@@ -166,8 +196,8 @@ impl Recorder {
     }
 
     /// Notes something a failsafe or the runner did.
-    pub fn event(&mut self, t_s: f64, what: impl Into<String>) {
-        self.events.push(format!("t={t_s:.1}s: {}", what.into()));
+    pub fn event(&mut self, event: Event) {
+        self.events.push(event);
     }
 
     pub fn finish(
@@ -180,7 +210,8 @@ impl Recorder {
         let rms = |sum: f64, n: usize| if n == 0 { 0.0 } else { (sum / n as f64).sqrt() };
         RunSummary {
             mission: mission.to_string(),
-            completed: outcome == Outcome::Completed,
+            source: FigureSource::Telemetry,
+            completed: outcome.is_completed(),
             outcome,
             duration_s: self.last_t_s - self.first_t_s.unwrap_or(self.last_t_s),
             path_error_rms_m: rms(self.path_sq_sum, self.path_n),
@@ -205,16 +236,67 @@ impl Recorder {
     }
 }
 
+/// What really happened in a simulated world, in mission time.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct WorldTruth {
+    pub touchdowns: Vec<WorldTouchdown>,
+    /// UGV body to obstacle body (m), `None` without obstacles.
+    pub min_clearance_m: Option<f64>,
+    pub collisions: usize,
+}
+
+/// A touchdown in the world.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorldTouchdown {
+    /// Mission time (s).
+    pub t_s: f64,
+    pub ugv_speed_mps: f64,
+    /// Horizontal distance from the UAV to the platform centre (m).
+    pub offset_m: f64,
+    pub on_platform: bool,
+}
+
 impl RunSummary {
+    /// Makes the world the judge of a simulated run: the landings become
+    /// the world's touchdowns (each with the controller's view of the
+    /// nearest one it saw beside it, as `estimated`), and the clearance and
+    /// collisions the world's. A landing the controller judged on the
+    /// platform that the world saw outside it counts as missed.
+    pub fn judge_by_world(&mut self, truth: &WorldTruth) {
+        let seen = std::mem::take(&mut self.landings);
+        self.landings = truth
+            .touchdowns
+            .iter()
+            .map(|w| Landing {
+                t_s: w.t_s,
+                ugv_speed_mps: w.ugv_speed_mps.abs(),
+                offset_m: w.offset_m,
+                on_platform: w.on_platform,
+                // The controller's touchdown nearest in time (its landed
+                // state comes a moment after the contact).
+                estimated: seen
+                    .iter()
+                    .filter(|e| (e.t_s - w.t_s).abs() <= ESTIMATE_MATCH_S)
+                    .min_by(|a, b| (a.t_s - w.t_s).abs().total_cmp(&(b.t_s - w.t_s).abs()))
+                    .map(|e| LandingEstimate {
+                        offset_m: e.offset_m,
+                        on_platform: e.on_platform,
+                    }),
+            })
+            .collect();
+        self.min_obstacle_clearance_m = truth.min_clearance_m;
+        self.collisions = truth.collisions;
+        self.source = FigureSource::World;
+    }
+
     /// A few human lines for the terminal.
     pub fn human(&self) -> String {
         let mut s = format!(
             "mission {}: {}\n  duration {:.1} s, {} steps\n  path error rms {:.4} m, max {:.4} m\n  UAV formation error rms {:.4} m, max {:.4} m\n  UGV mean speed {:.3} m/s\n  take-offs {}, landings {}",
             self.mission,
             match &self.outcome {
-                Outcome::Completed => "completed".to_string(),
-                Outcome::Stopped(r) => format!("stopped: {r}"),
                 Outcome::Failed(r) => format!("FAILED: {r}"),
+                other => other.to_string(),
             },
             self.duration_s,
             self.steps,

@@ -190,7 +190,7 @@ fn random_obstacle_fields_never_collide_and_end_completed_or_stopped_safely() {
         assert_eq!(s.collisions, 0, "{what}: {}", s.human());
         match &s.outcome {
             Outcome::Completed => completed += 1,
-            Outcome::Stopped(reason) => {
+            Outcome::Stopped(tandem::outcome::StopReason::NoSafeWay { reason }) => {
                 assert!(!reason.is_empty(), "{what}: a stop without a reason");
                 assert!(
                     last_speed_mps.abs() < AT_REST_MPS,
@@ -199,6 +199,7 @@ fn random_obstacle_fields_never_collide_and_end_completed_or_stopped_safely() {
                 stopped += 1;
                 *stop_kinds.entry(stop_kind(reason)).or_default() += 1;
             }
+            Outcome::Stopped(other) => panic!("{what}: stopped: {other}\n{}", s.human()),
             Outcome::Failed(why) => panic!("{what}: failed: {why}\n{}", s.human()),
         }
     }

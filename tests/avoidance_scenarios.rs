@@ -451,7 +451,7 @@ fn assert_stopped_safely(m: &Mission, because: &str, obstacle_x_m: f64) -> Strin
         s.min_obstacle_clearance_m.unwrap_or(f64::NAN)
     );
     assert!(!s.completed, "{}: {}", m.name, s.human());
-    let Outcome::Stopped(reason) = &s.outcome else {
+    let Outcome::Stopped(tandem::outcome::StopReason::NoSafeWay { reason }) = &s.outcome else {
         panic!("{}: expected a safe stop, got {:?}", m.name, s.outcome);
     };
     assert!(reason.contains(because), "{}: {reason}", m.name);

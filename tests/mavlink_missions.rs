@@ -9,9 +9,10 @@ use tandem::summary::RunSummary;
 const SPEEDUP: f64 = common::UDP_TEST_SPEEDUP;
 
 async fn fly_udp(m: &tandem::mission::Mission, opts: SitlRunOptions) -> RunSummary {
-    let (run, _stats) = runner::fly_on_sitl(m, &opts, std::future::pending(), &mut |_| {})
-        .await
-        .unwrap_or_else(|e| panic!("{e:#}"));
+    let (run, _stats) =
+        runner::fly_on_sitl(m, &opts, tandem::runner::Shutdown::never(), &mut |_| {})
+            .await
+            .unwrap_or_else(|e| panic!("{e:#}"));
     run.summary
 }
 
@@ -61,7 +62,7 @@ async fn different_ekf_origins_land_in_one_frame() {
     let _one_at_a_time = common::udp_flight_lock();
     let m = common::mission("thesis_4_1_1_vmax065.toml");
     let mut o = opts();
-    o.uav_origin_offset_m = Some([11.0, -3.0]);
+    o.sim.uav_origin_offset_m = Some([11.0, -3.0]);
     let s = fly_udp(&m, o).await;
     assert!(s.completed, "{}", s.human());
     assert!(s.uav_formation_error_rms_m <= 0.08, "{}", s.human());
@@ -86,9 +87,10 @@ async fn avoidance_scenarios_over_udp() {
     assert!(files.len() >= 7, "{files:?}");
     for file in files {
         let m = tandem::mission::Mission::load(&file).unwrap_or_else(|e| panic!("{e}"));
-        let (run, _) = runner::fly_on_sitl(&m, &opts(), std::future::pending(), &mut |_| {})
-            .await
-            .unwrap_or_else(|e| panic!("{}: {e:#}", file.display()));
+        let (run, _) =
+            runner::fly_on_sitl(&m, &opts(), tandem::runner::Shutdown::never(), &mut |_| {})
+                .await
+                .unwrap_or_else(|e| panic!("{}: {e:#}", file.display()));
         let s = &run.summary;
         assert!(s.completed, "{}: {}", file.display(), s.human());
         assert_eq!(s.collisions, 0, "{}", file.display());

@@ -72,10 +72,27 @@ fn a_sim_run_folder_has_every_file_and_consistent_counts() {
         link.received,
         "received frames come from the mission's vehicle system ids"
     );
-    // ... with telemetry every step and setpoints as the codec builds them
+    // ... with the streams the supervisor asked for (positions twice per
+    // control period from each vehicle) and setpoints as the codec builds them
     let types = log.counts_by_type();
-    assert_eq!(types.get("LOCAL_POSITION_NED").copied(), Some(2 * steps));
-    assert_eq!(types.get("EXTENDED_SYS_STATE").copied(), Some(steps));
+    let positions = types.get("LOCAL_POSITION_NED").copied().unwrap_or(0);
+    assert!(
+        positions >= 2 * 2 * steps,
+        "{positions} positions for {steps} steps"
+    );
+    assert!(types.get("EXTENDED_SYS_STATE").copied().unwrap_or(0) >= steps / 2);
+    for kind in [
+        "COMMAND_LONG",
+        "COMMAND_ACK",
+        "HEARTBEAT",
+        "GPS_GLOBAL_ORIGIN",
+        "SYS_STATUS",
+    ] {
+        assert!(
+            types.get(kind).copied().unwrap_or(0) > 0,
+            "no {kind} in the log: {types:?}"
+        );
+    }
     let setpoints: Vec<_> = log
         .entries
         .iter()
@@ -105,13 +122,20 @@ fn a_sim_run_folder_has_every_file_and_consistent_counts() {
     assert!(uav
         .iter()
         .all(|d| d.type_mask.bits() == 1479 && d.coordinate_frame as u32 == 1));
-    // The UGV gets a setpoint every control step (its commands are within limits).
-    assert_eq!(ugv.len() as u64, steps);
-    // Mission time comes back from the stamps: the last frame is at the end.
+    // The UGV gets a setpoint every control step (its commands are within
+    // limits), and the zero setpoints of the safe end.
+    assert!(
+        ugv.len() as u64 >= steps,
+        "{} UGV setpoints, {steps} steps",
+        ugv.len()
+    );
+    // Run time comes back from the stamps: the log spans the start-up, the
+    // mission and the safe end.
     let last_t_s = log.entries.last().map_or(0.0, |e| e.t_us as f64 / 1e6);
     assert!(
-        (last_t_s - run.summary.duration_s).abs() < 0.2,
-        "last frame at {last_t_s} s"
+        last_t_s > run.summary.duration_s && last_t_s < run.summary.duration_s + 30.0,
+        "last frame at {last_t_s} s for a {:.1} s mission",
+        run.summary.duration_s
     );
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -62,14 +62,15 @@ async fn pymavlink_reads_a_udp_flight_tlog_with_the_summary_counts() {
     let mut folder = tandem::runlog::FlightFolder::create(&dir, &m).expect("folder");
     let opts = tandem::runner::SitlRunOptions {
         speedup: 5.0,
-        tlog: Some(folder.tlog_path()),
-        ..Default::default()
+        sim: tandem::sim::SimOptions {
+            tlog: Some(folder.tlog_path()),
+            ..Default::default()
+        },
     };
-    let (run, _) = tandem::runner::fly_on_sitl(&m, &opts, std::future::pending(), &mut |row| {
-        folder.row(row)
-    })
-    .await
-    .expect("flies");
+    let shutdown = tandem::runner::Shutdown::never();
+    let (run, _) = tandem::runner::fly_on_sitl(&m, &opts, shutdown, &mut |row| folder.row(row))
+        .await
+        .expect("flies");
     folder.finish(&run).expect("folder finishes");
     assert!(run.summary.completed, "{}", run.summary.human());
     for f in [

@@ -21,6 +21,9 @@
 //! Away from the band the thesis' spherical law is used unchanged.
 
 pub mod law;
+pub mod trajectory;
+
+pub use trajectory::UavTrajectory;
 
 use crate::formation::{self, RobotVars, TaskJacobian, TaskPinv};
 use crate::frames::{wrap_pi, Enu};
@@ -51,6 +54,20 @@ pub enum Singularity {
     Cartesian,
 }
 
+/// What the UAV is sent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UavCommandMode {
+    /// The thesis: a velocity setpoint from the dynamic compensator (2.36),
+    /// which needs the vehicle's model (`model_k`).
+    #[default]
+    Velocity,
+    /// Position, velocity and acceleration targets from the formation
+    /// reference, tracked by the autopilot's own position controller: no
+    /// model needed (see [`trajectory`]).
+    Trajectory,
+}
+
 /// Vehicle limits the commands are saturated to.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Limits {
@@ -59,6 +76,8 @@ pub struct Limits {
     pub uav_max_speed_mps: f64,
     pub uav_max_climb_mps: f64,
     pub uav_max_yaw_rate_radps: f64,
+    /// Acceleration feed-forward bound of a trajectory target (m/s²).
+    pub uav_max_accel_mps2: f64,
 }
 
 /// Controller parameters (thesis 4.4 gains by default, see [`ControlParams::thesis`]).
@@ -90,6 +109,10 @@ pub struct ControlParams {
     /// Saturation (m/s) and slope (1/m) of the Cartesian shape law per axis.
     pub cartesian_gains: [f64; 3],
     pub cartesian_l2: [f64; 3],
+    /// What the UAV is sent.
+    pub uav_command: UavCommandMode,
+    /// How far ahead (s) a trajectory target leads the measured UGV.
+    pub trajectory_lead_s: f64,
     pub limits: Limits,
 }
 
@@ -117,12 +140,15 @@ impl ControlParams {
             singular_band_rad: 0.35,
             cartesian_gains: [1.5, 1.5, 1.5],
             cartesian_l2: [2.0, 2.0, 2.0],
+            uav_command: UavCommandMode::Velocity,
+            trajectory_lead_s: 0.0,
             limits: Limits {
                 ugv_max_speed_mps: 0.75,
                 ugv_max_turn_rate_radps: 1.75,
                 uav_max_speed_mps: 2.0,
                 uav_max_climb_mps: 1.0,
                 uav_max_yaw_rate_radps: 1.75,
+                uav_max_accel_mps2: 3.0,
             },
         }
     }
@@ -231,11 +257,18 @@ pub struct ControlVars {
     pub cartesian_shape: bool,
 }
 
+/// The UAV's part of a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum UavOutput {
+    Velocity(UavCommand),
+    Trajectory(UavTrajectory),
+}
+
 /// One step's output.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepOutput {
     pub ugv: UgvCommand,
-    pub uav: Option<UavCommand>,
+    pub uav: Option<UavOutput>,
     pub vars: ControlVars,
 }
 
@@ -246,6 +279,8 @@ pub struct Controller {
     previous_vr2: Option<[f64; 4]>,
     /// v̇r2 low-passed (2.36 differentiates a reference made of noisy errors).
     filtered_dvr2: [f64; 4],
+    /// The trajectory command's reference.
+    trajectory: trajectory::TrajectoryState,
 }
 
 /// Indices of the shape block in q.
@@ -259,6 +294,7 @@ impl Controller {
             params,
             previous_vr2: None,
             filtered_dvr2: [0.0; 4],
+            trajectory: trajectory::TrajectoryState::default(),
         }
     }
 
@@ -270,6 +306,7 @@ impl Controller {
     pub fn reset_uav(&mut self) {
         self.previous_vr2 = None;
         self.filtered_dvr2 = [0.0; 4];
+        self.trajectory.reset();
     }
 
     /// One control period of `dt_s` seconds.
@@ -315,16 +352,44 @@ impl Controller {
         vars.qd[1] = input.path.closest.y;
         vars.q_err[0..3].copy_from_slice(pos_err.as_slice());
 
-        let (xdot1, uav) = match (input.uav, input.shape) {
-            (Some(uav), shape) if shape != ShapeGoal::None => {
+        let (xdot1, uav) = match (input.uav, input.shape, p.uav_command) {
+            (Some(uav), shape, UavCommandMode::Velocity) if shape != ShapeGoal::None => {
                 let (xdot, vr_yaw) =
                     self.shape_step(&input.ugv, h1, &uav, shape, qdot_p, &mut vars);
                 let cmd =
                     self.uav_command(dt_s, &uav, &xdot.fixed_rows::<3>(3).into_owned(), vr_yaw);
-                (xdot.fixed_rows::<3>(0).into_owned(), Some(cmd))
+                (
+                    xdot.fixed_rows::<3>(0).into_owned(),
+                    Some(UavOutput::Velocity(cmd)),
+                )
+            }
+            (Some(uav), shape, UavCommandMode::Trajectory) if shape != ShapeGoal::None => {
+                let goal = shape_vars(h1, &uav, shape, &mut vars);
+                let tp = trajectory::TrajectoryParams {
+                    control_point_m: a,
+                    gains: p.cartesian_gains,
+                    l2: p.cartesian_l2,
+                    lead_s: p.trajectory_lead_s,
+                    max_speed_mps: p.limits.uav_max_speed_mps,
+                    max_climb_mps: p.limits.uav_max_climb_mps,
+                    max_accel_mps2: p.limits.uav_max_accel_mps2,
+                    max_yaw_rate_radps: p.limits.uav_max_yaw_rate_radps,
+                };
+                let target = self.trajectory.step(
+                    &tp,
+                    dt_s,
+                    h1,
+                    input.ugv.yaw_rad,
+                    input.ugv.speed_mps,
+                    input.ugv.turn_rate_radps,
+                    uav.position,
+                    goal,
+                );
+                (qdot_p, Some(UavOutput::Trajectory(target)))
             }
             _ => {
                 self.previous_vr2 = None;
+                self.trajectory.reset();
                 (qdot_p, None)
             }
         };
@@ -348,60 +413,21 @@ impl Controller {
         vars: &mut ControlVars,
     ) -> (Vector6<f64>, f64) {
         let p = &self.params;
+        if shape == ShapeGoal::None {
+            // Not called without a goal; were it, the UAV would move with the UGV.
+            let mut v = Vector6::zeros();
+            v.fixed_rows_mut::<3>(0).copy_from(&qdot_p);
+            v.fixed_rows_mut::<3>(3).copy_from(&qdot_p);
+            return (v, ugv.turn_rate_radps);
+        }
         let x = RobotVars {
             h1,
             h2: uav.position,
         };
         let q = formation::forward(&x);
-        vars.q[RHO] = q.rho_m;
-        vars.q[ALPHA] = q.alpha_rad;
-        vars.q[BETA] = q.beta_rad;
-
-        // The desired offset Δd = h2d − h1 and its rate of rotation.
-        let (delta_d, rate_radps, descent) = match shape {
-            ShapeGoal::Formation {
-                rho_m,
-                alpha_rad,
-                beta_rad,
-                alpha_rate_radps,
-            } => {
-                vars.qd[RHO] = rho_m;
-                vars.qd[ALPHA] = alpha_rad;
-                vars.qd[BETA] = beta_rad;
-                (
-                    formation::shape_offset(rho_m, alpha_rad, beta_rad),
-                    alpha_rate_radps,
-                    None,
-                )
-            }
-            ShapeGoal::Descend {
-                offset_xy_m,
-                offset_rate_radps,
-                descent_mps,
-            } => {
-                let d = Vector3::new(offset_xy_m.x, offset_xy_m.y, uav.position.0.z - h1.0.z);
-                let dq = formation::forward(&RobotVars {
-                    h1,
-                    h2: Enu(h1.0 + d),
-                });
-                vars.qd[RHO] = dq.rho_m;
-                vars.qd[ALPHA] = dq.alpha_rad;
-                vars.qd[BETA] = dq.beta_rad;
-                (d, offset_rate_radps, Some(descent_mps))
-            }
-            // Not called without a goal; were it, the UAV would move with the UGV.
-            ShapeGoal::None => {
-                let mut v = Vector6::zeros();
-                v.fixed_rows_mut::<3>(0).copy_from(&qdot_p);
-                v.fixed_rows_mut::<3>(3).copy_from(&qdot_p);
-                return (v, ugv.turn_rate_radps);
-            }
-        };
-        vars.q_err[RHO] = vars.qd[RHO] - q.rho_m;
-        vars.q_err[ALPHA] = wrap_pi(vars.qd[ALPHA] - q.alpha_rad);
-        vars.q_err[BETA] = vars.qd[BETA] - q.beta_rad;
+        let goal = shape_vars(h1, uav, shape, vars);
+        let (delta_d, rate_radps, descent) = (goal.offset_m, goal.rate_radps, goal.descent_mps);
         let delta = x.h2.0 - h1.0;
-        vars.uav_error_m = (delta_d - delta).norm();
 
         let near_singular = (FRAC_PI_2 - vars.qd[BETA].abs()).abs() < p.singular_band_rad;
         let cartesian =
@@ -584,6 +610,69 @@ impl Controller {
     }
 }
 
+/// The formation variables of the shape goal (q, qd, q̃ and |h2 − h2d| into
+/// `vars`) and the desired offset Δd = h2d − h1 with its rotation rate.
+fn shape_vars(
+    h1: Enu,
+    uav: &UavState,
+    shape: ShapeGoal,
+    vars: &mut ControlVars,
+) -> trajectory::OffsetGoal {
+    let q = formation::forward(&RobotVars {
+        h1,
+        h2: uav.position,
+    });
+    vars.q[RHO] = q.rho_m;
+    vars.q[ALPHA] = q.alpha_rad;
+    vars.q[BETA] = q.beta_rad;
+    let goal = match shape {
+        ShapeGoal::Formation {
+            rho_m,
+            alpha_rad,
+            beta_rad,
+            alpha_rate_radps,
+        } => {
+            vars.qd[RHO] = rho_m;
+            vars.qd[ALPHA] = alpha_rad;
+            vars.qd[BETA] = beta_rad;
+            trajectory::OffsetGoal {
+                offset_m: formation::shape_offset(rho_m, alpha_rad, beta_rad),
+                rate_radps: alpha_rate_radps,
+                descent_mps: None,
+            }
+        }
+        ShapeGoal::Descend {
+            offset_xy_m,
+            offset_rate_radps,
+            descent_mps,
+        } => {
+            let d = Vector3::new(offset_xy_m.x, offset_xy_m.y, uav.position.0.z - h1.0.z);
+            let dq = formation::forward(&RobotVars {
+                h1,
+                h2: Enu(h1.0 + d),
+            });
+            vars.qd[RHO] = dq.rho_m;
+            vars.qd[ALPHA] = dq.alpha_rad;
+            vars.qd[BETA] = dq.beta_rad;
+            trajectory::OffsetGoal {
+                offset_m: d,
+                rate_radps: offset_rate_radps,
+                descent_mps: Some(descent_mps),
+            }
+        }
+        ShapeGoal::None => trajectory::OffsetGoal {
+            offset_m: uav.position.0 - h1.0,
+            rate_radps: 0.0,
+            descent_mps: None,
+        },
+    };
+    vars.q_err[RHO] = vars.qd[RHO] - q.rho_m;
+    vars.q_err[ALPHA] = wrap_pi(vars.qd[ALPHA] - q.alpha_rad);
+    vars.q_err[BETA] = vars.qd[BETA] - q.beta_rad;
+    vars.uav_error_m = (goal.offset_m - (uav.position.0 - h1.0)).norm();
+    goal
+}
+
 /// Time constant of the low-pass on v̇r2 in the compensator (s): two control
 /// periods, which keeps the feed-forward of real manoeuvres (seconds long)
 /// and removes most of the step-to-step noise.
@@ -627,6 +716,13 @@ mod tests {
             yaw_rad: yaw,
             speed_mps: 0.0,
             turn_rate_radps: 0.0,
+        }
+    }
+
+    fn velocity_of(out: Option<UavOutput>) -> UavCommand {
+        match out {
+            Some(UavOutput::Velocity(c)) => c,
+            other => panic!("not a velocity command: {other:?}"),
         }
     }
 
@@ -707,7 +803,7 @@ mod tests {
         let l = c.params().limits;
         assert!(out.ugv.speed_mps.abs() <= l.ugv_max_speed_mps + 1e-12);
         assert!(out.ugv.turn_rate_radps.abs() <= l.ugv_max_turn_rate_radps + 1e-12);
-        let uav = out.uav.unwrap();
+        let uav = velocity_of(out.uav);
         assert!(uav.velocity.iter().all(|v| v.is_finite()));
         assert!(uav.yaw_rate_radps.is_finite());
         let b = c.setpoint_bounds();
@@ -745,7 +841,7 @@ mod tests {
                     ugv_moving: false,
                 },
             );
-            Vector3::from_row_slice(&out.uav.unwrap().velocity)
+            Vector3::from_row_slice(&velocity_of(out.uav).velocity)
         };
         // WHEN the UAV is a millimetre off, THEN the Cartesian command is a
         // millimetre-sized correction towards straight above, either side.

@@ -468,6 +468,29 @@ pub enum Decoded {
     CommandAck(CommandAck),
     StatusText(StatusText),
     Obstacle(ObstacleReport),
+    /// SYS_STATUS: what the autopilot says of its pre-arm checks.
+    SysStatus(SysStatus),
+    /// EKF_STATUS_REPORT: whether the position estimate is usable.
+    EkfStatus(EkfStatus),
+}
+
+/// SYS_STATUS, the part the start-up reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SysStatus {
+    /// MAV_SYS_STATUS_PREARM_CHECK: `Some(true)` when the autopilot's pre-arm
+    /// checks pass, `Some(false)` while they fail, `None` when it does not
+    /// report them (not every firmware sets the bit).
+    pub prearm_ok: Option<bool>,
+}
+
+/// EKF_STATUS_REPORT, the part the start-up reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EkfStatus {
+    /// The horizontal absolute position is good (EKF_POS_HORIZ_ABS) and the
+    /// filter is not in constant-position mode (no GPS yet).
+    pub position_ok: bool,
+    /// The EKF believes its GPS input is faulty (EKF_GPS_GLITCHING).
+    pub gps_glitching: bool,
 }
 
 #[derive(Debug, Error, PartialEq)]
@@ -730,6 +753,21 @@ pub fn decode(msg: &MavMessage) -> Result<Option<Decoded>, DecodeError> {
                 max_distance_m,
             })
         }
+        M::SYS_STATUS(st) => {
+            let bit = apm::MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
+            let present = st.onboard_control_sensors_present.contains(bit);
+            Decoded::SysStatus(SysStatus {
+                prearm_ok: present.then(|| st.onboard_control_sensors_health.contains(bit)),
+            })
+        }
+        M::EKF_STATUS_REPORT(e) => {
+            use apm::EkfStatusFlags as F;
+            Decoded::EkfStatus(EkfStatus {
+                position_ok: e.flags.contains(F::EKF_POS_HORIZ_ABS)
+                    && !e.flags.contains(F::EKF_CONST_POS_MODE),
+                gps_glitching: e.flags.contains(F::EKF_GPS_GLITCHING),
+            })
+        }
         _ => return Ok(None),
     };
     Ok(Some(decoded))
@@ -756,8 +794,11 @@ pub struct SetpointLimits {
     pub max_climb_mps: f64,
     /// UAV descent speed (m/s, down).
     pub max_descent_mps: f64,
-    /// Highest take-off altitude above home (m).
+    /// Highest take-off altitude above home (m), and the highest position
+    /// target above the vehicle's EKF origin.
     pub max_altitude_m: f64,
+    /// UAV acceleration feed-forward of a trajectory target (m/s²).
+    pub max_accel_mps2: f64,
 }
 
 #[derive(Debug, Error, PartialEq)]
@@ -880,14 +921,8 @@ pub fn encode_ugv_setpoint(
     ))
 }
 
-/// The UAV setpoint: velocity in the mission ENU frame (m/s) and yaw rate
-/// (rad/s, ENU). MAV_FRAME_LOCAL_NED, type_mask 1479, vz positive down.
-pub fn encode_uav_velocity(
-    target: Target,
-    velocity: Enu,
-    yaw_rate_enu_radps: f64,
-    limits: &SetpointLimits,
-) -> Result<MavMessage, EncodeError> {
+/// A UAV velocity (mission ENU) within the horizontal, climb and descent limits.
+fn check_velocity(velocity: Enu, limits: &SetpointLimits) -> Result<(), EncodeError> {
     finite("velocity.east", velocity.east())?;
     finite("velocity.north", velocity.north())?;
     finite("velocity.up", velocity.up())?;
@@ -912,6 +947,18 @@ pub fn encode_uav_velocity(
             limits.max_descent_mps,
         )?;
     }
+    Ok(())
+}
+
+/// The UAV setpoint: velocity in the mission ENU frame (m/s) and yaw rate
+/// (rad/s, ENU). MAV_FRAME_LOCAL_NED, type_mask 1479, vz positive down.
+pub fn encode_uav_velocity(
+    target: Target,
+    velocity: Enu,
+    yaw_rate_enu_radps: f64,
+    limits: &SetpointLimits,
+) -> Result<MavMessage, EncodeError> {
+    check_velocity(velocity, limits)?;
     let yaw_rate_enu_radps = within(
         "yaw_rate_radps",
         yaw_rate_enu_radps,
@@ -927,6 +974,100 @@ pub fn encode_uav_velocity(
     ))
 }
 
+/// A UAV trajectory target: where the UAV should be now, how it should be
+/// moving and accelerating, and which way it should face, for ArduCopter's
+/// GUIDED position controller (which tracks position with velocity and
+/// acceleration feed-forward, so the command does not depend on a model of
+/// the vehicle). MAV_FRAME_LOCAL_NED relative to the vehicle's own EKF
+/// origin; type_mask 0: position, velocity, acceleration, yaw and yaw rate
+/// all used (the FORCE bit clear: the acceleration is an acceleration).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrajectoryTarget {
+    /// Position in the vehicle's local frame (m, NED from its EKF origin).
+    pub position_ned: Ned,
+    /// Velocity (m/s, mission ENU).
+    pub velocity: Enu,
+    /// Acceleration (m/s², mission ENU).
+    pub acceleration: Enu,
+    /// Heading to hold (ENU, counter-clockwise from east).
+    pub yaw_enu_rad: f64,
+    /// Yaw rate feed-forward (rad/s, ENU).
+    pub yaw_rate_enu_radps: f64,
+}
+
+/// Encodes a [`TrajectoryTarget`]; refuses non-finite values, positions
+/// beyond [`MAX_LOCAL_POSITION_M`] or above `max_altitude_m`, and velocities
+/// or accelerations beyond the limits.
+pub fn encode_uav_trajectory(
+    target: Target,
+    t: &TrajectoryTarget,
+    limits: &SetpointLimits,
+) -> Result<MavMessage, EncodeError> {
+    let p = t.position_ned;
+    within(
+        "position.north",
+        p.north(),
+        "MAX_LOCAL_POSITION_M",
+        MAX_LOCAL_POSITION_M,
+    )?;
+    within(
+        "position.east",
+        p.east(),
+        "MAX_LOCAL_POSITION_M",
+        MAX_LOCAL_POSITION_M,
+    )?;
+    finite("position.down", p.down())?;
+    if -p.down() > limits.max_altitude_m {
+        return Err(EncodeError::OverLimit {
+            field: "position.up",
+            value: -p.down(),
+            limit_name: "max_altitude_m",
+            limit: check_limit("max_altitude_m", limits.max_altitude_m)?,
+        });
+    }
+    check_velocity(t.velocity, limits)?;
+    let a = t.acceleration;
+    finite("acceleration.east", a.east())?;
+    finite("acceleration.north", a.north())?;
+    finite("acceleration.up", a.up())?;
+    within(
+        "acceleration",
+        a.0.norm(),
+        "max_accel_mps2",
+        limits.max_accel_mps2,
+    )?;
+    let yaw = finite("yaw_rad", t.yaw_enu_rad)?;
+    let yaw_rate = within(
+        "yaw_rate_radps",
+        t.yaw_rate_enu_radps,
+        "max_turn_rate_radps",
+        limits.max_turn_rate_radps,
+    )?;
+    let v = t.velocity.to_ned();
+    let a = t.acceleration.to_ned();
+    let yaw_ned = crate::frames::YawEnu(yaw).to_ned().0;
+    Ok(MavMessage::SET_POSITION_TARGET_LOCAL_NED(
+        apm::SET_POSITION_TARGET_LOCAL_NED_DATA {
+            time_boot_ms: 0,
+            x: p.north() as f32,
+            y: p.east() as f32,
+            z: p.down() as f32,
+            vx: v.north() as f32,
+            vy: v.east() as f32,
+            vz: v.down() as f32,
+            afx: a.north() as f32,
+            afy: a.east() as f32,
+            afz: a.down() as f32,
+            yaw: crate::frames::wrap_pi(yaw_ned) as f32,
+            yaw_rate: yaw_rate_enu_to_ned(yaw_rate) as f32,
+            type_mask: apm::PositionTargetTypemask::empty(),
+            target_system: target.system_id,
+            target_component: target.component_id,
+            coordinate_frame: apm::MavFrame::MAV_FRAME_LOCAL_NED,
+        },
+    ))
+}
+
 /// Telemetry messages the controller asks for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TelemetryMessage {
@@ -937,6 +1078,8 @@ pub enum TelemetryMessage {
     GpsGlobalOrigin,
     ExtendedSysState,
     ObstacleDistance3d,
+    SysStatus,
+    EkfStatusReport,
 }
 
 impl TelemetryMessage {
@@ -950,6 +1093,23 @@ impl TelemetryMessage {
             TelemetryMessage::GpsGlobalOrigin => apm::GPS_GLOBAL_ORIGIN_DATA::ID,
             TelemetryMessage::ExtendedSysState => apm::EXTENDED_SYS_STATE_DATA::ID,
             TelemetryMessage::ObstacleDistance3d => apm::OBSTACLE_DISTANCE_3D_DATA::ID,
+            TelemetryMessage::SysStatus => apm::SYS_STATUS_DATA::ID,
+            TelemetryMessage::EkfStatusReport => apm::EKF_STATUS_REPORT_DATA::ID,
+        }
+    }
+
+    /// The MAVLink message name, for people.
+    pub fn name(self) -> &'static str {
+        match self {
+            TelemetryMessage::Heartbeat => "HEARTBEAT",
+            TelemetryMessage::Attitude => "ATTITUDE",
+            TelemetryMessage::LocalPositionNed => "LOCAL_POSITION_NED",
+            TelemetryMessage::GlobalPositionInt => "GLOBAL_POSITION_INT",
+            TelemetryMessage::GpsGlobalOrigin => "GPS_GLOBAL_ORIGIN",
+            TelemetryMessage::ExtendedSysState => "EXTENDED_SYS_STATE",
+            TelemetryMessage::ObstacleDistance3d => "OBSTACLE_DISTANCE_3D",
+            TelemetryMessage::SysStatus => "SYS_STATUS",
+            TelemetryMessage::EkfStatusReport => "EKF_STATUS_REPORT",
         }
     }
 }
@@ -1102,7 +1262,47 @@ mod tests {
         max_climb_mps: 1.0,
         max_descent_mps: 0.5,
         max_altitude_m: 10.0,
+        max_accel_mps2: 2.0,
     };
+
+    #[test]
+    fn trajectory_targets_are_local_ned_with_every_field_used() {
+        let t = TrajectoryTarget {
+            position_ned: Ned::new(1.0, 2.0, -3.0),
+            velocity: Enu::new(0.5, -0.25, 0.1),
+            acceleration: Enu::new(0.2, 0.3, 0.0),
+            yaw_enu_rad: 0.0,
+            yaw_rate_enu_radps: 0.5,
+        };
+        let MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) =
+            encode_uav_trajectory(TARGET, &t, &LIMITS).expect("within limits")
+        else {
+            panic!("not a position target");
+        };
+        assert_eq!(sp.coordinate_frame, apm::MavFrame::MAV_FRAME_LOCAL_NED);
+        assert!(
+            sp.type_mask.is_empty(),
+            "position, velocity, acceleration, yaw and yaw rate"
+        );
+        assert_eq!((sp.x, sp.y, sp.z), (1.0, 2.0, -3.0));
+        // ENU (e, n, u) velocity → NED (n, e, −u).
+        assert_eq!((sp.vx, sp.vy, sp.vz), (-0.25, 0.5, -0.1));
+        assert_eq!((sp.afx, sp.afy, sp.afz), (0.3, 0.2, 0.0));
+        // Facing east (ENU 0) is NED yaw π/2; an ENU (left) turn is NED negative.
+        assert!((f64::from(sp.yaw) - PI / 2.0).abs() < 1e-6);
+        assert!((f64::from(sp.yaw_rate) + 0.5).abs() < 1e-6);
+        // Refusals: NaN anywhere, too high, too fast, accelerating too hard.
+        let bad = |f: &dyn Fn(&mut TrajectoryTarget)| {
+            let mut b = t;
+            f(&mut b);
+            encode_uav_trajectory(TARGET, &b, &LIMITS).is_err()
+        };
+        assert!(bad(&|b| b.position_ned = Ned::new(f64::NAN, 0.0, 0.0)));
+        assert!(bad(&|b| b.position_ned = Ned::new(0.0, 0.0, -11.0)));
+        assert!(bad(&|b| b.velocity = Enu::new(2.0, 0.0, 0.0)));
+        assert!(bad(&|b| b.acceleration = Enu::new(0.0, 0.0, 2.5)));
+        assert!(bad(&|b| b.yaw_enu_rad = f64::INFINITY));
+    }
 
     fn heartbeat(mavtype: apm::MavType, custom_mode: u32, armed: bool) -> MavMessage {
         let mut base_mode = apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;

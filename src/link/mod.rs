@@ -1,6 +1,6 @@
-//! All MAVLink I/O. Everything else in tandem is pure; this module is the
-//! shell that turns the controller's ENU numbers into ArduPilot messages and
-//! the vehicles' messages into `Telemetry`.
+//! All MAVLink I/O pieces. Everything else in tandem is pure; this module
+//! turns the controller's ENU numbers into ArduPilot messages and the
+//! vehicles' messages into domain types, and names the connections.
 //!
 //! # Layout
 //! - [`codec`]: MAVLink ⇄ domain types, pure. The only place where raw MAVLink
@@ -8,29 +8,28 @@
 //!   over-limit values (`SetpointLimits`); the decoder refuses NaN/absurd ones.
 //! - [`frame`]: places each vehicle's local NED (relative to its own EKF
 //!   origin, from GPS_GLOBAL_ORIGIN) into the one mission ENU frame.
+//! - [`clock`]: the vehicles' clock (their `time_boot_ms`) seen from the
+//!   local one, so that every timer runs in vehicle time.
 //! - [`connection`]: `udpin:` / `udpout:` / `tcpout:` / `serial:` strings →
 //!   `Endpoint` → an open MAVLink 2 connection.
-//! - [`vehicle`]: `VehicleLink`, one per vehicle / system id: the telemetry
-//!   reader task, the 1 Hz controller HEARTBEAT, acknowledged commands with
-//!   retries, and the UGV / UAV setpoints.
 //!
-//! Typical use: `VehicleLink::connect_with(&endpoint, LinkConfig::new("ugv",
-//! 1, limits))`, `wait_heartbeat`, `request_message_interval` for the streams
-//! the controller reads (ArduPilot sends almost nothing unasked),
-//! `request_message(GpsGlobalOrigin)`, `set_mode(RoverMode::Guided)`, `arm`,
-//! then `send_ugv_setpoint` every control period (≥ 10 Hz: both firmwares
-//! stop a vehicle whose setpoints pause for 3 s, which is not a failsafe to
-//! rely on) while checking `telemetry()` freshness.
+//! What is said on the links and when — heartbeats, streams, commands and
+//! their acks, setpoints, failsafes — is the sans-IO
+//! [`crate::supervisor`]'s; the async loop that moves its frames is
+//! [`crate::runner`].
 //!
-//! Known limitations: see each module; in short, garbage and bad-CRC frames
-//! are skipped by rust-mavlink without a count, one command is in flight per
-//! vehicle, and MAVLink signing is not configured yet.
+//! Known limitations: garbage and bad-CRC frames are skipped by rust-mavlink
+//! without a count, and MAVLink signing is not configured yet.
+pub mod clock;
 pub mod codec;
 pub mod connection;
 pub mod frame;
-pub mod vehicle;
 
 pub use codec::{CopterMode, RoverMode, SetpointLimits, TelemetryMessage, VehicleMode};
 pub use connection::Endpoint;
 pub use frame::{GeoPoint, MissionFrame};
-pub use vehicle::{LinkConfig, LinkError, Telemetry, VehicleLink};
+
+/// ArduPilot's default SYSID_MYGCS: the id its GCS failsafe listens to.
+pub const DEFAULT_OUR_SYSTEM_ID: u8 = 255;
+/// MAV_COMP_ID_MISSIONPLANNER, what ground stations conventionally use.
+pub const DEFAULT_OUR_COMPONENT_ID: u8 = 190;

@@ -50,6 +50,7 @@ pub struct Mission {
     pub world: WorldConfig,
     pub sim: SimConfig,
     pub failsafe: FailsafeConfig,
+    pub perception: PerceptionConfig,
     /// The TOML text as loaded (a run folder keeps it).
     pub source: String,
 }
@@ -124,6 +125,15 @@ pub struct UavConfig {
     /// Descent speed of the final landing, m/s, > 0.
     pub land_descent_mps: f64,
     pub start: UavStart,
+    /// What the UAV is sent: `"trajectory"` (position + velocity +
+    /// acceleration targets its autopilot tracks, the default: no model
+    /// needed) or `"velocity"` (the thesis compensator 2.36 on `model_k`).
+    pub command: crate::control::UavCommandMode,
+    /// Bound of the acceleration feed-forward of a trajectory target, m/s², > 0.
+    pub max_accel_mps2: f64,
+    /// A trajectory target leads the measured UGV by this long, s, ≥ 0
+    /// (telemetry age and link delay).
+    pub trajectory_lead_s: f64,
 }
 
 /// Which partial task the null-space controller serves first.
@@ -281,16 +291,57 @@ pub enum PhaseKind {
     Hold { until: Until },
 }
 
+/// Which kind a phase is, without its settings (for logs, rows and plots).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PhaseTag {
+    #[serde(rename = "takeoff")]
+    TakeOff,
+    Navigate,
+    Land,
+    Ride,
+    Hold,
+}
+
+impl PhaseTag {
+    /// The mission file's name of the kind.
+    pub fn name(self) -> &'static str {
+        match self {
+            PhaseTag::TakeOff => "takeoff",
+            PhaseTag::Navigate => "navigate",
+            PhaseTag::Land => "land",
+            PhaseTag::Ride => "ride",
+            PhaseTag::Hold => "hold",
+        }
+    }
+}
+
+impl std::fmt::Display for PhaseTag {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl PartialEq<&str> for PhaseTag {
+    fn eq(&self, other: &&str) -> bool {
+        self.name() == *other
+    }
+}
+
 impl PhaseKind {
+    pub fn tag(&self) -> PhaseTag {
+        match self {
+            PhaseKind::TakeOff { .. } => PhaseTag::TakeOff,
+            PhaseKind::Navigate { .. } => PhaseTag::Navigate,
+            PhaseKind::Land { .. } => PhaseTag::Land,
+            PhaseKind::Ride { .. } => PhaseTag::Ride,
+            PhaseKind::Hold { .. } => PhaseTag::Hold,
+        }
+    }
+
     /// The mission file's name of the kind.
     pub fn name(&self) -> &'static str {
-        match self {
-            PhaseKind::TakeOff { .. } => "takeoff",
-            PhaseKind::Navigate { .. } => "navigate",
-            PhaseKind::Land { .. } => "land",
-            PhaseKind::Ride { .. } => "ride",
-            PhaseKind::Hold { .. } => "hold",
-        }
+        self.tag().name()
     }
 }
 
@@ -358,6 +409,17 @@ pub struct NoiseConfig {
     pub yaw_sigma_rad: f64,
 }
 
+/// How the simulated copter answers its commands (`[world.uav] dynamics`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SimUavDynamics {
+    /// Like ArduCopter 4.7's GUIDED mode (jerk- and acceleration-limited,
+    /// measured on the firmware): the default.
+    ArduCopter,
+    /// The thesis Bebop 2 model (2.8) with these K1..K8 (default Table 1):
+    /// what the thesis experiments flew.
+    Bebop { k: [f64; 8] },
+}
+
 /// The simulated world.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WorldConfig {
@@ -365,6 +427,7 @@ pub struct WorldConfig {
     pub obstacles: Vec<Obstacle>,
     pub platform: PlatformConfig,
     pub noise: NoiseConfig,
+    pub uav_dynamics: SimUavDynamics,
 }
 
 /// Simulation settings.
@@ -395,6 +458,19 @@ pub struct FailsafeConfig {
     pub on_interrupt: InterruptAction,
 }
 
+/// Where obstacle reports come from (`[perception]`). Reports from the UGV's
+/// own system id (a companion computer on the UGV shares it) are always
+/// used, on whichever link carries them.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct PerceptionConfig {
+    /// A connection of its own for the perception source (`tandem run
+    /// --perception` overrides it); `None`: the vehicles' links only.
+    pub connection: Option<String>,
+    /// Reports from this system id are used too (a perception node with an
+    /// id of its own); body-frame reports are relative to the UGV.
+    pub system_id: Option<u8>,
+}
+
 /// Default UGV system id (ArduPilot's default SYSID_THISMAV).
 pub const DEFAULT_UGV_SYSTEM_ID: u8 = 1;
 /// Default UAV system id: distinct from the UGV's so one link can carry both.
@@ -415,6 +491,10 @@ pub const DEFAULT_UAV_MAX_CLIMB_MPS: f64 = 1.0;
 pub const DEFAULT_UAV_MAX_YAW_RATE_RADPS: f64 = 1.75;
 pub const DEFAULT_TAKEOFF_ALTITUDE_M: f64 = 1.0;
 pub const DEFAULT_LAND_DESCENT_MPS: f64 = 0.3;
+/// Acceleration feed-forward bound, m/s² (ArduCopter's WPNAV_ACCEL default
+/// is 2.5 m/s²; the formation asks far less on the thesis paths).
+pub const DEFAULT_UAV_MAX_ACCEL_MPS2: f64 = 3.0;
+pub const DEFAULT_TRAJECTORY_LEAD_S: f64 = 0.0;
 /// A UAV starting higher than this is flying (below: on the ground).
 pub const FLYING_ABOVE_M: f64 = 0.05;
 /// Thesis control period, s (chapter 4: 100 ms).

@@ -26,6 +26,15 @@ pub(crate) struct RawMission {
     pub world: Option<S<RawWorld>>,
     pub sim: Option<S<RawSim>>,
     pub failsafe: Option<S<RawFailsafe>>,
+    pub perception: Option<S<RawPerception>>,
+}
+
+/// `[perception]`: where obstacle reports come from.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawPerception {
+    pub connection: Option<S<String>>,
+    pub system_id: Option<S<i64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -96,6 +105,9 @@ pub(crate) struct RawUav {
     pub takeoff_altitude_m: Option<S<f64>>,
     pub land_descent_mps: Option<S<f64>>,
     pub start: Option<S<RawUavStart>>,
+    pub command: Option<S<String>>,
+    pub max_accel_mps2: Option<S<f64>>,
+    pub trajectory_lead_s: Option<S<f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -265,6 +277,18 @@ pub(crate) struct RawWorld {
     pub obstacles: Option<S<Vec<S<RawObstacle>>>>,
     pub platform: Option<S<RawPlatform>>,
     pub noise: Option<S<RawNoise>>,
+    pub uav: Option<S<RawWorldUav>>,
+}
+
+/// `[world.uav]`: how the simulated copter flies. The simulator reads the
+/// table itself (tandem-sitl's lenient reader); tandem checks the keys it
+/// knows and leaves the model's own overrides to tandem-sitl.
+#[derive(Debug, Deserialize)]
+pub(crate) struct RawWorldUav {
+    pub dynamics: Option<S<String>>,
+    pub model_k: Option<S<Vec<f64>>>,
+    #[serde(flatten)]
+    pub overrides: std::collections::BTreeMap<String, toml::Value>,
 }
 
 #[derive(Debug, Deserialize)]

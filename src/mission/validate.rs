@@ -181,6 +181,31 @@ impl<'a> Ctx<'a> {
         }
     }
 
+    /// K1..K8 of thesis (2.8): eight finite numbers > 0.
+    fn model_k(&self, key: &str, k: &S<Vec<f64>>) -> Result<[f64; 8]> {
+        let ks: [f64; 8] = k.get_ref().as_slice().try_into().map_err(|_| {
+            self.invalid(
+                key,
+                self.line(k),
+                format!(
+                    "has {} values: give the 8 model parameters K1..K8 of thesis (2.8)",
+                    k.get_ref().len()
+                ),
+            )
+        })?;
+        if !ks.iter().all(|v| v.is_finite() && *v > 0.0) {
+            return Err(self.invalid(
+                key,
+                self.line(k),
+                format!(
+                    "{}: every K1..K8 must be a finite number > 0",
+                    fmt_list(&ks)
+                ),
+            ));
+        }
+        Ok(ks)
+    }
+
     fn system_id(&self, key: &str, value: &Option<S<i64>>, default: u8) -> Result<u8> {
         let Some(v) = value else { return Ok(default) };
         match u8::try_from(*v.get_ref()) {
@@ -280,6 +305,19 @@ impl<'a> Ctx<'a> {
         let world = self.world(&raw.world, &avoidance, &ugv)?;
         let sim = self.sim(&raw.sim, &phases)?;
         let failsafe = self.failsafe(&raw.failsafe)?;
+        let perception = match &raw.perception {
+            None => PerceptionConfig::default(),
+            Some(p) => {
+                let p = p.get_ref();
+                PerceptionConfig {
+                    connection: self.connection("perception.connection", &p.connection)?,
+                    system_id: match &p.system_id {
+                        None => None,
+                        Some(_) => Some(self.system_id("perception.system_id", &p.system_id, 0)?),
+                    },
+                }
+            }
+        };
         Ok(Mission {
             name,
             description,
@@ -294,6 +332,7 @@ impl<'a> Ctx<'a> {
             world,
             sim,
             failsafe,
+            perception,
             source: text.to_string(),
         })
     }
@@ -501,6 +540,9 @@ impl<'a> Ctx<'a> {
                     takeoff_altitude_m: None,
                     land_descent_mps: None,
                     start: None,
+                    command: None,
+                    max_accel_mps2: None,
+                    trajectory_lead_s: None,
                 };
                 &empty
             }
@@ -510,29 +552,7 @@ impl<'a> Ctx<'a> {
         };
         let model_k = match &u.model_k {
             None => DEFAULT_MODEL_K,
-            Some(k) => {
-                let ks: [f64; 8] = k.get_ref().as_slice().try_into().map_err(|_| {
-                    self.invalid(
-                        "uav.model_k",
-                        self.line(k),
-                        format!(
-                            "has {} values: give the 8 model parameters K1..K8 of thesis (2.8)",
-                            k.get_ref().len()
-                        ),
-                    )
-                })?;
-                if !ks.iter().all(|v| v.is_finite() && *v > 0.0) {
-                    return Err(self.invalid(
-                        "uav.model_k",
-                        self.line(k),
-                        format!(
-                            "{}: every K1..K8 must be a finite number > 0",
-                            fmt_list(&ks)
-                        ),
-                    ));
-                }
-                ks
-            }
+            Some(k) => self.model_k("uav.model_k", k)?,
         };
         let start = match &u.start {
             None => UavStart::Platform,
@@ -590,6 +610,30 @@ impl<'a> Ctx<'a> {
                 "m/s",
             )?,
             start,
+            command: self.choice(
+                "uav.command",
+                &u.command,
+                &[
+                    ("trajectory", crate::control::UavCommandMode::Trajectory),
+                    ("velocity", crate::control::UavCommandMode::Velocity),
+                ],
+                crate::control::UavCommandMode::Trajectory,
+            )?,
+            max_accel_mps2: pos(
+                "max_accel_mps2",
+                &u.max_accel_mps2,
+                DEFAULT_UAV_MAX_ACCEL_MPS2,
+                "m/s²",
+            )?,
+            trajectory_lead_s: self.num(
+                "uav",
+                "trajectory_lead_s",
+                &u.trajectory_lead_s,
+                Rule::NonNegative,
+                Some(DEFAULT_TRAJECTORY_LEAD_S),
+                "s",
+                line,
+            )?,
         })
     }
 
@@ -1386,10 +1430,39 @@ impl<'a> Ctx<'a> {
                 yaw_sigma_rad: 0.0,
             },
         };
+        let uav_dynamics = match w.and_then(|w| w.uav.as_ref()) {
+            None => SimUavDynamics::ArduCopter,
+            Some(u) => {
+                let r = u.get_ref();
+                let kind = self.choice(
+                    "world.uav.dynamics",
+                    &r.dynamics,
+                    &[("arducopter", false), ("bebop", true)],
+                    false,
+                )?;
+                let k = match &r.model_k {
+                    None => DEFAULT_MODEL_K,
+                    Some(k) => self.model_k("world.uav.model_k", k)?,
+                };
+                if kind {
+                    SimUavDynamics::Bebop { k }
+                } else {
+                    if r.model_k.is_some() {
+                        return Err(self.invalid(
+                            "world.uav.model_k",
+                            self.line(u),
+                            "is the Bebop model's: set world.uav.dynamics = \"bebop\" to use it",
+                        ));
+                    }
+                    SimUavDynamics::ArduCopter
+                }
+            }
+        };
         Ok(WorldConfig {
             obstacles,
             platform,
             noise,
+            uav_dynamics,
         })
     }
 

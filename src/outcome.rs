@@ -1,0 +1,236 @@
+//! How a run ends, and why: typed, so that control decisions and tests match
+//! on variants and never on the words of a message.
+//!
+//! In: nothing (plain data). Out: [`Outcome`] with its [`StopReason`] or
+//! [`FailReason`], each with `Display` for people and a stable serialised
+//! form (`{"outcome": "failed", "reason": {"kind": "telemetry_lost", ...}}`)
+//! for the run summary and the batch CSV. Pure.
+
+use serde::Serialize;
+use std::fmt;
+
+/// One of the two vehicles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Vehicle {
+    Ugv,
+    Uav,
+}
+
+impl Vehicle {
+    pub const BOTH: [Vehicle; 2] = [Vehicle::Ugv, Vehicle::Uav];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Vehicle::Ugv => "ugv",
+            Vehicle::Uav => "uav",
+        }
+    }
+
+    /// The mission key that configures the vehicle's link.
+    pub fn connection_key(self) -> &'static str {
+        match self {
+            Vehicle::Ugv => "ugv.connection / ugv.system_id",
+            Vehicle::Uav => "uav.connection / uav.system_id",
+        }
+    }
+}
+
+impl fmt::Display for Vehicle {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// What asked the run to stop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Signal {
+    /// Ctrl-C (SIGINT).
+    Interrupt,
+    /// SIGTERM (a service manager, `kill`).
+    Terminate,
+    /// SIGHUP (the terminal went away).
+    Hangup,
+}
+
+impl fmt::Display for Signal {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Signal::Interrupt => "Ctrl-C",
+            Signal::Terminate => "SIGTERM",
+            Signal::Hangup => "SIGHUP",
+        })
+    }
+}
+
+/// How a mission ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case", tag = "outcome", content = "reason")]
+pub enum Outcome {
+    Completed,
+    /// Stopped safely short of the goal.
+    Stopped(StopReason),
+    Failed(FailReason),
+}
+
+impl Outcome {
+    pub fn is_completed(&self) -> bool {
+        matches!(self, Outcome::Completed)
+    }
+}
+
+impl fmt::Display for Outcome {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Outcome::Completed => f.write_str("completed"),
+            Outcome::Stopped(r) => write!(f, "stopped: {r}"),
+            Outcome::Failed(r) => write!(f, "failed: {r}"),
+        }
+    }
+}
+
+/// Why a mission stopped safely short of its goal.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum StopReason {
+    /// The operator asked (a signal).
+    Interrupted { signal: Signal },
+    /// Obstacle avoidance found no safe way on (the planner's words).
+    NoSafeWay { reason: String },
+}
+
+impl fmt::Display for StopReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            StopReason::Interrupted { signal } => {
+                write!(f, "interrupted by the operator ({signal})")
+            }
+            StopReason::NoSafeWay { reason } => {
+                write!(f, "no safe way past an obstacle: {reason}")
+            }
+        }
+    }
+}
+
+/// Why a mission failed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum FailReason {
+    /// A take-off did not finish in time.
+    TakeoffTimeout {
+        timeout_s: f64,
+        armed: bool,
+        landed: String,
+    },
+    /// A landing did not finish in time.
+    LandingTimeout { timeout_s: f64, stage: String },
+    /// The mission ran out of its allowed mission time.
+    MaxDuration { limit_s: f64 },
+    /// Telemetry stayed stale past `failsafe.hold_then_land_s`.
+    TelemetryLost {
+        vehicles: Vec<Vehicle>,
+        lost_for_s: f64,
+        timeout_s: f64,
+    },
+    /// Telemetry no vehicle could produce (a jump further than it can move).
+    TelemetryImplausible { vehicle: Vehicle, what: String },
+    /// Someone else switched a vehicle out of GUIDED.
+    LeftGuided { vehicle: Vehicle, mode: String },
+    /// A vehicle disarmed while it should be armed.
+    Disarmed { vehicle: Vehicle },
+    /// A command the mission needs was refused or not answered.
+    Command {
+        vehicle: Vehicle,
+        command: String,
+        error: String,
+    },
+    /// The UAV touched down off the platform and the mission cannot go on.
+    MissedPlatform { offset_m: f64 },
+    /// A figure of the run is not a finite number.
+    NonFinite { figure: String },
+}
+
+impl fmt::Display for FailReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            FailReason::TakeoffTimeout {
+                timeout_s,
+                armed,
+                landed,
+            } => write!(
+                f,
+                "take-off did not complete within {timeout_s} s (UAV armed: {armed}, landed state: {landed})"
+            ),
+            FailReason::LandingTimeout { timeout_s, stage } => {
+                write!(f, "landing did not complete within {timeout_s} s (stage {stage})")
+            }
+            FailReason::MaxDuration { limit_s } => write!(
+                f,
+                "mission did not finish within sim.max_duration_s = {limit_s} s"
+            ),
+            FailReason::TelemetryLost {
+                vehicles,
+                lost_for_s,
+                timeout_s,
+            } => write!(
+                f,
+                "telemetry from {} lost for {lost_for_s:.1} s (failsafe.telemetry_timeout_s = {timeout_s} s): UGV stopped, UAV landed",
+                join(vehicles)
+            ),
+            FailReason::TelemetryImplausible { vehicle, what } => write!(
+                f,
+                "{vehicle} telemetry is not plausible ({what}): treated as lost, UGV stopped, UAV landed"
+            ),
+            FailReason::LeftGuided { vehicle, mode } => write!(
+                f,
+                "{vehicle} left GUIDED (now {mode}): someone else took control; mission ended"
+            ),
+            FailReason::Disarmed { vehicle } => {
+                write!(f, "{vehicle} disarmed unexpectedly; mission ended")
+            }
+            FailReason::Command {
+                vehicle,
+                command,
+                error,
+            } => write!(f, "{vehicle} {command}: {error}"),
+            FailReason::MissedPlatform { offset_m } => write!(
+                f,
+                "the UAV touched down {offset_m:.2} m from the platform centre, off the platform"
+            ),
+            FailReason::NonFinite { figure } => {
+                write!(f, "the run's {figure} is not a finite number")
+            }
+        }
+    }
+}
+
+/// "ugv, uav".
+pub fn join(vehicles: &[Vehicle]) -> String {
+    vehicles
+        .iter()
+        .map(|v| v.name())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn outcomes_serialise_with_a_stable_kind() {
+        let o = Outcome::Failed(FailReason::TelemetryLost {
+            vehicles: vec![Vehicle::Uav],
+            lost_for_s: 5.2,
+            timeout_s: 0.5,
+        });
+        let json = serde_json::to_value(&o).expect("serialises");
+        assert_eq!(json["outcome"], "failed");
+        assert_eq!(json["reason"]["kind"], "telemetry_lost");
+        assert_eq!(json["reason"]["vehicles"][0], "uav");
+        assert!(o.to_string().contains("telemetry from uav lost for 5.2 s"));
+        let c = serde_json::to_value(Outcome::Completed).expect("serialises");
+        assert_eq!(c["outcome"], "completed");
+    }
+}

@@ -1,0 +1,265 @@
+//! What a run leaves behind, whatever flew it: one [`Row`] per control step
+//! (the steps CSV), the avoidance arcs and obstacles for the plots, and the
+//! [`StepRecorder`] that accumulates the run summary from the supervisor's
+//! step records. Every mode (lockstep, the SITL over UDP, real vehicles)
+//! records through this module.
+//!
+//! In: [`crate::supervisor::StepRecord`]s and events. Out: rows (to a
+//! callback: progress, the CSV writer), the [`SimRun`] (summary, arcs,
+//! obstacles). Pure.
+
+use crate::mission::{Mission, PhaseTag};
+use crate::phases::{LandedState, Observation, Stage, Step, UavAction, UavActionKind};
+use crate::summary::RunSummary;
+use serde::Serialize;
+
+/// One CSV row: one control step.
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    pub t_s: f64,
+    pub phase_index: usize,
+    pub phase: PhaseTag,
+    pub stage: Stage,
+    pub ugv_x_m: f64,
+    pub ugv_y_m: f64,
+    pub ugv_yaw_rad: f64,
+    pub ugv_speed_mps: f64,
+    pub ugv_turn_rate_radps: f64,
+    pub h1_x_m: f64,
+    pub h1_y_m: f64,
+    pub uav_x_m: f64,
+    pub uav_y_m: f64,
+    pub uav_z_m: f64,
+    pub uav_yaw_rad: f64,
+    pub uav_vx_mps: f64,
+    pub uav_vy_mps: f64,
+    pub uav_vz_mps: f64,
+    pub uav_armed: bool,
+    pub uav_landed: LandedState,
+    pub cmd_ugv_speed_mps: f64,
+    pub cmd_ugv_turn_rate_radps: f64,
+    pub cmd_uav_vx_mps: f64,
+    pub cmd_uav_vy_mps: f64,
+    pub cmd_uav_vz_mps: f64,
+    pub cmd_uav_yaw_rate_radps: f64,
+    pub uav_action: UavActionKind,
+    pub xf_m: f64,
+    pub yf_m: f64,
+    pub rho_m: f64,
+    pub alpha_rad: f64,
+    pub beta_rad: f64,
+    pub xf_d_m: f64,
+    pub yf_d_m: f64,
+    pub rho_d_m: f64,
+    pub alpha_d_rad: f64,
+    pub beta_d_rad: f64,
+    pub x_err_m: f64,
+    pub y_err_m: f64,
+    pub rho_err_m: f64,
+    pub alpha_err_rad: f64,
+    pub beta_err_rad: f64,
+    pub vd_mps: f64,
+    pub ve_mps: f64,
+    pub path_error_m: f64,
+    pub uav_error_m: f64,
+    pub on_arc: bool,
+}
+
+impl Row {
+    pub fn new(obs: &Observation, step: &Step, a_m: f64) -> Row {
+        let h1 = obs.ugv.control_point(a_m);
+        let (cmd_v, cmd_yaw) = match step.uav {
+            UavAction::Velocity(c) => (c.velocity, c.yaw_rate_radps),
+            UavAction::Trajectory(t) => (t.velocity, t.yaw_rate_radps),
+            _ => ([0.0; 3], 0.0),
+        };
+        let action = step.uav.kind();
+        let v = &step.vars;
+        let u = &obs.uav.state;
+        Row {
+            t_s: obs.t_s,
+            phase_index: step.phase_index,
+            phase: step.phase,
+            stage: step.stage,
+            ugv_x_m: obs.ugv.position.east(),
+            ugv_y_m: obs.ugv.position.north(),
+            ugv_yaw_rad: obs.ugv.yaw_rad,
+            ugv_speed_mps: obs.ugv.speed_mps,
+            ugv_turn_rate_radps: obs.ugv.turn_rate_radps,
+            h1_x_m: h1.east(),
+            h1_y_m: h1.north(),
+            uav_x_m: u.position.east(),
+            uav_y_m: u.position.north(),
+            uav_z_m: u.position.up(),
+            uav_yaw_rad: u.yaw_rad,
+            uav_vx_mps: u.velocity.east(),
+            uav_vy_mps: u.velocity.north(),
+            uav_vz_mps: u.velocity.up(),
+            uav_armed: obs.uav.armed,
+            uav_landed: obs.uav.landed,
+            cmd_ugv_speed_mps: step.ugv.speed_mps,
+            cmd_ugv_turn_rate_radps: step.ugv.turn_rate_radps,
+            cmd_uav_vx_mps: cmd_v[0],
+            cmd_uav_vy_mps: cmd_v[1],
+            cmd_uav_vz_mps: cmd_v[2],
+            cmd_uav_yaw_rate_radps: cmd_yaw,
+            uav_action: action,
+            xf_m: v.q[0],
+            yf_m: v.q[1],
+            rho_m: v.q[3],
+            alpha_rad: v.q[4],
+            beta_rad: v.q[5],
+            xf_d_m: v.qd[0],
+            yf_d_m: v.qd[1],
+            rho_d_m: v.qd[3],
+            alpha_d_rad: v.qd[4],
+            beta_d_rad: v.qd[5],
+            x_err_m: v.q_err[0],
+            y_err_m: v.q_err[1],
+            rho_err_m: v.q_err[3],
+            alpha_err_rad: v.q_err[4],
+            beta_err_rad: v.q_err[5],
+            vd_mps: v.vd_mps,
+            ve_mps: v.ve_mps,
+            path_error_m: step.path_error_m,
+            uav_error_m: v.uav_error_m,
+            on_arc: step.on_arc,
+        }
+    }
+}
+
+/// An avoidance arc the formation was given, for plots.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct ArcTrace {
+    pub seq: u64,
+    pub obstacle_id: u32,
+    pub centre_m: [f64; 2],
+    pub r_avd_m: f64,
+    /// The arc's points, thinned to about 5 cm.
+    pub points_m: Vec<[f64; 2]>,
+    /// Mission time when the formation started following it.
+    pub t_s: f64,
+}
+
+/// An obstacle of the run: where it is and whether the formation knew of it.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct ObstacleTrace {
+    pub centre_m: [f64; 2],
+    pub radius_m: f64,
+    pub r_avd_m: f64,
+}
+
+/// Everything a lockstep run leaves besides its rows.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SimRun {
+    pub summary: RunSummary,
+    pub arcs: Vec<ArcTrace>,
+    pub obstacles: Vec<ObstacleTrace>,
+}
+
+/// The world's obstacles, for plots.
+pub fn obstacle_traces(mission: &Mission) -> Vec<ObstacleTrace> {
+    mission
+        .world
+        .obstacles
+        .iter()
+        .map(|o| ObstacleTrace {
+            centre_m: [o.x_m, o.y_m],
+            radius_m: o.radius_m,
+            r_avd_m: o.r_avd_m.unwrap_or(mission.avoidance.r_avd_m),
+        })
+        .collect()
+}
+
+/// Keeps about one point every 5 cm of an arc.
+pub fn trace_arc(arc: &crate::avoidance::ArcPath, t_s: f64) -> ArcTrace {
+    let pts = arc.path.points();
+    let every = ((0.05 / crate::path::MAX_SAMPLE_SPACING_M) as usize).max(1);
+    let mut points_m: Vec<[f64; 2]> = pts.iter().step_by(every).map(|p| [p.x, p.y]).collect();
+    if let Some(last) = pts.last() {
+        points_m.push([last.x, last.y]);
+    }
+    ArcTrace {
+        seq: arc.seq,
+        obstacle_id: arc.obstacle_id,
+        centre_m: [arc.centre_m.x, arc.centre_m.y],
+        r_avd_m: arc.r_avd_m,
+        points_m,
+        t_s,
+    }
+}
+
+/// Accumulates a run from the supervisor's step records and events.
+#[derive(Debug, Clone)]
+pub struct StepRecorder {
+    recorder: crate::summary::Recorder,
+    arcs: Vec<ArcTrace>,
+    corridor_m: f64,
+    platform_radius_m: f64,
+    control_point_m: f64,
+}
+
+impl StepRecorder {
+    pub fn new(mission: &Mission) -> StepRecorder {
+        StepRecorder {
+            recorder: crate::summary::Recorder::new(),
+            arcs: Vec::new(),
+            corridor_m: mission.controller.corridor_m,
+            platform_radius_m: mission.world.platform.radius_m,
+            control_point_m: mission.ugv.control_point_m,
+        }
+    }
+
+    /// One control step; `on_row` sees its CSV row.
+    pub fn step(&mut self, rec: &crate::supervisor::StepRecord, on_row: &mut dyn FnMut(&Row)) {
+        self.recorder.record(
+            &rec.obs,
+            &rec.step,
+            self.corridor_m,
+            rec.platform_centre_m,
+            self.platform_radius_m,
+        );
+        on_row(&Row::new(&rec.obs, &rec.step, self.control_point_m));
+        if let Some(arc) = &rec.new_arc {
+            self.arcs.push(arc.clone());
+        }
+    }
+
+    /// An event: kept in the summary unless it is start-up progress or a
+    /// vehicle's routine words (those go to the log).
+    pub fn event(&mut self, event: &crate::supervisor::events::Event) {
+        use crate::supervisor::events::EventKind;
+        let keep = match &event.kind {
+            EventKind::StartupWaiting { .. } => false,
+            EventKind::VehicleSaid { severity, .. } => {
+                matches!(
+                    severity.as_str(),
+                    "EMERGENCY" | "ALERT" | "CRITICAL" | "ERROR" | "WARNING"
+                )
+            }
+            _ => true,
+        };
+        if keep {
+            self.recorder.event(event.clone());
+        }
+    }
+
+    /// UGV-body to obstacle-body clearance seen (m).
+    pub fn clearance(&mut self, clearance_m: f64) {
+        self.recorder.record_clearance(clearance_m);
+    }
+
+    pub fn finish(
+        self,
+        mission: &Mission,
+        outcome: crate::outcome::Outcome,
+        seed: Option<u64>,
+        link: Option<crate::summary::LinkCounts>,
+    ) -> SimRun {
+        SimRun {
+            summary: self.recorder.finish(&mission.name, outcome, seed, link),
+            arcs: self.arcs,
+            obstacles: obstacle_traces(mission),
+        }
+    }
+}

@@ -1,0 +1,230 @@
+//! What happened during a run, typed: the supervisor's failsafes, the
+//! start-up's progress, the vehicles' own words. `Display` is for people (the
+//! terminal, the summary's human form); the serialised form (`{"t_s": 12.3,
+//! "kind": "telemetry_stale", ...}`) is what the summary and tools read.
+
+use crate::link::codec::Severity;
+use crate::outcome::{join, Signal, Vehicle};
+use serde::Serialize;
+use std::fmt;
+
+/// An event at run time `t_s` (vehicle seconds; mission time once flying).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Event {
+    pub t_s: f64,
+    #[serde(flatten)]
+    pub kind: EventKind,
+}
+
+impl fmt::Display for Event {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "t={:.1}s: {}", self.t_s, self.kind)
+    }
+}
+
+/// What the safe end did with a vehicle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SafeAction {
+    /// UGV in HOLD.
+    Hold,
+    /// UAV in LAND.
+    Land,
+    /// UAV in LOITER.
+    Loiter,
+}
+
+impl fmt::Display for SafeAction {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            SafeAction::Hold => "HOLD",
+            SafeAction::Land => "LAND",
+            SafeAction::Loiter => "LOITER",
+        })
+    }
+}
+
+/// The kinds of event.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum EventKind {
+    /// A STATUSTEXT from a vehicle (control characters removed).
+    VehicleSaid {
+        vehicle: Vehicle,
+        severity: String,
+        text: String,
+    },
+    /// The start-up waits for these (each a short phrase).
+    StartupWaiting { missing: Vec<String> },
+    /// A stream the mission does not need was refused.
+    StreamRefused {
+        vehicle: Vehicle,
+        message: String,
+        needed: bool,
+        error: String,
+    },
+    /// An arm attempt refused for a reason that clears by itself.
+    ArmNotYet { vehicle: Vehicle, error: String },
+    /// Both vehicles ready: the mission starts.
+    Ready,
+    /// Telemetry went stale: UGV stopped, UAV holding.
+    TelemetryStale { vehicles: Vec<Vehicle> },
+    /// Telemetry came back within `failsafe.hold_then_land_s`.
+    TelemetryBack { after_s: f64 },
+    /// A vehicle's telemetry could not be true.
+    TelemetryImplausible { vehicle: Vehicle, what: String },
+    /// A command failed but the telemetry shows its effect (a lost ack).
+    DoneDespiteError {
+        vehicle: Vehicle,
+        command: String,
+        error: String,
+    },
+    /// A setpoint the encoder refused (nothing was sent).
+    SetpointRefused { vehicle: Vehicle, error: String },
+    /// The mission moved to a new phase.
+    Phase { index: usize, phase: String },
+    /// The operator asked to stop.
+    Interrupted { signal: Signal },
+    /// A signal came while the safe end was running: ignored.
+    SignalDuringSafeEnd { signal: Signal },
+    /// The safe end put a vehicle in a safe mode (or could not).
+    SafeState {
+        vehicle: Vehicle,
+        action: SafeAction,
+        done: bool,
+        error: Option<String>,
+    },
+}
+
+impl fmt::Display for EventKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            EventKind::VehicleSaid {
+                vehicle,
+                severity,
+                text,
+            } => write!(f, "{vehicle} says ({severity}): {text}"),
+            EventKind::StartupWaiting { missing } => {
+                write!(f, "waiting for: {}", missing.join("; "))
+            }
+            EventKind::StreamRefused {
+                vehicle,
+                message,
+                needed,
+                error,
+            } => {
+                if *needed {
+                    write!(f, "{vehicle} refused the {message} stream the mission needs: {error}")
+                } else {
+                    write!(
+                        f,
+                        "{vehicle} refused the {message} stream ({error}); the mission does without it"
+                    )
+                }
+            }
+            EventKind::ArmNotYet { vehicle, error } => {
+                write!(f, "{vehicle} cannot arm yet ({error}); trying again")
+            }
+            EventKind::Ready => f.write_str("both vehicles ready"),
+            EventKind::TelemetryStale { vehicles } => write!(
+                f,
+                "telemetry stale from {}: UGV stopped, UAV holding",
+                join(vehicles)
+            ),
+            EventKind::TelemetryBack { after_s } => {
+                write!(f, "telemetry back after {after_s:.1} s: mission resumed")
+            }
+            EventKind::TelemetryImplausible { vehicle, what } => {
+                write!(f, "{vehicle} telemetry is not plausible: {what}")
+            }
+            EventKind::DoneDespiteError {
+                vehicle,
+                command,
+                error,
+            } => write!(
+                f,
+                "{vehicle} {command}: {error}; but the {vehicle} shows it done (a lost ack), carrying on"
+            ),
+            EventKind::SetpointRefused { vehicle, error } => {
+                write!(f, "{vehicle} setpoint not sent: {error}")
+            }
+            EventKind::Phase { index, phase } => write!(f, "phase {}: {phase}", index + 1),
+            EventKind::Interrupted { signal } => {
+                write!(f, "interrupted by the operator ({signal})")
+            }
+            EventKind::SignalDuringSafeEnd { signal } => write!(
+                f,
+                "{signal} while the vehicles are being made safe: ignored, the safe end goes on"
+            ),
+            EventKind::SafeState {
+                vehicle,
+                action,
+                done,
+                error,
+            } => {
+                let verb = match action {
+                    SafeAction::Hold => "in HOLD",
+                    SafeAction::Land => "landing (LAND)",
+                    SafeAction::Loiter => "holding (LOITER)",
+                };
+                match (done, error) {
+                    (true, _) => write!(f, "{vehicle} {verb}"),
+                    (false, Some(e)) => write!(f, "{vehicle} {action} failed: {e}"),
+                    (false, None) => write!(f, "{vehicle} {action} not confirmed in time"),
+                }
+            }
+        }
+    }
+}
+
+/// The severity name for events.
+pub fn severity_name(s: Severity) -> &'static str {
+    match s {
+        Severity::Emergency => "EMERGENCY",
+        Severity::Alert => "ALERT",
+        Severity::Critical => "CRITICAL",
+        Severity::Error => "ERROR",
+        Severity::Warning => "WARNING",
+        Severity::Notice => "NOTICE",
+        Severity::Info => "INFO",
+        Severity::Debug => "DEBUG",
+    }
+}
+
+/// Text from a vehicle or a file, safe to print: control characters (ANSI
+/// escapes among them) become U+FFFD, and it is cut at `max_chars`.
+pub fn printable(text: &str, max_chars: usize) -> String {
+    text.chars()
+        .take(max_chars)
+        .map(|c| if c.is_control() { '\u{FFFD}' } else { c })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn escapes_never_reach_the_terminal() {
+        let s = printable("PreArm: \u{1b}[31mRED\u{7}", 100);
+        assert!(!s.chars().any(|c| c.is_control()), "{s:?}");
+        assert!(s.contains("PreArm: "));
+    }
+
+    #[test]
+    fn events_serialise_by_kind() {
+        let e = Event {
+            t_s: 3.0,
+            kind: EventKind::TelemetryStale {
+                vehicles: vec![Vehicle::Uav],
+            },
+        };
+        let v = serde_json::to_value(&e).expect("serialises");
+        assert_eq!(v["kind"], "telemetry_stale");
+        assert_eq!(v["t_s"], 3.0);
+        assert_eq!(
+            e.to_string(),
+            "t=3.0s: telemetry stale from uav: UGV stopped, UAV holding"
+        );
+    }
+}

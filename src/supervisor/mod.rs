@@ -1,0 +1,1765 @@
+//! The supervisor: the whole of a run's control logic as a sans-IO state
+//! machine (the shape of `quinn-proto`, and of tandem-sitl's vehicles).
+//!
+//! In: timestamped inputs — MAVLink frames received on each link, ticks, a
+//! shutdown signal — with the run time `now_s` in vehicle seconds (the
+//! vehicles' clock: a SITL at 10× runs it 10× the wall clock). Out, through
+//! [`Supervisor::poll_action`]: frames to send on each link (our HEARTBEAT,
+//! commands, setpoints), one [`StepRecord`] per control step, [`Event`]s,
+//! and at last [`Action::Finished`]. [`Supervisor::next_deadline_s`] says
+//! when it next needs a tick. It reads no clock and owns no socket: the
+//! async runner (`runner`), the lockstep simulation (`sim`) and the tests
+//! drive the same code.
+//!
+//! It owns:
+//! - **start-up, as the firmware needs it**: both HEARTBEATs (and the right
+//!   vehicle types), the streams the mission needs (a refused one fails the
+//!   start only if the mission needs it), both EKF origins, a *valid*
+//!   position (a LOCAL_POSITION_NED after the origin, and EKF_STATUS_REPORT
+//!   saying the absolute position is good when the vehicle sends it), arming
+//!   possible (SYS_STATUS's pre-arm bit, when reported) with the firmware's
+//!   words shown as they come, the pre-flight check, GUIDED on both, the UGV
+//!   armed (an arm refused for a reason that clears by itself is retried).
+//!   One deadline, `startup_timeout_s`, whose error names what is missing.
+//! - **the command lifecycle** ([`commands`]): acks, retries, mode changes
+//!   confirmed by the HEARTBEAT.
+//! - **freshness and the failsafes**: stale or implausible telemetry stops
+//!   the UGV and holds the UAV (safe-state setpoints only, one per control
+//!   period), resumes when fresh again within `failsafe.hold_then_land_s`,
+//!   else ends the mission and lands the UAV; a vehicle leaving GUIDED or
+//!   disarming ends it; a refused command ends it with the vehicle's words.
+//! - **the executor** ([`crate::phases`]), stepped every `controller.period_s`
+//!   of vehicle time.
+//! - **the safe end**: UGV to HOLD, the UAV to LAND or LOITER, retried until
+//!   confirmed; a second signal does not skip it.
+
+pub mod commands;
+pub mod events;
+pub mod view;
+
+use crate::control::{UavState, UgvState};
+use crate::frames::Enu;
+use crate::link::codec::{
+    self, CommandRequest, CommandResult, ControllerKind, CopterMode, Decoded, LandedState as Mav,
+    MavMessage, ObstaclePosition, ObstacleReport, RoverMode, SetpointLimits, Target,
+    TelemetryMessage, TrajectoryTarget, VehicleMode, VehicleType, AUTOPILOT_COMPONENT_ID,
+};
+use crate::link::frame::MissionFrame;
+use crate::mission::{InterruptAction, Mission, UavStart};
+use crate::outcome::{FailReason, Outcome, Signal, StopReason, Vehicle};
+use crate::phases::{
+    self, Executor, LandedState, Observation, SeenObstacle, Step, UavAction, UavReport,
+};
+use crate::record::ArcTrace;
+use commands::{CommandEnd, CommandQueue, CommandTiming, Finished};
+use events::{printable, severity_name, Event, EventKind, SafeAction};
+use mavlink::MavHeader;
+use nalgebra::Vector2;
+use std::collections::VecDeque;
+use view::{At, VehicleView};
+
+/// Our HEARTBEAT period (vehicle s): ArduPilot's GCS failsafe counts them.
+pub const HEARTBEAT_PERIOD_S: f64 = 1.0;
+/// How long both vehicles have to send a HEARTBEAT (vehicle s).
+pub const DEFAULT_CONNECT_TIMEOUT_S: f64 = 30.0;
+/// How long the start-up may take once both are heard (vehicle s): a cold
+/// ArduCopter SITL has a valid position after about 41 s and transient
+/// pre-arm failures for up to a minute after that.
+pub const DEFAULT_STARTUP_TIMEOUT_S: f64 = 240.0;
+/// The start-up re-checks its list this often (vehicle s).
+const STARTUP_TICK_S: f64 = 0.2;
+/// GPS_GLOBAL_ORIGIN is asked for again this often until it comes (s).
+const ORIGIN_REQUEST_PERIOD_S: f64 = 2.0;
+/// A position older than this does not count as "valid now" at start-up (s).
+const STARTUP_POSITION_FRESH_S: f64 = 2.0;
+/// A needed stream refused and not seen for this long fails the start (s).
+const REFUSED_STREAM_GRACE_S: f64 = 10.0;
+/// A transient arming refusal is retried after this (vehicle s).
+const ARM_RETRY_S: f64 = 2.0;
+/// The UGV's HEARTBEAT shows it armed within this after the ack (s).
+const ARMED_HEARTBEAT_S: f64 = 3.0;
+/// A UAV command is not re-sent within this (vehicle s) after it succeeded:
+/// telemetry needs a moment to show its effect.
+const COMMAND_COOLDOWN_S: f64 = 2.0;
+/// Obstacle reports older than this (vehicle s) are not used: a body-frame
+/// reading is placed with the UGV pose of the step that uses it, so an old
+/// one would land where the UGV has moved since (0.75 m/s × 0.15 s ≈ 11 cm).
+pub const OBSTACLE_FRESH_S: f64 = 0.15;
+/// Obstacles kept (latest report per id).
+pub const MAX_TRACKED_OBSTACLES: usize = 64;
+/// How long the safe end keeps trying to put a vehicle in its safe mode (s).
+pub const SAFE_MODE_PERSIST_S: f64 = 15.0;
+/// A failed safe-mode request is sent again after this (s).
+const SAFE_MODE_RETRY_S: f64 = 0.5;
+/// Telemetry streams asked for, as a multiple of the control rate: two
+/// reports per period keep the observation at most half a period old.
+const STREAMS_PER_PERIOD: f64 = 2.0;
+/// Slow streams (Hz): states that change seldom.
+const STATE_HZ: f64 = 5.0;
+const STATUS_HZ: f64 = 2.0;
+/// STATUSTEXTs are shown up to this many characters.
+const SAID_MAX_CHARS: usize = 120;
+
+/// Which link a frame came on or goes out on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LinkId {
+    Ugv,
+    Uav,
+    /// A perception source (a companion computer) on its own connection.
+    Perception,
+}
+
+impl From<Vehicle> for LinkId {
+    fn from(v: Vehicle) -> LinkId {
+        match v {
+            Vehicle::Ugv => LinkId::Ugv,
+            Vehicle::Uav => LinkId::Uav,
+        }
+    }
+}
+
+impl LinkId {
+    pub fn vehicle(self) -> Option<Vehicle> {
+        match self {
+            LinkId::Ugv => Some(Vehicle::Ugv),
+            LinkId::Uav => Some(Vehicle::Uav),
+            LinkId::Perception => None,
+        }
+    }
+}
+
+/// Where obstacle reports are taken from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PerceptionConfig {
+    /// Reports from this system id are used on any link; reports from the
+    /// UGV's own system id (any component: a companion computer shares it)
+    /// always are. Body-frame reports are relative to the UGV.
+    pub system_id: Option<u8>,
+}
+
+/// How the supervisor talks and waits.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SupervisorConfig {
+    /// Our MAVLink system id (ArduPilot's GCS failsafe listens to SYSID_MYGCS, 255).
+    pub our_system_id: u8,
+    pub our_component_id: u8,
+    pub controller_kind: ControllerKind,
+    pub connect_timeout_s: f64,
+    pub startup_timeout_s: f64,
+    pub commands: CommandTiming,
+    pub perception: PerceptionConfig,
+}
+
+impl Default for SupervisorConfig {
+    fn default() -> Self {
+        SupervisorConfig {
+            our_system_id: crate::link::DEFAULT_OUR_SYSTEM_ID,
+            our_component_id: crate::link::DEFAULT_OUR_COMPONENT_ID,
+            controller_kind: ControllerKind::Gcs,
+            connect_timeout_s: DEFAULT_CONNECT_TIMEOUT_S,
+            startup_timeout_s: DEFAULT_STARTUP_TIMEOUT_S,
+            commands: CommandTiming::default(),
+            perception: PerceptionConfig { system_id: None },
+        }
+    }
+}
+
+/// One input.
+#[derive(Debug, Clone, Copy)]
+pub enum Input<'a> {
+    /// A frame arrived on `link`.
+    Frame {
+        link: LinkId,
+        header: &'a MavHeader,
+        msg: &'a MavMessage,
+    },
+    /// A valid-CRC frame on `link` that could not be parsed.
+    Undecodable { link: LinkId },
+    /// Time passed (call at [`Supervisor::next_deadline_s`]; extra calls are harmless).
+    Tick,
+    /// The operator asked to stop.
+    Shutdown(Signal),
+}
+
+/// One control step, for the recorder.
+#[derive(Debug, Clone)]
+pub struct StepRecord {
+    pub obs: Observation,
+    pub step: Step,
+    /// The platform centre for the observed UGV pose.
+    pub platform_centre_m: Vector2<f64>,
+    /// An avoidance arc the formation started following this step.
+    pub new_arc: Option<ArcTrace>,
+}
+
+/// An obstacle report in the mission frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlacedObstacle {
+    pub obstacle_id: u16,
+    pub centre_m: Vector2<f64>,
+}
+
+/// Why a run could not start.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StartError {
+    #[error("{vehicle}: no HEARTBEAT within {timeout_s:.0} s of vehicle time; check the connection and the system id ({key})")]
+    NoHeartbeat {
+        vehicle: Vehicle,
+        timeout_s: f64,
+        key: &'static str,
+    },
+    #[error(
+        "{vehicle} is a {found}, expected {expected}: check the connection and system id ({key})"
+    )]
+    WrongVehicle {
+        vehicle: Vehicle,
+        found: String,
+        expected: &'static str,
+        key: &'static str,
+    },
+    #[error("the vehicles were not ready within {timeout_s:.0} s of vehicle time (start-up timeout); still missing: {}", missing.join("; "))]
+    NotReady {
+        timeout_s: f64,
+        missing: Vec<String>,
+    },
+    #[error("{vehicle} refused the {message} stream, which the mission needs ({error}); {hint}")]
+    StreamRefused {
+        vehicle: Vehicle,
+        message: &'static str,
+        error: String,
+        hint: &'static str,
+    },
+    #[error("pre-flight check: {0}")]
+    PreFlight(String),
+    #[error("{vehicle} {command}: {error}")]
+    Command {
+        vehicle: Vehicle,
+        command: String,
+        error: String,
+    },
+    #[error("the UGV's EKF origin cannot anchor the mission frame: {0}")]
+    Frame(String),
+    #[error("interrupted by the operator ({0}) before the mission started")]
+    Interrupted(Signal),
+}
+
+/// How the run ended.
+pub type RunEnd = Result<Outcome, StartError>;
+
+/// What to do.
+#[derive(Debug, Clone)]
+pub enum Action {
+    /// Send `msg` on `link` (our header).
+    Send {
+        link: LinkId,
+        msg: MavMessage,
+    },
+    /// One control step happened.
+    Step(Box<StepRecord>),
+    Event(Event),
+    /// The run is over (nothing follows).
+    Finished(RunEnd),
+}
+
+/// The start-up's progress.
+#[derive(Debug, Clone)]
+struct Startup {
+    began_s: f64,
+    next_tick_s: f64,
+    streams_asked: [bool; 2],
+    /// (vehicle, message, refused at, error) of refused streams.
+    refused: Vec<(Vehicle, TelemetryMessage, f64, String)>,
+    origin_asked_s: [Option<f64>; 2],
+    step: StartStep,
+    last_missing: Vec<String>,
+    arm_after_s: f64,
+    /// The heartbeat deadline once passed becomes the readiness deadline.
+    heard_both_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum StartStep {
+    Checklist,
+    Guided,
+    ArmUgv,
+    /// Arm accepted at this time: waiting for the HEARTBEAT to show it.
+    ArmedWait(f64),
+}
+
+#[derive(Debug, Clone)]
+struct Flight {
+    start_s: f64,
+    next_tick_s: f64,
+    executor: Executor,
+    stale_since: Option<(f64, Vec<Vehicle>)>,
+    last_command_ok: Option<(CommandKind, f64)>,
+    command_retry_after_s: f64,
+    last_phase: Option<usize>,
+    last_arc: Option<u64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum CommandKind {
+    Arm,
+    TakeOff,
+    Disarm,
+}
+
+impl CommandKind {
+    fn of(request: &CommandRequest) -> Option<CommandKind> {
+        match request {
+            CommandRequest::Arm => Some(CommandKind::Arm),
+            CommandRequest::Takeoff { .. } => Some(CommandKind::TakeOff),
+            CommandRequest::Disarm { .. } => Some(CommandKind::Disarm),
+            _ => None,
+        }
+    }
+    fn name(self) -> &'static str {
+        match self {
+            CommandKind::Arm => "arm",
+            CommandKind::TakeOff => "takeoff",
+            CommandKind::Disarm => "disarm",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum SafeTask {
+    NotNeeded,
+    /// Still to confirm; a request goes out when the queue is free.
+    Pending {
+        action: SafeAction,
+        retry_after_s: f64,
+    },
+    Done,
+    GaveUp,
+}
+
+impl SafeTask {
+    fn settled(self) -> bool {
+        !matches!(self, SafeTask::Pending { .. })
+    }
+}
+
+#[derive(Debug, Clone)]
+struct SafeEnd {
+    end: RunEnd,
+    began_s: f64,
+    next_tick_s: f64,
+    ugv: SafeTask,
+    uav: SafeTask,
+    /// Mission time of the events it records.
+    t0_s: f64,
+}
+
+#[derive(Debug, Clone)]
+enum Stage {
+    Startup(Box<Startup>),
+    Flying(Box<Flight>),
+    SafeEnd(Box<SafeEnd>),
+    Done,
+}
+
+/// The supervisor of one run.
+#[derive(Debug, Clone)]
+pub struct Supervisor {
+    mission: Mission,
+    config: SupervisorConfig,
+    views: [VehicleView; 2],
+    commands: [CommandQueue; 2],
+    limits: [SetpointLimits; 2],
+    targets: [Target; 2],
+    frame: Option<MissionFrame>,
+    /// The newest report per obstacle id, placed in the mission frame when
+    /// it arrived (with the UGV pose of that moment: a body-frame reading
+    /// placed later would move with the UGV).
+    obstacles: Vec<At<PlacedObstacle>>,
+    perception_counters: view::LinkCounters,
+    stage: Stage,
+    actions: VecDeque<Action>,
+    now_s: f64,
+    next_heartbeat_s: f64,
+    /// Run time of the first control step, once flying began.
+    mission_start_s: Option<f64>,
+}
+
+fn idx(v: Vehicle) -> usize {
+    match v {
+        Vehicle::Ugv => 0,
+        Vehicle::Uav => 1,
+    }
+}
+
+/// The link limits of each vehicle for a mission: what the controller may send.
+pub fn link_limits(m: &Mission) -> (SetpointLimits, SetpointLimits) {
+    // A hair above the bounds: a setpoint exactly at them must pass the
+    // encoder's check despite rounding.
+    let b = phases::uav_setpoint_bounds(m).map(|v| v * LIMIT_MARGIN);
+    let ugv = SetpointLimits {
+        max_speed_mps: m.ugv.max_speed_mps * LIMIT_MARGIN,
+        max_turn_rate_radps: m.ugv.max_turn_rate_radps * LIMIT_MARGIN,
+        max_climb_mps: 0.0,
+        max_descent_mps: 0.0,
+        max_altitude_m: 0.0,
+        max_accel_mps2: 0.0,
+    };
+    let uav = SetpointLimits {
+        max_speed_mps: b[0].hypot(b[1]).max(m.uav.max_speed_mps) * LIMIT_MARGIN,
+        max_turn_rate_radps: b[3].max(m.uav.max_yaw_rate_radps) * LIMIT_MARGIN,
+        max_climb_mps: b[2].max(m.uav.max_climb_mps) * LIMIT_MARGIN,
+        max_descent_mps: b[2].max(m.uav.max_climb_mps).max(m.uav.land_descent_mps) * LIMIT_MARGIN,
+        max_altitude_m: (m.uav.takeoff_altitude_m * 2.0).max(10.0),
+        max_accel_mps2: m.uav.max_accel_mps2 * LIMIT_MARGIN,
+    };
+    (ugv, uav)
+}
+
+/// Relative margin of the link limits over the controller's own bounds.
+const LIMIT_MARGIN: f64 = 1.0 + 1e-6;
+
+impl Supervisor {
+    pub fn new(mission: Mission, config: SupervisorConfig) -> Supervisor {
+        let (ugv_limits, uav_limits) = link_limits(&mission);
+        let targets = [
+            Target {
+                system_id: mission.ugv.system_id,
+                component_id: AUTOPILOT_COMPONENT_ID,
+            },
+            Target {
+                system_id: mission.uav.system_id,
+                component_id: AUTOPILOT_COMPONENT_ID,
+            },
+        ];
+        let commands = [
+            CommandQueue::new(targets[0], ugv_limits, config.commands),
+            CommandQueue::new(targets[1], uav_limits, config.commands),
+        ];
+        Supervisor {
+            stage: Stage::Startup(Box::new(Startup {
+                began_s: 0.0,
+                next_tick_s: 0.0,
+                streams_asked: [false; 2],
+                refused: Vec::new(),
+                origin_asked_s: [None; 2],
+                step: StartStep::Checklist,
+                last_missing: Vec::new(),
+                arm_after_s: 0.0,
+                heard_both_s: None,
+            })),
+            mission,
+            config,
+            views: [VehicleView::default(), VehicleView::default()],
+            commands,
+            limits: [ugv_limits, uav_limits],
+            targets,
+            frame: None,
+            obstacles: Vec::new(),
+            perception_counters: view::LinkCounters::default(),
+            actions: VecDeque::new(),
+            now_s: 0.0,
+            next_heartbeat_s: 0.0,
+            mission_start_s: None,
+        }
+    }
+
+    pub fn mission(&self) -> &Mission {
+        &self.mission
+    }
+
+    /// What is known of a vehicle.
+    pub fn view(&self, v: Vehicle) -> &VehicleView {
+        &self.views[idx(v)]
+    }
+
+    /// The counters of the perception link.
+    pub fn perception_counters(&self) -> view::LinkCounters {
+        self.perception_counters
+    }
+
+    /// The mission frame, once the UGV's origin is known.
+    pub fn frame(&self) -> Option<&MissionFrame> {
+        self.frame.as_ref()
+    }
+
+    /// True once [`Action::Finished`] has been handed out.
+    pub fn is_done(&self) -> bool {
+        matches!(self.stage, Stage::Done)
+    }
+
+    /// Run time at which the mission (the first control step) started.
+    pub fn mission_start_s(&self) -> Option<f64> {
+        self.mission_start_s
+    }
+
+    /// The next action to carry out.
+    pub fn poll_action(&mut self) -> Option<Action> {
+        self.actions.pop_front()
+    }
+
+    /// When the supervisor next needs a [`Input::Tick`] (run time, s).
+    pub fn next_deadline_s(&self) -> f64 {
+        let stage = match &self.stage {
+            Stage::Startup(s) => s.next_tick_s,
+            Stage::Flying(f) => f.next_tick_s,
+            Stage::SafeEnd(s) => s.next_tick_s,
+            Stage::Done => f64::INFINITY,
+        };
+        let commands = self
+            .commands
+            .iter()
+            .filter_map(|c| c.next_deadline_s())
+            .fold(f64::INFINITY, f64::min);
+        stage.min(commands).min(self.next_heartbeat_s)
+    }
+
+    /// Feeds one input at run time `now_s` (vehicle seconds, never decreasing).
+    pub fn handle(&mut self, now_s: f64, input: Input<'_>) {
+        if matches!(self.stage, Stage::Done) {
+            return;
+        }
+        self.now_s = self.now_s.max(now_s);
+        match input {
+            Input::Frame { link, header, msg } => self.on_frame(link, header, msg),
+            Input::Undecodable { link } => match link.vehicle() {
+                Some(v) => self.views[idx(v)].counters.undecodable += 1,
+                None => self.perception_counters.undecodable += 1,
+            },
+            Input::Tick => {}
+            Input::Shutdown(signal) => self.on_shutdown(signal),
+        }
+        self.run();
+    }
+
+    // ---- inputs ----------------------------------------------------------
+
+    fn vehicle_of_sysid(&self, sysid: u32) -> Option<Vehicle> {
+        let (u, a) = (
+            u32::from(self.mission.ugv.system_id),
+            u32::from(self.mission.uav.system_id),
+        );
+        if sysid == u {
+            Some(Vehicle::Ugv)
+        } else if sysid == a {
+            Some(Vehicle::Uav)
+        } else {
+            None
+        }
+    }
+
+    fn on_frame(&mut self, link: LinkId, header: &MavHeader, msg: &MavMessage) {
+        let now = self.now_s;
+        let sender = self.vehicle_of_sysid(header.system_id);
+        // Both vehicles on one shared link are told apart by system id; on
+        // its own link a vehicle is the one with that link's id.
+        let counted = link.vehicle();
+        match counted {
+            Some(v) => self.views[idx(v)].counters.received += 1,
+            None => self.perception_counters.received += 1,
+        }
+        let decoded = codec::decode(msg);
+        // Obstacles: from the perception source's id, or the UGV's (a
+        // companion on the UGV shares its system id).
+        if let Ok(Some(Decoded::Obstacle(o))) = &decoded {
+            let from_perception = self
+                .config
+                .perception
+                .system_id
+                .is_some_and(|id| u32::from(id) == header.system_id);
+            if from_perception || sender == Some(Vehicle::Ugv) || link == LinkId::Perception {
+                self.remember_obstacle(*o, now);
+                self.count_accepted(counted);
+                return;
+            }
+        }
+        let Some(vehicle) = sender else {
+            match counted {
+                Some(v) => self.views[idx(v)].counters.foreign += 1,
+                None => self.perception_counters.foreign += 1,
+            }
+            return;
+        };
+        let decoded = match decoded {
+            Ok(Some(d)) => d,
+            Ok(None) => {
+                self.views[idx(vehicle)].counters.ignored += 1;
+                return;
+            }
+            Err(e) => {
+                tracing::debug!(error = %e, %vehicle, "dropped a message");
+                self.views[idx(vehicle)].counters.rejected_values += 1;
+                return;
+            }
+        };
+        let max_speed = match vehicle {
+            Vehicle::Ugv => self.mission.ugv.max_speed_mps,
+            Vehicle::Uav => self
+                .mission
+                .uav
+                .max_speed_mps
+                .max(self.mission.uav.max_climb_mps),
+        };
+        let our_id = self.config.our_system_id;
+        let view = &mut self.views[idx(vehicle)];
+        view.counters.accepted += 1;
+        match decoded {
+            Decoded::Heartbeat(hb) => {
+                // A companion or gimbal shares the id: only the autopilot's
+                // heartbeat says the mode.
+                if hb.autopilot == codec::Autopilot::Invalid
+                    || header.component_id != AUTOPILOT_COMPONENT_ID
+                {
+                    view.counters.ignored += 1;
+                    view.counters.accepted -= 1;
+                    return;
+                }
+                view.heartbeat = Some(At {
+                    value: hb,
+                    at_s: now,
+                });
+            }
+            Decoded::LocalPosition(p) => view.apply_local_position(p, now, max_speed),
+            Decoded::Attitude(a) => {
+                view.attitude = Some(At {
+                    value: a,
+                    at_s: now,
+                })
+            }
+            Decoded::GlobalPosition(g) => {
+                view.global_position = Some(At {
+                    value: g,
+                    at_s: now,
+                })
+            }
+            Decoded::EkfOrigin(o) => view.apply_origin(o, now),
+            Decoded::LandedState(l) => {
+                view.landed_state = Some(At {
+                    value: l,
+                    at_s: now,
+                })
+            }
+            Decoded::SysStatus(s) => {
+                view.sys_status = Some(At {
+                    value: s,
+                    at_s: now,
+                })
+            }
+            Decoded::EkfStatus(s) => {
+                view.ekf_status = Some(At {
+                    value: s,
+                    at_s: now,
+                })
+            }
+            Decoded::CommandAck(a) => {
+                if a.target_system.is_some_and(|id| id != our_id) {
+                    return;
+                }
+                let view = &self.views[idx(vehicle)];
+                self.commands[idx(vehicle)].on_ack(&a, now, view);
+            }
+            Decoded::StatusText(s) => {
+                let text = printable(&s.text, SAID_MAX_CHARS);
+                let severity = s.severity;
+                view.push_status_text(s, now);
+                let t = self.event_time();
+                self.event_at(
+                    t,
+                    EventKind::VehicleSaid {
+                        vehicle,
+                        severity: severity_name(severity).into(),
+                        text,
+                    },
+                );
+            }
+            Decoded::Obstacle(_) => {}
+        }
+    }
+
+    fn count_accepted(&mut self, link_vehicle: Option<Vehicle>) {
+        match link_vehicle {
+            Some(v) => self.views[idx(v)].counters.accepted += 1,
+            None => self.perception_counters.accepted += 1,
+        }
+    }
+
+    /// Places a report in the mission frame with the UGV's pose now; `None`
+    /// before the frame or the UGV's pose is known.
+    fn place(&self, o: &ObstacleReport) -> Option<PlacedObstacle> {
+        let frame = self.frame.as_ref()?;
+        let ugv = &self.views[0];
+        let centre_m = match o.position {
+            ObstaclePosition::BodyFrd {
+                forward_m, right_m, ..
+            } => {
+                let pos = ugv.position_in(frame)?;
+                let (s, c) = ugv.yaw_enu()?.0.sin_cos();
+                // FRD: y is to the right, ENU's left is +y.
+                let left = -right_m;
+                Vector2::new(
+                    pos.0.x + c * forward_m - s * left,
+                    pos.0.y + s * forward_m + c * left,
+                )
+            }
+            // Local NED positions are relative to the UGV's EKF origin.
+            ObstaclePosition::LocalNed(ned) => {
+                frame.local_to_mission(&ugv.ekf_origin?.value, ned).xy()
+            }
+        };
+        Some(PlacedObstacle {
+            obstacle_id: o.obstacle_id,
+            centre_m,
+        })
+    }
+
+    fn remember_obstacle(&mut self, o: ObstacleReport, now: f64) {
+        let Some(o) = self.place(&o) else {
+            return;
+        };
+        let report = At {
+            value: o,
+            at_s: now,
+        };
+        if let Some(old) = self
+            .obstacles
+            .iter_mut()
+            .find(|r| r.value.obstacle_id == o.obstacle_id)
+        {
+            *old = report;
+        } else {
+            if self.obstacles.len() >= MAX_TRACKED_OBSTACLES {
+                self.obstacles.remove(0);
+            }
+            self.obstacles.push(report);
+        }
+    }
+
+    fn on_shutdown(&mut self, signal: Signal) {
+        let t = self.event_time();
+        match &self.stage {
+            Stage::SafeEnd(_) => {
+                self.event_at(t, EventKind::SignalDuringSafeEnd { signal });
+            }
+            Stage::Startup(_) => {
+                self.event_at(t, EventKind::Interrupted { signal });
+                self.begin_safe_end(Err(StartError::Interrupted(signal)), false);
+            }
+            Stage::Flying(_) => {
+                self.event_at(t, EventKind::Interrupted { signal });
+                let land = self.mission.failsafe.on_interrupt == InterruptAction::Land;
+                self.begin_safe_end(
+                    Ok(Outcome::Stopped(StopReason::Interrupted { signal })),
+                    land,
+                );
+            }
+            Stage::Done => {}
+        }
+    }
+
+    // ---- the loop --------------------------------------------------------
+
+    /// Everything time-driven, after any input.
+    fn run(&mut self) {
+        let now = self.now_s;
+        if now >= self.next_heartbeat_s {
+            self.next_heartbeat_s = now + HEARTBEAT_PERIOD_S;
+            let hb = codec::encode_controller_heartbeat(self.config.controller_kind);
+            for v in Vehicle::BOTH {
+                self.send(v, hb.clone());
+            }
+        }
+        self.poll_commands();
+        match &self.stage {
+            Stage::Startup(s) if now >= s.next_tick_s => self.startup_tick(),
+            Stage::Flying(f) if now >= f.next_tick_s => self.flight_tick(),
+            Stage::SafeEnd(s) if now >= s.next_tick_s => self.safe_end_tick(),
+            _ => {}
+        }
+        self.poll_commands();
+        self.take_finished_commands();
+    }
+
+    fn poll_commands(&mut self) {
+        for v in Vehicle::BOTH {
+            let i = idx(v);
+            if let Some(msg) = self.commands[i].poll(self.now_s, &self.views[i]) {
+                self.send(v, msg);
+            }
+        }
+    }
+
+    fn send(&mut self, v: Vehicle, msg: MavMessage) {
+        self.views[idx(v)].counters.sent += 1;
+        self.actions.push_back(Action::Send {
+            link: v.into(),
+            msg,
+        });
+    }
+
+    /// Run time of events: mission time once flying.
+    fn event_time(&self) -> f64 {
+        match &self.stage {
+            Stage::Flying(f) => self.now_s - f.start_s,
+            Stage::SafeEnd(s) => self.now_s - s.t0_s,
+            _ => self.now_s,
+        }
+    }
+
+    fn event_at(&mut self, t_s: f64, kind: EventKind) {
+        self.actions.push_back(Action::Event(Event { t_s, kind }));
+    }
+
+    fn event(&mut self, kind: EventKind) {
+        let t = self.event_time();
+        self.event_at(t, kind);
+    }
+
+    fn take_finished_commands(&mut self) {
+        for v in Vehicle::BOTH {
+            while let Some(f) = self.commands[idx(v)].take_finished() {
+                self.on_command_finished(v, f);
+            }
+        }
+    }
+
+    fn on_command_finished(&mut self, v: Vehicle, f: Finished) {
+        match &self.stage {
+            Stage::Startup(_) => self.startup_command(v, f),
+            Stage::Flying(_) => self.flight_command(v, f),
+            Stage::SafeEnd(_) => self.safe_end_command(v, f),
+            Stage::Done => {}
+        }
+    }
+
+    // ---- start-up --------------------------------------------------------
+
+    fn startup(&mut self) -> &mut Startup {
+        match &mut self.stage {
+            Stage::Startup(s) => s,
+            _ => unreachable!("start-up only"),
+        }
+    }
+
+    /// The streams a mission needs from a vehicle, and the ones that help.
+    fn streams(&self, v: Vehicle) -> Vec<(TelemetryMessage, f64, bool)> {
+        let fast = (STREAMS_PER_PERIOD / self.mission.controller.period_s)
+            .min(codec::MAX_MESSAGE_RATE_HZ / 2.0);
+        let mut s = vec![
+            (TelemetryMessage::LocalPositionNed, fast, true),
+            (TelemetryMessage::Attitude, fast, true),
+            (TelemetryMessage::SysStatus, STATUS_HZ, false),
+            (TelemetryMessage::EkfStatusReport, STATUS_HZ, false),
+        ];
+        if v == Vehicle::Uav {
+            s.push((TelemetryMessage::ExtendedSysState, STATE_HZ, true));
+        }
+        s
+    }
+
+    fn startup_tick(&mut self) {
+        let now = self.now_s;
+        {
+            let s = self.startup();
+            s.next_tick_s = now + STARTUP_TICK_S;
+        }
+        // Heartbeats, and the right vehicles.
+        for v in Vehicle::BOTH {
+            if let Some(hb) = self.views[idx(v)].heartbeat {
+                let (ok, expected) = match v {
+                    Vehicle::Ugv => (
+                        hb.value.vehicle_type == VehicleType::Rover,
+                        "a ground rover (ArduRover)",
+                    ),
+                    Vehicle::Uav => (
+                        hb.value.vehicle_type == VehicleType::Copter,
+                        "a multicopter (ArduCopter)",
+                    ),
+                };
+                if !ok {
+                    return self.finish(Err(StartError::WrongVehicle {
+                        vehicle: v,
+                        found: format!("{:?}", hb.value.vehicle_type),
+                        expected,
+                        key: v.connection_key(),
+                    }));
+                }
+                if !self.startup().streams_asked[idx(v)] {
+                    self.startup().streams_asked[idx(v)] = true;
+                    for (message, rate_hz, _) in self.streams(v) {
+                        self.commands[idx(v)]
+                            .push(CommandRequest::SetMessageInterval { message, rate_hz });
+                    }
+                }
+            }
+        }
+        let heard = Vehicle::BOTH.map(|v| self.views[idx(v)].heartbeat.is_some());
+        if heard.iter().all(|h| *h) {
+            self.startup().heard_both_s.get_or_insert(now);
+        } else {
+            let began = self.startup().began_s;
+            if now - began > self.config.connect_timeout_s {
+                let v = if heard[0] { Vehicle::Uav } else { Vehicle::Ugv };
+                return self.finish(Err(StartError::NoHeartbeat {
+                    vehicle: v,
+                    timeout_s: self.config.connect_timeout_s,
+                    key: v.connection_key(),
+                }));
+            }
+        }
+        // A needed stream refused and still absent.
+        let refused: Vec<_> = self.startup().refused.clone();
+        for (v, message, at_s, error) in refused {
+            let needed = self.streams(v).iter().any(|(m, _, n)| *m == message && *n);
+            if needed && !self.seen(v, message) && now - at_s > REFUSED_STREAM_GRACE_S {
+                return self.finish(Err(StartError::StreamRefused {
+                    vehicle: v,
+                    message: message.name(),
+                    error,
+                    hint: stream_hint(message),
+                }));
+            }
+        }
+        match self.startup().step {
+            StartStep::Checklist => {
+                self.startup_checklist();
+                if !matches!(self.stage, Stage::Startup(_)) {
+                    return;
+                }
+            }
+            StartStep::ArmUgv => {
+                if self.views[0].armed() == Some(true) {
+                    return self.begin_flight();
+                }
+                let after = self.startup().arm_after_s;
+                if now >= after && !self.commands[0].busy() {
+                    self.commands[0].push(CommandRequest::Arm);
+                }
+            }
+            StartStep::ArmedWait(since) => {
+                if self.views[0].armed() == Some(true) {
+                    return self.begin_flight();
+                }
+                if now - since > ARMED_HEARTBEAT_S {
+                    // Accepted but not shown: ask again.
+                    self.startup().step = StartStep::ArmUgv;
+                }
+            }
+            StartStep::Guided => {}
+        }
+        let deadline_from = self.startup().heard_both_s;
+        if let Some(heard_s) = deadline_from {
+            if now - heard_s > self.config.startup_timeout_s {
+                let mut missing = self.missing();
+                if missing.is_empty() {
+                    missing.push(match self.startup().step {
+                        StartStep::Guided => "both vehicles in GUIDED".to_string(),
+                        _ => "the UGV armed".to_string(),
+                    });
+                }
+                self.finish(Err(StartError::NotReady {
+                    timeout_s: self.config.startup_timeout_s,
+                    missing,
+                }));
+            }
+        }
+    }
+
+    /// Whether a message of `kind` has come from `v`.
+    fn seen(&self, v: Vehicle, kind: TelemetryMessage) -> bool {
+        let view = &self.views[idx(v)];
+        match kind {
+            TelemetryMessage::LocalPositionNed => view.local_position.is_some(),
+            TelemetryMessage::Attitude => view.attitude.is_some(),
+            TelemetryMessage::ExtendedSysState => view.landed_state.is_some(),
+            TelemetryMessage::SysStatus => view.sys_status.is_some(),
+            TelemetryMessage::EkfStatusReport => view.ekf_status.is_some(),
+            TelemetryMessage::GpsGlobalOrigin => view.ekf_origin.is_some(),
+            TelemetryMessage::GlobalPositionInt => view.global_position.is_some(),
+            TelemetryMessage::Heartbeat => view.heartbeat.is_some(),
+            TelemetryMessage::ObstacleDistance3d => !self.obstacles.is_empty(),
+        }
+    }
+
+    /// Whether arming `v` is needed before the mission can start.
+    fn must_arm_at_start(&self, v: Vehicle) -> bool {
+        match v {
+            Vehicle::Ugv => true,
+            // A UAV on the ground arms for its first take-off: do not start
+            // the mission while it could not.
+            Vehicle::Uav => !self.mission.uav.start.is_flying(),
+        }
+    }
+
+    /// What the start-up still waits for, one phrase each.
+    fn missing(&self) -> Vec<String> {
+        let now = self.now_s;
+        let mut missing = Vec::new();
+        for v in Vehicle::BOTH {
+            let view = &self.views[idx(v)];
+            if view.heartbeat.is_none() {
+                missing.push(format!("{v}: no HEARTBEAT yet"));
+                continue;
+            }
+            let Some(origin) = view.ekf_origin else {
+                missing.push(format!(
+                    "{v}: no EKF origin yet (GPS_GLOBAL_ORIGIN; it needs a GPS fix)"
+                ));
+                continue;
+            };
+            match view.local_position {
+                None => missing.push(format!(
+                    "{v}: no position yet (LOCAL_POSITION_NED; the EKF is not using GPS yet)"
+                )),
+                Some(p) if p.at_s < origin.at_s || now - p.at_s > STARTUP_POSITION_FRESH_S => {
+                    missing.push(format!("{v}: no fresh position since its origin was set"))
+                }
+                Some(_) => {}
+            }
+            if view.ekf_status.is_some_and(|e| !e.value.position_ok) {
+                missing.push(format!(
+                    "{v}: EKF_STATUS_REPORT says the absolute position is not good yet"
+                ));
+            }
+            if self.must_arm_at_start(v)
+                && view.armed() != Some(true)
+                && view.sys_status.and_then(|s| s.value.prearm_ok) == Some(false)
+            {
+                let words = view
+                    .arming_words()
+                    .map(|s| format!(" ({:?})", printable(&s.text, SAID_MAX_CHARS)))
+                    .unwrap_or_default();
+                missing.push(format!("{v}: pre-arm checks failing{words}"));
+            }
+        }
+        missing
+    }
+
+    fn startup_checklist(&mut self) {
+        let now = self.now_s;
+        // Ask for each origin until it comes.
+        for v in Vehicle::BOTH {
+            let i = idx(v);
+            if self.views[i].heartbeat.is_some() && self.views[i].ekf_origin.is_none() {
+                let asked = self.startup().origin_asked_s[i];
+                let request = CommandRequest::RequestMessage {
+                    message: TelemetryMessage::GpsGlobalOrigin,
+                };
+                if asked.is_none_or(|t| now - t >= ORIGIN_REQUEST_PERIOD_S)
+                    && !self.commands[i].has(&request)
+                {
+                    self.startup().origin_asked_s[i] = Some(now);
+                    self.commands[i].push(request);
+                }
+            }
+        }
+        let missing = self.missing();
+        if missing != self.startup().last_missing {
+            self.startup().last_missing = missing.clone();
+            if !missing.is_empty() {
+                self.event(EventKind::StartupWaiting {
+                    missing: missing.clone(),
+                });
+            }
+        }
+        if !missing.is_empty() {
+            return;
+        }
+        // Everything reported: anchor the frame, check, GUIDED.
+        let Some(origin) = self.views[0].ekf_origin else {
+            return;
+        };
+        let frame = match MissionFrame::new(origin.value) {
+            Ok(f) => f,
+            Err(e) => return self.finish(Err(StartError::Frame(e.to_string()))),
+        };
+        self.frame = Some(frame);
+        if let Err(why) = preflight_check(&self.mission, &self.views[0], &self.views[1], &frame) {
+            return self.finish(Err(StartError::PreFlight(why)));
+        }
+        self.startup().step = StartStep::Guided;
+        for (v, mode) in [
+            (Vehicle::Ugv, VehicleMode::Rover(RoverMode::Guided)),
+            (Vehicle::Uav, VehicleMode::Copter(CopterMode::Guided)),
+        ] {
+            self.commands[idx(v)].push(CommandRequest::SetMode(mode));
+        }
+    }
+
+    fn startup_command(&mut self, v: Vehicle, f: Finished) {
+        let now = self.now_s;
+        match (f.request, &f.end) {
+            (CommandRequest::SetMessageInterval { message, .. }, CommandEnd::Accepted) => {
+                let _ = message;
+            }
+            (CommandRequest::SetMessageInterval { message, .. }, end) => {
+                let needed = self.streams(v).iter().any(|(m, _, n)| *m == message && *n);
+                let error = end.to_string();
+                self.event(EventKind::StreamRefused {
+                    vehicle: v,
+                    message: message.name().into(),
+                    needed,
+                    error: error.clone(),
+                });
+                self.startup().refused.push((v, message, now, error));
+            }
+            // The origin request is repeated until the origin comes.
+            (CommandRequest::RequestMessage { .. }, _) => {}
+            (CommandRequest::SetMode(_), CommandEnd::Accepted) => {
+                let both = Vehicle::BOTH.iter().all(|w| {
+                    let want = match w {
+                        Vehicle::Ugv => VehicleMode::Rover(RoverMode::Guided),
+                        Vehicle::Uav => VehicleMode::Copter(CopterMode::Guided),
+                    };
+                    self.views[idx(*w)].mode() == Some(want)
+                });
+                if both && self.startup().step == StartStep::Guided {
+                    if self.views[0].armed() == Some(true) {
+                        self.begin_flight();
+                    } else {
+                        self.startup().step = StartStep::ArmUgv;
+                        self.commands[0].push(CommandRequest::Arm);
+                    }
+                }
+            }
+            (CommandRequest::SetMode(mode), end) => {
+                let error = end.to_string();
+                self.finish(Err(StartError::Command {
+                    vehicle: v,
+                    command: format!("GUIDED ({mode})"),
+                    error,
+                }))
+            }
+            (CommandRequest::Arm, CommandEnd::Accepted) => {
+                self.startup().step = StartStep::ArmedWait(now);
+            }
+            (CommandRequest::Arm, end) => {
+                if self.arm_refusal_is_transient(v, end) {
+                    self.event(EventKind::ArmNotYet {
+                        vehicle: v,
+                        error: end.to_string(),
+                    });
+                    let s = self.startup();
+                    s.step = StartStep::ArmUgv;
+                    s.arm_after_s = now + ARM_RETRY_S;
+                } else {
+                    let error = end.to_string();
+                    self.finish(Err(StartError::Command {
+                        vehicle: v,
+                        command: "arm".into(),
+                        error,
+                    }))
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// An arming refusal that clears by itself: the vehicle says its
+    /// pre-arm checks fail (SYS_STATUS), says TEMPORARILY_REJECTED, or does
+    /// not report its pre-arm state at all (then only the words tell, and a
+    /// fresh firmware says "Arm: …" for a minute). Not a lost ack.
+    fn arm_refusal_is_transient(&self, v: Vehicle, end: &CommandEnd) -> bool {
+        let CommandEnd::Refused { result, .. } = end else {
+            return false;
+        };
+        let prearm = self.views[idx(v)]
+            .sys_status
+            .and_then(|s| s.value.prearm_ok);
+        *result == CommandResult::TemporarilyRejected
+            || prearm == Some(false)
+            || (prearm.is_none() && *result == CommandResult::Failed)
+    }
+
+    fn begin_flight(&mut self) {
+        let now = self.now_s;
+        self.event_at(now, EventKind::Ready);
+        self.mission_start_s = Some(now);
+        tracing::info!("both vehicles ready; flying '{}'", self.mission.name);
+        self.stage = Stage::Flying(Box::new(Flight {
+            start_s: now,
+            next_tick_s: now,
+            executor: Executor::new(self.mission.clone()),
+            stale_since: None,
+            last_command_ok: None,
+            command_retry_after_s: 0.0,
+            last_phase: None,
+            last_arc: None,
+        }));
+    }
+
+    // ---- flight ----------------------------------------------------------
+
+    fn flight(&mut self) -> &mut Flight {
+        match &mut self.stage {
+            Stage::Flying(f) => f,
+            _ => unreachable!("flight only"),
+        }
+    }
+
+    fn flight_tick(&mut self) {
+        let now = self.now_s;
+        let period = self.mission.controller.period_s;
+        let (start_s, next) = {
+            let f = self.flight();
+            // Keep the period's grid; after a stall skip, never burst.
+            f.next_tick_s = if now - f.next_tick_s > period {
+                now + period
+            } else {
+                f.next_tick_s + period
+            };
+            (f.start_s, f.next_tick_s)
+        };
+        let _ = next;
+        let t_s = now - start_s;
+        if t_s > self.mission.sim.max_duration_s {
+            return self.begin_safe_end(
+                Ok(Outcome::Failed(FailReason::MaxDuration {
+                    limit_s: self.mission.sim.max_duration_s,
+                })),
+                true,
+            );
+        }
+        // Someone else took a vehicle, or it disarmed under us.
+        if let Some(reason) = control_lost(&self.views[0], &self.views[1]) {
+            let land = uav_in_guided(&self.views[1]);
+            return self.begin_safe_end(Ok(Outcome::Failed(reason)), land);
+        }
+        // Freshness and plausibility.
+        let timeout_s = self.mission.failsafe.telemetry_timeout_s;
+        let mut stale = Vec::new();
+        for v in Vehicle::BOTH {
+            let view = &self.views[idx(v)];
+            if view.implausible.is_some() || view.position_age_s(now) > timeout_s {
+                stale.push(v);
+            }
+        }
+        if !stale.is_empty() {
+            let first = self.flight().stale_since.is_none();
+            if first {
+                for v in &stale {
+                    if let Some(what) = self.views[idx(*v)].implausible.as_ref() {
+                        let what = what.value.clone();
+                        self.event(EventKind::TelemetryImplausible { vehicle: *v, what });
+                    }
+                }
+                self.event(EventKind::TelemetryStale {
+                    vehicles: stale.clone(),
+                });
+                tracing::warn!(
+                    "telemetry stale from {}: stopping the UGV, holding the UAV",
+                    crate::outcome::join(&stale)
+                );
+                self.flight().stale_since = Some((now, stale.clone()));
+            }
+            let since = self.flight().stale_since.as_ref().map_or(now, |s| s.0);
+            // Safe-state setpoints only, one per period.
+            self.send_ugv_setpoint(0.0, 0.0);
+            if self.views[1].landed() == Some(Mav::InAir) {
+                self.send_uav_hover();
+            }
+            let stale_for = now - since;
+            if stale_for > self.mission.failsafe.hold_then_land_s {
+                let reason = match stale.iter().find_map(|v| {
+                    self.views[idx(*v)]
+                        .implausible
+                        .as_ref()
+                        .map(|w| (*v, w.value.clone()))
+                }) {
+                    Some((vehicle, what)) => FailReason::TelemetryImplausible { vehicle, what },
+                    None => FailReason::TelemetryLost {
+                        vehicles: stale,
+                        lost_for_s: stale_for,
+                        timeout_s,
+                    },
+                };
+                return self.begin_safe_end(Ok(Outcome::Failed(reason)), true);
+            }
+            return;
+        }
+        if let Some((since, _)) = self.flight().stale_since.take() {
+            self.event(EventKind::TelemetryBack {
+                after_s: now - since,
+            });
+            tracing::info!("telemetry back after {:.1} s; resuming", now - since);
+        }
+        let Some(frame) = self.frame else {
+            return;
+        };
+        let Some(obs) = self.observe(&frame, t_s) else {
+            return;
+        };
+        let (step, centre, new_arc) = {
+            let f = self.flight();
+            let step = f.executor.step(&obs);
+            let centre = f.executor.platform_centre(&obs.ugv);
+            let new_arc = match f.executor.active_arc() {
+                Some(arc) if f.last_arc != Some(arc.seq) => {
+                    f.last_arc = Some(arc.seq);
+                    Some(crate::record::trace_arc(arc, t_s))
+                }
+                _ => None,
+            };
+            (step, centre, new_arc)
+        };
+        if self.flight().last_phase != Some(step.phase_index) {
+            self.flight().last_phase = Some(step.phase_index);
+            self.event(EventKind::Phase {
+                index: step.phase_index,
+                phase: step.phase.name().into(),
+            });
+        }
+        let outcome = step.outcome.clone();
+        let ugv = step.ugv;
+        let uav = step.uav;
+        self.actions.push_back(Action::Step(Box::new(StepRecord {
+            obs,
+            step,
+            platform_centre_m: centre,
+            new_arc,
+        })));
+        if let Some(o) = outcome {
+            return self.begin_safe_end(Ok(o), false);
+        }
+        self.send_ugv_setpoint(ugv.speed_mps, ugv.turn_rate_radps);
+        self.uav_action(uav, t_s);
+    }
+
+    fn uav_action(&mut self, action: UavAction, t_s: f64) {
+        let now = self.now_s;
+        let cooling = |f: &Flight, kind: CommandKind| {
+            f.last_command_ok
+                .is_some_and(|(k, t)| k == kind && now - t < COMMAND_COOLDOWN_S)
+                || now < f.command_retry_after_s
+        };
+        let request = match action {
+            UavAction::None => return,
+            UavAction::Velocity(c) => {
+                let v = Enu::new(c.velocity[0], c.velocity[1], c.velocity[2]);
+                return self.send_uav_velocity(v, c.yaw_rate_radps);
+            }
+            UavAction::Trajectory(t) => return self.send_uav_trajectory(&t),
+            UavAction::Arm => CommandRequest::Arm,
+            UavAction::TakeOff { altitude_m } => CommandRequest::Takeoff { altitude_m },
+            UavAction::Disarm => CommandRequest::Disarm { force: false },
+        };
+        let _ = t_s;
+        let Some(kind) = CommandKind::of(&request) else {
+            return;
+        };
+        if self.commands[1].busy() || cooling(self.flight(), kind) {
+            return;
+        }
+        self.commands[1].push(request);
+    }
+
+    fn flight_command(&mut self, v: Vehicle, f: Finished) {
+        let now = self.now_s;
+        let Some(kind) = CommandKind::of(&f.request) else {
+            return;
+        };
+        if f.end.is_accepted() {
+            self.flight().last_command_ok = Some((kind, now));
+            return;
+        }
+        if f.end == CommandEnd::Abandoned {
+            return;
+        }
+        // A retry whose first attempt worked but whose ack was lost is
+        // refused by the vehicle (it already took off): the telemetry, not
+        // the last ack, says what happened.
+        if already_done(kind, &self.views[idx(v)]) {
+            self.event(EventKind::DoneDespiteError {
+                vehicle: v,
+                command: kind.name().into(),
+                error: f.end.to_string(),
+            });
+            self.flight().last_command_ok = Some((kind, now));
+            return;
+        }
+        if kind == CommandKind::Arm && self.arm_refusal_is_transient(v, &f.end) {
+            self.event(EventKind::ArmNotYet {
+                vehicle: v,
+                error: f.end.to_string(),
+            });
+            self.flight().command_retry_after_s = now + ARM_RETRY_S;
+            return;
+        }
+        let land = uav_in_guided(&self.views[1]);
+        self.begin_safe_end(
+            Ok(Outcome::Failed(FailReason::Command {
+                vehicle: v,
+                command: kind.name().into(),
+                error: f.end.to_string(),
+            })),
+            land,
+        );
+    }
+
+    /// The telemetry as the executor's observation, in the mission frame.
+    fn observe(&self, frame: &MissionFrame, t_s: f64) -> Option<Observation> {
+        let (ugv, uav) = (&self.views[0], &self.views[1]);
+        let ugv_pos = ugv.position_in(frame)?;
+        let ugv_yaw = ugv.yaw_enu()?.0;
+        let ugv_vel = ugv.velocity_enu().unwrap_or_default();
+        let ugv_turn = ugv.yaw_rate_enu_radps().unwrap_or(0.0);
+        let speed = ugv_vel.0.x * ugv_yaw.cos() + ugv_vel.0.y * ugv_yaw.sin();
+        let uav_pos = uav.position_in(frame)?;
+        let uav_yaw = uav.yaw_enu()?.0;
+        let landed = match uav.landed() {
+            Some(Mav::InAir) => LandedState::InAir,
+            Some(Mav::Takeoff) => LandedState::Takeoff,
+            Some(Mav::Landing) => LandedState::Landing,
+            Some(Mav::OnGround) => LandedState::OnGround,
+            // Without EXTENDED_SYS_STATE: armed and above 0.5 m counts as flying.
+            Some(Mav::Undefined) | None => {
+                if uav.armed() == Some(true) && uav_pos.up() > 0.5 {
+                    LandedState::InAir
+                } else {
+                    LandedState::OnGround
+                }
+            }
+        };
+        let now = self.now_s;
+        let obstacles_seen = self
+            .obstacles
+            .iter()
+            .filter(|o| now - o.at_s < OBSTACLE_FRESH_S)
+            .map(|o| SeenObstacle {
+                centre_m: o.value.centre_m,
+                r_avd_m: None,
+            })
+            .collect();
+        Some(Observation {
+            t_s,
+            ugv: UgvState {
+                position: Enu::new(ugv_pos.0.x, ugv_pos.0.y, 0.0),
+                yaw_rad: ugv_yaw,
+                speed_mps: speed,
+                turn_rate_radps: ugv_turn,
+            },
+            uav: UavReport {
+                state: UavState {
+                    position: uav_pos,
+                    velocity: uav.velocity_enu().unwrap_or_default(),
+                    yaw_rad: uav_yaw,
+                    yaw_rate_radps: uav.yaw_rate_enu_radps().unwrap_or(0.0),
+                },
+                armed: uav.armed() == Some(true),
+                landed,
+            },
+            obstacles_seen,
+        })
+    }
+
+    fn send_ugv_setpoint(&mut self, speed_mps: f64, turn_rate_radps: f64) {
+        match codec::encode_ugv_setpoint(
+            self.targets[0],
+            speed_mps,
+            turn_rate_radps,
+            &self.limits[0],
+        ) {
+            Ok(msg) => self.send(Vehicle::Ugv, msg),
+            Err(e) => self.refused_setpoint(Vehicle::Ugv, e),
+        }
+    }
+
+    fn send_uav_velocity(&mut self, velocity: Enu, yaw_rate_radps: f64) {
+        match codec::encode_uav_velocity(self.targets[1], velocity, yaw_rate_radps, &self.limits[1])
+        {
+            Ok(msg) => self.send(Vehicle::Uav, msg),
+            Err(e) => self.refused_setpoint(Vehicle::Uav, e),
+        }
+    }
+
+    fn send_uav_hover(&mut self) {
+        self.send_uav_velocity(Enu::default(), 0.0);
+    }
+
+    fn send_uav_trajectory(&mut self, t: &crate::control::UavTrajectory) {
+        let (Some(frame), Some(origin)) = (self.frame, self.views[1].ekf_origin) else {
+            return self.send_uav_hover();
+        };
+        let target = TrajectoryTarget {
+            position_ned: frame.mission_to_local(&origin.value, t.position_enu()),
+            velocity: t.velocity_enu(),
+            acceleration: t.acceleration_enu(),
+            yaw_enu_rad: t.yaw_rad,
+            yaw_rate_enu_radps: t.yaw_rate_radps,
+        };
+        match codec::encode_uav_trajectory(self.targets[1], &target, &self.limits[1]) {
+            Ok(msg) => self.send(Vehicle::Uav, msg),
+            Err(e) => {
+                self.refused_setpoint(Vehicle::Uav, e);
+                self.send_uav_hover();
+            }
+        }
+    }
+
+    fn refused_setpoint(&mut self, v: Vehicle, e: codec::EncodeError) {
+        self.views[idx(v)].counters.refused_by_encoder += 1;
+        self.event(EventKind::SetpointRefused {
+            vehicle: v,
+            error: e.to_string(),
+        });
+    }
+
+    // ---- the safe end ----------------------------------------------------
+
+    fn begin_safe_end(&mut self, end: RunEnd, land_uav: bool) {
+        let now = self.now_s;
+        let t0 = match &self.stage {
+            Stage::Flying(f) => f.start_s,
+            _ => now,
+        };
+        for c in &mut self.commands {
+            c.clear();
+        }
+        // Abandoned commands are of the old stage.
+        for c in &mut self.commands {
+            while c.take_finished().is_some() {}
+        }
+        let ugv = if self.views[0].mode() == Some(VehicleMode::Rover(RoverMode::Guided)) {
+            SafeTask::Pending {
+                action: SafeAction::Hold,
+                retry_after_s: now,
+            }
+        } else {
+            SafeTask::NotNeeded
+        };
+        let uav_view = &self.views[1];
+        let flying = matches!(uav_view.landed(), Some(Mav::InAir | Mav::Takeoff));
+        let interrupted = matches!(end, Ok(Outcome::Stopped(StopReason::Interrupted { .. })));
+        let hold = interrupted && self.mission.failsafe.on_interrupt == InterruptAction::Hold;
+        let uav = if flying && uav_in_guided(uav_view) {
+            SafeTask::Pending {
+                action: if land_uav && !hold {
+                    SafeAction::Land
+                } else {
+                    SafeAction::Loiter
+                },
+                retry_after_s: now,
+            }
+        } else {
+            SafeTask::NotNeeded
+        };
+        self.stage = Stage::SafeEnd(Box::new(SafeEnd {
+            end,
+            began_s: now,
+            next_tick_s: now,
+            ugv,
+            uav,
+            t0_s: t0,
+        }));
+        self.safe_end_tick();
+    }
+
+    fn safe_end(&mut self) -> &mut SafeEnd {
+        match &mut self.stage {
+            Stage::SafeEnd(s) => s,
+            _ => unreachable!("safe end only"),
+        }
+    }
+
+    fn safe_end_tick(&mut self) {
+        let now = self.now_s;
+        let period = self.mission.controller.period_s;
+        self.safe_end().next_tick_s = now + period;
+        let (ugv, uav) = (self.safe_end().ugv, self.safe_end().uav);
+        if !ugv.settled() || self.views[0].mode() == Some(VehicleMode::Rover(RoverMode::Guided)) {
+            self.send_ugv_setpoint(0.0, 0.0);
+        }
+        if !uav.settled() {
+            // Hover while the safe mode is requested.
+            self.send_uav_hover();
+        }
+        for (v, task) in [(Vehicle::Ugv, ugv), (Vehicle::Uav, uav)] {
+            if let SafeTask::Pending {
+                action,
+                retry_after_s,
+            } = task
+            {
+                if now >= retry_after_s && !self.commands[idx(v)].busy() {
+                    self.commands[idx(v)].push(CommandRequest::SetMode(safe_mode(action)));
+                }
+            }
+        }
+        let (ugv, uav) = (self.safe_end().ugv, self.safe_end().uav);
+        if ugv.settled() && uav.settled() {
+            let end = self.safe_end().end.clone();
+            self.finish(end);
+        }
+    }
+
+    fn safe_end_command(&mut self, v: Vehicle, f: Finished) {
+        let now = self.now_s;
+        let CommandRequest::SetMode(_) = f.request else {
+            return;
+        };
+        let began = self.safe_end().began_s;
+        let task = match v {
+            Vehicle::Ugv => self.safe_end().ugv,
+            Vehicle::Uav => self.safe_end().uav,
+        };
+        let SafeTask::Pending { action, .. } = task else {
+            return;
+        };
+        let new = if f.end.is_accepted() {
+            self.event(EventKind::SafeState {
+                vehicle: v,
+                action,
+                done: true,
+                error: None,
+            });
+            SafeTask::Done
+        } else if now - began > SAFE_MODE_PERSIST_S {
+            let error = match &f.end {
+                CommandEnd::NoAck { .. } => None,
+                e => Some(e.to_string()),
+            };
+            self.event(EventKind::SafeState {
+                vehicle: v,
+                action,
+                done: false,
+                error,
+            });
+            SafeTask::GaveUp
+        } else {
+            // Keep trying: the link may still be down (that may be why we are here).
+            SafeTask::Pending {
+                action,
+                retry_after_s: now + SAFE_MODE_RETRY_S,
+            }
+        };
+        match v {
+            Vehicle::Ugv => self.safe_end().ugv = new,
+            Vehicle::Uav => self.safe_end().uav = new,
+        }
+        let s = self.safe_end();
+        if s.ugv.settled() && s.uav.settled() {
+            let end = s.end.clone();
+            self.finish(end);
+        }
+    }
+
+    fn finish(&mut self, end: RunEnd) {
+        for c in &mut self.commands {
+            c.clear();
+            while c.take_finished().is_some() {}
+        }
+        self.stage = Stage::Done;
+        self.actions.push_back(Action::Finished(end));
+    }
+}
+
+fn safe_mode(action: SafeAction) -> VehicleMode {
+    match action {
+        SafeAction::Hold => VehicleMode::Rover(RoverMode::Hold),
+        SafeAction::Land => VehicleMode::Copter(CopterMode::Land),
+        SafeAction::Loiter => VehicleMode::Copter(CopterMode::Loiter),
+    }
+}
+
+/// What to configure when a needed stream is refused.
+fn stream_hint(message: TelemetryMessage) -> &'static str {
+    match message {
+        TelemetryMessage::LocalPositionNed => {
+            "the vehicle must have a position estimate and send LOCAL_POSITION_NED (ArduPilot: SRn_POSITION on its telemetry port)"
+        }
+        TelemetryMessage::Attitude => "send ATTITUDE (ArduPilot: SRn_EXTRA1)",
+        TelemetryMessage::ExtendedSysState => {
+            "the copter must send EXTENDED_SYS_STATE (ArduCopter 3.6 or newer); tandem reads the landed state from it"
+        }
+        _ => "check the firmware version and the stream rate parameters (SRn_*)",
+    }
+}
+
+fn uav_in_guided(v: &VehicleView) -> bool {
+    v.mode() == Some(VehicleMode::Copter(CopterMode::Guided))
+}
+
+/// A vehicle out of GUIDED, or disarmed while it should be armed.
+fn control_lost(ugv: &VehicleView, uav: &VehicleView) -> Option<FailReason> {
+    if let Some(mode) = ugv.mode() {
+        if mode != VehicleMode::Rover(RoverMode::Guided) {
+            return Some(FailReason::LeftGuided {
+                vehicle: Vehicle::Ugv,
+                mode: mode.to_string(),
+            });
+        }
+    }
+    if ugv.armed() == Some(false) {
+        return Some(FailReason::Disarmed {
+            vehicle: Vehicle::Ugv,
+        });
+    }
+    if let Some(mode) = uav.mode() {
+        if mode != VehicleMode::Copter(CopterMode::Guided) {
+            return Some(FailReason::LeftGuided {
+                vehicle: Vehicle::Uav,
+                mode: mode.to_string(),
+            });
+        }
+    }
+    let flying = uav.landed() == Some(Mav::InAir);
+    if flying && uav.armed() == Some(false) {
+        return Some(FailReason::Disarmed {
+            vehicle: Vehicle::Uav,
+        });
+    }
+    None
+}
+
+/// Whether the UAV's telemetry shows the effect of a command already.
+fn already_done(kind: CommandKind, uav: &VehicleView) -> bool {
+    match kind {
+        CommandKind::Arm => uav.armed() == Some(true),
+        CommandKind::TakeOff => matches!(uav.landed(), Some(Mav::Takeoff | Mav::InAir)),
+        CommandKind::Disarm => uav.armed() == Some(false),
+    }
+}
+
+/// GPS and EKF noise allowance over the platform radius in the pre-flight check (m).
+pub const PREFLIGHT_PLATFORM_SLACK_M: f64 = 0.5;
+
+/// The vehicles are where the mission's first phase expects them: a UAV that
+/// starts on the platform is landed and on the UGV's platform; one that
+/// starts flying is in the air.
+fn preflight_check(
+    m: &Mission,
+    ugv: &VehicleView,
+    uav: &VehicleView,
+    frame: &MissionFrame,
+) -> Result<(), String> {
+    let flying = matches!(uav.landed(), Some(Mav::InAir | Mav::Takeoff));
+    match m.uav.start {
+        UavStart::Platform => {
+            if flying {
+                return Err("the uav is flying, but the mission starts with it on the platform (uav.start = \"platform\"): land it on the UGV first".into());
+            }
+            let (Some(ugv_pos), Some(ugv_yaw), Some(uav_pos)) = (
+                ugv.position_in(frame),
+                ugv.yaw_enu(),
+                uav.position_in(frame),
+            ) else {
+                return Ok(());
+            };
+            let state = UgvState {
+                position: ugv_pos,
+                yaw_rad: ugv_yaw.0,
+                speed_mps: 0.0,
+                turn_rate_radps: 0.0,
+            };
+            let offset = (phases::platform_centre(m, &state) - uav_pos.xy()).norm();
+            if offset > m.world.platform.radius_m + PREFLIGHT_PLATFORM_SLACK_M {
+                return Err(format!(
+                    "the uav is {offset:.2} m from the UGV's platform centre (radius {:.2} m): put it on the platform, or set uav.start to where it is",
+                    m.world.platform.radius_m
+                ));
+            }
+        }
+        UavStart::At { .. } if m.uav.start.is_flying() && !flying => {
+            return Err("the mission starts with the uav flying (uav.start has z_m > 0), but it reports it is on the ground: take it off first or set uav.start = \"platform\"".into());
+        }
+        UavStart::At { .. } => {}
+    }
+    Ok(())
+}

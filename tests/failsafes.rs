@@ -1,0 +1,364 @@
+//! The supervisor's failsafes, deterministic in simulated time: the same
+//! control path as a flight over MAVLink (supervisor ⇄ codec ⇄ tandem-sitl's
+//! ArduPilot stand-ins), with link cuts, a refused arm, another ground
+//! station taking a vehicle, an operator's signal, and a lossy, late, noisy
+//! link. Each runs in well under a second; `udp_failsafes.rs` checks a few of
+//! them again over real sockets.
+
+mod common;
+
+use mavlink::dialects::ardupilotmega as apm;
+use mavlink::MavHeader;
+use tandem::mission::Mission;
+use tandem::outcome::{FailReason, Outcome, Signal, StopReason, Vehicle};
+use tandem::sim::{self, Scripted, SimOptions, SimRun};
+use tandem::supervisor::events::{EventKind, SafeAction};
+use tandem_sitl::config::{LinkConfig, LinkCut};
+
+fn fly(m: &Mission, o: &SimOptions) -> SimRun {
+    sim::run_lockstep(m, o, &mut |_| {}).unwrap_or_else(|e| panic!("{e:#}"))
+}
+
+fn cut(spec: &str) -> SimOptions {
+    SimOptions {
+        link: LinkConfig {
+            cuts: vec![spec.parse::<LinkCut>().expect("cut spec")],
+            ..LinkConfig::default()
+        },
+        ..SimOptions::default()
+    }
+}
+
+fn has(run: &SimRun, pred: impl Fn(&EventKind) -> bool) -> bool {
+    run.summary.events.iter().any(|e| pred(&e.kind))
+}
+
+fn safe_state(run: &SimRun, vehicle: Vehicle, action: SafeAction) -> bool {
+    has(
+        run,
+        |k| matches!(k, EventKind::SafeState { vehicle: v, action: a, done: true, .. } if *v == vehicle && *a == action),
+    )
+}
+
+/// GIVEN 4.1.2 WHEN the UAV's link is cut for 2 s (world time 20–22 s) while
+/// it flies in formation THEN the UGV stops and the UAV holds, the mission
+/// resumes when the link is back, and completes with every landing on the
+/// platform.
+#[test]
+fn two_second_uav_cut_holds_then_resumes() {
+    let m = common::mission("thesis_4_1_2.toml");
+    let run = fly(&m, &cut("uav:20:2"));
+    let s = &run.summary;
+    assert!(
+        has(
+            &run,
+            |k| matches!(k, EventKind::TelemetryStale { vehicles } if vehicles == &[Vehicle::Uav])
+        ),
+        "{}",
+        s.human()
+    );
+    assert!(
+        has(&run, |k| matches!(k, EventKind::TelemetryBack { .. })),
+        "{}",
+        s.human()
+    );
+    assert!(s.completed, "{}", s.human());
+    common::assert_landings_on_platform(s, 0.08);
+}
+
+/// The same with the UGV's link cut for 2 s.
+#[test]
+fn two_second_ugv_cut_holds_then_resumes() {
+    let m = common::mission("thesis_4_1_2.toml");
+    let run = fly(&m, &cut("ugv:20:2"));
+    let s = &run.summary;
+    assert!(
+        has(
+            &run,
+            |k| matches!(k, EventKind::TelemetryStale { vehicles } if vehicles.contains(&Vehicle::Ugv))
+        ),
+        "{}",
+        s.human()
+    );
+    assert!(s.completed, "{}", s.human());
+    common::assert_landings_on_platform(s, 0.08);
+}
+
+/// A cut longer than failsafe.hold_then_land_s: the mission ends failed
+/// ("lost"), the UAV is put in LAND once the link is back and the UGV in HOLD.
+#[test]
+fn long_uav_cut_lands_the_uav() {
+    let m = common::mission("thesis_4_1_2.toml");
+    let run = fly(&m, &cut("uav:20:8"));
+    let s = &run.summary;
+    assert!(
+        matches!(&s.outcome, Outcome::Failed(FailReason::TelemetryLost { vehicles, .. }) if vehicles == &[Vehicle::Uav]),
+        "{}",
+        s.human()
+    );
+    assert!(
+        safe_state(&run, Vehicle::Uav, SafeAction::Land),
+        "{}",
+        s.human()
+    );
+    assert!(
+        safe_state(&run, Vehicle::Ugv, SafeAction::Hold),
+        "{}",
+        s.human()
+    );
+}
+
+/// A stale link is met with one safe-state setpoint per control period per
+/// vehicle, not a flood (every frame sent is counted in the summary).
+#[test]
+fn a_stale_link_does_not_flood_the_vehicles() {
+    let m = common::mission("thesis_4_1_2.toml");
+    let clean = fly(&m, &SimOptions::default()).summary;
+    let cut = fly(&m, &cut("uav:20:2")).summary;
+    let (a, b) = (
+        clean.link.expect("counts").sent as f64,
+        cut.link.expect("counts").sent as f64,
+    );
+    // Per second: 2 setpoints at 10 Hz + 2 heartbeats; a 2 s hold adds at
+    // most that again, and the mission takes a little longer.
+    let per_s = |sent: f64, s: &tandem::summary::RunSummary| sent / s.duration_s.max(1.0);
+    assert!(
+        per_s(b, &cut) < per_s(a, &clean) * 1.2,
+        "{b} frames sent in {:.1} s with the cut against {a} in {:.1} s",
+        cut.duration_s,
+        clean.duration_s
+    );
+}
+
+/// GIVEN a copter whose pre-arm check fails for good WHEN the mission arms
+/// it THEN the start-up says so with the vehicle's words once its time is up,
+/// and nothing was armed.
+#[test]
+fn a_prearm_failure_that_does_not_clear_fails_the_start_with_its_words() {
+    let m = common::mission("thesis_4_1_1_vmax065.toml");
+    let o = SimOptions {
+        uav_prearm_failure: Some("Battery below minimum".into()),
+        ..SimOptions::default()
+    };
+    let e = sim::run_lockstep(&m, &o, &mut |_| {}).expect_err("the start fails");
+    let text = e.to_string();
+    assert!(text.contains("pre-arm checks failing"), "{text}");
+    assert!(
+        text.contains("Battery below minimum"),
+        "the vehicle's words: {text}"
+    );
+}
+
+fn loiter_from_another_gcs(vehicle: Vehicle, at_s: f64) -> Scripted {
+    let m = common::mission("thesis_4_1_2.toml");
+    let (target, mode) = match vehicle {
+        Vehicle::Uav => (m.uav.system_id, 5.0), // LOITER
+        Vehicle::Ugv => (m.ugv.system_id, 0.0), // MANUAL
+    };
+    Scripted::Foreign {
+        at_s,
+        vehicle,
+        header: MavHeader {
+            system_id: 250,
+            component_id: 190,
+            sequence: 0,
+        },
+        msg: apm::MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+            target_system: target,
+            target_component: 1,
+            command: apm::MavCmd::MAV_CMD_DO_SET_MODE,
+            param1: 1.0, // MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            param2: mode,
+            ..Default::default()
+        }),
+    }
+}
+
+/// GIVEN a mission in flight WHEN another ground station switches the UAV to
+/// LOITER THEN the supervisor stops commanding it, ends the mission saying
+/// so, and stops the UGV.
+#[test]
+fn mode_change_by_someone_else_ends_the_mission() {
+    let m = common::mission("thesis_4_1_2.toml");
+    let o = SimOptions {
+        script: vec![loiter_from_another_gcs(Vehicle::Uav, 15.0)],
+        ..SimOptions::default()
+    };
+    let run = fly(&m, &o);
+    let s = &run.summary;
+    assert!(
+        matches!(&s.outcome, Outcome::Failed(FailReason::LeftGuided { vehicle: Vehicle::Uav, mode }) if mode.contains("LOITER")),
+        "{}",
+        s.human()
+    );
+    assert!(
+        safe_state(&run, Vehicle::Ugv, SafeAction::Hold),
+        "{}",
+        s.human()
+    );
+    // The UAV is someone else's now: no LAND from us.
+    assert!(
+        !safe_state(&run, Vehicle::Uav, SafeAction::Land),
+        "{}",
+        s.human()
+    );
+}
+
+/// Each of Ctrl-C, SIGTERM and SIGHUP mid-mission: the UGV goes to HOLD and
+/// the UAV lands (failsafe.on_interrupt = "land"); a second signal during
+/// the safe end is noted and does not skip it.
+#[test]
+fn every_signal_stops_the_ugv_and_lands_the_uav() {
+    let m = common::mission("thesis_4_1_2.toml");
+    for signal in [Signal::Interrupt, Signal::Terminate, Signal::Hangup] {
+        let o = SimOptions {
+            script: vec![
+                Scripted::Signal { at_s: 15.0, signal },
+                Scripted::Signal {
+                    at_s: 15.05,
+                    signal: Signal::Interrupt,
+                },
+            ],
+            ..SimOptions::default()
+        };
+        let run = fly(&m, &o);
+        let s = &run.summary;
+        assert!(
+            matches!(&s.outcome, Outcome::Stopped(StopReason::Interrupted { signal: got }) if *got == signal),
+            "{signal}: {}",
+            s.human()
+        );
+        assert!(
+            safe_state(&run, Vehicle::Ugv, SafeAction::Hold),
+            "{}",
+            s.human()
+        );
+        assert!(
+            safe_state(&run, Vehicle::Uav, SafeAction::Land),
+            "{}",
+            s.human()
+        );
+        assert!(
+            has(&run, |k| matches!(k, EventKind::SignalDuringSafeEnd { .. })),
+            "{}",
+            s.human()
+        );
+    }
+}
+
+/// With failsafe.on_interrupt = "hold" the UAV holds in LOITER instead.
+#[test]
+fn interrupt_can_hold_the_uav_instead() {
+    let mut m = common::mission("thesis_4_1_2.toml");
+    m.failsafe.on_interrupt = tandem::mission::InterruptAction::Hold;
+    let o = SimOptions {
+        script: vec![Scripted::Signal {
+            at_s: 15.0,
+            signal: Signal::Interrupt,
+        }],
+        ..SimOptions::default()
+    };
+    let run = fly(&m, &o);
+    assert!(
+        safe_state(&run, Vehicle::Uav, SafeAction::Loiter),
+        "{}",
+        run.summary.human()
+    );
+}
+
+/// GIVEN 50 ms latency, 5 % packet loss each way and 1 cm position noise
+/// WHEN 4.1.1 (Vmax 0.65) and 4.1.2 fly THEN they complete within looser
+/// thresholds: path rms ≤ 5 cm, UAV formation rms ≤ 22 cm, every landing on
+/// the platform within 15 cm (radius 25 cm), 4.1.2's first landing on the
+/// still-moving UGV (≥ 0.1 m/s).
+#[test]
+fn thesis_missions_over_an_impaired_link() {
+    for file in ["thesis_4_1_1_vmax065.toml", "thesis_4_1_2.toml"] {
+        let mut m = common::mission(file);
+        m.world.noise.position_sigma_m = 0.01;
+        let o = SimOptions {
+            link: LinkConfig {
+                uplink_latency_ms: 50.0,
+                downlink_latency_ms: 50.0,
+                loss: 0.05,
+                seed: 7,
+                cuts: vec![],
+            },
+            ..SimOptions::default()
+        };
+        let run = fly(&m, &o);
+        let s = &run.summary;
+        eprintln!("{file} over an impaired link:\n{}", s.human());
+        assert!(s.completed, "{file}: {}", s.human());
+        assert!(s.path_error_rms_m <= 0.05, "{file}: {}", s.human());
+        assert!(s.uav_formation_error_rms_m <= 0.22, "{file}: {}", s.human());
+        common::assert_landings_on_platform(s, 0.15);
+        if file == "thesis_4_1_2.toml" {
+            assert!(s.landings[0].ugv_speed_mps >= 0.1, "{}", s.human());
+        }
+    }
+}
+
+/// GIVEN a mission that starts with the UAV on the platform WHEN the UAV is
+/// on the ground 3 m away THEN the start is refused, saying where it is, and
+/// nothing is armed.
+#[test]
+fn preflight_refuses_a_uav_off_the_platform() {
+    let m = common::mission("thesis_4_1_1_vmax065.toml");
+    let o = SimOptions {
+        adjust: Some(|c| {
+            c.sim.world.copter_start = tandem_sitl::physics::world::CopterStart::OnGround {
+                pos_m: nalgebra::Vector2::new(3.0, 0.0),
+                yaw_rad: 0.0,
+                armed: false,
+            }
+        }),
+        ..SimOptions::default()
+    };
+    match sim::run_lockstep(&m, &o, &mut |_| {}) {
+        Err(sim::SimError::Start(tandem::supervisor::StartError::PreFlight(msg))) => {
+            assert!(msg.contains("from the UGV's platform centre"), "{msg}")
+        }
+        Err(e) => panic!("expected a pre-flight refusal, got {e}"),
+        Ok(run) => panic!("it flew: {}", run.summary.human()),
+    }
+}
+
+/// A vehicle with a long EKF start-up (as a cold ArduCopter, 41 s) is waited
+/// for, and the mission then flies.
+#[test]
+fn a_slow_ekf_start_is_waited_for() {
+    let m = common::mission("thesis_4_1_1_vmax065.toml");
+    let o = SimOptions {
+        adjust: Some(|c| c.sim.ekf_delay_s = 41.0),
+        ..SimOptions::default()
+    };
+    let run = fly(&m, &o);
+    assert!(run.summary.completed, "{}", run.summary.human());
+}
+
+/// A cold firmware refuses to arm for a while with "Arm: Gyros inconsistent"
+/// (its pre-arm bit clear): the start-up waits, showing the words, and the
+/// mission then flies without a manual retry.
+#[test]
+fn transient_prearm_failures_are_waited_out() {
+    let m = common::mission("thesis_4_1_1_vmax065.toml");
+    let o = SimOptions {
+        adjust: Some(|c| {
+            c.sim.ekf_delay_s = 41.0;
+            c.sim.prearm_settle_s = 40.0;
+        }),
+        ..SimOptions::default()
+    };
+    let run = fly(&m, &o);
+    let s = &run.summary;
+    assert!(s.completed, "{}", s.human());
+    assert!(
+        has(
+            &run,
+            |k| matches!(k, EventKind::VehicleSaid { text, .. } if text.contains("Gyros inconsistent"))
+        ),
+        "the firmware's words are kept: {}",
+        s.human()
+    );
+}

@@ -1,0 +1,86 @@
+//! A few of the failsafes of `failsafes.rs` again over real UDP sockets
+//! against the in-process tandem-sitl server at a speed-up: the runner's
+//! clock, its channels and its signal handling on the wall clock.
+
+mod common;
+
+use std::time::Duration;
+use tandem::outcome::{Outcome, Signal, StopReason, Vehicle};
+use tandem::runner::{self, Shutdown, SitlRunOptions};
+use tandem::sim::SimOptions;
+use tandem::supervisor::events::{EventKind, SafeAction};
+use tandem_sitl::config::{LinkConfig, LinkCut};
+
+const SPEEDUP: f64 = common::UDP_TEST_SPEEDUP;
+
+fn opts(link: LinkConfig) -> SitlRunOptions {
+    SitlRunOptions {
+        speedup: SPEEDUP,
+        sim: SimOptions {
+            link,
+            ..SimOptions::default()
+        },
+    }
+}
+
+/// GIVEN 4.1.2 over UDP WHEN the UAV's link is cut for 2 s THEN the mission
+/// holds, resumes and completes with its landings on the platform.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_second_uav_cut_over_udp() {
+    let _one_at_a_time = common::udp_flight_lock();
+    let m = common::mission("thesis_4_1_2.toml");
+    let link = LinkConfig {
+        cuts: vec!["uav:20:2".parse::<LinkCut>().expect("cut")],
+        ..LinkConfig::default()
+    };
+    let (run, _) = runner::fly_on_sitl(&m, &opts(link), Shutdown::never(), &mut |_| {})
+        .await
+        .unwrap_or_else(|e| panic!("{e:#}"));
+    let s = &run.summary;
+    assert!(
+        s.events
+            .iter()
+            .any(|e| matches!(&e.kind, EventKind::TelemetryStale { vehicles } if vehicles.contains(&Vehicle::Uav))),
+        "{}",
+        s.human()
+    );
+    assert!(s.completed, "{}", s.human());
+    common::assert_landings_on_platform(s, 0.08);
+}
+
+/// SIGTERM mid-mission over UDP: the UGV goes to HOLD and the UAV lands.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sigterm_over_udp_makes_both_safe() {
+    let _one_at_a_time = common::udp_flight_lock();
+    let m = common::mission("thesis_4_1_2.toml");
+    let (tx, shutdown) = Shutdown::channel();
+    // About 15 s of the SITL's time after the start-up.
+    tokio::spawn(async move {
+        tokio::time::sleep(Duration::from_secs_f64(20.0 / SPEEDUP)).await;
+        let _ = tx.send(Signal::Terminate);
+    });
+    let (run, _) = runner::fly_on_sitl(&m, &opts(LinkConfig::default()), shutdown, &mut |_| {})
+        .await
+        .unwrap_or_else(|e| panic!("{e:#}"));
+    let s = &run.summary;
+    assert!(
+        matches!(
+            &s.outcome,
+            Outcome::Stopped(StopReason::Interrupted {
+                signal: Signal::Terminate
+            })
+        ),
+        "{}",
+        s.human()
+    );
+    for (v, a) in [
+        (Vehicle::Ugv, SafeAction::Hold),
+        (Vehicle::Uav, SafeAction::Land),
+    ] {
+        assert!(
+            s.events.iter().any(|e| matches!(&e.kind, EventKind::SafeState { vehicle, action, done: true, .. } if *vehicle == v && *action == a)),
+            "{v} {a}: {}",
+            s.human()
+        );
+    }
+}
