@@ -128,6 +128,9 @@ pub struct Step {
     pub path_error_m: f64,
     /// True when following an avoidance arc instead of the mission path.
     pub on_arc: bool,
+    /// True on the step the UAV's contact with the platform is seen (it
+    /// stopped descending at the platform's height): the touchdown.
+    pub contact: bool,
     pub outcome: Option<Outcome>,
 }
 
@@ -140,6 +143,8 @@ pub enum Stage {
     Flying,
     Aligning,
     Descending,
+    /// On the platform, waiting for the autopilot's land detector.
+    TouchingDown,
     Disarming,
     Landed,
     Done,
@@ -151,6 +156,15 @@ pub const SETTLE_AFTER_TAKEOFF_S: f64 = 5.0;
 /// radius within [`MISSED_APPROACH_HEIGHT_M`] of the platform climbs back.
 pub const MISSED_APPROACH_RADIUS_FRACTION: f64 = 0.6;
 pub const MISSED_APPROACH_HEIGHT_M: f64 = 0.15;
+/// The descending UAV has touched the platform when it is within this of the
+/// platform's height (m, allows for GPS/baro height noise and landing gear)...
+pub const CONTACT_HEIGHT_M: f64 = 0.12;
+/// ... and moves up or down slower than this (m/s) ...
+pub const CONTACT_SPEED_MPS: f64 = 0.08;
+/// ... for this long (s).
+pub const CONTACT_SETTLE_S: f64 = 0.2;
+/// Above this (m) after a contact, the UAV has left the platform again.
+pub const CONTACT_LOST_HEIGHT_M: f64 = 0.3;
 /// The landing tolerance grows by its own size every this many seconds of
 /// alignment (s)...
 pub const ALIGN_WIDEN_S: f64 = 10.0;
@@ -229,6 +243,10 @@ pub struct Executor {
     last_t_s: Option<f64>,
     outcome: Option<Outcome>,
     current_arc: Option<u64>,
+    /// Since when the descending UAV has rested at the platform's height.
+    resting_since_t_s: Option<f64>,
+    /// Contact seen this step (reported once in the step).
+    contact_seen: bool,
 }
 
 impl Executor {
@@ -266,6 +284,8 @@ impl Executor {
             last_t_s: None,
             outcome: None,
             current_arc: None,
+            resting_since_t_s: None,
+            contact_seen: false,
             mission,
         }
     }
@@ -421,6 +441,7 @@ impl Executor {
             uav_formation_error_m: (counts_formation && uav_flying).then_some(out.vars.uav_error_m),
             path_error_m: path_ref.distance_m,
             on_arc,
+            contact: std::mem::take(&mut self.contact_seen),
             outcome: self.outcome.clone(),
         }
     }
@@ -686,8 +707,23 @@ impl Executor {
                 let offset = centre - uav.state.position.xy();
                 let height = uav.state.position.up() - self.mission.world.platform.height_m;
                 if uav.landed == LandedState::OnGround {
+                    self.contact_seen = true;
                     self.stage = Stage::Disarming;
                     return (ShapeGoal::None, UavAction::Disarm);
+                }
+                // Contact: no longer descending, at the platform's height. The
+                // autopilot's land detector takes a second or two more to say
+                // ON_GROUND; until then the UAV holds where it touched.
+                let resting =
+                    height < CONTACT_HEIGHT_M && uav.state.velocity.up().abs() < CONTACT_SPEED_MPS;
+                if resting {
+                    let since = *self.resting_since_t_s.get_or_insert(obs.t_s);
+                    if obs.t_s - since >= CONTACT_SETTLE_S {
+                        self.contact_seen = true;
+                        self.stage = Stage::TouchingDown;
+                    }
+                } else {
+                    self.resting_since_t_s = None;
                 }
                 let radius = self.mission.world.platform.radius_m;
                 if height < MISSED_APPROACH_HEIGHT_M
@@ -704,6 +740,28 @@ impl Executor {
                 (
                     ShapeGoal::Descend {
                         offset_xy_m: centre - h1.xy(),
+                        offset_rate_radps: obs.ugv.turn_rate_radps,
+                        descent_mps: self.mission.uav.land_descent_mps,
+                    },
+                    UavAction::None,
+                )
+            }
+            Stage::TouchingDown => {
+                let height = uav.state.position.up() - self.mission.world.platform.height_m;
+                if uav.landed == LandedState::OnGround {
+                    self.stage = Stage::Disarming;
+                    return (ShapeGoal::None, UavAction::Disarm);
+                }
+                if height > CONTACT_LOST_HEIGHT_M {
+                    // It bounced or climbed away: descend again.
+                    self.stage = Stage::Descending;
+                    self.resting_since_t_s = None;
+                }
+                // Hold where it touched (relative to the UGV, which carries
+                // it), pushing down so the land detector sees low thrust.
+                (
+                    ShapeGoal::Descend {
+                        offset_xy_m: uav.state.position.xy() - h1.xy(),
                         offset_rate_radps: obs.ugv.turn_rate_radps,
                         descent_mps: self.mission.uav.land_descent_mps,
                     },
@@ -757,6 +815,7 @@ impl Executor {
         self.phase_start_progress_m = self.tracker.progress_m();
         self.aligned_since_t_s = None;
         self.align_error_m = None;
+        self.resting_since_t_s = None;
         self.stage_start_t_s = obs.t_s;
         self.stage = match self.mission.phases[index].kind {
             PhaseKind::TakeOff { .. } => Stage::Arming,

@@ -42,6 +42,10 @@ pub struct Row {
     pub cmd_uav_vy_mps: f64,
     pub cmd_uav_vz_mps: f64,
     pub cmd_uav_yaw_rate_radps: f64,
+    /// The trajectory target's position (mission ENU), when the UAV gets one.
+    pub cmd_uav_x_m: Option<f64>,
+    pub cmd_uav_y_m: Option<f64>,
+    pub cmd_uav_z_m: Option<f64>,
     pub uav_action: UavActionKind,
     pub xf_m: f64,
     pub yf_m: f64,
@@ -74,6 +78,10 @@ impl Row {
             _ => ([0.0; 3], 0.0),
         };
         let action = step.uav.kind();
+        let target = match step.uav {
+            UavAction::Trajectory(t) => Some(t.position),
+            _ => None,
+        };
         let v = &step.vars;
         let u = &obs.uav.state;
         Row {
@@ -103,6 +111,9 @@ impl Row {
             cmd_uav_vy_mps: cmd_v[1],
             cmd_uav_vz_mps: cmd_v[2],
             cmd_uav_yaw_rate_radps: cmd_yaw,
+            cmd_uav_x_m: target.map(|p| p[0]),
+            cmd_uav_y_m: target.map(|p| p[1]),
+            cmd_uav_z_m: target.map(|p| p[2]),
             uav_action: action,
             xf_m: v.q[0],
             yf_m: v.q[1],

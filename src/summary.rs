@@ -111,6 +111,8 @@ pub struct Recorder {
     landings: Vec<Landing>,
     takeoffs: usize,
     last_landed: Option<LandedState>,
+    /// A touchdown was recorded since the last take-off.
+    contact_since_takeoff: bool,
     min_clearance: Option<f64>,
     collisions: usize,
     in_collision: bool,
@@ -160,8 +162,17 @@ impl Recorder {
             self.avoidance_steps += 1;
         }
         let landed = obs.uav.landed;
-        match (self.last_landed, landed) {
-            (Some(LandedState::InAir | LandedState::Landing), LandedState::OnGround) => {
+        // The touchdown is the contact the executor saw; a landing without
+        // one (a UAV that reports ON_GROUND at once) counts at ON_GROUND.
+        let landed_now = matches!(
+            (self.last_landed, landed),
+            (
+                Some(LandedState::InAir | LandedState::Landing),
+                LandedState::OnGround
+            )
+        );
+        if step.contact || (landed_now && !self.contact_since_takeoff) {
+            if !self.contact_since_takeoff {
                 let offset = (obs.uav.state.position.xy() - platform_centre).norm();
                 self.landings.push(Landing {
                     t_s: obs.t_s,
@@ -171,10 +182,13 @@ impl Recorder {
                     estimated: None,
                 });
             }
-            (Some(LandedState::OnGround), LandedState::Takeoff | LandedState::InAir) => {
-                self.takeoffs += 1;
-            }
-            _ => {}
+            self.contact_since_takeoff = true;
+        }
+        if let (Some(LandedState::OnGround), LandedState::Takeoff | LandedState::InAir) =
+            (self.last_landed, landed)
+        {
+            self.takeoffs += 1;
+            self.contact_since_takeoff = false;
         }
         self.last_landed = Some(landed);
     }

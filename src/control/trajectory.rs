@@ -36,7 +36,7 @@ use nalgebra::{Vector2, Vector3};
 /// A descending reference stays at most this far below the UAV (m).
 pub const DESCENT_CARROT_M: f64 = 0.3;
 /// Time constant of the low-pass on v̇, ω̇ and Δ̈r (s).
-pub const RATE_FILTER_S: f64 = 0.2;
+pub const RATE_FILTER_S: f64 = 0.1;
 
 /// What the UAV's autopilot should track.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]

@@ -394,7 +394,8 @@ pub struct AvoidanceConfig {
 /// The landing platform on the UGV.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlatformConfig {
-    /// Top of the platform above the ground, m, > 0.
+    /// Top of the platform above the ground, m, ≥ 0 (0: on the ground, as
+    /// when two separate SITLs stand in for the pair).
     pub height_m: f64,
     /// Radius of the landing surface, m, > 0.
     pub radius_m: f64,

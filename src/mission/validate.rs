@@ -1369,7 +1369,7 @@ impl<'a> Ctx<'a> {
                         "world.platform",
                         "height_m",
                         &r.height_m,
-                        Rule::Positive,
+                        Rule::NonNegative,
                         Some(DEFAULT_PLATFORM_HEIGHT_M),
                         "m",
                         line,

@@ -85,6 +85,8 @@ const COMMAND_COOLDOWN_S: f64 = 2.0;
 /// reading is placed with the UGV pose of the step that uses it, so an old
 /// one would land where the UGV has moved since (0.75 m/s × 0.15 s ≈ 11 cm).
 pub const OBSTACLE_FRESH_S: f64 = 0.15;
+/// A report is carried forward to the tick at most this far (s).
+const PREDICT_MAX_S: f64 = 0.2;
 /// Obstacles kept (latest report per id).
 pub const MAX_TRACKED_OBSTACLES: usize = 64;
 /// How long the safe end keeps trying to put a vehicle in its safe mode (s).
@@ -1397,13 +1399,20 @@ impl Supervisor {
     /// The telemetry as the executor's observation, in the mission frame.
     fn observe(&self, frame: &MissionFrame, t_s: f64) -> Option<Observation> {
         let (ugv, uav) = (&self.views[0], &self.views[1]);
-        let ugv_pos = ugv.position_in(frame)?;
-        let ugv_yaw = ugv.yaw_enu()?.0;
+        let now = self.now_s;
+        // Each report is up to a stream period old at the tick: carry it to
+        // now at its own velocity (never further than PREDICT_MAX_S; older
+        // reports are the freshness failsafe's).
+        let age = |at_s: f64| (now - at_s).clamp(0.0, PREDICT_MAX_S);
         let ugv_vel = ugv.velocity_enu().unwrap_or_default();
         let ugv_turn = ugv.yaw_rate_enu_radps().unwrap_or(0.0);
+        let ugv_pos = Enu(ugv.position_in(frame)?.0 + ugv_vel.0 * age(ugv.local_position?.at_s));
+        let ugv_yaw = crate::frames::wrap_pi(ugv.yaw_enu()?.0 + ugv_turn * age(ugv.attitude?.at_s));
         let speed = ugv_vel.0.x * ugv_yaw.cos() + ugv_vel.0.y * ugv_yaw.sin();
-        let uav_pos = uav.position_in(frame)?;
-        let uav_yaw = uav.yaw_enu()?.0;
+        let uav_vel = uav.velocity_enu().unwrap_or_default();
+        let uav_rate = uav.yaw_rate_enu_radps().unwrap_or(0.0);
+        let uav_pos = Enu(uav.position_in(frame)?.0 + uav_vel.0 * age(uav.local_position?.at_s));
+        let uav_yaw = crate::frames::wrap_pi(uav.yaw_enu()?.0 + uav_rate * age(uav.attitude?.at_s));
         let landed = match uav.landed() {
             Some(Mav::InAir) => LandedState::InAir,
             Some(Mav::Takeoff) => LandedState::Takeoff,
@@ -1418,7 +1427,6 @@ impl Supervisor {
                 }
             }
         };
-        let now = self.now_s;
         let obstacles_seen = self
             .obstacles
             .iter()
@@ -1439,9 +1447,9 @@ impl Supervisor {
             uav: UavReport {
                 state: UavState {
                     position: uav_pos,
-                    velocity: uav.velocity_enu().unwrap_or_default(),
+                    velocity: uav_vel,
                     yaw_rad: uav_yaw,
-                    yaw_rate_radps: uav.yaw_rate_enu_radps().unwrap_or(0.0),
+                    yaw_rate_radps: uav_rate,
                 },
                 armed: uav.armed() == Some(true),
                 landed,

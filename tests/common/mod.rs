@@ -1,6 +1,8 @@
 //! Shared helpers of the integration tests: load missions, fly them in-process.
 #![allow(dead_code)]
 
+pub mod ardupilot;
+
 use std::path::{Path, PathBuf};
 use tandem::mission::Mission;
 use tandem::sim::{self, Row, SimOptions, SimRun};

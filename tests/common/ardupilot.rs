@@ -1,0 +1,136 @@
+//! Real ArduPilot SITL for the firmware tests: ArduCopter and ArduRover
+//! started from `$TANDEM_ARDUPILOT_DIR` (the folder of `../shared/ardupilot`:
+//! `bin/`, `params/`) with the arguments of its `start.sh`, cold, on free
+//! ports, at a speed-up, and killed when the handle drops.
+
+use std::net::UdpSocket;
+use std::path::PathBuf;
+use std::process::Command;
+
+/// Where the firmware is, or why the test is skipped.
+pub fn firmware_dir() -> Result<PathBuf, String> {
+    let dir = std::env::var_os("TANDEM_ARDUPILOT_DIR").ok_or_else(|| {
+        "TANDEM_ARDUPILOT_DIR is not set (point it at a folder with bin/arducopter, bin/ardurover, params/ and start.sh, e.g. ../shared/ardupilot)".to_string()
+    })?;
+    let dir = PathBuf::from(dir);
+    for f in ["bin/arducopter", "bin/ardurover", "params/copter.parm"] {
+        if !dir.join(f).exists() {
+            return Err(format!("{} has no {f}", dir.display()));
+        }
+    }
+    Ok(dir)
+}
+
+/// A free UDP port on loopback (the SITL sends to it; we listen there).
+fn free_port() -> u16 {
+    UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .map(|a| a.port())
+        .expect("a free UDP port")
+}
+
+/// An instance number I whose SITL TCP ports 5760 + 10·I … + 3 are free.
+fn free_instance() -> u32 {
+    (0..50)
+        .find(|i| {
+            (0..4).all(|k| {
+                std::net::TcpListener::bind(("0.0.0.0", 5760 + 10 * *i as u16 + k)).is_ok()
+            })
+        })
+        .expect("a free SITL instance number")
+}
+
+/// A running copter + rover pair.
+pub struct Firmware {
+    pub ugv_port: u16,
+    pub uav_port: u16,
+    pids: Vec<u32>,
+    run_dir: PathBuf,
+}
+
+impl Firmware {
+    /// Starts both SITLs at `speedup` with the same home (the copter starts
+    /// where the rover is, as on its platform), as `start.sh` does, but with
+    /// instance numbers whose TCP ports (5760 + 10·I …) are free, so two
+    /// pairs (two tests, or a developer's own pair) never collide.
+    pub fn start(dir: &std::path::Path, speedup: f64) -> Firmware {
+        let (ugv_port, uav_port) = (free_port(), free_port());
+        let run_dir = std::env::temp_dir().join(format!(
+            "tandem-ardupilot-{}-{ugv_port}",
+            std::process::id()
+        ));
+        let _ = std::fs::remove_dir_all(&run_dir);
+        let home = "-20.2764,-40.2914,0,53";
+        let mut pids = Vec::new();
+        for (name, binary, model, sysid, port, defaults) in [
+            (
+                "uav",
+                "arducopter",
+                "+",
+                "2",
+                uav_port,
+                format!("{}/params/copter.parm", dir.display()),
+            ),
+            (
+                "ugv",
+                "ardurover",
+                "rover-skid",
+                "1",
+                ugv_port,
+                format!(
+                    "{0}/params/rover.parm,{0}/params/rover-skid.parm",
+                    dir.display()
+                ),
+            ),
+        ] {
+            let instance = free_instance();
+            let cwd = run_dir.join(name);
+            std::fs::create_dir_all(&cwd).expect("SITL working folder");
+            let out = std::fs::File::create(cwd.join("out.txt")).expect("SITL log");
+            let child = Command::new(dir.join("bin").join(binary))
+                .current_dir(&cwd)
+                .args(["-w", &format!("-I{instance}"), "--model", model])
+                .args(["--speedup", &format!("{speedup}"), "--sysid", sysid])
+                .args(["--defaults", &defaults, "--home", home])
+                .args(["--serial0", &format!("udpclient:127.0.0.1:{port}")])
+                .stdin(std::process::Stdio::null())
+                .stdout(out.try_clone().expect("log"))
+                .stderr(out)
+                .spawn()
+                .unwrap_or_else(|e| panic!("cannot start {binary}: {e}"));
+            pids.push(child.id());
+            // Its ports are taken once it runs: the next one looks again.
+            std::thread::sleep(std::time::Duration::from_millis(300));
+        }
+        Firmware {
+            ugv_port,
+            uav_port,
+            pids,
+            run_dir,
+        }
+    }
+
+    pub fn ugv_endpoint(&self) -> tandem::link::Endpoint {
+        format!("udpin:127.0.0.1:{}", self.ugv_port)
+            .parse()
+            .expect("endpoint")
+    }
+
+    pub fn uav_endpoint(&self) -> tandem::link::Endpoint {
+        format!("udpin:127.0.0.1:{}", self.uav_port)
+            .parse()
+            .expect("endpoint")
+    }
+}
+
+impl Drop for Firmware {
+    fn drop(&mut self) {
+        // A SITL ends only with SIGKILL once it had a client.
+        for pid in &self.pids {
+            let _ = Command::new("kill")
+                .args(["-KILL", &pid.to_string()])
+                .status();
+        }
+        let _ = std::fs::remove_dir_all(&self.run_dir);
+    }
+}
