@@ -25,6 +25,7 @@ pub mod control;
 pub mod expr;
 pub mod formation;
 pub mod frames;
+pub mod identify;
 pub mod link;
 pub mod mission;
 pub mod outcome;

@@ -105,6 +105,58 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
     },
+    /// Identify the UAV's response: fly velocity steps in GUIDED at a safe
+    /// height, fit each axis, print the mission lines to paste.
+    ///
+    /// Uses the mission's [uav] (connection, system id, limits) and
+    /// [failsafe]; the UGV is not used. The UAV must be on the ground in a
+    /// clear area of at least --max-distance-m around it: it arms, takes off
+    /// to --altitude-m, flies +a, 0, −a, 0 on its body x and y axes for each
+    /// amplitude, then up/down and a yaw-rate step, and lands (LAND). The same
+    /// start-up checks and failsafes as `tandem run` apply (stale telemetry
+    /// holds, then lands; Ctrl-C lands). With --sim it flies tandem-sitl's
+    /// copter instead (as the mission's [world.uav] describes it).
+    Identify {
+        /// The mission file (TOML) whose [uav] is the vehicle.
+        mission: PathBuf,
+        /// The UAV's connection string (overrides uav.connection).
+        #[arg(long)]
+        uav: Option<String>,
+        /// Fly tandem-sitl's copter in-process instead of a real vehicle.
+        #[arg(long)]
+        sim: bool,
+        /// Horizontal step amplitudes, m/s (each flown + and −).
+        #[arg(long, value_delimiter = ',', default_values_t = tandem::identify::DEFAULT_AMPLITUDES_MPS)]
+        amplitudes_mps: Vec<f64>,
+        /// How long each level is held, s.
+        #[arg(long, default_value_t = tandem::identify::DEFAULT_HOLD_S)]
+        hold_s: f64,
+        /// Height of the steps above the take-off point, m.
+        #[arg(long, default_value_t = tandem::identify::DEFAULT_ALTITUDE_M)]
+        altitude_m: f64,
+        /// Vertical step, m/s.
+        #[arg(long, default_value_t = tandem::identify::DEFAULT_VERTICAL_MPS)]
+        vertical_mps: f64,
+        /// Yaw-rate step, rad/s.
+        #[arg(long, default_value_t = tandem::identify::DEFAULT_YAW_RATE_RADPS)]
+        yaw_rate_radps: f64,
+        /// Stop the steps (and land) if the UAV gets further than this from where they began, m.
+        #[arg(long, default_value_t = tandem::identify::DEFAULT_MAX_DISTANCE_M)]
+        max_distance_m: f64,
+        /// Our MAVLink system id.
+        #[arg(long, default_value_t = 255)]
+        sysid: u8,
+        /// How long the UAV may take to be ready, s of vehicle time.
+        #[arg(long, default_value_t = tandem::supervisor::DEFAULT_STARTUP_TIMEOUT_S, value_name = "S")]
+        startup_timeout_s: f64,
+        /// Print the fit as one JSON object on stdout.
+        #[arg(long)]
+        json: bool,
+        /// The folder to write (records.csv, fit.json, mission_lines.toml,
+        /// telemetry.tlog). Default: runs/<mission-file-stem>-identify-<UTC>.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
     /// Redraw the plots of a run folder and print its summary; with two
     /// folders, compare their summaries side by side.
     Report {
@@ -243,6 +295,41 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
             None,
             out,
         ),
+        Command::Identify {
+            mission,
+            uav,
+            sim,
+            amplitudes_mps,
+            hold_s,
+            altitude_m,
+            vertical_mps,
+            yaw_rate_radps,
+            max_distance_m,
+            sysid,
+            startup_timeout_s,
+            json,
+            out,
+        } => {
+            let plan = tandem::identify::Plan {
+                altitude_m,
+                amplitudes_mps,
+                vertical_mps,
+                yaw_rate_radps,
+                hold_s,
+                max_distance_m,
+                ..tandem::identify::Plan::default()
+            };
+            identify_command(
+                &mission,
+                uav,
+                sim,
+                plan,
+                sysid,
+                startup_timeout_s,
+                json,
+                out,
+            )
+        }
         Command::Report { runs, json } => report_command(&runs, json),
         Command::Batch {
             mission,
@@ -505,6 +592,137 @@ fn print_summary(
     } else {
         std::process::ExitCode::from(1)
     })
+}
+
+/// `tandem identify`.
+#[allow(clippy::too_many_arguments)]
+fn identify_command(
+    mission: &std::path::Path,
+    uav: Option<String>,
+    sim: bool,
+    plan: tandem::identify::Plan,
+    sysid: u8,
+    startup_timeout_s: f64,
+    json: bool,
+    out: Option<PathBuf>,
+) -> anyhow::Result<std::process::ExitCode> {
+    let m = Mission::load(mission)?;
+    plan.validate(
+        m.uav.max_speed_mps,
+        m.uav.max_climb_mps,
+        m.uav.max_yaw_rate_radps,
+    )
+    .context("the identification steps do not fit the mission's [uav] limits")?;
+    let dir = out.unwrap_or_else(|| {
+        let stem = mission.file_stem().map_or_else(
+            || "mission".to_string(),
+            |s| s.to_string_lossy().into_owned(),
+        );
+        PathBuf::from(tandem::runlog::DEFAULT_RUNS_DIR).join(format!(
+            "{stem}-identify-{}",
+            tandem::runlog::utc_stamp(wall_clock_unix_s())
+        ))
+    });
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let tlog = dir.join(tandem::runlog::TLOG_FILE);
+    tracing::info!(
+        "identify: {} steps of {:.0} s each ({:.0} s of steps)",
+        plan.segments().len(),
+        plan.hold_s,
+        plan.duration_s()
+    );
+    let (run, records) = if sim {
+        let options = SimOptions {
+            tlog: Some(tlog),
+            ..SimOptions::default()
+        };
+        tandem::sim::identify_lockstep(&m, &options, plan)?
+    } else {
+        let text = uav.or_else(|| m.uav.connection.clone()).ok_or_else(|| {
+            anyhow::anyhow!(
+                "no connection for the uav: give --uav or set uav.connection in the mission"
+            )
+        })?;
+        let endpoint = text
+            .parse::<tandem::link::Endpoint>()
+            .with_context(|| format!("uav connection '{text}'"))?;
+        let mut options = tandem::runner::RunOptions::new(endpoint.clone(), endpoint);
+        options.ugv = None;
+        options.supervisor.our_system_id = sysid;
+        options.supervisor.startup_timeout_s = startup_timeout_s;
+        options.tlog = Some(tlog);
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .enable_all()
+            .build()
+            .context("cannot start the async runtime")?;
+        runtime.block_on(async {
+            let shutdown = signals()?;
+            Ok::<_, anyhow::Error>(tandem::runner::identify(&m, &options, plan, shutdown).await?)
+        })?
+    };
+    let limits = [
+        m.uav.max_speed_mps,
+        m.uav.max_speed_mps,
+        m.uav.max_climb_mps,
+        m.uav.max_yaw_rate_radps,
+    ];
+    let report = tandem::identify::fit(&records, limits);
+    let mut csv = csv::Writer::from_path(dir.join("records.csv"))
+        .with_context(|| format!("cannot write {}", dir.join("records.csv").display()))?;
+    for r in &records {
+        csv.serialize((
+            r.t_s,
+            r.segment,
+            r.axis,
+            r.setpoint[0],
+            r.setpoint[1],
+            r.setpoint[2],
+            r.setpoint[3],
+            r.measured[0],
+            r.measured[1],
+            r.measured[2],
+            r.measured[3],
+        ))?;
+    }
+    csv.flush()?;
+    std::fs::write(
+        dir.join("fit.json"),
+        serde_json::to_string_pretty(&report)? + "\n",
+    )?;
+    let lines = report.mission_lines();
+    std::fs::write(dir.join("mission_lines.toml"), &lines)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!("identification of {}: {}", m.name, run.summary.outcome);
+        for a in &report.axes {
+            println!(
+                "  {:<16} thesis K_odd {:.4}{} K_even {:.4} (fit {:.1} %); shaped: accel {:.2}, jerk {:.2}, lag {:.3} s (fit {:.1} %)",
+                a.axis.name(),
+                a.k_odd,
+                if a.k_odd_identified { "" } else { " (from the limit)" },
+                a.k_even,
+                100.0 * a.nrmse_first_order,
+                a.accel_max,
+                a.jerk_max,
+                a.lag_s,
+                100.0 * a.nrmse_shaped
+            );
+            for (step, t) in &a.rise_63_s {
+                println!("      step {step:+.2}: 63 % in {t:.2} s");
+            }
+        }
+        println!("\nmission lines to paste:\n{lines}");
+        println!("folder: {}", dir.display());
+    }
+    if report.axes.len() < tandem::identify::Axis::ALL.len() {
+        anyhow::bail!(
+            "only {} of 4 axes were flown ({}): nothing to paste for the others",
+            report.axes.len(),
+            run.summary.outcome
+        );
+    }
+    Ok(std::process::ExitCode::SUCCESS)
 }
 
 /// `tandem report RUN_DIR [RUN_DIR]`.

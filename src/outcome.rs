@@ -98,6 +98,8 @@ pub enum StopReason {
     Interrupted { signal: Signal },
     /// Obstacle avoidance found no safe way on (the planner's words).
     NoSafeWay { reason: String },
+    /// A limit of the run was reached (identification: the UAV went too far).
+    Limit { why: String },
 }
 
 impl fmt::Display for StopReason {
@@ -109,6 +111,7 @@ impl fmt::Display for StopReason {
             StopReason::NoSafeWay { reason } => {
                 write!(f, "no safe way past an obstacle: {reason}")
             }
+            StopReason::Limit { why } => write!(f, "stopped at a limit: {why}"),
         }
     }
 }

@@ -52,7 +52,8 @@ pub enum RunError {
 /// How to reach the vehicles.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
-    pub ugv: Endpoint,
+    /// `None` for `tandem identify`, which flies the UAV alone.
+    pub ugv: Option<Endpoint>,
     pub uav: Endpoint,
     /// A perception source (companion computer) on its own connection.
     pub perception: Option<Endpoint>,
@@ -67,7 +68,7 @@ pub struct RunOptions {
 impl RunOptions {
     pub fn new(ugv: Endpoint, uav: Endpoint) -> RunOptions {
         RunOptions {
-            ugv,
+            ugv: Some(ugv),
             uav,
             perception: None,
             supervisor: SupervisorConfig::default(),
@@ -254,14 +255,42 @@ pub struct Flown {
 pub async fn fly(
     mission: &crate::mission::Mission,
     options: &RunOptions,
-    mut shutdown: Shutdown,
+    shutdown: Shutdown,
     on_row: &mut (dyn FnMut(&Row) + Send),
 ) -> Result<(SimRun, Flown), RunError> {
+    let sup = Supervisor::new(mission.clone(), options.supervisor.clone());
+    drive(mission, options, sup, shutdown, on_row)
+        .await
+        .map(|(run, flown, _)| (run, flown))
+}
+
+/// `tandem identify` on real vehicles: flies `plan`'s velocity steps on the
+/// mission's UAV (same start-up, failsafes and safe end as a mission) and
+/// returns the run and the records to fit.
+pub async fn identify(
+    mission: &crate::mission::Mission,
+    options: &RunOptions,
+    plan: crate::identify::Plan,
+    shutdown: Shutdown,
+) -> Result<(SimRun, Vec<crate::identify::Record>), RunError> {
+    let sup = Supervisor::identify(mission.clone(), options.supervisor.clone(), plan);
+    let (run, _, sup) = drive(mission, options, sup, shutdown, &mut |_| {}).await?;
+    Ok((run, sup.identify_records().to_vec()))
+}
+
+/// The loop: carries out the supervisor's actions until it finishes.
+async fn drive(
+    mission: &crate::mission::Mission,
+    options: &RunOptions,
+    mut sup: Supervisor,
+    mut shutdown: Shutdown,
+    on_row: &mut (dyn FnMut(&Row) + Send),
+) -> Result<(SimRun, Flown, Supervisor), RunError> {
     let (tx, mut rx) = mpsc::channel::<Incoming>(INCOMING_CAPACITY);
-    let mut links = vec![
-        open_link(LinkId::Ugv, "ugv", &options.ugv, &tx).await?,
-        open_link(LinkId::Uav, "uav", &options.uav, &tx).await?,
-    ];
+    let mut links = vec![open_link(LinkId::Uav, "uav", &options.uav, &tx).await?];
+    if let Some(ugv) = &options.ugv {
+        links.push(open_link(LinkId::Ugv, "ugv", ugv, &tx).await?);
+    }
     if let Some(p) = &options.perception {
         links.push(open_link(LinkId::Perception, "perception", p, &tx).await?);
     }
@@ -270,7 +299,6 @@ pub async fn fly(
         Some(path) => Some(TlogTask::start(path)?),
         None => None,
     };
-    let mut sup = Supervisor::new(mission.clone(), options.supervisor.clone());
     let our = MavHeader {
         system_id: u32::from(options.supervisor.our_system_id),
         component_id: options.supervisor.our_component_id,
@@ -384,7 +412,7 @@ pub async fn fly(
     };
     let outcome = end?;
     let run = recorder.finish(mission, outcome, None, Some(counts));
-    Ok((run, flown))
+    Ok((run, flown, sup))
 }
 
 fn recorder_start(sup: &Supervisor) -> Option<f64> {

@@ -223,18 +223,38 @@ pub fn run_lockstep(
     options: &SimOptions,
     on_row: &mut dyn FnMut(&Row),
 ) -> Result<SimRun, SimError> {
+    let sup = Supervisor::new(mission.clone(), SupervisorConfig::default());
+    drive(mission, options, sup, on_row).map(|(run, _)| run)
+}
+
+/// `tandem identify` in lockstep against tandem-sitl's copter: the records
+/// of `plan`'s steps, and the run.
+pub fn identify_lockstep(
+    mission: &Mission,
+    options: &SimOptions,
+    plan: crate::identify::Plan,
+) -> Result<(SimRun, Vec<crate::identify::Record>), SimError> {
+    let sup = Supervisor::identify(mission.clone(), SupervisorConfig::default(), plan);
+    let (run, sup) = drive(mission, options, sup, &mut |_| {})?;
+    Ok((run, sup.identify_records().to_vec()))
+}
+
+fn drive(
+    mission: &Mission,
+    options: &SimOptions,
+    mut sup: Supervisor,
+    on_row: &mut dyn FnMut(&Row),
+) -> Result<(SimRun, Supervisor), SimError> {
     let seed = options.seed.unwrap_or(mission.sim.seed);
     let config = sitl_config_for(mission, options);
     let mut sim = Sim::new(&config.sim).map_err(|e| SimError::World(e.to_string()))?;
     let mut wire: Wire<(MavHeader, mavlink::dialects::ardupilotmega::MavMessage)> =
         Wire::new(config.link.clone());
-    let sup_config = SupervisorConfig::default();
     let our = MavHeader {
-        system_id: u32::from(sup_config.our_system_id),
-        component_id: sup_config.our_component_id,
+        system_id: u32::from(SupervisorConfig::default().our_system_id),
+        component_id: SupervisorConfig::default().our_component_id,
         sequence: 0,
     };
-    let mut sup = Supervisor::new(mission.clone(), sup_config);
     let mut tlog = match &options.tlog {
         Some(path) => Some(
             crate::tlog::TlogWriter::create(path).map_err(|e| SimError::Tlog {
@@ -378,7 +398,7 @@ pub fn run_lockstep(
     // Lockstep: sim time is the supervisor's run time.
     let t0 = sup.mission_start_s().unwrap_or(0.0);
     run.summary.judge_by_world(&world_truth(&truth, t0));
-    Ok(run)
+    Ok((run, sup))
 }
 
 /// The world's record in mission time; `world_t0_s` is the world time the

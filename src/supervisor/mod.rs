@@ -289,11 +289,18 @@ enum StartStep {
     ArmedWait(f64),
 }
 
+/// What flies once the vehicles are ready.
+#[derive(Debug, Clone)]
+enum FlightProgram {
+    Mission(Box<Executor>),
+    Identify(Box<crate::identify::Sequence>),
+}
+
 #[derive(Debug, Clone)]
 struct Flight {
     start_s: f64,
     next_tick_s: f64,
-    executor: Executor,
+    program: FlightProgram,
     stale_since: Option<(f64, Vec<Vehicle>)>,
     last_command_ok: Option<(CommandKind, f64)>,
     command_retry_after_s: f64,
@@ -363,9 +370,19 @@ enum Stage {
     Done,
 }
 
+/// What the flight does once the vehicles are ready.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Program {
+    /// The mission's phases (both vehicles).
+    Mission,
+    /// `tandem identify`: velocity steps on the UAV alone.
+    Identify(crate::identify::Plan),
+}
+
 /// The supervisor of one run.
 #[derive(Debug, Clone)]
 pub struct Supervisor {
+    program: Program,
     mission: Mission,
     config: SupervisorConfig,
     views: [VehicleView; 2],
@@ -384,6 +401,8 @@ pub struct Supervisor {
     next_heartbeat_s: f64,
     /// Run time of the first control step, once flying began.
     mission_start_s: Option<f64>,
+    /// An identification's records, kept once the flight is over.
+    identify_records: Vec<crate::identify::Record>,
 }
 
 fn idx(v: Vehicle) -> usize {
@@ -438,6 +457,7 @@ impl Supervisor {
             CommandQueue::new(targets[1], uav_limits, config.commands),
         ];
         Supervisor {
+            program: Program::Mission,
             stage: Stage::Startup(Box::new(Startup {
                 began_s: 0.0,
                 next_tick_s: 0.0,
@@ -462,11 +482,48 @@ impl Supervisor {
             now_s: 0.0,
             next_heartbeat_s: 0.0,
             mission_start_s: None,
+            identify_records: Vec::new(),
         }
+    }
+
+    /// A supervisor that flies `tandem identify`'s steps with the UAV of
+    /// `mission` (its link, limits and failsafes; the UGV is not used).
+    pub fn identify(
+        mission: Mission,
+        config: SupervisorConfig,
+        plan: crate::identify::Plan,
+    ) -> Supervisor {
+        let mut s = Supervisor::new(mission, config);
+        s.program = Program::Identify(plan);
+        s
     }
 
     pub fn mission(&self) -> &Mission {
         &self.mission
+    }
+
+    /// Whether the run uses vehicle `v`.
+    pub fn uses(&self, v: Vehicle) -> bool {
+        v == Vehicle::Uav || self.program == Program::Mission
+    }
+
+    /// The vehicles the run uses.
+    fn used(&self) -> Vec<Vehicle> {
+        Vehicle::BOTH
+            .into_iter()
+            .filter(|v| self.uses(*v))
+            .collect()
+    }
+
+    /// The identification steps recorded so far (identify runs only).
+    pub fn identify_records(&self) -> &[crate::identify::Record] {
+        match &self.stage {
+            Stage::Flying(f) => match &f.program {
+                FlightProgram::Identify(seq) => seq.records(),
+                FlightProgram::Mission { .. } => &[],
+            },
+            _ => &self.identify_records,
+        }
     }
 
     /// What is known of a vehicle.
@@ -765,7 +822,7 @@ impl Supervisor {
         if now >= self.next_heartbeat_s {
             self.next_heartbeat_s = now + HEARTBEAT_PERIOD_S;
             let hb = codec::encode_controller_heartbeat(self.config.controller_kind);
-            for v in Vehicle::BOTH {
+            for v in self.used() {
                 self.send(v, hb.clone());
             }
         }
@@ -864,7 +921,7 @@ impl Supervisor {
             s.next_tick_s = now + STARTUP_TICK_S;
         }
         // Heartbeats, and the right vehicles.
-        for v in Vehicle::BOTH {
+        for v in self.used() {
             if let Some(hb) = self.views[idx(v)].heartbeat {
                 let (ok, expected) = match v {
                     Vehicle::Ugv => (
@@ -893,13 +950,17 @@ impl Supervisor {
                 }
             }
         }
-        let heard = Vehicle::BOTH.map(|v| self.views[idx(v)].heartbeat.is_some());
-        if heard.iter().all(|h| *h) {
+        let unheard: Vec<Vehicle> = self
+            .used()
+            .into_iter()
+            .filter(|v| self.views[idx(*v)].heartbeat.is_none())
+            .collect();
+        if unheard.is_empty() {
             self.startup().heard_both_s.get_or_insert(now);
         } else {
             let began = self.startup().began_s;
             if now - began > self.config.connect_timeout_s {
-                let v = if heard[0] { Vehicle::Uav } else { Vehicle::Ugv };
+                let v = unheard[0];
                 return self.finish(Err(StartError::NoHeartbeat {
                     vehicle: v,
                     timeout_s: self.config.connect_timeout_s,
@@ -983,6 +1044,9 @@ impl Supervisor {
 
     /// Whether arming `v` is needed before the mission can start.
     fn must_arm_at_start(&self, v: Vehicle) -> bool {
+        if let Program::Identify(_) = self.program {
+            return v == Vehicle::Uav;
+        }
         match v {
             Vehicle::Ugv => true,
             // A UAV on the ground arms for its first take-off: do not start
@@ -995,7 +1059,7 @@ impl Supervisor {
     fn missing(&self) -> Vec<String> {
         let now = self.now_s;
         let mut missing = Vec::new();
-        for v in Vehicle::BOTH {
+        for v in self.used() {
             let view = &self.views[idx(v)];
             if view.heartbeat.is_none() {
                 missing.push(format!("{v}: no HEARTBEAT yet"));
@@ -1038,7 +1102,7 @@ impl Supervisor {
     fn startup_checklist(&mut self) {
         let now = self.now_s;
         // Ask for each origin until it comes.
-        for v in Vehicle::BOTH {
+        for v in self.used() {
             let i = idx(v);
             if self.views[i].heartbeat.is_some() && self.views[i].ekf_origin.is_none() {
                 let asked = self.startup().origin_asked_s[i];
@@ -1065,8 +1129,10 @@ impl Supervisor {
         if !missing.is_empty() {
             return;
         }
-        // Everything reported: anchor the frame, check, GUIDED.
-        let Some(origin) = self.views[0].ekf_origin else {
+        // Everything reported: anchor the frame (the UGV's origin, or the
+        // UAV's when it flies alone), check, GUIDED.
+        let anchor = if self.uses(Vehicle::Ugv) { 0 } else { 1 };
+        let Some(origin) = self.views[anchor].ekf_origin else {
             return;
         };
         let frame = match MissionFrame::new(origin.value) {
@@ -1074,15 +1140,18 @@ impl Supervisor {
             Err(e) => return self.finish(Err(StartError::Frame(e.to_string()))),
         };
         self.frame = Some(frame);
-        if let Err(why) = preflight_check(&self.mission, &self.views[0], &self.views[1], &frame) {
+        let check = match self.program {
+            Program::Mission => {
+                preflight_check(&self.mission, &self.views[0], &self.views[1], &frame)
+            }
+            Program::Identify(_) => identify_preflight(&self.views[1]),
+        };
+        if let Err(why) = check {
             return self.finish(Err(StartError::PreFlight(why)));
         }
         self.startup().step = StartStep::Guided;
-        for (v, mode) in [
-            (Vehicle::Ugv, VehicleMode::Rover(RoverMode::Guided)),
-            (Vehicle::Uav, VehicleMode::Copter(CopterMode::Guided)),
-        ] {
-            self.commands[idx(v)].push(CommandRequest::SetMode(mode));
+        for v in self.used() {
+            self.commands[idx(v)].push(CommandRequest::SetMode(guided_mode(v)));
         }
     }
 
@@ -1106,15 +1175,12 @@ impl Supervisor {
             // The origin request is repeated until the origin comes.
             (CommandRequest::RequestMessage { .. }, _) => {}
             (CommandRequest::SetMode(_), CommandEnd::Accepted) => {
-                let both = Vehicle::BOTH.iter().all(|w| {
-                    let want = match w {
-                        Vehicle::Ugv => VehicleMode::Rover(RoverMode::Guided),
-                        Vehicle::Uav => VehicleMode::Copter(CopterMode::Guided),
-                    };
-                    self.views[idx(*w)].mode() == Some(want)
-                });
+                let both = self
+                    .used()
+                    .iter()
+                    .all(|w| self.views[idx(*w)].mode() == Some(guided_mode(*w)));
                 if both && self.startup().step == StartStep::Guided {
-                    if self.views[0].armed() == Some(true) {
+                    if !self.uses(Vehicle::Ugv) || self.views[0].armed() == Some(true) {
                         self.begin_flight();
                     } else {
                         self.startup().step = StartStep::ArmUgv;
@@ -1179,7 +1245,14 @@ impl Supervisor {
         self.stage = Stage::Flying(Box::new(Flight {
             start_s: now,
             next_tick_s: now,
-            executor: Executor::new(self.mission.clone()),
+            program: match &self.program {
+                Program::Mission => {
+                    FlightProgram::Mission(Box::new(Executor::new(self.mission.clone())))
+                }
+                Program::Identify(plan) => {
+                    FlightProgram::Identify(Box::new(crate::identify::Sequence::new(plan.clone())))
+                }
+            },
             stale_since: None,
             last_command_ok: None,
             command_retry_after_s: 0.0,
@@ -1221,14 +1294,19 @@ impl Supervisor {
             );
         }
         // Someone else took a vehicle, or it disarmed under us.
-        if let Some(reason) = control_lost(&self.views[0], &self.views[1]) {
+        let lost = if self.uses(Vehicle::Ugv) {
+            control_lost(&self.views[0], &self.views[1])
+        } else {
+            control_lost(&VehicleView::default(), &self.views[1])
+        };
+        if let Some(reason) = lost {
             let land = uav_in_guided(&self.views[1]);
             return self.begin_safe_end(Ok(Outcome::Failed(reason)), land);
         }
         // Freshness and plausibility.
         let timeout_s = self.mission.failsafe.telemetry_timeout_s;
         let mut stale = Vec::new();
-        for v in Vehicle::BOTH {
+        for v in self.used() {
             let view = &self.views[idx(v)];
             if view.implausible.is_some() || view.position_age_s(now) > timeout_s {
                 stale.push(v);
@@ -1254,7 +1332,9 @@ impl Supervisor {
             }
             let since = self.flight().stale_since.as_ref().map_or(now, |s| s.0);
             // Safe-state setpoints only, one per period.
-            self.send_ugv_setpoint(0.0, 0.0);
+            if self.uses(Vehicle::Ugv) {
+                self.send_ugv_setpoint(0.0, 0.0);
+            }
             if self.views[1].landed() == Some(Mav::InAir) {
                 self.send_uav_hover();
             }
@@ -1286,14 +1366,20 @@ impl Supervisor {
         let Some(frame) = self.frame else {
             return;
         };
+        if matches!(self.flight().program, FlightProgram::Identify(_)) {
+            return self.identify_tick(&frame, t_s);
+        }
         let Some(obs) = self.observe(&frame, t_s) else {
             return;
         };
         let (step, centre, new_arc) = {
             let f = self.flight();
-            let step = f.executor.step(&obs);
-            let centre = f.executor.platform_centre(&obs.ugv);
-            let new_arc = match f.executor.active_arc() {
+            let FlightProgram::Mission(executor) = &mut f.program else {
+                return;
+            };
+            let step = executor.step(&obs);
+            let centre = executor.platform_centre(&obs.ugv);
+            let new_arc = match executor.active_arc() {
                 Some(arc) if f.last_arc != Some(arc.seq) => {
                     f.last_arc = Some(arc.seq);
                     Some(crate::record::trace_arc(arc, t_s))
@@ -1323,6 +1409,70 @@ impl Supervisor {
         }
         self.send_ugv_setpoint(ugv.speed_mps, ugv.turn_rate_radps);
         self.uav_action(uav, t_s);
+    }
+
+    /// One period of `tandem identify`: the UAV's state to the step
+    /// sequence, its action to the UAV.
+    fn identify_tick(&mut self, frame: &MissionFrame, t_s: f64) {
+        use crate::identify::{IdentifyAction, SequenceEnd, UavSample};
+        let uav = &self.views[1];
+        let (Some(position), Some(yaw)) = (uav.position_in(frame), uav.yaw_enu()) else {
+            return;
+        };
+        let velocity = uav.velocity_enu().unwrap_or_default();
+        let landed = match uav.landed() {
+            Some(Mav::InAir) => LandedState::InAir,
+            Some(Mav::Takeoff) => LandedState::Takeoff,
+            Some(Mav::Landing) => LandedState::Landing,
+            _ => LandedState::OnGround,
+        };
+        let sample = UavSample {
+            t_s,
+            position: [position.0.x, position.0.y, position.0.z],
+            velocity: [velocity.0.x, velocity.0.y, velocity.0.z],
+            yaw_rad: yaw.0,
+            yaw_rate_radps: uav.yaw_rate_enu_radps().unwrap_or(0.0),
+            armed: uav.armed() == Some(true),
+            landed,
+        };
+        let action = {
+            let f = self.flight();
+            let FlightProgram::Identify(seq) = &mut f.program else {
+                return;
+            };
+            let before = seq.stage_name();
+            let action = seq.step(&sample);
+            (action, before != seq.stage_name(), seq.stage_name())
+        };
+        if action.1 {
+            self.event(EventKind::Phase {
+                index: 0,
+                phase: format!("identify: {}", action.2),
+            });
+        }
+        let uav_action = match action.0 {
+            IdentifyAction::Nothing => UavAction::None,
+            IdentifyAction::Arm => UavAction::Arm,
+            IdentifyAction::TakeOff { altitude_m } => UavAction::TakeOff { altitude_m },
+            IdentifyAction::Velocity {
+                velocity,
+                yaw_rate_radps,
+            } => UavAction::Velocity(crate::control::UavCommand {
+                velocity,
+                yaw_rate_radps,
+            }),
+            IdentifyAction::Done(end) => {
+                if let FlightProgram::Identify(seq) = &self.flight().program {
+                    self.identify_records = seq.records().to_vec();
+                }
+                let outcome = match end {
+                    SequenceEnd::Completed => Outcome::Completed,
+                    SequenceEnd::Stopped { why } => Outcome::Stopped(StopReason::Limit { why }),
+                };
+                return self.begin_safe_end(Ok(outcome), true);
+            }
+        };
+        self.uav_action(uav_action, t_s);
     }
 
     fn uav_action(&mut self, action: UavAction, t_s: f64) {
@@ -1525,7 +1675,9 @@ impl Supervisor {
         for c in &mut self.commands {
             while c.take_finished().is_some() {}
         }
-        let ugv = if self.views[0].mode() == Some(VehicleMode::Rover(RoverMode::Guided)) {
+        let ugv = if self.uses(Vehicle::Ugv)
+            && self.views[0].mode() == Some(VehicleMode::Rover(RoverMode::Guided))
+        {
             SafeTask::Pending {
                 action: SafeAction::Hold,
                 retry_after_s: now,
@@ -1572,7 +1724,10 @@ impl Supervisor {
         let period = self.mission.controller.period_s;
         self.safe_end().next_tick_s = now + period;
         let (ugv, uav) = (self.safe_end().ugv, self.safe_end().uav);
-        if !ugv.settled() || self.views[0].mode() == Some(VehicleMode::Rover(RoverMode::Guided)) {
+        if self.uses(Vehicle::Ugv)
+            && (!ugv.settled()
+                || self.views[0].mode() == Some(VehicleMode::Rover(RoverMode::Guided)))
+        {
             self.send_ugv_setpoint(0.0, 0.0);
         }
         if !uav.settled() {
@@ -1656,6 +1811,21 @@ impl Supervisor {
         self.stage = Stage::Done;
         self.actions.push_back(Action::Finished(end));
     }
+}
+
+fn guided_mode(v: Vehicle) -> VehicleMode {
+    match v {
+        Vehicle::Ugv => VehicleMode::Rover(RoverMode::Guided),
+        Vehicle::Uav => VehicleMode::Copter(CopterMode::Guided),
+    }
+}
+
+/// `tandem identify` starts with the UAV on the ground (it takes off itself).
+fn identify_preflight(uav: &VehicleView) -> Result<(), String> {
+    if matches!(uav.landed(), Some(Mav::InAir | Mav::Takeoff)) {
+        return Err("the uav is flying: `tandem identify` takes off itself; land it first".into());
+    }
+    Ok(())
 }
 
 fn safe_mode(action: SafeAction) -> VehicleMode {
