@@ -196,10 +196,9 @@ pub fn world_config_for(m: &Mission) -> WorldConfig {
         Vector2::new(m.ugv.start.x_m, m.ugv.start.y_m),
         m.ugv.start.yaw_rad,
     );
-    let copter_params = CopterParams {
-        k: m.uav.model_k,
-        ..CopterParams::default()
-    };
+    // The thesis Bebop model with the mission's K, as before tandem-sitl's
+    // default became the ArduCopter-like copter.
+    let copter_params = CopterParams::bebop(m.uav.model_k);
     let copter_start = match m.uav.start {
         UavStart::Platform => CopterStart::OnPlatform { armed: false },
         UavStart::At { x_m, y_m, z_m } if z_m > crate::mission::FLYING_ABOVE_M => {

@@ -4,7 +4,8 @@
 //!
 //! # Layout
 //! - [`physics`]: sans-IO vehicle physics in a world ENU frame — the rover
-//!   (unicycle), the copter (thesis model 2.8), the world with the landing
+//!   (unicycle), the copter (ArduCopter 4.7-like by default, measured on the
+//!   firmware; the thesis model 2.8 on request), the world with the landing
 //!   platform, obstacles and contacts, and seeded measurement noise. Pure
 //!   `step(command, dt_s)`; no clocks, sockets or MAVLink.
 //! - [`vehicle`]: the sans-IO ArduPilot stand-in — ArduCopter / ArduRover

@@ -233,11 +233,9 @@ async fn rover_arming_refused_before_origin() {
 
 #[tokio::test]
 async fn copter_takeoff_ack_and_climb_then_setpoint_timeout() {
-    // An ArduCopter-like fast velocity loop (τ = 0.5 s, DESIGN §1) so that
-    // the stop after the timeout shows within seconds.
-    let mut c = config();
-    c.sim.world.copter_params.k = [2.0; 8];
-    let sitl = start(c).await;
+    // The default, ArduCopter-like copter: the stop after the timeout shows
+    // within a second of it.
+    let sitl = start(config()).await;
     let mut uav = Client::new(sitl.uav_addr).await;
     uav.heartbeat().await;
     // GIVEN STABILIZE: LAND cannot arm, GUIDED can

@@ -10,8 +10,13 @@
 //! # Layout
 //! - [`rover`]: unicycle with speed / turn-rate lag, acceleration limits and
 //!   the thesis control point (eq. 2.4).
-//! - [`copter`]: thesis model (2.8)–(2.11) driven by velocity setpoints, with
-//!   an ArduCopter-like take-off / land / landed-state machine.
+//! - [`copter`]: an ArduCopter 4.7-like GUIDED autopilot and airframe
+//!   (default) or the thesis Bebop 2 model (2.8)–(2.11), with ArduCopter's
+//!   take-off / land / landed-state machine.
+//! - [`response`]: step-response and figure-eight tracking figures of a
+//!   copter, computed as the firmware measurement computes them.
+//! - [`shaping`]: ArduPilot's jerk- and acceleration-limited input shaping
+//!   (`sqrt_controller`, `shape_vel_accel`, `shape_pos_vel_accel`).
 //! - [`world`]: the two vehicles, the landing platform that rides on the
 //!   rover, obstacles, contact resolution and the rover's obstacle sensor.
 //! - [`noise`]: seeded Gaussian measurement noise.
@@ -27,8 +32,11 @@ pub mod noise;
 pub use noise::{Noise, NoiseModel};
 pub mod copter;
 pub use copter::{
-    Contact, Copter, CopterCommand, CopterParams, CopterRefusal, CopterState, LandedState,
+    ArduCopterParams, Contact, Copter, CopterCommand, CopterDynamics, CopterParams, CopterRefusal,
+    CopterState, GuidedTarget, LandedState, YawTarget,
 };
+pub mod response;
+pub mod shaping;
 pub mod world;
 pub use world::{
     Collision, CopterStart, LiftOff, Obstacle, ObstacleReading, Platform, SensorNoise, StepEvents,
@@ -50,6 +58,12 @@ pub enum PhysicsError {
     NotPositive { name: &'static str, value: f64 },
     #[error("physics parameter `{name}` is {value}; it must not be negative")]
     Negative { name: &'static str, value: f64 },
+    #[error("physics parameter `{name}` is {value}; it must be below {max}")]
+    TooLarge {
+        name: &'static str,
+        value: f64,
+        max: f64,
+    },
 }
 
 /// Checks that `value` is finite.

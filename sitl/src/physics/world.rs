@@ -429,6 +429,7 @@ impl World {
     }
 
     fn copter_substep(&mut self, h_s: f64, events: &mut StepEvents) {
+        self.copter.begin_substep(h_s);
         let top_m = self.platform.height_m;
         match self.copter.state.contact {
             Contact::Airborne => {
@@ -578,7 +579,12 @@ fn mix(seed: u64, step_index: u64, obstacle_index: usize) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::physics::copter::LandedState;
+    use crate::physics::copter::{CopterDynamics, LandedState, TABLE_1_K};
+
+    /// The thesis Bebop model, for the tests written around its lags.
+    fn bebop() -> CopterParams {
+        CopterParams::bebop(TABLE_1_K)
+    }
 
     const DT_S: f64 = 0.1;
 
@@ -611,7 +617,9 @@ mod tests {
     /// (like the thesis compensator 2.36), body frame = world at yaw 0.
     fn descend_onto_platform(world: &World) -> CopterCommand {
         let c = world.copter();
-        let k = c.params.k;
+        let CopterDynamics::Bebop { k } = c.params.dynamics else {
+            panic!("this pilot inverts the Bebop model");
+        };
         let error_m = world.platform_centre_m() - c.state.pos_m.xy();
         let wanted = world.platform_velocity_mps() + error_m * 1.5;
         let accel = (wanted - c.state.vel_mps.xy()) * 3.0;
@@ -624,8 +632,9 @@ mod tests {
 
     #[test]
     fn takeoff_from_the_moving_rover_keeps_its_velocity() {
-        // GIVEN an armed copter on the platform of a rover at 0.5 m/s
+        // GIVEN an armed (Bebop) copter on the platform of a rover at 0.5 m/s
         let mut world = World::new(WorldConfig {
+            copter_params: bebop(),
             rover_start: rover_moving(0.5, 0.0),
             copter_start: CopterStart::OnPlatform { armed: true },
             ..WorldConfig::default()
@@ -671,8 +680,10 @@ mod tests {
 
     #[test]
     fn landing_inside_the_platform_is_carried_by_the_turning_rover() {
-        // GIVEN a copter 1.5 m above the platform of a rover driving a curve
+        // GIVEN a (Bebop) copter 1.5 m above the platform of a rover
+        // driving a curve
         let mut world = World::new(WorldConfig {
+            copter_params: bebop(),
             rover_start: rover_moving(0.5, 0.2),
             copter_start: CopterStart::InAir {
                 pos_m: Vector3::new(0.0, 0.0, 1.5),

@@ -1,29 +1,49 @@
 //! ArduCopter stand-in (MAV_TYPE_QUADROTOR) on the physics copter.
 //!
 //! Modes: STABILIZE 0 (start), GUIDED 4, LOITER 5, RTL 6, LAND 9, BRAKE 17.
-//! Reproduced:
+//! Reproduced (ArduCopter 4.7, `ArduCopter/GCS_Mavlink.cpp` and
+//! `mode_guided.cpp`, confirmed on the firmware where `sitl/FIRMWARE.md`
+//! says so):
 //! - Arming: refused (FAILED) before the EKF origin ("PreArm: Need Position
 //!   Estimate"; param2 = 2989 forces past it like ArduPilot's force-arm) and
 //!   in modes that cannot arm (RTL, LAND, BRAKE: "Arm: Mode not armable").
 //!   Disarm refused while flying unless param2 = 21196.
 //! - MAV_CMD_NAV_TAKEOFF (param7 = height above the arming point, m):
-//!   ACCEPTED only armed, in GUIDED, landed; else FAILED. The only way up.
-//! - Velocity setpoints while still on the ground cancel a take-off (the
-//!   physics keeps it down); DISARM_DELAY then disarms it.
+//!   ACCEPTED only armed, in GUIDED, landed; else FAILED. The only way up;
+//!   the physics spools up (ON_GROUND), climbs (TAKEOFF) and says IN_AIR.
+//! - Targets while still on the ground cancel a take-off (the physics keeps
+//!   it down); DISARM_DELAY then disarms it.
 //! - SET_POSITION_TARGET_LOCAL_NED only in GUIDED. ArduCopter tests each
 //!   ignore group with a bitwise AND, so ANY set bit of a group ignores the
 //!   whole group (1511 therefore ignores velocity: the copter stops). Frames
-//!   other than 1, 7, 8, 9 and all-ignored masks stop the copter. Velocity
-//!   (frames 8, 9: body-relative, rotated by the current yaw) with yaw rate
-//!   keeps the commanded rate; with a yaw angle turns to it; with neither
-//!   faces its travel (WP_YAW_BEHAVIOR). Position targets (type_mask 0 …)
-//!   fly to the point with a P controller. Acceleration is ignored.
-//! - GUID_TIMEOUT: a velocity setpoint older than 3 s → zero velocity.
-//! - LAND descends at LAND_SPEED (physics `land_descent_mps`) and disarms on
-//!   touchdown; RTL flies back over the arming point at its altitude, then
-//!   lands.
+//!   other than 1, 7, 8, 9, all-ignored masks, position + acceleration
+//!   without velocity, FORCE_SET with an acceleration, and a non-finite used
+//!   field stop the copter (GUIDED's `init`). Otherwise, as the firmware
+//!   picks its sub-mode: position + velocity (+ acceleration) → the
+//!   position controller tracks the moving target (PosVelAccel); velocity
+//!   (+ acceleration) → velocity control (VelAccel); position only → fly to
+//!   it (Pos). LOCAL_NED positions are relative to the EKF origin,
+//!   LOCAL_OFFSET_NED to the vehicle; the body frames (8, 9) rotate
+//!   position, velocity and acceleration by the current yaw and offset the
+//!   position from the vehicle. A yaw angle (relative in the body frames)
+//!   turns to it, moving on at the yaw rate if one is given; a yaw rate
+//!   alone keeps that rate; neither faces the travel (WP_YAW_BEHAVIOR 2).
+//! - GUID_TIMEOUT (3 s) after the last target: velocity and acceleration go
+//!   to zero (a velocity target stops; a position + velocity target stops
+//!   where its dead-reckoned position has got to) and a commanded yaw rate
+//!   stops; a position-only target stays (measured: it stops 3.3 s after the
+//!   last velocity setpoint, a 1 m/s position + velocity target travels on
+//!   2.98 m).
+//! - LAND descends at LAND_SPEED (physics `land_descent_mps`) and disarms
+//!   `spool_down_s` after ON_GROUND; RTL flies back over the arming point at
+//!   its altitude, then lands. Landed in GUIDED, DISARM_DELAY +
+//!   `spool_down_s` after ON_GROUND disarms it (measured 10.5 s).
 //! - EXTENDED_SYS_STATE landed_state from the physics: ON_GROUND, TAKEOFF,
 //!   IN_AIR, LANDING.
+//!
+//! Not reproduced: acceleration-only targets (ArduCopter's Accel sub-mode;
+//! here they stop the copter), terrain frames, RTL's climb to RTL_ALT, the
+//! "Disarming motors" STATUSTEXT.
 
 use mavlink::dialects::ardupilotmega as apm;
 use mavlink::MavHeader;
@@ -36,7 +56,9 @@ use super::{
     Core, Inbound, Kinematics, ModeChange, COMMON_STREAMS, FORCE_ARM_MAGIC, FORCE_DISARM_MAGIC,
 };
 use crate::config::{ConfigError, SimConfig};
-use crate::physics::{wrap_angle_rad, Contact, CopterCommand, LandedState, World};
+use crate::physics::{
+    wrap_angle_rad, Contact, CopterCommand, GuidedTarget, LandedState, World, YawTarget,
+};
 
 pub const MODE_STABILIZE: u32 = 0;
 pub const MODE_GUIDED: u32 = 4;
@@ -53,44 +75,27 @@ const KNOWN_MODES: [u32; 6] = [
     MODE_BRAKE,
 ];
 
-/// P gain of the position controller, (m/s)/m.
-const POSITION_GAIN_PER_S: f64 = 1.0;
-/// Speed limits of position control (WPNAV_SPEED-like), m/s.
-const POSITION_MAX_SPEED_MPS: f64 = 2.0;
-const POSITION_MAX_CLIMB_MPS: f64 = 1.0;
-/// P gain of yaw-angle control, (rad/s)/rad.
-const YAW_GAIN_PER_S: f64 = 2.0;
-/// Below this horizontal speed "face the travel" holds the yaw, m/s.
-const FACE_TRAVEL_MIN_SPEED_MPS: f64 = 0.2;
 /// RTL starts its descent within this horizontal distance of home, m.
 const RTL_ARRIVED_M: f64 = 0.5;
 
-/// How yaw is controlled in GUIDED.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum YawControl {
-    /// Counter-clockwise rate, rad/s.
-    Rate(f64),
-    /// ENU heading to turn to, rad.
-    Angle(f64),
-    /// Face the direction of travel.
-    FaceTravel,
-}
+/// type_mask bits (MAVLink POSITION_TARGET_TYPEMASK).
+const POS_IGNORE: u16 = 0b111;
+const VEL_IGNORE: u16 = 0b111 << 3;
+const ACC_IGNORE: u16 = 0b111 << 6;
+const FORCE_SET: u16 = 1 << 9;
+const YAW_IGNORE: u16 = 1 << 10;
+const YAW_RATE_IGNORE: u16 = 1 << 11;
 
 /// What GUIDED is doing.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Guided {
     /// No target (on the ground, or right after a take-off command).
     None,
-    /// Hold: zero velocity and yaw rate.
+    /// Stopped (zero velocity), as GUIDED's init leaves it.
     Stop,
-    Velocity {
-        vel_mps: Vector3<f64>,
-        yaw: YawControl,
-    },
-    Position {
-        pos_m: Vector3<f64>,
-        yaw: YawControl,
-    },
+    /// Tracking a target received at `setpoint_s`; `timed_out` once
+    /// GUID_TIMEOUT has cut its velocity.
+    Target { timed_out: bool },
 }
 
 /// The ArduCopter stand-in.
@@ -99,6 +104,8 @@ pub struct CopterVehicle {
     pub(crate) core: Core,
     guided: Guided,
     setpoint_s: f64,
+    /// What the physics has to latch at the next step.
+    pending: Option<CopterCommand>,
     /// Where it was armed (RTL's home), world ENU, m.
     home_m: Vector3<f64>,
     disarm_delay_s: f64,
@@ -122,6 +129,7 @@ impl CopterVehicle {
             core,
             guided: Guided::None,
             setpoint_s: 0.0,
+            pending: None,
             home_m: start,
             disarm_delay_s: config.disarm_delay_s,
             landed_armed_s: 0.0,
@@ -159,6 +167,11 @@ impl CopterVehicle {
         s.contact != Contact::Airborne && s.landed_state == LandedState::OnGround
     }
 
+    fn is_flying(world: &World) -> bool {
+        let s = world.copter().state;
+        s.armed && matches!(s.landed_state, LandedState::InAir | LandedState::Takeoff)
+    }
+
     pub(crate) fn handle(
         &mut self,
         from: &MavHeader,
@@ -191,12 +204,27 @@ impl CopterVehicle {
     fn set_mode(&mut self, mode: u32, world: &World) -> apm::MavResult {
         let change = self.core.set_mode(mode, &KNOWN_MODES);
         if change == ModeChange::Changed {
-            // Entering GUIDED holds where it is (ArduCopter's guided init).
-            self.guided = if Self::is_landed(world) {
-                Guided::None
-            } else {
-                Guided::Stop
-            };
+            self.guided = Guided::None;
+            self.pending = None;
+            if Self::is_flying(world) {
+                match mode {
+                    // GUIDED's init and the pilot-less manual modes stop and hold.
+                    MODE_GUIDED | MODE_STABILIZE | MODE_LOITER | MODE_BRAKE => {
+                        self.guided = Guided::Stop;
+                        self.pending = Some(CopterCommand::Guided(GuidedTarget::hold()));
+                    }
+                    MODE_RTL => {
+                        let here = world.copter().state.pos_m;
+                        self.pending = Some(CopterCommand::Guided(GuidedTarget {
+                            pos_m: Some(Vector3::new(self.home_m.x, self.home_m.y, here.z)),
+                            vel_mps: Vector3::zeros(),
+                            accel_mps2: Vector3::zeros(),
+                            yaw: YawTarget::FaceTravel,
+                        }));
+                    }
+                    _ => {}
+                }
+            }
         }
         change.result()
     }
@@ -232,6 +260,7 @@ impl CopterVehicle {
                             0.0,
                         );
                         self.guided = Guided::None;
+                        self.pending = None;
                         MAV_RESULT_ACCEPTED
                     }
                 }
@@ -257,6 +286,7 @@ impl CopterVehicle {
             world.disarm_copter();
             self.core.armed = false;
             self.guided = Guided::None;
+            self.pending = None;
             apm::MavResult::MAV_RESULT_ACCEPTED
         } else {
             self.core.statustext(
@@ -291,6 +321,7 @@ impl CopterVehicle {
                 self.landed_armed_s = 0.0;
                 self.home_m = world.copter().state.pos_m;
                 self.guided = Guided::None;
+                self.pending = None;
                 apm::MavResult::MAV_RESULT_ACCEPTED
             }
             Err(e) => {
@@ -303,6 +334,13 @@ impl CopterVehicle {
         }
     }
 
+    /// GUIDED's `init`: stop (zero velocity, heading held).
+    fn stop(&mut self, t_s: f64) {
+        self.guided = Guided::Stop;
+        self.setpoint_s = t_s;
+        self.pending = Some(CopterCommand::Guided(GuidedTarget::hold()));
+    }
+
     fn setpoint(&mut self, sp: &apm::SET_POSITION_TARGET_LOCAL_NED_DATA, t_s: f64, world: &World) {
         if self.core.mode != MODE_GUIDED {
             self.core.counters.setpoints_ignored += 1;
@@ -311,36 +349,44 @@ impl CopterVehicle {
         let mask = sp.type_mask.bits();
         if !supported_local_frame(sp.coordinate_frame) {
             self.core.counters.setpoints_ignored += 1;
-            self.guided = Guided::Stop;
-            self.setpoint_s = t_s;
+            self.stop(t_s);
             return;
         }
         if !setpoint_is_finite(sp, mask) {
+            // The firmware refuses an insane vector by stopping.
             self.core.counters.non_finite_setpoints += 1;
+            self.stop(t_s);
             return;
         }
         // Any bit of a group ignores the group (ArduCopter's bitwise tests).
-        let pos_ignore = mask & 0b111 != 0;
-        let vel_ignore = mask & 0b111_000 != 0;
-        let yaw_ignore = mask & 1024 != 0;
-        let yaw_rate_ignore = mask & 2048 != 0;
+        let pos_ignore = mask & POS_IGNORE != 0;
+        let vel_ignore = mask & VEL_IGNORE != 0;
+        let acc_ignore = mask & ACC_IGNORE != 0;
+        let yaw_ignore = mask & YAW_IGNORE != 0;
+        let yaw_rate_ignore = mask & YAW_RATE_IGNORE != 0;
+        if mask & FORCE_SET != 0 && !acc_ignore {
+            self.core.counters.setpoints_ignored += 1;
+            self.stop(t_s);
+            return;
+        }
+        // The sub-modes GUIDED has for SET_POSITION_TARGET_LOCAL_NED.
+        let usable = match (pos_ignore, vel_ignore, acc_ignore) {
+            (false, false, _) | (true, false, _) => true,
+            (false, true, true) => true,
+            // Acceleration only (not reproduced), position + acceleration,
+            // or nothing at all.
+            _ => false,
+        };
+        if !usable {
+            self.core.counters.setpoints_ignored += 1;
+            self.stop(t_s);
+            return;
+        }
         let state = world.copter().state;
         let body = matches!(
             sp.coordinate_frame,
             apm::MavFrame::MAV_FRAME_BODY_NED | apm::MavFrame::MAV_FRAME_BODY_OFFSET_NED
         );
-        let yaw = if !yaw_ignore {
-            let yaw_ned = f64::from(sp.yaw);
-            YawControl::Angle(if body {
-                wrap_angle_rad(state.yaw_rad - yaw_ned)
-            } else {
-                yaw_flip(yaw_ned)
-            })
-        } else if !yaw_rate_ignore {
-            YawControl::Rate(-f64::from(sp.yaw_rate))
-        } else {
-            YawControl::FaceTravel
-        };
         let to_world = |v_ned: Vector3<f64>| {
             if body {
                 body_frd_to_enu(v_ned, state.yaw_rad)
@@ -348,136 +394,87 @@ impl CopterVehicle {
                 ned_to_enu(v_ned)
             }
         };
-        let pos_ned = Vector3::new(f64::from(sp.x), f64::from(sp.y), f64::from(sp.z));
-        let vel_ned = Vector3::new(f64::from(sp.vx), f64::from(sp.vy), f64::from(sp.vz));
-        self.guided = if !pos_ignore {
-            let pos_m = match sp.coordinate_frame {
-                apm::MavFrame::MAV_FRAME_LOCAL_NED => self.core.origin_enu_m + ned_to_enu(pos_ned),
-                _ => state.pos_m + to_world(pos_ned),
-            };
-            Guided::Position { pos_m, yaw }
-        } else if !vel_ignore {
-            Guided::Velocity {
-                vel_mps: to_world(vel_ned),
-                yaw,
+        let ned = |x: f32, y: f32, z: f32| Vector3::new(f64::from(x), f64::from(y), f64::from(z));
+        let pos_m = (!pos_ignore).then(|| {
+            let p = to_world(ned(sp.x, sp.y, sp.z));
+            match sp.coordinate_frame {
+                apm::MavFrame::MAV_FRAME_LOCAL_NED => self.core.origin_enu_m + p,
+                _ => state.pos_m + p,
             }
+        });
+        let vel_mps = if vel_ignore {
+            Vector3::zeros()
         } else {
-            Guided::Stop
+            to_world(ned(sp.vx, sp.vy, sp.vz))
         };
-        self.setpoint_s = t_s;
-    }
-
-    fn yaw_rate(&self, yaw: YawControl, vel_mps: Vector3<f64>, world: &World) -> f64 {
-        let c = world.copter();
-        let max = c.params.max_rates()[3];
-        let rate = match yaw {
-            YawControl::Rate(r) => r,
-            YawControl::Angle(a) => YAW_GAIN_PER_S * wrap_angle_rad(a - c.state.yaw_rad),
-            YawControl::FaceTravel => {
-                if vel_mps.xy().norm() > FACE_TRAVEL_MIN_SPEED_MPS {
-                    let heading = vel_mps.y.atan2(vel_mps.x);
-                    YAW_GAIN_PER_S * wrap_angle_rad(heading - c.state.yaw_rad)
-                } else {
-                    0.0
-                }
+        let accel_mps2 = if acc_ignore {
+            Vector3::zeros()
+        } else {
+            to_world(ned(sp.afx, sp.afy, sp.afz))
+        };
+        // Clockwise NED rates are counter-clockwise ENU ones with a sign.
+        let rate_radps = if yaw_rate_ignore {
+            0.0
+        } else {
+            -f64::from(sp.yaw_rate)
+        };
+        let yaw = if !yaw_ignore {
+            let yaw_ned = f64::from(sp.yaw);
+            let yaw_rad = if body {
+                wrap_angle_rad(state.yaw_rad - yaw_ned)
+            } else {
+                yaw_flip(yaw_ned)
+            };
+            YawTarget::Angle {
+                yaw_rad,
+                rate_radps,
             }
+        } else if !yaw_rate_ignore {
+            YawTarget::Rate(rate_radps)
+        } else {
+            YawTarget::FaceTravel
         };
-        rate.clamp(-max, max)
-    }
-
-    fn fly_to(&self, target_m: Vector3<f64>, world: &World) -> Vector3<f64> {
-        let error = target_m - world.copter().state.pos_m;
-        let mut xy = error.xy() * POSITION_GAIN_PER_S;
-        if xy.norm() > POSITION_MAX_SPEED_MPS {
-            xy = xy.normalize() * POSITION_MAX_SPEED_MPS;
-        }
-        let z =
-            (error.z * POSITION_GAIN_PER_S).clamp(-POSITION_MAX_CLIMB_MPS, POSITION_MAX_CLIMB_MPS);
-        Vector3::new(xy.x, xy.y, z)
-    }
-
-    fn hold() -> CopterCommand {
-        CopterCommand::Velocity {
-            vel_mps: Vector3::zeros(),
-            yaw_rate_radps: 0.0,
-        }
+        self.guided = Guided::Target { timed_out: false };
+        self.setpoint_s = t_s;
+        self.pending = Some(CopterCommand::Guided(GuidedTarget {
+            pos_m,
+            vel_mps,
+            accel_mps2,
+            yaw,
+        }));
     }
 
     /// The physics command for the next step.
     pub(crate) fn command(&mut self, t_s: f64, world: &World) -> CopterCommand {
         let state = world.copter().state;
         if !state.armed {
+            self.pending = None;
             return CopterCommand::Idle;
         }
-        let flying = matches!(
-            state.landed_state,
-            LandedState::InAir | LandedState::Takeoff
-        );
+        let flying = Self::is_flying(world);
         match self.core.mode {
-            MODE_LAND => {
-                if flying {
-                    CopterCommand::Land
-                } else {
-                    CopterCommand::Idle
-                }
-            }
-            MODE_RTL => {
-                if !flying {
-                    return CopterCommand::Idle;
-                }
-                if state.landed_state == LandedState::Landing {
-                    return CopterCommand::Idle;
-                }
-                let home = Vector3::new(self.home_m.x, self.home_m.y, state.pos_m.z);
-                if (home.xy() - state.pos_m.xy()).norm() < RTL_ARRIVED_M {
-                    CopterCommand::Land
-                } else {
-                    CopterCommand::Velocity {
-                        vel_mps: self.fly_to(home, world),
-                        yaw_rate_radps: 0.0,
-                    }
+            MODE_LAND if flying => return CopterCommand::Land,
+            MODE_RTL if flying => {
+                let home = Vector2::new(self.home_m.x, self.home_m.y);
+                if (home - state.pos_m.xy()).norm() < RTL_ARRIVED_M {
+                    return CopterCommand::Land;
                 }
             }
             MODE_GUIDED => {
-                if let Guided::Velocity { .. } = self.guided {
+                if let Guided::Target { timed_out: false } = self.guided {
                     if t_s - self.setpoint_s > self.core.guided_timeout_s {
-                        self.guided = Guided::Stop;
-                    }
-                }
-                match self.guided {
-                    Guided::None => CopterCommand::Idle,
-                    Guided::Stop => {
-                        if flying {
-                            Self::hold()
-                        } else {
-                            CopterCommand::Idle
-                        }
-                    }
-                    Guided::Velocity { vel_mps, yaw } => CopterCommand::Velocity {
-                        vel_mps,
-                        yaw_rate_radps: self.yaw_rate(yaw, vel_mps, world),
-                    },
-                    Guided::Position { pos_m, yaw } => {
-                        let vel_mps = self.fly_to(pos_m, world);
-                        CopterCommand::Velocity {
-                            vel_mps,
-                            yaw_rate_radps: self.yaw_rate(yaw, vel_mps, world),
-                        }
+                        self.guided = Guided::Target { timed_out: true };
+                        self.pending = Some(CopterCommand::Timeout);
                     }
                 }
             }
-            // STABILIZE / LOITER / BRAKE without a pilot: hold.
-            _ => {
-                if flying && state.landed_state != LandedState::Landing {
-                    Self::hold()
-                } else {
-                    CopterCommand::Idle
-                }
-            }
+            _ => {}
         }
+        self.pending.take().unwrap_or(CopterCommand::Idle)
     }
 
-    /// Auto-disarm after the physics step.
+    /// Auto-disarm after the physics step: LAND / RTL once the motors have
+    /// spooled down after ON_GROUND, otherwise DISARM_DELAY later.
     pub(crate) fn after_step(&mut self, dt_s: f64, world: &mut World) {
         let state = world.copter().state;
         self.core.armed = state.armed;
@@ -486,11 +483,17 @@ impl CopterVehicle {
             return;
         }
         self.landed_armed_s += dt_s;
-        let land_done = matches!(self.core.mode, MODE_LAND | MODE_RTL);
-        if land_done || self.landed_armed_s >= self.disarm_delay_s {
+        let spool_down_s = world.copter().params.spool_down_s;
+        let delay_s = if matches!(self.core.mode, MODE_LAND | MODE_RTL) {
+            spool_down_s
+        } else {
+            self.disarm_delay_s + spool_down_s
+        };
+        if self.landed_armed_s >= delay_s {
             world.disarm_copter();
             self.core.armed = false;
             self.guided = Guided::None;
+            self.pending = None;
         }
     }
 
@@ -547,7 +550,11 @@ mod tests {
     }
 
     fn flying_sim() -> Sim {
-        let mut sim = ready_sim();
+        flying(ready_sim())
+    }
+
+    /// `sim` armed in GUIDED and taken off to 2 m, IN_AIR.
+    fn flying(mut sim: Sim) -> Sim {
         assert_eq!(
             acks(&send(&mut sim, set_mode(MODE_GUIDED)), MAV_CMD_DO_SET_MODE),
             vec![MAV_RESULT_ACCEPTED]
@@ -736,6 +743,296 @@ mod tests {
         assert_eq!(sim.counters(UAV).non_finite_setpoints, 1);
     }
 
+    /// A SET_POSITION_TARGET_LOCAL_NED with every field (NED, radians).
+    fn target(
+        frame: apm::MavFrame,
+        mask: u16,
+        pos: [f32; 3],
+        vel: [f32; 3],
+        acc: [f32; 3],
+        yaw: f32,
+        yaw_rate: f32,
+    ) -> apm::MavMessage {
+        apm::MavMessage::SET_POSITION_TARGET_LOCAL_NED(apm::SET_POSITION_TARGET_LOCAL_NED_DATA {
+            x: pos[0],
+            y: pos[1],
+            z: pos[2],
+            vx: vel[0],
+            vy: vel[1],
+            vz: vel[2],
+            afx: acc[0],
+            afy: acc[1],
+            afz: acc[2],
+            yaw,
+            yaw_rate,
+            type_mask: apm::PositionTargetTypemask::from_bits_truncate(mask),
+            target_system: 1,
+            target_component: 1,
+            coordinate_frame: frame,
+            ..Default::default()
+        })
+    }
+
+    const LOCAL: apm::MavFrame = apm::MavFrame::MAV_FRAME_LOCAL_NED;
+    /// Position + velocity (yaw and yaw rate ignored).
+    const MASK_POS_VEL: u16 = 0x0DC0;
+    /// Position + velocity + acceleration.
+    const MASK_POS_VEL_ACC: u16 = 0x0C00;
+    /// Position + velocity + yaw rate.
+    const MASK_POS_VEL_YAW_RATE: u16 = 0x05C0;
+    /// Position only.
+    const MASK_POS: u16 = 0x0DF8;
+
+    /// Where the copter is in its own local NED frame (what
+    /// LOCAL_POSITION_NED reports without noise).
+    fn local_ned(sim: &Sim) -> Vector3<f64> {
+        let origin = sim.copter.core.origin_enu_m;
+        super::super::enu_to_ned(sim.world().copter().state.pos_m - origin)
+    }
+
+    #[test]
+    fn position_velocity_targets_are_local_to_the_ekf_origin_and_tracked() {
+        // GIVEN a flying copter whose EKF origin is 6 m east of where it
+        // stands (LOCAL_NED (0, 0) is 6 m east)
+        let config = SimConfig {
+            ekf_delay_s: 0.5,
+            ..SimConfig::default()
+        };
+        let origin = config.datum.offset(Vector3::new(6.0, 0.0, 0.0));
+        let mut sim = Sim::new(&SimConfig {
+            uav: crate::config::VehicleSetup {
+                ekf_origin: Some(origin),
+                ..config.uav
+            },
+            ..config
+        })
+        .expect("sim");
+        run(&mut sim, UAV, 1.0);
+        let mut sim = flying(sim);
+        let z = local_ned(&sim).z as f32;
+        // WHEN a target moving north at 0.5 m/s from the origin is streamed
+        // at 10 Hz, first position + velocity, then with acceleration
+        for (mask, seconds) in [(MASK_POS_VEL, 20), (MASK_POS_VEL_ACC, 10)] {
+            for i in 0..seconds * 10 {
+                let t = i as f32 * 0.1;
+                let north = (t - 8.0).max(0.0) * 0.5;
+                let v = if t >= 8.0 { 0.5 } else { 0.0 };
+                send(
+                    &mut sim,
+                    target(
+                        LOCAL,
+                        mask,
+                        [north, 0.0, z],
+                        [v, 0.0, 0.0],
+                        [0.0; 3],
+                        0.0,
+                        0.0,
+                    ),
+                );
+                run(&mut sim, UAV, 0.1);
+                if t > 6.0 && t < 8.0 {
+                    // THEN it has flown to the origin (6 m east of its start)
+                    let here = local_ned(&sim);
+                    assert!(here.xy().norm() < 0.1, "{mask:#x} at {t}: {here:?}");
+                }
+            }
+            // AND it follows the moving target closely
+            let here = local_ned(&sim);
+            let north = (seconds as f64 * 10.0 - 1.0) * 0.1 - 8.0;
+            let expected = north.max(0.0) * 0.5;
+            assert!(
+                (here.x - expected).abs() < 0.15 && here.y.abs() < 0.05,
+                "{mask:#x}: {here:?}, target north {expected}"
+            );
+            // back to the origin for the next round
+            for _ in 0..80 {
+                send(
+                    &mut sim,
+                    target(LOCAL, MASK_POS, [0.0, 0.0, z], [0.0; 3], [0.0; 3], 0.0, 0.0),
+                );
+                run(&mut sim, UAV, 0.1);
+            }
+        }
+        assert!(matches!(sim.copter.guided, Guided::Target { .. }));
+    }
+
+    #[test]
+    fn each_kind_of_target_times_out_as_the_firmware_does() {
+        let mut sim = flying_sim();
+        // A velocity target: it stops GUID_TIMEOUT after the last one.
+        send(&mut sim, setpoint(LOCAL, 1479, [1.0, 0.0, 0.0], 0.0));
+        run(&mut sim, UAV, 2.9);
+        assert!(sim.world().copter().state.vel_mps.y > 0.9, "still going");
+        run(&mut sim, UAV, 5.0);
+        assert!(sim.world().copter().state.vel_mps.norm() < 0.05, "stopped");
+        assert_eq!(sim.world().copter().setpoint(), (Vector3::zeros(), 0.0));
+        // A position + velocity target moving north at 1 m/s with a yaw
+        // rate: streamed for 3 s, then silence. It moves on for the
+        // timeout (the firmware: 2.98 m) and stops turning.
+        let start = local_ned(&sim);
+        let z = start.z as f32;
+        let mut last_north = 0.0;
+        for i in 0..30 {
+            last_north = start.x as f32 + i as f32 * 0.1;
+            send(
+                &mut sim,
+                target(
+                    LOCAL,
+                    MASK_POS_VEL_YAW_RATE,
+                    [last_north, start.y as f32, z],
+                    [1.0, 0.0, 0.0],
+                    [0.0; 3],
+                    0.0,
+                    0.5,
+                ),
+            );
+            run(&mut sim, UAV, 0.1);
+        }
+        assert!(
+            sim.world().copter().state.yaw_rate_radps < -0.4,
+            "turning clockwise"
+        );
+        run(&mut sim, UAV, 10.0);
+        let travel = local_ned(&sim).x - f64::from(last_north);
+        assert!(
+            (travel - 3.0).abs() < 0.15,
+            "travel after the last target {travel}"
+        );
+        let s = sim.world().copter().state;
+        assert!(
+            s.vel_mps.norm() < 0.05 && s.yaw_rate_radps.abs() < 0.02,
+            "{s:?}"
+        );
+        // A position target: no timeout, it goes there and stays.
+        let here = local_ned(&sim);
+        let goal = here + Vector3::new(0.0, 3.0, 0.0);
+        send(
+            &mut sim,
+            target(
+                LOCAL,
+                MASK_POS,
+                [goal.x as f32, goal.y as f32, goal.z as f32],
+                [0.0; 3],
+                [0.0; 3],
+                0.0,
+                0.0,
+            ),
+        );
+        run(&mut sim, UAV, 15.0);
+        assert!(
+            (local_ned(&sim) - goal).norm() < 0.05,
+            "{:?}",
+            local_ned(&sim)
+        );
+    }
+
+    #[test]
+    fn masks_the_firmware_refuses_stop_the_copter() {
+        for mask in [
+            // acceleration only
+            0x0C3F, // position + acceleration, no velocity
+            0x0C38, // FORCE_SET with an acceleration
+            0x0607,
+        ] {
+            let mut sim = flying_sim();
+            send(&mut sim, setpoint(LOCAL, 1479, [1.0, 0.0, 0.0], 0.0));
+            run(&mut sim, UAV, 2.0);
+            assert!(sim.world().copter().setpoint().0.norm() > 0.9);
+            send(
+                &mut sim,
+                target(LOCAL, mask, [5.0; 3], [1.0; 3], [0.5; 3], 0.0, 0.0),
+            );
+            run(&mut sim, UAV, 0.1);
+            assert_eq!(sim.world().copter().setpoint().0.norm(), 0.0, "{mask:#x}");
+            assert!(sim.counters(UAV).setpoints_ignored >= 1, "{mask:#x}");
+        }
+    }
+
+    #[test]
+    fn a_yaw_angle_is_turned_to_and_body_frames_turn_relative() {
+        let mut sim = flying_sim();
+        // Velocity zero, yaw given (yaw rate ignored): NED yaw π/2 is east.
+        let mask = 0x09C7;
+        send(
+            &mut sim,
+            target(
+                LOCAL,
+                mask,
+                [0.0; 3],
+                [0.0; 3],
+                [0.0; 3],
+                std::f32::consts::FRAC_PI_2,
+                0.0,
+            ),
+        );
+        run(&mut sim, UAV, 5.0);
+        let yaw = sim.world().copter().state.yaw_rad;
+        assert!(yaw.abs() < 0.01, "faces east (ENU 0): {yaw}");
+        // In BODY_NED the yaw is relative: a further 90° clockwise → south.
+        send(
+            &mut sim,
+            target(
+                apm::MavFrame::MAV_FRAME_BODY_NED,
+                mask,
+                [0.0; 3],
+                [0.0; 3],
+                [0.0; 3],
+                std::f32::consts::FRAC_PI_2,
+                0.0,
+            ),
+        );
+        run(&mut sim, UAV, 5.0);
+        let yaw = sim.world().copter().state.yaw_rad;
+        assert!(
+            (yaw + std::f64::consts::FRAC_PI_2).abs() < 0.01,
+            "faces south: {yaw}"
+        );
+    }
+
+    #[test]
+    fn a_velocity_descent_to_the_ground_lands_and_disarms_as_measured() {
+        // GIVEN a flying copter streaming a 0.5 m/s descent at 10 Hz
+        let mut sim = flying_sim();
+        send(
+            &mut sim,
+            interval(apm::EXTENDED_SYS_STATE_DATA::ID, 100_000.0),
+        );
+        let (mut touchdown, mut on_ground, mut disarmed) = (None, None, None);
+        let mut t: f64 = 0.0;
+        while t < 30.0 && disarmed.is_none() {
+            send(&mut sim, setpoint(LOCAL, 1479, [0.0, 0.0, 0.5], 0.0));
+            for _ in 0..10 {
+                run(&mut sim, UAV, 0.01);
+                t += 0.01;
+                let s = sim.world().copter().state;
+                if touchdown.is_none() && s.contact != Contact::Airborne {
+                    touchdown = Some(t);
+                }
+                if on_ground.is_none() && s.landed_state == LandedState::OnGround {
+                    on_ground = Some(t);
+                }
+                if disarmed.is_none() && !s.armed {
+                    disarmed = Some(t);
+                }
+            }
+        }
+        // THEN ON_GROUND 1.6 s after touchdown (firmware 1.5-1.6 s) and
+        // disarmed DISARM_DELAY + spool-down later (firmware 10.5 s)
+        let touchdown = touchdown.expect("touchdown");
+        let on_ground = on_ground.expect("ON_GROUND");
+        let disarmed = disarmed.expect("disarmed");
+        assert!(
+            (on_ground - touchdown - 1.6).abs() < 0.05,
+            "{}",
+            on_ground - touchdown
+        );
+        assert!(
+            (disarmed - on_ground - 10.5).abs() < 0.05,
+            "{}",
+            disarmed - on_ground
+        );
+    }
+
     #[test]
     fn land_mode_descends_and_disarms() {
         let mut sim = flying_sim();
@@ -758,5 +1055,22 @@ mod tests {
             Some(&apm::MavLandedState::MAV_LANDED_STATE_ON_GROUND)
         );
         assert!(!sim.world().copter().state.armed);
+        // The firmware disarmed 0.5 s after ON_GROUND in LAND (spool-down).
+        let mut sim = flying_sim();
+        send(&mut sim, set_mode(MODE_LAND));
+        let (mut on_ground, mut disarmed, mut t) = (None, None, 0.0f64);
+        while disarmed.is_none() && t < 20.0 {
+            run(&mut sim, UAV, 0.01);
+            t += 0.01;
+            let s = sim.world().copter().state;
+            if on_ground.is_none() && s.landed_state == LandedState::OnGround {
+                on_ground = Some(t);
+            }
+            if !s.armed {
+                disarmed = Some(t);
+            }
+        }
+        let after = disarmed.expect("disarmed") - on_ground.expect("ON_GROUND");
+        assert!((after - 0.5).abs() < 0.05, "{after}");
     }
 }

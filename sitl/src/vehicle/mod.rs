@@ -25,13 +25,15 @@
 //!   is acked as MAV_CMD_DO_SET_MODE.
 //! - Mode changes are accepted while disarmed whatever the position state
 //!   (ArduPilot leaves that to the arming checks).
-//! - GUID_TIMEOUT (`guided_timeout_s`, 3 s): a velocity setpoint older than
-//!   this stops the vehicle (copter holds, rover stops). Position targets
-//!   do not time out.
-//! - Copter: DISARM_DELAY (`disarm_delay_s`, 10 s) disarms when armed and
-//!   landed; LAND mode disarms at once on landing; the land descent speed is
-//!   the physics' `land_descent_mps` (LAND_SPEED). Details in [`copter`],
-//!   [`rover`].
+//! - GUID_TIMEOUT (`guided_timeout_s`, 3 s): the rover stops when its
+//!   velocity setpoint is older than this; the copter's target loses its
+//!   velocity and acceleration (a velocity target stops, a moving position
+//!   target stops where it has got to, a position target stays) and a yaw
+//!   rate stops.
+//! - Copter: DISARM_DELAY (`disarm_delay_s`, 10 s) plus the physics'
+//!   `spool_down_s` after ON_GROUND disarms it; LAND mode disarms
+//!   `spool_down_s` after ON_GROUND; the land descent speed is the physics'
+//!   `land_descent_mps` (LAND_SPEED). Details in [`copter`], [`rover`].
 //! - LOCAL_POSITION_NED is relative to each vehicle's own EKF origin;
 //!   GLOBAL_POSITION_INT is the world datum + world position, flat earth.
 //! - All timers and time_boot_ms run in sim time.
@@ -41,7 +43,8 @@
 //! manual modes' stick handling (STABILIZE / LOITER / BRAKE hold position
 //! when flying), fences, battery, GCS failsafe, MAVLink signing, COMMAND_LONG
 //! with a command id unknown to the dialect (the frame cannot be decoded,
-//! so it is counted and not acked), the accel-only copter setpoint (stops).
+//! so it is counted and not acked), the copter's acceleration-only target
+//! (it stops instead).
 
 // ArduPilot still speaks the messages and frames MAVLink marks superseded
 // (SET_MODE, REQUEST_DATA_STREAM, MAV_FRAME_BODY_NED): the stand-in must too.
@@ -229,9 +232,10 @@ pub(crate) fn supported_local_frame(frame: apm::MavFrame) -> bool {
 
 /// Whether the used fields of a setpoint are all finite.
 pub(crate) fn setpoint_is_finite(sp: &apm::SET_POSITION_TARGET_LOCAL_NED_DATA, mask: u16) -> bool {
-    let groups: [(u16, [f32; 3]); 2] = [
+    let groups: [(u16, [f32; 3]); 3] = [
         (0b111, [sp.x, sp.y, sp.z]),
         (0b111_000, [sp.vx, sp.vy, sp.vz]),
+        (0b111_000_000, [sp.afx, sp.afy, sp.afz]),
     ];
     let vectors_ok = groups
         .iter()
@@ -242,6 +246,7 @@ pub(crate) fn setpoint_is_finite(sp: &apm::SET_POSITION_TARGET_LOCAL_NED_DATA, m
 }
 
 impl Core {
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         system_id: u8,
         mav_type: apm::MavType,
@@ -631,9 +636,12 @@ impl Core {
         let result = match cmd.command {
             MAV_CMD_SET_MESSAGE_INTERVAL => {
                 let id = p[0];
-                if !(id.is_finite() && id >= 0.0 && id <= u32::MAX as f32) || !p[1].is_finite() {
-                    MAV_RESULT_DENIED
-                } else if !supported.contains(&(id as u32)) {
+                let known = id.is_finite()
+                    && id >= 0.0
+                    && id <= u32::MAX as f32
+                    && p[1].is_finite()
+                    && supported.contains(&(id as u32));
+                if !known {
                     MAV_RESULT_DENIED
                 } else {
                     let interval = if p[1] < 0.0 {
@@ -649,7 +657,7 @@ impl Core {
             }
             MAV_CMD_REQUEST_MESSAGE => {
                 let id = p[0];
-                if !(id.is_finite() && id >= 0.0) || !supported.contains(&(id as u32)) {
+                if !(id.is_finite() && id >= 0.0 && supported.contains(&(id as u32))) {
                     MAV_RESULT_DENIED
                 } else {
                     match produce(self, id as u32) {
