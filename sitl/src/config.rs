@@ -18,7 +18,11 @@ use std::str::FromStr;
 use nalgebra::{Vector2, Vector3};
 use serde::Deserialize;
 
-use crate::physics::{CopterStart, NoiseModel, Obstacle, Platform, RoverState, WorldConfig};
+use crate::physics::copter::TABLE_1_K;
+use crate::physics::{
+    ArduCopterParams, CopterParams, CopterStart, NoiseModel, Obstacle, PhysicsError, Platform,
+    RoverState, WorldConfig,
+};
 
 /// ArduPilot SITL's default home (CMAC, Canberra): the geodetic datum of the
 /// world frame unless configured.
@@ -64,6 +68,8 @@ pub enum ConfigError {
     Cut { value: String },
     #[error("vehicle {value:?}; write `ugv` or `uav`")]
     Vehicle { value: String },
+    #[error("`{key}` {message}")]
+    UavModel { key: String, message: String },
     #[error("physics: {0}")]
     Physics(#[from] crate::physics::PhysicsError),
 }
@@ -389,6 +395,8 @@ struct FileWorld {
     obstacles: Vec<FileObstacle>,
     platform: Option<FilePlatform>,
     noise: Option<FileNoise>,
+    /// The copter's model: read by [`uav_model`].
+    uav: Option<toml::Table>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -444,9 +452,10 @@ enum FileUavStart {
     },
 }
 
-/// Reads the `[world]`, `[ugv] start/system_id` and `[uav] start/system_id`
-/// of a tandem mission file into `sim` (other sections and keys are ignored:
-/// the SITL must not depend on tandem's mission schema).
+/// Reads the `[world]` (with the copter's model in `[world.uav]`, see
+/// [`uav_model`]), `[ugv] start/system_id` and `[uav] start/system_id` of a
+/// tandem mission file into `sim` (other sections and keys are ignored: the
+/// SITL must not depend on tandem's mission schema).
 ///
 /// An obstacle's `appears_after_s` / `disappears_after_s` (mission time) are
 /// taken as world time: the world clock starts with the SITL, so a
@@ -491,6 +500,9 @@ pub fn apply_world_text(text: &str, origin: &str, sim: &mut SimConfig) -> Result
                 position_sigma_m: n.position_sigma_m.unwrap_or(0.0),
                 yaw_sigma_rad: n.yaw_sigma_rad.unwrap_or(0.0),
             };
+        }
+        if let Some(uav) = &world.uav {
+            sim.world.copter_params = uav_model(uav)?;
         }
     }
     // tandem's mission frame is the rover's EKF origin: anchor it at the
@@ -554,6 +566,144 @@ pub fn apply_world_text(text: &str, origin: &str, sim: &mut SimConfig) -> Result
         }
     }
     Ok(())
+}
+
+/// `[world.uav] dynamics`: the ArduCopter-like copter (default).
+pub const DYNAMICS_ARDUCOPTER: &str = "arducopter";
+/// `[world.uav] dynamics`: the thesis Bebop 2 model (2.8, Table 1).
+pub const DYNAMICS_BEBOP: &str = "bebop";
+
+/// `[world.uav]` keys that set [`CopterParams`] fields of either model.
+const UAV_COMMON_KEYS: [&str; 6] = [
+    "takeoff_climb_mps",
+    "takeoff_spool_s",
+    "land_descent_mps",
+    "land_detect_s",
+    "spool_down_s",
+    "body_radius_m",
+];
+
+/// The copter's model from a mission's `[world.uav]` table:
+/// - `dynamics = "arducopter" | "bebop"` (default `"arducopter"`);
+/// - `model_k = [K1, .., K8]`, Bebop only (default thesis Table 1);
+/// - any [`ArduCopterParams`] field by its name (ArduCopter only), and the
+///   take-off / landing fields of [`CopterParams`] (`takeoff_climb_mps`,
+///   `takeoff_spool_s`, `land_descent_mps`, `land_detect_s`,
+///   `spool_down_s`, `body_radius_m`) for either.
+///
+/// Unlike the rest of the lenient reader, an unknown key here is an error:
+/// it can only be a misspelt model parameter. Every error names its key.
+pub fn uav_model(table: &toml::Table) -> Result<CopterParams, ConfigError> {
+    let bad = |key: &str, message: String| ConfigError::UavModel {
+        key: if key.is_empty() {
+            "world.uav".to_string()
+        } else {
+            format!("world.uav.{key}")
+        },
+        message,
+    };
+    let dynamics = match table.get("dynamics") {
+        None => DYNAMICS_ARDUCOPTER,
+        Some(toml::Value::String(name)) if name == DYNAMICS_ARDUCOPTER => DYNAMICS_ARDUCOPTER,
+        Some(toml::Value::String(name)) if name == DYNAMICS_BEBOP => DYNAMICS_BEBOP,
+        Some(other) => {
+            return Err(bad(
+                "dynamics",
+                format!("is {other}; write \"{DYNAMICS_ARDUCOPTER}\" or \"{DYNAMICS_BEBOP}\""),
+            ))
+        }
+    };
+    let mut params = if dynamics == DYNAMICS_BEBOP {
+        let k = match table.get("model_k") {
+            None => TABLE_1_K,
+            Some(value) => {
+                let numbers: Option<Vec<f64>> = value
+                    .as_array()
+                    .map(|items| items.iter().map(toml_number).collect())
+                    .unwrap_or(None);
+                match numbers.as_deref().map(<[f64; 8]>::try_from) {
+                    Some(Ok(k)) => k,
+                    _ => {
+                        return Err(bad(
+                            "model_k",
+                            format!("is {value}; give 8 numbers K1..K8 (thesis Table 1)"),
+                        ))
+                    }
+                }
+            }
+        };
+        CopterParams::bebop(k)
+    } else {
+        if table.contains_key("model_k") {
+            return Err(bad(
+                "model_k",
+                format!("applies to dynamics = \"{DYNAMICS_BEBOP}\" only; this copter is \"{DYNAMICS_ARDUCOPTER}\""),
+            ));
+        }
+        let mut overrides = toml::Table::new();
+        for (key, value) in table {
+            if key == "dynamics" || UAV_COMMON_KEYS.contains(&key.as_str()) {
+                continue;
+            }
+            // ArduCopterParams wants floats; TOML may have written `2`.
+            let value = match value {
+                toml::Value::Integer(i) => toml::Value::Float(*i as f64),
+                other => other.clone(),
+            };
+            overrides.insert(key.clone(), value);
+        }
+        let arducopter = ArduCopterParams::deserialize(toml::Value::Table(overrides))
+            .map_err(|e| bad("", e.to_string().trim().to_string()))?;
+        CopterParams::arducopter(arducopter)
+    };
+    for (key, value) in table {
+        let field = match key.as_str() {
+            "takeoff_climb_mps" => &mut params.takeoff_climb_mps,
+            "takeoff_spool_s" => &mut params.takeoff_spool_s,
+            "land_descent_mps" => &mut params.land_descent_mps,
+            "land_detect_s" => &mut params.land_detect_s,
+            "spool_down_s" => &mut params.spool_down_s,
+            "body_radius_m" => &mut params.body_radius_m,
+            "dynamics" | "model_k" => continue,
+            other if dynamics == DYNAMICS_BEBOP => {
+                return Err(bad(
+                    other,
+                    format!(
+                    "is not a parameter of dynamics = \"{DYNAMICS_BEBOP}\" (only model_k and {})",
+                    UAV_COMMON_KEYS.join(", ")
+                ),
+                ))
+            }
+            _ => continue,
+        };
+        *field =
+            toml_number(value).ok_or_else(|| bad(key, format!("is {value}; give a number")))?;
+    }
+    params.validate().map_err(|e| {
+        let (name, value) = match &e {
+            PhysicsError::NotFinite { name, value }
+            | PhysicsError::NotPositive { name, value }
+            | PhysicsError::Negative { name, value }
+            | PhysicsError::TooLarge { name, value, .. } => (*name, *value),
+        };
+        let key = name
+            .trim_start_matches("copter.arducopter.")
+            .trim_start_matches("copter.")
+            .replace("k[", "model_k[");
+        let why = e.to_string();
+        let why = why.split("; ").nth(1).unwrap_or(&why).to_string();
+        bad(&key, format!("is {value}; {why}"))
+    })?;
+    Ok(params)
+}
+
+/// A TOML integer or float as f64.
+fn toml_number(value: &toml::Value) -> Option<f64> {
+    match value {
+        toml::Value::Float(f) => Some(*f),
+        toml::Value::Integer(i) => Some(*i as f64),
+        _ => None,
+    }
 }
 
 /// A number, or `[-][K*]pi[/N]`.
@@ -660,6 +810,104 @@ obstacles = [{ x_m = 3.0, y_m = 1.0, radius_m = 0.2, r_avd_m = 0.9 },
         )
         .unwrap_err();
         assert!(err.to_string().contains("ugv.start.yaw_rad"), "{err}");
+    }
+
+    #[test]
+    fn world_uav_selects_the_copter_model() {
+        use crate::physics::CopterDynamics;
+        // No [world.uav]: the ArduCopter-like default.
+        let mut sim = SimConfig::default();
+        apply_world_text("[world]\nobstacles = []", "t", &mut sim).expect("valid");
+        assert_eq!(sim.world.copter_params, CopterParams::default());
+        // Bebop with its own K.
+        let text = r#"
+[world.uav]
+dynamics = "bebop"
+model_k = [1, 0.2, 0.8, 0.2, 4, 4, 9, 5]
+land_detect_s = 0.7
+"#;
+        let mut sim = SimConfig::default();
+        apply_world_text(text, "t", &mut sim).expect("valid");
+        let p = sim.world.copter_params;
+        assert_eq!(
+            p.dynamics,
+            CopterDynamics::Bebop {
+                k: [1.0, 0.2, 0.8, 0.2, 4.0, 4.0, 9.0, 5.0]
+            }
+        );
+        assert_eq!(p.land_detect_s, 0.7);
+        assert_eq!(p.takeoff_spool_s, 0.0, "the Bebop stand-in's figures");
+        // Bebop without K: thesis Table 1.
+        let mut sim = SimConfig::default();
+        apply_world_text("[world.uav]\ndynamics = \"bebop\"", "t", &mut sim).expect("valid");
+        assert_eq!(sim.world.copter_params, CopterParams::bebop(TABLE_1_K));
+        // ArduCopter with overrides by field name (an integer is a number).
+        let text = "[world.uav]\ndynamics = \"arducopter\"\naccel_xy_max_mps2 = 1.5\njerk_z_max_mps3 = 3\ntakeoff_climb_mps = 1.0";
+        let mut sim = SimConfig::default();
+        apply_world_text(text, "t", &mut sim).expect("valid");
+        let p = sim.world.copter_params;
+        let CopterDynamics::ArduCopter(a) = p.dynamics else {
+            panic!("arducopter: {p:?}");
+        };
+        assert_eq!(a.accel_xy_max_mps2, 1.5);
+        assert_eq!(a.jerk_z_max_mps3, 3.0);
+        assert_eq!(
+            a.jerk_xy_max_mps3,
+            ArduCopterParams::default().jerk_xy_max_mps3
+        );
+        assert_eq!(p.takeoff_climb_mps, 1.0);
+    }
+
+    #[test]
+    fn world_uav_errors_name_the_key() {
+        for (text, key, hint) in [
+            ("dynamics = \"px4\"", "world.uav.dynamics", "\"bebop\""),
+            ("dynamics = 3", "world.uav.dynamics", "arducopter"),
+            (
+                "dynamics = \"bebop\"\nmodel_k = [1, 2, 3]",
+                "world.uav.model_k",
+                "8 numbers",
+            ),
+            (
+                "model_k = [1, 1, 1, 1, 1, 1, 1, 1]",
+                "world.uav.model_k",
+                "bebop",
+            ),
+            (
+                "accel_xy_max_mps2 = -1.0",
+                "world.uav.accel_xy_max_mps2",
+                "greater than zero",
+            ),
+            ("acel_xy_max_mps2 = 1.0", "world.uav", "acel_xy_max_mps2"),
+            (
+                "dynamics = \"bebop\"\njerk_xy_max_mps3 = 2.0",
+                "world.uav.jerk_xy_max_mps3",
+                "bebop",
+            ),
+            (
+                "dynamics = \"bebop\"\nmodel_k = [1, 1, 1, 1, 1, 0, 1, 1]",
+                "world.uav.model_k[5] (K6)",
+                "greater than zero",
+            ),
+            (
+                "land_detect_s = \"long\"",
+                "world.uav.land_detect_s",
+                "number",
+            ),
+        ] {
+            let err = apply_world_text(
+                &format!("[world.uav]\n{text}"),
+                "t",
+                &mut SimConfig::default(),
+            )
+            .unwrap_err();
+            let message = err.to_string();
+            assert!(
+                message.starts_with(&format!("`{key}`")),
+                "{text}: {message}"
+            );
+            assert!(message.contains(hint), "{text}: {message}");
+        }
     }
 
     #[test]
