@@ -34,8 +34,8 @@ fn main() -> anyhow::Result<()> {
     let print = |name: &str, samples: &[(f64, f64)], from: f64, to: f64, unit: &str| {
         match step_figures(samples, from, to) {
         Some(f) => println!(
-            "step {name}: rise63 {:.3} s, peak {:.3} {unit}/s, overshoot {:.1} %, final {:.3} {unit}",
-            f.rise63_s, f.peak_rate, f.overshoot_pct, f.final_value
+            "step {name}: rise63 {:.3} s, peak {:.3} {unit}/s, overshoot {:.1} %, settle5 {:.2} s, final {:.3} {unit}",
+            f.rise63_s, f.peak_rate, f.overshoot_pct, f.settle5_s.unwrap_or(f64::NAN), f.final_value
         ),
         None => println!("step {name}: never reaches 63 %"),
     }
@@ -104,10 +104,14 @@ fn main() -> anyhow::Result<()> {
         c.arm()?;
         c.step(CopterCommand::Takeoff { altitude_m: alt_m }, 0.0);
         let (mut t, mut t_takeoff, mut t_in_air, mut climb) = (0.0, None, None, 0.0f64);
+        let mut t_lift = None;
         while t < 30.0 && t_in_air.is_none() {
             c.step(CopterCommand::Idle, 0.01);
             t += 0.01;
             climb = climb.max(c.state.vel_mps.z);
+            if t_lift.is_none() && c.state.pos_m.z >= 0.05 {
+                t_lift = Some(t);
+            }
             match c.state.landed_state {
                 LandedState::Takeoff if t_takeoff.is_none() => t_takeoff = Some(t),
                 LandedState::InAir => t_in_air = Some(t),
@@ -115,8 +119,9 @@ fn main() -> anyhow::Result<()> {
             }
         }
         println!(
-            "take-off to {alt_m} m: TAKEOFF at {:.2} s, IN_AIR at {:.2} s (z {:.2} m), max climb {climb:.2} m/s",
+            "take-off to {alt_m} m: TAKEOFF at {:.2} s, 5 cm up at {:.2} s, IN_AIR at {:.2} s (z {:.2} m), max climb {climb:.2} m/s",
             t_takeoff.unwrap_or(f64::NAN),
+            t_lift.unwrap_or(f64::NAN),
             t_in_air.unwrap_or(f64::NAN),
             c.state.pos_m.z
         );
@@ -276,6 +281,44 @@ fn stand_in(params: CopterParams) -> anyhow::Result<()> {
             "velocity landing through GUIDED: touchdown -> ON_GROUND {:.2} s, -> disarmed {:.2} s",
             b - a,
             c - a
+        );
+    }
+    // LAND mode from 5 m.
+    config.world.copter_start = CopterStart::InAir {
+        pos_m: Vector3::new(0.0, 0.0, 5.0),
+        vel_mps: Vector3::zeros(),
+        yaw_rad: 0.0,
+    };
+    let mut sim = Sim::new(&config)?;
+    run(&mut sim, 1.0);
+    let land = apm::MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+        command: apm::MavCmd::MAV_CMD_NAV_LAND,
+        target_system: 1,
+        target_component: 1,
+        ..Default::default()
+    });
+    sim.receive(UAV, &GCS, &land);
+    let (mut touchdown, mut on_ground, mut disarmed, mut descent) = (None, None, None, 0.0f64);
+    while disarmed.is_none() && sim.t_s() < 60.0 {
+        run(&mut sim, STEP_S);
+        let s = sim.world().copter().state;
+        let t = sim.t_s();
+        descent = descent.max(-s.vel_mps.z);
+        if touchdown.is_none() && s.contact != Contact::Airborne {
+            touchdown = Some(t);
+        }
+        if on_ground.is_none() && s.landed_state == LandedState::OnGround {
+            on_ground = Some(t);
+        }
+        if disarmed.is_none() && !s.armed {
+            disarmed = Some(t);
+        }
+    }
+    if let (Some(a), Some(b), Some(c)) = (touchdown, on_ground, disarmed) {
+        println!(
+            "LAND: fastest descent {descent:.2} m/s, touchdown -> ON_GROUND {:.2} s, ON_GROUND -> disarmed {:.2} s",
+            b - a,
+            c - b
         );
     }
     Ok(())

@@ -10,7 +10,9 @@ time, from the vehicle's time_boot_ms, so the speed-up does not matter):
      and back to 0, vy 1 m/s, vz 0.5 m/s down and up; one vx 1 m/s step with
      mask 0x0DC7 (velocity only: the copter turns to face its travel);
      63 % rise time, peak acceleration, overshoot, 5 % settling time, final;
-  3. a yaw-rate step of 1 rad/s (mask 1479): 63 % time, peak yaw accel;
+  3. yaw-rate steps of 1 and 2 rad/s (mask 1479): 63 % time, peak yaw
+     acceleration, where the rate settles; a heading target 90 deg away
+     (mask 0x09C7): 63 % / 95 % times, fastest rate, overshoot;
   4. tracking a reference that moves along the thesis figure eight
      (x = 0.8 sin(2 pi s/100), y = 1.2 sin(pi s/100) in ENU, 0.5 m/s along the
      path) with targets streamed at 10 Hz in LOCAL_NED, for --track-s:
@@ -38,10 +40,15 @@ With --ardupilot the script starts `bin/arducopter` itself (instance -I7,
 `--serial0 udpclient:127.0.0.1:PORT`, the autotest `copter.parm`) and kills it
 with SIGKILL by its PID at the end. Without it, it connects to a copter that
 already sends to udp PORT. It prints one line per measurement ("step vx
-0.5: rise63 0.70 s, peak accel 0.86 m/s^2, ...") and a summary table; --json
-also writes every figure and, with --traces, the raw samples.
+0.5: rise63 0.636 s, peak accel 0.763 m/s^2, overshoot ..."); --json also
+writes every figure and, with --traces, the raw samples.
 
-Needs only pymavlink. Takes about 2 minutes of wall time at --speedup 5.
+It first reads back the firmware parameters that set these behaviours
+(WPNAV_*, PSC_*, ATC_*, LAND_*, ...) and prints them. Step figures remove the
+hover offset of the reported velocity first (see step_metrics).
+
+Needs only pymavlink. Takes about 5 minutes of wall time at --speedup 5
+(`--only steps` about 1 minute; take-off is always flown).
 """
 
 import argparse

@@ -34,6 +34,9 @@ pub struct StepFigures {
     pub peak_rate: f64,
     /// Largest excursion past the step, % of the step (≥ 0).
     pub overshoot_pct: f64,
+    /// When it last left the band of ±5 % of the step around its end, s;
+    /// `None` if it is outside at the last sample.
+    pub settle5_s: Option<f64>,
     /// Mean over the last 2 s of the samples.
     pub final_value: f64,
 }
@@ -97,8 +100,14 @@ pub fn step_figures(samples: &[(f64, f64)], from: f64, to: f64) -> Option<StepFi
         .filter(|(t, _)| *t >= end_s - 2.0)
         .map(|s| s.1)
         .collect();
+    let settle5_s = match frac.iter().rposition(|(_, f)| (f - 1.0).abs() > 0.05) {
+        Some(i) if i + 1 == frac.len() => None,
+        Some(i) => Some(frac[i].0),
+        None => Some(0.0),
+    };
     Some(StepFigures {
         rise63_s,
+        settle5_s,
         peak_rate: peak_slope(samples),
         overshoot_pct: frac.iter().map(|(_, f)| f - 1.0).fold(0.0, f64::max) * 100.0,
         final_value: tail.iter().sum::<f64>() / tail.len().max(1) as f64,
@@ -262,6 +271,8 @@ mod tests {
         assert!((f.rise63_s - 0.5).abs() < 0.005, "{f:?}");
         assert!((f.peak_rate - 2.0).abs() < 0.1, "{f:?}");
         assert_eq!(f.overshoot_pct, 0.0);
+        // e^(−t/0.5) < 0.05 from t = 1.498 s: the last sample outside is 1.48 s.
+        assert!((f.settle5_s.expect("settles") - 1.48).abs() < 1e-9, "{f:?}");
         assert!(step_figures(&samples[..3], 0.0, 1.0).is_none());
     }
 }
