@@ -837,6 +837,11 @@ impl Copter {
         Ok(copter)
     }
 
+    /// Whether a take-off is under way (spooling up or climbing).
+    pub fn taking_off(&self) -> bool {
+        self.takeoff.is_some()
+    }
+
     /// The target latched last (not dead-reckoned).
     pub fn target(&self) -> GuidedTarget {
         self.latest().target

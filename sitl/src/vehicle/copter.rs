@@ -478,7 +478,8 @@ impl CopterVehicle {
     pub(crate) fn after_step(&mut self, dt_s: f64, world: &mut World) {
         let state = world.copter().state;
         self.core.armed = state.armed;
-        if !state.armed || !Self::is_landed(world) {
+        // Spooling up for a take-off is not idling on the ground.
+        if !state.armed || !Self::is_landed(world) || world.copter().taking_off() {
             self.landed_armed_s = 0.0;
             return;
         }
@@ -667,6 +668,22 @@ mod tests {
     }
 
     const DEFAULT_DISARM_DELAY_S_FOR_TEST: f64 = crate::config::DEFAULT_DISARM_DELAY_S;
+
+    #[test]
+    fn a_late_takeoff_is_not_disarmed_while_it_spools_up() {
+        // GIVEN a copter armed 9 s ago, still on the ground
+        let mut sim = ready_sim();
+        send(&mut sim, set_mode(MODE_GUIDED));
+        send(&mut sim, arm(true, 0.0));
+        run(&mut sim, UAV, 9.0);
+        // WHEN it takes off (2.3 s of spool-up, ON_GROUND)
+        send(&mut sim, takeoff(2.0));
+        run(&mut sim, UAV, 8.0);
+        // THEN DISARM_DELAY did not cut it: it flies
+        let s = sim.world().copter().state;
+        assert!(s.armed, "disarmed while spooling up");
+        assert_eq!(s.landed_state, LandedState::InAir);
+    }
 
     #[test]
     fn velocity_and_yaw_rate_track_in_ned_then_time_out() {
