@@ -24,8 +24,9 @@ use tandem_sitl::server::Sitl;
 #[derive(Debug, Parser)]
 #[command(name = "tandem-sitl", version, about, long_about)]
 struct Args {
-    /// A tandem mission file: only its [world], [ugv] start/system_id and
-    /// [uav] start/system_id are read.
+    /// A tandem mission file: only its [world] (the copter's model in
+    /// [world.uav]: dynamics = "arducopter" (default) or "bebop"), [ugv]
+    /// start/system_id and [uav] start/system_id are read.
     #[arg(long, value_name = "FILE")]
     world: Option<PathBuf>,
     /// Sim time per wall-clock time (e.g. 5 runs five times faster).

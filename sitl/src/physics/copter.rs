@@ -965,7 +965,9 @@ impl Copter {
                     LandedState::Takeoff
                 };
                 let target = match self.params.dynamics {
-                    // A shaped altitude target over the spot it left.
+                    // A shaped altitude target; horizontally the climb
+                    // only brakes (its x, y are not flown to, see
+                    // `fly_arducopter`).
                     CopterDynamics::ArduCopter(_) => GuidedTarget {
                         pos_m: Some(Vector3::new(
                             self.state.pos_m.x,
