@@ -16,7 +16,7 @@
 //! due on the downlink reach the supervisor, and the supervisor gets a tick
 //! when its deadline has come.
 
-use crate::mission::{Mission, SimUavDynamics, UavStart};
+use crate::mission::{Mission, UavStart};
 use crate::outcome::{Outcome, Vehicle};
 use crate::record::StepRecorder;
 pub use crate::record::{ArcTrace, ObstacleTrace, Row, SimRun};
@@ -25,7 +25,6 @@ use crate::supervisor::{Action, Input, LinkId, Supervisor, SupervisorConfig};
 use mavlink::MavHeader;
 use nalgebra::{Vector2, Vector3};
 use tandem_sitl::config::{SimConfig, SitlConfig, VehicleId, VehicleSetup, PHYSICS_STEP_S};
-use tandem_sitl::physics::copter::CopterParams;
 use tandem_sitl::physics::rover::{RoverParams, RoverState};
 use tandem_sitl::physics::world::{CopterStart, Obstacle, Platform, World, WorldConfig};
 use tandem_sitl::vehicle::companion::COMPANION_COMPONENT_ID;
@@ -109,18 +108,14 @@ pub fn world_config_for(m: &Mission) -> WorldConfig {
         Vector2::new(m.ugv.start.x_m, m.ugv.start.y_m),
         m.ugv.start.yaw_rad,
     );
-    let copter_params = match m.world.uav_dynamics {
-        // Until tandem-sitl's copter has its ArduCopter-like model, both
-        // fly the thesis model (2.8).
-        SimUavDynamics::Bebop { k } => CopterParams {
-            k,
-            ..CopterParams::default()
-        },
-        SimUavDynamics::ArduCopter => CopterParams {
-            k: m.uav.model_k,
-            ..CopterParams::default()
-        },
-    };
+    // The copter's model is the simulator's to read ([world.uav], checked
+    // when the mission loaded): the ArduCopter-like default, or Bebop.
+    let copter_params = m
+        .world
+        .uav_model
+        .as_ref()
+        .and_then(|t| tandem_sitl::config::uav_model(t).ok())
+        .unwrap_or_default();
     let copter_start = match m.uav.start {
         UavStart::Platform => CopterStart::OnPlatform { armed: false },
         UavStart::At { x_m, y_m, z_m } if z_m > crate::mission::FLYING_ABOVE_M => {

@@ -410,17 +410,6 @@ pub struct NoiseConfig {
     pub yaw_sigma_rad: f64,
 }
 
-/// How the simulated copter answers its commands (`[world.uav] dynamics`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum SimUavDynamics {
-    /// Like ArduCopter 4.7's GUIDED mode (jerk- and acceleration-limited,
-    /// measured on the firmware): the default.
-    ArduCopter,
-    /// The thesis Bebop 2 model (2.8) with these K1..K8 (default Table 1):
-    /// what the thesis experiments flew.
-    Bebop { k: [f64; 8] },
-}
-
 /// The simulated world.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WorldConfig {
@@ -428,7 +417,22 @@ pub struct WorldConfig {
     pub obstacles: Vec<Obstacle>,
     pub platform: PlatformConfig,
     pub noise: NoiseConfig,
-    pub uav_dynamics: SimUavDynamics,
+    /// How the simulated copter flies (`[world.uav]`): tandem-sitl's own
+    /// keys (`dynamics = "arducopter" | "bebop"`, `model_k`, the model's
+    /// parameters), checked by tandem-sitl when the mission loads. `None`:
+    /// the ArduCopter-like default.
+    pub uav_model: Option<toml::Table>,
+}
+
+impl WorldConfig {
+    /// Whether the simulated copter flies the thesis Bebop model.
+    pub fn uav_is_bebop(&self) -> bool {
+        self.uav_model
+            .as_ref()
+            .and_then(|t| t.get("dynamics"))
+            .and_then(|d| d.as_str())
+            == Some("bebop")
+    }
 }
 
 /// Simulation settings.

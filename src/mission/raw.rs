@@ -277,18 +277,8 @@ pub(crate) struct RawWorld {
     pub obstacles: Option<S<Vec<S<RawObstacle>>>>,
     pub platform: Option<S<RawPlatform>>,
     pub noise: Option<S<RawNoise>>,
-    pub uav: Option<S<RawWorldUav>>,
-}
-
-/// `[world.uav]`: how the simulated copter flies. The simulator reads the
-/// table itself (tandem-sitl's lenient reader); tandem checks the keys it
-/// knows and leaves the model's own overrides to tandem-sitl.
-#[derive(Debug, Deserialize)]
-pub(crate) struct RawWorldUav {
-    pub dynamics: Option<S<String>>,
-    pub model_k: Option<S<Vec<f64>>>,
-    #[serde(flatten)]
-    pub overrides: std::collections::BTreeMap<String, toml::Value>,
+    /// `[world.uav]`: tandem-sitl's own keys, passed through (checked by it).
+    pub uav: Option<S<toml::Table>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -1430,39 +1430,20 @@ impl<'a> Ctx<'a> {
                 yaw_sigma_rad: 0.0,
             },
         };
-        let uav_dynamics = match w.and_then(|w| w.uav.as_ref()) {
-            None => SimUavDynamics::ArduCopter,
+        let uav_model = match w.and_then(|w| w.uav.as_ref()) {
+            None => None,
             Some(u) => {
-                let r = u.get_ref();
-                let kind = self.choice(
-                    "world.uav.dynamics",
-                    &r.dynamics,
-                    &[("arducopter", false), ("bebop", true)],
-                    false,
-                )?;
-                let k = match &r.model_k {
-                    None => DEFAULT_MODEL_K,
-                    Some(k) => self.model_k("world.uav.model_k", k)?,
-                };
-                if kind {
-                    SimUavDynamics::Bebop { k }
-                } else {
-                    if r.model_k.is_some() {
-                        return Err(self.invalid(
-                            "world.uav.model_k",
-                            self.line(u),
-                            "is the Bebop model's: set world.uav.dynamics = \"bebop\" to use it",
-                        ));
-                    }
-                    SimUavDynamics::ArduCopter
-                }
+                // The simulator's own reader checks its keys.
+                tandem_sitl::config::uav_model(u.get_ref())
+                    .map_err(|e| self.invalid("world.uav", self.line(u), e.to_string()))?;
+                Some(u.get_ref().clone())
             }
         };
         Ok(WorldConfig {
             obstacles,
             platform,
             noise,
-            uav_dynamics,
+            uav_model,
         })
     }
 

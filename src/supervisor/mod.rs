@@ -81,6 +81,9 @@ const ARMED_HEARTBEAT_S: f64 = 3.0;
 /// A UAV command is not re-sent within this (vehicle s) after it succeeded:
 /// telemetry needs a moment to show its effect.
 const COMMAND_COOLDOWN_S: f64 = 2.0;
+/// A take-off is not asked for again within this (vehicle s): the copter
+/// reports ON_GROUND while its motors spool up (2.3 s on ArduCopter 4.7).
+const TAKEOFF_COOLDOWN_S: f64 = 5.0;
 /// Obstacle reports older than this (vehicle s) are not used: a body-frame
 /// reading is placed with the UGV pose of the step that uses it, so an old
 /// one would land where the UGV has moved since (0.75 m/s × 0.15 s ≈ 11 cm).
@@ -1478,8 +1481,14 @@ impl Supervisor {
     fn uav_action(&mut self, action: UavAction, t_s: f64) {
         let now = self.now_s;
         let cooling = |f: &Flight, kind: CommandKind| {
+            let cooldown = match kind {
+                // ArduCopter stays ON_GROUND for its 2.3 s motor spool-up
+                // after accepting a take-off (measured).
+                CommandKind::TakeOff => TAKEOFF_COOLDOWN_S,
+                _ => COMMAND_COOLDOWN_S,
+            };
             f.last_command_ok
-                .is_some_and(|(k, t)| k == kind && now - t < COMMAND_COOLDOWN_S)
+                .is_some_and(|(k, t)| k == kind && now - t < cooldown)
                 || now < f.command_retry_after_s
         };
         let request = match action {
