@@ -152,8 +152,9 @@ enum Command {
         /// Print the fit as one JSON object on stdout.
         #[arg(long)]
         json: bool,
-        /// The folder to write (records.csv, fit.json, mission_lines.toml,
-        /// telemetry.tlog). Default: runs/<mission-file-stem>-identify-<UTC>.
+        /// The folder to write (records.csv, fit.json, mission_lines.toml, the
+        /// mission with those lines in it as mission.toml, telemetry.tlog).
+        /// Default: runs/<mission-file-stem>-identify-<UTC>.
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
     },
@@ -691,22 +692,29 @@ fn identify_command(
     )?;
     let lines = report.mission_lines();
     std::fs::write(dir.join("mission_lines.toml"), &lines)?;
+    // The mission with the lines in it, ready to fly.
+    if let Ok(merged) = report.merged_into(&m.source) {
+        std::fs::write(dir.join(tandem::runlog::MISSION_FILE), merged)?;
+    }
     if json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         println!("identification of {}: {}", m.name, run.summary.outcome);
         for a in &report.axes {
+            let m = &a.arducopter;
             println!(
-                "  {:<16} thesis K_odd {:.4}{} K_even {:.4} (fit {:.1} %); shaped: accel {:.2}, jerk {:.2}, lag {:.3} s (fit {:.1} %)",
+                "  {:<16} thesis K_odd {:.4}{} K_even {:.4} (fit {:.1} %); ArduCopter-like: accel {:.2}, {} {:.3}, delay {:.3} s, lag {:.3} s (fit {:.1} %)",
                 a.axis.name(),
                 a.k_odd,
                 if a.k_odd_identified { "" } else { " (from the limit)" },
                 a.k_even,
                 100.0 * a.nrmse_first_order,
-                a.accel_max,
-                a.jerk_max,
-                a.lag_s,
-                100.0 * a.nrmse_shaped
+                m.accel_max,
+                if a.axis == tandem::identify::Axis::Yaw { "input tc" } else { "jerk" },
+                m.jerk_max,
+                m.delay_s,
+                m.lag_s,
+                100.0 * a.nrmse_arducopter
             );
             for (step, t) in &a.rise_63_s {
                 println!("      step {step:+.2}: 63 % in {t:.2} s");

@@ -5,8 +5,10 @@
 
 mod common;
 
-use common::ardupilot::{firmware_dir, Firmware};
+use common::ardupilot::{firmware_dir, one_at_a_time, Firmware};
+use tandem::mission::Mission;
 use tandem::runner::{self, RunOptions, Shutdown};
+use tandem::summary::RunSummary;
 
 /// SITL speed-up: 10 runs fine on 2 cores (about 15 % CPU per SITL).
 const SPEEDUP: f64 = 10.0;
@@ -34,16 +36,27 @@ macro_rules! firmware_or_skip {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn figure_eight_on_ardurover_and_arducopter_from_a_cold_start() {
     let dir = firmware_or_skip!();
+    let _one = one_at_a_time();
     let m = common::mission("ardupilot_figure_eight.toml");
-    let fw = Firmware::start(&dir, SPEEDUP);
+    let s = fly_cold(&dir, &m).await;
+    eprintln!("on the firmware:\n{}", s.human());
+    assert_figure_eight_figures(&s);
+}
+
+/// A fresh pair of SITLs, then the mission on them.
+async fn fly_cold(dir: &std::path::Path, m: &Mission) -> RunSummary {
+    let fw = Firmware::start(dir, SPEEDUP);
     let mut options = RunOptions::new(fw.ugv_endpoint(), fw.uav_endpoint());
     // A cold start and the mission, at the speed-up, with room to spare.
     options.max_wall_s = Some(240.0);
-    let (run, _) = runner::fly(&m, &options, Shutdown::never(), &mut |_| {})
+    let (run, _) = runner::fly(m, &options, Shutdown::never(), &mut |_| {})
         .await
         .unwrap_or_else(|e| panic!("{e:#}"));
-    let s = &run.summary;
-    eprintln!("on the firmware:\n{}", s.human());
+    run.summary
+}
+
+/// The thresholds of the firmware issue (8).
+fn assert_figure_eight_figures(s: &RunSummary) {
     assert!(s.completed, "{}", s.human());
     assert!(s.path_error_rms_m <= 0.03, "{}", s.human());
     assert!(s.uav_formation_error_rms_m <= 0.10, "{}", s.human());
@@ -52,4 +65,55 @@ async fn figure_eight_on_ardurover_and_arducopter_from_a_cold_start() {
     assert!(s.landings[0].offset_m <= 0.10, "{}", s.human());
     // A real run's figures are the controller's view, and say so.
     assert_eq!(s.source, tandem::summary::FigureSource::Telemetry);
+}
+
+/// GIVEN ArduCopter SITL just launched WHEN `tandem identify` flies its
+/// default steps on it THEN every axis is fitted, the horizontal
+/// acceleration and jerk limits come out near the firmware's own
+/// WPNAV_ACCEL (2.5 m/s²) and PSC_JERK_XY (5 m/s³), AND the mission with the
+/// printed lines in it flies the figure eight on a fresh pair within the
+/// firmware issue's thresholds.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn identify_on_arducopter_then_fly_its_model() {
+    let dir = firmware_or_skip!();
+    let _one = one_at_a_time();
+    let m = common::mission("ardupilot_figure_eight.toml");
+    let fw = Firmware::start(&dir, SPEEDUP);
+    let mut options = RunOptions::new(fw.ugv_endpoint(), fw.uav_endpoint());
+    options.ugv = None;
+    options.max_wall_s = Some(240.0);
+    let plan = tandem::identify::Plan::default();
+    let (run, records) = runner::identify(&m, &options, plan, Shutdown::never())
+        .await
+        .unwrap_or_else(|e| panic!("{e:#}"));
+    drop(fw);
+    assert!(run.summary.completed, "{}", run.summary.human());
+    let limits = [
+        m.uav.max_speed_mps,
+        m.uav.max_speed_mps,
+        m.uav.max_climb_mps,
+        m.uav.max_yaw_rate_radps,
+    ];
+    let fit = tandem::identify::fit(&records, limits);
+    eprintln!("{}", fit.mission_lines());
+    assert_eq!(fit.axes.len(), 4, "{fit:?}");
+    for axis in [tandem::identify::Axis::X, tandem::identify::Axis::Y] {
+        let a = fit.axis(axis).expect("fitted");
+        assert!((a.arducopter.accel_max - 2.5).abs() < 0.4, "{a:?}");
+        assert!((a.arducopter.jerk_max - 5.0).abs() < 1.0, "{a:?}");
+        assert!(a.nrmse_arducopter < 0.1, "{a:?}");
+    }
+    let merged = fit.merged_into(&m.source).expect("merges");
+    let with_fit = Mission::from_toml_str(&merged).unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        (with_fit.uav.max_accel_mps2
+            - fit
+                .axis(tandem::identify::Axis::X)
+                .map_or(0.0, |a| a.arducopter.accel_max))
+        .abs()
+            < 0.2
+    );
+    let s = fly_cold(&dir, &with_fit).await;
+    eprintln!("with the identified model:\n{}", s.human());
+    assert_figure_eight_figures(&s);
 }

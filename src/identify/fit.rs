@@ -8,11 +8,18 @@
 //! - **thesis (2.8)**: v̇ = K_odd·u − K_even·v with u = clamp(v_sp·K_even/K_odd,
 //!   ±1): a first-order lag whose acceleration from rest is bounded by K_odd.
 //!   What the thesis compensator (2.36) needs (`uav.model_k`).
-//! - **shaped**: what ArduCopter's position controller does with a velocity
-//!   target (`shape_vel_accel`): the target velocity is approached with an
-//!   acceleration given by a square-root controller of the velocity error
-//!   (gain j/a, limited to ±a_max), changing at most at j_max (jerk), and
-//!   the vehicle follows the shaped target with a first-order lag τ.
+//! - **ArduCopter-like**: what ArduCopter's position controller does with a
+//!   GUIDED velocity target (`shape_vel_accel`): a path is shaped towards
+//!   the target with an acceleration from a square-root controller of the
+//!   velocity error (gain j/a, within ±a, changing at most at j), the
+//!   position controller follows the path (position P, velocity PI and the
+//!   path's acceleration as feed-forward, at ArduCopter's default gains),
+//!   and the airframe reaches the commanded acceleration after a dead time
+//!   and a first-order lag. Yaw: the rate target is smoothed by the input
+//!   time constant and the yaw-acceleration limit, the heading held at
+//!   ATC_ANG_YAW_P. Fitted: the limits, the time constant, the dead time and
+//!   the lag (and the vertical velocity gain). Its parameters are
+//!   tandem-sitl's (`[world.uav]`), so a simulation can fly this airframe.
 //!
 //! In: [`Record`]s. Out: a [`FitReport`] with both fits per axis, their
 //! quality (NRMSE: rms error over rms response), and the mission lines.
@@ -21,8 +28,9 @@
 use super::{Axis, Record};
 use serde::Serialize;
 
-/// Integration step of the simulated candidates (s).
-const SUBSTEP_S: f64 = 0.005;
+/// Integration step of the simulated candidates (s): fine enough that the
+/// dead time (a whole number of steps) is resolved to 2 ms.
+const SUBSTEP_S: f64 = 0.002;
 /// Nelder–Mead iterations per start.
 const ITERATIONS: usize = 400;
 
@@ -39,11 +47,9 @@ pub struct AxisFit {
     pub k_odd_identified: bool,
     /// NRMSE of the thesis model (0 = perfect).
     pub nrmse_first_order: f64,
-    /// Shaped model: acceleration limit, jerk limit, vehicle lag.
-    pub accel_max: f64,
-    pub jerk_max: f64,
-    pub lag_s: f64,
-    pub nrmse_shaped: f64,
+    /// The ArduCopter-like model.
+    pub arducopter: ArduAxis,
+    pub nrmse_arducopter: f64,
     /// Time to 63 % of each nonzero step, measured in the records (s).
     pub rise_63_s: Vec<(f64, f64)>,
     pub samples: usize,
@@ -77,10 +83,10 @@ impl FitReport {
             String::from("# Identified by `tandem identify`; fit error (NRMSE) per axis:\n");
         for a in &self.axes {
             s += &format!(
-                "#   {:<16} thesis model {:5.1} %, shaped model {:5.1} %\n",
+                "#   {:<16} thesis model {:5.1} %, ArduCopter-like model {:5.1} %\n",
                 a.axis.name(),
                 100.0 * a.nrmse_first_order,
-                100.0 * a.nrmse_shaped
+                100.0 * a.nrmse_arducopter
             );
         }
         s += "[uav]\n";
@@ -96,28 +102,81 @@ impl FitReport {
             .filter(|a| matches!(a.axis, Axis::X | Axis::Y))
             .collect();
         if !horizontal.is_empty() {
-            let a = horizontal
-                .iter()
-                .map(|a| a.accel_max)
-                .fold(f64::INFINITY, f64::min);
+            let a = mean(horizontal.iter().map(|a| a.arducopter.accel_max));
             s += &format!(
                 "# The vehicle's own horizontal acceleration limit: bounds the trajectory\n# command's acceleration feed-forward (command = \"trajectory\").\nmax_accel_mps2 = {a:.2}\n"
             );
         }
-        s += "\n[world.uav]\n# tandem-sitl flies this airframe (the shaped model).\ndynamics = \"arducopter\"\n";
-        for a in &self.axes {
-            let name = match a.axis {
-                Axis::X | Axis::Y => "horizontal",
-                Axis::Z => "vertical",
-                Axis::Yaw => "yaw",
-            };
+        s += "\n[world.uav]\n# tandem-sitl flies this airframe (the ArduCopter-like model).\ndynamics = \"arducopter\"\n";
+        if !horizontal.is_empty() {
+            let m = |f: fn(&ArduAxis) -> f64| mean(horizontal.iter().map(|a| f(&a.arducopter)));
             s += &format!(
-                "# {}: accel {:.3}, jerk {:.3}, lag {:.3} s\n",
-                name, a.accel_max, a.jerk_max, a.lag_s
+                "accel_xy_max_mps2 = {:.3}\njerk_xy_max_mps3 = {:.3}\nresponse_delay_xy_s = {:.3}\naccel_lag_xy_s = {:.3}\n",
+                m(|a| a.accel_max),
+                m(|a| a.jerk_max),
+                m(|a| a.delay_s),
+                m(|a| a.lag_s)
+            );
+        }
+        if let Some(z) = self.axis(Axis::Z) {
+            let a = &z.arducopter;
+            s += &format!(
+                "accel_z_max_mps2 = {:.3}\njerk_z_max_mps3 = {:.3}\nresponse_delay_z_s = {:.3}\naccel_lag_z_s = {:.3}\nvel_z_gain_per_s = {:.3}\n",
+                a.accel_max, a.jerk_max, a.delay_s, a.lag_s, a.vel_gain_per_s
+            );
+        }
+        if let Some(y) = self.axis(Axis::Yaw) {
+            let a = &y.arducopter;
+            s += &format!(
+                "yaw_accel_max_radps2 = {:.3}\nyaw_input_tc_s = {:.3}\nyaw_response_delay_s = {:.3}\nyaw_rate_lag_s = {:.3}\n",
+                a.accel_max, a.jerk_max, a.delay_s, a.lag_s
             );
         }
         s
     }
+}
+
+impl FitReport {
+    /// `mission_text` with the identified keys put in (its `[uav]` and
+    /// `[world.uav]` tables; comments are not kept). What a user gets by
+    /// pasting [`FitReport::mission_lines`].
+    pub fn merged_into(&self, mission_text: &str) -> Result<String, toml::de::Error> {
+        let mut doc: toml::Table = toml::from_str(mission_text)?;
+        let lines: toml::Table = toml::from_str(&self.mission_lines())?;
+        for (section, keys) in lines {
+            let (Some(keys), Some(path)) = (keys.as_table(), Some(section.as_str())) else {
+                continue;
+            };
+            let target = match path {
+                "world" => doc
+                    .entry("world")
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new())),
+                other => doc
+                    .entry(other)
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new())),
+            };
+            if let Some(t) = target.as_table_mut() {
+                merge(t, keys);
+            }
+        }
+        Ok(toml::to_string(&doc).unwrap_or_default())
+    }
+}
+
+fn merge(into: &mut toml::Table, from: &toml::Table) {
+    for (k, v) in from {
+        match (into.get_mut(k), v) {
+            (Some(toml::Value::Table(a)), toml::Value::Table(b)) => merge(a, b),
+            _ => {
+                into.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
+fn mean(v: impl Iterator<Item = f64>) -> f64 {
+    let (sum, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    sum / n.max(1) as f64
 }
 
 /// Fits every axis that has records. `limits` are the vehicle's largest
@@ -171,30 +230,41 @@ fn fit_axis(axis: Axis, records: &[&Record], limit: f64) -> AxisFit {
         k_odd = k_even * limit;
     }
 
-    // The shaped model: (a_max, j_max, τ).
-    let shaped_sse = |p: &[f64]| {
-        let (a_max, j_max, tau) = (p[0].exp(), p[1].exp(), p[2].exp());
-        sse(&simulate_shaped(&t, &sp, v[0], a_max, j_max, tau), &v)
+    // The ArduCopter-like model.
+    let kind = match axis {
+        Axis::X | Axis::Y => LoopKind::Horizontal,
+        Axis::Z => LoopKind::Vertical,
+        Axis::Yaw => LoopKind::Yaw,
     };
-    let starts: Vec<Vec<f64>> = [
-        [1.0, 3.0, 0.2],
-        [3.0, 10.0, 0.1],
-        [0.5, 1.0, 0.4],
-        [5.0, 30.0, 0.05],
-    ]
-    .iter()
-    .map(|s| s.iter().map(|x: &f64| x.ln()).collect())
+    let model = |p: &[f64]| ArduAxis {
+        accel_max: p[0].exp(),
+        jerk_max: p[1].exp(),
+        lag_s: p[2].exp(),
+        delay_s: p[3].exp(),
+        vel_gain_per_s: p.get(4).map_or(1.0, |g| g.exp()),
+    };
+    let ardu_sse = |p: &[f64]| sse(&simulate_arducopter(&t, &sp, v[0], kind, &model(p)), &v);
+    let starts: Vec<Vec<f64>> = match kind {
+        LoopKind::Horizontal => vec![
+            vec![2.0, 4.0, 0.1, 0.05],
+            vec![4.0, 10.0, 0.05, 0.1],
+            vec![1.0, 2.0, 0.2, 0.02],
+        ],
+        LoopKind::Vertical => vec![
+            vec![1.0, 4.0, 0.1, 0.05, 1.5],
+            vec![2.0, 8.0, 0.05, 0.02, 3.0],
+        ],
+        LoopKind::Yaw => vec![vec![4.0, 0.15, 0.2, 0.05], vec![2.0, 0.3, 0.1, 0.1]],
+    }
+    .into_iter()
+    .map(|s| s.into_iter().map(f64::ln).collect())
     .collect();
-    let best_shaped = starts
+    let best_ardu = starts
         .iter()
-        .map(|s| nelder_mead(&shaped_sse, s, 0.5))
-        .min_by(|a, b| shaped_sse(a).total_cmp(&shaped_sse(b)))
+        .map(|s| nelder_mead(&ardu_sse, s, 0.5))
+        .min_by(|a, b| ardu_sse(a).total_cmp(&ardu_sse(b)))
         .unwrap_or_else(|| starts[0].clone());
-    let (accel_max, jerk_max, lag_s) = (
-        best_shaped[0].exp(),
-        best_shaped[1].exp(),
-        best_shaped[2].exp(),
-    );
+    let arducopter = model(&best_ardu);
     let n = v.len() as f64;
     AxisFit {
         axis,
@@ -202,33 +272,103 @@ fn fit_axis(axis: Axis, records: &[&Record], limit: f64) -> AxisFit {
         k_even,
         k_odd_identified,
         nrmse_first_order: (best_sse / n).sqrt() / scale,
-        accel_max,
-        jerk_max,
-        lag_s,
-        nrmse_shaped: (shaped_sse(&best_shaped) / n).sqrt() / scale,
+        arducopter,
+        nrmse_arducopter: (ardu_sse(&best_ardu) / n).sqrt() / scale,
         rise_63_s: rise_times(&t, &sp, &v),
         samples: records.len(),
     }
 }
 
-/// The shaped model's response to the setpoints.
-pub fn simulate_shaped(
+/// Which loop structure an axis of the ArduCopter-like model has.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LoopKind {
+    /// x, y: position P 1/s, velocity P 2/s and I 1/s² (ArduCopter's
+    /// PSC_POSXY_P, PSC_VELXY_P, PSC_VELXY_I defaults).
+    Horizontal,
+    /// z: position P 1/s; the velocity gain is fitted (the firmware's
+    /// velocity-then-acceleration loops act like one gain).
+    Vertical,
+    /// Yaw rate: the rate target is smoothed by the input time constant and
+    /// limited by the yaw acceleration; the heading held at 4.5/s
+    /// (ATC_ANG_YAW_P).
+    Yaw,
+}
+
+/// The ArduCopter-like model of one axis.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ArduAxis {
+    /// Acceleration limit of the shaping (m/s², rad/s² for yaw).
+    pub accel_max: f64,
+    /// Jerk limit of the shaping (m/s³); for yaw the input time constant (s).
+    pub jerk_max: f64,
+    /// The airframe's lag on acceleration (s).
+    pub lag_s: f64,
+    /// Dead time before the vehicle responds (s).
+    pub delay_s: f64,
+    /// Velocity gain (vertical only, 1/s).
+    pub vel_gain_per_s: f64,
+}
+
+const POS_XY_P: f64 = 1.0;
+const VEL_XY_P: f64 = 2.0;
+const VEL_XY_I: f64 = 1.0;
+const POS_Z_P: f64 = 1.0;
+const YAW_ANGLE_P: f64 = 4.5;
+
+/// The ArduCopter-like model's response to the setpoints (what
+/// `AC_PosControl` does with a GUIDED velocity target, and
+/// `AC_AttitudeControl` with a yaw-rate target).
+pub fn simulate_arducopter(
     t: &[f64],
     sp: &[f64],
     v0: f64,
-    a_max: f64,
-    j_max: f64,
-    tau: f64,
+    kind: LoopKind,
+    m: &ArduAxis,
 ) -> Vec<f64> {
-    let mut shaped_v = v0;
-    let mut shaped_a = 0.0;
-    let k = j_max / a_max;
+    let lag_steps = (m.delay_s / SUBSTEP_S).round().max(0.0) as usize;
+    let mut targets: std::collections::VecDeque<f64> = std::collections::VecDeque::new();
+    // The shaped path, and the vehicle.
+    let (mut path_p, mut path_v, mut path_a) = (0.0, v0, 0.0);
+    let (mut pos, mut accel, mut integral) = (0.0, 0.0, 0.0);
     simulate(t, sp, v0, |vel, _st, target, h| {
-        let desired = sqrt_controller(target - shaped_v, k, j_max).clamp(-a_max, a_max);
-        let da = (desired - shaped_a).clamp(-j_max * h, j_max * h);
-        shaped_a += da;
-        shaped_v += shaped_a * h;
-        vel + h * (shaped_v - vel) / tau
+        targets.push_back(target);
+        let target = if targets.len() > lag_steps {
+            targets.pop_front().unwrap_or(target)
+        } else {
+            v0
+        };
+        match kind {
+            LoopKind::Horizontal | LoopKind::Vertical => {
+                path_p += path_v * h + path_a * 0.5 * h * h;
+                path_v += path_a * h;
+                let kpa = m.jerk_max / m.accel_max;
+                let desired = sqrt_controller(target - path_v, kpa, m.jerk_max)
+                    .clamp(-m.accel_max, m.accel_max);
+                path_a += (desired - path_a).clamp(-m.jerk_max * h, m.jerk_max * h);
+                let (pos_p, vel_p, vel_i) = match kind {
+                    LoopKind::Horizontal => (POS_XY_P, VEL_XY_P, VEL_XY_I),
+                    _ => (POS_Z_P, m.vel_gain_per_s, 0.0),
+                };
+                let vel_target = path_v + sqrt_controller(path_p - pos, pos_p, m.accel_max);
+                let err = vel_target - vel;
+                integral += err * vel_i * h;
+                let cmd = path_a + err * vel_p + integral;
+                accel += (cmd - accel) * (h / m.lag_s).min(1.0);
+                pos += vel * h + accel * 0.5 * h * h;
+                vel + accel * h
+            }
+            LoopKind::Yaw => {
+                // path_v: the rate target, path_p: the heading target.
+                let smoothed = path_v + (target - path_v) * (h / m.jerk_max).min(1.0);
+                let step = m.accel_max * h;
+                path_v += (smoothed - path_v).clamp(-step, step);
+                path_p += path_v * h;
+                let cmd = path_v + YAW_ANGLE_P * (path_p - pos);
+                let rate = vel + (cmd - vel) * (h / m.lag_s).min(1.0);
+                pos += rate * h;
+                rate
+            }
+        }
     })
 }
 
@@ -439,17 +579,25 @@ mod tests {
     }
 
     #[test]
-    fn the_shaped_model_is_recovered() {
-        let (a_max, j_max, tau) = (2.5, 5.0, 0.15);
+    fn the_arducopter_like_model_is_recovered() {
+        let truth = ArduAxis {
+            accel_max: 2.5,
+            jerk_max: 5.0,
+            lag_s: 0.06,
+            delay_s: 0.07,
+            vel_gain_per_s: 1.0,
+        };
         let r = records(Axis::Y, &STEPS, |t, sp| {
-            simulate_shaped(t, sp, 0.0, a_max, j_max, tau)
+            simulate_arducopter(t, sp, 0.0, LoopKind::Horizontal, &truth)
         });
         let f = fit(&r, [2.0; 4]);
-        let a = f.axis(Axis::Y).expect("y fitted");
-        assert!((a.accel_max / a_max - 1.0).abs() < 0.05, "{a:?}");
-        assert!((a.jerk_max / j_max - 1.0).abs() < 0.05, "{a:?}");
-        assert!((a.lag_s / tau - 1.0).abs() < 0.05, "{a:?}");
-        assert!(a.nrmse_shaped < a.nrmse_first_order, "{a:?}");
+        let a = f.axis(Axis::Y).expect("y fitted").clone();
+        let m = a.arducopter;
+        assert!((m.accel_max / 2.5 - 1.0).abs() < 0.05, "{a:?}");
+        assert!((m.jerk_max / 5.0 - 1.0).abs() < 0.05, "{a:?}");
+        assert!((m.lag_s + m.delay_s - 0.13).abs() < 0.02, "{a:?}");
+        assert!(a.nrmse_arducopter < a.nrmse_first_order, "{a:?}");
+        assert!(f.mission_lines().contains("accel_xy_max_mps2 = 2."));
     }
 
     #[test]

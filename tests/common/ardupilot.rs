@@ -40,6 +40,14 @@ fn free_instance() -> u32 {
         .expect("a free SITL instance number")
 }
 
+/// One firmware pair at a time per test binary: two tests probing for free
+/// instance numbers at once would pick the same, and two pairs at 10× on
+/// two cores starve each other's telemetry.
+pub fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
 /// A running copter + rover pair.
 pub struct Firmware {
     pub ugv_port: u16,
