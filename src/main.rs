@@ -521,6 +521,7 @@ fn flight_command(
                 options.supervisor.our_system_id = sysid;
                 options.supervisor.startup_timeout_s = startup_timeout_s;
                 options.supervisor.perception.system_id = m.perception.system_id;
+                options.supervisor.perception.sector_obstacle_radius_m = m.perception.obstacle_radius_m;
                 options.tlog = Some(tlog_path.clone());
                 Ok(tandem::runner::fly(&m, &options, shutdown, &mut on_row)
                     .await?

@@ -470,6 +470,17 @@ pub async fn fly_on_sitl(
 ) -> Result<(SimRun, tandem_sitl::server::ServerStats), RunError> {
     let mut config = crate::sim::sitl_config_for(m, &opts.sim);
     config.speedup = opts.speedup;
+    // The companion on its own link: it sends to a port we listen on.
+    let perception_port = if opts.sim.perception_link {
+        let port = std::net::UdpSocket::bind("127.0.0.1:0")
+            .and_then(|s| s.local_addr())
+            .map(|a| a.port())
+            .map_err(|e| RunError::Sitl(format!("no free port for the perception link: {e}")))?;
+        config.companion_udpout = Some(std::net::SocketAddr::from(([127, 0, 0, 1], port)));
+        Some(port)
+    } else {
+        None
+    };
     let sitl = tandem_sitl::server::Sitl::start(config)
         .await
         .map_err(|e| RunError::Sitl(e.to_string()))?;
@@ -480,6 +491,12 @@ pub async fn fly_on_sitl(
     };
     let mut options = RunOptions::new(endpoint(sitl.ugv_addr)?, endpoint(sitl.uav_addr)?);
     options.tlog = opts.sim.tlog.clone();
+    if let Some(port) = perception_port {
+        options.perception =
+            Some(format!("udpin:127.0.0.1:{port}").parse().map_err(
+                |e: crate::link::connection::EndpointError| RunError::Sitl(e.to_string()),
+            )?);
+    }
     // Start-up, the mission, and the safe end, at the speed-up, with room
     // for a slow machine.
     let budget_s = (m.sim.max_duration_s

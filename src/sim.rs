@@ -62,6 +62,9 @@ pub struct SimOptions {
     /// Changes to the SITL's configuration after the mission's (a start pose
     /// the mission does not describe, a longer EKF start-up, ...).
     pub adjust: Option<fn(&mut SitlConfig)>,
+    /// The rover's companion computer on a link of its own (the perception
+    /// link) instead of the rover's.
+    pub perception_link: bool,
 }
 
 /// Something from outside the run, at mission time `at_s` (lockstep).
@@ -336,10 +339,11 @@ fn drive(
         let t = sim.t_s();
         for v in Vehicle::BOTH {
             let id = sitl_vehicle(v);
-            // The rover's companion computer talks on the rover's link.
+            // The rover's companion computer talks on the rover's link
+            // (or on its own, below).
             let companion = match v {
-                Vehicle::Ugv => sim.drain_companion(),
-                Vehicle::Uav => Vec::new(),
+                Vehicle::Ugv if !options.perception_link => sim.drain_companion(),
+                _ => Vec::new(),
             };
             let from_vehicle = sim.drain(id).into_iter().map(|m| (COMPONENT_ID, m));
             let from_companion = companion.into_iter().map(|m| (COMPANION_COMPONENT_ID, m));
@@ -350,6 +354,27 @@ fn drive(
                     sequence: sequences.next_vehicle(v),
                 };
                 wire.push(id, Direction::Down, t, (header, msg));
+            }
+        }
+        if options.perception_link {
+            for msg in sim.drain_companion() {
+                let header = MavHeader {
+                    system_id: u32::from(sim.system_id(VehicleId::Ugv)),
+                    component_id: COMPANION_COMPONENT_ID,
+                    sequence: sequences.next(LinkId::Perception),
+                };
+                counts.received += 1;
+                if let Some(w) = tlog.as_mut() {
+                    let _ = w.write_message((t * 1e6) as u64, &header, &msg);
+                }
+                sup.handle(
+                    t,
+                    Input::Frame {
+                        link: LinkId::Perception,
+                        header: &header,
+                        msg: &msg,
+                    },
+                );
             }
         }
         for v in Vehicle::BOTH {

@@ -180,6 +180,11 @@ pub struct SimConfig {
     /// The rover's companion computer reports the obstacles in range this
     /// often (Hz, ≥ 0; 0: no companion).
     pub companion_hz: f64,
+    /// What the companion sends: OBSTACLE_DISTANCE_3D or range sectors.
+    pub companion_report: crate::vehicle::companion::CompanionReport,
+    /// Message ids both vehicles do not produce (an older or cut-down
+    /// firmware): asking for them is DENIED.
+    pub unsupported_messages: Vec<u32>,
 }
 
 impl Default for SimConfig {
@@ -198,6 +203,8 @@ impl Default for SimConfig {
             prearm_failure: None,
             prearm_settle_s: 0.0,
             companion_hz: crate::vehicle::companion::DEFAULT_COMPANION_HZ,
+            companion_report: crate::vehicle::companion::CompanionReport::default(),
+            unsupported_messages: Vec::new(),
         }
     }
 }
@@ -354,6 +361,10 @@ pub struct SitlConfig {
     /// last peer that spoke to it (like ArduPilot's `--serial0 udpclient:`).
     pub ugv_udpout: Option<SocketAddr>,
     pub uav_udpout: Option<SocketAddr>,
+    /// The rover's companion computer on a link of its own: it sends to this
+    /// address (as a companion's MAVLink router would) from its own socket.
+    /// `None`: it talks on the rover's link.
+    pub companion_udpout: Option<SocketAddr>,
 }
 
 impl Default for SitlConfig {
@@ -367,6 +378,7 @@ impl Default for SitlConfig {
             uav_port: 0,
             ugv_udpout: None,
             uav_udpout: None,
+            companion_udpout: None,
         }
     }
 }

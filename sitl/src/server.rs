@@ -167,6 +167,13 @@ impl Sitl {
         let uav = bind("uav", SocketAddr::new(config.bind_ip, config.uav_port)).await?;
         let ugv_addr = local_addr("ugv", &ugv)?;
         let uav_addr = local_addr("uav", &uav)?;
+        let companion = match config.companion_udpout {
+            Some(to) => Some(Endpoint::new(
+                bind("companion", SocketAddr::new(config.bind_ip, 0)).await?,
+                Some(to),
+            )),
+            None => None,
+        };
         tracing::info!(%ugv_addr, %uav_addr, speedup = config.speedup, "tandem-sitl listening");
         let stats = Arc::new(Mutex::new(ServerStats::default()));
         let (stop_tx, stop_rx) = oneshot::channel();
@@ -176,6 +183,7 @@ impl Sitl {
             speedup: config.speedup,
             ugv: Endpoint::new(ugv, config.ugv_udpout),
             uav: Endpoint::new(uav, config.uav_udpout),
+            companion,
             rng: SmallRng::seed_from_u64(config.link.seed),
             stats: Arc::clone(&stats),
             truth: crate::physics::Truth::default(),
@@ -260,6 +268,8 @@ struct Server {
     speedup: f64,
     ugv: Endpoint,
     uav: Endpoint,
+    /// The companion computer's own link, when it has one.
+    companion: Option<Endpoint>,
     rng: SmallRng,
     stats: Arc<Mutex<ServerStats>>,
     truth: crate::physics::Truth,
@@ -377,14 +387,31 @@ impl Server {
     /// Serialises what the vehicles produced; queues it behind the latency.
     fn collect_downlink(&mut self) {
         let due_s = self.sim.t_s() + self.link.downlink_latency_ms * 1e-3;
-        // The rover's companion computer talks on the rover's link.
+        // The rover's companion computer talks on the rover's link, or on
+        // its own.
+        let companion_msgs = self.sim.drain_companion();
+        let companion_msgs = match self.companion.as_mut() {
+            Some(ep) => {
+                let system_id = u32::from(self.sim.system_id(VehicleId::Ugv));
+                for msg in companion_msgs {
+                    let header = MavHeader {
+                        system_id,
+                        component_id: COMPANION_COMPONENT_ID,
+                        sequence: ep.sequence,
+                    };
+                    ep.sequence = ep.sequence.wrapping_add(1);
+                    let mut bytes = Vec::with_capacity(64);
+                    if mavlink::write_v2_msg(&mut bytes, header, &msg).is_ok() {
+                        ep.downlink.push_back(Pending { due_s, bytes });
+                    }
+                }
+                Vec::new()
+            }
+            None => companion_msgs,
+        };
         let outgoing = [
             (VehicleId::Ugv, COMPONENT_ID, self.sim.drain(VehicleId::Ugv)),
-            (
-                VehicleId::Ugv,
-                COMPANION_COMPONENT_ID,
-                self.sim.drain_companion(),
-            ),
+            (VehicleId::Ugv, COMPANION_COMPONENT_ID, companion_msgs),
             (VehicleId::Uav, COMPONENT_ID, self.sim.drain(VehicleId::Uav)),
         ];
         for (vehicle, component_id, msgs) in outgoing {
@@ -427,6 +454,19 @@ impl Server {
     /// Sends the datagrams whose latency has passed.
     fn flush_downlink(&mut self) {
         let t_s = self.sim.t_s();
+        if let Some(ep) = self.companion.as_mut() {
+            while ep.downlink.front().is_some_and(|p| p.due_s <= t_s + 1e-9) {
+                let Some(p) = ep.downlink.pop_front() else {
+                    break;
+                };
+                if let Some(to) = ep.udpout {
+                    match ep.socket.try_send_to(&p.bytes, to) {
+                        Ok(_) => ep.stats.datagrams_out += 1,
+                        Err(_) => ep.stats.send_errors += 1,
+                    }
+                }
+            }
+        }
         for vehicle in [VehicleId::Ugv, VehicleId::Uav] {
             let ep = self.endpoint(vehicle);
             while ep.downlink.front().is_some_and(|p| p.due_s <= t_s + 1e-9) {

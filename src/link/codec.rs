@@ -472,6 +472,23 @@ pub enum Decoded {
     SysStatus(SysStatus),
     /// EKF_STATUS_REPORT: whether the position estimate is usable.
     EkfStatus(EkfStatus),
+    /// OBSTACLE_DISTANCE: a ring of range sectors (a 2-D lidar, a sonar ring).
+    ObstacleSectors(ObstacleSectors),
+}
+
+/// OBSTACLE_DISTANCE: distances in sectors around the sensor.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObstacleSectors {
+    /// Sector angles count from north (MAV_FRAME_GLOBAL / LOCAL_NED) instead
+    /// of from the vehicle's front (MAV_FRAME_BODY_FRD).
+    pub north_aligned: bool,
+    /// Angle of sector 0, clockwise (rad).
+    pub angle_offset_rad: f64,
+    /// Width of a sector, clockwise positive (rad).
+    pub increment_rad: f64,
+    /// The nearest thing seen in each sector (m); `None`: nothing in range
+    /// or the sector is not covered.
+    pub distances_m: Vec<Option<f64>>,
 }
 
 /// SYS_STATUS, the part the start-up reads.
@@ -751,6 +768,49 @@ pub fn decode(msg: &MavMessage) -> Result<Option<Decoded>, DecodeError> {
                 position,
                 min_distance_m,
                 max_distance_m,
+            })
+        }
+        M::OBSTACLE_DISTANCE(o) => {
+            const N: &str = "OBSTACLE_DISTANCE";
+            let north_aligned = match o.frame {
+                apm::MavFrame::MAV_FRAME_BODY_FRD => false,
+                apm::MavFrame::MAV_FRAME_GLOBAL | apm::MavFrame::MAV_FRAME_LOCAL_NED => true,
+                other => {
+                    return Err(DecodeError::Invalid {
+                        message: N,
+                        field: "frame",
+                        value: f64::from(other as u32),
+                        reason: "only MAV_FRAME_BODY_FRD (12), MAV_FRAME_GLOBAL (0) or MAV_FRAME_LOCAL_NED (1) is understood",
+                    })
+                }
+            };
+            let increment_deg = if o.increment_f != 0.0 {
+                f64::from(bounded(N, "increment_f", o.increment_f, 360.0)?)
+            } else {
+                f64::from(o.increment)
+            };
+            if increment_deg == 0.0 {
+                return Err(DecodeError::Invalid {
+                    message: N,
+                    field: "increment",
+                    value: 0.0,
+                    reason: "the sectors need a width (increment or increment_f)",
+                });
+            }
+            let offset_deg = bounded(N, "angle_offset", o.angle_offset, 360.0)?;
+            let (min_cm, max_cm) = (o.min_distance, o.max_distance);
+            let distances_m = o
+                .distances
+                .iter()
+                .map(|&d| {
+                    (d != u16::MAX && d >= min_cm && d <= max_cm).then(|| f64::from(d) * 0.01)
+                })
+                .collect();
+            Decoded::ObstacleSectors(ObstacleSectors {
+                north_aligned,
+                angle_offset_rad: offset_deg.to_radians(),
+                increment_rad: increment_deg.to_radians(),
+                distances_m,
             })
         }
         M::SYS_STATUS(st) => {
@@ -1264,6 +1324,44 @@ mod tests {
         max_altitude_m: 10.0,
         max_accel_mps2: 2.0,
     };
+
+    #[test]
+    fn obstacle_sectors_decode_returns_unknowns_and_frames() {
+        let mut distances = [u16::MAX; 72];
+        distances[0] = 150; // 1.5 m straight ahead
+        distances[1] = 1001; // beyond max_distance: nothing there
+        distances[2] = 5; // under min_distance: not a reading
+        let msg = |frame| {
+            MavMessage::OBSTACLE_DISTANCE(apm::OBSTACLE_DISTANCE_DATA {
+                time_usec: 0,
+                distances,
+                min_distance: 10,
+                max_distance: 1000,
+                sensor_type: apm::MavDistanceSensor::MAV_DISTANCE_SENSOR_LASER,
+                increment: 5,
+                increment_f: 0.0,
+                angle_offset: -10.0,
+                frame,
+            })
+        };
+        let Ok(Some(Decoded::ObstacleSectors(o))) = decode(&msg(apm::MavFrame::MAV_FRAME_BODY_FRD))
+        else {
+            panic!("not decoded");
+        };
+        assert!(!o.north_aligned);
+        assert_eq!(o.distances_m[0], Some(1.5));
+        assert_eq!(&o.distances_m[1..4], &[None, None, None]);
+        assert!((o.increment_rad - 5f64.to_radians()).abs() < 1e-12);
+        assert!((o.angle_offset_rad + 10f64.to_radians()).abs() < 1e-9);
+        assert!(matches!(
+            decode(&msg(apm::MavFrame::MAV_FRAME_GLOBAL)),
+            Ok(Some(Decoded::ObstacleSectors(ObstacleSectors {
+                north_aligned: true,
+                ..
+            })))
+        ));
+        assert!(decode(&msg(apm::MavFrame::MAV_FRAME_BODY_NED)).is_err());
+    }
 
     #[test]
     fn trajectory_targets_are_local_ned_with_every_field_used() {

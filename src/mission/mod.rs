@@ -466,7 +466,7 @@ pub struct FailsafeConfig {
 /// Where obstacle reports come from (`[perception]`). Reports from the UGV's
 /// own system id (a companion computer on the UGV shares it) are always
 /// used, on whichever link carries them.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct PerceptionConfig {
     /// A connection of its own for the perception source (`tandem run
     /// --perception` overrides it); `None`: the vehicles' links only.
@@ -474,7 +474,14 @@ pub struct PerceptionConfig {
     /// Reports from this system id are used too (a perception node with an
     /// id of its own); body-frame reports are relative to the UGV.
     pub system_id: Option<u8>,
+    /// OBSTACLE_DISTANCE (range sectors) sees surfaces: an obstacle's centre
+    /// is taken this far beyond its nearest return, m, > 0
+    /// (`obstacle_radius_m`; default [`DEFAULT_SECTOR_OBSTACLE_RADIUS_M`]).
+    pub obstacle_radius_m: f64,
 }
+
+/// The typical radius of what a range ring sees (m): a person, a post, a cone.
+pub const DEFAULT_SECTOR_OBSTACLE_RADIUS_M: f64 = 0.25;
 
 /// Default UGV system id (ArduPilot's default SYSID_THISMAV).
 pub const DEFAULT_UGV_SYSTEM_ID: u8 = 1;

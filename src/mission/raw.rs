@@ -35,6 +35,7 @@ pub(crate) struct RawMission {
 pub(crate) struct RawPerception {
     pub connection: Option<S<String>>,
     pub system_id: Option<S<i64>>,
+    pub obstacle_radius_m: Option<S<f64>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -306,15 +306,29 @@ impl<'a> Ctx<'a> {
         let sim = self.sim(&raw.sim, &phases)?;
         let failsafe = self.failsafe(&raw.failsafe)?;
         let perception = match &raw.perception {
-            None => PerceptionConfig::default(),
-            Some(p) => {
-                let p = p.get_ref();
+            None => PerceptionConfig {
+                connection: None,
+                system_id: None,
+                obstacle_radius_m: DEFAULT_SECTOR_OBSTACLE_RADIUS_M,
+            },
+            Some(t) => {
+                let line = self.line(t);
+                let p = t.get_ref();
                 PerceptionConfig {
                     connection: self.connection("perception.connection", &p.connection)?,
                     system_id: match &p.system_id {
                         None => None,
                         Some(_) => Some(self.system_id("perception.system_id", &p.system_id, 0)?),
                     },
+                    obstacle_radius_m: self.num(
+                        "perception",
+                        "obstacle_radius_m",
+                        &p.obstacle_radius_m,
+                        Rule::Positive,
+                        Some(DEFAULT_SECTOR_OBSTACLE_RADIUS_M),
+                        "m",
+                        line,
+                    )?,
                 }
             }
         };

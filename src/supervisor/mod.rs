@@ -90,6 +90,8 @@ const TAKEOFF_COOLDOWN_S: f64 = 5.0;
 pub const OBSTACLE_FRESH_S: f64 = 0.15;
 /// A report is carried forward to the tick at most this far (s).
 const PREDICT_MAX_S: f64 = 0.2;
+/// Obstacles from range sectors get ids from here on (one per sector).
+pub const SECTOR_OBSTACLE_ID_BASE: u16 = 60_000;
 /// Obstacles kept (latest report per id).
 pub const MAX_TRACKED_OBSTACLES: usize = 64;
 /// How long the safe end keeps trying to put a vehicle in its safe mode (s).
@@ -135,12 +137,15 @@ impl LinkId {
 }
 
 /// Where obstacle reports are taken from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PerceptionConfig {
     /// Reports from this system id are used on any link; reports from the
     /// UGV's own system id (any component: a companion computer shares it)
     /// always are. Body-frame reports are relative to the UGV.
     pub system_id: Option<u8>,
+    /// OBSTACLE_DISTANCE sees surfaces: an obstacle's centre is taken this
+    /// far beyond its nearest return (m).
+    pub sector_obstacle_radius_m: f64,
 }
 
 /// How the supervisor talks and waits.
@@ -165,7 +170,10 @@ impl Default for SupervisorConfig {
             connect_timeout_s: DEFAULT_CONNECT_TIMEOUT_S,
             startup_timeout_s: DEFAULT_STARTUP_TIMEOUT_S,
             commands: CommandTiming::default(),
-            perception: PerceptionConfig { system_id: None },
+            perception: PerceptionConfig {
+                system_id: None,
+                sector_obstacle_radius_m: crate::mission::DEFAULT_SECTOR_OBSTACLE_RADIUS_M,
+            },
         }
     }
 }
@@ -622,17 +630,29 @@ impl Supervisor {
         let decoded = codec::decode(msg);
         // Obstacles: from the perception source's id, or the UGV's (a
         // companion on the UGV shares its system id).
-        if let Ok(Some(Decoded::Obstacle(o))) = &decoded {
-            let from_perception = self
-                .config
-                .perception
-                .system_id
-                .is_some_and(|id| u32::from(id) == header.system_id);
-            if from_perception || sender == Some(Vehicle::Ugv) || link == LinkId::Perception {
-                self.remember_obstacle(*o, now);
+        let from_perception = self
+            .config
+            .perception
+            .system_id
+            .is_some_and(|id| u32::from(id) == header.system_id)
+            || sender == Some(Vehicle::Ugv)
+            || link == LinkId::Perception;
+        match &decoded {
+            Ok(Some(Decoded::Obstacle(o))) if from_perception => {
+                if let Some(p) = self.place(o) {
+                    self.remember_obstacle(p, now);
+                }
                 self.count_accepted(counted);
                 return;
             }
+            Ok(Some(Decoded::ObstacleSectors(o))) if from_perception => {
+                for p in self.place_sectors(o) {
+                    self.remember_obstacle(p, now);
+                }
+                self.count_accepted(counted);
+                return;
+            }
+            _ => {}
         }
         let Some(vehicle) = sender else {
             match counted {
@@ -733,7 +753,7 @@ impl Supervisor {
                     },
                 );
             }
-            Decoded::Obstacle(_) => {}
+            Decoded::Obstacle(_) | Decoded::ObstacleSectors(_) => {}
         }
     }
 
@@ -773,10 +793,53 @@ impl Supervisor {
         })
     }
 
-    fn remember_obstacle(&mut self, o: ObstacleReport, now: f64) {
-        let Some(o) = self.place(&o) else {
-            return;
+    /// A ring of range sectors as obstacles: each run of neighbouring
+    /// sectors that see something is one obstacle, centred
+    /// `perception.sector_obstacle_radius_m` beyond the nearest return along
+    /// its ray (a range sensor sees a surface, the planner wants a centre).
+    fn place_sectors(&self, o: &codec::ObstacleSectors) -> Vec<PlacedObstacle> {
+        let (Some(frame), ugv) = (self.frame.as_ref(), &self.views[0]) else {
+            return Vec::new();
         };
+        let (Some(pos), Some(yaw)) = (ugv.position_in(frame), ugv.yaw_enu()) else {
+            return Vec::new();
+        };
+        let n = o.distances_m.len();
+        // Start the scan after an empty sector so a run across index 0 stays whole.
+        let Some(start) = (0..n).find(|&i| o.distances_m[i].is_none()) else {
+            return Vec::new();
+        };
+        let radius = self.config.perception.sector_obstacle_radius_m;
+        let mut out = Vec::new();
+        let mut run: Option<(usize, f64)> = None;
+        for k in 1..=n {
+            let i = (start + k) % n;
+            match (o.distances_m[i], run) {
+                (Some(d), None) => run = Some((i, d)),
+                (Some(d), Some((_, best))) if d < best => run = Some((i, d)),
+                (Some(_), Some(_)) | (None, None) => {}
+                (None, Some((nearest, d))) => {
+                    // Clockwise angle from the front (or north) → ENU.
+                    let cw = o.angle_offset_rad + o.increment_rad * nearest as f64;
+                    let heading = if o.north_aligned {
+                        std::f64::consts::FRAC_PI_2 - cw
+                    } else {
+                        yaw.0 - cw
+                    };
+                    let (s, c) = heading.sin_cos();
+                    let reach = d + radius;
+                    out.push(PlacedObstacle {
+                        obstacle_id: SECTOR_OBSTACLE_ID_BASE.saturating_add(nearest as u16),
+                        centre_m: Vector2::new(pos.0.x + c * reach, pos.0.y + s * reach),
+                    });
+                    run = None;
+                }
+            }
+        }
+        out
+    }
+
+    fn remember_obstacle(&mut self, o: PlacedObstacle, now: f64) {
         let report = At {
             value: o,
             at_s: now,
@@ -1062,6 +1125,14 @@ impl Supervisor {
     fn missing(&self) -> Vec<String> {
         let now = self.now_s;
         let mut missing = Vec::new();
+        if let Stage::Startup(st) = &self.stage {
+            for (v, message, _, _) in &st.refused {
+                let needed = self.streams(*v).iter().any(|(m, _, n)| m == message && *n);
+                if needed && !self.seen(*v, *message) {
+                    missing.push(format!("{v}: {} (refused)", message.name()));
+                }
+            }
+        }
         for v in self.used() {
             let view = &self.views[idx(v)];
             if view.heartbeat.is_none() {

@@ -1,6 +1,12 @@
 //! A companion computer on the rover: the perception source that reports
 //! obstacles, as a real one (a lidar node, an ArUco/depth pipeline) does.
 //!
+//! Two kinds of report ([`CompanionReport`]): OBSTACLE_DISTANCE_3D (one
+//! message per obstacle, its measured centre) or OBSTACLE_DISTANCE (a ring
+//! of 72 sectors of 5°, clockwise from the rover's front, MAV_FRAME_BODY_FRD,
+//! the nearest surface in each, in cm; max_distance + 1 where nothing is in
+//! range — what a 2-D lidar driver sends).
+//!
 //! ArduRover does not produce OBSTACLE_DISTANCE_3D — companions send it *to*
 //! the autopilot — so the stand-in rover refuses that stream, as the
 //! firmware does, and this companion sends it unasked: one message per
@@ -24,22 +30,40 @@ pub const SENSOR_MIN_DISTANCE_M: f64 = 0.1;
 /// Default report rate, Hz.
 pub const DEFAULT_COMPANION_HZ: f64 = 10.0;
 
+/// What the companion sends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CompanionReport {
+    /// OBSTACLE_DISTANCE_3D, one per obstacle in range.
+    #[default]
+    Obstacle3d,
+    /// OBSTACLE_DISTANCE, a ring of range sectors.
+    Sectors,
+}
+
+/// Sectors of the ring.
+pub const SECTORS: usize = 72;
+/// Width of a sector, degrees.
+pub const SECTOR_DEG: u8 = 5;
+
 /// The companion.
 #[derive(Debug, Clone)]
 pub struct Companion {
     /// Report period, s; `None`: no companion.
     period_s: Option<f64>,
     range_m: f64,
+    report: CompanionReport,
     next_report_s: f64,
     next_heartbeat_s: f64,
     outbox: Vec<apm::MavMessage>,
 }
 
 impl Companion {
-    pub fn new(rate_hz: f64, range_m: f64) -> Companion {
+    pub fn new(rate_hz: f64, range_m: f64, report: CompanionReport) -> Companion {
         Companion {
             period_s: (rate_hz > 0.0).then(|| 1.0 / rate_hz),
             range_m,
+            report,
             next_report_s: 0.0,
             next_heartbeat_s: 0.0,
             outbox: Vec::new(),
@@ -65,8 +89,15 @@ impl Companion {
         }
         if t_s + 1e-9 >= self.next_report_s {
             self.next_report_s = t_s + period;
-            self.outbox
-                .extend(obstacle_messages(world, t_s, self.range_m));
+            match self.report {
+                CompanionReport::Obstacle3d => {
+                    self.outbox
+                        .extend(obstacle_messages(world, t_s, self.range_m))
+                }
+                CompanionReport::Sectors => {
+                    self.outbox.push(sector_message(world, t_s, self.range_m))
+                }
+            }
         }
     }
 
@@ -98,6 +129,53 @@ pub fn obstacle_messages(world: &World, t_s: f64, range_m: f64) -> Vec<apm::MavM
             })
         })
         .collect()
+}
+
+/// OBSTACLE_DISTANCE: in each 5° sector (clockwise from the rover's front)
+/// the nearest obstacle surface along its centre ray, in cm.
+pub fn sector_message(world: &World, t_s: f64, range_m: f64) -> apm::MavMessage {
+    let r = world.rover().state;
+    let max_cm = (range_m * 100.0)
+        .round()
+        .clamp(0.0, f64::from(u16::MAX - 1)) as u16;
+    let standing: Vec<_> = world
+        .obstacles()
+        .iter()
+        .filter(|o| o.present_at(world.t_s()))
+        .collect();
+    let mut distances = [max_cm.saturating_add(1); SECTORS];
+    for (i, d) in distances.iter_mut().enumerate() {
+        let cw = (f64::from(SECTOR_DEG) * i as f64).to_radians();
+        let heading = r.yaw_rad - cw;
+        let dir = nalgebra::Vector2::new(heading.cos(), heading.sin());
+        // The ray p + s·dir meets a circle |p + s·dir − c| = radius.
+        let nearest = standing
+            .iter()
+            .filter_map(|o| {
+                let m = r.pos_m - o.centre_m;
+                let b = m.dot(&dir);
+                let c = m.norm_squared() - o.radius_m * o.radius_m;
+                let disc = b * b - c;
+                (disc >= 0.0)
+                    .then(|| -b - disc.sqrt())
+                    .filter(|s| *s >= 0.0)
+            })
+            .reduce(f64::min);
+        if let Some(s) = nearest.filter(|s| *s <= range_m) {
+            *d = (s * 100.0).round() as u16;
+        }
+    }
+    apm::MavMessage::OBSTACLE_DISTANCE(apm::OBSTACLE_DISTANCE_DATA {
+        time_usec: (t_s.max(0.0) * 1e6) as u64,
+        distances,
+        min_distance: (SENSOR_MIN_DISTANCE_M * 100.0) as u16,
+        max_distance: max_cm,
+        sensor_type: apm::MavDistanceSensor::MAV_DISTANCE_SENSOR_LASER,
+        increment: SECTOR_DEG,
+        increment_f: 0.0,
+        angle_offset: 0.0,
+        frame: apm::MavFrame::MAV_FRAME_BODY_FRD,
+    })
 }
 
 #[cfg(test)]
@@ -141,5 +219,31 @@ mod tests {
         assert_eq!(seen[0].frame, apm::MavFrame::MAV_FRAME_BODY_FRD);
         assert_eq!(seen[0].obstacle_id, 0);
         assert!(heartbeats >= 1);
+    }
+
+    #[test]
+    fn sectors_see_the_nearest_surface_clockwise_from_the_front() {
+        // Rover at the origin facing north; a 0.5 m obstacle 2 m east (to its right).
+        let mut config = SimConfig::default();
+        config.world.rover_start =
+            crate::physics::RoverState::at_rest(Vector2::zeros(), std::f64::consts::FRAC_PI_2);
+        config.world.obstacles = vec![Obstacle::permanent(Vector2::new(2.0, 0.0), 0.5)];
+        config.companion_report = CompanionReport::Sectors;
+        let mut sim = Sim::new(&config).expect("sim");
+        sim.step(0.01);
+        let ring = sim
+            .drain_companion()
+            .into_iter()
+            .find_map(|m| match m {
+                apm::MavMessage::OBSTACLE_DISTANCE(o) => Some(o),
+                _ => None,
+            })
+            .expect("a ring");
+        // 90° clockwise from the front = sector 18: the surface 1.5 m away.
+        assert_eq!(ring.distances[18], 150);
+        assert_eq!(ring.frame, apm::MavFrame::MAV_FRAME_BODY_FRD);
+        // Behind and in front: nothing in range.
+        assert_eq!(ring.distances[0], ring.max_distance + 1);
+        assert_eq!(ring.distances[54], ring.max_distance + 1);
     }
 }

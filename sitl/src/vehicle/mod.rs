@@ -189,6 +189,8 @@ pub(crate) struct Core {
     prearm_ok_at_s: f64,
     /// While they fail, the words are repeated from this sim time on.
     next_prearm_report_s: f64,
+    /// Messages this firmware does not produce.
+    unsupported: Vec<u32>,
     origin_announced: bool,
     pub guided_timeout_s: f64,
     streams: BTreeMap<u32, Stream>,
@@ -293,6 +295,7 @@ impl Core {
             prearm_failure: config.prearm_failure.clone(),
             prearm_ok_at_s: config.ekf_delay_s + config.prearm_settle_s,
             next_prearm_report_s: PREARM_REPORT_PERIOD_S,
+            unsupported: config.unsupported_messages.clone(),
             origin_announced: false,
             guided_timeout_s: config.guided_timeout_s,
             streams: BTreeMap::new(),
@@ -727,7 +730,9 @@ impl Core {
                     id.is_finite() && id >= 0.0 && id <= u32::MAX as f32 && p[1].is_finite();
                 if !valid {
                     MAV_RESULT_DENIED
-                } else if !supported.contains(&(id as u32)) {
+                } else if !supported.contains(&(id as u32))
+                    || self.unsupported.contains(&(id as u32))
+                {
                     // ArduPilot's words for a message it does not produce.
                     self.statustext(
                         apm::MavSeverity::MAV_SEVERITY_INFO,
@@ -853,7 +858,11 @@ impl Sim {
         let world = World::new(config.world.clone())?;
         let rover = RoverVehicle::new(config, &world)?;
         let copter = CopterVehicle::new(config, &world)?;
-        let companion = companion::Companion::new(config.companion_hz, config.sensor_range_m);
+        let companion = companion::Companion::new(
+            config.companion_hz,
+            config.sensor_range_m,
+            config.companion_report,
+        );
         Ok(Self {
             world,
             rover,

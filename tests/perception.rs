@@ -1,0 +1,131 @@
+//! Obstacles over real links (firmware issue, item 5) and the streams the
+//! start-up asks for: a perception source on the rover's link or on its own,
+//! sending OBSTACLE_DISTANCE_3D or a ring of OBSTACLE_DISTANCE sectors; a
+//! refused stream the mission needs, and one it does not.
+
+mod common;
+
+use mavlink::MessageData;
+use tandem::sim::{self, SimOptions};
+use tandem::supervisor::events::EventKind;
+use tandem_sitl::vehicle::companion::CompanionReport;
+
+fn sectors(c: &mut tandem_sitl::config::SitlConfig) {
+    c.sim.companion_report = CompanionReport::Sectors;
+}
+
+/// GIVEN the lone-obstacle scenario (thesis Fig. 30) WHEN the companion
+/// reports obstacles as OBSTACLE_DISTANCE_3D on the rover's link, as range
+/// sectors on the rover's link, or as range sectors on a link of its own
+/// THEN the formation goes round the obstacle each time without touching it.
+#[test]
+fn obstacles_come_from_any_perception_link_and_either_message() {
+    let m = common::mission("avoid_1_lone.toml");
+    let cases: [(&str, SimOptions); 3] = [
+        ("3-D reports on the rover's link", SimOptions::default()),
+        (
+            "sectors on the rover's link",
+            SimOptions {
+                adjust: Some(sectors),
+                ..SimOptions::default()
+            },
+        ),
+        (
+            "sectors on the perception link",
+            SimOptions {
+                adjust: Some(sectors),
+                perception_link: true,
+                ..SimOptions::default()
+            },
+        ),
+    ];
+    for (what, o) in cases {
+        let run = sim::run_lockstep(&m, &o, &mut |_| {}).unwrap_or_else(|e| panic!("{what}: {e}"));
+        let s = &run.summary;
+        eprintln!(
+            "{what}: clearance {:?}, arcs {}",
+            s.min_obstacle_clearance_m,
+            run.arcs.len()
+        );
+        assert!(s.completed, "{what}: {}", s.human());
+        assert_eq!(s.collisions, 0, "{what}: {}", s.human());
+        assert!(!run.arcs.is_empty(), "{what}: no avoidance arc");
+        assert!(
+            s.min_obstacle_clearance_m.is_some_and(|c| c > 0.2),
+            "{what}: {}",
+            s.human()
+        );
+    }
+}
+
+/// GIVEN a firmware that does not produce EKF_STATUS_REPORT (as the rover
+/// does not produce OBSTACLE_DISTANCE_3D) WHEN the start-up asks for it THEN
+/// the refusal is an event and the mission flies without it.
+#[test]
+fn a_refused_stream_the_mission_does_not_need_is_only_an_event() {
+    let m = common::mission("thesis_4_1_1_vmax065.toml");
+    let o = SimOptions {
+        adjust: Some(|c| {
+            c.sim.unsupported_messages =
+                vec![mavlink::dialects::ardupilotmega::EKF_STATUS_REPORT_DATA::ID]
+        }),
+        ..SimOptions::default()
+    };
+    let run = sim::run_lockstep(&m, &o, &mut |_| {}).expect("flies");
+    assert!(run.summary.completed, "{}", run.summary.human());
+    assert!(run.summary.events.iter().any(|e| matches!(
+        &e.kind,
+        EventKind::StreamRefused { message, needed: false, .. } if message == "EKF_STATUS_REPORT"
+    )));
+}
+
+/// GIVEN a firmware that refuses EXTENDED_SYS_STATE, which the mission
+/// needs (the UAV's landed state) WHEN the start-up asks for it THEN the
+/// start fails saying which stream and what to configure.
+#[test]
+fn a_refused_stream_the_mission_needs_fails_the_start_saying_what_to_configure() {
+    let m = common::mission("thesis_4_1_1_vmax065.toml");
+    let o = SimOptions {
+        adjust: Some(|c| {
+            c.sim.unsupported_messages =
+                vec![mavlink::dialects::ardupilotmega::EXTENDED_SYS_STATE_DATA::ID]
+        }),
+        ..SimOptions::default()
+    };
+    let e = sim::run_lockstep(&m, &o, &mut |_| {}).expect_err("the start fails");
+    match e {
+        sim::SimError::Start(tandem::supervisor::StartError::StreamRefused {
+            message,
+            hint,
+            ..
+        }) => {
+            assert_eq!(message, "EXTENDED_SYS_STATE");
+            assert!(hint.contains("EXTENDED_SYS_STATE"), "{hint}");
+        }
+        other => panic!("expected a refused stream, got {other}"),
+    }
+}
+
+/// The same perception link over real UDP: tandem-sitl's companion sends
+/// range sectors from a socket of its own to `tandem`'s perception link.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_perception_link_of_its_own_over_udp() {
+    let _one_at_a_time = common::udp_flight_lock();
+    let m = common::mission("avoid_1_lone.toml");
+    let opts = tandem::runner::SitlRunOptions {
+        speedup: common::UDP_TEST_SPEEDUP,
+        sim: SimOptions {
+            adjust: Some(sectors),
+            perception_link: true,
+            ..SimOptions::default()
+        },
+    };
+    let (run, _) =
+        tandem::runner::fly_on_sitl(&m, &opts, tandem::runner::Shutdown::never(), &mut |_| {})
+            .await
+            .unwrap_or_else(|e| panic!("{e:#}"));
+    let s = &run.summary;
+    assert!(s.completed, "{}", s.human());
+    assert!(!run.arcs.is_empty(), "no avoidance arc: {}", s.human());
+    assert_eq!(s.collisions, 0);
+}
