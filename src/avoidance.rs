@@ -177,6 +177,146 @@ pub struct ArcPath {
     pub path: Path,
 }
 
+/// Why the planner stopped the formation: no safe way on.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case", tag = "cause")]
+pub enum StopCause {
+    /// The robot is inside an avoidance circle, where no arc starts.
+    RobotInsideCircle {
+        obstacle: u32,
+        distance_m: f64,
+        r_avd_m: f64,
+    },
+    /// The path point the robot heads for lies inside a circle (the path
+    /// start is covered).
+    PathPointInsideCircle {
+        obstacle: u32,
+        point_m: [f64; 2],
+        r_avd_m: f64,
+    },
+    /// The path enters a circle and never leaves it (the path end is covered).
+    CoversPathEnd {
+        obstacle: u32,
+        centre_m: [f64; 2],
+        r_avd_m: f64,
+    },
+    /// The path enters and leaves the circle too close together for an arc.
+    NoArc {
+        obstacle: u32,
+        centre_m: [f64; 2],
+        r_avd_m: f64,
+        entry_m: [f64; 2],
+        exit_m: [f64; 2],
+    },
+    /// Each arc runs into a different circle: a wall across the path.
+    Wall {
+        obstacle: u32,
+        centre_m: [f64; 2],
+        r_avd_m: f64,
+        blocking: Vec<u32>,
+    },
+    /// Both arcs enter other circles and no chain of arcs gets through.
+    NoFreeArc {
+        obstacle: u32,
+        centre_m: [f64; 2],
+        r_avd_m: f64,
+        blocking: Vec<u32>,
+    },
+}
+
+impl StopCause {
+    /// The obstacle the stop is about.
+    pub fn obstacle(&self) -> u32 {
+        match self {
+            StopCause::RobotInsideCircle { obstacle, .. }
+            | StopCause::PathPointInsideCircle { obstacle, .. }
+            | StopCause::CoversPathEnd { obstacle, .. }
+            | StopCause::NoArc { obstacle, .. }
+            | StopCause::Wall { obstacle, .. }
+            | StopCause::NoFreeArc { obstacle, .. } => *obstacle,
+        }
+    }
+
+    /// The same kind of stop at the same obstacle.
+    pub fn same_stop(&self, other: &StopCause) -> bool {
+        std::mem::discriminant(self) == std::mem::discriminant(other)
+            && self.obstacle() == other.obstacle()
+    }
+}
+
+impl std::fmt::Display for StopCause {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StopCause::RobotInsideCircle {
+                obstacle,
+                distance_m,
+                r_avd_m,
+            } => write!(
+                f,
+                "robot is {distance_m:.2} m from the centre of obstacle {obstacle} (avoidance radius {r_avd_m:.2} m): \
+                 inside its circle, where no avoidance arc starts; holding still, move it out by hand"
+            ),
+            StopCause::PathPointInsideCircle {
+                obstacle,
+                point_m,
+                r_avd_m,
+            } => write!(
+                f,
+                "the path point the robot heads for ({:.2}, {:.2}) lies inside the avoidance \
+                 circle of obstacle {obstacle} (radius {r_avd_m:.2} m); holding outside, move the path or the obstacle",
+                point_m[0], point_m[1]
+            ),
+            StopCause::CoversPathEnd {
+                obstacle,
+                centre_m,
+                r_avd_m,
+            } => write!(
+                f,
+                "obstacle {obstacle} (centre ({:.2}, {:.2}), radius {r_avd_m:.2} m) covers the end of the path: \
+                 the path enters its circle and never leaves it; move the path end or the obstacle",
+                centre_m[0], centre_m[1]
+            ),
+            StopCause::NoArc {
+                obstacle,
+                centre_m,
+                r_avd_m,
+                entry_m,
+                exit_m,
+            } => write!(
+                f,
+                "no arc around obstacle {obstacle} (centre ({:.2}, {:.2}), radius {r_avd_m:.2} m): the path \
+                 enters its circle at ({:.2}, {:.2}) and leaves it at ({:.2}, {:.2}), closer than \
+                 {MIN_CHORD_M} m; holding before it, move the obstacle or the path",
+                centre_m[0], centre_m[1], entry_m[0], entry_m[1], exit_m[0], exit_m[1]
+            ),
+            StopCause::Wall {
+                obstacle,
+                centre_m,
+                r_avd_m,
+                blocking,
+            } => write!(
+                f,
+                "no free arc around obstacle {obstacle} (centre ({:.2}, {:.2}), radius {r_avd_m:.2} m): \
+                 its arcs enter the avoidance circles of obstacles {blocking:?} on either side of the path, \
+                 a wall of overlapping circles across the way; holding before it",
+                centre_m[0], centre_m[1]
+            ),
+            StopCause::NoFreeArc {
+                obstacle,
+                centre_m,
+                r_avd_m,
+                blocking,
+            } => write!(
+                f,
+                "no free arc around obstacle {obstacle} (centre ({:.2}, {:.2}), radius {r_avd_m:.2} m): \
+                 both arcs enter the avoidance circles of obstacles {blocking:?} and no chain of arcs \
+                 round them gets through; the gap is too narrow, holding before it",
+                centre_m[0], centre_m[1]
+            ),
+        }
+    }
+}
+
 /// What the robot follows this step.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Guidance<'a> {
@@ -188,7 +328,10 @@ pub enum Guidance<'a> {
     /// (use it instead of a tracker of your own).
     FollowArc { arc: &'a ArcPath, closest: Closest },
     /// Stop and hold at `hold_point`; `reason` is for the run summary.
-    Stop { reason: String, hold_point: Point },
+    Stop {
+        reason: StopCause,
+        hold_point: Point,
+    },
 }
 
 /// The circle arc from `entry` to `exit` around `centre_m` (3.1–3.14):
@@ -295,7 +438,7 @@ pub struct Planner {
     next_seq: u64,
     /// The stop in force: (reason, hold point), kept so the hold point does
     /// not creep while the robot slows down.
-    stopped: Option<(String, Point)>,
+    stopped: Option<(StopCause, Point)>,
 }
 
 impl Planner {
@@ -339,12 +482,11 @@ impl Planner {
             .iter()
             .find(|o| (robot - o.centre_m).norm() < o.r_avd_m - INSIDE_TOLERANCE_M)
         {
-            let d = (robot - o.centre_m).norm();
-            let reason = format!(
-                "robot is {d:.2} m from the centre of obstacle {} (avoidance radius {:.2} m): \
-                 inside its circle, where no avoidance arc starts; holding still, move it out by hand",
-                o.id, o.r_avd_m
-            );
+            let reason = StopCause::RobotInsideCircle {
+                obstacle: o.id,
+                distance_m: (robot - o.centre_m).norm(),
+                r_avd_m: o.r_avd_m,
+            };
             return self.stop(reason, robot);
         }
 
@@ -423,9 +565,10 @@ impl Planner {
         }
     }
 
-    fn stop<'a>(&mut self, reason: String, hold_point: Point) -> Guidance<'a> {
+    fn stop<'a>(&mut self, reason: StopCause, hold_point: Point) -> Guidance<'a> {
+        // The same stop keeps its first hold point (its figures may move a little).
         let hold_point = match &self.stopped {
-            Some((r, p)) if *r == reason => *p,
+            Some((r, p)) if r.same_stop(&reason) => *p,
             _ => hold_point,
         };
         self.stopped = Some((reason.clone(), hold_point));
@@ -452,11 +595,11 @@ impl Planner {
             .iter()
             .find(|o| (here - o.centre_m).norm() < o.r_avd_m - INSIDE_TOLERANCE_M)
         {
-            let reason = format!(
-                "the path point the robot heads for ({:.2}, {:.2}) lies inside the avoidance \
-                 circle of obstacle {} (radius {:.2} m); holding outside, move the path or the obstacle",
-                here.x, here.y, o.id, o.r_avd_m
-            );
+            let reason = StopCause::PathPointInsideCircle {
+                obstacle: o.id,
+                point_m: [here.x, here.y],
+                r_avd_m: o.r_avd_m,
+            };
             return Err(self.stop(reason, robot));
         }
         let own = self.stack.last().map(|l| l.arc.obstacle_id);
@@ -546,17 +689,16 @@ impl Planner {
         mission: &Path,
         from_arc_m: f64,
         depth: usize,
-    ) -> Result<(ArcPath, usize), String> {
+    ) -> Result<(ArcPath, usize), StopCause> {
         let o = threat.obstacle;
-        let (exit, exit_on) = self
-            .find_exit(chain, threat, mission, from_arc_m)
-            .ok_or_else(|| {
-                format!(
-                    "obstacle {} (centre ({:.2}, {:.2}), radius {:.2} m) covers the end of the path: \
-                     the path enters its circle and never leaves it; move the path end or the obstacle",
-                    o.id, o.centre_m.x, o.centre_m.y, o.r_avd_m
-                )
-            })?;
+        let centre_m = [o.centre_m.x, o.centre_m.y];
+        let (exit, exit_on) =
+            self.find_exit(chain, threat, mission, from_arc_m)
+                .ok_or(StopCause::CoversPathEnd {
+                    obstacle: o.id,
+                    centre_m,
+                    r_avd_m: o.r_avd_m,
+                })?;
         let (exit_point, exit_arc_m) = exit;
         let previous = chain.last().map(|a| a.centre_m);
         let short = arc_geometry(
@@ -577,19 +719,13 @@ impl Planner {
             // Seen once as a stop listing no obstacle: the followed path dips
             // into the circle and the exit found below it lies next to the
             // entry, so no arc exists, and nothing blocks one either.
-            return Err(format!(
-                "no arc around obstacle {} (centre ({:.2}, {:.2}), radius {:.2} m): the path \
-                 enters its circle at ({:.2}, {:.2}) and leaves it at ({:.2}, {:.2}), closer than \
-                 {MIN_CHORD_M} m; holding before it, move the obstacle or the path",
-                o.id,
-                o.centre_m.x,
-                o.centre_m.y,
-                o.r_avd_m,
-                threat.entry.x,
-                threat.entry.y,
-                exit_point.x,
-                exit_point.y
-            ));
+            return Err(StopCause::NoArc {
+                obstacle: o.id,
+                centre_m,
+                r_avd_m: o.r_avd_m,
+                entry_m: [threat.entry.x, threat.entry.y],
+                exit_m: [exit_point.x, exit_point.y],
+            });
         }
         let mut order = vec![(ArcKind::Short, short), (ArcKind::Long, long)];
         if let Some(prev) = previous {
@@ -624,12 +760,12 @@ impl Planner {
             // circle: the cluster reaches out on both sides of the path, a
             // wall across the way. Going round it means going round its far
             // end, away from the path, and is not attempted.
-            return Err(format!(
-                "no free arc around obstacle {} (centre ({:.2}, {:.2}), radius {:.2} m): \
-                 its arcs enter the avoidance circles of obstacles {:?} on either side of the path, \
-                 a wall of overlapping circles across the way; holding before it",
-                o.id, o.centre_m.x, o.centre_m.y, o.r_avd_m, blocked_by
-            ));
+            return Err(StopCause::Wall {
+                obstacle: o.id,
+                centre_m,
+                r_avd_m: o.r_avd_m,
+                blocking: blocked_by,
+            });
         }
         // A free arc first (the thesis choice among the free ones), then one
         // that enters other circles and chains on round them.
@@ -665,12 +801,12 @@ impl Planner {
                 return Ok((arc, keep_levels));
             }
         }
-        Err(format!(
-            "no free arc around obstacle {} (centre ({:.2}, {:.2}), radius {:.2} m): \
-             both arcs enter the avoidance circles of obstacles {:?} and no chain of arcs \
-             round them gets through; the gap is too narrow, holding before it",
-            o.id, o.centre_m.x, o.centre_m.y, o.r_avd_m, blocked_by
-        ))
+        Err(StopCause::NoFreeArc {
+            obstacle: o.id,
+            centre_m,
+            r_avd_m: o.r_avd_m,
+            blocking: blocked_by,
+        })
     }
 
     /// Known circles (other than `own`) that `path` enters by more than
@@ -810,7 +946,7 @@ mod tests {
         /// (entry distance to arc start, heading change at the entry).
         entries: Vec<(f64, f64)>,
         rejoins: Vec<f64>,
-        stop: Option<(String, Point, Point)>,
+        stop: Option<(StopCause, Point, Point)>,
         /// Smallest (distance to centre − r_avd) over all obstacles.
         min_clearance_m: f64,
         max_mission_arc_m: f64,
@@ -1248,8 +1384,10 @@ mod tests {
         // THEN it holds on the path before the first circle, never inside one,
         // and the reason names the circles that block both sides.
         let (reason, hold, robot) = t.stop.expect("a stop before the wall");
-        assert!(reason.contains("no free arc around obstacle 1"), "{reason}");
-        assert!(reason.contains("[2, 3]"), "{reason}");
+        assert!(
+            matches!(&reason, StopCause::Wall { obstacle: 1, blocking, .. } | StopCause::NoFreeArc { obstacle: 1, blocking, .. } if blocking == &[2, 3]),
+            "{reason}"
+        );
         assert!(hold.y.abs() < 1e-9 && hold.x < 3.0 - 0.79 - STOP_BACKOFF_M + 1e-3);
         assert!(robot.x <= hold.x + 1e-9, "robot {robot:?} hold {hold:?}");
         assert!(t.min_clearance_m > 0.0 && t.arcs.is_empty());
@@ -1267,7 +1405,10 @@ mod tests {
             300,
         );
         let (reason, hold, robot) = t.stop.expect("a stop");
-        assert!(reason.contains("covers the end"), "{reason}");
+        assert!(
+            matches!(reason, StopCause::CoversPathEnd { obstacle: 4, .. }),
+            "{reason}"
+        );
         let entry_x = 5.0 - (0.64_f64 - 0.04).sqrt();
         assert!(
             (hold - Point::new(entry_x - STOP_BACKOFF_M, 0.0)).norm() < 1e-9,
@@ -1305,8 +1446,10 @@ mod tests {
         let Guidance::Stop { reason, hold_point } = g else {
             panic!("expected a stop, got {g:?}");
         };
-        assert!(reason.contains("no free arc around obstacle 1"), "{reason}");
-        assert!(reason.contains('2') && reason.contains('3'), "{reason}");
+        assert!(
+            matches!(&reason, StopCause::Wall { obstacle: 1, blocking, .. } | StopCause::NoFreeArc { obstacle: 1, blocking, .. } if blocking == &[2, 3]),
+            "{reason}"
+        );
         assert!((hold_point - Point::new(2.2 - STOP_BACKOFF_M, 0.0)).norm() < 1e-9);
         // One side open again: the arc goes through the gap.
         let open = [obs[0], obs[1]];
@@ -1324,7 +1467,10 @@ mod tests {
         let g = planner.update(robot, &[obstacle(5, 1.2, 0.1)], &mission, 1.0);
         match g {
             Guidance::Stop { reason, hold_point } => {
-                assert!(reason.contains("inside its circle"), "{reason}");
+                assert!(
+                    matches!(reason, StopCause::RobotInsideCircle { obstacle: 5, .. }),
+                    "{reason}"
+                );
                 assert_eq!(hold_point, robot);
             }
             other => panic!("expected a stop, got {other:?}"),
@@ -1339,7 +1485,7 @@ mod tests {
         match g {
             Guidance::Stop { reason, hold_point } => {
                 assert!(
-                    reason.contains("lies inside the avoidance circle of obstacle 6"),
+                    matches!(reason, StopCause::PathPointInsideCircle { obstacle: 6, .. }),
                     "{reason}"
                 );
                 assert_eq!(hold_point, robot);

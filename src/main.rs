@@ -386,39 +386,22 @@ fn sim_command(
 ) -> anyhow::Result<std::process::ExitCode> {
     let m = Mission::load(mission)?;
     let dir = out.unwrap_or_else(|| tandem::runlog::default_run_dir(mission, wall_clock_unix_s()));
-    let mut writer = open_csv(csv)?;
     let bar = progress_bar(m.sim.max_duration_s);
-    let mut csv_error = None;
-    let run = tandem::runlog::sim_to_folder(
-        &m,
-        &SimOptions {
-            seed,
-            ..SimOptions::default()
-        },
-        &dir,
-        &mut |row: &Row| {
-            if let Some(w) = writer.as_mut() {
-                if let Err(e) = w.serialize(row) {
-                    csv_error.get_or_insert(e);
-                }
-            }
-            bar.set_position(row.t_s as u64);
-            bar.set_message(format!(
-                "phase {} {} ({:?})",
-                row.phase_index + 1,
-                row.phase,
-                row.stage
-            ));
-        },
-    )?;
+    let options = SimOptions {
+        seed,
+        ..SimOptions::default()
+    };
+    let run = tandem::runlog::sim_to_folder_with_csv(&m, &options, &dir, csv, &mut |row: &Row| {
+        bar.set_position(row.t_s as u64);
+        bar.set_message(format!(
+            "phase {} {} ({:?})",
+            row.phase_index + 1,
+            row.phase,
+            row.stage
+        ));
+    })?;
     bar.finish_and_clear();
     let summary = run.summary;
-    if let Some(e) = csv_error {
-        return Err(e).context("writing the CSV failed");
-    }
-    if let Some(mut w) = writer {
-        w.flush().context("writing the CSV failed")?;
-    }
     print_summary(&summary, &dir, json)
 }
 
@@ -449,9 +432,8 @@ fn flight_command(
         m.sim.seed = seed;
     }
     let dir = out.unwrap_or_else(|| tandem::runlog::default_run_dir(mission, wall_clock_unix_s()));
-    let mut folder = tandem::runlog::FlightFolder::create(&dir, &m)?;
+    let mut folder = tandem::runlog::FlightFolder::create_with_csv(&dir, &m, csv)?;
     let tlog_path = folder.tlog_path();
-    let mut writer = open_csv(csv)?;
     let bar = progress_bar(m.sim.max_duration_s);
     let mut last_phase = None;
     let mut on_row = |row: &Row| {
@@ -467,9 +449,6 @@ fn flight_command(
             });
         }
         folder.row(row);
-        if let Some(w) = writer.as_mut() {
-            let _ = w.serialize(row);
-        }
         bar.set_position(row.t_s as u64);
         bar.set_message(format!(
             "phase {} {} ({:?})  path error {:.3} m  UAV error {:.3} m",
@@ -532,9 +511,6 @@ fn flight_command(
     });
     bar.finish_and_clear();
     let run = run?;
-    if let Some(mut w) = writer {
-        w.flush().context("writing the CSV failed")?;
-    }
     folder.finish(&run)?;
     let summary = run.summary;
     print_summary(&summary, &dir, json)
@@ -563,15 +539,6 @@ fn signals() -> anyhow::Result<tandem::runner::Shutdown> {
         });
     }
     Ok(shutdown)
-}
-
-/// The `--csv FILE` writer, if one was asked for.
-fn open_csv(csv: Option<&std::path::Path>) -> anyhow::Result<Option<csv::Writer<std::fs::File>>> {
-    csv.map(|path| {
-        csv::Writer::from_path(path)
-            .with_context(|| format!("cannot write the CSV file '{}'", path.display()))
-    })
-    .transpose()
 }
 
 /// Prints the run summary (JSON or human) and the run folder; the exit code

@@ -96,8 +96,8 @@ impl fmt::Display for Outcome {
 pub enum StopReason {
     /// The operator asked (a signal).
     Interrupted { signal: Signal },
-    /// Obstacle avoidance found no safe way on (the planner's words).
-    NoSafeWay { reason: String },
+    /// Obstacle avoidance found no safe way on.
+    NoSafeWay { cause: crate::avoidance::StopCause },
     /// A limit of the run was reached (identification: the UAV went too far).
     Limit { why: String },
 }
@@ -108,8 +108,8 @@ impl fmt::Display for StopReason {
             StopReason::Interrupted { signal } => {
                 write!(f, "interrupted by the operator ({signal})")
             }
-            StopReason::NoSafeWay { reason } => {
-                write!(f, "no safe way past an obstacle: {reason}")
+            StopReason::NoSafeWay { cause } => {
+                write!(f, "no safe way past an obstacle: {cause}")
             }
             StopReason::Limit { why } => write!(f, "stopped at a limit: {why}"),
         }

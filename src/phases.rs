@@ -231,22 +231,63 @@ pub struct Executor {
     /// Mission time since which the UGV has been held by an avoidance stop.
     stopped_since_t_s: Option<f64>,
     last_mission_closest: Option<crate::path::Closest>,
-    phase: usize,
-    stage: Stage,
-    phase_start_t_s: Option<f64>,
-    phase_start_progress_m: f64,
-    stage_start_t_s: f64,
-    aligned_since_t_s: Option<f64>,
-    /// The low-passed distance to the landing formation while aligning.
-    align_error_m: Option<f64>,
+    /// The phase under way and its own state; `None` before the first step.
+    phase: Option<PhaseRun>,
     last_takeoff_t_s: Option<f64>,
     last_t_s: Option<f64>,
     outcome: Option<Outcome>,
     current_arc: Option<u64>,
-    /// Since when the descending UAV has rested at the platform's height.
-    resting_since_t_s: Option<f64>,
     /// Contact seen this step (reported once in the step).
     contact_seen: bool,
+}
+
+/// The phase under way: where it started, and the state only it has (its
+/// timers and stage), dropped when it ends.
+#[derive(Debug, Clone)]
+struct PhaseRun {
+    index: usize,
+    start_t_s: f64,
+    start_progress_m: f64,
+    own: PhaseState,
+}
+
+#[derive(Debug, Clone)]
+enum PhaseState {
+    TakeOff(TakeOffState),
+    /// Navigate and hold: the UAV flies the formation.
+    Flying,
+    Land(LandState),
+    /// The UAV rides on the UGV.
+    Ride,
+}
+
+#[derive(Debug, Clone)]
+struct TakeOffState {
+    /// Arming or TakingOff.
+    stage: Stage,
+    stage_start_t_s: f64,
+}
+
+#[derive(Debug, Clone)]
+struct LandState {
+    /// Aligning, Descending, TouchingDown or Disarming.
+    stage: Stage,
+    /// The landing's start (its timeout and the widening tolerance count from here).
+    start_t_s: f64,
+    aligned_since_t_s: Option<f64>,
+    /// The low-passed distance to the landing formation while aligning.
+    align_error_m: Option<f64>,
+    /// Since when the descending UAV has rested at the platform's height.
+    resting_since_t_s: Option<f64>,
+}
+
+/// What a landing step asks of the executor besides its goal and action.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum LandNext {
+    Stay,
+    /// Landed and disarmed: the next phase.
+    Done,
+    Abort,
 }
 
 impl Executor {
@@ -273,18 +314,11 @@ impl Executor {
             planner,
             stopped_since_t_s: None,
             last_mission_closest: None,
-            phase: 0,
-            stage: Stage::Done,
-            phase_start_t_s: None,
-            phase_start_progress_m: 0.0,
-            stage_start_t_s: 0.0,
-            aligned_since_t_s: None,
-            align_error_m: None,
+            phase: None,
             last_takeoff_t_s: None,
             last_t_s: None,
             outcome: None,
             current_arc: None,
-            resting_since_t_s: None,
             contact_seen: false,
             mission,
         }
@@ -311,7 +345,24 @@ impl Executor {
     /// Ends the mission from outside (a failsafe, an interrupt).
     pub fn abort(&mut self, outcome: Outcome) {
         self.outcome = Some(outcome);
-        self.stage = Stage::Done;
+    }
+
+    /// Where the executor is within the current phase.
+    pub fn stage(&self) -> Stage {
+        if self.outcome.is_some() {
+            return Stage::Done;
+        }
+        match self.phase.as_ref().map(|p| &p.own) {
+            None => Stage::Done,
+            Some(PhaseState::TakeOff(t)) => t.stage,
+            Some(PhaseState::Flying) => Stage::Flying,
+            Some(PhaseState::Land(l)) => l.stage,
+            Some(PhaseState::Ride) => Stage::Landed,
+        }
+    }
+
+    fn phase_index(&self) -> usize {
+        self.phase.as_ref().map_or(0, |p| p.index)
     }
 
     /// One control period.
@@ -321,7 +372,7 @@ impl Executor {
             None => self.mission.controller.period_s,
         };
         self.last_t_s = Some(obs.t_s);
-        if self.phase_start_t_s.is_none() && self.outcome.is_none() {
+        if self.phase.is_none() && self.outcome.is_none() {
             // A UAV that starts in the air is still forming up: its first
             // seconds count like those after a take-off.
             if obs.uav.landed == LandedState::InAir {
@@ -346,7 +397,7 @@ impl Executor {
                 let at_rest = obs.ugv.speed_mps.abs() < STOPPED_SPEED_MPS;
                 if obs.t_s - since > STOP_SETTLE_S && at_rest && self.outcome.is_none() {
                     self.abort(Outcome::Stopped(StopReason::NoSafeWay {
-                        reason: reason.clone(),
+                        cause: reason.clone(),
                     }));
                 }
             }
@@ -359,8 +410,8 @@ impl Executor {
         let mut counts_formation = false;
 
         if self.outcome.is_none() {
-            let kind = self.mission.phases[self.phase].kind.clone();
-            let phase_t = obs.t_s - self.phase_start_t_s.unwrap_or(obs.t_s);
+            let kind = self.mission.phases[self.phase_index()].kind.clone();
+            let phase_t = obs.t_s - self.phase.as_ref().map_or(obs.t_s, |p| p.start_t_s);
             match kind {
                 PhaseKind::TakeOff { ugv, .. } => {
                     ugv_moving = ugv == UgvMotion::Moving;
@@ -378,9 +429,13 @@ impl Executor {
                 }
                 PhaseKind::Land { ugv, formation } => {
                     ugv_moving = ugv == UgvMotion::Moving;
-                    let (goal, action) = self.land(obs, &formation, h1, dt);
+                    let (goal, action, next) = self.land(obs, &formation, h1, dt);
                     shape = goal;
                     uav_action = action;
+                    if next == LandNext::Done {
+                        self.controller.reset_uav();
+                        self.next_phase(obs);
+                    }
                 }
                 PhaseKind::Ride { until } => {
                     ugv_moving = true;
@@ -435,9 +490,9 @@ impl Executor {
             ugv: ugv_cmd,
             uav: uav_action,
             vars: out.vars,
-            phase_index: self.phase,
-            phase: self.mission.phases[self.phase].kind.tag(),
-            stage: self.stage,
+            phase_index: self.phase_index(),
+            phase: self.mission.phases[self.phase_index()].kind.tag(),
+            stage: self.stage(),
             uav_formation_error_m: (counts_formation && uav_flying).then_some(out.vars.uav_error_m),
             path_error_m: path_ref.distance_m,
             on_arc,
@@ -511,7 +566,7 @@ impl Executor {
         guidance: Guidance,
         h1: Enu,
         mission_closest: crate::path::Closest,
-    ) -> (PathRef, bool, Option<String>) {
+    ) -> (PathRef, bool, Option<avoidance::StopCause>) {
         let mission_ref = PathRef {
             closest: mission_closest.point,
             distance_m: mission_closest.distance_m,
@@ -565,7 +620,7 @@ impl Executor {
 
     /// Hold: keep the last navigate formation if any, else the UAV's offset now.
     fn hold_goal(&self, obs: &Observation) -> ShapeGoal {
-        let last = self.mission.phases[..self.phase]
+        let last = self.mission.phases[..self.phase_index()]
             .iter()
             .rev()
             .find_map(|p| match &p.kind {
@@ -580,6 +635,19 @@ impl Executor {
 
     fn take_off(&mut self, obs: &Observation) -> UavAction {
         let uav = &obs.uav;
+        let Some(PhaseRun {
+            own: PhaseState::TakeOff(state),
+            ..
+        }) = self.phase.as_mut()
+        else {
+            return UavAction::None;
+        };
+        let mut stage = |s: Stage| {
+            if state.stage != s {
+                state.stage = s;
+                state.stage_start_t_s = obs.t_s;
+            }
+        };
         let action = match (uav.armed, uav.landed) {
             (_, LandedState::InAir) => {
                 self.last_takeoff_t_s = Some(obs.t_s);
@@ -588,23 +656,23 @@ impl Executor {
                 return UavAction::None;
             }
             (false, LandedState::OnGround) => {
-                self.set_stage(Stage::Arming, obs.t_s);
+                stage(Stage::Arming);
                 UavAction::Arm
             }
             (true, LandedState::OnGround) => {
-                self.set_stage(Stage::TakingOff, obs.t_s);
+                stage(Stage::TakingOff);
                 UavAction::TakeOff {
                     altitude_m: self.mission.uav.takeoff_altitude_m,
                 }
             }
             // Climbing: send nothing, a setpoint would cancel the take-off.
             (_, LandedState::Takeoff) => {
-                self.set_stage(Stage::TakingOff, obs.t_s);
+                stage(Stage::TakingOff);
                 UavAction::None
             }
             (_, LandedState::Landing) => UavAction::None,
         };
-        if obs.t_s - self.stage_start_t_s > STAGE_TIMEOUT_S {
+        if obs.t_s - state.stage_start_t_s > STAGE_TIMEOUT_S {
             self.abort(Outcome::Failed(FailReason::TakeoffTimeout {
                 timeout_s: STAGE_TIMEOUT_S,
                 armed: uav.armed,
@@ -641,75 +709,84 @@ impl Executor {
         formation: &str,
         h1: Enu,
         dt_s: f64,
-    ) -> (ShapeGoal, UavAction) {
+    ) -> (ShapeGoal, UavAction, LandNext) {
         let uav = &obs.uav;
+        let index = self.phase_index();
         let moving = matches!(
-            self.mission.phases[self.phase].kind,
+            self.mission.phases[index].kind,
             PhaseKind::Land {
                 ugv: UgvMotion::Moving,
                 ..
             }
         );
-        let c = &self.mission.controller;
-        if self.stage_start_t_s + STAGE_TIMEOUT_S * 2.0 < obs.t_s {
+        let goal_formation = self.formation_goal(formation, &obs.ugv);
+        let centre = self.platform_centre(&obs.ugv);
+        let straight = moving && self.straight_ahead(uav);
+        let m = &self.mission;
+        let c = &m.controller;
+        let platform = m.world.platform;
+        let Some(PhaseRun {
+            own: PhaseState::Land(st),
+            ..
+        }) = self.phase.as_mut()
+        else {
+            return (ShapeGoal::None, UavAction::None, LandNext::Stay);
+        };
+        if st.start_t_s + STAGE_TIMEOUT_S * 2.0 < obs.t_s {
+            let stage = format!("{:?}", st.stage);
             self.abort(Outcome::Failed(FailReason::LandingTimeout {
                 timeout_s: STAGE_TIMEOUT_S * 2.0,
-                stage: format!("{:?}", self.stage),
+                stage,
             }));
-            return (ShapeGoal::None, UavAction::None);
+            return (ShapeGoal::None, UavAction::None, LandNext::Abort);
         }
-        match self.stage {
+        match st.stage {
             Stage::Aligning | Stage::Flying => {
-                self.stage = Stage::Aligning;
-                let goal = self.formation_goal(formation, &obs.ugv);
+                st.stage = Stage::Aligning;
                 if let ShapeGoal::Formation {
                     rho_m,
                     alpha_rad,
                     beta_rad,
                     ..
-                } = goal
+                } = goal_formation
                 {
                     let desired = h1.0 + crate::formation::shape_offset(rho_m, alpha_rad, beta_rad);
                     // Low-passed, so position noise does not keep resetting
                     // the settle timer; the descent still waits for a steady fit.
                     let raw = (desired - uav.state.position.0).norm();
                     let k = (dt_s / ALIGN_FILTER_S).min(1.0);
-                    let error = match self.align_error_m {
+                    let error = match st.align_error_m {
                         Some(e) => e + k * (raw - e),
                         None => raw,
                     };
-                    self.align_error_m = Some(error);
+                    st.align_error_m = Some(error);
                     // A noisy or late link may never hold the UAV within the
                     // tolerance: widen it the longer the alignment takes, up
                     // to a fraction of the platform radius (the descent's
                     // missed-approach check still guards the touchdown).
-                    let waited_s = obs.t_s - self.stage_start_t_s;
-                    let widest =
-                        ALIGN_TOLERANCE_MAX_RADIUS_FRACTION * self.mission.world.platform.radius_m;
+                    let waited_s = obs.t_s - st.start_t_s;
+                    let widest = ALIGN_TOLERANCE_MAX_RADIUS_FRACTION * platform.radius_m;
                     let tolerance = (c.landing_tolerance_m * (1.0 + waited_s / ALIGN_WIDEN_S))
                         .min(widest.max(c.landing_tolerance_m));
                     if error <= tolerance {
-                        let since = *self.aligned_since_t_s.get_or_insert(obs.t_s);
+                        let since = *st.aligned_since_t_s.get_or_insert(obs.t_s);
                         let settled = obs.t_s - since >= c.landing_settle_s;
-                        if settled
-                            && (!moving || waited_s > STRAIGHT_WAIT_S || self.straight_ahead(uav))
-                        {
-                            self.stage = Stage::Descending;
+                        if settled && (!moving || waited_s > STRAIGHT_WAIT_S || straight) {
+                            st.stage = Stage::Descending;
                         }
                     } else {
-                        self.aligned_since_t_s = None;
+                        st.aligned_since_t_s = None;
                     }
                 }
-                (goal, UavAction::None)
+                (goal_formation, UavAction::None, LandNext::Stay)
             }
             Stage::Descending => {
-                let centre = self.platform_centre(&obs.ugv);
                 let offset = centre - uav.state.position.xy();
-                let height = uav.state.position.up() - self.mission.world.platform.height_m;
+                let height = uav.state.position.up() - platform.height_m;
                 if uav.landed == LandedState::OnGround {
                     self.contact_seen = true;
-                    self.stage = Stage::Disarming;
-                    return (ShapeGoal::None, UavAction::Disarm);
+                    st.stage = Stage::Disarming;
+                    return (ShapeGoal::None, UavAction::Disarm, LandNext::Stay);
                 }
                 // Contact: no longer descending, at the platform's height. The
                 // autopilot's land detector takes a second or two more to say
@@ -717,45 +794,45 @@ impl Executor {
                 let resting =
                     height < CONTACT_HEIGHT_M && uav.state.velocity.up().abs() < CONTACT_SPEED_MPS;
                 if resting {
-                    let since = *self.resting_since_t_s.get_or_insert(obs.t_s);
+                    let since = *st.resting_since_t_s.get_or_insert(obs.t_s);
                     if obs.t_s - since >= CONTACT_SETTLE_S {
                         self.contact_seen = true;
-                        self.stage = Stage::TouchingDown;
+                        st.stage = Stage::TouchingDown;
                     }
                 } else {
-                    self.resting_since_t_s = None;
+                    st.resting_since_t_s = None;
                 }
-                let radius = self.mission.world.platform.radius_m;
                 if height < MISSED_APPROACH_HEIGHT_M
-                    && offset.norm() > MISSED_APPROACH_RADIUS_FRACTION * radius
+                    && offset.norm() > MISSED_APPROACH_RADIUS_FRACTION * platform.radius_m
                 {
                     tracing::warn!(
                         "missed approach: {:.3} m off the platform centre at {:.2} m; aligning again",
                         offset.norm(),
                         height
                     );
-                    self.stage = Stage::Aligning;
-                    self.aligned_since_t_s = None;
+                    st.stage = Stage::Aligning;
+                    st.aligned_since_t_s = None;
                 }
                 (
                     ShapeGoal::Descend {
                         offset_xy_m: centre - h1.xy(),
                         offset_rate_radps: obs.ugv.turn_rate_radps,
-                        descent_mps: self.mission.uav.land_descent_mps,
+                        descent_mps: m.uav.land_descent_mps,
                     },
                     UavAction::None,
+                    LandNext::Stay,
                 )
             }
             Stage::TouchingDown => {
-                let height = uav.state.position.up() - self.mission.world.platform.height_m;
+                let height = uav.state.position.up() - platform.height_m;
                 if uav.landed == LandedState::OnGround {
-                    self.stage = Stage::Disarming;
-                    return (ShapeGoal::None, UavAction::Disarm);
+                    st.stage = Stage::Disarming;
+                    return (ShapeGoal::None, UavAction::Disarm, LandNext::Stay);
                 }
                 if height > CONTACT_LOST_HEIGHT_M {
                     // It bounced or climbed away: descend again.
-                    self.stage = Stage::Descending;
-                    self.resting_since_t_s = None;
+                    st.stage = Stage::Descending;
+                    st.resting_since_t_s = None;
                 }
                 // Hold where it touched (relative to the UGV, which carries
                 // it), pushing down so the land detector sees low thrust.
@@ -763,26 +840,26 @@ impl Executor {
                     ShapeGoal::Descend {
                         offset_xy_m: uav.state.position.xy() - h1.xy(),
                         offset_rate_radps: obs.ugv.turn_rate_radps,
-                        descent_mps: self.mission.uav.land_descent_mps,
+                        descent_mps: m.uav.land_descent_mps,
                     },
                     UavAction::None,
+                    LandNext::Stay,
                 )
             }
             Stage::Disarming => {
                 if !uav.armed {
-                    self.controller.reset_uav();
-                    self.next_phase(obs);
-                    (ShapeGoal::None, UavAction::None)
+                    (ShapeGoal::None, UavAction::None, LandNext::Done)
                 } else {
-                    (ShapeGoal::None, UavAction::Disarm)
+                    (ShapeGoal::None, UavAction::Disarm, LandNext::Stay)
                 }
             }
-            _ => (ShapeGoal::None, UavAction::None),
+            _ => (ShapeGoal::None, UavAction::None, LandNext::Stay),
         }
     }
 
     fn until_reached(&self, until: Until, phase_t_s: f64, closest: &crate::path::Closest) -> bool {
-        let progress = self.tracker.progress_m() - self.phase_start_progress_m;
+        let start = self.phase.as_ref().map_or(0.0, |p| p.start_progress_m);
+        let progress = self.tracker.progress_m() - start;
         match until {
             Until::Duration { s } => phase_t_s >= s,
             Until::Distance { m } => progress >= m,
@@ -793,36 +870,38 @@ impl Executor {
         }
     }
 
-    fn set_stage(&mut self, stage: Stage, t_s: f64) {
-        if self.stage != stage {
-            self.stage = stage;
-            self.stage_start_t_s = t_s;
-        }
-    }
-
     fn next_phase(&mut self, obs: &Observation) {
-        if self.phase + 1 >= self.mission.phases.len() {
+        let next = self.phase_index() + 1;
+        if next >= self.mission.phases.len() {
             self.outcome = Some(Outcome::Completed);
-            self.stage = Stage::Done;
         } else {
-            self.enter_phase(self.phase + 1, obs);
+            self.enter_phase(next, obs);
         }
     }
 
     fn enter_phase(&mut self, index: usize, obs: &Observation) {
-        self.phase = index;
-        self.phase_start_t_s = Some(obs.t_s);
-        self.phase_start_progress_m = self.tracker.progress_m();
-        self.aligned_since_t_s = None;
-        self.align_error_m = None;
-        self.resting_since_t_s = None;
-        self.stage_start_t_s = obs.t_s;
-        self.stage = match self.mission.phases[index].kind {
-            PhaseKind::TakeOff { .. } => Stage::Arming,
-            PhaseKind::Navigate { .. } | PhaseKind::Hold { .. } => Stage::Flying,
-            PhaseKind::Land { .. } => Stage::Aligning,
-            PhaseKind::Ride { .. } => Stage::Landed,
+        let own = match self.mission.phases[index].kind {
+            PhaseKind::TakeOff { .. } => PhaseState::TakeOff(TakeOffState {
+                stage: Stage::Arming,
+                stage_start_t_s: obs.t_s,
+            }),
+            PhaseKind::Navigate { .. } | PhaseKind::Hold { .. } => PhaseState::Flying,
+            PhaseKind::Land { .. } => PhaseState::Land(LandState {
+                stage: Stage::Aligning,
+                start_t_s: obs.t_s,
+                aligned_since_t_s: None,
+                align_error_m: None,
+                resting_since_t_s: None,
+            }),
+            PhaseKind::Ride { .. } => PhaseState::Ride,
         };
+        // The previous phase's state goes with it.
+        self.phase = Some(PhaseRun {
+            index,
+            start_t_s: obs.t_s,
+            start_progress_m: self.tracker.progress_m(),
+            own,
+        });
         tracing::debug!(
             t_s = obs.t_s,
             "phase {}: {} (mission line {})",
@@ -842,7 +921,7 @@ enum Guidance {
         closest: crate::path::Closest,
     },
     Stop {
-        reason: String,
+        reason: avoidance::StopCause,
         hold_point: Vector2<f64>,
     },
 }

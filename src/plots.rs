@@ -20,7 +20,7 @@
 //! so legends may be a little wider than their text.
 
 use crate::mission::Mission;
-use crate::runlog::{ArcsFile, ARCS_FILE, MISSION_FILE, PLOTS_DIR, STEPS_FILE};
+use crate::record::{ArcsFile, ARCS_FILE, MISSION_FILE, PLOTS_DIR, STEPS_FILE};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;

@@ -6,12 +6,44 @@
 //!
 //! In: [`crate::supervisor::StepRecord`]s and events. Out: rows (to a
 //! callback: progress, the CSV writer), the [`SimRun`] (summary, arcs,
-//! obstacles). Pure.
+//! obstacles), and the names and shapes of a run folder's files, which
+//! `runlog` writes and `plots` reads. Pure.
 
 use crate::mission::{Mission, PhaseTag};
 use crate::phases::{LandedState, Observation, Stage, Step, UavAction, UavActionKind};
 use crate::summary::RunSummary;
+use serde::Deserialize;
 use serde::Serialize;
+
+// ---- the run folder's files ---------------------------------------------
+
+pub const MISSION_FILE: &str = "mission.toml";
+pub const STEPS_FILE: &str = "steps.csv";
+pub const TLOG_FILE: &str = "telemetry.tlog";
+pub const SUMMARY_FILE: &str = "summary.json";
+pub const ARCS_FILE: &str = "arcs.json";
+pub const PLOTS_DIR: &str = "plots";
+
+/// The contents of `arcs.json`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ArcsFile {
+    pub arcs: Vec<ArcRecord>,
+    pub obstacles: Vec<ObstacleRecord>,
+}
+
+/// An avoidance arc as `arcs.json` holds it (the sim's own trace type).
+pub type ArcRecord = ArcTrace;
+/// An obstacle as `arcs.json` holds it.
+pub type ObstacleRecord = ObstacleTrace;
+
+impl ArcsFile {
+    pub fn from_run(arcs: &[ArcTrace], obstacles: &[ObstacleTrace]) -> ArcsFile {
+        ArcsFile {
+            arcs: arcs.to_vec(),
+            obstacles: obstacles.to_vec(),
+        }
+    }
+}
 
 /// One CSV row: one control step.
 #[derive(Debug, Clone, Serialize)]

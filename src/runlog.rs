@@ -17,18 +17,16 @@
 //! too), written by the run itself.
 
 use crate::mission::Mission;
-use crate::sim::{self, ArcTrace, ObstacleTrace, Row, SimError, SimOptions, SimRun};
+use crate::sim::{self, Row, SimError, SimOptions, SimRun};
 use crate::summary::RunSummary;
 use crate::tlog::TlogError;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::path::{Path, PathBuf};
 
-pub const MISSION_FILE: &str = "mission.toml";
-pub const STEPS_FILE: &str = "steps.csv";
-pub const TLOG_FILE: &str = "telemetry.tlog";
-pub const SUMMARY_FILE: &str = "summary.json";
-pub const ARCS_FILE: &str = "arcs.json";
-pub const PLOTS_DIR: &str = "plots";
+pub use crate::record::{
+    ArcRecord, ArcsFile, ObstacleRecord, ARCS_FILE, MISSION_FILE, PLOTS_DIR, STEPS_FILE,
+    SUMMARY_FILE, TLOG_FILE,
+};
 /// Where the CLI puts run folders unless told otherwise.
 pub const DEFAULT_RUNS_DIR: &str = "runs";
 
@@ -64,27 +62,6 @@ fn write_err(path: &Path) -> impl FnOnce(std::io::Error) -> RunLogError + '_ {
     move |source| RunLogError::Write {
         path: path.display().to_string(),
         source,
-    }
-}
-
-/// The contents of `arcs.json`.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct ArcsFile {
-    pub arcs: Vec<ArcRecord>,
-    pub obstacles: Vec<ObstacleRecord>,
-}
-
-/// An avoidance arc as `arcs.json` holds it (the sim's own trace type).
-pub type ArcRecord = ArcTrace;
-/// An obstacle as `arcs.json` holds it.
-pub type ObstacleRecord = ObstacleTrace;
-
-impl ArcsFile {
-    pub fn from_run(arcs: &[ArcTrace], obstacles: &[ObstacleTrace]) -> ArcsFile {
-        ArcsFile {
-            arcs: arcs.to_vec(),
-            obstacles: obstacles.to_vec(),
-        }
     }
 }
 
@@ -133,7 +110,18 @@ pub fn sim_to_folder(
     dir: &Path,
     on_row: &mut dyn FnMut(&Row),
 ) -> Result<SimRun, RunLogError> {
-    let mut folder = FlightFolder::create(dir, mission)?;
+    sim_to_folder_with_csv(mission, options, dir, None, on_row)
+}
+
+/// [`sim_to_folder`], also writing the steps to `extra_csv`.
+pub fn sim_to_folder_with_csv(
+    mission: &Mission,
+    options: &SimOptions,
+    dir: &Path,
+    extra_csv: Option<&Path>,
+    on_row: &mut dyn FnMut(&Row),
+) -> Result<SimRun, RunLogError> {
+    let mut folder = FlightFolder::create_with_csv(dir, mission, extra_csv)?;
     let mut options = options.clone();
     options.tlog = Some(folder.tlog_path());
     let run = sim::run_lockstep(mission, &options, &mut |row: &Row| {
@@ -345,25 +333,85 @@ mod tests {
 /// summary, the arcs and the plots at the end.
 pub struct FlightFolder {
     dir: std::path::PathBuf,
-    steps: csv::Writer<std::fs::File>,
-    csv_error: Option<csv::Error>,
+    /// Rows go to the writer thread: file I/O stays out of the control loop.
+    rows: Option<std::sync::mpsc::Sender<Row>>,
+    writer: Option<std::thread::JoinHandle<Result<(), RunLogError>>>,
+}
+
+/// One steps CSV being written.
+struct CsvOut {
+    path: PathBuf,
+    writer: csv::Writer<std::fs::File>,
+}
+
+impl CsvOut {
+    fn create(path: &Path) -> Result<CsvOut, RunLogError> {
+        let writer = csv::Writer::from_path(path).map_err(|source| RunLogError::Csv {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Ok(CsvOut {
+            path: path.to_path_buf(),
+            writer,
+        })
+    }
+
+    fn fail(&self, source: csv::Error) -> RunLogError {
+        RunLogError::Csv {
+            path: self.path.display().to_string(),
+            source,
+        }
+    }
 }
 
 impl FlightFolder {
     /// Creates the folder and writes `mission.toml`.
     pub fn create(dir: &Path, mission: &Mission) -> Result<FlightFolder, RunLogError> {
+        FlightFolder::create_with_csv(dir, mission, None)
+    }
+
+    /// Like [`FlightFolder::create`], also writing the steps to `extra_csv`
+    /// (`tandem sim --csv FILE`).
+    pub fn create_with_csv(
+        dir: &Path,
+        mission: &Mission,
+        extra_csv: Option<&Path>,
+    ) -> Result<FlightFolder, RunLogError> {
         std::fs::create_dir_all(dir).map_err(write_err(dir))?;
         let mission_path = dir.join(MISSION_FILE);
         std::fs::write(&mission_path, &mission.source).map_err(write_err(&mission_path))?;
-        let steps_path = dir.join(STEPS_FILE);
-        let steps = csv::Writer::from_path(&steps_path).map_err(|source| RunLogError::Csv {
-            path: steps_path.display().to_string(),
-            source,
-        })?;
+        let mut outs = vec![CsvOut::create(&dir.join(STEPS_FILE))?];
+        if let Some(p) = extra_csv {
+            outs.push(CsvOut::create(p)?);
+        }
+        let (tx, rx) = std::sync::mpsc::channel::<Row>();
+        let writer = std::thread::spawn(move || -> Result<(), RunLogError> {
+            // Keep taking rows after a failure so the sender never blocks;
+            // report the first error at the end.
+            let mut first_error = None;
+            for row in rx {
+                for out in &mut outs {
+                    if first_error.is_none() {
+                        if let Err(e) = out.writer.serialize(&row) {
+                            first_error = Some(out.fail(e));
+                        }
+                    }
+                }
+            }
+            if let Some(e) = first_error {
+                return Err(e);
+            }
+            for out in &mut outs {
+                out.writer
+                    .flush()
+                    .map_err(|e| out.fail(csv::Error::from(e)))?;
+            }
+            Ok(())
+        });
         Ok(FlightFolder {
             dir: dir.to_path_buf(),
-            steps,
-            csv_error: None,
+            rows: Some(tx),
+            writer: Some(writer),
         })
     }
 
@@ -372,28 +420,24 @@ impl FlightFolder {
         self.dir.join(TLOG_FILE)
     }
 
-    /// One control step; the first write error is kept for [`FlightFolder::finish`].
+    /// One control step (handed to the writer thread).
     pub fn row(&mut self, row: &Row) {
-        if self.csv_error.is_none() {
-            if let Err(e) = self.steps.serialize(row) {
-                self.csv_error = Some(e);
-            }
+        if let Some(tx) = &self.rows {
+            // A dead writer has an error for finish() to report.
+            let _ = tx.send(row.clone());
         }
     }
 
-    /// Writes the summary, the arcs and the plots.
+    /// Waits for the steps to be written, then writes the summary, the arcs
+    /// and the plots.
     pub fn finish(mut self, run: &SimRun) -> Result<(), RunLogError> {
-        let steps_path = self.dir.join(STEPS_FILE);
-        let csv_fail = |source| RunLogError::Csv {
-            path: steps_path.display().to_string(),
-            source,
-        };
-        if let Some(e) = self.csv_error.take() {
-            return Err(csv_fail(e));
+        drop(self.rows.take());
+        if let Some(writer) = self.writer.take() {
+            writer.join().map_err(|_| RunLogError::Write {
+                path: self.dir.join(STEPS_FILE).display().to_string(),
+                source: std::io::Error::other("the steps writer panicked"),
+            })??;
         }
-        self.steps
-            .flush()
-            .map_err(|e| csv_fail(csv::Error::from(e)))?;
         write_json(&self.dir.join(SUMMARY_FILE), &run.summary)?;
         write_json(
             &self.dir.join(ARCS_FILE),

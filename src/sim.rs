@@ -169,11 +169,11 @@ pub fn sitl_config_for(m: &Mission, opts: &SimOptions) -> SitlConfig {
     let mut sim = SimConfig {
         ugv: VehicleSetup {
             system_id: m.ugv.system_id,
-            ekf_origin: None,
+            ..VehicleSetup::default()
         },
         uav: VehicleSetup {
             system_id: m.uav.system_id,
-            ekf_origin: None,
+            ..VehicleSetup::default()
         },
         sensor_range_m: m.ugv.sensor_range_m,
         noise: tandem_sitl::physics::noise::NoiseModel {

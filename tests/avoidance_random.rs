@@ -155,18 +155,16 @@ max_duration_s = 150
     Mission::from_toml_str(&text).unwrap_or_else(|e| panic!("{e}\n{text}"))
 }
 
-/// The planner's stop case a reason names, for the tally.
-fn stop_kind(reason: &str) -> &'static str {
-    if reason.contains("no free arc") {
-        "no free arc"
-    } else if reason.contains("covers the end") {
-        "covers the path end"
-    } else if reason.contains("inside its circle") {
-        "robot inside a circle"
-    } else if reason.contains("lies inside the avoidance circle") {
-        "path point inside a circle"
-    } else {
-        "other"
+/// The planner's stop case, for the tally.
+fn stop_kind(cause: &tandem::avoidance::StopCause) -> &'static str {
+    use tandem::avoidance::StopCause as C;
+    match cause {
+        C::NoFreeArc { .. } => "no free arc",
+        C::Wall { .. } => "wall",
+        C::NoArc { .. } => "no arc",
+        C::CoversPathEnd { .. } => "covers the path end",
+        C::RobotInsideCircle { .. } => "robot inside a circle",
+        C::PathPointInsideCircle { .. } => "path point inside a circle",
     }
 }
 
@@ -190,8 +188,7 @@ fn random_obstacle_fields_never_collide_and_end_completed_or_stopped_safely() {
         assert_eq!(s.collisions, 0, "{what}: {}", s.human());
         match &s.outcome {
             Outcome::Completed => completed += 1,
-            Outcome::Stopped(tandem::outcome::StopReason::NoSafeWay { reason }) => {
-                assert!(!reason.is_empty(), "{what}: a stop without a reason");
+            Outcome::Stopped(tandem::outcome::StopReason::NoSafeWay { cause: reason }) => {
                 assert!(
                     last_speed_mps.abs() < AT_REST_MPS,
                     "{what}: stopped ({reason}) with the UGV at {last_speed_mps} m/s"

@@ -8,6 +8,7 @@ mod common;
 
 use common::*;
 use std::f64::consts::PI;
+use tandem::avoidance::StopCause;
 use tandem::mission::Mission;
 use tandem::phases::{Outcome, Stage};
 use tandem::sim::{ArcTrace, Row, SimRun};
@@ -441,7 +442,11 @@ max_duration_s = 120
 
 /// Asserts a run stopped safely: outcome `Stopped` with a reason containing
 /// `because`, nothing hit, the UGV at rest and short of the obstacle at `x_m`.
-fn assert_stopped_safely(m: &Mission, because: &str, obstacle_x_m: f64) -> String {
+fn assert_stopped_safely(
+    m: &Mission,
+    because: fn(&StopCause) -> bool,
+    obstacle_x_m: f64,
+) -> StopCause {
     let (run, rows) = fly_all(m);
     let s = &run.summary;
     println!(
@@ -451,10 +456,11 @@ fn assert_stopped_safely(m: &Mission, because: &str, obstacle_x_m: f64) -> Strin
         s.min_obstacle_clearance_m.unwrap_or(f64::NAN)
     );
     assert!(!s.completed, "{}: {}", m.name, s.human());
-    let Outcome::Stopped(tandem::outcome::StopReason::NoSafeWay { reason }) = &s.outcome else {
+    let Outcome::Stopped(tandem::outcome::StopReason::NoSafeWay { cause: reason }) = &s.outcome
+    else {
         panic!("{}: expected a safe stop, got {:?}", m.name, s.outcome);
     };
-    assert!(reason.contains(because), "{}: {reason}", m.name);
+    assert!(because(reason), "{}: {reason}", m.name);
     assert_eq!(s.collisions, 0, "{}", s.human());
     assert!(
         s.min_obstacle_clearance_m.is_some_and(|c| c > 0.0),
@@ -486,8 +492,17 @@ fn an_obstacle_on_the_path_start_stops_the_formation_before_it() {
         1.2,
         &[(0.3, 0.0, 0.2)],
     );
-    let reason = assert_stopped_safely(&m, "inside the avoidance circle", 0.3);
-    assert!(reason.contains("obstacle"), "{reason}");
+    let reason = assert_stopped_safely(
+        &m,
+        |c| {
+            matches!(
+                c,
+                StopCause::PathPointInsideCircle { .. } | StopCause::RobotInsideCircle { .. }
+            )
+        },
+        0.3,
+    );
+    println!("path start covered: {reason}");
 }
 
 /// GIVEN an open path whose end lies inside an obstacle's circle, THEN the
@@ -501,7 +516,7 @@ fn an_obstacle_on_the_path_end_stops_the_formation_before_it() {
         1.2,
         &[(8.0, 0.2, 0.2)],
     );
-    assert_stopped_safely(&m, "covers the end", 8.0);
+    assert_stopped_safely(&m, |c| matches!(c, StopCause::CoversPathEnd { .. }), 8.0);
 }
 
 /// GIVEN three overlapping circles across the line (no free arc either side),
@@ -515,7 +530,11 @@ fn overlapping_circles_without_a_free_arc_stop_the_formation() {
         3.0,
         &[(5.0, 0.0, 0.2), (5.0, 1.0, 0.2), (5.0, -1.0, 0.2)],
     );
-    let reason = assert_stopped_safely(&m, "no free arc", 5.0);
+    let reason = assert_stopped_safely(
+        &m,
+        |c| matches!(c, StopCause::NoFreeArc { .. } | StopCause::Wall { .. }),
+        5.0,
+    );
     println!("overlapping circles: {reason}");
 }
 
@@ -535,5 +554,9 @@ fn an_obstacle_appearing_inside_the_avoidance_radius_stops_the_formation() {
     // obstacle's body is seen only 0.5 m away, with its centre 0.55 m from
     // h1, inside r_avd = 0.8 m.
     m.ugv.sensor_range_m = 0.5;
-    assert_stopped_safely(&m, "inside its circle", 5.0);
+    assert_stopped_safely(
+        &m,
+        |c| matches!(c, StopCause::RobotInsideCircle { .. }),
+        5.0,
+    );
 }

@@ -362,3 +362,47 @@ fn transient_prearm_failures_are_waited_out() {
         s.human()
     );
 }
+
+/// GIVEN a UAV whose reported position is biased 0.2 m east (a GPS bias the
+/// controller cannot see) WHEN it lands on the stopped UGV THEN the summary's
+/// landing is where the copter really touched, 0.2 m off the centre and
+/// still on the platform, with the controller's own view (near 0) beside it.
+/// With 0.35 m the controller still sees a landing on the platform; the
+/// world saw it miss, and the summary says missed.
+#[test]
+fn the_world_judges_a_landing_the_controller_saw_otherwise() {
+    let m = common::mission("thesis_4_1_1_vmax065.toml");
+    let run = fly(
+        &m,
+        &SimOptions {
+            adjust: Some(|c| c.sim.uav.position_bias_m = [0.2, 0.0, 0.0]),
+            ..SimOptions::default()
+        },
+    );
+    let s = &run.summary;
+    assert_eq!(s.source, tandem::summary::FigureSource::World);
+    let l = s.landings.first().expect("a landing");
+    assert!(
+        (l.offset_m - 0.2).abs() < 0.03 && l.on_platform,
+        "{}",
+        s.human()
+    );
+    let seen = l.estimated.expect("the controller's view");
+    assert!(seen.offset_m < 0.05 && seen.on_platform, "{seen:?}");
+
+    let missed = fly(
+        &m,
+        &SimOptions {
+            adjust: Some(|c| c.sim.uav.position_bias_m = [0.35, 0.0, 0.0]),
+            ..SimOptions::default()
+        },
+    );
+    let s = &missed.summary;
+    let l = s.landings.first().expect("a touchdown");
+    assert!(!l.on_platform, "the world saw it miss: {}", s.human());
+    assert!(
+        l.estimated.is_some_and(|e| e.on_platform),
+        "the controller did not: {}",
+        s.human()
+    );
+}

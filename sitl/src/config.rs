@@ -138,6 +138,9 @@ pub struct VehicleSetup {
     /// Where its local frame (LOCAL_POSITION_NED) starts. `None`: where the
     /// vehicle stands at start-up, as the EKF sets it on the first GPS fix.
     pub ekf_origin: Option<Geodetic>,
+    /// A constant error of its reported position (world ENU, m): what a GPS
+    /// receiver's bias does to the EKF's estimate.
+    pub position_bias_m: [f64; 3],
 }
 
 impl Default for VehicleSetup {
@@ -145,6 +148,7 @@ impl Default for VehicleSetup {
         Self {
             system_id: 1,
             ekf_origin: None,
+            position_bias_m: [0.0; 3],
         }
     }
 }

@@ -1360,7 +1360,7 @@ mod tests {
                 ..
             })))
         ));
-        assert!(decode(&msg(apm::MavFrame::MAV_FRAME_BODY_NED)).is_err());
+        assert!(decode(&msg(apm::MavFrame::MAV_FRAME_LOCAL_ENU)).is_err());
     }
 
     #[test]

@@ -65,8 +65,9 @@ pub enum EventKind {
     },
     /// An arm attempt refused for a reason that clears by itself.
     ArmNotYet { vehicle: Vehicle, error: String },
-    /// Both vehicles ready: the mission starts.
-    Ready,
+    /// Both vehicles ready: the mission starts (mission time 0), after
+    /// `after_s` of start-up.
+    Ready { after_s: f64 },
     /// Telemetry went stale: UGV stopped, UAV holding.
     TelemetryStale { vehicles: Vec<Vehicle> },
     /// Telemetry came back within `failsafe.hold_then_land_s`.
@@ -125,7 +126,9 @@ impl fmt::Display for EventKind {
             EventKind::ArmNotYet { vehicle, error } => {
                 write!(f, "{vehicle} cannot arm yet ({error}); trying again")
             }
-            EventKind::Ready => f.write_str("both vehicles ready"),
+            EventKind::Ready { after_s } => {
+                write!(f, "vehicles ready after {after_s:.1} s of start-up: mission started")
+            }
             EventKind::TelemetryStale { vehicles } => write!(
                 f,
                 "telemetry stale from {}: UGV stopped, UAV holding",

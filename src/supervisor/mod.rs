@@ -1313,7 +1313,7 @@ impl Supervisor {
 
     fn begin_flight(&mut self) {
         let now = self.now_s;
-        self.event_at(now, EventKind::Ready);
+        self.event_at(0.0, EventKind::Ready { after_s: now });
         self.mission_start_s = Some(now);
         tracing::info!("both vehicles ready; flying '{}'", self.mission.name);
         self.stage = Stage::Flying(Box::new(Flight {

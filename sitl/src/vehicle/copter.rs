@@ -115,7 +115,7 @@ pub struct CopterVehicle {
 impl CopterVehicle {
     pub fn new(config: &SimConfig, world: &World) -> Result<Self, ConfigError> {
         let start = world.copter().state.pos_m;
-        let core = Core::new(
+        let mut core = Core::new(
             config.uav.system_id,
             apm::MavType::MAV_TYPE_QUADROTOR,
             MODE_STABILIZE,
@@ -125,6 +125,7 @@ impl CopterVehicle {
             config.noise_seed.wrapping_add(1),
             config.noise,
         )?;
+        core.position_bias_m = Vector3::from(config.uav.position_bias_m);
         let mut vehicle = Self {
             core,
             guided: Guided::None,

@@ -191,6 +191,8 @@ pub(crate) struct Core {
     next_prearm_report_s: f64,
     /// Messages this firmware does not produce.
     unsupported: Vec<u32>,
+    /// Error of the reported position (world ENU, m): a GPS bias.
+    pub position_bias_m: Vector3<f64>,
     origin_announced: bool,
     pub guided_timeout_s: f64,
     streams: BTreeMap<u32, Stream>,
@@ -296,6 +298,7 @@ impl Core {
             prearm_ok_at_s: config.ekf_delay_s + config.prearm_settle_s,
             next_prearm_report_s: PREARM_REPORT_PERIOD_S,
             unsupported: config.unsupported_messages.clone(),
+            position_bias_m: Vector3::zeros(),
             origin_announced: false,
             guided_timeout_s: config.guided_timeout_s,
             streams: BTreeMap::new(),
@@ -607,7 +610,11 @@ impl Core {
         let ready = self.ekf_ready(t_s);
         match msg_id {
             apm::LOCAL_POSITION_NED_DATA::ID if ready => {
-                let pos = enu_to_ned(self.noise.measure_position(kin.pos_m) - self.origin_enu_m);
+                let pos = enu_to_ned(
+                    self.noise
+                        .measure_position(kin.pos_m + self.position_bias_m)
+                        - self.origin_enu_m,
+                );
                 let vel = enu_to_ned(kin.vel_mps);
                 Some(apm::MavMessage::LOCAL_POSITION_NED(
                     apm::LOCAL_POSITION_NED_DATA {
@@ -622,7 +629,9 @@ impl Core {
                 ))
             }
             apm::GLOBAL_POSITION_INT_DATA::ID if ready => {
-                let pos_m = self.noise.measure_position(kin.pos_m);
+                let pos_m = self
+                    .noise
+                    .measure_position(kin.pos_m + self.position_bias_m);
                 let geo = self.datum.offset(pos_m);
                 let vel = enu_to_ned(kin.vel_mps) * 100.0;
                 let hdg_deg = yaw_flip(kin.yaw_rad).to_degrees().rem_euclid(360.0);

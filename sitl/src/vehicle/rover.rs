@@ -87,6 +87,7 @@ impl RoverVehicle {
         )?;
         // The simulated pre-arm failure is the copter's.
         core.prearm_failure = None;
+        core.position_bias_m = Vector3::from(config.ugv.position_bias_m);
         Ok(Self {
             core,
             guided: Guided::None,
