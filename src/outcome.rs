@@ -136,6 +136,8 @@ pub enum FailReason {
         lost_for_s: f64,
         timeout_s: f64,
     },
+    /// The perception source stayed silent past `failsafe.hold_then_land_s`.
+    PerceptionLost { lost_for_s: f64, timeout_s: f64 },
     /// Telemetry no vehicle could produce (a jump further than it can move).
     TelemetryImplausible { vehicle: Vehicle, what: String },
     /// Someone else switched a vehicle out of GUIDED.
@@ -180,6 +182,13 @@ impl fmt::Display for FailReason {
                 f,
                 "telemetry from {} lost for {lost_for_s:.1} s (failsafe.telemetry_timeout_s = {timeout_s} s): UGV stopped, UAV landed",
                 join(vehicles)
+            ),
+            FailReason::PerceptionLost {
+                lost_for_s,
+                timeout_s,
+            } => write!(
+                f,
+                "the perception source was silent for {lost_for_s:.1} s (failsafe.perception_timeout_s = {timeout_s} s): obstacles could not be seen; UGV stopped, UAV landed"
             ),
             FailReason::TelemetryImplausible { vehicle, what } => write!(
                 f,

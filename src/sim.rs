@@ -83,12 +83,17 @@ pub enum Scripted {
         at_s: f64,
         signal: crate::outcome::Signal,
     },
+    /// The rover's companion computer (the perception source) sends nothing
+    /// from `at_s` for `for_s`: a crashed obstacle detector.
+    PerceptionSilent { at_s: f64, for_s: f64 },
 }
 
 impl Scripted {
     fn at_s(&self) -> f64 {
         match self {
-            Scripted::Foreign { at_s, .. } | Scripted::Signal { at_s, .. } => *at_s,
+            Scripted::Foreign { at_s, .. }
+            | Scripted::Signal { at_s, .. }
+            | Scripted::PerceptionSilent { at_s, .. } => *at_s,
         }
     }
 }
@@ -274,6 +279,8 @@ fn drive(
     let mut script: Vec<Scripted> = options.script.clone();
     script.sort_by(|a, b| a.at_s().total_cmp(&b.at_s()));
     let mut script = std::collections::VecDeque::from(script);
+    // Until when (sim time) the companion computer is silent.
+    let mut perception_silent_until_s = f64::NEG_INFINITY;
     sup.handle(0.0, Input::Tick);
     while end.is_none() {
         let t = sim.t_s();
@@ -290,6 +297,9 @@ fn drive(
                     ..
                 }) => sim.receive(sitl_vehicle(vehicle), &header, &msg),
                 Some(Scripted::Signal { signal, .. }) => sup.handle(t, Input::Shutdown(signal)),
+                Some(Scripted::PerceptionSilent { for_s, .. }) => {
+                    perception_silent_until_s = t + for_s;
+                }
                 None => {}
             }
         }
@@ -337,14 +347,18 @@ fn drive(
         let events = sim.step(PHYSICS_STEP_S);
         truth.record(&events);
         let t = sim.t_s();
+        let companion_silent = t < perception_silent_until_s;
         for v in Vehicle::BOTH {
             let id = sitl_vehicle(v);
             // The rover's companion computer talks on the rover's link
             // (or on its own, below).
-            let companion = match v {
+            let mut companion = match v {
                 Vehicle::Ugv if !options.perception_link => sim.drain_companion(),
                 _ => Vec::new(),
             };
+            if companion_silent {
+                companion.clear();
+            }
             let from_vehicle = sim.drain(id).into_iter().map(|m| (COMPONENT_ID, m));
             let from_companion = companion.into_iter().map(|m| (COMPANION_COMPONENT_ID, m));
             for (component_id, msg) in from_vehicle.chain(from_companion) {
@@ -357,7 +371,11 @@ fn drive(
             }
         }
         if options.perception_link {
-            for msg in sim.drain_companion() {
+            let mut companion = sim.drain_companion();
+            if companion_silent {
+                companion.clear();
+            }
+            for msg in companion {
                 let header = MavHeader {
                     system_id: u32::from(sim.system_id(VehicleId::Ugv)),
                     component_id: COMPANION_COMPONENT_ID,

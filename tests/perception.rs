@@ -129,3 +129,114 @@ async fn a_perception_link_of_its_own_over_udp() {
     assert!(!run.arcs.is_empty(), "no avoidance arc: {}", s.human());
     assert_eq!(s.collisions, 0);
 }
+
+fn silent(at_s: f64, for_s: f64) -> SimOptions {
+    SimOptions {
+        script: vec![sim::Scripted::PerceptionSilent { at_s, for_s }],
+        ..SimOptions::default()
+    }
+}
+
+fn has(run: &sim::SimRun, pred: impl Fn(&EventKind) -> bool) -> bool {
+    run.summary.events.iter().any(|e| pred(&e.kind))
+}
+
+/// GIVEN the lone-obstacle scenario WHEN the companion computer goes silent
+/// for 3 s (past failsafe.perception_timeout_s, within hold_then_land_s)
+/// THEN the formation stops and holds — it cannot see what is ahead — and
+/// goes on, round the obstacle, once the companion is back.
+#[test]
+fn a_silent_perception_source_stops_the_formation_until_it_is_back() {
+    let m = common::mission("avoid_1_lone.toml");
+    let run = sim::run_lockstep(&m, &silent(8.0, 3.0), &mut |_| {}).expect("flies");
+    let s = &run.summary;
+    assert!(
+        has(&run, |k| matches!(k, EventKind::PerceptionStale)),
+        "{}",
+        s.human()
+    );
+    assert!(
+        has(
+            &run,
+            |k| matches!(k, EventKind::TelemetryBack { after_s } if *after_s > 1.0)
+        ),
+        "{}",
+        s.human()
+    );
+    assert!(s.completed, "{}", s.human());
+    assert_eq!(s.collisions, 0, "{}", s.human());
+    // The rover stood still while blind: the world's rover moved little
+    // over the hold (its path time grew by about the hold).
+    let clean = sim::run_lockstep(&m, &SimOptions::default(), &mut |_| {}).expect("flies");
+    assert!(
+        s.duration_s > clean.summary.duration_s + 1.0,
+        "held {:.1} s against {:.1} s without the silence",
+        s.duration_s,
+        clean.summary.duration_s
+    );
+}
+
+/// A silence shorter than failsafe.perception_timeout_s is not a failsafe.
+#[test]
+fn a_short_perception_gap_is_not_a_failsafe() {
+    let m = common::mission("avoid_1_lone.toml");
+    let run = sim::run_lockstep(&m, &silent(8.0, 0.8), &mut |_| {}).expect("flies");
+    assert!(
+        !has(&run, |k| matches!(k, EventKind::PerceptionStale)),
+        "{}",
+        run.summary.human()
+    );
+    assert!(run.summary.completed, "{}", run.summary.human());
+}
+
+/// A silence past hold_then_land_s ends the mission as PerceptionLost with
+/// the UGV in HOLD.
+#[test]
+fn a_perception_source_that_stays_silent_ends_the_mission() {
+    let m = common::mission("avoid_1_lone.toml");
+    let run = sim::run_lockstep(&m, &silent(8.0, 60.0), &mut |_| {}).expect("flies");
+    let s = &run.summary;
+    assert!(
+        matches!(
+            &s.outcome,
+            tandem::outcome::Outcome::Failed(tandem::outcome::FailReason::PerceptionLost { .. })
+        ),
+        "{}",
+        s.human()
+    );
+    assert!(s.human().contains("perception_timeout_s"), "{}", s.human());
+    assert!(
+        has(&run, |k| matches!(
+            k,
+            EventKind::SafeState {
+                vehicle: tandem::outcome::Vehicle::Ugv,
+                action: tandem::supervisor::events::SafeAction::Hold,
+                done: true,
+                ..
+            }
+        )),
+        "{}",
+        s.human()
+    );
+}
+
+/// GIVEN avoidance on and no perception source at all WHEN the mission
+/// starts THEN the start-up fails naming the perception source and how to
+/// fly without it; with perception.required = false the same mission flies.
+#[test]
+fn avoidance_without_a_perception_source_does_not_start_unless_told() {
+    let mut m = common::mission("avoid_1_lone.toml");
+    let o = SimOptions {
+        adjust: Some(|c| c.sim.companion_hz = 0.0),
+        ..SimOptions::default()
+    };
+    let err = sim::run_lockstep(&m, &o, &mut |_| {}).expect_err("must not start blind");
+    let text = format!("{err:#}");
+    assert!(
+        text.contains("perception") && text.contains("perception.required"),
+        "{text}"
+    );
+    m.perception.required = false;
+    let run = sim::run_lockstep(&m, &o, &mut |_| {}).expect("flies blind when told to");
+    assert!(run.summary.completed, "{}", run.summary.human());
+}

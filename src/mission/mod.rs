@@ -461,6 +461,9 @@ pub struct FailsafeConfig {
     /// After holding this long without telemetry recovering, land, s, ≥ 0.
     pub hold_then_land_s: f64,
     pub on_interrupt: InterruptAction,
+    /// With avoidance on, a perception source silent this long is stale:
+    /// the formation stops and holds as for stale telemetry, s, > 0.
+    pub perception_timeout_s: f64,
 }
 
 /// Where obstacle reports come from (`[perception]`). Reports from the UGV's
@@ -478,6 +481,10 @@ pub struct PerceptionConfig {
     /// is taken this far beyond its nearest return, m, > 0
     /// (`obstacle_radius_m`; default [`DEFAULT_SECTOR_OBSTACLE_RADIUS_M`]).
     pub obstacle_radius_m: f64,
+    /// The mission needs a live perception source (its HEARTBEAT or its
+    /// reports) to start and to go on; default: when avoidance is on. Set it
+    /// false for a source that sends nothing while it sees nothing.
+    pub required: bool,
 }
 
 /// The typical radius of what a range ring sees (m): a person, a post, a cone.
@@ -543,6 +550,8 @@ pub const DEFAULT_SEED: u64 = 1;
 pub const DEFAULT_MAX_DURATION_S: f64 = 600.0;
 pub const DEFAULT_TELEMETRY_TIMEOUT_S: f64 = 0.5;
 pub const DEFAULT_HOLD_THEN_LAND_S: f64 = 5.0;
+/// A perception source reports at 10 Hz or more, and heartbeats at 1 Hz.
+pub const DEFAULT_PERCEPTION_TIMEOUT_S: f64 = 1.5;
 /// Step beside a singular point of a heading-dependent angle, rad.
 const ANGLE_NUDGE_RAD: f64 = 1e-6;
 

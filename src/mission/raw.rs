@@ -36,6 +36,7 @@ pub(crate) struct RawPerception {
     pub connection: Option<S<String>>,
     pub system_id: Option<S<i64>>,
     pub obstacle_radius_m: Option<S<f64>>,
+    pub required: Option<S<bool>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -295,4 +296,5 @@ pub(crate) struct RawFailsafe {
     pub telemetry_timeout_s: Option<S<f64>>,
     pub hold_then_land_s: Option<S<f64>>,
     pub on_interrupt: Option<S<String>>,
+    pub perception_timeout_s: Option<S<f64>>,
 }

@@ -310,6 +310,7 @@ impl<'a> Ctx<'a> {
                 connection: None,
                 system_id: None,
                 obstacle_radius_m: DEFAULT_SECTOR_OBSTACLE_RADIUS_M,
+                required: avoidance.enabled,
             },
             Some(t) => {
                 let line = self.line(t);
@@ -329,6 +330,7 @@ impl<'a> Ctx<'a> {
                         "m",
                         line,
                     )?,
+                    required: self.flag(&p.required, avoidance.enabled),
                 }
             }
         };
@@ -1517,12 +1519,17 @@ impl<'a> Ctx<'a> {
 
     fn failsafe(&self, raw: &Option<S<RawFailsafe>>) -> Result<FailsafeConfig> {
         let line = self.table_line(raw);
-        let (timeout, hold, interrupt) = match raw {
+        let (timeout, hold, interrupt, perception) = match raw {
             Some(t) => {
                 let f = t.get_ref();
-                (&f.telemetry_timeout_s, &f.hold_then_land_s, &f.on_interrupt)
+                (
+                    &f.telemetry_timeout_s,
+                    &f.hold_then_land_s,
+                    &f.on_interrupt,
+                    &f.perception_timeout_s,
+                )
             }
-            None => (&None, &None, &None),
+            None => (&None, &None, &None, &None),
         };
         Ok(FailsafeConfig {
             telemetry_timeout_s: self.num(
@@ -1551,6 +1558,15 @@ impl<'a> Ctx<'a> {
                     ("hold", InterruptAction::Hold),
                 ],
                 InterruptAction::Land,
+            )?,
+            perception_timeout_s: self.num(
+                "failsafe",
+                "perception_timeout_s",
+                perception,
+                Rule::Positive,
+                Some(DEFAULT_PERCEPTION_TIMEOUT_S),
+                "s",
+                line,
             )?,
         })
     }

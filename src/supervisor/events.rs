@@ -70,6 +70,8 @@ pub enum EventKind {
     Ready { after_s: f64 },
     /// Telemetry went stale: UGV stopped, UAV holding.
     TelemetryStale { vehicles: Vec<Vehicle> },
+    /// The perception source went silent (avoidance on): UGV stopped, UAV holding.
+    PerceptionStale,
     /// Telemetry came back within `failsafe.hold_then_land_s`.
     TelemetryBack { after_s: f64 },
     /// A vehicle's telemetry could not be true.
@@ -133,6 +135,9 @@ impl fmt::Display for EventKind {
                 f,
                 "telemetry stale from {}: UGV stopped, UAV holding",
                 join(vehicles)
+            ),
+            EventKind::PerceptionStale => f.write_str(
+                "the perception source is silent: UGV stopped, UAV holding (obstacles cannot be seen)",
             ),
             EventKind::TelemetryBack { after_s } => {
                 write!(f, "telemetry back after {after_s:.1} s: mission resumed")

@@ -414,6 +414,8 @@ pub struct Supervisor {
     mission_start_s: Option<f64>,
     /// An identification's records, kept once the flight is over.
     identify_records: Vec<crate::identify::Record>,
+    /// When the perception source was last heard (a report or its HEARTBEAT).
+    perception_heard_s: Option<f64>,
 }
 
 fn idx(v: Vehicle) -> usize {
@@ -494,6 +496,7 @@ impl Supervisor {
             next_heartbeat_s: 0.0,
             mission_start_s: None,
             identify_records: Vec::new(),
+            perception_heard_s: None,
         }
     }
 
@@ -638,7 +641,21 @@ impl Supervisor {
             || sender == Some(Vehicle::Ugv)
             || link == LinkId::Perception;
         match &decoded {
+            // A companion's own HEARTBEAT says the perception source is alive.
+            Ok(Some(Decoded::Heartbeat(hb)))
+                if from_perception
+                    && (header.component_id != AUTOPILOT_COMPONENT_ID
+                        || link == LinkId::Perception
+                        || hb.autopilot == codec::Autopilot::Invalid) =>
+            {
+                self.perception_heard_s = Some(now);
+                if sender != Some(Vehicle::Ugv) || header.component_id != AUTOPILOT_COMPONENT_ID {
+                    self.count_accepted(counted);
+                    return;
+                }
+            }
             Ok(Some(Decoded::Obstacle(o))) if from_perception => {
+                self.perception_heard_s = Some(now);
                 if let Some(p) = self.place(o) {
                     self.remember_obstacle(p, now);
                 }
@@ -646,6 +663,7 @@ impl Supervisor {
                 return;
             }
             Ok(Some(Decoded::ObstacleSectors(o))) if from_perception => {
+                self.perception_heard_s = Some(now);
                 for p in self.place_sectors(o) {
                     self.remember_obstacle(p, now);
                 }
@@ -1108,6 +1126,19 @@ impl Supervisor {
         }
     }
 
+    /// Whether the run needs a live perception source.
+    fn needs_perception(&self) -> bool {
+        self.program == Program::Mission && self.mission.perception.required
+    }
+
+    /// Whether the perception source has been silent too long.
+    fn perception_stale(&self) -> bool {
+        self.needs_perception()
+            && self
+                .perception_heard_s
+                .is_none_or(|t| self.now_s - t > self.mission.failsafe.perception_timeout_s)
+    }
+
     /// Whether arming `v` is needed before the mission can start.
     fn must_arm_at_start(&self, v: Vehicle) -> bool {
         if let Program::Identify(_) = self.program {
@@ -1132,6 +1163,14 @@ impl Supervisor {
                     missing.push(format!("{v}: {} (refused)", message.name()));
                 }
             }
+        }
+        if self.needs_perception() && self.perception_heard_s.is_none() {
+            missing.push(
+                "perception: no HEARTBEAT or obstacle report from the perception source yet \
+                 (avoidance is on; set perception.required = false for a source that is silent \
+                 while it sees nothing)"
+                    .into(),
+            );
         }
         for v in self.used() {
             let view = &self.views[idx(v)];
@@ -1386,7 +1425,8 @@ impl Supervisor {
                 stale.push(v);
             }
         }
-        if !stale.is_empty() {
+        let perception_stale = self.perception_stale();
+        if !stale.is_empty() || perception_stale {
             let first = self.flight().stale_since.is_none();
             if first {
                 for v in &stale {
@@ -1395,13 +1435,21 @@ impl Supervisor {
                         self.event(EventKind::TelemetryImplausible { vehicle: *v, what });
                     }
                 }
-                self.event(EventKind::TelemetryStale {
-                    vehicles: stale.clone(),
-                });
-                tracing::warn!(
-                    "telemetry stale from {}: stopping the UGV, holding the UAV",
-                    crate::outcome::join(&stale)
-                );
+                if perception_stale {
+                    self.event(EventKind::PerceptionStale);
+                    tracing::warn!(
+                        "the perception source is silent: stopping the UGV, holding the UAV"
+                    );
+                }
+                if !stale.is_empty() {
+                    self.event(EventKind::TelemetryStale {
+                        vehicles: stale.clone(),
+                    });
+                    tracing::warn!(
+                        "telemetry stale from {}: stopping the UGV, holding the UAV",
+                        crate::outcome::join(&stale)
+                    );
+                }
                 self.flight().stale_since = Some((now, stale.clone()));
             }
             let since = self.flight().stale_since.as_ref().map_or(now, |s| s.0);
@@ -1421,6 +1469,10 @@ impl Supervisor {
                         .map(|w| (*v, w.value.clone()))
                 }) {
                     Some((vehicle, what)) => FailReason::TelemetryImplausible { vehicle, what },
+                    None if stale.is_empty() => FailReason::PerceptionLost {
+                        lost_for_s: stale_for,
+                        timeout_s: self.mission.failsafe.perception_timeout_s,
+                    },
                     None => FailReason::TelemetryLost {
                         vehicles: stale,
                         lost_for_s: stale_for,
