@@ -54,37 +54,25 @@ async fn moving_landing_over_udp() {
     assert!(s.uav_formation_error_rms_m <= 0.08, "{}", s.human());
 }
 
-/// GIVEN the UAV's EKF origin 11 m away from the UGV's WHEN 4.1.1 flies over
-/// UDP THEN both vehicles are placed in one mission frame and it completes
-/// as well as with a shared origin.
+/// GIVEN the avoidance scenario with three obstacles close together (thesis
+/// Figure 30, 5) WHEN flown over UDP (obstacles reach the controller as
+/// OBSTACLE_DISTANCE_3D from the SITL rover's companion) THEN it completes
+/// without a collision, at least `MIN_CLEARANCE_M` body to body, back on the
+/// mission path at the end. Every scenario flies the same supervisor in
+/// lockstep (avoidance_scenarios.rs); over sockets, one is enough to show the
+/// reports cross a real link in time.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn different_ekf_origins_land_in_one_frame() {
-    let _one_at_a_time = common::udp_flight_lock();
-    let m = common::mission("thesis_4_1_1_vmax065.toml");
-    let mut o = opts();
-    o.sim.uav_origin_offset_m = Some([11.0, -3.0]);
-    let s = fly_udp(&m, o).await;
-    assert!(s.completed, "{}", s.human());
-    assert!(s.uav_formation_error_rms_m <= 0.08, "{}", s.human());
-    common::assert_landings_on_platform(&s, 0.05);
-}
-
-/// GIVEN every avoidance scenario (thesis Figure 30) and the 4.3.2 lemniscate
-/// WHEN flown over UDP (obstacles reach the controller as OBSTACLE_DISTANCE_3D
-/// from the SITL rover's sensor) THEN each completes without a collision, at
-/// least `MIN_CLEARANCE_M` body to body, back on the mission path at the end.
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn avoidance_scenarios_over_udp() {
+async fn avoidance_over_udp() {
     let _one_at_a_time = common::udp_flight_lock();
     const MIN_CLEARANCE_M: f64 = 0.2;
     let files: Vec<_> = common::all_mission_files()
         .into_iter()
         .filter(|p| {
             let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
-            name.starts_with("avoid_") || name == "thesis_4_3_2.toml"
+            name == "avoid_5_three_close.toml"
         })
         .collect();
-    assert!(files.len() >= 7, "{files:?}");
+    assert_eq!(files.len(), 1, "{files:?}");
     for file in files {
         let m = tandem::mission::Mission::load(&file).unwrap_or_else(|e| panic!("{e}"));
         let (run, _) =

@@ -147,3 +147,22 @@ fn lockstep_is_deterministic_for_a_seed() {
     let c = fly(&m).summary;
     assert_ne!(a.path_error_rms_m, c.path_error_rms_m);
 }
+
+/// GIVEN the UAV's EKF origin 11 m away from the UGV's WHEN 4.1.1 flies
+/// THEN both vehicles are placed in one mission frame (the UAV's
+/// GPS_GLOBAL_ORIGIN against the UGV's) and it completes as well as with a
+/// shared origin: the world's landings are on the platform.
+#[test]
+fn different_ekf_origins_land_in_one_frame() {
+    let m = mission("thesis_4_1_1_vmax065.toml");
+    let o = tandem::sim::SimOptions {
+        uav_origin_offset_m: Some([11.0, -3.0]),
+        ..tandem::sim::SimOptions::default()
+    };
+    let s = tandem::sim::run_lockstep(&m, &o, &mut |_| {})
+        .expect("mission simulates")
+        .summary;
+    assert!(s.completed, "{}", s.human());
+    assert!(s.uav_formation_error_rms_m <= 0.08, "{}", s.human());
+    assert_landings_on_platform(&s, 0.05);
+}

@@ -101,13 +101,15 @@ class Vehicle:
 
     def start(self, guided_mode, streams):
         self.heartbeat()
-        hb = self.expect("HEARTBEAT", ["HEARTBEAT"], 5.0)
+        # The rover's companion computer heartbeats on the same system id
+        # (as on a real vehicle): the autopilot is component 1.
+        hb = self.expect("HEARTBEAT", ["HEARTBEAT"], 5.0, lambda m: m.get_srcComponent() == 1)
         if hb.autopilot != mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
             raise CheckFailed(f"{self.name}: heartbeat autopilot {hb.autopilot}, expected ArduPilot")
         for msg_id in streams:
             self.accepted(f"SET_MESSAGE_INTERVAL {msg_id}", mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, [msg_id, 100000])
         self.accepted("GUIDED", mavlink.MAV_CMD_DO_SET_MODE, [mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, guided_mode])
-        hb = self.expect("HEARTBEAT in GUIDED", ["HEARTBEAT"], 5.0, lambda m: m.custom_mode == guided_mode)
+        hb = self.expect("HEARTBEAT in GUIDED", ["HEARTBEAT"], 5.0, lambda m: m.get_srcComponent() == 1 and m.custom_mode == guided_mode)
         # The EKF origin: announced once, and on request.
         deadline = time.time() + self.sim_s(60.0)
         while self.origin is None and time.time() < deadline:
