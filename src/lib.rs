@@ -10,15 +10,22 @@
 //! - [`avoidance`]: the obstacle avoidance planner of chapter 3.
 //! - [`mission`]: mission files, validation, phases.
 //! - [`phases`]: the mission phases (take off, navigate, land, ride, hold) as a pure executor.
-//! - [`summary`]: the run summary (DESIGN.md section 7) and its recorder.
-//! - [`sim`]: the in-process lockstep simulation against the `tandem-sitl` physics.
-//! - [`link`]: all MAVLink I/O.
+//! - [`identify`]: excitation plans and the fit of an airframe's response.
+//! - [`supervisor`]: sans-IO run logic: decoded frames and ticks in; frames to
+//!   send, control steps, events and the run's end out (start-up checklist,
+//!   failsafes, safe end). No sockets or clocks: time is an argument.
+//! - [`record`], [`summary`], [`outcome`]: the step records, the run summary
+//!   (DESIGN.md section 7), and how a run ended, typed.
+//! - [`link`]: all MAVLink I/O: the codec, connections, the vehicle clock.
+//! - [`runner`]: the thin async loop that feeds the supervisor from real links.
+//! - [`sim`]: the same supervisor in lockstep with the `tandem-sitl` vehicles.
 //! - [`tlog`]: MAVLink telemetry logs (`.tlog`) written and read back.
 //! - [`runlog`]: run folders (mission, steps CSV, tlog, summary, arcs, plots) and reports.
 //! - [`plots`]: the thesis-style SVG plots of a run folder.
 //! - [`batch`]: seeded variations of a mission flown in parallel, with percentiles.
 //!
 //! Everything above `link` is pure: numbers in, numbers out, no sockets or clocks.
+//! `runner` and `sim` are the only places time and transport meet the supervisor.
 pub mod avoidance;
 pub mod batch;
 pub mod control;

@@ -4,7 +4,7 @@
 //! In: a [`Plan`] (amplitudes, hold time, height, a distance limit), then,
 //! every control period, the UAV's state. Out: the UAV's next action (arm,
 //! take off, a velocity setpoint, done), a [`Record`] per period, and after
-//! the flight, from the records, a [`FitReport`] ([`fit`]): per axis the
+//! the flight, from the records, a [`FitReport`] ([`fit()`]): per axis the
 //! thesis model (2.8) K_odd, K_even and a jerk- and acceleration-limited
 //! model (what ArduCopter's GUIDED velocity control does), each with its
 //! fit quality, and the mission lines to paste.
