@@ -117,6 +117,26 @@ impl fmt::Display for StopReason {
 }
 
 /// Why a mission failed.
+/// A mission command whose refusal ends the mission.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CommandKind {
+    Arm,
+    #[serde(rename = "takeoff")]
+    TakeOff,
+    Disarm,
+}
+
+impl fmt::Display for CommandKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            CommandKind::Arm => "arm",
+            CommandKind::TakeOff => "takeoff",
+            CommandKind::Disarm => "disarm",
+        })
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case", tag = "kind")]
 pub enum FailReason {
@@ -147,7 +167,7 @@ pub enum FailReason {
     /// A command the mission needs was refused or not answered.
     Command {
         vehicle: Vehicle,
-        command: String,
+        command: CommandKind,
         error: String,
     },
     /// The UAV touched down off the platform and the mission cannot go on.

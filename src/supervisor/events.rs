@@ -79,7 +79,7 @@ pub enum EventKind {
     /// A command failed but the telemetry shows its effect (a lost ack).
     DoneDespiteError {
         vehicle: Vehicle,
-        command: String,
+        command: crate::outcome::CommandKind,
         error: String,
     },
     /// A setpoint the encoder refused (nothing was sent).

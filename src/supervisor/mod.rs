@@ -46,7 +46,7 @@ use crate::link::codec::{
 };
 use crate::link::frame::MissionFrame;
 use crate::mission::{InterruptAction, Mission, UavStart};
-use crate::outcome::{FailReason, Outcome, Signal, StopReason, Vehicle};
+use crate::outcome::{CommandKind, FailReason, Outcome, Signal, StopReason, Vehicle};
 use crate::phases::{
     self, Executor, LandedState, Observation, SeenObstacle, Step, UavAction, UavReport,
 };
@@ -319,28 +319,12 @@ struct Flight {
     last_arc: Option<u64>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum CommandKind {
-    Arm,
-    TakeOff,
-    Disarm,
-}
-
-impl CommandKind {
-    fn of(request: &CommandRequest) -> Option<CommandKind> {
-        match request {
-            CommandRequest::Arm => Some(CommandKind::Arm),
-            CommandRequest::Takeoff { .. } => Some(CommandKind::TakeOff),
-            CommandRequest::Disarm { .. } => Some(CommandKind::Disarm),
-            _ => None,
-        }
-    }
-    fn name(self) -> &'static str {
-        match self {
-            CommandKind::Arm => "arm",
-            CommandKind::TakeOff => "takeoff",
-            CommandKind::Disarm => "disarm",
-        }
+fn command_kind(request: &CommandRequest) -> Option<CommandKind> {
+    match request {
+        CommandRequest::Arm => Some(CommandKind::Arm),
+        CommandRequest::Takeoff { .. } => Some(CommandKind::TakeOff),
+        CommandRequest::Disarm { .. } => Some(CommandKind::Disarm),
+        _ => None,
     }
 }
 
@@ -1626,7 +1610,7 @@ impl Supervisor {
             UavAction::Disarm => CommandRequest::Disarm { force: false },
         };
         let _ = t_s;
-        let Some(kind) = CommandKind::of(&request) else {
+        let Some(kind) = command_kind(&request) else {
             return;
         };
         if self.commands[1].busy() || cooling(self.flight(), kind) {
@@ -1637,7 +1621,7 @@ impl Supervisor {
 
     fn flight_command(&mut self, v: Vehicle, f: Finished) {
         let now = self.now_s;
-        let Some(kind) = CommandKind::of(&f.request) else {
+        let Some(kind) = command_kind(&f.request) else {
             return;
         };
         if f.end.is_accepted() {
@@ -1653,7 +1637,7 @@ impl Supervisor {
         if already_done(kind, &self.views[idx(v)]) {
             self.event(EventKind::DoneDespiteError {
                 vehicle: v,
-                command: kind.name().into(),
+                command: kind,
                 error: f.end.to_string(),
             });
             self.flight().last_command_ok = Some((kind, now));
@@ -1671,7 +1655,7 @@ impl Supervisor {
         self.begin_safe_end(
             Ok(Outcome::Failed(FailReason::Command {
                 vehicle: v,
-                command: kind.name().into(),
+                command: kind,
                 error: f.end.to_string(),
             })),
             land,
