@@ -16,6 +16,34 @@ async fn fly_udp(m: &tandem::mission::Mission, opts: SitlRunOptions) -> RunSumma
     run.summary
 }
 
+/// The same mission in lockstep gives the same figures (issue 9): UAV
+/// formation and path error rms within 10 % (measured within 7 % at 10× and
+/// 1× on 4.1.1, 4.1.2 and 4.3.2).
+fn assert_agrees_with_lockstep(m: &tandem::mission::Mission, udp: &RunSummary) {
+    let lockstep = tandem::sim::run_lockstep(m, &tandem::sim::SimOptions::default(), &mut |_| {})
+        .expect("lockstep flies")
+        .summary;
+    for (what, a, b) in [
+        (
+            "UAV formation error rms",
+            udp.uav_formation_error_rms_m,
+            lockstep.uav_formation_error_rms_m,
+        ),
+        (
+            "path error rms",
+            udp.path_error_rms_m,
+            lockstep.path_error_rms_m,
+        ),
+    ] {
+        assert!(
+            (a - b).abs() <= 0.10 * b,
+            "{what}: {a:.4} m over UDP, {b:.4} m in lockstep\nUDP: {}\nlockstep: {}",
+            udp.human(),
+            lockstep.human()
+        );
+    }
+}
+
 fn opts() -> SitlRunOptions {
     SitlRunOptions {
         speedup: SPEEDUP,
@@ -34,8 +62,9 @@ async fn figure_eight_vmax065_over_udp() {
     assert!(s.path_error_rms_m <= 0.02, "{}", s.human());
     assert!(s.uav_formation_error_rms_m <= 0.08, "{}", s.human());
     common::assert_landings_on_platform(&s, 0.05);
-    let link = s.link.expect("link counts");
+    let link = s.link.as_ref().expect("link counts");
     assert!(link.sent > 500 && link.received > 1000, "{link:?}");
+    assert_agrees_with_lockstep(&m, &s);
 }
 
 /// GIVEN thesis 4.1.2 over UDP (default link: no latency, no noise) THEN it
@@ -52,6 +81,7 @@ async fn moving_landing_over_udp() {
     common::assert_landings_on_platform(&s, 0.05);
     assert!(s.path_error_rms_m <= 0.02, "{}", s.human());
     assert!(s.uav_formation_error_rms_m <= 0.08, "{}", s.human());
+    assert_agrees_with_lockstep(&m, &s);
 }
 
 /// GIVEN the avoidance scenario with three obstacles close together (thesis
