@@ -288,45 +288,6 @@ pub fn summary_json(summary: &RunSummary) -> serde_json::Value {
     serde_json::to_value(summary).unwrap_or(serde_json::Value::Null)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn utc_stamps_match_known_dates() {
-        assert_eq!(utc_stamp(0), "19700101-000000");
-        // 2000-02-29 12:34:56 UTC (a leap day).
-        assert_eq!(utc_stamp(951_827_696), "20000229-123456");
-        assert_eq!(utc_stamp(1_700_000_000), "20231114-221320");
-    }
-
-    #[test]
-    fn default_run_dir_uses_the_mission_stem() {
-        let d = default_run_dir(Path::new("missions/thesis_4_1_2.toml"), 0);
-        assert_eq!(d, Path::new("runs/thesis_4_1_2-19700101-000000"));
-    }
-
-    #[test]
-    fn figures_flatten_landings_and_link() {
-        let v = serde_json::json!({
-            "mission": "m", "completed": true, "path_error_rms_m": 0.5,
-            "landings": [{"offset_m": 0.1, "on_platform": true}, {"offset_m": 0.3, "on_platform": false}],
-            "link": {"sent": 10, "received": 20, "dropped": 0},
-            "min_obstacle_clearance_m": null
-        });
-        let f = summary_figures(&v);
-        let get = |k: &str| f.iter().find(|(n, _)| n == k).map(|(_, v)| *v);
-        assert_eq!(get("completed"), Some(1.0));
-        assert_eq!(get("landings"), Some(2.0));
-        assert_eq!(get("worst_landing_offset_m"), Some(0.3));
-        assert_eq!(get("landings_on_platform"), Some(1.0));
-        assert_eq!(get("link.received"), Some(20.0));
-        assert_eq!(get("min_obstacle_clearance_m"), None);
-        let table = compare_summaries("a", &v, "b", &v);
-        assert!(table.contains("path_error_rms_m"));
-    }
-}
-
 /// A run folder being written by a flight over MAVLink (`tandem run`, and
 /// `tandem sim` over UDP): the mission and the steps as they come, the
 /// `.tlog` by the runner itself (see [`FlightFolder::tlog_path`]), then the
@@ -445,5 +406,44 @@ impl FlightFolder {
         )?;
         crate::plots::render_run_folder(&self.dir)?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn utc_stamps_match_known_dates() {
+        assert_eq!(utc_stamp(0), "19700101-000000");
+        // 2000-02-29 12:34:56 UTC (a leap day).
+        assert_eq!(utc_stamp(951_827_696), "20000229-123456");
+        assert_eq!(utc_stamp(1_700_000_000), "20231114-221320");
+    }
+
+    #[test]
+    fn default_run_dir_uses_the_mission_stem() {
+        let d = default_run_dir(Path::new("missions/thesis_4_1_2.toml"), 0);
+        assert_eq!(d, Path::new("runs/thesis_4_1_2-19700101-000000"));
+    }
+
+    #[test]
+    fn figures_flatten_landings_and_link() {
+        let v = serde_json::json!({
+            "mission": "m", "completed": true, "path_error_rms_m": 0.5,
+            "landings": [{"offset_m": 0.1, "on_platform": true}, {"offset_m": 0.3, "on_platform": false}],
+            "link": {"sent": 10, "received": 20, "dropped": 0},
+            "min_obstacle_clearance_m": null
+        });
+        let f = summary_figures(&v);
+        let get = |k: &str| f.iter().find(|(n, _)| n == k).map(|(_, v)| *v);
+        assert_eq!(get("completed"), Some(1.0));
+        assert_eq!(get("landings"), Some(2.0));
+        assert_eq!(get("worst_landing_offset_m"), Some(0.3));
+        assert_eq!(get("landings_on_platform"), Some(1.0));
+        assert_eq!(get("link.received"), Some(20.0));
+        assert_eq!(get("min_obstacle_clearance_m"), None);
+        let table = compare_summaries("a", &v, "b", &v);
+        assert!(table.contains("path_error_rms_m"));
     }
 }

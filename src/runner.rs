@@ -116,6 +116,8 @@ const IO_ERROR_BACKOFF: Duration = Duration::from_millis(100);
 const MAX_SLEEP: Duration = Duration::from_millis(100);
 const INCOMING_CAPACITY: usize = 4096;
 
+// Frames by value: each is carried once; a box would allocate per frame.
+#[allow(clippy::large_enum_variant)]
 enum Incoming {
     Frame {
         link: LinkId,

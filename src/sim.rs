@@ -68,6 +68,8 @@ pub struct SimOptions {
 }
 
 /// Something from outside the run, at mission time `at_s` (lockstep).
+// A MAVLink message by value: scripted and carried once, not worth a box.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum Scripted {
     /// A frame from another system reaches `vehicle` (e.g. a second ground

@@ -785,7 +785,7 @@ pub fn decode(msg: &MavMessage) -> Result<Option<Decoded>, DecodeError> {
                 }
             };
             let increment_deg = if o.increment_f != 0.0 {
-                f64::from(bounded(N, "increment_f", o.increment_f, 360.0)?)
+                bounded(N, "increment_f", o.increment_f, 360.0)?
             } else {
                 f64::from(o.increment)
             };

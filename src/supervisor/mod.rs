@@ -261,6 +261,8 @@ pub enum StartError {
 pub type RunEnd = Result<Outcome, StartError>;
 
 /// What to do.
+// Frames by value: each is carried once; a box would allocate per frame.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum Action {
     /// Send `msg` on `link` (our header).

@@ -43,16 +43,16 @@ fn free_instance() -> u32 {
 /// One firmware pair at a time per test binary: two tests probing for free
 /// instance numbers at once would pick the same, and two pairs at 10× on
 /// two cores starve each other's telemetry.
-pub fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+pub fn one_at_a_time() -> super::OneAtATime {
     static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+    super::OneAtATime(LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner()))
 }
 
 /// A running copter + rover pair.
 pub struct Firmware {
     pub ugv_port: u16,
     pub uav_port: u16,
-    pids: Vec<u32>,
+    children: Vec<std::process::Child>,
     run_dir: PathBuf,
 }
 
@@ -69,7 +69,7 @@ impl Firmware {
         ));
         let _ = std::fs::remove_dir_all(&run_dir);
         let home = "-20.2764,-40.2914,0,53";
-        let mut pids = Vec::new();
+        let mut children = Vec::new();
         for (name, binary, model, sysid, port, defaults) in [
             (
                 "uav",
@@ -106,14 +106,14 @@ impl Firmware {
                 .stderr(out)
                 .spawn()
                 .unwrap_or_else(|e| panic!("cannot start {binary}: {e}"));
-            pids.push(child.id());
+            children.push(child);
             // Its ports are taken once it runs: the next one looks again.
             std::thread::sleep(std::time::Duration::from_millis(300));
         }
         Firmware {
             ugv_port,
             uav_port,
-            pids,
+            children,
             run_dir,
         }
     }
@@ -133,11 +133,11 @@ impl Firmware {
 
 impl Drop for Firmware {
     fn drop(&mut self) {
-        // A SITL ends only with SIGKILL once it had a client.
-        for pid in &self.pids {
-            let _ = Command::new("kill")
-                .args(["-KILL", &pid.to_string()])
-                .status();
+        // A SITL ends only with SIGKILL once it had a client (Child::kill
+        // sends it); waiting reaps it.
+        for child in &mut self.children {
+            let _ = child.kill();
+            let _ = child.wait();
         }
         let _ = std::fs::remove_dir_all(&self.run_dir);
     }

@@ -61,12 +61,16 @@ pub fn assert_landings_on_platform(s: &RunSummary, max_offset_m: f64) {
     }
 }
 
+/// A test's turn: held for the whole of an async test on purpose (each test
+/// has its own runtime, so holding it across awaits blocks no other task).
+pub struct OneAtATime(#[allow(dead_code)] std::sync::MutexGuard<'static, ()>);
+
 /// Flights over UDP run against the wall clock (the SITL at a speed-up):
 /// one at a time per test binary, so two of them never share the two cores
 /// and starve each other's telemetry into a failsafe.
-pub fn udp_flight_lock() -> std::sync::MutexGuard<'static, ()> {
+pub fn udp_flight_lock() -> OneAtATime {
     static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+    OneAtATime(LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner()))
 }
 
 /// Simulated seconds per wall second in the UDP tests: at 5x the 0.5 s
