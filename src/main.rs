@@ -629,12 +629,7 @@ fn identify_command(
             Ok::<_, anyhow::Error>(tandem::runner::identify(&m, &options, plan, shutdown).await?)
         })?
     };
-    let limits = [
-        m.uav.max_speed_mps,
-        m.uav.max_speed_mps,
-        m.uav.max_climb_mps,
-        m.uav.max_yaw_rate_radps,
-    ];
+    let limits = tandem::identify::axis_limits(&m);
     let report = tandem::identify::fit(&records, limits);
     let mut csv = csv::Writer::from_path(dir.join("records.csv"))
         .with_context(|| format!("cannot write {}", dir.join("records.csv").display()))?;

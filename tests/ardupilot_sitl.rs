@@ -88,12 +88,7 @@ async fn identify_on_arducopter_then_fly_its_model() {
         .unwrap_or_else(|e| panic!("{e:#}"));
     drop(fw);
     assert!(run.summary.completed, "{}", run.summary.human());
-    let limits = [
-        m.uav.max_speed_mps,
-        m.uav.max_speed_mps,
-        m.uav.max_climb_mps,
-        m.uav.max_yaw_rate_radps,
-    ];
+    let limits = tandem::identify::axis_limits(&m);
     let fit = tandem::identify::fit(&records, limits);
     eprintln!("{}", fit.mission_lines());
     assert_eq!(fit.axes.len(), 4, "{fit:?}");

@@ -23,12 +23,7 @@ fn identify_recovers_the_arducopter_like_copter() {
     let (run, records) =
         sim::identify_lockstep(&m, &SimOptions::default(), Plan::default()).expect("flies");
     assert!(run.summary.completed, "{}", run.summary.human());
-    let limits = [
-        m.uav.max_speed_mps,
-        m.uav.max_speed_mps,
-        m.uav.max_climb_mps,
-        m.uav.max_yaw_rate_radps,
-    ];
+    let limits = tandem::identify::axis_limits(&m);
     let f = identify::fit(&records, limits);
     let truth = match tandem_sitl::physics::copter::CopterParams::default().dynamics {
         tandem_sitl::physics::copter::CopterDynamics::ArduCopter(a) => a,

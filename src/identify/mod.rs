@@ -24,6 +24,17 @@ pub mod fit;
 
 pub use fit::{fit, AxisFit, FitReport};
 
+/// The mission's largest UAV setpoints per axis (x, y, z m/s, yaw rad/s),
+/// the `limits` of [`fit()`].
+pub fn axis_limits(m: &crate::mission::Mission) -> [f64; 4] {
+    [
+        m.uav.max_speed_mps,
+        m.uav.max_speed_mps,
+        m.uav.max_climb_mps,
+        m.uav.max_yaw_rate_radps,
+    ]
+}
+
 use crate::phases::LandedState;
 use serde::Serialize;
 
