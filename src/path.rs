@@ -29,6 +29,8 @@ pub type Point = nalgebra::Vector2<f64>;
 pub const MAX_SAMPLE_SPACING_M: f64 = 0.01;
 /// Samples of the coarse pass that measures a parametric path's speed.
 const COARSE_SAMPLES: usize = 2000;
+/// The aliasing check's sample count, prime and so coprime with 2000.
+const COARSE_SAMPLES_COPRIME: usize = 1999;
 /// A path needing more samples than this at 1 cm spacing (≈ 20 km) is refused.
 pub const MAX_SAMPLES: usize = 2_000_000;
 /// Consecutive points closer than this are one point.
@@ -146,10 +148,20 @@ impl Path {
                 // curve moves per unit s, hence how many samples keep every
                 // fine step under 1 cm. A second check refines once more in
                 // case the coarse pass stepped over a fast wiggle.
+                // A curve periodic in s can alias on an even grid (sin at
+                // whole periods reads as a point): a second, coprime count
+                // sees it move.
                 let mut samples = COARSE_SAMPLES;
-                for _ in 0..3 {
+                for pass in 0..3 {
                     let pts = sample(&eval, *s_start, *s_end, samples, *closed)?;
-                    let (max_step_m, length_m) = step_stats(&pts, *closed);
+                    let (mut max_step_m, mut length_m) = step_stats(&pts, *closed);
+                    if pass == 0 {
+                        let alt = sample(&eval, *s_start, *s_end, COARSE_SAMPLES_COPRIME, *closed)?;
+                        let (alt_step_m, alt_length_m) = step_stats(&alt, *closed);
+                        let ratio = COARSE_SAMPLES as f64 / COARSE_SAMPLES_COPRIME as f64;
+                        max_step_m = max_step_m.max(alt_step_m / ratio);
+                        length_m = length_m.max(alt_length_m);
+                    }
                     if max_step_m <= MAX_SAMPLE_SPACING_M {
                         return Path::build(pts, *closed, true);
                     }

@@ -121,6 +121,9 @@ pub struct Recorder {
     first_t_s: Option<f64>,
     last_t_s: f64,
     events: Vec<Event>,
+    /// The first figure that was not a finite number: the run cannot be
+    /// called completed on the finite ones alone.
+    non_finite: Option<&'static str>,
 }
 
 impl Recorder {
@@ -141,6 +144,20 @@ impl Recorder {
         self.steps += 1;
         self.first_t_s.get_or_insert(obs.t_s);
         self.last_t_s = obs.t_s;
+        let figures = [
+            ("path_error_m", step.path_error_m),
+            (
+                "uav_formation_error_m",
+                step.uav_formation_error_m.unwrap_or(0.0),
+            ),
+            ("ugv_speed_mps", obs.ugv.speed_mps),
+            ("ugv_position_m", obs.ugv.position.0.sum()),
+            ("uav_position_m", obs.uav.state.position.0.sum()),
+        ];
+        if let Some((figure, _)) = figures.iter().find(|(_, v)| !v.is_finite()) {
+            self.non_finite.get_or_insert(figure);
+            return;
+        }
         if step.path_error_m <= corridor_m {
             self.entered_corridor = true;
         }
@@ -222,6 +239,14 @@ impl Recorder {
         link: Option<LinkCounts>,
     ) -> RunSummary {
         let rms = |sum: f64, n: usize| if n == 0 { 0.0 } else { (sum / n as f64).sqrt() };
+        let outcome = match (self.non_finite, outcome) {
+            (Some(figure), o) if !matches!(o, Outcome::Failed(_)) => {
+                Outcome::Failed(crate::outcome::FailReason::NonFinite {
+                    figure: figure.to_string(),
+                })
+            }
+            (_, o) => o,
+        };
         RunSummary {
             mission: mission.to_string(),
             source: FigureSource::Telemetry,
@@ -345,5 +370,70 @@ impl RunSummary {
             s += &format!("\n  event {e}");
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::{UavState, UgvState};
+    use crate::frames::Enu;
+    use crate::phases::{Executor, Observation, UavReport};
+
+    fn first_step() -> (Observation, crate::phases::Step) {
+        let m = crate::mission::Mission::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/missions/thesis_4_1_1_vmax065.toml"
+        )))
+        .expect("mission");
+        let start = m.ugv.start;
+        let obs = Observation {
+            t_s: 0.0,
+            ugv: UgvState {
+                position: Enu::new(start.x_m, start.y_m, 0.0),
+                yaw_rad: start.yaw_rad,
+                speed_mps: 0.0,
+                turn_rate_radps: 0.0,
+            },
+            uav: UavReport {
+                state: UavState {
+                    position: Enu::new(start.x_m, start.y_m, 0.3),
+                    velocity: Enu::new(0.0, 0.0, 0.0),
+                    yaw_rad: start.yaw_rad,
+                    yaw_rate_radps: 0.0,
+                },
+                armed: false,
+                landed: LandedState::OnGround,
+            },
+            obstacles_seen: Vec::new(),
+        };
+        let step = Executor::new(m).step(&obs);
+        (obs, step)
+    }
+
+    /// Issue 10, row 5: a run whose figures went infinite is not
+    /// "completed" on the finite ones (path error 0.0000 m with inf in the
+    /// CSV); it fails, naming the figure.
+    #[test]
+    fn a_non_finite_figure_fails_the_run() {
+        let (obs, step) = first_step();
+        let centre = nalgebra::Vector2::new(0.0, 0.0);
+        let mut clean = Recorder::new();
+        clean.record(&obs, &step, 0.15, centre, 0.25);
+        let s = clean.finish("m", Outcome::Completed, None, None);
+        assert!(s.completed, "{:?}", s.outcome);
+
+        let mut bad = Recorder::new();
+        bad.record(&obs, &step, 0.15, centre, 0.25);
+        let mut inf = step.clone();
+        inf.path_error_m = f64::INFINITY;
+        bad.record(&obs, &inf, 0.15, centre, 0.25);
+        let s = bad.finish("m", Outcome::Completed, None, None);
+        assert!(!s.completed);
+        assert!(
+            matches!(&s.outcome, Outcome::Failed(crate::outcome::FailReason::NonFinite { figure }) if figure == "path_error_m"),
+            "{:?}",
+            s.outcome
+        );
     }
 }

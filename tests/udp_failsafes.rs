@@ -46,6 +46,15 @@ async fn two_second_uav_cut_over_udp() {
     );
     assert!(s.completed, "{}", s.human());
     common::assert_landings_on_platform(s, 0.08);
+    // No flood while stale (issue 10, row 1: 38,121 frames once): one
+    // setpoint per control period per vehicle and a heartbeat each per
+    // second, 22 frames/s; measured 20.2/s with the cut.
+    let sent_per_s = s.link.as_ref().expect("link counts").sent as f64 / s.duration_s;
+    let budget_per_s = 2.0 / m.controller.period_s + 2.0;
+    assert!(
+        sent_per_s < 1.2 * budget_per_s,
+        "{sent_per_s:.1} frames/s sent, budget {budget_per_s:.1}/s"
+    );
 }
 
 /// SIGTERM mid-mission over UDP: the UGV goes to HOLD and the UAV lands.

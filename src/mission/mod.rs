@@ -22,6 +22,7 @@
 //! ends at the path end).
 
 mod error;
+pub mod limits;
 mod raw;
 mod validate;
 

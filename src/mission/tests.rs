@@ -572,3 +572,114 @@ fn one_connection_needs_two_system_ids() {
         "not a connection string",
     );
 }
+
+/// Issue 10, rows 3–6: values a careless user or an attacker gives, each
+/// refused at load with the key, the line and the plausible range.
+#[test]
+fn implausible_values_are_refused_with_their_range() {
+    let cases: &[(&str, &str, &str, &str)] = &[
+        // (from, to, key, what the message says)
+        (
+            "vmax_mps = 0.5",
+            "vmax_mps = 0.5\nperiod_s = 1e-300",
+            "controller.period_s",
+            "[0.02, 0.5]",
+        ),
+        (
+            "vmax_mps = 0.5",
+            "vmax_mps = 0.5\nperiod_s = 1e-6",
+            "controller.period_s",
+            "50 Hz",
+        ),
+        (
+            "rho_m = 1.2",
+            "rho_m = 1e6",
+            "formations.cruise.rho_m",
+            "[0.3, 50]",
+        ),
+        (
+            "rho_m = 1.2",
+            "rho_m = 0.01",
+            "formations.cruise.rho_m",
+            "propellers",
+        ),
+        (
+            "start = \"platform\"",
+            "start = \"platform\"\ntakeoff_altitude_m = 1e308",
+            "uav.takeoff_altitude_m",
+            "120",
+        ),
+        (
+            "start = \"platform\"",
+            "start = \"platform\"\nmodel_k = [1e-300, 1, 1, 1, 1, 1, 1, 1]",
+            "uav.model_k",
+            "Table 1",
+        ),
+        (
+            "vmax_mps = 0.5",
+            "vmax_mps = 0.5\nl1 = 1e308",
+            "controller.l1",
+            "gain above 100",
+        ),
+        ("s = [0, 200]", "s = [0, 1e9]", "path.s", "±1e6"),
+        (
+            "max_speed_mps = 0.75",
+            "max_speed_mps = 0.75\nstart = { x_m = 1e308, y_m = 0 }",
+            "ugv.start.x_m",
+            "10 km",
+        ),
+    ];
+    for (from, to, key, says) in cases {
+        let text = replace(from, to);
+        let line = line_of(&text, to.lines().last().unwrap_or(to));
+        assert_refused(&text, key, line, says);
+    }
+}
+
+/// Row 4: waypoints 1e308 apart, and world noise of 1e308 m.
+#[test]
+fn unbounded_waypoints_and_noise_are_refused() {
+    let text = BASE.replace(
+        "x = \"0.8*sin(2*pi*s/100)\"\ny = \"1.2*sin(pi*s/100)\"\ns = [0, 200]\nclosed = true",
+        "waypoints = [[0, 0], [1e308, 0], [-1e308, 0]]",
+    );
+    assert_refused(
+        &text,
+        "path.waypoints[1]",
+        line_of(&text, "waypoints"),
+        "10 km",
+    );
+    let text = format!("{BASE}\n[world.noise]\nposition_sigma_m = 1e308\n");
+    assert_refused(
+        &text,
+        "world.noise.position_sigma_m",
+        line_of(&text, "position_sigma_m"),
+        "[0, 10]",
+    );
+    let text = format!("{BASE}\n[world]\nplatform = {{ height_m = 1e6 }}\n");
+    assert_refused(
+        &text,
+        "world.platform.height_m",
+        line_of(&text, "height_m"),
+        "ground vehicle",
+    );
+}
+
+/// Row 6: a landing formation under the platform's top, and a path that
+/// reads as a point because an even grid sampled a sine at whole periods.
+#[test]
+fn a_formation_under_the_platform_and_an_aliased_path_are_refused() {
+    let text = replace("beta_rad = \"4*pi/9\"", "beta_rad = \"pi/12\"");
+    assert_refused(
+        &text,
+        "formations.landing",
+        line_of(&text, "rho_m = 0.75"),
+        "under the platform",
+    );
+    // 0.8 sin(2π s/100) over [0, 1e6]: 2000 even samples fall on whole
+    // periods. The path is 32 km of wiggle in a 1.6 m box: too long to
+    // sample, and said so, rather than "zero length".
+    let msg = error_of(&replace("s = [0, 200]", "s = [0, 1e6]"));
+    assert!(!msg.contains("zero length"), "{msg}");
+    assert!(msg.contains("path"), "{msg}");
+}

@@ -3,6 +3,7 @@
 //! missing) and says what to change.
 
 use super::error::LineIndex;
+use super::limits::{limit_for, Limit, MAX_EXTENT_M};
 use super::raw::*;
 use super::*;
 use crate::path::PathError;
@@ -15,6 +16,9 @@ type Result<T> = std::result::Result<T, MissionError>;
 const HEADING_CHECK_SAMPLES: usize = 720;
 /// Tolerance on β = π/2 (expressions such as `pi/2` round).
 const BETA_TOLERANCE_RAD: f64 = 1e-9;
+/// Every formation keeps the UAV at least this far above the platform's top
+/// (m): the landing formation is where the descent starts, not contact.
+const MIN_FORMATION_CLEARANCE_M: f64 = 0.2;
 
 pub(crate) fn mission_from_str(text: &str) -> Result<Mission> {
     let lines = LineIndex::new(text);
@@ -43,6 +47,19 @@ fn join(prefix: &str, field: &str) -> String {
     }
 }
 
+fn out_of_range(l: &Limit, x: f64) -> String {
+    let unit = if l.unit == "-" {
+        String::new()
+    } else {
+        format!(" {}", l.unit)
+    };
+    format!(
+        "{x}{unit} is outside the plausible range {}{unit}: {}",
+        l.range_text(),
+        l.why
+    )
+}
+
 fn fmt_list(items: &[f64]) -> String {
     let parts: Vec<String> = items.iter().map(|v| format!("{v}")).collect();
     format!("[{}]", parts.join(", "))
@@ -69,6 +86,14 @@ impl<'a> Ctx<'a> {
             key: key.into(),
             line,
             message: message.into(),
+        }
+    }
+
+    /// `x` within the plausible range of `key` (when the key has one).
+    fn within(&self, key: &str, line: usize, x: f64) -> Result<()> {
+        match limit_for(key) {
+            Some(l) if !l.contains(x) => Err(self.invalid(key, line, out_of_range(l, x))),
+            _ => Ok(()),
         }
     }
 
@@ -102,6 +127,7 @@ impl<'a> Ctx<'a> {
                 Rule::Finite => true,
             };
         if ok {
+            self.within(&key, self.line(v), x)?;
             Ok(x)
         } else {
             let want = match rule {
@@ -168,6 +194,9 @@ impl<'a> Ctx<'a> {
             })?,
         };
         if out.iter().all(|g| g.is_finite() && *g > 0.0) {
+            for g in out {
+                self.within(key, line, g)?;
+            }
             Ok(out)
         } else {
             Err(self.invalid(
@@ -202,6 +231,9 @@ impl<'a> Ctx<'a> {
                     fmt_list(&ks)
                 ),
             ));
+        }
+        for value in ks {
+            self.within(key, self.line(k), value)?;
         }
         Ok(ks)
     }
@@ -303,6 +335,7 @@ impl<'a> Ctx<'a> {
         let phases = self.phases(&raw.phases, &formations, &path, &uav)?;
         let avoidance = self.avoidance(&raw.avoidance, &ugv)?;
         let world = self.world(&raw.world, &avoidance, &ugv)?;
+        self.formations_above_platform(&raw.formations, &formations, &world.platform)?;
         let sim = self.sim(&raw.sim, &phases)?;
         let failsafe = self.failsafe(&raw.failsafe)?;
         let perception = match &raw.perception {
@@ -378,7 +411,11 @@ impl<'a> Ctx<'a> {
                 for (i, wp) in w.get_ref().iter().enumerate() {
                     let key = format!("path.waypoints[{i}]");
                     match wp.get_ref().as_slice() {
-                        [x, y] if x.is_finite() && y.is_finite() => points.push([*x, *y]),
+                        [x, y] if x.is_finite() && y.is_finite() => {
+                            self.within(&key, self.line(wp), *x)?;
+                            self.within(&key, self.line(wp), *y)?;
+                            points.push([*x, *y])
+                        }
                         other => {
                             return Err(self.invalid(
                                 key,
@@ -420,7 +457,11 @@ impl<'a> Ctx<'a> {
                     self.invalid("path.s", table_line, "missing: add `s = [s_start, s_end]`")
                 })?;
                 let (s_start, s_end) = match s.get_ref().as_slice() {
-                    [a, b] if a.is_finite() && b.is_finite() && b > a => (*a, *b),
+                    [a, b] if a.is_finite() && b.is_finite() && b > a => {
+                        self.within("path.s", self.line(s), *a)?;
+                        self.within("path.s", self.line(s), *b)?;
+                        (*a, *b)
+                    }
                     other => {
                         return Err(self.invalid(
                             "path.s",
@@ -453,6 +494,20 @@ impl<'a> Ctx<'a> {
         })?;
         if path.length_m().is_nan() || path.length_m() <= 0.0 {
             return Err(self.invalid("path", table_line, "has zero length: move its points apart"));
+        }
+        if let Some(far) = path
+            .points()
+            .iter()
+            .find(|p| !(p.x.abs() <= MAX_EXTENT_M && p.y.abs() <= MAX_EXTENT_M))
+        {
+            return Err(self.invalid(
+                "path",
+                table_line,
+                format!(
+                    "reaches ({:.0}, {:.0}) m, beyond ±{MAX_EXTENT_M} m of the origin: a formation mission is local to the UGV's EKF origin; scale the path down",
+                    far.x, far.y
+                ),
+            ));
         }
         Ok((spec, path))
     }
@@ -845,6 +900,53 @@ impl<'a> Ctx<'a> {
             out.insert(name.clone(), FormationSpec { rho_m, alpha, beta });
         }
         Ok(out)
+    }
+
+    /// Every formation keeps the UAV `MIN_FORMATION_CLEARANCE_M` above the
+    /// platform's top (ρ sin β is the UAV's height above the ground, 2.16):
+    /// a cruise or landing formation under it would fly the UAV into the UGV.
+    fn formations_above_platform(
+        &self,
+        raw: &Option<S<BTreeMap<String, S<RawFormation>>>>,
+        formations: &BTreeMap<String, FormationSpec>,
+        platform: &PlatformConfig,
+    ) -> Result<()> {
+        let Some(map) = raw else { return Ok(()) };
+        let least = platform.height_m + MIN_FORMATION_CLEARANCE_M;
+        for (name, f) in formations {
+            let lowest_m = match &f.beta {
+                Angle::Fixed(b) => f.rho_m * b.sin(),
+                beta @ Angle::OfUgvHeading(_) => (0..HEADING_CHECK_SAMPLES)
+                    .map(|i| {
+                        f.rho_m
+                            * beta
+                                .at(-PI + (i + 1) as f64 * 2.0 * PI / HEADING_CHECK_SAMPLES as f64)
+                                .sin()
+                    })
+                    .fold(f64::INFINITY, f64::min),
+            };
+            if lowest_m < least {
+                let line = map
+                    .get_ref()
+                    .get(name)
+                    .map(|r| {
+                        r.get_ref()
+                            .rho_m
+                            .as_ref()
+                            .map_or_else(|| self.line(r), |v| self.line(v))
+                    })
+                    .unwrap_or(1);
+                return Err(self.invalid(
+                    format!("formations.{name}"),
+                    line,
+                    format!(
+                        "puts the UAV {lowest_m:.2} m above the ground (rho_m · sin(beta_rad)), under the platform's top ({:.2} m) plus {MIN_FORMATION_CLEARANCE_M} m: raise rho_m or beta_rad",
+                        platform.height_m
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// β must put the UAV above the UGV's control point: (0, π/2].
