@@ -24,6 +24,57 @@ pub enum ExprError {
     NotFinite { text: String, at: String },
 }
 
+/// Writes number literals with an exponent (`8e-1`, `1.5E+3`), which exmex
+/// reads as `8`, a variable `e`, `-` and `1`, as plain decimals.
+fn expand_exponents(text: &str) -> Result<String, String> {
+    let chars: Vec<char> = text.chars().collect();
+    let mut out = String::with_capacity(text.len());
+    let mut i = 0;
+    while i < chars.len() {
+        let c = chars[i];
+        let in_identifier = i > 0 && (chars[i - 1].is_alphanumeric() || chars[i - 1] == '_');
+        let starts_number = c.is_ascii_digit()
+            || (c == '.' && chars.get(i + 1).is_some_and(|d| d.is_ascii_digit()));
+        if !starts_number || in_identifier {
+            out.push(c);
+            i += 1;
+            continue;
+        }
+        let start = i;
+        while i < chars.len() && (chars[i].is_ascii_digit() || chars[i] == '.') {
+            i += 1;
+        }
+        // An exponent: e or E, an optional sign, at least one digit.
+        let mut j = i;
+        if j < chars.len() && (chars[j] == 'e' || chars[j] == 'E') {
+            j += 1;
+            if j < chars.len() && (chars[j] == '+' || chars[j] == '-') {
+                j += 1;
+            }
+            let digits = j;
+            while j < chars.len() && chars[j].is_ascii_digit() {
+                j += 1;
+            }
+            if j > digits {
+                i = j;
+            }
+        }
+        let literal: String = chars[start..i].iter().collect();
+        if literal.contains(['e', 'E']) {
+            let value: f64 = literal
+                .parse()
+                .map_err(|_| format!("'{literal}' is not a number"))?;
+            if !value.is_finite() {
+                return Err(format!("'{literal}' is too large for a number"));
+            }
+            out += &format!("({value})");
+        } else {
+            out += &literal;
+        }
+    }
+    Ok(out)
+}
+
 /// A parsed expression over a fixed set of allowed variables.
 #[derive(Debug, Clone)]
 pub struct Expr {
@@ -37,9 +88,17 @@ pub struct Expr {
 impl Expr {
     /// Parses `text`, allowing the variables named in `allowed` plus `pi`/`PI`.
     pub fn parse(text: &str, allowed: &[&str]) -> Result<Expr, ExprError> {
-        let flat = exmex::parse::<f64>(text).map_err(|e| ExprError::Parse {
+        let expanded = expand_exponents(text).map_err(|reason| ExprError::Parse {
             text: text.to_string(),
-            reason: e.to_string(),
+            reason,
+        })?;
+        let flat = exmex::parse::<f64>(&expanded).map_err(|e| ExprError::Parse {
+            text: text.to_string(),
+            // exmex's own words ("we have 1 ops and 3 node") mean nothing
+            // to a mission author: say what the grammar is.
+            reason: format!(
+                "{e} (write numbers as 0.8 or 8e-1, operators + - * / ^, functions such as sin, cos, sqrt, exp, abs, and parentheses)"
+            ),
         })?;
         let mut slots = Vec::new();
         for var in flat.var_names() {
@@ -108,6 +167,38 @@ pub fn constant(text: &str) -> Result<f64, ExprError> {
 
 #[cfg(test)]
 mod tests {
+
+    /// Issue 10, row 13: exponents are numbers, not the variable `e`.
+    #[test]
+    fn exponent_literals_are_numbers() {
+        for (text, want) in [
+            ("8e-1*s", 0.8 * 2.0),
+            ("1.5E+1 + s", 17.0),
+            ("2e2/s", 100.0),
+            (".5e1", 5.0),
+        ] {
+            let e = Expr::parse(text, &["s"]).unwrap_or_else(|err| panic!("{text}: {err}"));
+            assert!(
+                (e.eval(&[2.0]).expect("finite") - want).abs() < 1e-12,
+                "{text}"
+            );
+        }
+        assert!(Expr::parse("1e999*s", &["s"]).is_err());
+        // A variable that ends in digits and an e is still a variable.
+        assert!(matches!(
+            Expr::parse("s2e1", &["s"]),
+            Err(ExprError::UnknownVariable { .. })
+        ));
+    }
+
+    #[test]
+    fn parse_errors_say_what_the_grammar_is() {
+        let Err(ExprError::Parse { reason, .. }) = Expr::parse("sin(s", &["s"]) else {
+            panic!("accepted");
+        };
+        assert!(reason.contains("operators"), "{reason}");
+    }
+
     use super::*;
 
     #[test]

@@ -406,3 +406,27 @@ fn the_world_judges_a_landing_the_controller_saw_otherwise() {
         s.human()
     );
 }
+
+/// Issue 10, row 13: a vehicle whose GPS_GLOBAL_ORIGIN is out of range (a
+/// latitude of 214.7°) fails the start saying its origin was refused and
+/// why, not "no EKF origin yet".
+#[test]
+fn an_impossible_ekf_origin_is_named_as_refused() {
+    let m = common::mission("thesis_4_1_2.toml");
+    let o = SimOptions {
+        adjust: Some(|c| {
+            c.sim.uav.ekf_origin = Some(tandem_sitl::config::Geodetic {
+                lat_deg: 214.7,
+                lon_deg: 149.16,
+                alt_m: 584.0,
+            })
+        }),
+        ..SimOptions::default()
+    };
+    let err = sim::run_lockstep(&m, &o, &mut |_| {}).expect_err("must not start");
+    let text = format!("{err:#}");
+    eprintln!("{text}");
+    assert!(text.contains("uav: its EKF origin was refused"), "{text}");
+    assert!(text.contains("latitude") || text.contains("lat"), "{text}");
+    assert!(!text.contains("uav: no EKF origin yet"), "{text}");
+}

@@ -534,6 +534,17 @@ pub enum DecodeError {
     },
 }
 
+impl DecodeError {
+    /// The message that was dropped.
+    pub fn message(&self) -> &'static str {
+        match self {
+            DecodeError::NonFinite { message, .. }
+            | DecodeError::Absurd { message, .. }
+            | DecodeError::Invalid { message, .. } => message,
+        }
+    }
+}
+
 /// A value checked to be finite and within ±limit.
 fn bounded(
     message: &'static str,

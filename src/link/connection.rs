@@ -68,6 +68,8 @@ pub enum EndpointError {
     BadBaud { input: String, baud: String },
     #[error("connection string {input:?} has no device path; write it as serial:PATH:BAUD")]
     MissingPath { input: String },
+    #[error("connection string {input:?} has host {host:?}, which is not an IPv4 address (four numbers 0..=255)")]
+    BadHost { input: String, host: String },
 }
 
 fn host_port(input: &str, kind: &str, rest: &str) -> Result<(String, u16), EndpointError> {
@@ -92,6 +94,16 @@ fn host_port(input: &str, kind: &str, rest: &str) -> Result<(String, u16), Endpo
         return Err(EndpointError::MissingHost {
             input: input.into(),
             kind: kind.into(),
+        });
+    }
+    // Digits and dots are meant as an IPv4 address: 999.999.1.1 is a typo,
+    // not a host name to look up at take-off.
+    if host.chars().all(|c| c.is_ascii_digit() || c == '.')
+        && host.parse::<std::net::Ipv4Addr>().is_err()
+    {
+        return Err(EndpointError::BadHost {
+            input: input.into(),
+            host: host.into(),
         });
     }
     Ok((host.into(), port))

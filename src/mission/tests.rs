@@ -683,3 +683,30 @@ fn a_formation_under_the_platform_and_an_aliased_path_are_refused() {
     assert!(!msg.contains("zero length"), "{msg}");
     assert!(msg.contains("path"), "{msg}");
 }
+
+/// Issue 10, row 13: a connection that cannot be opened fails `check`, not
+/// take-off.
+#[test]
+fn connections_are_parsed_at_load() {
+    for (conn, says) in [
+        ("udpin:999.999.1.1:14550", "IPv4"),
+        ("udpin:0.0.0.0:99999", "0..=65535"),
+        ("serial:/dev/ttyUSB0:fast", "baud"),
+    ] {
+        let text = replace(
+            "start = \"platform\"",
+            &format!("start = \"platform\"\nconnection = \"{conn}\""),
+        );
+        assert_refused(
+            &text,
+            "uav.connection",
+            line_of(&text, "connection ="),
+            says,
+        );
+    }
+    let text = replace(
+        "start = \"platform\"",
+        "start = \"platform\"\nconnection = \"udpin:localhost:14550\"",
+    );
+    assert!(Mission::from_toml_str(&text).is_ok(), "a host name is fine");
+}

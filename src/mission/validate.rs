@@ -265,6 +265,9 @@ impl<'a> Ctx<'a> {
                 format!("'{text}' is not a connection string: use e.g. \"udpin:0.0.0.0:14550\", \"tcpout:127.0.0.1:5760\" or \"serial:/dev/ttyUSB0:57600\""),
             ));
         }
+        if let Err(e) = text.parse::<crate::link::Endpoint>() {
+            return Err(self.invalid(key, self.line(v), e.to_string()));
+        }
         Ok(Some(text.to_string()))
     }
 

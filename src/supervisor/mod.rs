@@ -673,7 +673,15 @@ impl Supervisor {
             }
             Err(e) => {
                 tracing::debug!(error = %e, %vehicle, "dropped a message");
-                self.views[idx(vehicle)].counters.rejected_values += 1;
+                let view = &mut self.views[idx(vehicle)];
+                view.counters.rejected_values += 1;
+                view.rejected.insert(
+                    e.message(),
+                    At {
+                        value: printable(&e.to_string(), 200),
+                        at_s: now,
+                    },
+                );
                 return;
             }
         };
@@ -1165,9 +1173,16 @@ impl Supervisor {
                 continue;
             }
             let Some(origin) = view.ekf_origin else {
-                missing.push(format!(
-                    "{v}: no EKF origin yet (GPS_GLOBAL_ORIGIN; it needs a GPS fix)"
-                ));
+                // An origin that came but was refused is not "not yet".
+                match view.rejected.get("GPS_GLOBAL_ORIGIN") {
+                    Some(r) => missing.push(format!(
+                        "{v}: its EKF origin was refused: {} (check the vehicle's GPS and EKF origin)",
+                        r.value
+                    )),
+                    None => missing.push(format!(
+                        "{v}: no EKF origin yet (GPS_GLOBAL_ORIGIN; it needs a GPS fix)"
+                    )),
+                }
                 continue;
             };
             match view.local_position {

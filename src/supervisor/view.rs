@@ -77,6 +77,9 @@ pub struct VehicleView {
     pub status_texts: VecDeque<At<StatusText>>,
     /// Set when telemetry jumped further than the vehicle could move.
     pub implausible: Option<At<String>>,
+    /// Per message, the newest one refused for its values, and why (shown
+    /// while the start-up waits for what it would have given).
+    pub rejected: std::collections::BTreeMap<&'static str, At<String>>,
     pub counters: LinkCounters,
 }
 
