@@ -6,6 +6,15 @@ use std::path::PathBuf;
 use tandem::mission::Mission;
 use tandem::sim::{Row, SimOptions};
 
+/// `println!` that returns the write error instead of panicking: output
+/// piped into `head` closes early, and that is not a crash (see `main`).
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*)?;
+    }};
+}
+
 #[derive(Parser)]
 #[command(
     name = "tandem",
@@ -201,11 +210,21 @@ fn main() -> std::process::ExitCode {
     init_tracing(cli.verbose);
     match run(cli) {
         Ok(code) => code,
+        // The reader went away (`tandem check M | head`): stop quietly.
+        Err(e) if is_broken_pipe(&e) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
             std::process::ExitCode::from(2)
         }
     }
+}
+
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|cause| {
+        cause
+            .downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
 }
 
 fn init_tracing(verbose: u8) {
@@ -341,14 +360,14 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
         } => batch_command(&mission, runs, seed, jobs, out),
         Command::Check { mission } => {
             let m = Mission::load(&mission)?;
-            println!("{}: {}", m.name, m.description.trim());
-            println!(
+            out!("{}: {}", m.name, m.description.trim());
+            out!(
                 "path: {:.2} m, {}",
                 m.path.length_m(),
                 if m.path.is_closed() { "closed" } else { "open" }
             );
             for (i, p) in m.phases.iter().enumerate() {
-                println!("phase {}: {:?} (line {})", i + 1, p.kind, p.line);
+                out!("phase {}: {:?} (line {})", i + 1, p.kind, p.line);
             }
             Ok(std::process::ExitCode::SUCCESS)
         }
@@ -549,12 +568,12 @@ fn print_summary(
     json: bool,
 ) -> anyhow::Result<std::process::ExitCode> {
     if json {
-        println!("{}", serde_json::to_string_pretty(summary)?);
+        out!("{}", serde_json::to_string_pretty(summary)?);
         // stdout stays one JSON object; the folder goes to stderr.
         eprintln!("run folder: {}", dir.display());
     } else {
-        println!("{}", summary.human());
-        println!("run folder: {}", dir.display());
+        out!("{}", summary.human());
+        out!("run folder: {}", dir.display());
     }
     Ok(if summary.completed {
         std::process::ExitCode::SUCCESS
@@ -660,12 +679,12 @@ fn identify_command(
         std::fs::write(dir.join(tandem::runlog::MISSION_FILE), merged)?;
     }
     if json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        out!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        println!("identification of {}: {}", m.name, run.summary.outcome);
+        out!("identification of {}: {}", m.name, run.summary.outcome);
         for a in &report.axes {
             let m = &a.arducopter;
-            println!(
+            out!(
                 "  {:<16} thesis K_odd {:.4}{} K_even {:.4} (fit {:.1} %); ArduCopter-like: accel {:.2}, {} {:.3}, delay {:.3} s, lag {:.3} s (fit {:.1} %)",
                 a.axis.name(),
                 a.k_odd,
@@ -680,11 +699,11 @@ fn identify_command(
                 100.0 * a.nrmse_arducopter
             );
             for (step, t) in &a.rise_63_s {
-                println!("      step {step:+.2}: 63 % in {t:.2} s");
+                out!("      step {step:+.2}: 63 % in {t:.2} s");
             }
         }
-        println!("\nmission lines to paste:\n{lines}");
-        println!("folder: {}", dir.display());
+        out!("\nmission lines to paste:\n{lines}");
+        out!("folder: {}", dir.display());
     }
     if report.axes.len() < tandem::identify::Axis::ALL.len() {
         anyhow::bail!(
@@ -704,18 +723,18 @@ fn report_command(runs: &[PathBuf], json: bool) -> anyhow::Result<std::process::
             let plots = tandem::plots::render_run_folder(dir)?;
             let summary = runlog::read_summary(dir)?;
             if json {
-                println!("{}", serde_json::to_string_pretty(&summary)?);
+                out!("{}", serde_json::to_string_pretty(&summary)?);
             } else {
-                println!("{}", runlog::human_summary(&summary));
+                out!("{}", runlog::human_summary(&summary));
                 for p in plots {
-                    println!("plot: {}", p.display());
+                    out!("plot: {}", p.display());
                 }
             }
         }
         [a, b] => {
             anyhow::ensure!(!json, "--json prints one summary: give one run folder");
             let (sa, sb) = (runlog::read_summary(a)?, runlog::read_summary(b)?);
-            println!(
+            out!(
                 "{}",
                 runlog::compare_summaries(
                     &a.display().to_string(),
@@ -771,7 +790,7 @@ fn batch_command(
     )?;
     bar.finish_and_clear();
     batch::write_batch(&dir, &report)?;
-    println!("{}", report.aggregate.table());
-    println!("batch folder: {}", dir.display());
+    out!("{}", report.aggregate.table());
+    out!("batch folder: {}", dir.display());
     Ok(std::process::ExitCode::SUCCESS)
 }

@@ -421,21 +421,33 @@ fn recorder_start(sup: &Supervisor) -> Option<f64> {
     sup.mission_start_s()
 }
 
-/// Logs an event at the level it deserves.
-fn log_event(e: &crate::supervisor::events::Event) {
+/// The log level an event deserves: a vehicle's EMERGENCY to CRITICAL and
+/// ERROR are errors, failsafes warnings, phases debug.
+fn event_level(e: &crate::supervisor::events::Event) -> tracing::Level {
     use crate::supervisor::events::EventKind;
     match &e.kind {
         EventKind::VehicleSaid { severity, .. } => match severity.as_str() {
-            "EMERGENCY" | "ALERT" | "CRITICAL" | "ERROR" => tracing::error!("{e}"),
-            "WARNING" => tracing::warn!("{e}"),
-            _ => tracing::info!("{e}"),
+            "EMERGENCY" | "ALERT" | "CRITICAL" | "ERROR" => tracing::Level::ERROR,
+            "WARNING" => tracing::Level::WARN,
+            _ => tracing::Level::INFO,
         },
         EventKind::TelemetryStale { .. }
         | EventKind::TelemetryImplausible { .. }
+        | EventKind::PerceptionStale
         | EventKind::SetpointRefused { .. }
         | EventKind::StreamRefused { .. }
-        | EventKind::SignalDuringSafeEnd { .. } => tracing::warn!("{e}"),
-        EventKind::Phase { .. } => tracing::debug!("{e}"),
+        | EventKind::SignalDuringSafeEnd { .. } => tracing::Level::WARN,
+        EventKind::Phase { .. } => tracing::Level::DEBUG,
+        _ => tracing::Level::INFO,
+    }
+}
+
+/// Logs an event at the level it deserves.
+fn log_event(e: &crate::supervisor::events::Event) {
+    match event_level(e) {
+        tracing::Level::ERROR => tracing::error!("{e}"),
+        tracing::Level::WARN => tracing::warn!("{e}"),
+        tracing::Level::DEBUG => tracing::debug!("{e}"),
         _ => tracing::info!("{e}"),
     }
 }
@@ -519,4 +531,27 @@ pub async fn fly_on_sitl(
     run.summary
         .judge_by_world(&crate::sim::world_truth(&stats.truth, world_t0));
     Ok((run, stats))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::supervisor::events::{Event, EventKind};
+
+    /// Issue 10, row 9: a vehicle's EMERGENCY is logged as an error, not INFO.
+    #[test]
+    fn a_vehicle_emergency_is_an_error() {
+        let said = |severity: &str| Event {
+            t_s: 1.0,
+            kind: EventKind::VehicleSaid {
+                vehicle: crate::outcome::Vehicle::Uav,
+                severity: severity.into(),
+                text: "x".into(),
+            },
+        };
+        assert_eq!(event_level(&said("EMERGENCY")), tracing::Level::ERROR);
+        assert_eq!(event_level(&said("CRITICAL")), tracing::Level::ERROR);
+        assert_eq!(event_level(&said("WARNING")), tracing::Level::WARN);
+        assert_eq!(event_level(&said("INFO")), tracing::Level::INFO);
+    }
 }

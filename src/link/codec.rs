@@ -739,7 +739,12 @@ pub fn decode(msg: &MavMessage) -> Result<Option<Decoded>, DecodeError> {
             let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
             Decoded::StatusText(StatusText {
                 severity: severity(s.severity),
-                text: String::from_utf8_lossy(&bytes[..end]).into_owned(),
+                // A vehicle's words reach terminals and error messages:
+                // control characters (ANSI escapes) never do.
+                text: String::from_utf8_lossy(&bytes[..end])
+                    .chars()
+                    .map(|c| if c.is_control() { '\u{FFFD}' } else { c })
+                    .collect(),
             })
         }
         M::OBSTACLE_DISTANCE_3D(o) => {
@@ -1626,6 +1631,24 @@ mod tests {
         assert!((origin.lat_deg - 47.397742).abs() < 1e-9);
         assert!((origin.lon_deg - 8.545594).abs() < 1e-9);
         assert!((origin.alt_m - 488.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn statustext_loses_its_escape_sequences() {
+        let mut text = [0u8; 50];
+        let raw = b"PreArm: \x1b[2J\x1b[31mcleared";
+        text[..raw.len()].copy_from_slice(raw);
+        let msg = MavMessage::STATUSTEXT(apm::STATUSTEXT_DATA {
+            severity: apm::MavSeverity::MAV_SEVERITY_EMERGENCY,
+            text: text.into(),
+            ..Default::default()
+        });
+        let Decoded::StatusText(s) = decoded(&msg) else {
+            panic!("not a statustext")
+        };
+        assert!(!s.text.chars().any(char::is_control), "{:?}", s.text);
+        assert!(s.text.starts_with("PreArm: "), "{:?}", s.text);
+        assert_eq!(s.severity, Severity::Emergency);
     }
 
     #[test]

@@ -710,3 +710,15 @@ fn connections_are_parsed_at_load() {
     );
     assert!(Mission::from_toml_str(&text).is_ok(), "a host name is fine");
 }
+
+/// Issue 10, row 9: an escape sequence in the name or the description
+/// would reach the operator's terminal raw.
+#[test]
+fn control_characters_in_names_are_refused() {
+    let text = BASE.replacen("name = \"unit\"", "name = \"unit\\u001b[2J\"", 1);
+    assert_refused(&text, "name", 1, "U+001B");
+    let text = BASE.replacen("description = \"test mission\"", "description = \"a\\u0007b\"", 1);
+    assert_refused(&text, "description", 2, "U+0007");
+    let text = BASE.replacen("description = \"test mission\"", "description = \"two\\nlines\"", 1);
+    assert!(Mission::from_toml_str(&text).is_ok());
+}

@@ -89,6 +89,25 @@ impl<'a> Ctx<'a> {
         }
     }
 
+    /// Text without control characters (escape sequences); `multiline`
+    /// allows newlines and tabs.
+    fn printable_text(&self, key: &str, line: usize, text: &str, multiline: bool) -> Result<()> {
+        match text
+            .chars()
+            .find(|c| c.is_control() && !(multiline && (*c == '\n' || *c == '\t' || *c == '\r')))
+        {
+            Some(c) => Err(self.invalid(
+                key,
+                line,
+                format!(
+                    "contains the control character U+{:04X} (an escape sequence would reach the terminal): remove it",
+                    c as u32
+                ),
+            )),
+            None => Ok(()),
+        }
+    }
+
     /// `x` within the plausible range of `key` (when the key has one).
     fn within(&self, key: &str, line: usize, x: f64) -> Result<()> {
         match limit_for(key) {
@@ -328,6 +347,14 @@ impl<'a> Ctx<'a> {
             .as_ref()
             .map(|d| d.get_ref().clone())
             .unwrap_or_default();
+        // Both reach the terminal: an escape sequence in them could rewrite
+        // what the operator sees.
+        if let Some(n) = &raw.name {
+            self.printable_text("name", self.line(n), &name, false)?;
+        }
+        if let Some(d) = &raw.description {
+            self.printable_text("description", self.line(d), &description, true)?;
+        }
 
         let (path_spec, path) = self.path(&raw.path)?;
         let ugv = self.ugv(&raw.ugv, &path)?;
