@@ -410,7 +410,13 @@ fn sim_command(
         seed,
         ..SimOptions::default()
     };
-    let run = tandem::runlog::sim_to_folder_with_csv(&m, &options, &dir, csv, &mut |row: &Row| {
+    let mut folder = tandem::runlog::FlightFolder::create_with_csv(&dir, &m, csv)?;
+    let options = SimOptions {
+        tlog: Some(folder.tlog_path()),
+        ..options
+    };
+    let run = tandem::sim::run_lockstep(&m, &options, &mut |row: &Row| {
+        folder.row(row);
         bar.set_position(row.t_s as u64);
         bar.set_message(format!(
             "phase {} {} ({:?})",
@@ -420,8 +426,22 @@ fn sim_command(
         ));
     })?;
     bar.finish_and_clear();
-    let summary = run.summary;
-    print_summary(&summary, &dir, json)
+    finish_and_print(folder, &run, &dir, json)
+}
+
+/// Writes what is left of the run folder, then prints the summary: a
+/// folder that could not be written (a full disk) never hides the summary;
+/// its error follows it.
+fn finish_and_print(
+    folder: tandem::runlog::FlightFolder,
+    run: &tandem::sim::SimRun,
+    dir: &std::path::Path,
+    json: bool,
+) -> anyhow::Result<std::process::ExitCode> {
+    let written = folder.finish(run);
+    let code = print_summary(&run.summary, dir, json)?;
+    written.with_context(|| format!("the run folder {} is incomplete", dir.display()))?;
+    Ok(code)
 }
 
 /// Where a MAVLink flight goes.
@@ -530,9 +550,7 @@ fn flight_command(
     });
     bar.finish_and_clear();
     let run = run?;
-    folder.finish(&run)?;
-    let summary = run.summary;
-    print_summary(&summary, &dir, json)
+    finish_and_print(folder, &run, &dir, json)
 }
 
 /// Ctrl-C, SIGTERM and SIGHUP all stop a run the same way: the supervisor

@@ -355,12 +355,25 @@ fn chart_on<'a, 'b>(
     x: (f64, f64),
     y: (f64, f64),
 ) -> Result<Chart<'a, 'b>, PlotError> {
+    let (x, y) = (drawable_range(x), drawable_range(y));
     ChartBuilder::on(area)
         .margin(MARGIN_PX)
         .x_label_area_size(x_label_px)
         .y_label_area_size(Y_LABEL_PX)
         .build_cartesian_2d(x.0..x.1, y.0..y.1)
         .map_err(draw_err(plot))
+}
+
+/// An axis range plotters can draw: finite ends, a finite, non-zero span
+/// (plotters asserts on NaN ends). A run folder with inf or NaN in it (an
+/// edited file, an old run) gets a plot of what is finite.
+fn drawable_range((lo, hi): (f64, f64)) -> (f64, f64) {
+    let ok = lo.is_finite() && hi.is_finite() && hi > lo && (hi - lo).is_finite();
+    match (ok, lo.is_finite()) {
+        (true, _) => (lo, hi),
+        (false, true) if lo.abs() < 1e300 => (lo - 1.0, lo + 1.0),
+        _ => (-1.0, 1.0),
+    }
 }
 
 /// Axes and tick labels without the light grid; no x description on the
@@ -396,6 +409,20 @@ fn shade_landed(
     Ok(())
 }
 
+/// A point plotters can map to pixels: `None` when not finite; far outside
+/// the axes it is pulled in to ten spans beyond them (pixel maths in i32
+/// overflows on 1e308).
+fn tame(chart: &Chart<'_, '_>, (x, y): (f64, f64)) -> Option<(f64, f64)> {
+    if !(x.is_finite() && y.is_finite()) {
+        return None;
+    }
+    let pull = |v: f64, r: std::ops::Range<f64>| {
+        let span = r.end - r.start;
+        v.clamp(r.start - 10.0 * span, r.end + 10.0 * span)
+    };
+    Some((pull(x, chart.x_range()), pull(y, chart.y_range())))
+}
+
 /// A solid line of `colour`; with a label, a legend entry in that colour.
 fn draw_line(
     chart: &mut Chart<'_, '_>,
@@ -405,6 +432,7 @@ fn draw_line(
     width_px: u32,
     label: Option<&str>,
 ) -> Result<(), PlotError> {
+    let points: Vec<(f64, f64)> = points.into_iter().filter_map(|p| tame(chart, p)).collect();
     let series = chart
         .draw_series(LineSeries::new(points, colour.stroke_width(width_px)))
         .map_err(draw_err(plot))?;
@@ -428,6 +456,7 @@ where
     P: IntoIterator<Item = (f64, f64)>,
     P::IntoIter: Clone,
 {
+    let points: Vec<(f64, f64)> = points.into_iter().filter_map(|p| tame(chart, p)).collect();
     let series = chart
         .draw_series(DashedLineSeries::new(
             points,
@@ -455,8 +484,9 @@ fn draw_legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, plot: &'static str) -> Res
 
 /// First and last time of a run, s; never an empty range.
 fn time_range(t: &[f64]) -> (f64, f64) {
-    let t0 = t.first().copied().unwrap_or(0.0);
-    let t1 = t.last().copied().unwrap_or(1.0);
+    let mut finite = t.iter().copied().filter(|v| v.is_finite());
+    let t0 = finite.next().unwrap_or(0.0);
+    let t1 = finite.last().unwrap_or(t0 + 1.0);
     (t0, t1.max(t0 + 1e-3))
 }
 
@@ -604,6 +634,11 @@ pub fn render_path(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
     // The vehicles at the start and at every phase change.
     let changes: Vec<usize> = (0..phase.len())
         .filter(|&i| i == 0 || phase[i] != phase[i - 1])
+        .filter(|&i| {
+            tame(&chart, (ugvx[i], ugvy[i])) == Some((ugvx[i], ugvy[i]))
+                && tame(&chart, (uavx[i], uavy[i])) == Some((uavx[i], uavy[i]))
+                && ugvyaw[i].is_finite()
+        })
         .collect();
     let glyph = |i: usize| {
         let (px, py, yaw) = (ugvx[i], ugvy[i], ugvyaw[i]);
@@ -851,19 +886,24 @@ pub fn render_height(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
         2,
         Some("UAV height"),
     )?;
+    let up: Vec<(f64, f64)> = up
+        .iter()
+        .filter_map(|&i| tame(&chart, (t[i], z[i])))
+        .collect();
+    let down: Vec<(f64, f64)> = down
+        .iter()
+        .filter_map(|&i| tame(&chart, (t[i], z[i])))
+        .collect();
     chart
         .draw_series(
             up.iter()
-                .map(|&i| TriangleMarker::new((t[i], z[i]), 7, TAKEOFF_COLOUR.filled())),
+                .map(|&p| TriangleMarker::new(p, 7, TAKEOFF_COLOUR.filled())),
         )
         .map_err(draw_err(PLOT))?
         .label("take-off")
         .legend(|(x, y)| TriangleMarker::new((x + 8, y), 6, TAKEOFF_COLOUR.filled()));
     chart
-        .draw_series(
-            down.iter()
-                .map(|&i| Circle::new((t[i], z[i]), 5, UAV_COLOUR.filled())),
-        )
+        .draw_series(down.iter().map(|&p| Circle::new(p, 5, UAV_COLOUR.filled())))
         .map_err(draw_err(PLOT))?
         .label("touchdown")
         .legend(|(x, y)| Circle::new((x + 8, y), 5, UAV_COLOUR.filled()));

@@ -101,6 +101,61 @@ pub struct Row {
     pub on_arc: bool,
 }
 
+/// The CSV header, in [`Row`]'s field order (a test keeps the two the
+/// same): written before the flight, so an unwritable file fails the start.
+pub const CSV_COLUMNS: &[&str] = &[
+    "t_s",
+    "phase_index",
+    "phase",
+    "stage",
+    "ugv_x_m",
+    "ugv_y_m",
+    "ugv_yaw_rad",
+    "ugv_speed_mps",
+    "ugv_turn_rate_radps",
+    "h1_x_m",
+    "h1_y_m",
+    "uav_x_m",
+    "uav_y_m",
+    "uav_z_m",
+    "uav_yaw_rad",
+    "uav_vx_mps",
+    "uav_vy_mps",
+    "uav_vz_mps",
+    "uav_armed",
+    "uav_landed",
+    "cmd_ugv_speed_mps",
+    "cmd_ugv_turn_rate_radps",
+    "cmd_uav_vx_mps",
+    "cmd_uav_vy_mps",
+    "cmd_uav_vz_mps",
+    "cmd_uav_yaw_rate_radps",
+    "cmd_uav_x_m",
+    "cmd_uav_y_m",
+    "cmd_uav_z_m",
+    "uav_action",
+    "xf_m",
+    "yf_m",
+    "rho_m",
+    "alpha_rad",
+    "beta_rad",
+    "xf_d_m",
+    "yf_d_m",
+    "rho_d_m",
+    "alpha_d_rad",
+    "beta_d_rad",
+    "x_err_m",
+    "y_err_m",
+    "rho_err_m",
+    "alpha_err_rad",
+    "beta_err_rad",
+    "vd_mps",
+    "ve_mps",
+    "path_error_m",
+    "uav_error_m",
+    "on_arc",
+];
+
 impl Row {
     pub fn new(obs: &Observation, step: &Step, a_m: f64) -> Row {
         let h1 = obs.ugv.control_point(a_m);
@@ -266,6 +321,11 @@ impl StepRecorder {
         if let Some(arc) = &rec.new_arc {
             self.arcs.push(arc.clone());
         }
+    }
+
+    /// Mission time of the last step recorded.
+    pub fn last_t_s(&self) -> f64 {
+        self.recorder.last_t_s()
     }
 
     /// An event: kept in the summary unless it is start-up progress or a

@@ -33,23 +33,27 @@ pub const DEFAULT_RUNS_DIR: &str = "runs";
 /// Why a run folder could not be written or read.
 #[derive(Debug, thiserror::Error)]
 pub enum RunLogError {
-    #[error("cannot write '{path}': {source} (choose another folder with --out)")]
+    #[error(
+        "the run folder '{path}' already exists and is not empty: give another --out, or remove it"
+    )]
+    Exists { path: String },
+    #[error("cannot write '{path}': {reason} (choose another folder with --out)")]
     Write {
         path: String,
-        source: std::io::Error,
+        reason: std::io::Error,
     },
-    #[error("cannot read '{path}': {source} (is it a run folder written by `tandem sim`?)")]
+    #[error("cannot read '{path}': {reason} (is it a run folder written by `tandem sim`?)")]
     Read {
         path: String,
-        source: std::io::Error,
+        reason: std::io::Error,
     },
-    #[error("'{path}' is not valid JSON: {source}")]
+    #[error("'{path}' is not valid JSON: {reason}")]
     Json {
         path: String,
-        source: serde_json::Error,
+        reason: serde_json::Error,
     },
-    #[error("writing the steps CSV '{path}' failed: {source}")]
-    Csv { path: String, source: csv::Error },
+    #[error("writing the steps CSV '{path}' failed: {reason}")]
+    Csv { path: String, reason: csv::Error },
     #[error(transparent)]
     Tlog(#[from] TlogError),
     #[error(transparent)]
@@ -59,9 +63,9 @@ pub enum RunLogError {
 }
 
 fn write_err(path: &Path) -> impl FnOnce(std::io::Error) -> RunLogError + '_ {
-    move |source| RunLogError::Write {
+    move |reason| RunLogError::Write {
         path: path.display().to_string(),
-        source,
+        reason,
     }
 }
 
@@ -133,9 +137,9 @@ pub fn sim_to_folder_with_csv(
 }
 
 fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), RunLogError> {
-    let text = serde_json::to_string_pretty(value).map_err(|source| RunLogError::Json {
+    let text = serde_json::to_string_pretty(value).map_err(|reason| RunLogError::Json {
         path: path.display().to_string(),
-        source,
+        reason,
     })?;
     std::fs::write(path, text + "\n").map_err(write_err(path))
 }
@@ -151,13 +155,13 @@ pub fn read_arcs(dir: &Path) -> Result<ArcsFile, RunLogError> {
 }
 
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, RunLogError> {
-    let text = std::fs::read_to_string(path).map_err(|source| RunLogError::Read {
+    let text = std::fs::read_to_string(path).map_err(|reason| RunLogError::Read {
         path: path.display().to_string(),
-        source,
+        reason,
     })?;
-    serde_json::from_str(&text).map_err(|source| RunLogError::Json {
+    serde_json::from_str(&text).map_err(|reason| RunLogError::Json {
         path: path.display().to_string(),
-        source,
+        reason,
     })
 }
 
@@ -306,21 +310,32 @@ struct CsvOut {
 }
 
 impl CsvOut {
+    /// Opens `path` and writes the header at once: a file that cannot be
+    /// written (a full disk, /dev/full, no permission) fails before the
+    /// flight, not after it.
     fn create(path: &Path) -> Result<CsvOut, RunLogError> {
-        let writer = csv::Writer::from_path(path).map_err(|source| RunLogError::Csv {
+        let fail = |reason| RunLogError::Csv {
             path: path.display().to_string(),
-            source,
-        })?;
+            reason,
+        };
+        let mut writer = csv::WriterBuilder::new()
+            .has_headers(false)
+            .from_path(path)
+            .map_err(fail)?;
+        writer
+            .write_record(crate::record::CSV_COLUMNS)
+            .map_err(fail)?;
+        writer.flush().map_err(|e| fail(csv::Error::from(e)))?;
         Ok(CsvOut {
             path: path.to_path_buf(),
             writer,
         })
     }
 
-    fn fail(&self, source: csv::Error) -> RunLogError {
+    fn fail(&self, reason: csv::Error) -> RunLogError {
         RunLogError::Csv {
             path: self.path.display().to_string(),
-            source,
+            reason,
         }
     }
 }
@@ -338,23 +353,40 @@ impl FlightFolder {
         mission: &Mission,
         extra_csv: Option<&Path>,
     ) -> Result<FlightFolder, RunLogError> {
+        // A folder of an earlier run is not overwritten without a word.
+        if std::fs::read_dir(dir).is_ok_and(|mut entries| entries.next().is_some()) {
+            return Err(RunLogError::Exists {
+                path: dir.display().to_string(),
+            });
+        }
+        // The user's own CSV first: if it cannot be written, no folder is left.
+        let extra = extra_csv.map(CsvOut::create).transpose()?;
         std::fs::create_dir_all(dir).map_err(write_err(dir))?;
         let mission_path = dir.join(MISSION_FILE);
         std::fs::write(&mission_path, &mission.source).map_err(write_err(&mission_path))?;
         let mut outs = vec![CsvOut::create(&dir.join(STEPS_FILE))?];
-        if let Some(p) = extra_csv {
-            outs.push(CsvOut::create(p)?);
-        }
+        outs.extend(extra);
         let (tx, rx) = std::sync::mpsc::channel::<Row>();
         let writer = std::thread::spawn(move || -> Result<(), RunLogError> {
             // Keep taking rows after a failure so the sender never blocks;
             // report the first error at the end.
             let mut first_error = None;
-            for row in rx {
+            while let Ok(first) = rx.recv() {
+                // What has come, then a flush: a killed run keeps every row
+                // written before its last moment.
+                for row in std::iter::once(first).chain(rx.try_iter()) {
+                    for out in &mut outs {
+                        if first_error.is_none() {
+                            if let Err(e) = out.writer.serialize(&row) {
+                                first_error = Some(out.fail(e));
+                            }
+                        }
+                    }
+                }
                 for out in &mut outs {
                     if first_error.is_none() {
-                        if let Err(e) = out.writer.serialize(&row) {
-                            first_error = Some(out.fail(e));
+                        if let Err(e) = out.writer.flush() {
+                            first_error = Some(out.fail(csv::Error::from(e)));
                         }
                     }
                 }
@@ -391,19 +423,27 @@ impl FlightFolder {
 
     /// Waits for the steps to be written, then writes the summary, the arcs
     /// and the plots.
+    /// Everything is attempted: a steps file that failed mid-run still
+    /// leaves the summary and the arcs (the first error is returned).
     pub fn finish(mut self, run: &SimRun) -> Result<(), RunLogError> {
         drop(self.rows.take());
-        if let Some(writer) = self.writer.take() {
-            writer.join().map_err(|_| RunLogError::Write {
-                path: self.dir.join(STEPS_FILE).display().to_string(),
-                source: std::io::Error::other("the steps writer panicked"),
-            })??;
-        }
-        write_json(&self.dir.join(SUMMARY_FILE), &run.summary)?;
-        write_json(
+        let steps = match self.writer.take() {
+            Some(writer) => writer.join().unwrap_or_else(|_| {
+                Err(RunLogError::Write {
+                    path: self.dir.join(STEPS_FILE).display().to_string(),
+                    reason: std::io::Error::other("the steps writer panicked"),
+                })
+            }),
+            None => Ok(()),
+        };
+        let summary = write_json(&self.dir.join(SUMMARY_FILE), &run.summary);
+        let arcs = write_json(
             &self.dir.join(ARCS_FILE),
             &ArcsFile::from_run(&run.arcs, &run.obstacles),
-        )?;
+        );
+        steps?;
+        summary?;
+        arcs?;
         crate::plots::render_run_folder(&self.dir)?;
         Ok(())
     }

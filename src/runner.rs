@@ -21,6 +21,7 @@ use crate::outcome::Signal;
 use crate::record::{Row, SimRun, StepRecorder};
 use crate::sim::SimOptions;
 use crate::summary::LinkCounts;
+use crate::supervisor::events::{Event, EventKind};
 use crate::supervisor::{Action, Input, LinkId, StartError, Supervisor, SupervisorConfig};
 use mavlink::error::MessageReadError;
 use mavlink::{AsyncMavConnection, MavHeader};
@@ -218,12 +219,30 @@ impl TlogTask {
             .map_err(|e| RunError::Tlog(format!("{}: {e}", path.display())))?;
         let (tx, mut rx) = mpsc::unbounded_channel::<(u64, MavHeader, MavMessage)>();
         let task = tokio::task::spawn_blocking(move || {
-            while let Some((t_us, header, msg)) = rx.blocking_recv() {
-                writer
-                    .write_message(t_us, &header, &msg)
-                    .map_err(|e| e.to_string())?;
+            // Keep taking frames after a failure (the flight goes on);
+            // flush whenever the channel is drained, so a killed run keeps
+            // its log up to its last moment.
+            let mut first_error = None;
+            while let Some(first) = rx.blocking_recv() {
+                let mut next = Some(first);
+                while let Some((t_us, header, msg)) = next {
+                    if first_error.is_none() {
+                        if let Err(e) = writer.write_message(t_us, &header, &msg) {
+                            first_error = Some(e.to_string());
+                        }
+                    }
+                    next = rx.try_recv().ok();
+                }
+                if first_error.is_none() {
+                    if let Err(e) = writer.flush() {
+                        first_error = Some(e.to_string());
+                    }
+                }
             }
-            writer.finish().map_err(|e| e.to_string())
+            match first_error {
+                Some(e) => Err(e),
+                None => writer.finish().map_err(|e| e.to_string()),
+            }
         });
         Ok(TlogTask { tx, task })
     }
@@ -404,9 +423,22 @@ async fn drive(
     let _ = shutting_down;
     drop(links);
     if let Some(t) = tlog {
-        let frames = t.finish().await?;
-        // The summary's counts are the log's, so the two always agree.
-        debug_assert_eq!(frames, counts.sent + counts.received);
+        match t.finish().await {
+            // The summary's counts are the log's, so the two always agree.
+            Ok(frames) => debug_assert_eq!(frames, counts.sent + counts.received),
+            // A full disk must not cost the summary of a flight that flew.
+            Err(e) => {
+                tracing::error!("the telemetry log is incomplete: {e}");
+                let event = Event {
+                    t_s: recorder.last_t_s(),
+                    kind: EventKind::LogIncomplete {
+                        file: crate::runlog::TLOG_FILE.into(),
+                        error: e.to_string(),
+                    },
+                };
+                recorder.event(&event);
+            }
+        }
     }
     let flown = Flown {
         mission_start_s: recorder_start(&sup),

@@ -215,6 +215,41 @@ pub fn sitl_config_for(m: &Mission, opts: &SimOptions) -> SitlConfig {
     config
 }
 
+/// The lockstep `.tlog`: the first write error is kept, later frames are
+/// dropped, and the run goes on.
+struct TlogSink {
+    writer: Option<crate::tlog::TlogWriter>,
+    error: Option<String>,
+}
+
+impl TlogSink {
+    fn write(
+        &mut self,
+        t_s: f64,
+        header: &MavHeader,
+        msg: &mavlink::dialects::ardupilotmega::MavMessage,
+    ) {
+        if self.error.is_some() {
+            return;
+        }
+        if let Some(w) = self.writer.as_mut() {
+            if let Err(e) = w.write_message((t_s.max(0.0) * 1e6) as u64, header, msg) {
+                self.error = Some(e.to_string());
+            }
+        }
+    }
+
+    /// Flushes; the first error, if any.
+    fn finish(mut self) -> Option<String> {
+        if let (None, Some(w)) = (&self.error, self.writer.take()) {
+            if let Err(e) = w.finish() {
+                self.error = Some(e.to_string());
+            }
+        }
+        self.error
+    }
+}
+
 fn sitl_vehicle(v: Vehicle) -> VehicleId {
     match v {
         Vehicle::Ugv => VehicleId::Ugv,
@@ -260,14 +295,19 @@ fn drive(
         component_id: SupervisorConfig::default().our_component_id,
         sequence: 0,
     };
-    let mut tlog = match &options.tlog {
-        Some(path) => Some(
-            crate::tlog::TlogWriter::create(path).map_err(|e| SimError::Tlog {
-                path: path.display().to_string(),
-                error: e.to_string(),
-            })?,
-        ),
-        None => None,
+    let mut tlog = TlogSink {
+        writer: match &options.tlog {
+            Some(path) => {
+                Some(
+                    crate::tlog::TlogWriter::create(path).map_err(|e| SimError::Tlog {
+                        path: path.display().to_string(),
+                        error: e.to_string(),
+                    })?,
+                )
+            }
+            None => None,
+        },
+        error: None,
     };
     let mut sequences = SequenceCounters::default();
     let mut recorder = StepRecorder::new(mission);
@@ -315,9 +355,7 @@ fn drive(
                         ..our
                     };
                     counts.sent += 1;
-                    if let Some(w) = tlog.as_mut() {
-                        let _ = w.write_message((t * 1e6) as u64, &header, &msg);
-                    }
+                    tlog.write(t, &header, &msg);
                     wire.push(sitl_vehicle(v), Direction::Up, t, (header, msg));
                 }
                 Action::Step(rec) => recorder.step(&rec, on_row),
@@ -384,9 +422,7 @@ fn drive(
                     sequence: sequences.next(LinkId::Perception),
                 };
                 counts.received += 1;
-                if let Some(w) = tlog.as_mut() {
-                    let _ = w.write_message((t * 1e6) as u64, &header, &msg);
-                }
+                tlog.write(t, &header, &msg);
                 sup.handle(
                     t,
                     Input::Frame {
@@ -401,9 +437,7 @@ fn drive(
             let id = sitl_vehicle(v);
             while let Some((header, msg)) = wire.pop_due(id, Direction::Down, t) {
                 counts.received += 1;
-                if let Some(w) = tlog.as_mut() {
-                    let _ = w.write_message((t * 1e6) as u64, &header, &msg);
-                }
+                tlog.write(t, &header, &msg);
                 sup.handle(
                     t,
                     Input::Frame {
@@ -418,15 +452,15 @@ fn drive(
             sup.handle(t, Input::Tick);
         }
     }
-    if let Some(w) = tlog.take() {
-        w.finish().map_err(|e| SimError::Tlog {
-            path: options
-                .tlog
-                .as_ref()
-                .map(|p| p.display().to_string())
-                .unwrap_or_default(),
-            error: e.to_string(),
-        })?;
+    if let Some(error) = tlog.finish() {
+        // The flight is judged all the same; the log says where it stops.
+        recorder.event(&crate::supervisor::events::Event {
+            t_s: recorder.last_t_s(),
+            kind: crate::supervisor::events::EventKind::LogIncomplete {
+                file: crate::record::TLOG_FILE.into(),
+                error,
+            },
+        });
     }
     counts.dropped = wire.stats.lost + wire.stats.cut;
     let outcome = match end {

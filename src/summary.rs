@@ -226,6 +226,11 @@ impl Recorder {
         self.in_collision = overlapping;
     }
 
+    /// Mission time of the last step recorded (0 before the first).
+    pub fn last_t_s(&self) -> f64 {
+        self.last_t_s
+    }
+
     /// Notes something a failsafe or the runner did.
     pub fn event(&mut self, event: Event) {
         self.events.push(event);

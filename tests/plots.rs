@@ -157,3 +157,29 @@ fn obstacles_are_drawn_with_their_avoidance_circles_and_arcs() {
     assert_eq!(parse(&dir, plots::PATH_SVG), svg);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Issue 10, row 4: a run folder whose steps hold inf, NaN and ±1e308 (a
+/// run from before the plausibility limits, or an edited file) is redrawn
+/// without a panic: plots of the finite values, or an error.
+#[test]
+fn hostile_numbers_in_a_run_folder_never_panic_the_plots() {
+    let (dir, _) = fly(&thesis_4_1_2(), "hostile");
+    let steps = dir.join("steps.csv");
+    let text = std::fs::read_to_string(&steps).expect("steps");
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let poison = ["inf", "-inf", "NaN", "1e308", "-1e308"];
+    for (i, line) in lines.iter_mut().enumerate().skip(1) {
+        let mut cells: Vec<String> = line.split(',').map(str::to_string).collect();
+        // Every numeric column of some rows, and one column of every row.
+        for (j, cell) in cells.iter_mut().enumerate() {
+            if cell.parse::<f64>().is_ok() && (i % 7 == 0 || j == i % 40) {
+                *cell = poison[(i + j) % poison.len()].to_string();
+            }
+        }
+        *line = cells.join(",");
+    }
+    std::fs::write(&steps, lines.join("\n") + "\n").expect("write");
+    let drawn = std::panic::catch_unwind(|| plots::render_run_folder(&dir));
+    assert!(drawn.is_ok(), "the plots panicked");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -717,8 +717,16 @@ fn connections_are_parsed_at_load() {
 fn control_characters_in_names_are_refused() {
     let text = BASE.replacen("name = \"unit\"", "name = \"unit\\u001b[2J\"", 1);
     assert_refused(&text, "name", 1, "U+001B");
-    let text = BASE.replacen("description = \"test mission\"", "description = \"a\\u0007b\"", 1);
+    let text = BASE.replacen(
+        "description = \"test mission\"",
+        "description = \"a\\u0007b\"",
+        1,
+    );
     assert_refused(&text, "description", 2, "U+0007");
-    let text = BASE.replacen("description = \"test mission\"", "description = \"two\\nlines\"", 1);
+    let text = BASE.replacen(
+        "description = \"test mission\"",
+        "description = \"two\\nlines\"",
+        1,
+    );
     assert!(Mission::from_toml_str(&text).is_ok());
 }

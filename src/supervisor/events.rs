@@ -90,6 +90,9 @@ pub enum EventKind {
     Interrupted { signal: Signal },
     /// A signal came while the safe end was running: ignored.
     SignalDuringSafeEnd { signal: Signal },
+    /// A log file of the run could not be written to the end (the flight
+    /// went on; the file stops at the error).
+    LogIncomplete { file: String, error: String },
     /// The safe end put a vehicle in a safe mode (or could not).
     SafeState {
         vehicle: Vehicle,
@@ -159,6 +162,9 @@ impl fmt::Display for EventKind {
             EventKind::Phase { index, phase } => write!(f, "phase {}: {phase}", index + 1),
             EventKind::Interrupted { signal } => {
                 write!(f, "interrupted by the operator ({signal})")
+            }
+            EventKind::LogIncomplete { file, error } => {
+                write!(f, "{file} is incomplete: {error}")
             }
             EventKind::SignalDuringSafeEnd { signal } => write!(
                 f,
