@@ -88,6 +88,19 @@ pub enum Scripted {
     /// The rover's companion computer (the perception source) sends nothing
     /// from `at_s` for `for_s`: a crashed obstacle detector.
     PerceptionSilent { at_s: f64, for_s: f64 },
+    /// A GPS glitch: `vehicle` reports its position `by_enu_m` off from
+    /// `at_s` on.
+    PositionJump {
+        at_s: f64,
+        vehicle: Vehicle,
+        by_enu_m: [f64; 3],
+    },
+    /// `vehicle` announces an EKF origin `by_enu_m` away from its own.
+    OriginMove {
+        at_s: f64,
+        vehicle: Vehicle,
+        by_enu_m: [f64; 3],
+    },
 }
 
 impl Scripted {
@@ -95,7 +108,9 @@ impl Scripted {
         match self {
             Scripted::Foreign { at_s, .. }
             | Scripted::Signal { at_s, .. }
-            | Scripted::PerceptionSilent { at_s, .. } => *at_s,
+            | Scripted::PerceptionSilent { at_s, .. }
+            | Scripted::PositionJump { at_s, .. }
+            | Scripted::OriginMove { at_s, .. } => *at_s,
         }
     }
 }
@@ -342,6 +357,12 @@ fn drive(
                 Some(Scripted::PerceptionSilent { for_s, .. }) => {
                     perception_silent_until_s = t + for_s;
                 }
+                Some(Scripted::PositionJump {
+                    vehicle, by_enu_m, ..
+                }) => sim.glitch_position(sitl_vehicle(vehicle), by_enu_m),
+                Some(Scripted::OriginMove {
+                    vehicle, by_enu_m, ..
+                }) => sim.move_origin(sitl_vehicle(vehicle), by_enu_m),
                 None => {}
             }
         }

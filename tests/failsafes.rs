@@ -430,3 +430,116 @@ fn an_impossible_ekf_origin_is_named_as_refused() {
     assert!(text.contains("latitude") || text.contains("lat"), "{text}");
     assert!(!text.contains("uav: no EKF origin yet"), "{text}");
 }
+
+/// The largest UAV velocity command of a run (m/s).
+fn max_uav_command_mps(rows: &[tandem::sim::Row]) -> f64 {
+    rows.iter()
+        .map(|r| {
+            (r.cmd_uav_vx_mps.powi(2) + r.cmd_uav_vy_mps.powi(2) + r.cmd_uav_vz_mps.powi(2)).sqrt()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Issue 10, row 7: telemetry no vehicle could produce — a 1000 m position
+/// jump, an EKF origin moved 100 m, ±20 m jitter — is treated as lost: the
+/// UGV holds, the UAV hovers, then lands, with an event that says what
+/// jumped; the UAV is never commanded beyond its limits.
+#[test]
+fn implausible_telemetry_is_treated_as_lost() {
+    let m = common::mission("ardupilot_figure_eight.toml");
+    let cases: Vec<(&str, SimOptions, &str)> = vec![
+        (
+            "a 1000 m jump of the UAV",
+            SimOptions {
+                script: vec![Scripted::PositionJump {
+                    at_s: 20.0,
+                    vehicle: Vehicle::Uav,
+                    by_enu_m: [1000.0, 0.0, 0.0],
+                }],
+                ..SimOptions::default()
+            },
+            "jumped",
+        ),
+        (
+            "the UGV's origin moved 100 m",
+            SimOptions {
+                script: vec![Scripted::OriginMove {
+                    at_s: 20.0,
+                    vehicle: Vehicle::Ugv,
+                    by_enu_m: [0.0, 100.0, 0.0],
+                }],
+                ..SimOptions::default()
+            },
+            "origin moved",
+        ),
+        (
+            "±20 m jitter on the UAV in flight",
+            SimOptions {
+                script: (0..6)
+                    .map(|k| Scripted::PositionJump {
+                        at_s: 20.0 + 0.1 * f64::from(k),
+                        vehicle: Vehicle::Uav,
+                        by_enu_m: [if k % 2 == 0 { 20.0 } else { -20.0 }, 0.0, 0.0],
+                    })
+                    .collect(),
+                ..SimOptions::default()
+            },
+            "jumped",
+        ),
+        (
+            "±20 m jitter on the UAV from the start",
+            SimOptions {
+                adjust: Some(|c| c.sim.noise.position_sigma_m = 20.0),
+                ..SimOptions::default()
+            },
+            "jumped",
+        ),
+    ];
+    for (what, o, says) in cases {
+        let mut rows = Vec::new();
+        let run = sim::run_lockstep(&m, &o, &mut |r| rows.push(r.clone()));
+        let run = match run {
+            Ok(run) => run,
+            // Jitter from the first report on stops the start, saying so.
+            Err(e) => {
+                let text = format!("{e:#}");
+                assert!(what.contains("from the start"), "{what}: {text}");
+                assert!(
+                    text.contains("not plausible") && text.contains(says),
+                    "{what}: {text}"
+                );
+                continue;
+            }
+        };
+        let s = &run.summary;
+        assert!(
+            matches!(&s.outcome, Outcome::Failed(FailReason::TelemetryImplausible { what: w, .. }) if w.contains(says)),
+            "{what}: {}",
+            s.human()
+        );
+        assert!(
+            has(
+                &run,
+                |k| matches!(k, EventKind::TelemetryImplausible { what: w, .. } if w.contains(says))
+            ),
+            "{what}: {}",
+            s.human()
+        );
+        assert!(
+            safe_state(&run, Vehicle::Uav, SafeAction::Land),
+            "{what}: {}",
+            s.human()
+        );
+        assert!(
+            safe_state(&run, Vehicle::Ugv, SafeAction::Hold),
+            "{what}: {}",
+            s.human()
+        );
+        let limit = m.uav.max_speed_mps.hypot(m.uav.max_climb_mps) + 1e-9;
+        assert!(
+            max_uav_command_mps(&rows) <= limit,
+            "{what}: UAV commanded at {:.2} m/s",
+            max_uav_command_mps(&rows)
+        );
+    }
+}

@@ -103,9 +103,19 @@ impl FitReport {
             .collect();
         if !horizontal.is_empty() {
             let a = mean(horizontal.iter().map(|a| a.arducopter.accel_max));
-            s += &format!(
-                "# The vehicle's own horizontal acceleration limit: bounds the trajectory\n# command's acceleration feed-forward (command = \"trajectory\").\nmax_accel_mps2 = {a:.2}\n"
-            );
+            match crate::mission::limits::limit_for("uav.max_accel_mps2") {
+                Some(l) if !l.contains(a) => {
+                    s += &format!(
+                        "# The fit found a horizontal acceleration limit of {a:.1} m/s², outside the\n# plausible {} m/s²: this airframe is not acceleration-limited as ArduCopter is,\n# so max_accel_mps2 is left at the mission's value.\n",
+                        l.range_text()
+                    )
+                }
+                _ => {
+                    s += &format!(
+                        "# The vehicle's own horizontal acceleration limit: bounds the trajectory\n# command's acceleration feed-forward (command = \"trajectory\").\nmax_accel_mps2 = {a:.2}\n"
+                    )
+                }
+            }
         }
         s += "\n[world.uav]\n# tandem-sitl flies this airframe (the ArduCopter-like model).\ndynamics = \"arducopter\"\n";
         if !horizontal.is_empty() {

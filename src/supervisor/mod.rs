@@ -104,6 +104,9 @@ const STREAMS_PER_PERIOD: f64 = 2.0;
 /// Slow streams (Hz): states that change seldom.
 const STATE_HZ: f64 = 5.0;
 const STATUS_HZ: f64 = 2.0;
+/// A position that jumped during the start-up must be steady this long
+/// (vehicle s) before the mission starts.
+pub const STARTUP_STEADY_S: f64 = 3.0;
 /// STATUSTEXTs are shown up to this many characters.
 const SAID_MAX_CHARS: usize = 120;
 
@@ -694,6 +697,8 @@ impl Supervisor {
                 .max(self.mission.uav.max_climb_mps),
         };
         let our_id = self.config.our_system_id;
+        // Once the vehicles fly, a teleport is lost telemetry for good.
+        let in_flight = !matches!(self.stage, Stage::Startup(_));
         let view = &mut self.views[idx(vehicle)];
         view.counters.accepted += 1;
         match decoded {
@@ -712,7 +717,7 @@ impl Supervisor {
                     at_s: now,
                 });
             }
-            Decoded::LocalPosition(p) => view.apply_local_position(p, now, max_speed),
+            Decoded::LocalPosition(p) => view.apply_local_position(p, now, max_speed, in_flight),
             Decoded::Attitude(a) => {
                 view.attitude = Some(At {
                     value: a,
@@ -1172,6 +1177,19 @@ impl Supervisor {
                 missing.push(format!("{v}: no HEARTBEAT yet"));
                 continue;
             }
+            // A position source that teleports (GPS glitch, hostile link)
+            // is not flown on until it has been steady a while.
+            if let Some(why) = view
+                .implausible
+                .as_ref()
+                .filter(|w| now - w.at_s < STARTUP_STEADY_S)
+            {
+                missing.push(format!(
+                    "{v}: telemetry not plausible: {} (waiting for {STARTUP_STEADY_S} s of steady reports)",
+                    why.value
+                ));
+                continue;
+            }
             let Some(origin) = view.ekf_origin else {
                 // An origin that came but was refused is not "not yet".
                 match view.rejected.get("GPS_GLOBAL_ORIGIN") {
@@ -1242,6 +1260,16 @@ impl Supervisor {
         }
         if !missing.is_empty() {
             return;
+        }
+        // A jump during the start-up that has been steady since is past:
+        // the flight starts with a clean record (the count stays).
+        for v in self.used() {
+            if let Some(why) = self.views[idx(v)].implausible.take() {
+                self.event(EventKind::TelemetryImplausible {
+                    vehicle: v,
+                    what: format!("{} during the start-up; steady since", why.value),
+                });
+            }
         }
         // Everything reported: anchor the frame (the UGV's origin, or the
         // UAV's when it flies alone), check, GUIDED.

@@ -146,8 +146,18 @@ impl VehicleView {
     }
 
     /// Applies a position report, checking it against the previous one.
-    /// `max_speed_mps` is the fastest the vehicle can move.
-    pub fn apply_local_position(&mut self, p: LocalPosition, now_s: f64, max_speed_mps: f64) {
+    /// `max_speed_mps` is the fastest the vehicle can move. `latch`: in
+    /// flight a jump is refused and remembered for good; before it (an EKF
+    /// settling on its first fixes) the jump is taken as the new position
+    /// and remembered with its time, so the start-up can wait for steady
+    /// reports.
+    pub fn apply_local_position(
+        &mut self,
+        p: LocalPosition,
+        now_s: f64,
+        max_speed_mps: f64,
+        latch: bool,
+    ) {
         if let Some(prev) = self.local_position {
             let dt_s = f64::from(p.time_boot_ms.wrapping_sub(prev.value.time_boot_ms)) / 1000.0;
             // A wrapped or reordered stamp gives a huge dt: judged by arrival then.
@@ -161,15 +171,17 @@ impl VehicleView {
                 POSITION_JUMP_ALLOWANCE_M + POSITION_JUMP_SPEED_FACTOR * max_speed_mps * dt_s;
             if jump_m > allowed_m {
                 self.counters.implausible += 1;
-                if self.implausible.is_none() {
-                    self.implausible = Some(At {
-                        value: format!(
-                            "its position jumped {jump_m:.1} m in {dt_s:.2} s, more than {allowed_m:.1} m"
-                        ),
-                        at_s: now_s,
-                    });
+                let why = At {
+                    value: format!(
+                        "its position jumped {jump_m:.1} m in {dt_s:.2} s, more than {allowed_m:.1} m"
+                    ),
+                    at_s: now_s,
+                };
+                if latch {
+                    self.implausible.get_or_insert(why);
+                    return;
                 }
-                return;
+                self.implausible = Some(why);
             }
         }
         self.local_position = Some(At {
@@ -228,12 +240,12 @@ mod tests {
     #[test]
     fn a_teleport_is_refused_and_remembered() {
         let mut v = VehicleView::default();
-        v.apply_local_position(pos(1000, 0.0), 1.0, 1.0);
+        v.apply_local_position(pos(1000, 0.0), 1.0, 1.0, true);
         // 0.1 s later, 0.3 m on: fine for a 1 m/s vehicle (noise allowance).
-        v.apply_local_position(pos(1100, 0.3), 1.1, 1.0);
+        v.apply_local_position(pos(1100, 0.3), 1.1, 1.0, true);
         assert!(v.implausible.is_none());
         // 0.1 s later, 1000 m on: refused, and the view says why.
-        v.apply_local_position(pos(1200, 1000.3), 1.2, 1.0);
+        v.apply_local_position(pos(1200, 1000.3), 1.2, 1.0, true);
         assert_eq!(v.local_position.map(|p| p.value.time_boot_ms), Some(1100));
         let why = v
             .implausible
@@ -242,6 +254,18 @@ mod tests {
             .unwrap_or_default();
         assert!(why.contains("jumped 1000.0 m"), "{why}");
         assert_eq!(v.counters.implausible, 1);
+    }
+
+    #[test]
+    fn before_the_flight_a_jump_rebases_and_is_dated() {
+        let mut v = VehicleView::default();
+        v.apply_local_position(pos(1000, 0.0), 1.0, 1.0, false);
+        v.apply_local_position(pos(1100, 50.0), 1.1, 1.0, false);
+        assert_eq!(v.local_position.map(|p| p.value.time_boot_ms), Some(1100));
+        assert_eq!(v.implausible.as_ref().map(|w| w.at_s), Some(1.1));
+        // Steady from there: no new jump, the date stays.
+        v.apply_local_position(pos(1200, 50.1), 1.2, 1.0, false);
+        assert_eq!(v.implausible.as_ref().map(|w| w.at_s), Some(1.1));
     }
 
     #[test]

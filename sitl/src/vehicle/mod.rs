@@ -935,6 +935,30 @@ impl Sim {
         self.companion.drain()
     }
 
+    /// A GPS glitch: from now on the vehicle reports its position this far
+    /// (m, ENU) from where it is.
+    pub fn glitch_position(&mut self, vehicle: VehicleId, by_enu_m: [f64; 3]) {
+        let core = match vehicle {
+            VehicleId::Ugv => &mut self.rover.core,
+            VehicleId::Uav => &mut self.copter.core,
+        };
+        core.position_bias_m += Vector3::from(by_enu_m);
+    }
+
+    /// Hostile telemetry: the vehicle announces a new EKF origin this far
+    /// (m, ENU) from its own, which no ArduPilot does once it has one.
+    pub fn move_origin(&mut self, vehicle: VehicleId, by_enu_m: [f64; 3]) {
+        let t_s = self.world.t_s();
+        let core = match vehicle {
+            VehicleId::Ugv => &mut self.rover.core,
+            VehicleId::Uav => &mut self.copter.core,
+        };
+        core.origin_geo = core.origin_geo.offset(Vector3::from(by_enu_m));
+        if let Some(m) = core.gps_global_origin(t_s) {
+            core.push(m);
+        }
+    }
+
     /// Takes what a vehicle has to send.
     pub fn drain(&mut self, vehicle: VehicleId) -> Vec<apm::MavMessage> {
         match vehicle {
