@@ -203,6 +203,9 @@ enum Command {
         /// The mission file (TOML).
         mission: PathBuf,
     },
+    /// Print every limited mission key with its plausible range and why
+    /// (Markdown; missions/KEYS.md is this output).
+    Keys,
 }
 
 fn main() -> std::process::ExitCode {
@@ -358,6 +361,10 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
             jobs,
             out,
         } => batch_command(&mission, runs, seed, jobs, out),
+        Command::Keys => {
+            out!("{}", tandem::mission::limits::markdown().trim_end());
+            Ok(std::process::ExitCode::SUCCESS)
+        }
         Command::Check { mission } => {
             let m = Mission::load(&mission)?;
             out!("{}: {}", m.name, m.description.trim());

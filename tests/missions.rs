@@ -158,3 +158,16 @@ fn figure_eight_has_the_thesis_size() {
     assert!(m.ugv.start.x_m.abs() < 1e-9 && m.ugv.start.y_m.abs() < 1e-9);
     assert!((m.ugv.start.yaw_rad - m.path.heading_at(0.0)).abs() < 1e-3);
 }
+
+/// The mission-key reference is the limits table as it is: regenerate it
+/// with `cargo run -- keys > missions/KEYS.md` after changing a limit.
+#[test]
+fn keys_md_is_the_limits_table() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("missions/KEYS.md");
+    let file = std::fs::read_to_string(&path).expect("missions/KEYS.md");
+    assert_eq!(
+        file.trim_end(),
+        tandem::mission::limits::markdown().trim_end(),
+        "missions/KEYS.md is stale: run `cargo run -- keys > missions/KEYS.md`"
+    );
+}

@@ -186,6 +186,13 @@ pub fn markdown() -> String {
             l.why
         );
     }
+    s += "\nChecked together, where both keys are known:\n\n\
+          - `controller.vmax_mps` ≤ `ugv.max_speed_mps`.\n\
+          - Every formation keeps the UAV 0.2 m above the platform's top: \
+          `rho_m · sin(beta_rad)` ≥ `world.platform.height_m` + 0.2 (for every UGV heading when β depends on ψ1).\n\
+          - `formations.*.beta_rad` in (0, π/2]: the UAV above the UGV.\n\
+          - The whole path within ±10 km of the origin, and at most 2,000,000 samples at 1 cm.\n\
+          - An obstacle's `r_avd_m` below `avoidance.r_det_m`.\n";
     s
 }
 
