@@ -216,9 +216,24 @@ pub fn human_summary(summary: &serde_json::Value) -> String {
         .unwrap_or("?");
     let outcome = match summary.get("outcome") {
         Some(serde_json::Value::String(s)) => s.clone(),
+        // {"outcome": "failed", "reason": {...}}: the word, then the rest.
+        Some(serde_json::Value::Object(o)) => {
+            let word = o.get("outcome").and_then(|v| v.as_str()).unwrap_or("?");
+            let rest: Vec<String> = o
+                .iter()
+                .filter(|(k, _)| *k != "outcome")
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect();
+            if rest.is_empty() {
+                word.to_string()
+            } else {
+                format!("{word} ({})", rest.join(", "))
+            }
+        }
         Some(other) => other.to_string(),
         None => "?".to_string(),
     };
+    let outcome = crate::supervisor::events::printable(&outcome, 400);
     let mut s = format!("mission {name}: {outcome}");
     for (key, value) in summary_figures(summary) {
         s += &format!("\n  {key:<28} {}", fmt_figure(value));
@@ -243,7 +258,34 @@ pub fn human_summary(summary: &serde_json::Value) -> String {
         for e in events {
             let t = e.get("t_s").and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
             let kind = e.get("kind").and_then(|v| v.as_str()).unwrap_or("?");
-            s += &format!("\n  event t={t:.1}s: {kind} {e}");
+            // The event's own fields, as `key value` pairs (text from a
+            // vehicle or an edited file is printed without its controls).
+            let fields: Vec<String> = e
+                .as_object()
+                .into_iter()
+                .flatten()
+                .filter(|(k, v)| *k != "t_s" && *k != "kind" && !v.is_null())
+                .map(|(k, v)| match v {
+                    serde_json::Value::String(text) => {
+                        format!("{k} {}", crate::supervisor::events::printable(text, 200))
+                    }
+                    serde_json::Value::Number(n) => match n.as_f64() {
+                        Some(x) if x.fract() != 0.0 => format!("{k} {x:.3}"),
+                        _ => format!("{k} {n}"),
+                    },
+                    other => format!(
+                        "{k} {}",
+                        crate::supervisor::events::printable(&other.to_string(), 200)
+                    ),
+                })
+                .collect();
+            s += &format!(
+                "\n  event t={t:.1}s: {}",
+                crate::supervisor::events::printable(kind, 60)
+            );
+            if !fields.is_empty() {
+                s += &format!(" ({})", fields.join(", "));
+            }
         }
     }
     s
