@@ -42,6 +42,9 @@ pub const DEFAULT_DISARM_DELAY_S: f64 = 10.0;
 pub const DEFAULT_SENSOR_RANGE_M: f64 = 5.0;
 /// Physics step, s of sim time.
 pub const PHYSICS_STEP_S: f64 = 0.01;
+/// ArduPilot's default SYSID_MYGCS (MAV_GCS_SYSID from 4.7): the ground
+/// station's system id.
+pub const DEFAULT_GCS_SYSTEM_ID: u8 = 255;
 /// Default UDP ports of the binary: one above MAVProxy's usual 14550 each.
 pub const DEFAULT_UGV_PORT: u16 = 14551;
 pub const DEFAULT_UAV_PORT: u16 = 14552;
@@ -72,6 +75,13 @@ pub enum ConfigError {
     UavModel { key: String, message: String },
     #[error("physics: {0}")]
     Physics(#[from] crate::physics::PhysicsError),
+    #[error("cannot read the signing key file {path:?}: {source}; check the path (the file holds 64 hex digits or a passphrase)")]
+    KeyRead {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("the signing key file {path:?} is empty; write the key in it: 64 hex digits, or the passphrase given to MAVProxy's `signing setup` or Mission Planner")]
+    EmptyKey { path: String },
 }
 
 /// Which simulated vehicle.
@@ -189,6 +199,12 @@ pub struct SimConfig {
     /// Message ids both vehicles do not produce (an older or cut-down
     /// firmware): asking for them is DENIED.
     pub unsupported_messages: Vec<u32>,
+    /// The ground station's system id (SYSID_MYGCS; MAV_GCS_SYSID in 4.7).
+    pub gcs_system_id: u8,
+    /// Handle only what comes from `gcs_system_id`, the vehicle's own system
+    /// id (its companion) and radios (SYSID_ENFORCE = 1; MAV_OPTIONS bit 0
+    /// in 4.7). ArduPilot's default is off: any system id is obeyed.
+    pub enforce_gcs_system_id: bool,
 }
 
 impl Default for SimConfig {
@@ -209,6 +225,8 @@ impl Default for SimConfig {
             companion_hz: crate::vehicle::companion::DEFAULT_COMPANION_HZ,
             companion_report: crate::vehicle::companion::CompanionReport::default(),
             unsupported_messages: Vec::new(),
+            gcs_system_id: DEFAULT_GCS_SYSTEM_ID,
+            enforce_gcs_system_id: false,
         }
     }
 }
@@ -369,6 +387,10 @@ pub struct SitlConfig {
     /// address (as a companion's MAVLink router would) from its own socket.
     /// `None`: it talks on the rover's link.
     pub companion_udpout: Option<SocketAddr>,
+    /// The MAVLink 2 signing key already on both vehicles (and the rover's
+    /// companion): they check what they hear and sign what they send.
+    /// `None`: unkeyed until a SETUP_SIGNING message keys a vehicle.
+    pub signing_key: Option<crate::signing::SecretKey>,
 }
 
 impl Default for SitlConfig {
@@ -383,6 +405,7 @@ impl Default for SitlConfig {
             ugv_udpout: None,
             uav_udpout: None,
             companion_udpout: None,
+            signing_key: None,
         }
     }
 }

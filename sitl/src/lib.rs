@@ -15,10 +15,13 @@
 //!   impairments, sockets) and the lenient mission-file reader.
 //! - [`server`]: tokio UDP server, one socket per vehicle, sim time at a
 //!   speed-up factor, latency / loss / cut-outs, [`server::Sitl::start`].
+//! - [`signing`]: MAVLink 2 signing as ArduPilot checks and applies it
+//!   (sans-IO; the server keeps one per vehicle).
 //! - `main.rs`: the `tandem-sitl` binary.
 pub mod config;
 pub mod physics;
 pub mod server;
+pub mod signing;
 pub mod vehicle;
 pub mod wire;
 

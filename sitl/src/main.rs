@@ -8,15 +8,18 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Parser;
 use tandem_sitl::config::{
-    load_world_file, LinkCut, SitlConfig, DEFAULT_EKF_DELAY_S, DEFAULT_UAV_PORT, DEFAULT_UGV_PORT,
+    load_world_file, LinkCut, SitlConfig, DEFAULT_EKF_DELAY_S, DEFAULT_GCS_SYSTEM_ID,
+    DEFAULT_UAV_PORT, DEFAULT_UGV_PORT,
 };
 use tandem_sitl::server::Sitl;
 
 /// ArduPilot-like SITL for a rover (UGV) and a multicopter (UAV).
 ///
-/// Each vehicle listens on its own UDP port and answers whoever spoke to it
-/// last, so connect with e.g. `mavproxy.py --master udpout:127.0.0.1:14551`
-/// or tandem's `connection = "udpout:127.0.0.1:14552"`. Like the real
+/// Each vehicle listens on its own UDP port and answers the first address
+/// that sent it a valid MAVLink frame (another takes over after 3 s of
+/// silence, as ArduPilot's UDP server does), so connect with e.g.
+/// `mavproxy.py --master udpout:127.0.0.1:14551` or tandem's
+/// `connection = "udpout:127.0.0.1:14552"`. Like the real
 /// firmware it sends only HEARTBEAT until telemetry is requested
 /// (MAV_CMD_SET_MESSAGE_INTERVAL or REQUEST_DATA_STREAM), refuses to arm
 /// until its EKF has an origin (--ekf-delay-s), and runs every timer in
@@ -72,6 +75,20 @@ struct Args {
     /// Sim time before the EKF origin exists (arming refused until then), s.
     #[arg(long, default_value_t = DEFAULT_EKF_DELAY_S)]
     ekf_delay_s: f64,
+    /// MAVLink 2 signing key already on both vehicles: a file holding 64
+    /// hex digits or a passphrase (its SHA-256 is the key, as MAVProxy's
+    /// `signing setup` makes it). Unsigned, wrongly signed and replayed
+    /// frames are then refused and everything sent is signed. Without it a
+    /// vehicle is keyed by a SETUP_SIGNING message, as ArduPilot is.
+    #[arg(long, value_name = "FILE")]
+    signing_key_file: Option<PathBuf>,
+    /// The ground station's system id (ArduPilot SYSID_MYGCS / MAV_GCS_SYSID).
+    #[arg(long, default_value_t = DEFAULT_GCS_SYSTEM_ID)]
+    gcs_sysid: u8,
+    /// Obey only the ground station's system id (and the vehicle's own, and
+    /// radios), as ArduPilot with SYSID_ENFORCE = 1 (MAV_OPTIONS bit 0).
+    #[arg(long)]
+    enforce_gcs_sysid: bool,
     /// More logging (-v debug, -vv trace); RUST_LOG overrides.
     #[arg(short, long, action = clap::ArgAction::Count)]
     verbose: u8,
@@ -104,6 +121,14 @@ fn main() -> anyhow::Result<()> {
     }
     config.sim.noise_seed = args.seed;
     config.sim.ekf_delay_s = args.ekf_delay_s;
+    config.sim.gcs_system_id = args.gcs_sysid;
+    config.sim.enforce_gcs_system_id = args.enforce_gcs_sysid;
+    if let Some(path) = &args.signing_key_file {
+        config.signing_key = Some(
+            tandem_sitl::signing::SecretKey::from_file(path)
+                .context("reading --signing-key-file")?,
+        );
+    }
     config.link.uplink_latency_ms = args.latency_ms;
     config.link.downlink_latency_ms = args.latency_ms;
     config.link.loss = args.loss;

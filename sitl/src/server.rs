@@ -2,12 +2,26 @@
 //! sim time at a speed-up factor, and the link's impairments.
 //!
 //! In: a [`SitlConfig`]. Out: a [`SitlHandle`] with the bound addresses, a
-//! [`ServerStats`] snapshot and `shutdown()`. Each socket answers whoever
-//! spoke to it last (and, if configured, a fixed `udpout` destination as
-//! well), so a ground station or tandem can connect with `udpout:ADDR`.
-//! Frames are read with `MavlinkReader` (MAVLink 1 or 2, several per
-//! datagram) and written one per datagram with `write_v2_msg`, system id of
-//! the vehicle, component 1.
+//! [`ServerStats`] snapshot and `shutdown()`. Each socket answers its peer
+//! (and, if configured, a fixed `udpout` destination as well), so a ground
+//! station or tandem can connect with `udpout:ADDR`. Frames are read with
+//! `MavlinkReader` (MAVLink 1 or 2, several per datagram) and written one
+//! per datagram, MAVLink 2, system id of the vehicle, component 1.
+//!
+//! Who the peer is, as ArduPilot's UDP server picks it
+//! (`AP_Networking_port.cpp`): the first sender, kept while it keeps
+//! talking; another address takes over only after the peer has been silent
+//! [`PEER_SILENT_S`]. Stricter than the firmware, which takes any bytes:
+//! only a valid frame (CRC, and signature when the vehicle is keyed) makes
+//! an address the peer, so garbage cannot take a vehicle's downlink.
+//! Frames from other addresses are still handled (the firmware reads them
+//! too); their answers go to the peer.
+//!
+//! Signing ([`crate::signing`]): with a key (the config's, or one a
+//! SETUP_SIGNING installed) a vehicle refuses unsigned, wrongly signed and
+//! replayed frames, counted per reason in [`LinkStats`], and signs all it
+//! sends. Signing timestamps follow the wall clock (the firmware's GPS
+//! time).
 //!
 //! Time: the physics steps [`PHYSICS_STEP_S`] of sim time at a time, as many
 //! as wall time × speed-up allows. If the machine falls behind by more than
@@ -20,9 +34,8 @@
 //! and frames whose content does not decode are counted in [`LinkStats`]
 //! and skipped; non-finite setpoints are ignored by the vehicles.
 //!
-//! Known limitations: one peer per vehicle at a time (the last one heard)
-//! plus one fixed `udpout`; no TCP or serial; MAVLink signing is not
-//! checked.
+//! Known limitations: one peer per vehicle at a time plus one fixed
+//! `udpout`; no TCP or serial; keys last for the run only.
 
 use std::future::Future;
 use std::io::Cursor;
@@ -31,7 +44,7 @@ use std::sync::{Arc, Mutex};
 
 use mavlink::dialects::ardupilotmega as apm;
 use mavlink::error::{MessageReadError, ParserError};
-use mavlink::{MavHeader, MavlinkReader};
+use mavlink::{MAVLinkMessageRaw, MavHeader, MavlinkReader, Message};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 use tokio::net::UdpSocket;
@@ -40,6 +53,7 @@ use tokio::task::JoinHandle;
 use tokio::time::{sleep_until, Duration, Instant};
 
 use crate::config::{ConfigError, LinkConfig, SitlConfig, VehicleId, PHYSICS_STEP_S};
+use crate::signing::{Refusal, Signing};
 use crate::vehicle::companion::COMPANION_COMPONENT_ID;
 use crate::vehicle::{Sim, VehicleCounters, COMPONENT_ID};
 
@@ -49,6 +63,13 @@ pub const MAX_CATCH_UP_S: f64 = 2.0;
 const MAX_FRAMES_PER_DATAGRAM: usize = 128;
 /// Receive buffer: larger than any UDP datagram a MAVLink peer sends.
 const RECV_BUFFER_BYTES: usize = 65_536;
+/// Another address becomes the peer only after the peer has been silent
+/// this long, s of sim time (ArduPilot's UDP server: 3000 ms).
+pub const PEER_SILENT_S: f64 = 3.0;
+/// Signing link ids of the sockets (ArduPilot: the channel number).
+const UGV_LINK_ID: u8 = 0;
+const UAV_LINK_ID: u8 = 1;
+const COMPANION_LINK_ID: u8 = 2;
 
 /// Why the server could not start.
 #[derive(Debug, thiserror::Error)]
@@ -70,6 +91,16 @@ pub struct LinkStats {
     pub datagrams_in: u64,
     /// Valid frames decoded and handed to the vehicle.
     pub frames_in: u64,
+    /// Of those, frames whose signature the vehicle's key verified.
+    pub signed_in: u64,
+    /// Frames the keyed vehicle refused: unsigned (or MAVLink 1), signed
+    /// with another key, or replayed (an old timestamp).
+    pub refused_unsigned: u64,
+    pub refused_bad_signature: u64,
+    pub refused_replayed: u64,
+    /// Valid frames from an address other than the active peer: handled,
+    /// but they did not take the downlink.
+    pub not_from_peer: u64,
     /// Datagrams that held no valid frame at all (garbage, bad CRC, truncated).
     pub garbage_datagrams: u64,
     /// CRC-valid frames whose content did not decode (unknown id, bad enum, size).
@@ -82,10 +113,23 @@ pub struct LinkStats {
     pub cut_out: u64,
     /// Datagrams sent.
     pub datagrams_out: u64,
+    /// Of the frames produced, how many were signed.
+    pub signed_out: u64,
     /// Messages produced while no peer was known (nothing to send to).
     pub unsent_no_peer: u64,
     /// Socket send failures.
     pub send_errors: u64,
+    /// Where the downlink goes now.
+    pub peer: Option<SocketAddr>,
+    /// Whether the vehicle holds a signing key now.
+    pub keyed: bool,
+}
+
+impl LinkStats {
+    /// All frames refused by signing.
+    pub fn refused(&self) -> u64 {
+        self.refused_unsigned + self.refused_bad_signature + self.refused_replayed
+    }
 }
 
 /// A snapshot of the server's counters and of the ground truth.
@@ -167,22 +211,30 @@ impl Sitl {
         let uav = bind("uav", SocketAddr::new(config.bind_ip, config.uav_port)).await?;
         let ugv_addr = local_addr("ugv", &ugv)?;
         let uav_addr = local_addr("uav", &uav)?;
+        let signing = |link_id| match &config.signing_key {
+            Some(key) => Signing::with_key(key.clone(), link_id),
+            None => Signing::off(link_id),
+        };
         let companion = match config.companion_udpout {
             Some(to) => Some(Endpoint::new(
                 bind("companion", SocketAddr::new(config.bind_ip, 0)).await?,
                 Some(to),
+                signing(COMPANION_LINK_ID),
             )),
             None => None,
         };
         tracing::info!(%ugv_addr, %uav_addr, speedup = config.speedup, "tandem-sitl listening");
+        if let Some(key) = &config.signing_key {
+            tracing::info!(fingerprint = %key.fingerprint(), "both vehicles keyed: signing");
+        }
         let stats = Arc::new(Mutex::new(ServerStats::default()));
         let (stop_tx, stop_rx) = oneshot::channel();
         let server = Server {
             sim,
             link: config.link.clone(),
             speedup: config.speedup,
-            ugv: Endpoint::new(ugv, config.ugv_udpout),
-            uav: Endpoint::new(uav, config.uav_udpout),
+            ugv: Endpoint::new(ugv, config.ugv_udpout, signing(UGV_LINK_ID)),
+            uav: Endpoint::new(uav, config.uav_udpout, signing(UAV_LINK_ID)),
             companion,
             rng: SmallRng::seed_from_u64(config.link.seed),
             stats: Arc::clone(&stats),
@@ -237,29 +289,78 @@ struct Pending {
     bytes: Vec<u8>,
 }
 
-/// One vehicle's socket, peer and queues.
+/// A datagram from the ground, waiting for its latency to pass.
+#[derive(Debug)]
+struct Arrived {
+    due_s: f64,
+    bytes: Vec<u8>,
+    from: SocketAddr,
+}
+
+/// One vehicle's socket, peer, signing state and queues.
 struct Endpoint {
     socket: UdpSocket,
     peer: Option<SocketAddr>,
+    /// Sim time the peer was last heard, s.
+    peer_heard_s: f64,
     udpout: Option<SocketAddr>,
-    uplink: std::collections::VecDeque<Pending>,
+    uplink: std::collections::VecDeque<Arrived>,
     downlink: std::collections::VecDeque<Pending>,
     sequence: u8,
+    signing: Signing,
     stats: LinkStats,
 }
 
 impl Endpoint {
-    fn new(socket: UdpSocket, udpout: Option<SocketAddr>) -> Self {
+    fn new(socket: UdpSocket, udpout: Option<SocketAddr>, signing: Signing) -> Self {
         Self {
             socket,
             peer: None,
+            peer_heard_s: 0.0,
             udpout,
             uplink: Default::default(),
             downlink: Default::default(),
             sequence: 0,
+            signing,
             stats: LinkStats::default(),
         }
     }
+
+    /// A valid frame came from `from` at sim time `t_s`: the peer if there
+    /// is none, or if the peer has been silent for [`PEER_SILENT_S`].
+    fn heard(&mut self, from: SocketAddr, t_s: f64) {
+        match self.peer {
+            Some(peer) if peer == from => self.peer_heard_s = t_s,
+            Some(_) if t_s - self.peer_heard_s < PEER_SILENT_S => self.stats.not_from_peer += 1,
+            _ => {
+                tracing::debug!(%from, "new peer");
+                self.peer = Some(from);
+                self.peer_heard_s = t_s;
+            }
+        }
+    }
+
+    /// The next frame to send, signed when the vehicle is keyed.
+    fn frame(&mut self, system_id: u32, component_id: u8, msg: &apm::MavMessage) -> Vec<u8> {
+        let header = MavHeader {
+            system_id,
+            component_id,
+            sequence: self.sequence,
+        };
+        self.sequence = self.sequence.wrapping_add(1);
+        if self.signing.is_on() {
+            self.stats.signed_out += 1;
+        }
+        self.signing.frame(header, msg, signing_now())
+    }
+}
+
+/// The signing clock now: the wall clock, as the firmware's GPS time.
+fn signing_now() -> u64 {
+    let unix = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
+    crate::signing::ticks_since_signing_epoch(unix)
 }
 
 struct Server {
@@ -350,14 +451,10 @@ impl Server {
             ep.stats.lost_in += 1;
             return;
         }
-        if ep.peer != Some(from) {
-            tracing::debug!(?vehicle, %from, "new peer");
-            ep.peer = Some(from);
-        }
-        ep.uplink.push_back(Pending { due_s, bytes });
+        ep.uplink.push_back(Arrived { due_s, bytes, from });
     }
 
-    /// Decodes and hands over the datagrams whose latency has passed.
+    /// Checks, decodes and hands over the datagrams whose latency has passed.
     fn deliver_uplink(&mut self) {
         let t_s = self.sim.t_s();
         for vehicle in [VehicleId::Ugv, VehicleId::Uav] {
@@ -370,15 +467,42 @@ impl Server {
                 let Some(p) = ep.uplink.pop_front() else {
                     break;
                 };
-                let (frames, decode_errors) = decode(&p.bytes);
-                let ep = self.endpoint(vehicle);
-                ep.stats.frames_in += frames.len() as u64;
-                ep.stats.decode_errors += decode_errors;
-                if frames.is_empty() && decode_errors == 0 {
-                    ep.stats.garbage_datagrams += 1;
+                let raws = frames(&p.bytes);
+                if raws.is_empty() {
+                    self.endpoint(vehicle).stats.garbage_datagrams += 1;
                 }
-                for (header, msg) in frames {
+                let now = signing_now();
+                for raw in raws {
+                    let ep = self.endpoint(vehicle);
+                    match ep.signing.check(&raw, now) {
+                        Ok(true) => ep.stats.signed_in += 1,
+                        Ok(false) => {}
+                        Err(refusal) => {
+                            match refusal {
+                                Refusal::Unsigned => ep.stats.refused_unsigned += 1,
+                                Refusal::BadSignature => ep.stats.refused_bad_signature += 1,
+                                Refusal::Replayed => ep.stats.refused_replayed += 1,
+                            }
+                            continue;
+                        }
+                    }
+                    let Ok((header, msg)) = parse(&raw) else {
+                        ep.stats.decode_errors += 1;
+                        continue;
+                    };
+                    ep.stats.frames_in += 1;
+                    ep.heard(p.from, t_s);
                     self.sim.receive(vehicle, &header, &msg);
+                    if let Some(setup) = self.sim.take_signing_setup(vehicle) {
+                        let ep = self.endpoint(vehicle);
+                        ep.signing.setup(setup.secret_key, setup.initial_timestamp);
+                        match ep.signing.key() {
+                            Some(key) => {
+                                tracing::info!(?vehicle, fingerprint = %key.fingerprint(), "SETUP_SIGNING: keyed")
+                            }
+                            None => tracing::info!(?vehicle, "SETUP_SIGNING: signing off"),
+                        }
+                    }
                 }
             }
         }
@@ -394,16 +518,8 @@ impl Server {
             Some(ep) => {
                 let system_id = u32::from(self.sim.system_id(VehicleId::Ugv));
                 for msg in companion_msgs {
-                    let header = MavHeader {
-                        system_id,
-                        component_id: COMPANION_COMPONENT_ID,
-                        sequence: ep.sequence,
-                    };
-                    ep.sequence = ep.sequence.wrapping_add(1);
-                    let mut bytes = Vec::with_capacity(64);
-                    if mavlink::write_v2_msg(&mut bytes, header, &msg).is_ok() {
-                        ep.downlink.push_back(Pending { due_s, bytes });
-                    }
+                    let bytes = ep.frame(system_id, COMPANION_COMPONENT_ID, &msg);
+                    ep.downlink.push_back(Pending { due_s, bytes });
                 }
                 Vec::new()
             }
@@ -435,18 +551,8 @@ impl Server {
                     ep.stats.lost_out += 1;
                     continue;
                 }
-                let header = MavHeader {
-                    system_id,
-                    component_id,
-                    sequence: ep.sequence,
-                };
-                ep.sequence = ep.sequence.wrapping_add(1);
-                let mut bytes = Vec::with_capacity(64);
-                if mavlink::write_v2_msg(&mut bytes, header, &msg).is_ok() {
-                    ep.downlink.push_back(Pending { due_s, bytes });
-                } else {
-                    ep.stats.send_errors += 1;
-                }
+                let bytes = ep.frame(system_id, component_id, &msg);
+                ep.downlink.push_back(Pending { due_s, bytes });
             }
         }
     }
@@ -491,10 +597,15 @@ impl Server {
         let world = self.sim.world();
         let rover = world.rover().state.pos_m;
         let copter = world.copter().state;
+        let link = |ep: &Endpoint| LinkStats {
+            peer: ep.peer,
+            keyed: ep.signing.is_on(),
+            ..ep.stats
+        };
         let snapshot = ServerStats {
             sim_time_s: self.sim.t_s(),
-            ugv: self.ugv.stats,
-            uav: self.uav.stats,
+            ugv: link(&self.ugv),
+            uav: link(&self.uav),
             ugv_vehicle: self.sim.counters(VehicleId::Ugv),
             uav_vehicle: self.sim.counters(VehicleId::Uav),
             ugv_pos_m: [rover.x, rover.y],
@@ -514,25 +625,43 @@ fn wall(sim_s: f64, speedup: f64) -> Duration {
     Duration::from_secs_f64((sim_s / speedup).clamp(0.0, 1e9))
 }
 
-/// Every valid frame of a datagram, and the number of CRC-valid frames
-/// that did not decode.
-pub fn decode(bytes: &[u8]) -> (Vec<(MavHeader, apm::MavMessage)>, u64) {
+/// Every CRC-valid frame of a datagram, raw (signature and all).
+pub fn frames(bytes: &[u8]) -> Vec<MAVLinkMessageRaw> {
     let mut reader = MavlinkReader::new(Cursor::new(bytes));
     let mut frames = Vec::new();
-    let mut errors = 0;
     for _ in 0..MAX_FRAMES_PER_DATAGRAM {
-        match reader.read_any_message::<apm::MavMessage>() {
-            Ok(frame) => frames.push(frame),
-            Err(MessageReadError::Parse(
-                ParserError::InvalidEnum { .. }
-                | ParserError::UnknownMessage { .. }
-                | ParserError::InvalidPayloadSize { .. }
-                | ParserError::BytesError(_),
-            )) => errors += 1,
-            Err(_) => break,
+        match reader.read_any_raw_message::<apm::MavMessage>() {
+            Ok(raw) => frames.push(raw),
+            Err(MessageReadError::Parse(_)) => continue,
+            Err(MessageReadError::Io(_)) => break,
         }
     }
-    (frames, errors)
+    frames
+}
+
+/// A raw frame's header and message.
+pub fn parse(raw: &MAVLinkMessageRaw) -> Result<(MavHeader, apm::MavMessage), ParserError> {
+    let header = MavHeader {
+        system_id: raw.system_id(),
+        component_id: raw.component_id(),
+        sequence: raw.sequence(),
+    };
+    apm::MavMessage::parse(raw.version(), raw.message_id(), raw.payload()).map(|m| (header, m))
+}
+
+/// Every valid frame of a datagram, and the number of CRC-valid frames
+/// that did not decode (unknown id, bad enum, size). Signatures are not
+/// checked.
+pub fn decode(bytes: &[u8]) -> (Vec<(MavHeader, apm::MavMessage)>, u64) {
+    let mut decoded = Vec::new();
+    let mut errors = 0;
+    for raw in frames(bytes) {
+        match parse(&raw) {
+            Ok(frame) => decoded.push(frame),
+            Err(_) => errors += 1,
+        }
+    }
+    (decoded, errors)
 }
 
 #[cfg(test)]

@@ -11,8 +11,9 @@ use mavlink::{MavHeader, Message, MessageData};
 use nalgebra::Vector2;
 use tandem_sitl::config::{LinkCut, SitlConfig, VehicleId};
 use tandem_sitl::physics::CopterStart;
-use tandem_sitl::server::{decode, Sitl, SitlHandle};
-use tandem_sitl::vehicle::ROVER_ACC_IGNORE_TEXT;
+use tandem_sitl::server::{decode, frames, Sitl, SitlHandle};
+use tandem_sitl::signing::{ticks_since_signing_epoch, SecretKey, Signing};
+use tandem_sitl::vehicle::{ROVER_ACC_IGNORE_TEXT, SETUP_SIGNING_ARMED};
 use tokio::net::UdpSocket;
 use tokio::time::{timeout, Instant};
 
@@ -23,24 +24,62 @@ struct Client {
     socket: UdpSocket,
     to: SocketAddr,
     seq: u8,
+    system_id: u32,
+    /// Signs what it sends when keyed.
+    signing: Signing,
+    /// The bytes of the last frame sent (to replay them).
+    last_sent: Vec<u8>,
+}
+
+/// The signing clock now (wall clock).
+fn ticks_now() -> u64 {
+    let unix = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .expect("after 1970");
+    ticks_since_signing_epoch(unix)
+}
+
+fn key(text: &str) -> SecretKey {
+    SecretKey::from_text(text).expect("a key")
 }
 
 impl Client {
     async fn new(to: SocketAddr) -> Self {
         let socket = UdpSocket::bind("127.0.0.1:0").await.expect("client socket");
-        Self { socket, to, seq: 0 }
+        Self {
+            socket,
+            to,
+            seq: 0,
+            system_id: 255,
+            signing: Signing::off(7),
+            last_sent: Vec::new(),
+        }
+    }
+
+    /// A client with its own system id and, if given, a signing key.
+    async fn with(to: SocketAddr, system_id: u32, key: Option<SecretKey>) -> Self {
+        let mut c = Client::new(to).await;
+        c.system_id = system_id;
+        if let Some(k) = key {
+            c.signing = Signing::with_key(k, 7);
+        }
+        c
+    }
+
+    fn addr(&self) -> SocketAddr {
+        self.socket.local_addr().expect("bound")
     }
 
     async fn send(&mut self, msg: apm::MavMessage) {
         let header = MavHeader {
-            system_id: 255,
+            system_id: self.system_id,
             component_id: 190,
             sequence: self.seq,
         };
         self.seq = self.seq.wrapping_add(1);
-        let mut bytes = Vec::new();
-        mavlink::write_v2_msg(&mut bytes, header, &msg).expect("in memory");
+        let bytes = self.signing.frame(header, &msg, ticks_now());
         self.socket.send_to(&bytes, self.to).await.expect("send");
+        self.last_sent = bytes;
     }
 
     async fn raw(&self, bytes: &[u8]) {
@@ -72,6 +111,26 @@ impl Client {
         }
     }
 
+    /// Frames of the next datagrams within `limit`, each with whether the
+    /// client's key verified its signature (`Ok(true)`), or why not.
+    async fn verified(
+        &mut self,
+        limit: Duration,
+    ) -> Vec<Result<bool, tandem_sitl::signing::Refusal>> {
+        let deadline = Instant::now() + limit;
+        let mut buf = vec![0u8; 65_536];
+        let mut out = Vec::new();
+        while let Some(left) = deadline.checked_duration_since(Instant::now()) {
+            let Ok(Ok((n, _))) = timeout(left, self.socket.recv_from(&mut buf)).await else {
+                break;
+            };
+            for raw in frames(&buf[..n]) {
+                out.push(self.signing.check(&raw, ticks_now()));
+            }
+        }
+        out
+    }
+
     /// Waits for a message `pick` accepts.
     async fn wait_for<T>(
         &self,
@@ -94,6 +153,27 @@ impl Client {
     }
 
     async fn command(&mut self, command: apm::MavCmd, params: [f32; 7]) -> apm::MavResult {
+        self.send_command(command, params).await;
+        self.wait_for("COMMAND_ACK", |m| match m {
+            apm::MavMessage::COMMAND_ACK(a) if a.command == command => Some(a.result),
+            _ => None,
+        })
+        .await
+    }
+
+    /// The ack of what was just sent, if one comes within `limit`.
+    async fn ack_within(&self, command: apm::MavCmd, limit: Duration) -> Option<apm::MavResult> {
+        let deadline = Instant::now() + limit;
+        loop {
+            let left = deadline.checked_duration_since(Instant::now())?;
+            match self.recv(left).await? {
+                apm::MavMessage::COMMAND_ACK(a) if a.command == command => return Some(a.result),
+                _ => {}
+            }
+        }
+    }
+
+    async fn send_command(&mut self, command: apm::MavCmd, params: [f32; 7]) {
         self.send(apm::MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
             param1: params[0],
             param2: params[1],
@@ -108,11 +188,6 @@ impl Client {
             confirmation: 0,
         }))
         .await;
-        self.wait_for("COMMAND_ACK", |m| match m {
-            apm::MavMessage::COMMAND_ACK(a) if a.command == command => Some(a.result),
-            _ => None,
-        })
-        .await
     }
 
     async fn interval(&mut self, msg_id: u32, hz: f32) -> apm::MavResult {
@@ -124,10 +199,24 @@ impl Client {
     }
 
     async fn mode(&mut self, mode: u32) -> apm::MavResult {
-        self.command(
-            apm::MavCmd::MAV_CMD_DO_SET_MODE,
-            [1.0, mode as f32, 0.0, 0.0, 0.0, 0.0, 0.0],
-        )
+        self.command(apm::MavCmd::MAV_CMD_DO_SET_MODE, mode_params(mode))
+            .await
+    }
+
+    /// A DO_SET_MODE, and its ack if one comes within `limit`.
+    async fn try_mode(&mut self, mode: u32, limit: Duration) -> Option<apm::MavResult> {
+        self.send_command(apm::MavCmd::MAV_CMD_DO_SET_MODE, mode_params(mode))
+            .await;
+        self.ack_within(apm::MavCmd::MAV_CMD_DO_SET_MODE, limit)
+            .await
+    }
+
+    /// The custom mode the vehicle's next autopilot HEARTBEAT reports.
+    async fn reported_mode(&self) -> u32 {
+        self.wait_for("HEARTBEAT", |m| match m {
+            apm::MavMessage::HEARTBEAT(h) => Some(h.custom_mode),
+            _ => None,
+        })
         .await
     }
 
@@ -161,6 +250,10 @@ impl Client {
         ))
         .await;
     }
+}
+
+fn mode_params(mode: u32) -> [f32; 7] {
+    [1.0, mode as f32, 0.0, 0.0, 0.0, 0.0, 0.0]
 }
 
 fn config() -> SitlConfig {
@@ -455,5 +548,180 @@ async fn loss_latency_and_cuts_are_observable() {
         .await;
     assert!(resumed_ms < 3500, "{resumed_ms}");
     assert!(sitl.stats().uav.cut_out > 0);
+    sitl.shutdown().await;
+}
+
+/// Long enough for an ack to come back (many physics steps at the speed-up).
+const NO_ACK_WAIT: Duration = Duration::from_millis(400);
+
+#[tokio::test]
+async fn a_keyed_vehicle_refuses_unsigned_wrongly_signed_and_replayed_frames() {
+    // GIVEN both vehicles keyed with the field key
+    let mut c = config();
+    c.signing_key = Some(key("field key"));
+    let sitl = start(c).await;
+    // WHEN a GCS without the key asks for GUIDED
+    let mut plain = Client::new(sitl.uav_addr).await;
+    plain.heartbeat().await;
+    assert_eq!(
+        plain.try_mode(4, NO_ACK_WAIT).await,
+        None,
+        "unsigned: no answer"
+    );
+    // AND one with another key does
+    let mut wrong = Client::with(sitl.uav_addr, 255, Some(key("guess"))).await;
+    wrong.heartbeat().await;
+    assert_eq!(
+        wrong.try_mode(4, NO_ACK_WAIT).await,
+        None,
+        "wrong key: no answer"
+    );
+    let s = sitl.stats().uav;
+    assert_eq!(
+        (s.refused_unsigned, s.refused_bad_signature),
+        (2, 2),
+        "{s:?}"
+    );
+    assert_eq!(s.peer, None, "refused frames make no peer");
+    // THEN one with the key is answered, and the vehicle signs what it sends
+    let mut gcs = Client::with(sitl.uav_addr, 255, Some(key("field key"))).await;
+    gcs.heartbeat().await;
+    assert_eq!(gcs.mode(4).await, apm::MavResult::MAV_RESULT_ACCEPTED);
+    let heard = gcs.verified(Duration::from_millis(200)).await;
+    assert!(
+        !heard.is_empty() && heard.iter().all(|v| *v == Ok(true)),
+        "{heard:?}"
+    );
+    // AND the same signed frame sent again is refused, unanswered
+    assert_eq!(gcs.mode(0).await, apm::MavResult::MAV_RESULT_ACCEPTED);
+    let stabilize = gcs.last_sent.clone();
+    assert_eq!(gcs.mode(4).await, apm::MavResult::MAV_RESULT_ACCEPTED);
+    gcs.raw(&stabilize).await;
+    assert_eq!(
+        gcs.ack_within(apm::MavCmd::MAV_CMD_DO_SET_MODE, NO_ACK_WAIT)
+            .await,
+        None
+    );
+    assert_eq!(
+        gcs.reported_mode().await,
+        4,
+        "the replay did not switch to STABILIZE"
+    );
+    let s = sitl.stats().uav;
+    assert_eq!(s.refused_replayed, 1, "{s:?}");
+    assert_eq!(s.signed_in, s.frames_in, "{s:?}");
+    assert_eq!(s.peer, Some(gcs.addr()));
+    assert!(s.keyed && s.signed_out > 0);
+    sitl.shutdown().await;
+}
+
+#[tokio::test]
+async fn setup_signing_keys_a_vehicle_but_not_while_armed() {
+    // GIVEN an unkeyed rover
+    let sitl = start(config()).await;
+    let mut gcs = Client::new(sitl.ugv_addr).await;
+    gcs.heartbeat().await;
+    assert_eq!(gcs.mode(15).await, apm::MavResult::MAV_RESULT_ACCEPTED);
+    // WHEN SETUP_SIGNING gives it a key (MAVProxy's `signing setup`)
+    let field = key("field key");
+    let setup = |k: &SecretKey| {
+        apm::MavMessage::SETUP_SIGNING(apm::SETUP_SIGNING_DATA {
+            initial_timestamp: ticks_now(),
+            target_system: 1,
+            target_component: 1,
+            secret_key: k.0,
+        })
+    };
+    gcs.send(setup(&field)).await;
+    // THEN unsigned commands go unanswered, signed ones are obeyed
+    assert_eq!(gcs.try_mode(4, NO_ACK_WAIT).await, None);
+    assert!(sitl.stats().ugv.keyed);
+    gcs.signing = Signing::with_key(field.clone(), 7);
+    until_sim(&sitl, 1.1).await;
+    assert_eq!(gcs.arm().await, apm::MavResult::MAV_RESULT_ACCEPTED);
+    // AND armed, a new key is refused with ArduPilot's words
+    gcs.send(setup(&key("other key"))).await;
+    let said = gcs
+        .wait_for("STATUSTEXT", |m| match m {
+            apm::MavMessage::STATUSTEXT(t) => Some(t.text.to_str().unwrap_or_default().to_string()),
+            _ => None,
+        })
+        .await;
+    assert_eq!(said, SETUP_SIGNING_ARMED);
+    assert_eq!(
+        gcs.mode(4).await,
+        apm::MavResult::MAV_RESULT_ACCEPTED,
+        "the old key still works"
+    );
+    sitl.shutdown().await;
+}
+
+#[tokio::test]
+async fn garbage_from_a_new_address_does_not_take_the_downlink() {
+    // GIVEN a GCS talking to the rover
+    let sitl = start(config()).await;
+    let mut gcs = Client::new(sitl.ugv_addr).await;
+    gcs.heartbeat().await;
+    assert_eq!(
+        gcs.interval(apm::ATTITUDE_DATA::ID, 20.0).await,
+        apm::MavResult::MAV_RESULT_ACCEPTED
+    );
+    // WHEN another address sends garbage and a truncated frame
+    let mut other = Client::new(sitl.ugv_addr).await;
+    other.raw(&[0xFD, 0x09, 0x00, 0x13, 0x37, 0xFE, 0x01]).await;
+    let mut hb = Vec::new();
+    mavlink::write_v2_msg(
+        &mut hb,
+        MavHeader::default(),
+        &apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA::default()),
+    )
+    .expect("in memory");
+    other.raw(&hb[..hb.len() - 4]).await;
+    // THEN the downlink stays with the GCS (silent for seconds of sim time
+    // by now), and nothing goes to the other
+    assert!(other.recv(Duration::from_millis(300)).await.is_none());
+    assert!(gcs.recv(Duration::from_millis(300)).await.is_some());
+    assert_eq!(sitl.stats().ugv.peer, Some(gcs.addr()));
+    // AND a valid frame from the other while the GCS talks does not either
+    gcs.heartbeat().await;
+    other.heartbeat().await;
+    assert!(other.recv(Duration::from_millis(100)).await.is_none());
+    assert!(sitl.stats().ugv.not_from_peer >= 1);
+    // BUT after the GCS has been silent for 3 s of sim time, it does
+    let t = sitl.stats().sim_time_s;
+    until_sim(&sitl, t + tandem_sitl::server::PEER_SILENT_S + 0.5).await;
+    other.heartbeat().await;
+    assert!(other.recv(Duration::from_millis(500)).await.is_some());
+    assert_eq!(sitl.stats().ugv.peer, Some(other.addr()));
+    sitl.shutdown().await;
+}
+
+#[tokio::test]
+async fn with_sysid_enforce_only_the_gcs_is_obeyed() {
+    // GIVEN a copter in GUIDED whose GCS is system 255
+    let mut c = config();
+    c.sim.enforce_gcs_system_id = true;
+    let sitl = start(c).await;
+    let mut gcs = Client::new(sitl.uav_addr).await;
+    gcs.heartbeat().await;
+    assert_eq!(gcs.mode(4).await, apm::MavResult::MAV_RESULT_ACCEPTED);
+    // WHEN system 99 asks for BRAKE (17) from the same address
+    let mut intruder = Client::with(sitl.uav_addr, 99, None).await;
+    intruder.socket = gcs.socket;
+    assert_eq!(
+        intruder.try_mode(17, NO_ACK_WAIT).await,
+        None,
+        "no ack, as ArduPilot"
+    );
+    // THEN the copter stays in GUIDED and the drop is counted
+    assert_eq!(intruder.reported_mode().await, 4);
+    assert_eq!(sitl.stats().uav_vehicle.not_from_gcs, 1);
+    sitl.shutdown().await;
+
+    // AND without enforcement (ArduPilot's default) system 99 is obeyed
+    let sitl = start(config()).await;
+    let mut intruder = Client::with(sitl.uav_addr, 99, None).await;
+    intruder.heartbeat().await;
+    assert_eq!(intruder.mode(17).await, apm::MavResult::MAV_RESULT_ACCEPTED);
     sitl.shutdown().await;
 }

@@ -37,14 +37,18 @@
 //! - LOCAL_POSITION_NED is relative to each vehicle's own EKF origin;
 //!   GLOBAL_POSITION_INT is the world datum + world position, flat earth.
 //! - All timers and time_boot_ms run in sim time.
+//! - SYSID_ENFORCE (`enforce_gcs_system_id`): only the ground station's
+//!   system id, the vehicle's own (its companion) and radios are handled;
+//!   the rest is dropped unanswered (`GCS_MAVLINK::accept_packet`).
 //!
 //! # Not reproduced
 //! Parameters (PARAM_* messages go unanswered), missions, RC input and the
 //! manual modes' stick handling (STABILIZE / LOITER / BRAKE hold position
-//! when flying), fences, battery, GCS failsafe, MAVLink signing, COMMAND_LONG
+//! when flying), fences, battery, GCS failsafe, COMMAND_LONG
 //! with a command id unknown to the dialect (the frame cannot be decoded,
 //! so it is counted and not acked), the copter's acceleration-only target
-//! (it stops instead).
+//! (it stops instead). MAVLink signing is the link's: [`crate::signing`]
+//! and the server.
 
 // ArduPilot still speaks the messages and frames MAVLink marks superseded
 // (SET_MODE, REQUEST_DATA_STREAM, MAV_FRAME_BODY_NED): the stand-in must too.
@@ -114,6 +118,9 @@ pub struct VehicleCounters {
     pub setpoints_ignored: u64,
     /// COMMAND_ACKs sent.
     pub acks_sent: u64,
+    /// Messages dropped because they did not come from the ground station's
+    /// system id (`enforce_gcs_system_id`, ArduPilot's SYSID_ENFORCE).
+    pub not_from_gcs: u64,
 }
 
 /// A command, from COMMAND_LONG or COMMAND_INT.
@@ -201,7 +208,20 @@ pub(crate) struct Core {
     noise: Noise,
     statustext_id: u16,
     pub counters: VehicleCounters,
+    /// A SETUP_SIGNING the vehicle accepted, for its link to apply.
+    signing_setup: Option<SigningSetup>,
 }
+
+/// A signing key and initial timestamp from an accepted SETUP_SIGNING.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SigningSetup {
+    pub secret_key: [u8; 32],
+    pub initial_timestamp: u64,
+}
+
+/// ArduPilot's answer to SETUP_SIGNING while armed (GCS_Signing.cpp; the
+/// same words are in the ArduCopter and ArduRover 4.7 binaries).
+pub const SETUP_SIGNING_ARMED: &str = "ERROR: Won't setup signing when armed";
 
 /// A vehicle's true motion in the world ENU frame.
 #[derive(Debug, Clone, Copy)]
@@ -307,6 +327,7 @@ impl Core {
             noise: Noise::new(noise_seed, noise)?,
             statustext_id: 0,
             counters: VehicleCounters::default(),
+            signing_setup: None,
         })
     }
 
@@ -858,6 +879,8 @@ pub struct Sim {
     rover: RoverVehicle,
     copter: CopterVehicle,
     companion: companion::Companion,
+    gcs_system_id: u8,
+    enforce_gcs_system_id: bool,
 }
 
 impl Sim {
@@ -877,6 +900,8 @@ impl Sim {
             rover,
             copter,
             companion,
+            gcs_system_id: config.gcs_system_id,
+            enforce_gcs_system_id: config.enforce_gcs_system_id,
         })
     }
 
@@ -905,8 +930,62 @@ impl Sim {
         }
     }
 
+    fn core_mut(&mut self, vehicle: VehicleId) -> &mut Core {
+        match vehicle {
+            VehicleId::Ugv => &mut self.rover.core,
+            VehicleId::Uav => &mut self.copter.core,
+        }
+    }
+
+    /// Whether a vehicle is armed.
+    pub fn armed(&self, vehicle: VehicleId) -> bool {
+        match vehicle {
+            VehicleId::Ugv => self.rover.core.armed,
+            VehicleId::Uav => self.copter.core.armed,
+        }
+    }
+
+    /// A STATUSTEXT from a vehicle (for what its link layer has to say).
+    pub fn say(&mut self, vehicle: VehicleId, severity: apm::MavSeverity, text: &str) {
+        self.core_mut(vehicle).statustext(severity, text);
+    }
+
+    /// ArduPilot's `GCS_MAVLINK::accept_packet` (GCS_Common.cpp): the
+    /// vehicle's own system id (its companion), the ground station's, and
+    /// radios always; anyone else only without SYSID_ENFORCE.
+    fn accepts(&self, vehicle: VehicleId, header: &MavHeader, msg: &apm::MavMessage) -> bool {
+        let from = header.system_id;
+        from == u32::from(self.system_id(vehicle))
+            || from == u32::from(self.gcs_system_id)
+            || matches!(
+                msg,
+                apm::MavMessage::RADIO_STATUS(_) | apm::MavMessage::RADIO(_)
+            )
+            || !self.enforce_gcs_system_id
+    }
+
     /// Hands a decoded message to a vehicle; replies go to its outbox.
     pub fn receive(&mut self, vehicle: VehicleId, header: &MavHeader, msg: &apm::MavMessage) {
+        if !self.accepts(vehicle, header, msg) {
+            // Dropped unanswered, as the firmware does.
+            self.core_mut(vehicle).counters.not_from_gcs += 1;
+            return;
+        }
+        if let apm::MavMessage::SETUP_SIGNING(setup) = msg {
+            // The key store is the link's: the vehicle only decides.
+            let core = self.core_mut(vehicle);
+            if core.addressed(setup.target_system) {
+                if core.armed {
+                    core.statustext(apm::MavSeverity::MAV_SEVERITY_WARNING, SETUP_SIGNING_ARMED);
+                } else {
+                    core.signing_setup = Some(SigningSetup {
+                        secret_key: setup.secret_key,
+                        initial_timestamp: setup.initial_timestamp,
+                    });
+                }
+            }
+            return;
+        }
         let t_s = self.world.t_s();
         match vehicle {
             VehicleId::Ugv => self.rover.handle(header, msg, t_s, &self.world),
@@ -927,6 +1006,11 @@ impl Sim {
         self.copter.emit(t_s, &self.world);
         self.companion.emit(t_s, &self.world);
         events
+    }
+
+    /// Takes the SETUP_SIGNING a vehicle accepted, if any.
+    pub fn take_signing_setup(&mut self, vehicle: VehicleId) -> Option<SigningSetup> {
+        self.core_mut(vehicle).signing_setup.take()
     }
 
     /// Takes what the rover's companion computer has to send (from the
