@@ -62,6 +62,11 @@ enum Command {
         /// Override the mission's simulation seed (noise).
         #[arg(long)]
         seed: Option<u64>,
+        /// MAVLink 2 signing key file (64 hex digits or a passphrase; see
+        /// the README), put on both simulated vehicles and used by tandem;
+        /// overrides the mission's [signing] key (UDP mode).
+        #[arg(long, value_name = "FILE")]
+        signing_key_file: Option<PathBuf>,
         /// The run folder to write (mission.toml, steps.csv, telemetry.tlog,
         /// summary.json, arcs.json, plots/*.svg). Default:
         /// runs/<mission-file-stem>-<YYYYmmdd-HHMMSS> (UTC).
@@ -98,6 +103,10 @@ enum Command {
         /// needs about 40 s for its position and up to a minute more.
         #[arg(long, default_value_t = tandem::supervisor::DEFAULT_STARTUP_TIMEOUT_S, value_name = "S")]
         startup_timeout_s: f64,
+        /// MAVLink 2 signing key file (64 hex digits or a passphrase; see
+        /// the README): overrides the mission's [signing] key.
+        #[arg(long, value_name = "FILE")]
+        signing_key_file: Option<PathBuf>,
         /// Print the run summary as one JSON object on stdout.
         #[arg(long)]
         json: bool,
@@ -232,8 +241,16 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
             csv,
             seed,
             out,
+            signing_key_file,
             ..
-        } => sim_command(&mission, json, csv.as_deref(), seed, out),
+        } => {
+            // Lockstep carries decoded messages, not frames: nothing to sign.
+            anyhow::ensure!(
+                signing_key_file.is_none(),
+                "--signing-key-file signs real MAVLink frames: drop --lockstep (or the key)"
+            );
+            sim_command(&mission, json, csv.as_deref(), seed, out)
+        }
         Command::Sim {
             mission,
             lockstep: false,
@@ -244,6 +261,7 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
             json,
             csv,
             seed,
+            signing_key_file,
             out,
         } => {
             let link = tandem_sitl::config::LinkConfig {
@@ -263,9 +281,11 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
                     seed,
                     ..SimOptions::default()
                 },
+                ..tandem::runner::SitlRunOptions::default()
             };
             flight_command(
                 &mission,
+                signing_key_file.as_deref(),
                 Flight::Sitl(opts),
                 json,
                 csv.as_deref(),
@@ -280,10 +300,12 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
             perception,
             sysid,
             startup_timeout_s,
+            signing_key_file,
             json,
             out,
         } => flight_command(
             &mission,
+            signing_key_file.as_deref(),
             Flight::Real {
                 ugv,
                 uav,
@@ -341,6 +363,7 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
         } => batch_command(&mission, runs, seed, jobs, out),
         Command::Check { mission } => {
             let m = Mission::load(&mission)?;
+            let signing = tandem::link::signing::mission_signing(&m, &mission)?;
             println!("{}: {}", m.name, m.description.trim());
             println!(
                 "path: {:.2} m, {}",
@@ -349,6 +372,18 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
             );
             for (i, p) in m.phases.iter().enumerate() {
                 println!("phase {}: {:?} (line {})", i + 1, p.kind, p.line);
+            }
+            if let (Some(s), Some(setup)) = (&m.signing, &signing) {
+                println!(
+                    "signing: key from {} (fingerprint {}), {}",
+                    s.key,
+                    setup.key.fingerprint(),
+                    if setup.require_signed {
+                        "unsigned frames refused"
+                    } else {
+                        "unsigned frames accepted"
+                    }
+                );
             }
             Ok(std::process::ExitCode::SUCCESS)
         }
@@ -421,6 +456,7 @@ enum Flight {
 /// write the run folder, print the summary.
 fn flight_command(
     mission: &std::path::Path,
+    signing_key_file: Option<&std::path::Path>,
     flight: Flight,
     json: bool,
     csv: Option<&std::path::Path>,
@@ -430,6 +466,10 @@ fn flight_command(
     let mut m = Mission::load(mission)?;
     if let Some(seed) = seed {
         m.sim.seed = seed;
+    }
+    let signing = tandem::link::signing::flight_signing(&m, mission, signing_key_file)?;
+    if let Some(s) = &signing {
+        tracing::info!("signing with key fingerprint {}", s.key.fingerprint());
     }
     let dir = out.unwrap_or_else(|| tandem::runlog::default_run_dir(mission, wall_clock_unix_s()));
     let mut folder = tandem::runlog::FlightFolder::create_with_csv(&dir, &m, csv)?;
@@ -468,6 +508,7 @@ fn flight_command(
         match flight {
             Flight::Sitl(mut opts) => {
                 opts.sim.tlog = Some(tlog_path.clone());
+                opts.signing = signing;
                 tandem::runner::fly_on_sitl(&m, &opts, shutdown, &mut on_row)
                     .await
                     .map(|(run, _)| run)
@@ -502,6 +543,7 @@ fn flight_command(
                 options.supervisor.perception.system_id = m.perception.system_id;
                 options.supervisor.perception.sector_obstacle_radius_m = m.perception.obstacle_radius_m;
                 options.tlog = Some(tlog_path.clone());
+                options.signing = signing;
                 Ok(tandem::runner::fly(&m, &options, shutdown, &mut on_row)
                     .await?
                     .0)
@@ -617,6 +659,7 @@ fn identify_command(
             .with_context(|| format!("uav connection '{text}'"))?;
         let mut options = tandem::runner::RunOptions::new(endpoint.clone(), endpoint);
         options.ugv = None;
+        options.signing = tandem::link::signing::mission_signing(&m, mission)?;
         options.supervisor.our_system_id = sysid;
         options.supervisor.startup_timeout_s = startup_timeout_s;
         options.tlog = Some(tlog);

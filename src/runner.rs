@@ -13,17 +13,24 @@
 //! SITL at N× real time is flown at N× with every period, timeout and
 //! phase duration in its time. The `.tlog` is written by a task of its own
 //! through a channel, with the sequence numbers that went on the wire.
+//!
+//! Signing ([`crate::link::signing`]): with a key every frame sent is
+//! signed, and each link's reader checks every frame heard before it is
+//! decoded; a refused frame reaches the supervisor only as
+//! [`Input::Refused`] and is counted per link in the summary's
+//! `link.signing`.
 
 use crate::link::clock::VehicleClock;
 use crate::link::codec::MavMessage;
 use crate::link::connection::{self, Endpoint, MavConnection, OpenError};
+use crate::link::signing::{LinkSigner, Refusal, SigningSetup};
 use crate::outcome::Signal;
 use crate::record::{Row, SimRun, StepRecorder};
 use crate::sim::SimOptions;
-use crate::summary::LinkCounts;
+use crate::summary::{LinkCounts, SigningCounts};
 use crate::supervisor::{Action, Input, LinkId, StartError, Supervisor, SupervisorConfig};
 use mavlink::error::MessageReadError;
-use mavlink::{AsyncMavConnection, MavHeader};
+use mavlink::{AsyncMavConnection, MAVLinkMessageRaw, MavHeader, Message};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::mpsc;
@@ -63,6 +70,8 @@ pub struct RunOptions {
     pub tlog: Option<std::path::PathBuf>,
     /// Give up after this much wall time (s): a guard for tests and CI.
     pub max_wall_s: Option<f64>,
+    /// MAVLink 2 signing of every link; `None`: unsigned.
+    pub signing: Option<SigningSetup>,
 }
 
 impl RunOptions {
@@ -74,6 +83,7 @@ impl RunOptions {
             supervisor: SupervisorConfig::default(),
             tlog: None,
             max_wall_s: None,
+            signing: None,
         }
     }
 }
@@ -124,9 +134,16 @@ enum Incoming {
         header: MavHeader,
         msg: MavMessage,
         at: Instant,
+        /// Its signature was verified with our key.
+        verified: bool,
     },
     Undecodable {
         link: LinkId,
+    },
+    /// Signing refused a frame.
+    Refused {
+        link: LinkId,
+        refusal: Refusal,
     },
 }
 
@@ -134,7 +151,17 @@ struct Link {
     id: LinkId,
     connection: Arc<MavConnection>,
     sequence: u8,
+    signer: Option<Arc<LinkSigner>>,
     reader: tokio::task::JoinHandle<()>,
+}
+
+/// Signing link ids of tandem's links (any distinct values do).
+fn signing_link_id(id: LinkId) -> u8 {
+    match id {
+        LinkId::Ugv => 0,
+        LinkId::Uav => 1,
+        LinkId::Perception => 2,
+    }
 }
 
 impl Drop for Link {
@@ -143,54 +170,87 @@ impl Drop for Link {
     }
 }
 
-async fn read_loop(id: LinkId, conn: Arc<MavConnection>, tx: mpsc::Sender<Incoming>) {
+async fn read_loop(
+    id: LinkId,
+    conn: Arc<MavConnection>,
+    signer: Option<Arc<LinkSigner>>,
+    tx: mpsc::Sender<Incoming>,
+) {
     loop {
-        match tokio::time::timeout(READ_POLL, conn.recv()).await {
+        let incoming = match tokio::time::timeout(READ_POLL, conn.recv_raw()).await {
             Err(_) => continue,
-            Ok(Ok((header, msg))) => {
+            Ok(Ok(raw)) => {
                 let at = Instant::now();
-                if tx
-                    .send(Incoming::Frame {
-                        link: id,
-                        header,
-                        msg,
-                        at,
-                    })
-                    .await
-                    .is_err()
-                {
-                    return;
+                match signer.as_ref().map_or(Ok(false), |s| s.check(&raw)) {
+                    Err(refusal) => Incoming::Refused { link: id, refusal },
+                    Ok(verified) => match parse(&raw) {
+                        Ok((header, msg)) => Incoming::Frame {
+                            link: id,
+                            header,
+                            msg,
+                            at,
+                            verified,
+                        },
+                        Err(e) => {
+                            tracing::debug!(error = %e, link = ?id, "undecodable frame");
+                            Incoming::Undecodable { link: id }
+                        }
+                    },
                 }
             }
             Ok(Err(MessageReadError::Parse(e))) => {
                 tracing::debug!(error = %e, link = ?id, "undecodable frame");
-                if tx.send(Incoming::Undecodable { link: id }).await.is_err() {
-                    return;
-                }
+                Incoming::Undecodable { link: id }
             }
             Ok(Err(MessageReadError::Io(e))) => {
                 tracing::warn!(error = %e, link = ?id, "link read error");
                 tokio::time::sleep(IO_ERROR_BACKOFF).await;
+                continue;
             }
+        };
+        if tx.send(incoming).await.is_err() {
+            return;
         }
     }
+}
+
+/// A raw frame's header and message.
+fn parse(raw: &MAVLinkMessageRaw) -> Result<(MavHeader, MavMessage), mavlink::error::ParserError> {
+    let header = MavHeader {
+        system_id: raw.system_id(),
+        component_id: raw.component_id(),
+        sequence: raw.sequence(),
+    };
+    MavMessage::parse(raw.version(), raw.message_id(), raw.payload()).map(|msg| (header, msg))
 }
 
 async fn open_link(
     id: LinkId,
     name: &'static str,
     endpoint: &Endpoint,
+    signing: Option<&SigningSetup>,
     tx: &mpsc::Sender<Incoming>,
 ) -> Result<Link, RunError> {
-    let opened = connection::open(endpoint, connection::DEFAULT_OPEN_TIMEOUT)
+    let mut opened = connection::open(endpoint, connection::DEFAULT_OPEN_TIMEOUT)
         .await
         .map_err(|source| RunError::Open { link: name, source })?;
+    let signer = signing.map(|s| Arc::new(LinkSigner::new(s, signing_link_id(id))));
+    if signer.is_some() {
+        // MAVLink 1 frames reach the signer, which refuses and counts them.
+        opened.connection.set_allow_recv_any_version(true);
+    }
     let connection = Arc::new(opened.connection);
-    let reader = tokio::spawn(read_loop(id, connection.clone(), tx.clone()));
+    let reader = tokio::spawn(read_loop(
+        id,
+        connection.clone(),
+        signer.clone(),
+        tx.clone(),
+    ));
     Ok(Link {
         id,
         connection,
         sequence: 0,
+        signer,
         reader,
     })
 }
@@ -289,12 +349,13 @@ async fn drive(
     on_row: &mut (dyn FnMut(&Row) + Send),
 ) -> Result<(SimRun, Flown, Supervisor), RunError> {
     let (tx, mut rx) = mpsc::channel::<Incoming>(INCOMING_CAPACITY);
-    let mut links = vec![open_link(LinkId::Uav, "uav", &options.uav, &tx).await?];
+    let signing = options.signing.as_ref();
+    let mut links = vec![open_link(LinkId::Uav, "uav", &options.uav, signing, &tx).await?];
     if let Some(ugv) = &options.ugv {
-        links.push(open_link(LinkId::Ugv, "ugv", ugv, &tx).await?);
+        links.push(open_link(LinkId::Ugv, "ugv", ugv, signing, &tx).await?);
     }
     if let Some(p) = &options.perception {
-        links.push(open_link(LinkId::Perception, "perception", p, &tx).await?);
+        links.push(open_link(LinkId::Perception, "perception", p, signing, &tx).await?);
     }
     drop(tx);
     let tlog = match &options.tlog {
@@ -312,6 +373,7 @@ async fn drive(
     let local0 = Instant::now();
     let local_s = move || local0.elapsed().as_secs_f64();
     let mut counts = LinkCounts::default();
+    let mut signed = signing.map(|_| SigningCounts::default());
     let mut shutting_down = false;
 
     sup.handle(clock.now_s(local_s()), Input::Tick);
@@ -329,9 +391,19 @@ async fn drive(
                         ..our
                     };
                     l.sequence = l.sequence.wrapping_add(1);
-                    match l.connection.send(&header, &msg).await {
+                    let sent = match &l.signer {
+                        Some(signer) => {
+                            let raw = MAVLinkMessageRaw::V2(signer.sign(header, &msg));
+                            l.connection.send_raw(&raw).await
+                        }
+                        None => l.connection.send(&header, &msg).await,
+                    };
+                    match sent {
                         Ok(n) if n > 0 => {
                             counts.sent += 1;
+                            if let Some(g) = signed.as_mut() {
+                                g.signed_sent += 1;
+                            }
                             if let Some(t) = &tlog {
                                 t.log(now, &header, &msg);
                             }
@@ -364,7 +436,7 @@ async fn drive(
         );
         tokio::select! {
             incoming = rx.recv() => match incoming {
-                Some(Incoming::Frame { link, header, msg, at }) => {
+                Some(Incoming::Frame { link, header, msg, at, verified }) => {
                     let local = at.duration_since(local0).as_secs_f64();
                     if let Some(stamp) = stamp_of(&msg) {
                         // The first vehicle to stamp a message drives the clock.
@@ -380,6 +452,9 @@ async fn drive(
                     }
                     let now = clock.now_s(local_s());
                     counts.received += 1;
+                    if let (Some(g), true) = (signed.as_mut(), verified) {
+                        g.signed_received += 1;
+                    }
                     if let Some(t) = &tlog {
                         t.log(now, &header, &msg);
                     }
@@ -388,6 +463,16 @@ async fn drive(
                 Some(Incoming::Undecodable { link }) => {
                     counts.dropped += 1;
                     sup.handle(clock.now_s(local_s()), Input::Undecodable { link });
+                }
+                Some(Incoming::Refused { link, refusal }) => {
+                    if let Some(g) = signed.as_mut() {
+                        match link {
+                            LinkId::Ugv => g.refused.ugv.count(refusal),
+                            LinkId::Uav => g.refused.uav.count(refusal),
+                            LinkId::Perception => g.refused.perception.count(refusal),
+                        }
+                    }
+                    sup.handle(clock.now_s(local_s()), Input::Refused { link, refusal });
                 }
                 None => sup.handle(clock.now_s(local_s()), Input::Tick),
             },
@@ -413,6 +498,7 @@ async fn drive(
         boot_at_zero_s: clock.boot_s_at(0.0),
     };
     let outcome = end?;
+    counts.signing = signed;
     let run = recorder.finish(mission, outcome, None, Some(counts));
     Ok((run, flown, sup))
 }
@@ -434,6 +520,7 @@ fn log_event(e: &crate::supervisor::events::Event) {
         | EventKind::TelemetryImplausible { .. }
         | EventKind::SetpointRefused { .. }
         | EventKind::StreamRefused { .. }
+        | EventKind::FramesRefused { .. }
         | EventKind::SignalDuringSafeEnd { .. } => tracing::warn!("{e}"),
         EventKind::Phase { .. } => tracing::debug!("{e}"),
         _ => tracing::info!("{e}"),
@@ -447,6 +534,12 @@ pub struct SitlRunOptions {
     pub speedup: f64,
     /// The world, the vehicles and the link impairments.
     pub sim: SimOptions,
+    /// MAVLink 2 signing: the key is put on both simulated vehicles (as
+    /// on real ones beforehand) and tandem signs and checks with it.
+    pub signing: Option<SigningSetup>,
+    /// The simulated vehicles obey only tandem's system id (ArduPilot's
+    /// SYSID_ENFORCE = 1 with SYSID_MYGCS = tandem's id), default on.
+    pub enforce_gcs_system_id: bool,
 }
 
 impl Default for SitlRunOptions {
@@ -454,6 +547,8 @@ impl Default for SitlRunOptions {
         SitlRunOptions {
             speedup: DEFAULT_SITL_SPEEDUP,
             sim: SimOptions::default(),
+            signing: None,
+            enforce_gcs_system_id: true,
         }
     }
 }
@@ -472,6 +567,13 @@ pub async fn fly_on_sitl(
 ) -> Result<(SimRun, tandem_sitl::server::ServerStats), RunError> {
     let mut config = crate::sim::sitl_config_for(m, &opts.sim);
     config.speedup = opts.speedup;
+    let supervisor = SupervisorConfig::default();
+    config.sim.gcs_system_id = supervisor.our_system_id;
+    config.sim.enforce_gcs_system_id = opts.enforce_gcs_system_id;
+    config.signing_key = opts
+        .signing
+        .as_ref()
+        .map(|s| tandem_sitl::signing::SecretKey(*s.key.bytes()));
     // The companion on its own link: it sends to a port we listen on.
     let perception_port = if opts.sim.perception_link {
         let port = std::net::UdpSocket::bind("127.0.0.1:0")
@@ -492,7 +594,9 @@ pub async fn fly_on_sitl(
             .map_err(|e| RunError::Sitl(e.to_string()))
     };
     let mut options = RunOptions::new(endpoint(sitl.ugv_addr)?, endpoint(sitl.uav_addr)?);
+    options.supervisor = supervisor;
     options.tlog = opts.sim.tlog.clone();
+    options.signing = opts.signing.clone();
     if let Some(port) = perception_port {
         options.perception =
             Some(format!("udpin:127.0.0.1:{port}").parse().map_err(

@@ -90,6 +90,56 @@ pub struct LinkCounts {
     pub sent: u64,
     pub received: u64,
     pub dropped: u64,
+    /// With MAVLink 2 signing on: what was signed and refused.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub signing: Option<SigningCounts>,
+}
+
+/// Signing figures of a run (the frames in `sent` / `received` that were
+/// signed, and the frames refused, which are in neither).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct SigningCounts {
+    /// Frames sent signed.
+    pub signed_sent: u64,
+    /// Frames received whose signature our key verified.
+    pub signed_received: u64,
+    /// Frames refused, per link.
+    pub refused: RefusedByLink,
+}
+
+/// Frames refused by signing on each link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct RefusedByLink {
+    pub ugv: Refused,
+    pub uav: Refused,
+    pub perception: Refused,
+}
+
+/// Frames refused by signing, by reason.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct Refused {
+    /// Unsigned, or MAVLink 1.
+    pub unsigned: u64,
+    /// Signed with another key.
+    pub bad_signature: u64,
+    /// An old signing timestamp (replayed or reordered).
+    pub replayed: u64,
+}
+
+impl Refused {
+    pub fn total(&self) -> u64 {
+        self.unsigned + self.bad_signature + self.replayed
+    }
+
+    /// Counts one refusal.
+    pub fn count(&mut self, refusal: crate::link::signing::Refusal) {
+        use crate::link::signing::Refusal;
+        match refusal {
+            Refusal::Unsigned => self.unsigned += 1,
+            Refusal::BadSignature => self.bad_signature += 1,
+            Refusal::Replayed => self.replayed += 1,
+        }
+    }
 }
 
 /// A world touchdown and the controller's are the same landing when this
@@ -339,6 +389,16 @@ impl RunSummary {
             s += &format!(
                 "\n  min obstacle clearance {:.3} m, collisions {}",
                 c, self.collisions
+            );
+        }
+        if let Some(g) = self.link.and_then(|l| l.signing) {
+            s += &format!(
+                "\n  signing: {} frames sent signed, {} received verified; refused: ugv {}, uav {}, perception {}",
+                g.signed_sent,
+                g.signed_received,
+                g.refused.ugv.total(),
+                g.refused.uav.total(),
+                g.refused.perception.total()
             );
         }
         for e in &self.events {

@@ -12,6 +12,9 @@
 //!   local one, so that every timer runs in vehicle time.
 //! - [`connection`]: `udpin:` / `udpout:` / `tcpout:` / `serial:` strings →
 //!   `Endpoint` → an open MAVLink 2 connection.
+//! - [`signing`]: MAVLink 2 signing as ArduPilot does it: the key (from a
+//!   file or an environment variable), signed frames out, each frame heard
+//!   accepted or refused with why.
 //!
 //! What is said on the links and when — heartbeats, streams, commands and
 //! their acks, setpoints, failsafes — is the sans-IO
@@ -19,11 +22,12 @@
 //! [`crate::runner`].
 //!
 //! Known limitations: garbage and bad-CRC frames are skipped by rust-mavlink
-//! without a count, and MAVLink signing is not configured yet.
+//! without a count.
 pub mod clock;
 pub mod codec;
 pub mod connection;
 pub mod frame;
+pub mod signing;
 
 pub use codec::{CopterMode, RoverMode, SetpointLimits, TelemetryMessage, VehicleMode};
 pub use connection::Endpoint;

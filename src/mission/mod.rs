@@ -51,6 +51,8 @@ pub struct Mission {
     pub sim: SimConfig,
     pub failsafe: FailsafeConfig,
     pub perception: PerceptionConfig,
+    /// MAVLink 2 signing of the vehicles' links; `None`: unsigned.
+    pub signing: Option<MissionSigning>,
     /// The TOML text as loaded (a run folder keeps it).
     pub source: String,
 }
@@ -485,6 +487,30 @@ pub struct PerceptionConfig {
     /// reports) to start and to go on; default: when avoidance is on. Set it
     /// false for a source that sends nothing while it sees nothing.
     pub required: bool,
+}
+
+/// `[signing]`: MAVLink 2 signing of the vehicles' links. The mission names
+/// where the key is (`key_file` or `key_env`), never the key; it is read
+/// when a flight starts or `tandem check` runs (`link::signing`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissionSigning {
+    /// `key_file` (relative to the mission file's folder) or `key_env`.
+    pub key: crate::link::signing::KeySource,
+    /// Refuse unsigned and wrongly signed frames from the vehicles
+    /// (`require_signed`, default true); tandem signs what it sends either way.
+    pub require_signed: bool,
+    /// 1-based line of `key_file` / `key_env`.
+    pub line: usize,
+}
+
+impl MissionSigning {
+    /// The dotted key that says where the key is.
+    pub fn key_name(&self) -> &'static str {
+        match self.key {
+            crate::link::signing::KeySource::File(_) => "signing.key_file",
+            crate::link::signing::KeySource::Env(_) => "signing.key_env",
+        }
+    }
 }
 
 /// The typical radius of what a range ring sees (m): a person, a post, a cone.

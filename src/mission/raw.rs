@@ -27,6 +27,16 @@ pub(crate) struct RawMission {
     pub sim: Option<S<RawSim>>,
     pub failsafe: Option<S<RawFailsafe>>,
     pub perception: Option<S<RawPerception>>,
+    pub signing: Option<S<RawSigning>>,
+}
+
+/// `[signing]`: where the MAVLink 2 signing key is (never the key itself).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawSigning {
+    pub key_file: Option<S<String>>,
+    pub key_env: Option<S<String>>,
+    pub require_signed: Option<S<bool>>,
 }
 
 /// `[perception]`: where obstacle reports come from.

@@ -572,3 +572,59 @@ fn one_connection_needs_two_system_ids() {
         "not a connection string",
     );
 }
+
+#[test]
+fn signing_names_where_the_key_is_never_the_key() {
+    use crate::link::signing::KeySource;
+    // No [signing]: unsigned.
+    assert!(Mission::from_toml_str(BASE)
+        .expect("valid")
+        .signing
+        .is_none());
+    let with = |table: &str| format!("{BASE}\n[signing]\n{table}\n");
+    let m = Mission::from_toml_str(&with("key_file = \"keys/field.key\"")).expect("valid");
+    let s = m.signing.expect("signing");
+    assert_eq!(s.key, KeySource::File("keys/field.key".into()));
+    assert!(s.require_signed, "refusing unsigned frames is the default");
+    assert_eq!(s.key_name(), "signing.key_file");
+    let text = with("key_env = \"TANDEM_SIGNING_KEY\"\nrequire_signed = false");
+    let s = Mission::from_toml_str(&text)
+        .expect("valid")
+        .signing
+        .expect("signing");
+    assert_eq!(s.key, KeySource::Env("TANDEM_SIGNING_KEY".into()));
+    assert!(!s.require_signed);
+    assert_eq!(s.line, line_of(&text, "key_env"));
+
+    let text = with("require_signed = true");
+    assert_refused(&text, "signing", line_of(&text, "[signing]"), "key_file");
+    let text = with("key_file = \"a\"\nkey_env = \"B\"");
+    assert_refused(
+        &text,
+        "signing.key_env",
+        line_of(&text, "key_env"),
+        "not both",
+    );
+    let key = "00112233445566778899aabbccddeeff00112233445566778899aabbccddeeff";
+    let text = with(&format!("key_env = \"{key}\""));
+    assert_refused(
+        &text,
+        "signing.key_env",
+        line_of(&text, "key_env"),
+        "keep the key out",
+    );
+    let text = with("key_env = \"MY-KEY\"");
+    assert_refused(
+        &text,
+        "signing.key_env",
+        line_of(&text, "key_env"),
+        "'MY-KEY'",
+    );
+    let text = with("key_file = \" \"");
+    assert_refused(
+        &text,
+        "signing.key_file",
+        line_of(&text, "key_file"),
+        "empty",
+    );
+}

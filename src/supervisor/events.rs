@@ -84,6 +84,12 @@ pub enum EventKind {
     },
     /// A setpoint the encoder refused (nothing was sent).
     SetpointRefused { vehicle: Vehicle, error: String },
+    /// Signing refused a frame on a link, the first time (the summary's
+    /// `link.signing` counts them all).
+    FramesRefused {
+        link: crate::supervisor::LinkId,
+        refusal: crate::link::signing::Refusal,
+    },
     /// The mission moved to a new phase.
     Phase { index: usize, phase: String },
     /// The operator asked to stop.
@@ -156,6 +162,15 @@ impl fmt::Display for EventKind {
             EventKind::SetpointRefused { vehicle, error } => {
                 write!(f, "{vehicle} setpoint not sent: {error}")
             }
+            EventKind::FramesRefused { link, refusal } => write!(
+                f,
+                "signing refused a frame on the {} link ({refusal}); more are counted in the summary (link.signing)",
+                match link {
+                    crate::supervisor::LinkId::Ugv => "ugv",
+                    crate::supervisor::LinkId::Uav => "uav",
+                    crate::supervisor::LinkId::Perception => "perception",
+                }
+            ),
             EventKind::Phase { index, phase } => write!(f, "phase {}: {phase}", index + 1),
             EventKind::Interrupted { signal } => {
                 write!(f, "interrupted by the operator ({signal})")

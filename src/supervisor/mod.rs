@@ -74,6 +74,10 @@ const ORIGIN_REQUEST_PERIOD_S: f64 = 2.0;
 const STARTUP_POSITION_FRESH_S: f64 = 2.0;
 /// A needed stream refused and not seen for this long fails the start (s).
 const REFUSED_STREAM_GRACE_S: f64 = 10.0;
+/// A vehicle whose frames are all refused by signing for this long (three
+/// of its heartbeat periods), with none of its HEARTBEATs through, fails
+/// the start-up at once: it will not sign by itself (vehicle s).
+pub const REFUSED_SIGNING_GRACE_S: f64 = 3.0;
 /// A transient arming refusal is retried after this (vehicle s).
 const ARM_RETRY_S: f64 = 2.0;
 /// The UGV's HEARTBEAT shows it armed within this after the ack (s).
@@ -189,6 +193,11 @@ pub enum Input<'a> {
     },
     /// A valid-CRC frame on `link` that could not be parsed.
     Undecodable { link: LinkId },
+    /// A frame on `link` refused by signing (the link layer checked it).
+    Refused {
+        link: LinkId,
+        refusal: crate::link::signing::Refusal,
+    },
     /// Time passed (call at [`Supervisor::next_deadline_s`]; extra calls are harmless).
     Tick,
     /// The operator asked to stop.
@@ -243,6 +252,12 @@ pub enum StartError {
         error: String,
         hint: &'static str,
     },
+    #[error("{vehicle}: {count} frames refused as {refusal} and none of its HEARTBEATs got through; {}", signing_hint(*.refusal))]
+    SigningRefused {
+        vehicle: Vehicle,
+        refusal: crate::link::signing::Refusal,
+        count: u64,
+    },
     #[error("pre-flight check: {0}")]
     PreFlight(String),
     #[error("{vehicle} {command}: {error}")]
@@ -255,6 +270,16 @@ pub enum StartError {
     Frame(String),
     #[error("interrupted by the operator ({0}) before the mission started")]
     Interrupted(Signal),
+}
+
+/// What to change when a vehicle's frames are refused by signing.
+fn signing_hint(refusal: crate::link::signing::Refusal) -> &'static str {
+    use crate::link::signing::Refusal;
+    match refusal {
+        Refusal::Unsigned => "the vehicle does not sign: put the mission's signing key on it (MAVProxy `signing setup`, Mission Planner's MAVLink Signing, or SETUP_SIGNING; see the README), or set signing.require_signed = false to fly unsigned",
+        Refusal::BadSignature => "the vehicle signs with another key: give tandem the vehicle's key (signing.key_file / signing.key_env, or --signing-key-file) or put the mission's key on the vehicle",
+        Refusal::Replayed => "the vehicle's signing clock is more than a minute behind this computer's (no GPS time yet?): wait for its GPS fix, or check this computer's clock",
+    }
 }
 
 /// How the run ended.
@@ -402,6 +427,25 @@ pub struct Supervisor {
     identify_records: Vec<crate::identify::Record>,
     /// When the perception source was last heard (a report or its HEARTBEAT).
     perception_heard_s: Option<f64>,
+    /// Per link (UGV, UAV, perception): when signing first refused a frame,
+    /// the last refusal and how many.
+    refused: [Option<RefusedFrames>; 3],
+}
+
+/// Frames a link's signing refused.
+#[derive(Debug, Clone, Copy)]
+struct RefusedFrames {
+    first_s: f64,
+    last: crate::link::signing::Refusal,
+    count: u64,
+}
+
+fn link_index(link: LinkId) -> usize {
+    match link {
+        LinkId::Ugv => 0,
+        LinkId::Uav => 1,
+        LinkId::Perception => 2,
+    }
 }
 
 fn idx(v: Vehicle) -> usize {
@@ -483,6 +527,7 @@ impl Supervisor {
             mission_start_s: None,
             identify_records: Vec::new(),
             perception_heard_s: None,
+            refused: [None; 3],
         }
     }
 
@@ -584,6 +629,7 @@ impl Supervisor {
                 Some(v) => self.views[idx(v)].counters.undecodable += 1,
                 None => self.perception_counters.undecodable += 1,
             },
+            Input::Refused { link, refusal } => self.on_refused(link, refusal),
             Input::Tick => {}
             Input::Shutdown(signal) => self.on_shutdown(signal),
         }
@@ -603,6 +649,29 @@ impl Supervisor {
             Some(Vehicle::Uav)
         } else {
             None
+        }
+    }
+
+    fn on_refused(&mut self, link: LinkId, refusal: crate::link::signing::Refusal) {
+        match link.vehicle() {
+            Some(v) => self.views[idx(v)].counters.refused_by_signing += 1,
+            None => self.perception_counters.refused_by_signing += 1,
+        }
+        let now = self.now_s;
+        let slot = &mut self.refused[link_index(link)];
+        match slot {
+            Some(r) => {
+                r.count += 1;
+                r.last = refusal;
+            }
+            None => {
+                *slot = Some(RefusedFrames {
+                    first_s: now,
+                    last: refusal,
+                    count: 1,
+                });
+                self.event(EventKind::FramesRefused { link, refusal });
+            }
         }
     }
 
@@ -1025,6 +1094,18 @@ impl Supervisor {
             .into_iter()
             .filter(|v| self.views[idx(*v)].heartbeat.is_none())
             .collect();
+        // Unheard because signing refuses all it sends: say so now.
+        for v in &unheard {
+            if let Some(r) = self.refused[link_index((*v).into())] {
+                if now - r.first_s > REFUSED_SIGNING_GRACE_S {
+                    return self.finish(Err(StartError::SigningRefused {
+                        vehicle: *v,
+                        refusal: r.last,
+                        count: r.count,
+                    }));
+                }
+            }
+        }
         if unheard.is_empty() {
             self.startup().heard_both_s.get_or_insert(now);
         } else {

@@ -51,6 +51,8 @@ pub struct LinkCounters {
     pub foreign: u64,
     /// Valid-CRC frames that could not be parsed.
     pub undecodable: u64,
+    /// Frames refused by signing (unsigned, another key, replayed).
+    pub refused_by_signing: u64,
     /// Messages with NaN or absurd values.
     pub rejected_values: u64,
     /// Position reports beyond what the vehicle can do.
