@@ -119,6 +119,7 @@ async fn a_perception_link_of_its_own_over_udp() {
             perception_link: true,
             ..SimOptions::default()
         },
+        ..tandem::runner::SitlRunOptions::default()
     };
     let (run, _) =
         tandem::runner::fly_on_sitl(&m, &opts, tandem::runner::Shutdown::never(), &mut |_| {})

@@ -64,6 +64,7 @@ async fn the_setpoint_rate_follows_period_s_over_udp() {
                 tlog: Some(dir.join(tandem::runlog::TLOG_FILE)),
                 ..SimOptions::default()
             },
+            ..tandem::runner::SitlRunOptions::default()
         };
         let (run, _) =
             tandem::runner::fly_on_sitl(&m, &opts, tandem::runner::Shutdown::never(), &mut |_| {})

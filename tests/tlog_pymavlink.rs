@@ -66,6 +66,7 @@ async fn pymavlink_reads_a_udp_flight_tlog_with_the_summary_counts() {
             tlog: Some(folder.tlog_path()),
             ..Default::default()
         },
+        ..tandem::runner::SitlRunOptions::default()
     };
     let shutdown = tandem::runner::Shutdown::never();
     let (run, _) = tandem::runner::fly_on_sitl(&m, &opts, shutdown, &mut |row| folder.row(row))

@@ -20,6 +20,7 @@ fn opts(link: LinkConfig) -> SitlRunOptions {
             link,
             ..SimOptions::default()
         },
+        ..SitlRunOptions::default()
     }
 }
 

@@ -13,7 +13,11 @@
 //! talking; another address takes over only after the peer has been silent
 //! [`PEER_SILENT_S`]. Stricter than the firmware, which takes any bytes:
 //! only a valid frame (CRC, and signature when the vehicle is keyed) makes
-//! an address the peer, so garbage cannot take a vehicle's downlink.
+//! an address the peer, so garbage cannot take a vehicle's downlink. A
+//! frame signing refuses can only give a first peer, and any accepted frame
+//! takes over from it at once: a ground station with the wrong key hears
+//! the vehicle's signed telemetry (and can say why it refuses it), as it
+//! would over a radio, but can never take a link from one with the key.
 //! Frames from other addresses are still handled (the firmware reads them
 //! too); their answers go to the peer.
 //!
@@ -326,6 +330,15 @@ impl Endpoint {
         }
     }
 
+    /// A frame signing refused came from `from`: the peer only if there is
+    /// none, and never heard (any accepted frame takes over).
+    fn heard_refused(&mut self, from: SocketAddr) {
+        if self.peer.is_none() {
+            self.peer = Some(from);
+            self.peer_heard_s = f64::NEG_INFINITY;
+        }
+    }
+
     /// A valid frame came from `from` at sim time `t_s`: the peer if there
     /// is none, or if the peer has been silent for [`PEER_SILENT_S`].
     fn heard(&mut self, from: SocketAddr, t_s: f64) {
@@ -483,6 +496,7 @@ impl Server {
                                 Refusal::BadSignature => ep.stats.refused_bad_signature += 1,
                                 Refusal::Replayed => ep.stats.refused_replayed += 1,
                             }
+                            ep.heard_refused(p.from);
                             continue;
                         }
                     }

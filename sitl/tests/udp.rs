@@ -582,8 +582,10 @@ async fn a_keyed_vehicle_refuses_unsigned_wrongly_signed_and_replayed_frames() {
         (2, 2),
         "{s:?}"
     );
-    assert_eq!(s.peer, None, "refused frames make no peer");
-    // THEN one with the key is answered, and the vehicle signs what it sends
+    // (the first sender gets the downlink until an accepted frame comes)
+    assert_eq!(s.peer, Some(plain.addr()), "{s:?}");
+    // THEN one with the key is answered at once, and the vehicle signs what
+    // it sends
     let mut gcs = Client::with(sitl.uav_addr, 255, Some(key("field key"))).await;
     gcs.heartbeat().await;
     assert_eq!(gcs.mode(4).await, apm::MavResult::MAV_RESULT_ACCEPTED);

@@ -395,10 +395,9 @@ impl<'a> Ctx<'a> {
                 "looks like a key itself: keep the key out of the mission, put it in a file or an environment variable and name that here",
             ));
         }
-        if key == "signing.key_env"
-            && !(text.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_')
-                && !text.as_bytes()[0].is_ascii_digit())
-        {
+        let variable_name = text.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_')
+            && !text.starts_with(|c: char| c.is_ascii_digit());
+        if key == "signing.key_env" && !variable_name {
             return Err(self.invalid(
                 key,
                 line,

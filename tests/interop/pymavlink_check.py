@@ -4,6 +4,7 @@ MAVLink implementation used by MAVProxy and ArduPilot's own autotest).
 
 Usage: pymavlink_check.py --ugv udpout:127.0.0.1:PORT --uav udpout:127.0.0.1:PORT
        [--speedup N] [--ugv-sysid 1] [--uav-sysid 1]
+       [--signing-key-file FILE [--expect-refused]] [--expect-refused]
 
 For each vehicle: send our heartbeat (so the SITL learns our address), see
 its heartbeat, request streams with MAV_CMD_SET_MESSAGE_INTERVAL, set
@@ -11,9 +12,20 @@ GUIDED, wait for the EKF origin (GPS_GLOBAL_ORIGIN), arm, (copter) take off
 and wait for landed_state IN_AIR, stream a velocity setpoint and see the
 local position move by more than 0.5 m. Exits 0 on success, 1 with a
 message naming the failed step otherwise. Every wait is bounded.
+
+--signing-key-file: sign everything with the key in FILE (64 hex digits,
+or a passphrase whose SHA-256 is the key, as MAVProxy's `signing setup`
+derives it; the key is derived here, independently of tandem) and accept
+only frames signed with it; the check then also fails unless every frame
+heard was signed with that key.
+
+--expect-refused: the vehicles are keyed and we are not: send GUIDED and
+ARM, and pass only if nothing is acknowledged, the vehicles stay as they
+were, and every frame heard from them is signed.
 """
 
 import argparse
+import hashlib
 import math
 import os
 import sys
@@ -36,12 +48,26 @@ class CheckFailed(Exception):
     pass
 
 
+def signing_key(path):
+    """The 32-byte key a key file holds (64 hex digits, or a passphrase)."""
+    with open(path, encoding="utf-8") as f:
+        text = f.read().rstrip("\r\n")
+    if len(text) == 64 and all(c in "0123456789abcdefABCDEF" for c in text):
+        return bytes.fromhex(text)
+    return hashlib.sha256(text.encode("utf-8")).digest()
+
+
 class Vehicle:
-    def __init__(self, name, url, sysid, speedup):
+    def __init__(self, name, url, sysid, speedup, key=None, link_id=0):
         self.name = name
         self.sysid = sysid
         self.speedup = speedup
         self.conn = mavutil.mavlink_connection(url, source_system=255, source_component=190)
+        if key is not None:
+            # No unsigned frame is accepted: allow_unsigned_callback=None.
+            self.conn.setup_signing(key, sign_outgoing=True, link_id=link_id)
+        self.heard = 0
+        self.heard_signed = 0
         self.landed_state = None
         self.origin = None
         self.local = None
@@ -63,6 +89,9 @@ class Vehicle:
             m = self.conn.recv_match(type=types, blocking=True, timeout=0.05)
             if m is None:
                 continue
+            self.heard += 1
+            if m._header.incompat_flags & mavlink.MAVLINK_IFLAG_SIGNED:
+                self.heard_signed += 1
             self.note(m)
             if cond is None or cond(m):
                 return m
@@ -152,6 +181,34 @@ def check_copter(v):
     print(f"uav: took off and moved {moved:.2f} m")
 
 
+def check_signed(v):
+    """Every frame heard was signed with our key; none refused."""
+    s = v.conn.mav.signing
+    print(f"{v.name}: signed frames verified {s.goodsig_count}, bad {s.badsig_count}, "
+          f"refused unsigned {s.reject_count}")
+    if s.goodsig_count == 0 or s.badsig_count or s.reject_count:
+        raise CheckFailed(f"{v.name}: not every frame was signed with the key "
+                          f"({s.goodsig_count} good, {s.badsig_count} bad, {s.reject_count} unsigned)")
+
+
+def check_refused(v, guided_mode):
+    """Keyless: the vehicle's signed telemetry comes, our commands do nothing."""
+    hb = v.expect("HEARTBEAT", ["HEARTBEAT"], 5.0, lambda m: m.get_srcComponent() == 1)
+    for command, params in [(mavlink.MAV_CMD_DO_SET_MODE, [mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, guided_mode]),
+                            (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, [1])]:
+        p = list(params) + [0.0] * (7 - len(params))
+        v.conn.mav.command_long_send(v.sysid, 1, command, 0, *p)
+        ack = v.recv(["COMMAND_ACK"], v.sim_s(2.0))
+        if ack is not None:
+            raise CheckFailed(f"{v.name}: command {command} was answered ({ack}) without the key")
+    later = v.expect("HEARTBEAT", ["HEARTBEAT"], 5.0, lambda m: m.get_srcComponent() == 1)
+    if later.custom_mode != hb.custom_mode or later.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+        raise CheckFailed(f"{v.name}: the vehicle obeyed (mode {hb.custom_mode} -> {later.custom_mode})")
+    if v.heard_signed < v.heard:
+        raise CheckFailed(f"{v.name}: {v.heard - v.heard_signed} of {v.heard} messages read were not signed")
+    print(f"{v.name}: refused as expected; {v.heard} messages read, all signed")
+
+
 def check_rover(v):
     v.start(ROVER_GUIDED, [mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED])
     moved = v.drive(mavlink.MAV_FRAME_BODY_NED, MASK_ROVER_VEL_YAWRATE, 0.5, 0.0, 10.0)
@@ -165,10 +222,24 @@ def main():
     ap.add_argument("--ugv-sysid", type=int, default=1)
     ap.add_argument("--uav-sysid", type=int, default=1)
     ap.add_argument("--speedup", type=float, default=1.0, help="the SITL's speed-up (scales the waits)")
+    ap.add_argument("--signing-key-file", help="sign with the key in this file and accept only frames signed with it")
+    ap.add_argument("--expect-refused", action="store_true",
+                    help="the vehicles are keyed and we are not: pass if our commands do nothing")
     args = ap.parse_args()
+    key = signing_key(args.signing_key_file) if args.signing_key_file else None
     try:
-        check_rover(Vehicle("ugv", args.ugv, args.ugv_sysid, args.speedup))
-        check_copter(Vehicle("uav", args.uav, args.uav_sysid, args.speedup))
+        ugv = Vehicle("ugv", args.ugv, args.ugv_sysid, args.speedup, key, link_id=1)
+        uav = Vehicle("uav", args.uav, args.uav_sysid, args.speedup, key, link_id=2)
+        if args.expect_refused:
+            check_refused(ugv, ROVER_GUIDED)
+            check_refused(uav, COPTER_GUIDED)
+            print("pymavlink interop: refused without the key, as expected")
+            return 0
+        check_rover(ugv)
+        check_copter(uav)
+        if key is not None:
+            check_signed(ugv)
+            check_signed(uav)
     except CheckFailed as e:
         print(f"FAILED: {e}", file=sys.stderr)
         return 1

@@ -1,0 +1,341 @@
+//! MAVLink 2 signing between tandem and tandem-sitl over real UDP, and whom
+//! the simulated vehicles listen to (issue 10, "Hardening").
+//!
+//! - a signed flight of thesis 4.1.2 completes with nothing refused and
+//!   every frame signed, both ways;
+//! - frames captured on the wire and sent again are refused on both sides,
+//!   an unsigned intruder is refused, a keyed intruder with system id 99 is
+//!   ignored (SYSID_ENFORCE), garbage does not take the downlink, and the
+//!   flight goes on;
+//! - with `require_signed`, a vehicle that does not sign (or signs with
+//!   another key) fails the start-up with an error that names signing.
+
+mod common;
+
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use mavlink::dialects::ardupilotmega as apm;
+use mavlink::MavHeader;
+use tandem::link::signing::{LinkSigner, Refusal, SigningKey, SigningSetup};
+use tandem::outcome::{Outcome, Signal, StopReason};
+use tandem::runner::{self, RunError, RunOptions, Shutdown, SitlRunOptions};
+use tandem::supervisor::events::EventKind;
+use tandem::supervisor::{LinkId, StartError};
+use tandem_sitl::server::{Sitl, SitlHandle};
+use tokio::net::UdpSocket;
+
+const SPEEDUP: f64 = common::UDP_TEST_SPEEDUP;
+/// The passphrase the tests key the vehicles with.
+const PASSPHRASE: &str = "tandem field key";
+
+fn setup(passphrase: &str) -> SigningSetup {
+    SigningSetup {
+        key: SigningKey::from_text(passphrase).expect("a key"),
+        require_signed: true,
+    }
+}
+
+fn sitl_key(passphrase: &str) -> tandem_sitl::signing::SecretKey {
+    tandem_sitl::signing::SecretKey::from_text(passphrase).expect("a key")
+}
+
+/// tandem-sitl for `m` keyed with `key` (or not), obeying only tandem's id.
+async fn start_sitl(m: &tandem::mission::Mission, key: Option<&str>) -> SitlHandle {
+    let mut config = tandem::sim::sitl_config_for(m, &tandem::sim::SimOptions::default());
+    config.speedup = SPEEDUP;
+    config.sim.enforce_gcs_system_id = true;
+    config.signing_key = key.map(sitl_key);
+    Sitl::start(config).await.expect("SITL starts on port 0")
+}
+
+fn udpout(addr: SocketAddr) -> tandem::link::Endpoint {
+    format!("udpout:{addr}").parse().expect("an endpoint")
+}
+
+fn run_options(ugv: SocketAddr, uav: SocketAddr, signing: SigningSetup) -> RunOptions {
+    let mut options = RunOptions::new(udpout(ugv), udpout(uav));
+    options.signing = Some(signing);
+    options.max_wall_s = Some(120.0);
+    options
+}
+
+/// GIVEN both simulated vehicles and tandem keyed alike, WHEN thesis 4.1.2
+/// flies over UDP, THEN it completes as unsigned, nothing is refused on
+/// either side, and every frame each way was signed and verified.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn signed_moving_landing_over_udp() {
+    let _one_at_a_time = common::udp_flight_lock();
+    let m = common::mission("thesis_4_1_2.toml");
+    let opts = SitlRunOptions {
+        speedup: SPEEDUP,
+        signing: Some(setup(PASSPHRASE)),
+        ..SitlRunOptions::default()
+    };
+    let (run, stats) = runner::fly_on_sitl(&m, &opts, Shutdown::never(), &mut |_| {})
+        .await
+        .unwrap_or_else(|e| panic!("{e:#}"));
+    let s = run.summary;
+    assert!(s.completed, "{}", s.human());
+    assert_eq!(s.landings.len(), 2, "{}", s.human());
+    common::assert_landings_on_platform(&s, 0.05);
+    let link = s.link.expect("link counts");
+    let signing = link.signing.expect("signing counts");
+    eprintln!(
+        "tandem: {link:?}\nSITL ugv: {:?}\nSITL uav: {:?}",
+        stats.ugv, stats.uav
+    );
+    // tandem: all sent signed, all heard verified, nothing refused.
+    assert_eq!(signing.signed_sent, link.sent, "{signing:?}");
+    assert_eq!(signing.signed_received, link.received, "{signing:?}");
+    let refused = signing.refused;
+    assert_eq!(
+        refused.ugv.total() + refused.uav.total() + refused.perception.total(),
+        0,
+        "{refused:?}"
+    );
+    // tandem-sitl: the same from its side.
+    for l in [stats.ugv, stats.uav] {
+        assert!(l.keyed && l.frames_in > 100, "{l:?}");
+        assert_eq!(l.refused(), 0, "{l:?}");
+        assert_eq!(l.signed_in, l.frames_in, "{l:?}");
+        assert!(l.signed_out > 100, "{l:?}");
+    }
+    assert_eq!(
+        stats.ugv.frames_in + stats.uav.frames_in,
+        link.sent,
+        "what tandem sent is what the vehicles heard"
+    );
+}
+
+/// Datagrams between tandem and the UAV, passed on and recorded; on
+/// demand one old datagram is sent again each way.
+struct Relay {
+    /// Where tandem sends (its `uav` endpoint).
+    front_addr: SocketAddr,
+    /// The relay's address as the UAV sees it (its peer).
+    back_addr: SocketAddr,
+    /// Datagrams passed on, tandem → UAV and UAV → tandem.
+    passed: Arc<AtomicUsize>,
+    replay: tokio::sync::oneshot::Sender<()>,
+    task: tokio::task::JoinHandle<()>,
+}
+
+impl Relay {
+    async fn start(uav: SocketAddr) -> Relay {
+        let front = UdpSocket::bind("127.0.0.1:0").await.expect("bind");
+        let back = UdpSocket::bind("127.0.0.1:0").await.expect("bind");
+        let (front_addr, back_addr) = (
+            front.local_addr().expect("addr"),
+            back.local_addr().expect("addr"),
+        );
+        let passed = Arc::new(AtomicUsize::new(0));
+        let (replay, mut replay_rx) = tokio::sync::oneshot::channel();
+        let count = passed.clone();
+        let task = tokio::spawn(async move {
+            let (mut up, mut down) = (Vec::<Vec<u8>>::new(), Vec::<Vec<u8>>::new());
+            let mut tandem: Option<SocketAddr> = None;
+            let mut replayed = false;
+            let (mut a, mut b) = (vec![0u8; 2048], vec![0u8; 2048]);
+            loop {
+                tokio::select! {
+                    r = front.recv_from(&mut a) => if let Ok((n, from)) = r {
+                        tandem = Some(from);
+                        let _ = back.send_to(&a[..n], uav).await;
+                        up.push(a[..n].to_vec());
+                        count.fetch_add(1, Ordering::Relaxed);
+                    },
+                    r = back.recv_from(&mut b) => if let Ok((n, _)) = r {
+                        if let Some(to) = tandem {
+                            let _ = front.send_to(&b[..n], to).await;
+                        }
+                        down.push(b[..n].to_vec());
+                        count.fetch_add(1, Ordering::Relaxed);
+                    },
+                    _ = &mut replay_rx, if !replayed => {
+                        replayed = true;
+                        // The tenth datagram each way, long since verified.
+                        if let (Some(old_up), Some(old_down), Some(to)) = (up.get(9), down.get(9), tandem) {
+                            let _ = back.send_to(old_up, uav).await;
+                            let _ = front.send_to(old_down, to).await;
+                        }
+                    }
+                }
+            }
+        });
+        Relay {
+            front_addr,
+            back_addr,
+            passed,
+            replay,
+            task,
+        }
+    }
+}
+
+async fn wait_until(what: &str, mut done: impl FnMut() -> bool) {
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(30);
+    while !done() {
+        assert!(
+            tokio::time::Instant::now() < deadline,
+            "timed out waiting: {what}"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
+/// GIVEN a signed flight of 4.1.2 whose UAV link goes through a relay,
+/// WHEN, flying, the relay sends an old datagram again each way, and an
+/// intruder sends garbage, an unsigned DO_SET_MODE BRAKE and a signed one
+/// from system id 99, THEN both replays are refused (by tandem and by the
+/// UAV), the intruder is refused or ignored and gets no answer, the UAV's
+/// peer stays the relay, and the flight goes on in GUIDED until stopped.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn replays_and_intruders_are_refused_in_flight() {
+    let _one_at_a_time = common::udp_flight_lock();
+    let m = common::mission("thesis_4_1_2.toml");
+    let sitl = start_sitl(&m, Some(PASSPHRASE)).await;
+    let relay = Relay::start(sitl.uav_addr).await;
+    let options = run_options(sitl.ugv_addr, relay.front_addr, setup(PASSPHRASE));
+    let (stop, shutdown) = Shutdown::channel();
+    let steps = Arc::new(AtomicUsize::new(0));
+    let counted = steps.clone();
+    let uav_system_id = m.uav.system_id;
+    let flight = tokio::spawn(async move {
+        runner::fly(&m, &options, shutdown, &mut |_| {
+            counted.fetch_add(1, Ordering::Relaxed);
+        })
+        .await
+    });
+    // Flying: 5 s of mission time at 20 Hz.
+    wait_until("100 control steps", || steps.load(Ordering::Relaxed) >= 100).await;
+    let _ = relay.replay.send(());
+    let before = relay.passed.load(Ordering::Relaxed);
+    wait_until("traffic after the replay", || {
+        relay.passed.load(Ordering::Relaxed) > before + 50
+    })
+    .await;
+
+    let intruder = UdpSocket::bind("127.0.0.1:0").await.expect("bind");
+    let brake = |target: u8| {
+        apm::MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+            command: apm::MavCmd::MAV_CMD_DO_SET_MODE,
+            param1: 1.0,
+            param2: 17.0,
+            target_system: target,
+            target_component: 1,
+            ..apm::COMMAND_LONG_DATA::DEFAULT
+        })
+    };
+    let header = MavHeader {
+        system_id: 99,
+        component_id: 190,
+        sequence: 0,
+    };
+    let mut unsigned = Vec::new();
+    mavlink::write_v2_msg(&mut unsigned, header, &brake(uav_system_id)).expect("in memory");
+    let insider = LinkSigner::new(&setup(PASSPHRASE), 9);
+    let signed = insider.sign(header, &brake(uav_system_id));
+    for datagram in [
+        &[0xFD, 0x09, 0x00, 0x00, 0x13, 0x37, 0xFE][..],
+        &unsigned[..],
+        signed.raw_bytes(),
+    ] {
+        intruder
+            .send_to(datagram, sitl.uav_addr)
+            .await
+            .expect("send");
+    }
+    let mut buf = [0u8; 512];
+    let answer =
+        tokio::time::timeout(Duration::from_millis(500), intruder.recv_from(&mut buf)).await;
+    assert!(answer.is_err(), "the intruder got an answer");
+    let mid = sitl.stats();
+    stop.send(Signal::Interrupt).expect("the run listens");
+    let (run, _) = flight
+        .await
+        .expect("the flight task")
+        .unwrap_or_else(|e| panic!("{e:#}"));
+    relay.task.abort();
+    let stats = sitl.stats();
+    sitl.shutdown().await;
+
+    let s = run.summary;
+    assert_eq!(
+        s.outcome,
+        Outcome::Stopped(StopReason::Interrupted {
+            signal: Signal::Interrupt
+        }),
+        "the UAV stayed in GUIDED until stopped: {}",
+        s.human()
+    );
+    // tandem refused the replayed UAV frame, once, and said so.
+    let signing = s.link.and_then(|l| l.signing).expect("signing counts");
+    eprintln!(
+        "tandem: {signing:?}\nSITL uav: {:?}\nSITL uav vehicle: {:?}",
+        stats.uav, stats.uav_vehicle
+    );
+    assert_eq!(signing.refused.uav.replayed, 1, "{signing:?}");
+    assert_eq!(signing.refused.uav.total(), 1, "{signing:?}");
+    assert_eq!(signing.refused.ugv.total(), 0, "{signing:?}");
+    assert!(s.events.iter().any(|e| e.kind
+        == EventKind::FramesRefused {
+            link: LinkId::Uav,
+            refusal: Refusal::Replayed
+        }));
+    // The UAV refused the replay and the unsigned intruder, ignored the
+    // keyed one (system 99), and kept the relay as its peer.
+    let l = mid.uav;
+    assert_eq!(
+        (
+            l.refused_replayed,
+            l.refused_unsigned,
+            l.refused_bad_signature
+        ),
+        (1, 1, 0),
+        "{l:?}"
+    );
+    assert_eq!(l.peer, Some(relay.back_addr), "{l:?}");
+    assert!(l.not_from_peer >= 1, "{l:?}");
+    assert_eq!(mid.uav_vehicle.not_from_gcs, 1, "{:?}", mid.uav_vehicle);
+    assert!(l.garbage_datagrams >= 1, "{l:?}");
+}
+
+/// GIVEN `require_signed` and a UAV that does not sign (then one that signs
+/// with another key), WHEN tandem starts, THEN it fails within seconds with
+/// the start-up error that names signing and says what to change.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_vehicle_that_does_not_sign_fails_the_start_naming_signing() {
+    let _one_at_a_time = common::udp_flight_lock();
+    let m = common::mission("thesis_4_1_1_vmax065.toml");
+    for (vehicle_key, expected) in [
+        (None, Refusal::Unsigned),
+        (Some("another key"), Refusal::BadSignature),
+    ] {
+        let sitl = start_sitl(&m, vehicle_key).await;
+        let options = run_options(sitl.ugv_addr, sitl.uav_addr, setup(PASSPHRASE));
+        let started = std::time::Instant::now();
+        let result = runner::fly(&m, &options, Shutdown::never(), &mut |_| {}).await;
+        let wall_s = started.elapsed().as_secs_f64();
+        sitl.shutdown().await;
+        let Err(RunError::Start(e @ StartError::SigningRefused { refusal, count, .. })) = &result
+        else {
+            panic!(
+                "expected a signing start-up error, got {:?}",
+                result.map(|(r, _)| r.summary.outcome)
+            );
+        };
+        let message = e.to_string();
+        eprintln!("{message} ({wall_s:.1} s of wall time)");
+        assert_eq!(*refusal, expected);
+        assert!(*count >= 3, "{message}");
+        assert!(message.contains("signing"), "{message}");
+        // Well before the 30 s connect timeout (6 s of wall time at 5x).
+        assert!(
+            wall_s < tandem::supervisor::DEFAULT_CONNECT_TIMEOUT_S / SPEEDUP,
+            "{message}: {wall_s:.1} s"
+        );
+    }
+}
