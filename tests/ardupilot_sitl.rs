@@ -112,3 +112,127 @@ async fn identify_on_arducopter_then_fly_its_model() {
     eprintln!("with the identified model:\n{}", s.human());
     assert_figure_eight_figures(&s);
 }
+
+/// The next COMMAND_ACK on `socket` within `limit_ms` of wall time, raw.
+async fn next_ack(
+    socket: &tokio::net::UdpSocket,
+    limit_ms: u64,
+) -> Option<(mavlink::MAVLinkMessageRaw, std::net::SocketAddr)> {
+    use mavlink::dialects::ardupilotmega as apm;
+    use mavlink::MessageData;
+    let deadline = tokio::time::Instant::now() + std::time::Duration::from_millis(limit_ms);
+    let mut buf = vec![0u8; 2048];
+    loop {
+        let left = deadline.checked_duration_since(tokio::time::Instant::now())?;
+        let (n, from) = tokio::time::timeout(left, socket.recv_from(&mut buf))
+            .await
+            .ok()?
+            .ok()?;
+        let mut reader = mavlink::MavlinkReader::new(&buf[..n]);
+        while let Ok(raw) = reader.read_any_raw_message::<apm::MavMessage>() {
+            if raw.message_id() == apm::COMMAND_ACK_DATA::ID {
+                return Some((raw, from));
+            }
+        }
+    }
+}
+
+/// GIVEN ArduCopter just launched, on its telemetry port SERIAL1, WHEN a
+/// SETUP_SIGNING keys it (as MAVProxy's `signing setup` does) THEN an
+/// unsigned command goes unanswered, one signed by tandem's link signer is
+/// answered with a frame tandem verifies with the key, and the same signed
+/// frame sent again (a replay) goes unanswered: tandem and the firmware
+/// sign and check alike.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tandem_and_arducopter_sign_and_check_alike() {
+    use mavlink::dialects::ardupilotmega as apm;
+    use mavlink::{MAVLinkMessageRaw, MavHeader};
+    use tandem::link::signing::{LinkSigner, SigningKey, SigningSetup};
+
+    let dir = firmware_or_skip!();
+    let _one = one_at_a_time();
+    let (_fw, port) = Firmware::start_copter_with_telemetry(&dir, SPEEDUP);
+    let socket = tokio::net::UdpSocket::bind(("127.0.0.1", port))
+        .await
+        .expect("the telemetry port");
+    let mut buf = vec![0u8; 2048];
+    // The vehicle sends to us: learn its address from its first datagram.
+    let (_, vehicle) = tokio::time::timeout(
+        std::time::Duration::from_secs(30),
+        socket.recv_from(&mut buf),
+    )
+    .await
+    .expect("the copter talks on SERIAL1 within 30 s")
+    .expect("a datagram");
+    let header = MavHeader {
+        system_id: 255,
+        component_id: 190,
+        sequence: 0,
+    };
+    let request = apm::MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+        command: apm::MavCmd::MAV_CMD_REQUEST_MESSAGE,
+        param1: 148.0, // AUTOPILOT_VERSION
+        target_system: 2,
+        target_component: 1,
+        ..apm::COMMAND_LONG_DATA::DEFAULT
+    });
+    let unsigned = |msg: &apm::MavMessage| {
+        let mut bytes = Vec::new();
+        mavlink::write_v2_msg(&mut bytes, header, msg).expect("in memory");
+        bytes
+    };
+    let setup = SigningSetup {
+        key: SigningKey::from_text("tandem field key").expect("a key"),
+        require_signed: true,
+    };
+    // The signing clock: 10 µs since 2015-01-01 (Unix 1420070400 s).
+    let now_ticks = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .expect("after 1970")
+        .as_micros() as u64
+        / 10
+        - 1_420_070_400 * 100_000;
+    let key_it = apm::MavMessage::SETUP_SIGNING(apm::SETUP_SIGNING_DATA {
+        initial_timestamp: now_ticks,
+        target_system: 2,
+        target_component: 1,
+        secret_key: *setup.key.bytes(),
+    });
+    socket
+        .send_to(&unsigned(&key_it), vehicle)
+        .await
+        .expect("send");
+    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+
+    socket
+        .send_to(&unsigned(&request), vehicle)
+        .await
+        .expect("send");
+    assert!(
+        next_ack(&socket, 1500).await.is_none(),
+        "a keyed ArduCopter answered an unsigned command on SERIAL1"
+    );
+    let signer = LinkSigner::new(&setup, 0);
+    let signed = signer.sign(header, &request);
+    socket
+        .send_to(signed.raw_bytes(), vehicle)
+        .await
+        .expect("send");
+    let (ack, _) = next_ack(&socket, 3000)
+        .await
+        .expect("ArduCopter answers a command tandem signed");
+    assert_eq!(
+        signer.check(&ack),
+        Ok(true),
+        "tandem verifies ArduCopter's signature"
+    );
+    assert!(matches!(ack, MAVLinkMessageRaw::V2(_)));
+    socket
+        .send_to(signed.raw_bytes(), vehicle)
+        .await
+        .expect("send");
+    assert!(
+        next_ack(&socket, 1500).await.is_none(),
+        "ArduCopter answered a replayed frame"
+    );
+}

@@ -63,59 +63,68 @@ impl Firmware {
     /// pairs (two tests, or a developer's own pair) never collide.
     pub fn start(dir: &std::path::Path, speedup: f64) -> Firmware {
         let (ugv_port, uav_port) = (free_port(), free_port());
-        let run_dir = std::env::temp_dir().join(format!(
-            "tandem-ardupilot-{}-{ugv_port}",
-            std::process::id()
-        ));
-        let _ = std::fs::remove_dir_all(&run_dir);
-        let home = "-20.2764,-40.2914,0,53";
-        let mut children = Vec::new();
-        for (name, binary, model, sysid, port, defaults) in [
-            (
+        let run_dir = run_dir(ugv_port);
+        let copter = format!("{}/params/copter.parm", dir.display());
+        let rover = format!(
+            "{0}/params/rover.parm,{0}/params/rover-skid.parm",
+            dir.display()
+        );
+        let children = vec![
+            spawn(
+                dir,
+                &run_dir,
                 "uav",
                 "arducopter",
                 "+",
                 "2",
-                uav_port,
-                format!("{}/params/copter.parm", dir.display()),
+                &copter,
+                &[uav_port],
+                speedup,
             ),
-            (
+            spawn(
+                dir,
+                &run_dir,
                 "ugv",
                 "ardurover",
                 "rover-skid",
                 "1",
-                ugv_port,
-                format!(
-                    "{0}/params/rover.parm,{0}/params/rover-skid.parm",
-                    dir.display()
-                ),
+                &rover,
+                &[ugv_port],
+                speedup,
             ),
-        ] {
-            let instance = free_instance();
-            let cwd = run_dir.join(name);
-            std::fs::create_dir_all(&cwd).expect("SITL working folder");
-            let out = std::fs::File::create(cwd.join("out.txt")).expect("SITL log");
-            let child = Command::new(dir.join("bin").join(binary))
-                .current_dir(&cwd)
-                .args(["-w", &format!("-I{instance}"), "--model", model])
-                .args(["--speedup", &format!("{speedup}"), "--sysid", sysid])
-                .args(["--defaults", &defaults, "--home", home])
-                .args(["--serial0", &format!("udpclient:127.0.0.1:{port}")])
-                .stdin(std::process::Stdio::null())
-                .stdout(out.try_clone().expect("log"))
-                .stderr(out)
-                .spawn()
-                .unwrap_or_else(|e| panic!("cannot start {binary}: {e}"));
-            children.push(child);
-            // Its ports are taken once it runs: the next one looks again.
-            std::thread::sleep(std::time::Duration::from_millis(300));
-        }
+        ];
         Firmware {
             ugv_port,
             uav_port,
             children,
             run_dir,
         }
+    }
+
+    /// ArduCopter alone (system id 2), SERIAL0 to `uav_port` and SERIAL1 (a
+    /// telemetry port) to the returned port.
+    pub fn start_copter_with_telemetry(dir: &std::path::Path, speedup: f64) -> (Firmware, u16) {
+        let (uav_port, telemetry_port) = (free_port(), free_port());
+        let run_dir = run_dir(uav_port);
+        let copter = format!("{}/params/copter.parm", dir.display());
+        let child = spawn(
+            dir,
+            &run_dir,
+            "uav",
+            "arducopter",
+            "+",
+            "2",
+            &copter,
+            &[uav_port, telemetry_port],
+            speedup,
+        );
+        let fw = Firmware {
+            ugv_port: 0,
+            uav_port,
+            children: vec![child],
+            run_dir,
+        };
+        (fw, telemetry_port)
     }
 
     pub fn ugv_endpoint(&self) -> tandem::link::Endpoint {
@@ -129,6 +138,56 @@ impl Firmware {
             .parse()
             .expect("endpoint")
     }
+}
+
+fn run_dir(port: u16) -> PathBuf {
+    let run_dir =
+        std::env::temp_dir().join(format!("tandem-ardupilot-{}-{port}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&run_dir);
+    run_dir
+}
+
+/// One SITL, cold, as `start.sh` starts it (same home for every vehicle: the
+/// copter starts where the rover is), SERIALn to `serial_ports[n]`, with an
+/// instance number whose TCP ports (5760 + 10·I …) are free.
+#[allow(clippy::too_many_arguments)] // the start.sh arguments, one each
+fn spawn(
+    dir: &std::path::Path,
+    run_dir: &std::path::Path,
+    name: &str,
+    binary: &str,
+    model: &str,
+    sysid: &str,
+    defaults: &str,
+    serial_ports: &[u16],
+    speedup: f64,
+) -> std::process::Child {
+    let home = "-20.2764,-40.2914,0,53";
+    let instance = free_instance();
+    let cwd = run_dir.join(name);
+    std::fs::create_dir_all(&cwd).expect("SITL working folder");
+    let out = std::fs::File::create(cwd.join("out.txt")).expect("SITL log");
+    let mut command = Command::new(dir.join("bin").join(binary));
+    command
+        .current_dir(&cwd)
+        .args(["-w", &format!("-I{instance}"), "--model", model])
+        .args(["--speedup", &format!("{speedup}"), "--sysid", sysid])
+        .args(["--defaults", defaults, "--home", home]);
+    for (n, port) in serial_ports.iter().enumerate() {
+        command.args([
+            format!("--serial{n}"),
+            format!("udpclient:127.0.0.1:{port}"),
+        ]);
+    }
+    let child = command
+        .stdin(std::process::Stdio::null())
+        .stdout(out.try_clone().expect("log"))
+        .stderr(out)
+        .spawn()
+        .unwrap_or_else(|e| panic!("cannot start {binary}: {e}"));
+    // Its ports are taken once it runs: the next one looks again.
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    child
 }
 
 impl Drop for Firmware {
