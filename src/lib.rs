@@ -16,7 +16,8 @@
 //!   failsafes, safe end). No sockets or clocks: time is an argument.
 //! - [`record`], [`summary`], [`outcome`]: the step records, the run summary
 //!   (DESIGN.md section 7), and how a run ended, typed.
-//! - [`link`]: all MAVLink I/O: the codec, connections, the vehicle clock.
+//! - [`link`]: all MAVLink I/O: the codec, connections, the vehicle clock,
+//!   MAVLink 2 signing.
 //! - [`runner`]: the thin async loop that feeds the supervisor from real links.
 //! - [`sim`]: the same supervisor in lockstep with the `tandem-sitl` vehicles.
 //! - [`tlog`]: MAVLink telemetry logs (`.tlog`) written and read back.
