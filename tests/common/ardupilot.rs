@@ -64,23 +64,12 @@ impl Firmware {
     pub fn start(dir: &std::path::Path, speedup: f64) -> Firmware {
         let (ugv_port, uav_port) = (free_port(), free_port());
         let run_dir = run_dir(ugv_port);
-        let copter = format!("{}/params/copter.parm", dir.display());
         let rover = format!(
             "{0}/params/rover.parm,{0}/params/rover-skid.parm",
             dir.display()
         );
         let children = vec![
-            spawn(
-                dir,
-                &run_dir,
-                "uav",
-                "arducopter",
-                "+",
-                "2",
-                &copter,
-                &[uav_port],
-                speedup,
-            ),
+            copter(dir, &run_dir, &[uav_port], speedup),
             spawn(
                 dir,
                 &run_dir,
@@ -106,18 +95,7 @@ impl Firmware {
     pub fn start_copter_with_telemetry(dir: &std::path::Path, speedup: f64) -> (Firmware, u16) {
         let (uav_port, telemetry_port) = (free_port(), free_port());
         let run_dir = run_dir(uav_port);
-        let copter = format!("{}/params/copter.parm", dir.display());
-        let child = spawn(
-            dir,
-            &run_dir,
-            "uav",
-            "arducopter",
-            "+",
-            "2",
-            &copter,
-            &[uav_port, telemetry_port],
-            speedup,
-        );
+        let child = copter(dir, &run_dir, &[uav_port, telemetry_port], speedup);
         let fw = Firmware {
             ugv_port: 0,
             uav_port,
@@ -145,6 +123,27 @@ fn run_dir(port: u16) -> PathBuf {
         std::env::temp_dir().join(format!("tandem-ardupilot-{}-{port}", std::process::id()));
     let _ = std::fs::remove_dir_all(&run_dir);
     run_dir
+}
+
+/// ArduCopter as `start.sh` starts it (system id 2, the autotest defaults).
+fn copter(
+    dir: &std::path::Path,
+    run_dir: &std::path::Path,
+    serial_ports: &[u16],
+    speedup: f64,
+) -> std::process::Child {
+    let defaults = format!("{}/params/copter.parm", dir.display());
+    spawn(
+        dir,
+        run_dir,
+        "uav",
+        "arducopter",
+        "+",
+        "2",
+        &defaults,
+        serial_ports,
+        speedup,
+    )
 }
 
 /// One SITL, cold, as `start.sh` starts it (same home for every vehicle: the
