@@ -1,0 +1,36 @@
+//! Fuzzing, bounded in time (issue 10, "Hardening"): property-based fuzz
+//! targets with proptest strategies and shrinking, run for N cases or T
+//! seconds, whichever first (`budget`).
+//!
+//! Targets (one `#[test]` each):
+//! - `mission`: the mission parser, on arbitrary text and on mutations of
+//!   the shipped missions (`mission`);
+//! - `expr`: the expression evaluator and the paths built from it (`expr`);
+//! - `link_decode`: tandem's MAVLink decode path, bytes to typed values
+//!   (`tandem_link`);
+//! - `supervisor`: the same frames into a supervisor flying a mission in
+//!   lockstep; what it sends stays finite and within limits (`tandem_link`);
+//! - `sitl`: tandem-sitl's datagram decoding and vehicles, physics stepped
+//!   (`sitl_link`).
+//!
+//! Inputs that failed once are kept in `tests/fuzz_regressions/<target>/`
+//! and replayed by each target's `saved_*` test; the issue's hostile
+//! missions and what the fuzzing found have tests of their own
+//! (`regressions`).
+//!
+//! Short (default, ~5 s per target): `cargo test --test fuzz`.
+//! Longer: `TANDEM_FUZZ_SECONDS=600 cargo test --release --test fuzz -- --nocapture`;
+//! one target: `cargo test --release --test fuzz fuzz_supervisor -- --nocapture`;
+//! elsewhere in the input space: `TANDEM_FUZZ_SEED=$RANDOM`. See `budget`.
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod budget;
+mod expr;
+mod flight;
+mod frames;
+mod mission;
+mod regressions;
+mod sitl_link;
+mod tandem_link;

@@ -1,0 +1,99 @@
+//! The issue's hostile missions, and what the fuzz targets found, as tests
+//! of their own.
+//!
+//! The hostile missions live in `tests/fuzz_regressions/mission/issue10_*`
+//! (the mission target replays them too). Whether each is accepted or
+//! refused is validation's to decide (its plausibility limits are being
+//! added apart from this work): these tests assert only that nothing
+//! panics or hangs — loading, setting up the supervisor and the simulator,
+//! and flying it in lockstep to its end when the mission is accepted.
+
+use crate::budget::regressions_dir;
+use crate::flight::Flight;
+use std::sync::mpsc;
+use std::time::Duration;
+use tandem::mission::Mission;
+
+/// Wall time a flight may take before it counts as a hang, s (lockstep
+/// flies a minute of sim time in about 10 ms).
+const HANG_S: u64 = 120;
+
+/// What became of a mission: refused (and why), or how its flight went.
+fn survives(file: &str) -> String {
+    survives_in(crate::mission::TARGET, file)
+}
+
+fn survives_in(target: &str, file: &str) -> String {
+    let path = regressions_dir(target).join(file);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let m = match Mission::from_toml_str(&text) {
+        Err(e) => return format!("refused: {e}"),
+        Ok(m) => m,
+    };
+    let (tx, rx) = mpsc::channel();
+    let name = file.to_string();
+    std::thread::spawn(move || {
+        let outcome = match Flight::new(&m) {
+            Err(e) => format!("accepted; the simulator refuses its world: {e}"),
+            Ok(mut f) => match f.run_until(crate::mission::flight_s(&m), |f| f.end.is_some()) {
+                Err(violation) => panic!("{name}: {violation}"),
+                Ok(_) => format!(
+                    "accepted; after {:.1} s of sim time the run {}",
+                    f.sim.t_s(),
+                    match &f.end {
+                        Some(end) => format!("ended: {end:?}"),
+                        None => format!(
+                            "goes on (mission started: {})",
+                            f.sup.mission_start_s().is_some()
+                        ),
+                    }
+                ),
+            },
+        };
+        let _ = tx.send(outcome);
+    });
+    match rx.recv_timeout(Duration::from_secs(HANG_S)) {
+        Ok(outcome) => outcome,
+        Err(mpsc::RecvTimeoutError::Timeout) => {
+            panic!("{file}: the lockstep flight did not finish within {HANG_S} s of wall time")
+        }
+        Err(mpsc::RecvTimeoutError::Disconnected) => {
+            panic!("{file}: the flight panicked (see above)")
+        }
+    }
+}
+
+#[test]
+fn waypoints_at_1e308() {
+    eprintln!("{}", survives("issue10_waypoints_1e308.toml"));
+}
+
+#[test]
+fn position_noise_of_1e308_m() {
+    eprintln!("{}", survives("issue10_noise_sigma_1e308.toml"));
+}
+
+#[test]
+fn a_formation_of_1e6_m() {
+    eprintln!("{}", survives("issue10_rho_1e6.toml"));
+}
+
+#[test]
+fn a_ugv_starting_at_x_1e308() {
+    eprintln!("{}", survives("issue10_ugv_start_x_1e308.toml"));
+}
+
+#[test]
+fn a_control_period_of_1e_300_s() {
+    eprintln!("{}", survives("issue10_period_1e-300.toml"));
+}
+
+#[test]
+fn an_exponent_in_a_path_expression() {
+    eprintln!("{}", survives("issue10_expression_8e-1.toml"));
+}
+
+#[test]
+fn ansi_escapes_in_the_name() {
+    eprintln!("{}", survives("issue10_ansi_name.toml"));
+}
