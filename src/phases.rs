@@ -176,6 +176,11 @@ pub const ALIGN_FILTER_S: f64 = 0.5;
 pub const STRAIGHT_WAIT_S: f64 = 30.0;
 const MIN_LOOKAHEAD_M: f64 = 0.5;
 const LOOKAHEAD_STEP_M: f64 = 0.05;
+/// The path ahead of a moving landing is looked at in at most this many
+/// points (at [`LOOKAHEAD_STEP_M`]: 500 m, a descent of over 1000 s at
+/// 0.5 m/s); a longer lookahead is sampled more coarsely, so that a
+/// descent speed of 1e-300 m/s cannot make the check endless.
+const MAX_LOOKAHEAD_SAMPLES: f64 = 10_000.0;
 /// A take-off or landing that does not progress for this long fails the mission.
 pub const STAGE_TIMEOUT_S: f64 = 30.0;
 
@@ -695,10 +700,14 @@ impl Executor {
         let height_m = (uav.state.position.up() - self.mission.world.platform.height_m).max(0.0);
         let descent_s = height_m / self.mission.uav.land_descent_mps + 1.0;
         let lookahead_m = (c.vmax_mps * descent_s).max(MIN_LOOKAHEAD_M);
+        if !lookahead_m.is_finite() {
+            return false;
+        }
         let max_curvature = c.speed_reduction_threshold_radps / c.vmax_mps.max(1e-3);
-        let samples = (lookahead_m / LOOKAHEAD_STEP_M).ceil() as usize;
+        let step_m = LOOKAHEAD_STEP_M.max(lookahead_m / MAX_LOOKAHEAD_SAMPLES);
+        let samples = (lookahead_m / step_m).ceil() as usize;
         (0..=samples).all(|i| {
-            let at = arc + i as f64 * LOOKAHEAD_STEP_M;
+            let at = arc + i as f64 * step_m;
             self.mission.path.curvature_at(at).abs() <= max_curvature
         })
     }

@@ -617,9 +617,10 @@ impl MissionCase {
                 };
                 toml::to_string(&table).ok().map(|t| raws.paste(t))
             }
-            MissionCase::Lines { mission, ops } => {
-                Some(ops.iter().fold(SHIPPED[*mission].1.clone(), apply_line_op))
-            }
+            MissionCase::Lines { mission, ops } => Some(
+                ops.iter()
+                    .fold(SHIPPED[*mission].1.clone(), |t, op| apply_line_op(t, op)),
+            ),
         }
     }
 }
@@ -936,6 +937,9 @@ fn the_mutators_change_the_missions() {
 }
 
 // ---- flights ----------------------------------------------------------------
+
+/// Where flights that failed are kept (`tests/fuzz_regressions/mission_flight/`).
+pub const FLIGHT_TARGET: &str = "mission_flight";
 
 /// A mission is flown in lockstep to its end: its `sim.max_duration_s`
 /// plus the start-up, at most this much sim time (s; lockstep flies a

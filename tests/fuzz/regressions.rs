@@ -97,3 +97,15 @@ fn an_exponent_in_a_path_expression() {
 fn ansi_escapes_in_the_name() {
     eprintln!("{}", survives("issue10_ansi_name.toml"));
 }
+
+/// Found: a moving landing with `uav.land_descent_mps = 1e-300` on a
+/// straight path hung the supervisor (the check for a gentle stretch ahead
+/// looped over an infinite lookahead, `phases::straight_ahead`).
+#[test]
+fn a_moving_landing_at_1e_300_mps_does_not_hang() {
+    let outcome = survives_in(
+        crate::mission::FLIGHT_TARGET,
+        "found_land_descent_1e-300.toml",
+    );
+    eprintln!("{outcome}");
+}
