@@ -865,6 +865,8 @@ pub struct SetpointLimits {
 pub enum EncodeError {
     #[error("{field} = {value} is not a finite number; nothing was sent")]
     NonFinite { field: &'static str, value: f64 },
+    #[error("{field} = {value} does not fit in a MAVLink float (f32); nothing was sent")]
+    BeyondF32 { field: &'static str, value: f64 },
     #[error("{field} = {value} exceeds the limit {limit_name} = {limit}; nothing was sent (lower the command or raise {limit_name})")]
     OverLimit {
         field: &'static str,
@@ -892,10 +894,14 @@ fn check_limit(limit_name: &'static str, value: f64) -> Result<f64, EncodeError>
 }
 
 fn finite(field: &'static str, value: f64) -> Result<f64, EncodeError> {
-    if value.is_finite() {
-        Ok(value)
-    } else {
+    if !value.is_finite() {
         Err(EncodeError::NonFinite { field, value })
+    } else if !(value as f32).is_finite() {
+        // MAVLink carries f32: beyond its range a finite value goes out as
+        // infinity (a 1e300 m/s velocity did, found by fuzzing).
+        Err(EncodeError::BeyondF32 { field, value })
+    } else {
+        Ok(value)
     }
 }
 
@@ -1233,7 +1239,8 @@ pub fn encode_command(
                 "max_altitude_m",
                 limits.max_altitude_m,
             )?;
-            if altitude_m <= 0.0 {
+            // As f32 (what MAVLink carries) 1e-300 m is 0 m.
+            if altitude_m <= 0.0 || altitude_m as f32 <= 0.0 {
                 return Err(EncodeError::NotPositive {
                     field: "altitude_m",
                     value: altitude_m,

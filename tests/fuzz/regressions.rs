@@ -109,3 +109,70 @@ fn a_moving_landing_at_1e_300_mps_does_not_hang() {
     );
     eprintln!("{outcome}");
 }
+
+/// Found: with `uav.model_k` K6 = 1e-300 the UAV link limits are ~4e300
+/// m/s, the controller asked for a 1e300 m/s climb, and the encoder, which
+/// checked the f64, sent `vz = inf`: a finite f64 beyond f32's range.
+#[test]
+fn a_velocity_beyond_f32_is_refused_not_sent_as_infinity() {
+    use tandem::frames::Enu;
+    use tandem::link::codec::{encode_uav_velocity, EncodeError, SetpointLimits, Target};
+    let huge = SetpointLimits {
+        max_speed_mps: 4e300,
+        max_turn_rate_radps: 4e300,
+        max_climb_mps: 4e300,
+        max_descent_mps: 4e300,
+        max_altitude_m: 10.0,
+        max_accel_mps2: 4e300,
+    };
+    let target = Target {
+        system_id: 2,
+        component_id: 1,
+    };
+    let v = Enu(nalgebra::Vector3::new(2.8, 3.7, 1e300));
+    assert!(matches!(
+        encode_uav_velocity(target, v, 0.0, &huge),
+        Err(EncodeError::BeyondF32 {
+            field: "velocity.up",
+            ..
+        })
+    ));
+    // AND the flight that found it sends nothing non-finite (every frame is
+    // checked on its way out).
+    let outcome = survives_in(crate::mission::FLIGHT_TARGET, "found_model_k_1e-300.toml");
+    eprintln!("{outcome}");
+}
+
+/// Found: `uav.takeoff_altitude_m = 1e-300` passed the encoder's "> 0"
+/// (as f64) and went out as a take-off to 0 m (1e-300 as f32 is 0).
+#[test]
+fn a_take_off_altitude_that_is_zero_as_f32_is_refused() {
+    use tandem::link::codec::{
+        encode_command, CommandRequest, EncodeError, SetpointLimits, Target,
+    };
+    let limits = SetpointLimits {
+        max_speed_mps: 1.0,
+        max_turn_rate_radps: 1.0,
+        max_climb_mps: 1.0,
+        max_descent_mps: 1.0,
+        max_altitude_m: 10.0,
+        max_accel_mps2: 1.0,
+    };
+    let target = Target {
+        system_id: 2,
+        component_id: 1,
+    };
+    let takeoff = CommandRequest::Takeoff { altitude_m: 1e-300 };
+    assert!(matches!(
+        encode_command(target, &takeoff, 0, &limits),
+        Err(EncodeError::NotPositive {
+            field: "altitude_m",
+            ..
+        })
+    ));
+    let outcome = survives_in(
+        crate::mission::FLIGHT_TARGET,
+        "found_takeoff_altitude_1e-300.toml",
+    );
+    eprintln!("{outcome}");
+}
