@@ -5,6 +5,9 @@
 //! Targets (one `#[test]` each):
 //! - `mission`: the mission parser, on arbitrary text and on mutations of
 //!   the shipped missions (`mission`);
+//! - `mission_flight`: shipped missions with extreme numbers, loaded and,
+//!   when accepted, flown in lockstep to their end: no panic, no hang, every
+//!   frame sent finite and within the link limits (`mission`);
 //! - `expr`: the expression evaluator and the paths built from it (`expr`);
 //! - `link_decode`: tandem's MAVLink decode path, bytes to typed values
 //!   (`tandem_link`);

@@ -14,6 +14,11 @@
 //! built from it without a panic. What is accepted but implausible is
 //! counted (class `accepted, implausible`), not failed: plausibility limits
 //! are `validate.rs`'s to set.
+//!
+//! Target `mission_flight`: the shipped missions with one to three numbers
+//! replaced by finite extremes, flown in lockstep to their end when
+//! accepted; the flight's property is the supervisor target's (no panic,
+//! no hang, every frame sent finite and within the link limits).
 
 use crate::budget::{self, Persist, Verdict};
 use crate::expr;
@@ -617,10 +622,9 @@ impl MissionCase {
                 };
                 toml::to_string(&table).ok().map(|t| raws.paste(t))
             }
-            MissionCase::Lines { mission, ops } => Some(
-                ops.iter()
-                    .fold(SHIPPED[*mission].1.clone(), |t, op| apply_line_op(t, op)),
-            ),
+            MissionCase::Lines { mission, ops } => {
+                Some(ops.iter().fold(SHIPPED[*mission].1.clone(), apply_line_op))
+            }
         }
     }
 }
@@ -952,4 +956,58 @@ const STARTUP_S: f64 = 60.0;
 /// How long to fly `m` in lockstep: to its end, within [`MAX_FLIGHT_S`].
 pub fn flight_s(m: &Mission) -> f64 {
     (m.sim.max_duration_s + STARTUP_S).min(MAX_FLIGHT_S)
+}
+
+// ---- mutated missions, flown ---------------------------------------------------
+
+/// Finite extremes validation may accept, for the flown missions.
+const FLIGHT_NUMBERS: [&str; 14] = [
+    "0", "-0", "1e-300", "5e-324", "1e-6", "0.001", "1e3", "1e6", "1e308", "-1e308", "-1", "2",
+    "0.5", "100",
+];
+
+/// The shipped missions with one to three numbers changed.
+pub fn flight_case() -> impl Strategy<Value = MissionCase> {
+    let op =
+        (any::<usize>(), select(FLIGHT_NUMBERS.to_vec())).prop_map(|(i, n)| LineOp::Number(i, n));
+    (0..SHIPPED.len(), proptest::collection::vec(op, 1..4))
+        .prop_map(|(mission, ops)| MissionCase::Lines { mission, ops })
+}
+
+/// The parser's property, then, when the mission is accepted, its flight's:
+/// no panic, no hang, every frame sent finite and within the link limits.
+pub fn check_flight(case: &MissionCase) -> Verdict {
+    let Some(text) = case.text() else {
+        return Ok("not writable as TOML");
+    };
+    check_text(&text)?;
+    let Ok(m) = Mission::from_toml_str(&text) else {
+        return Ok("refused");
+    };
+    let mut f = match crate::flight::Flight::new(&m) {
+        Ok(f) => f,
+        Err(_) => return Ok("accepted, the simulator refuses its world"),
+    };
+    f.run_until(flight_s(&m), |f| f.end.is_some())?;
+    f.check_views()?;
+    Ok(match &f.end {
+        Some(Ok(_)) => "flown to its outcome",
+        Some(Err(_)) => "flown, did not start",
+        None => "flown, did not end",
+    })
+}
+
+#[test]
+fn fuzz_mission_flights() {
+    let report = budget::run(FLIGHT_TARGET, flight_case(), &check_flight, &PERSIST);
+    report.assert_share_at_least("flown to its outcome", 0.2);
+}
+
+#[test]
+fn saved_flight_inputs_still_pass() {
+    let n = budget::replay(FLIGHT_TARGET, &check_flight, &PERSIST);
+    assert!(
+        n >= 1,
+        "tests/fuzz_regressions/{FLIGHT_TARGET}/ holds the hang found ({n} found)"
+    );
 }
