@@ -485,7 +485,12 @@ fn draw_legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, plot: &'static str) -> Res
 /// First and last time of a run, s; never an empty range.
 fn time_range(t: &[f64]) -> (f64, f64) {
     let t0 = t.iter().copied().find(|v| v.is_finite()).unwrap_or(0.0);
-    let t1 = t.iter().copied().rev().find(|v| v.is_finite()).unwrap_or(t0 + 1.0);
+    let t1 = t
+        .iter()
+        .copied()
+        .rev()
+        .find(|v| v.is_finite())
+        .unwrap_or(t0 + 1.0);
     (t0, t1.max(t0 + 1e-3))
 }
 

@@ -42,6 +42,18 @@ impl Limit {
     }
 }
 
+/// A number as a user reads it in a message: as written for ordinary
+/// magnitudes, in exponent form for huge or tiny ones (`{}` spells 1e308
+/// as 309 digits).
+pub fn number_text(x: f64) -> String {
+    let a = x.abs();
+    if a != 0.0 && a.is_finite() && !(1e-4..1e7).contains(&a) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
 const fn lim(
     key: &'static str,
     min: f64,
@@ -61,28 +73,28 @@ const fn lim(
 }
 
 const LOCAL: &str = "a formation mission is local to the UGV's EKF origin (±10 km keeps float32 telemetry at a millimetre)";
-const GAIN: &str = "a gain above 100 saturates the law on centimetres of error; 0 switches the term off, which the method does not allow";
+const GAIN: &str = "a gain above 100 saturates the law on centimetres of error; under 0.001 the term is off in all but name, which the method does not allow";
 
 /// Every limited key. Keys whose range depends on another key (vmax_mps ≤
 /// ugv.max_speed_mps, a formation above the platform) are checked where
 /// both are known, and say so in their message.
 pub const LIMITS: &[Limit] = &[
     // [ugv]
-    lim("ugv.control_point_m", 0.0, false, 2.0, "m", "ahead of the axle on a ground robot (thesis Pioneer 3-DX: 0.15)"),
-    lim("ugv.max_speed_mps", 0.0, false, 10.0, "m/s", "a field rover; the thesis Pioneer 3-DX tops at 0.75"),
-    lim("ugv.max_turn_rate_radps", 0.0, false, 10.0, "rad/s", "a skid-steer rover turns at a few rad/s"),
-    lim("ugv.body_radius_m", 0.0, false, 5.0, "m", "the rover's footprint for clearance"),
-    lim("ugv.sensor_range_m", 0.0, false, 100.0, "m", "a lidar or camera on a small rover"),
+    lim("ugv.control_point_m", 0.01, true, 2.0, "m", "ahead of the axle on a ground robot (thesis Pioneer 3-DX: 0.15)"),
+    lim("ugv.max_speed_mps", 0.01, true, 10.0, "m/s", "a field rover; the thesis Pioneer 3-DX tops at 0.75"),
+    lim("ugv.max_turn_rate_radps", 0.01, true, 10.0, "rad/s", "a skid-steer rover turns at a few rad/s"),
+    lim("ugv.body_radius_m", 0.01, true, 5.0, "m", "the rover's footprint for clearance"),
+    lim("ugv.sensor_range_m", 0.1, true, 100.0, "m", "a lidar or camera on a small rover"),
     lim("ugv.start.x_m", -MAX_EXTENT_M, true, MAX_EXTENT_M, "m", LOCAL),
     lim("ugv.start.y_m", -MAX_EXTENT_M, true, MAX_EXTENT_M, "m", LOCAL),
     // [uav]
     lim("uav.model_k", 0.01, true, 100.0, "-", "K1..K8 of (2.8): two orders of magnitude around any multicopter identified (thesis Table 1: 0.17–9.9)"),
-    lim("uav.max_speed_mps", 0.0, false, 20.0, "m/s", "ArduCopter's WPNAV_SPEED allows up to 20 m/s"),
-    lim("uav.max_climb_mps", 0.0, false, 10.0, "m/s", "ArduCopter's WPNAV_SPEED_UP allows up to 10 m/s"),
-    lim("uav.max_yaw_rate_radps", 0.0, false, 10.0, "rad/s", "a multicopter's yaw rate limit (ATC_RATE_Y_MAX)"),
+    lim("uav.max_speed_mps", 0.05, true, 20.0, "m/s", "ArduCopter's WPNAV_SPEED allows up to 20 m/s"),
+    lim("uav.max_climb_mps", 0.05, true, 10.0, "m/s", "ArduCopter's WPNAV_SPEED_UP allows up to 10 m/s"),
+    lim("uav.max_yaw_rate_radps", 0.01, true, 10.0, "rad/s", "a multicopter's yaw rate limit (ATC_RATE_Y_MAX)"),
     lim("uav.takeoff_altitude_m", 0.2, true, MAX_ALTITUDE_M, "m", "below 0.2 m the copter has not left ground effect; 120 m is the usual ceiling"),
-    lim("uav.land_descent_mps", 0.0, false, 2.0, "m/s", "ArduCopter's LAND_SPEED allows 0.3–2 m/s"),
-    lim("uav.max_accel_mps2", 0.0, false, 10.0, "m/s²", "ArduCopter's WPNAV_ACCEL allows up to 5 m/s²; twice that is headroom"),
+    lim("uav.land_descent_mps", 0.05, true, 2.0, "m/s", "ArduCopter's LAND_SPEED allows 0.3–2 m/s; slower than 0.05 m/s a landing takes minutes per metre"),
+    lim("uav.max_accel_mps2", 0.1, true, 10.0, "m/s²", "ArduCopter's WPNAV_ACCEL allows up to 5 m/s²; twice that is headroom"),
     lim("uav.trajectory_lead_s", 0.0, true, 1.0, "s", "a lead longer than the position loop's response makes the target run ahead"),
     lim("uav.start.x_m", -MAX_EXTENT_M, true, MAX_EXTENT_M, "m", LOCAL),
     lim("uav.start.y_m", -MAX_EXTENT_M, true, MAX_EXTENT_M, "m", LOCAL),
@@ -92,45 +104,45 @@ pub const LIMITS: &[Limit] = &[
     lim("path.s", -1e6, true, 1e6, "-", "the curve parameter; beyond ±1e6 a double loses the resolution to sample at a centimetre"),
     // [controller]
     lim("controller.period_s", 0.02, true, 0.5, "s", "faster than 50 Hz outruns the vehicles' telemetry and a telemetry radio; slower than 2 Hz the setpoints time out in GUIDED"),
-    lim("controller.vmax_mps", 0.0, false, 10.0, "m/s", "at most ugv.max_speed_mps, checked with it"),
-    lim("controller.speed_reduction_threshold_radps", 0.0, false, 10.0, "rad/s", "a path turn rate (2.37); above the rover's turn rate it never acts"),
+    lim("controller.vmax_mps", 0.01, true, 10.0, "m/s", "at most ugv.max_speed_mps, checked with it"),
+    lim("controller.speed_reduction_threshold_radps", 0.001, true, 10.0, "rad/s", "a path turn rate (2.37); above the rover's turn rate it never acts"),
     lim("controller.lc", 0.0, true, 100.0, "s/rad", "the speed reduction's slope (2.37); 0 switches it off"),
-    lim("controller.corridor_m", 0.0, false, 10.0, "m", "the corridor around the path (2.21), a few rover widths at most"),
-    lim("controller.l1", 0.0, false, 100.0, "-", GAIN),
-    lim("controller.l2", 0.0, false, 100.0, "-", GAIN),
-    lim("controller.l3", 0.0, false, 100.0, "rad/s", GAIN),
-    lim("controller.l4", 0.0, false, 100.0, "1/rad", GAIN),
-    lim("controller.ld", 0.0, false, 100.0, "-", GAIN),
-    lim("controller.singular_band_rad", 0.0, false, 1.5, "rad", "the band around β = ±π/2 flown in Cartesian form; π/2 would cover every elevation"),
-    lim("controller.cartesian_gains", 0.0, false, 100.0, "-", GAIN),
-    lim("controller.cartesian_l2", 0.0, false, 100.0, "-", GAIN),
-    lim("controller.landing_tolerance_m", 0.0, false, 1.0, "m", "how close over the platform a descent starts; more than a metre misses any platform"),
+    lim("controller.corridor_m", 0.01, true, 10.0, "m", "the corridor around the path (2.21), a few rover widths at most"),
+    lim("controller.l1", 0.001, true, 100.0, "-", GAIN),
+    lim("controller.l2", 0.001, true, 100.0, "-", GAIN),
+    lim("controller.l3", 0.001, true, 100.0, "rad/s", GAIN),
+    lim("controller.l4", 0.001, true, 100.0, "1/rad", GAIN),
+    lim("controller.ld", 0.001, true, 100.0, "-", GAIN),
+    lim("controller.singular_band_rad", 0.001, true, 1.5, "rad", "the band around β = ±π/2 flown in Cartesian form; π/2 would cover every elevation"),
+    lim("controller.cartesian_gains", 0.001, true, 100.0, "-", GAIN),
+    lim("controller.cartesian_l2", 0.001, true, 100.0, "-", GAIN),
+    lim("controller.landing_tolerance_m", 0.005, true, 1.0, "m", "how close over the platform a descent starts; more than a metre misses any platform"),
     lim("controller.landing_settle_s", 0.0, true, 60.0, "s", "the settle time over the platform before descending"),
     // [formations.*]
     lim("formations.*.rho_m", 0.3, true, 50.0, "m", "closer than 0.3 m the UAV's propellers reach the UGV; beyond 50 m it is no longer a formation a UGV's sensor serves"),
     // [[phases]]
-    lim("phases[].duration_s", 0.0, false, MAX_TIME_S, "s", "a phase of at most a day"),
-    lim("phases[].distance_m", 0.0, false, 100_000.0, "m", "a phase of at most 100 km of path"),
-    lim("phases[].laps", 0.0, false, 1000.0, "laps", "at most a thousand laps"),
+    lim("phases[].duration_s", 0.1, true, MAX_TIME_S, "s", "a phase of at most a day"),
+    lim("phases[].distance_m", 0.01, true, 100_000.0, "m", "a phase of at most 100 km of path"),
+    lim("phases[].laps", 0.01, true, 1000.0, "laps", "at most a thousand laps"),
     // [avoidance]
-    lim("avoidance.r_det_m", 0.0, false, 100.0, "m", "the detection radius (chapter 3), within a rover's sensor range"),
-    lim("avoidance.r_avd_m", 0.0, false, 100.0, "m", "the avoidance radius (chapter 3)"),
+    lim("avoidance.r_det_m", 0.1, true, 100.0, "m", "the detection radius (chapter 3), within a rover's sensor range"),
+    lim("avoidance.r_avd_m", 0.1, true, 100.0, "m", "the avoidance radius (chapter 3)"),
     // [perception]
-    lim("perception.obstacle_radius_m", 0.0, false, 10.0, "m", "what a range ring sees: a person, a post, a cone, a car"),
+    lim("perception.obstacle_radius_m", 0.01, true, 10.0, "m", "what a range ring sees: a person, a post, a cone, a car"),
     // [world]
     lim("world.obstacles[].x_m", -MAX_EXTENT_M, true, MAX_EXTENT_M, "m", LOCAL),
     lim("world.obstacles[].y_m", -MAX_EXTENT_M, true, MAX_EXTENT_M, "m", LOCAL),
-    lim("world.obstacles[].radius_m", 0.0, false, 50.0, "m", "an obstacle a rover drives round"),
-    lim("world.obstacles[].r_avd_m", 0.0, false, 100.0, "m", "as avoidance.r_avd_m"),
+    lim("world.obstacles[].radius_m", 0.01, true, 50.0, "m", "an obstacle a rover drives round"),
+    lim("world.obstacles[].r_avd_m", 0.1, true, 100.0, "m", "as avoidance.r_avd_m"),
     lim("world.obstacles[].appears_after_s", 0.0, true, MAX_TIME_S, "s", "mission time"),
     lim("world.obstacles[].disappears_after_s", 0.0, true, MAX_TIME_S, "s", "mission time"),
     lim("world.platform.height_m", 0.0, true, 3.0, "m", "a landing platform on a ground vehicle"),
-    lim("world.platform.radius_m", 0.0, false, 5.0, "m", "a landing platform on a ground vehicle"),
+    lim("world.platform.radius_m", 0.05, true, 5.0, "m", "a landing platform on a ground vehicle"),
     lim("world.platform.offset_forward_m", -5.0, true, 5.0, "m", "the platform centre ahead of the axle, on the vehicle"),
     lim("world.noise.position_sigma_m", 0.0, true, 10.0, "m", "GPS noise is metres at the worst; RTK is centimetres"),
     lim("world.noise.yaw_sigma_rad", 0.0, true, 3.15, "rad", "at most π: beyond that the heading is unknown"),
     // [sim], [failsafe]
-    lim("sim.max_duration_s", 0.0, false, MAX_TIME_S, "s", "a simulation of at most a day"),
+    lim("sim.max_duration_s", 1.0, true, MAX_TIME_S, "s", "a simulation of at most a day"),
     lim("failsafe.telemetry_timeout_s", 0.1, true, 10.0, "s", "shorter than a telemetry period is a false alarm; longer than 10 s the vehicles fly blind"),
     lim("failsafe.hold_then_land_s", 0.0, true, 120.0, "s", "how long to hold before landing; a hover burns battery"),
     lim("failsafe.perception_timeout_s", 0.1, true, 30.0, "s", "as telemetry_timeout_s, for the perception source"),
@@ -199,6 +211,16 @@ pub fn markdown() -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn numbers_in_messages_are_short() {
+        assert_eq!(number_text(1e308), "1e308");
+        assert_eq!(number_text(1e-300), "1e-300");
+        assert_eq!(number_text(-5e-324), "-5e-324");
+        assert_eq!(number_text(0.5), "0.5");
+        assert_eq!(number_text(1_000_000.0), "1000000");
+        assert_eq!(number_text(0.0), "0");
+    }
 
     #[test]
     fn keys_generalise_to_their_table_entry() {

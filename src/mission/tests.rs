@@ -623,6 +623,12 @@ fn implausible_values_are_refused_with_their_range() {
         ),
         ("s = [0, 200]", "s = [0, 1e9]", "path.s", "±1e6"),
         (
+            "vmax_mps = 0.5",
+            "vmax_mps = 0.5\nl3 = 1e-300",
+            "controller.l3",
+            "[0.001, 100]",
+        ),
+        (
             "max_speed_mps = 0.75",
             "max_speed_mps = 0.75\nstart = { x_m = 1e308, y_m = 0 }",
             "ugv.start.x_m",
@@ -634,6 +640,25 @@ fn implausible_values_are_refused_with_their_range() {
         let line = line_of(&text, to.lines().last().unwrap_or(to));
         assert_refused(&text, key, line, says);
     }
+}
+
+/// An angle of 9e18 rad is a typo, and sin and cos of it are rounding
+/// noise: refused beyond two turns, fixed or at any UGV heading, with the
+/// number written short.
+#[test]
+fn angles_beyond_two_turns_are_refused() {
+    for (to, says) in [
+        ("alpha_rad = 9.2e18", "9.2e18 rad"),
+        ("alpha_rad = -720", "-720 rad"),
+        ("alpha_rad = \"1e300*pi\"", "rad is beyond"),
+        ("alpha_rad = \"psi1*1e9\"", "at psi1"),
+    ] {
+        let text = replace("alpha_rad = 0", to);
+        let line = line_of(&text, to);
+        assert_refused(&text, "formations.cruise.alpha_rad", line, says);
+    }
+    let text = replace("alpha_rad = 0", "alpha_rad = \"2*pi + 0.5\"");
+    assert!(Mission::from_toml_str(&text).is_ok(), "within two turns");
 }
 
 /// Row 4: waypoints 1e308 apart, and world noise of 1e308 m.

@@ -19,6 +19,8 @@ const BETA_TOLERANCE_RAD: f64 = 1e-9;
 /// Every formation keeps the UAV at least this far above the platform's top
 /// (m): the landing formation is where the descent starts, not contact.
 const MIN_FORMATION_CLEARANCE_M: f64 = 0.2;
+/// Angles beyond two turns are refused (see `Ctx::angle_in_range`).
+const MAX_ANGLE_RAD: f64 = 4.0 * PI;
 
 pub(crate) fn mission_from_str(text: &str) -> Result<Mission> {
     let lines = LineIndex::new(text);
@@ -54,14 +56,18 @@ fn out_of_range(l: &Limit, x: f64) -> String {
         format!(" {}", l.unit)
     };
     format!(
-        "{x}{unit} is outside the plausible range {}{unit}: {}",
+        "{}{unit} is outside the plausible range {}{unit}: {}",
+        crate::mission::limits::number_text(x),
         l.range_text(),
         l.why
     )
 }
 
 fn fmt_list(items: &[f64]) -> String {
-    let parts: Vec<String> = items.iter().map(|v| format!("{v}")).collect();
+    let parts: Vec<String> = items
+        .iter()
+        .map(|v| crate::mission::limits::number_text(*v))
+        .collect();
     format!("[{}]", parts.join(", "))
 }
 
@@ -294,7 +300,10 @@ impl<'a> Ctx<'a> {
     fn angle(&self, key: &str, value: &S<RawAngle>, allow_psi1: bool) -> Result<Angle> {
         let line = self.line(value);
         match value.get_ref() {
-            RawAngle::Radians(x) if x.is_finite() => Ok(Angle::Fixed(*x)),
+            RawAngle::Radians(x) if x.is_finite() => {
+                self.angle_in_range(key, line, *x, "")?;
+                Ok(Angle::Fixed(*x))
+            }
             RawAngle::Radians(x) => {
                 Err(self.invalid(key, line, format!("{x} is not a finite angle in radians")))
             }
@@ -313,19 +322,38 @@ impl<'a> Ctx<'a> {
                     // controller never meets a NaN mid-mission.
                     for i in 0..HEADING_CHECK_SAMPLES {
                         let psi1 = -PI + (i + 1) as f64 * 2.0 * PI / HEADING_CHECK_SAMPLES as f64;
-                        expr.eval(&[psi1]).map_err(|e| {
+                        let v = expr.eval(&[psi1]).map_err(|e| {
                             self.invalid(key, line, format!("{e}; the angle must be finite for every UGV heading psi1 in (-pi, pi]"))
                         })?;
+                        self.angle_in_range(key, line, v, &format!(" at psi1 = {psi1:.3}"))?;
                     }
                     Ok(Angle::OfUgvHeading(Box::new(expr)))
                 } else {
                     let v = expr
                         .eval(&[])
                         .map_err(|e| self.invalid(key, line, e.to_string()))?;
+                    self.angle_in_range(key, line, v, "")?;
                     Ok(Angle::Fixed(v))
                 }
             }
         }
+    }
+
+    /// An angle within [`MAX_ANGLE_RAD`]: beyond a couple of turns it is a
+    /// typo (degrees for radians), and far beyond, sin and cos of it are
+    /// rounding noise rather than the direction meant.
+    fn angle_in_range(&self, key: &str, line: usize, v: f64, at: &str) -> Result<()> {
+        if v.abs() <= MAX_ANGLE_RAD {
+            return Ok(());
+        }
+        Err(self.invalid(
+            key,
+            line,
+            format!(
+                "{} rad{at} is beyond ±4π (two turns): write the angle within one turn, in radians (degrees × π/180)",
+                crate::mission::limits::number_text(v)
+            ),
+        ))
     }
 
     fn mission(&self, raw: RawMission, text: &str) -> Result<Mission> {

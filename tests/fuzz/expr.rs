@@ -184,9 +184,15 @@ fn non_finite_values_are_errors_of_the_expression_and_of_the_path() {
 }
 
 #[test]
-fn an_exponent_is_refused_not_misread() {
-    // The issue's `8e-1*s` (meant: 0.8 s): exmex reads no exponents, so the
-    // text must be refused, never taken as some other expression.
-    let err = Expr::parse("8e-1*s", &["s"]).expect_err("exmex has no exponent notation");
-    assert!(err.to_string().contains("8e-1*s"), "{err}");
+fn an_exponent_is_read_as_the_number_it_spells() {
+    // The issue's `8e-1*s` (meant: 0.8 s): exmex has no exponent notation,
+    // so tandem expands exponent literals before parsing; the text must be
+    // read as 0.8 s, never as some other expression.
+    let e = Expr::parse("8e-1*s", &["s"]).expect("an exponent literal is a number");
+    for s in [0.0, 1.0, 10.0, -3.5] {
+        let v = e.eval(&[s]).expect("finite");
+        assert!((v - 0.8 * s).abs() < 1e-12, "8e-1*s at s = {s} gave {v}");
+    }
+    let e = Expr::parse("2.5E+2 - s", &["s"]).expect("upper-case E and a + sign");
+    assert!((e.eval(&[50.0]).expect("finite") - 200.0).abs() < 1e-12);
 }

@@ -841,9 +841,15 @@ pub fn check_text(text: &str) -> Verdict {
     if known {
         return Ok("accepted, known non-finite");
     }
-    let implausible = numbers.iter().any(|(_, v)| {
+    let implausible = numbers.iter().any(|(key, v)| {
         let a = v.abs();
-        a > IMPLAUSIBLE_ABOVE || (a > 0.0 && a < IMPLAUSIBLE_BELOW)
+        // A coordinate near 0 is a point near the origin (sin(π) is 1e-16),
+        // not a tiny quantity.
+        let coordinate = ["path point", "obstacle", "ugv.start", "uav.start"]
+            .iter()
+            .any(|p| key.starts_with(p))
+            && !key.ends_with("radius_m");
+        a > IMPLAUSIBLE_ABOVE || (!coordinate && a > 0.0 && a < IMPLAUSIBLE_BELOW)
     }) || m.name.chars().any(char::is_control);
     Ok(if implausible {
         "accepted, implausible"
