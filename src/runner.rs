@@ -137,6 +137,9 @@ enum Incoming {
         at: Instant,
         /// Its signature was verified with our key.
         verified: bool,
+        /// The frame as it came, signature and all, when it was signed: the
+        /// `.tlog` keeps what crossed the link.
+        signed_raw: Option<Vec<u8>>,
     },
     Undecodable {
         link: LinkId,
@@ -191,6 +194,7 @@ async fn read_loop(
                             msg,
                             at,
                             verified,
+                            signed_raw: verified.then(|| frame_bytes(&raw).to_vec()),
                         },
                         Err(e) => {
                             tracing::debug!(error = %e, link = ?id, "undecodable frame");
@@ -212,6 +216,14 @@ async fn read_loop(
         if tx.send(incoming).await.is_err() {
             return;
         }
+    }
+}
+
+/// A raw frame's bytes as they cross the link.
+fn frame_bytes(raw: &MAVLinkMessageRaw) -> &[u8] {
+    match raw {
+        MAVLinkMessageRaw::V1(r) => r.raw_bytes(),
+        MAVLinkMessageRaw::V2(r) => r.raw_bytes(),
     }
 }
 
@@ -267,9 +279,19 @@ fn stamp_of(msg: &MavMessage) -> Option<u32> {
     }
 }
 
+/// A frame for the `.tlog`: a message to encode, or signed bytes as they
+/// crossed the link (re-encoding would drop the signature).
+// By value, as the supervisor's actions carry messages: boxing each frame
+// costs an allocation for nothing at a few hundred frames a second.
+#[allow(clippy::large_enum_variant)]
+enum TlogFrame {
+    Message(MavHeader, MavMessage),
+    Raw(Vec<u8>),
+}
+
 /// The `.tlog` behind a channel: written by its own task.
 struct TlogTask {
-    tx: mpsc::UnboundedSender<(u64, MavHeader, MavMessage)>,
+    tx: mpsc::UnboundedSender<(u64, TlogFrame)>,
     task: tokio::task::JoinHandle<Result<u64, String>>,
 }
 
@@ -277,7 +299,7 @@ impl TlogTask {
     fn start(path: &std::path::Path) -> Result<TlogTask, RunError> {
         let mut writer = crate::tlog::TlogWriter::create(path)
             .map_err(|e| RunError::Tlog(format!("{}: {e}", path.display())))?;
-        let (tx, mut rx) = mpsc::unbounded_channel::<(u64, MavHeader, MavMessage)>();
+        let (tx, mut rx) = mpsc::unbounded_channel::<(u64, TlogFrame)>();
         let task = tokio::task::spawn_blocking(move || {
             // Keep taking frames after a failure (the flight goes on);
             // flush whenever the channel is drained, so a killed run keeps
@@ -285,10 +307,18 @@ impl TlogTask {
             let mut first_error = None;
             while let Some(first) = rx.blocking_recv() {
                 let mut next = Some(first);
-                while let Some((t_us, header, msg)) = next {
+                while let Some((t_us, frame)) = next {
                     if first_error.is_none() {
-                        if let Err(e) = writer.write_message(t_us, &header, &msg) {
-                            first_error = Some(e.to_string());
+                        let written = match &frame {
+                            TlogFrame::Message(header, msg) => writer
+                                .write_message(t_us, header, msg)
+                                .map_err(|e| e.to_string()),
+                            TlogFrame::Raw(bytes) => {
+                                writer.write_frame(t_us, bytes).map_err(|e| e.to_string())
+                            }
+                        };
+                        if let Err(e) = written {
+                            first_error = Some(e);
                         }
                     }
                     next = rx.try_recv().ok();
@@ -308,9 +338,14 @@ impl TlogTask {
     }
 
     fn log(&self, t_s: f64, header: &MavHeader, msg: &MavMessage) {
+        let frame = TlogFrame::Message(*header, msg.clone());
+        let _ = self.tx.send(((t_s.max(0.0) * 1e6) as u64, frame));
+    }
+
+    fn log_raw(&self, t_s: f64, bytes: Vec<u8>) {
         let _ = self
             .tx
-            .send(((t_s.max(0.0) * 1e6) as u64, *header, msg.clone()));
+            .send(((t_s.max(0.0) * 1e6) as u64, TlogFrame::Raw(bytes)));
     }
 
     async fn finish(self) -> Result<u64, RunError> {
@@ -410,10 +445,13 @@ async fn drive(
                         ..our
                     };
                     l.sequence = l.sequence.wrapping_add(1);
+                    let mut signed_frame = None;
                     let sent = match &l.signer {
                         Some(signer) => {
                             let raw = MAVLinkMessageRaw::V2(signer.sign(header, &msg));
-                            l.connection.send_raw(&raw).await
+                            let sent = l.connection.send_raw(&raw).await;
+                            signed_frame = Some(raw);
+                            sent
                         }
                         None => l.connection.send(&header, &msg).await,
                     };
@@ -424,7 +462,10 @@ async fn drive(
                                 g.signed_sent += 1;
                             }
                             if let Some(t) = &tlog {
-                                t.log(now, &header, &msg);
+                                match &signed_frame {
+                                    Some(raw) => t.log_raw(now, frame_bytes(raw).to_vec()),
+                                    None => t.log(now, &header, &msg),
+                                }
                             }
                         }
                         // A udpin link cannot send before the vehicle spoke.
@@ -455,7 +496,7 @@ async fn drive(
         );
         tokio::select! {
             incoming = rx.recv() => match incoming {
-                Some(Incoming::Frame { link, header, msg, at, verified }) => {
+                Some(Incoming::Frame { link, header, msg, at, verified, signed_raw }) => {
                     let local = at.duration_since(local0).as_secs_f64();
                     if let Some(stamp) = stamp_of(&msg) {
                         // The first vehicle to stamp a message drives the clock.
@@ -475,7 +516,10 @@ async fn drive(
                         g.signed_received += 1;
                     }
                     if let Some(t) = &tlog {
-                        t.log(now, &header, &msg);
+                        match signed_raw {
+                            Some(bytes) => t.log_raw(now, bytes),
+                            None => t.log(now, &header, &msg),
+                        }
                     }
                     sup.handle(now, Input::Frame { link, header: &header, msg: &msg });
                 }

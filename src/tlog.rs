@@ -11,8 +11,9 @@
 //! (2023-11-14 22:13:20 UTC): tools show sane dates, and the mission time of
 //! a frame is its stamp minus the base. [`read_tlog`] gives mission time back.
 //!
-//! Known limitations: frames are written as given (a signed frame keeps its
-//! signature); the reader skips frames the ardupilotmega dialect cannot
+//! Signed links are logged as the frames crossed them, signatures included
+//! (as MAVProxy logs them), so a log shows what was signed and a replay of
+//! it is the attack signing refuses. Known limitations: the reader skips frames the ardupilotmega dialect cannot
 //! decode and counts them instead of failing.
 
 use mavlink::dialects::ardupilotmega::MavMessage;
@@ -132,6 +133,17 @@ pub struct TlogEntry {
     pub t_us: u64,
     pub header: MavHeader,
     pub message: MavMessage,
+    /// The frame's bytes as logged, a signature included: what a replay
+    /// would send.
+    pub frame: Vec<u8>,
+}
+
+impl TlogEntry {
+    /// Whether the frame carries a MAVLink 2 signature.
+    pub fn is_signed(&self) -> bool {
+        self.frame.first() == Some(&STX_V2)
+            && self.frame.get(2).is_some_and(|f| f & V2_FLAG_SIGNED != 0)
+    }
 }
 
 /// A log read back.
@@ -205,6 +217,7 @@ pub fn parse_tlog(bytes: &[u8], name: &str) -> Result<Tlog, TlogError> {
                 t_us: stamp.saturating_sub(TLOG_TIME_BASE_US),
                 header,
                 message,
+                frame: frame.to_vec(),
             }),
             Err(_) => log.undecoded_frames += 1,
         }

@@ -339,3 +339,136 @@ async fn a_vehicle_that_does_not_sign_fails_the_start_naming_signing() {
         );
     }
 }
+
+/// The raw frame of a `.tlog` entry, as a signing check takes it.
+fn raw_frame(entry: &tandem::tlog::TlogEntry) -> mavlink::MAVLinkMessageRaw {
+    mavlink::MavlinkReader::new(&entry.frame[..])
+        .read_any_raw_message::<apm::MavMessage>()
+        .expect("a logged frame reads back")
+}
+
+/// A signed frame's link id (the first signature byte).
+fn signature_link_id(entry: &tandem::tlog::TlogEntry) -> u8 {
+    entry.frame[entry.frame.len() - 13]
+}
+
+/// GIVEN a signed flight of 4.1.2 with its `.tlog`, WHEN, flying, every
+/// frame tandem sent the UAV in the log so far is sent to the UAV again
+/// (the attack: replay a captured log), THEN the log holds the frames as
+/// they crossed the links, signed; the UAV refuses every replayed frame as
+/// replayed and the flight goes on; and tandem's own check refuses a UAV
+/// frame of the log a second time.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn frames_replayed_from_the_tlog_are_refused() {
+    let _one_at_a_time = common::udp_flight_lock();
+    let m = common::mission("thesis_4_1_2.toml");
+    let dir = std::env::temp_dir().join(format!("tandem-signing-tlog-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("a temporary folder");
+    let tlog_path = dir.join("flight.tlog");
+    let sitl = start_sitl(&m, Some(PASSPHRASE)).await;
+    let mut options = run_options(sitl.ugv_addr, sitl.uav_addr, setup(PASSPHRASE));
+    options.tlog = Some(tlog_path.clone());
+    let (stop, shutdown) = Shutdown::channel();
+    let steps = Arc::new(AtomicUsize::new(0));
+    let counted = steps.clone();
+    let (ugv_id, uav_id) = (m.ugv.system_id, m.uav.system_id);
+    let flight = tokio::spawn(async move {
+        runner::fly(&m, &options, shutdown, &mut |_| {
+            counted.fetch_add(1, Ordering::Relaxed);
+        })
+        .await
+    });
+    wait_until("100 control steps", || steps.load(Ordering::Relaxed) >= 100).await;
+
+    // The log so far (it is flushed as frames come).
+    let log = tandem::tlog::read_tlog(&tlog_path).expect("the tlog reads");
+    let ours = tandem::link::DEFAULT_OUR_SYSTEM_ID;
+    let unsigned = log.entries.iter().filter(|e| !e.is_signed()).count();
+    assert_eq!(unsigned, 0, "every logged frame keeps its signature");
+    let to_uav: Vec<_> = log
+        .entries
+        .iter()
+        .filter(|e| e.header.system_id == u32::from(ours) && signature_link_id(e) == 1)
+        .collect();
+    assert!(to_uav.len() > 50, "{} frames to the UAV", to_uav.len());
+    assert!(
+        to_uav
+            .iter()
+            .any(|e| matches!(e.message, apm::MavMessage::COMMAND_LONG(_))),
+        "the log has the commands (arm, take-off) to replay"
+    );
+
+    let before = sitl.stats().uav;
+    let attacker = UdpSocket::bind("127.0.0.1:0").await.expect("bind");
+    for e in &to_uav {
+        attacker
+            .send_to(&e.frame, sitl.uav_addr)
+            .await
+            .expect("send");
+    }
+    let expected = before.refused_replayed + to_uav.len() as u64;
+    wait_until("the UAV to refuse every replayed frame", || {
+        sitl.stats().uav.refused_replayed >= expected
+    })
+    .await;
+    let after = sitl.stats().uav;
+    assert_eq!(after.refused_replayed, expected, "{after:?}");
+    assert_eq!(after.refused_bad_signature, before.refused_bad_signature);
+    assert_eq!(
+        after.signed_in - before.signed_in,
+        after.frames_in - before.frames_in,
+        "only tandem's live frames were taken: {after:?}"
+    );
+
+    // tandem's check, as its reader runs it, on the UAV's frames of the log.
+    let signer = LinkSigner::new(&setup(PASSPHRASE), 1);
+    let from_uav: Vec<_> = log
+        .entries
+        .iter()
+        .filter(|e| e.header.system_id == u32::from(uav_id))
+        .collect();
+    assert!(
+        from_uav.len() > 50,
+        "{} frames from the UAV",
+        from_uav.len()
+    );
+    for e in &from_uav {
+        assert_eq!(
+            signer.check(&raw_frame(e)),
+            Ok(true),
+            "first time: verified"
+        );
+    }
+    assert_eq!(
+        signer.check(&raw_frame(from_uav[0])),
+        Err(Refusal::Replayed),
+        "a frame of the log seen again"
+    );
+    assert!(log
+        .entries
+        .iter()
+        .any(|e| e.header.system_id == u32::from(ugv_id)));
+
+    stop.send(Signal::Interrupt).expect("the run listens");
+    let (run, _) = flight
+        .await
+        .expect("the flight task")
+        .unwrap_or_else(|e| panic!("{e:#}"));
+    sitl.shutdown().await;
+    let _ = std::fs::remove_dir_all(&dir);
+    let s = run.summary;
+    assert_eq!(
+        s.outcome,
+        Outcome::Stopped(StopReason::Interrupted {
+            signal: Signal::Interrupt
+        }),
+        "the replay did not end the flight: {}",
+        s.human()
+    );
+    eprintln!(
+        "replayed {} logged frames to the UAV: {} refused as replayed; {} UAV frames checked again by tandem",
+        to_uav.len(),
+        after.refused_replayed - before.refused_replayed,
+        from_uav.len()
+    );
+}
