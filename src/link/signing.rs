@@ -371,6 +371,11 @@ mod tests {
         assert_eq!(vehicle.check(&frame), Err(Refusal::Replayed));
         let next = MAVLinkMessageRaw::V2(gcs.sign(header(1), &heartbeat()));
         assert_eq!(vehicle.check(&next), Ok(true));
+        // Reordered: the later frame arrives first, the earlier one is old.
+        let earlier = MAVLinkMessageRaw::V2(gcs.sign(header(2), &heartbeat()));
+        let later = MAVLinkMessageRaw::V2(gcs.sign(header(3), &heartbeat()));
+        assert_eq!(vehicle.check(&later), Ok(true));
+        assert_eq!(vehicle.check(&earlier), Err(Refusal::Replayed));
     }
 
     #[test]
