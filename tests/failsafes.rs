@@ -503,6 +503,7 @@ fn implausible_telemetry_is_treated_as_lost() {
             // Jitter from the first report on stops the start, saying so.
             Err(e) => {
                 let text = format!("{e:#}");
+                eprintln!("{what}: the start fails: {text}");
                 assert!(what.contains("from the start"), "{what}: {text}");
                 assert!(
                     text.contains("not plausible") && text.contains(says),
@@ -536,6 +537,11 @@ fn implausible_telemetry_is_treated_as_lost() {
             s.human()
         );
         let limit = m.uav.max_speed_mps.hypot(m.uav.max_climb_mps) + 1e-9;
+        eprintln!(
+            "{what}: {:?}; UAV commanded at most {:.2} m/s (limit {limit:.2})",
+            s.outcome,
+            max_uav_command_mps(&rows)
+        );
         assert!(
             max_uav_command_mps(&rows) <= limit,
             "{what}: UAV commanded at {:.2} m/s",
