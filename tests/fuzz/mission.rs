@@ -44,6 +44,11 @@ pub static SHIPPED: LazyLock<Vec<(String, String)>> = LazyLock::new(|| {
         .collect()
 });
 
+/// Every key of a mission file, top-level and in tables.
+fn keys() -> Vec<&'static str> {
+    TOP_LEVEL.iter().chain(&TABLE_KEYS).copied().collect()
+}
+
 /// Top-level keys of a mission file (`raw.rs`).
 const TOP_LEVEL: [&str; 13] = [
     "name",
@@ -61,22 +66,10 @@ const TOP_LEVEL: [&str; 13] = [
     "perception",
 ];
 
-/// Every key some table of a mission file has (`raw.rs`, `[world.uav]`), for
-/// "add a key": in its own table it fills a gap, elsewhere it is unknown.
-const KEYS: [&str; 66] = [
-    "name",
-    "description",
-    "ugv",
-    "uav",
-    "path",
-    "controller",
-    "formations",
-    "phases",
-    "avoidance",
-    "world",
-    "sim",
-    "failsafe",
-    "perception",
+/// Every key some table of a mission file has (`raw.rs`, `[world.uav]`)
+/// besides the top-level ones, for "add a key" (with [`keys`]): in its own
+/// table it fills a gap, elsewhere it is unknown.
+const TABLE_KEYS: [&str; 53] = [
     "connection",
     "system_id",
     "obstacle_radius_m",
@@ -259,11 +252,8 @@ fn val() -> impl Strategy<Value = Val> {
     leaf.prop_recursive(3, 24, 8, |inner| {
         prop_oneof![
             proptest::collection::vec(inner.clone(), 0..9).prop_map(Val::Array),
-            proptest::collection::vec(
-                (select(KEYS.to_vec()).prop_map(str::to_string), inner),
-                0..4
-            )
-            .prop_map(Val::Table),
+            proptest::collection::vec((select(keys()).prop_map(str::to_string), inner), 0..4)
+                .prop_map(Val::Table),
         ]
     })
 }
@@ -290,7 +280,7 @@ fn tree_op() -> impl Strategy<Value = TreeOp> {
         4 => (any::<usize>(), val()).prop_map(|(i, v)| TreeOp::Replace(i, v)),
         2 => any::<usize>().prop_map(TreeOp::SwapType),
         2 => (any::<usize>(), any::<usize>()).prop_map(|(i, j)| TreeOp::Duplicate(i, j)),
-        1 => (any::<usize>(), select(KEYS.to_vec()), val()).prop_map(|(i, k, v)| TreeOp::Add(i, k, v)),
+        1 => (any::<usize>(), select(keys()), val()).prop_map(|(i, k, v)| TreeOp::Add(i, k, v)),
     ]
 }
 
@@ -332,8 +322,8 @@ pub enum LineOp {
 
 fn line_op() -> impl Strategy<Value = LineOp> {
     let inserted = prop_oneof![
-        (select(KEYS.to_vec()), raw_value()).prop_map(|(k, v)| format!("{k} = {v}")),
-        (select(KEYS.to_vec()), nasty_string()).prop_map(|(k, v)| format!("{k} = {v:?}")),
+        (select(keys()), raw_value()).prop_map(|(k, v)| format!("{k} = {v}")),
+        (select(keys()), nasty_string()).prop_map(|(k, v)| format!("{k} = {v:?}")),
         select(vec![
             "[ugv]",
             "[[phases]]",
