@@ -41,6 +41,7 @@ pub mod path;
 pub mod phases;
 pub mod plots;
 pub mod record;
+pub mod relative;
 pub mod runlog;
 pub mod runner;
 pub mod sim;

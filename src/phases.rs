@@ -53,6 +53,18 @@ pub struct Observation {
     pub uav: UavReport,
     /// Obstacles the UGV's sensor reports this step.
     pub obstacles_seen: Vec<SeenObstacle>,
+    /// How well the UAV's position relative to the UGV is known.
+    pub offset: OffsetSense,
+}
+
+/// How well the offset between the two position sources is known
+/// ([`crate::relative`]); the default is certain (motion capture, RTK).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OffsetSense {
+    /// Horizontal σ of the estimate (m).
+    pub sigma_h_m: f64,
+    /// Time since the landing target was last seen (s); `None`: never.
+    pub target_age_s: Option<f64>,
 }
 
 /// An obstacle the UGV's sensor reports.
@@ -143,6 +155,9 @@ pub enum Stage {
     Flying,
     Aligning,
     Descending,
+    /// Holding at `relative.safe_height_m` over the platform for the landing
+    /// target: the offset is too uncertain to descend further.
+    Searching,
     /// On the platform, waiting for the autopilot's land detector.
     TouchingDown,
     Disarming,
@@ -284,6 +299,8 @@ struct LandState {
     align_error_m: Option<f64>,
     /// Since when the descending UAV has rested at the platform's height.
     resting_since_t_s: Option<f64>,
+    /// Since when the UAV has held for the landing target.
+    searching_since_t_s: Option<f64>,
 }
 
 /// What a landing step asks of the executor besides its goal and action.
@@ -734,6 +751,14 @@ impl Executor {
         let m = &self.mission;
         let c = &m.controller;
         let platform = m.world.platform;
+        let rel = m.relative;
+        // With a landing target, the last metres need the offset certain.
+        let guarded = rel.estimate == crate::mission::OffsetEstimation::Target;
+        let certain = obs.offset.sigma_h_m <= rel.landing_sigma_m
+            && obs
+                .offset
+                .target_age_s
+                .is_some_and(|a| a <= rel.target_lost_s);
         let Some(PhaseRun {
             own: PhaseState::Land(st),
             ..
@@ -792,6 +817,19 @@ impl Executor {
             Stage::Descending => {
                 let offset = centre - uav.state.position.xy();
                 let height = uav.state.position.up() - platform.height_m;
+                if guarded && !certain && height <= rel.safe_height_m {
+                    tracing::warn!(
+                        "landing: the offset is uncertain (σ {:.2} m, target {}) at {height:.2} m: holding for the landing target",
+                        obs.offset.sigma_h_m,
+                        match obs.offset.target_age_s {
+                            Some(a) => format!("last seen {a:.1} s ago"),
+                            None => "never seen".into(),
+                        }
+                    );
+                    st.stage = Stage::Searching;
+                    st.searching_since_t_s = Some(obs.t_s);
+                    st.resting_since_t_s = None;
+                }
                 if uav.landed == LandedState::OnGround {
                     self.contact_seen = true;
                     st.stage = Stage::Disarming;
@@ -827,6 +865,31 @@ impl Executor {
                         offset_xy_m: centre - h1.xy(),
                         offset_rate_radps: obs.ugv.turn_rate_radps,
                         descent_mps: m.uav.land_descent_mps,
+                    },
+                    UavAction::None,
+                    LandNext::Stay,
+                )
+            }
+            Stage::Searching => {
+                let since = *st.searching_since_t_s.get_or_insert(obs.t_s);
+                if certain {
+                    st.stage = Stage::Descending;
+                    st.searching_since_t_s = None;
+                } else if obs.t_s - since > rel.search_s {
+                    tracing::warn!(
+                        "landing: no landing target for {:.1} s: climbing back to the landing formation",
+                        rel.search_s
+                    );
+                    st.stage = Stage::Aligning;
+                    st.aligned_since_t_s = None;
+                    st.searching_since_t_s = None;
+                }
+                // Hold the height over the platform centre (by the estimate).
+                (
+                    ShapeGoal::Descend {
+                        offset_xy_m: centre - h1.xy(),
+                        offset_rate_radps: obs.ugv.turn_rate_radps,
+                        descent_mps: 0.0,
                     },
                     UavAction::None,
                     LandNext::Stay,
@@ -901,6 +964,7 @@ impl Executor {
                 aligned_since_t_s: None,
                 align_error_m: None,
                 resting_since_t_s: None,
+                searching_since_t_s: None,
             }),
             PhaseKind::Ride { .. } => PhaseState::Ride,
         };

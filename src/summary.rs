@@ -471,6 +471,7 @@ mod tests {
                 landed: LandedState::OnGround,
             },
             obstacles_seen: Vec::new(),
+            offset: Default::default(),
         };
         let step = Executor::new(m).step(&obs);
         (obs, step)

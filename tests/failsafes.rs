@@ -364,14 +364,18 @@ fn transient_prearm_failures_are_waited_out() {
 }
 
 /// GIVEN a UAV whose reported position is biased 0.2 m east (a GPS bias the
-/// controller cannot see) WHEN it lands on the stopped UGV THEN the summary's
-/// landing is where the copter really touched, 0.2 m off the centre and
-/// still on the platform, with the controller's own view (near 0) beside it.
-/// With 0.35 m the controller still sees a landing on the platform; the
-/// world saw it miss, and the summary says missed.
+/// controller cannot see: `relative.estimate = "none"`) WHEN it lands on the
+/// stopped UGV THEN the summary's landing is where the copter really
+/// touched, 0.2 m off the centre and still on the platform, with the
+/// controller's own view (near 0) beside it. With 0.35 m the controller
+/// still sees a landing on the platform; the world saw it miss, and the
+/// summary says missed. With the pre-flight estimate (the default) the
+/// same 0.35 m is measured on the platform and the landing is on it.
 #[test]
 fn the_world_judges_a_landing_the_controller_saw_otherwise() {
-    let m = common::mission("thesis_4_1_1_vmax065.toml");
+    let mut m = common::mission("thesis_4_1_1_vmax065.toml");
+    let estimating = m.clone();
+    m.relative.estimate = tandem::mission::OffsetEstimation::None;
     let run = fly(
         &m,
         &SimOptions {
@@ -403,6 +407,23 @@ fn the_world_judges_a_landing_the_controller_saw_otherwise() {
     assert!(
         l.estimated.is_some_and(|e| e.on_platform),
         "the controller did not: {}",
+        s.human()
+    );
+
+    let measured = fly(
+        &estimating,
+        &SimOptions {
+            adjust: Some(|c| c.sim.uav.position_bias_m = [0.35, 0.0, 0.0]),
+            ..SimOptions::default()
+        },
+    );
+    let s = &measured.summary;
+    let l = s.landings.first().expect("a landing");
+    assert!(l.on_platform && l.offset_m < 0.05, "{}", s.human());
+    assert!(
+        s.events.iter().any(|e| matches!(e.kind,
+            EventKind::OffsetEstimated { east_m, .. } if (east_m - 0.35).abs() < 0.02)),
+        "{}",
         s.human()
     );
 }

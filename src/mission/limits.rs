@@ -141,6 +141,16 @@ pub const LIMITS: &[Limit] = &[
     lim("world.platform.offset_forward_m", -5.0, true, 5.0, "m", "the platform centre ahead of the axle, on the vehicle"),
     lim("world.noise.position_sigma_m", 0.0, true, 10.0, "m", "GPS noise is metres at the worst; RTK is centimetres"),
     lim("world.noise.yaw_sigma_rad", 0.0, true, 3.15, "rad", "at most π: beyond that the heading is unknown"),
+    // [relative]
+    lim("relative.prior_sigma_m", 0.01, true, 100.0, "m", "how far apart two GPS receivers may be before anything is measured"),
+    lim("relative.walk_m_per_min", 0.0, true, 10.0, "m", "the drift of the difference between two receivers in a minute; GPS drifts decimetres"),
+    lim("relative.preflight_sigma_m", 0.001, true, 10.0, "m", "the noise of one pre-flight difference of the two reports"),
+    lim("relative.target_sigma_m", 0.001, true, 10.0, "m", "the noise of one landing-target sighting"),
+    lim("relative.max_preflight_offset_m", 0.01, true, 100.0, "m", "the disagreement the pre-flight check accepts"),
+    lim("relative.safe_height_m", 0.05, true, 20.0, "m", "above the platform's top; a downward camera sees the marker from here"),
+    lim("relative.landing_sigma_m", 0.001, true, 1.0, "m", "certain enough to land: well within the platform radius"),
+    lim("relative.target_lost_s", 0.05, true, 10.0, "s", "a few camera frames"),
+    lim("relative.search_s", 0.1, true, 120.0, "s", "how long to wait for the target before aligning again"),
     // [sim], [failsafe]
     lim("sim.max_duration_s", 1.0, true, MAX_TIME_S, "s", "a simulation of at most a day"),
     lim("failsafe.telemetry_timeout_s", 0.1, true, 10.0, "s", "shorter than a telemetry period is a false alarm; longer than 10 s the vehicles fly blind"),

@@ -54,6 +54,8 @@ pub struct Mission {
     pub perception: PerceptionConfig,
     /// MAVLink 2 signing of the vehicles' links; `None`: unsigned.
     pub signing: Option<MissionSigning>,
+    /// The offset between the two vehicles' position sources (`[relative]`).
+    pub relative: RelativeConfig,
     /// The TOML text as loaded (a run folder keeps it).
     pub source: String,
 }
@@ -455,6 +457,54 @@ pub enum InterruptAction {
     /// Stop the UGV and hold the UAV in formation.
     Hold,
 }
+
+/// How tandem estimates the offset between the UAV's and the UGV's position
+/// sources (two GPS receivers disagree by metres; see [`crate::relative`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OffsetEstimation {
+    /// The reports are taken as they are (motion capture, RTK on both).
+    None,
+    /// Measured before the flight, with the UAV on the platform; it drifts
+    /// unseen in flight.
+    Preflight,
+    /// Before the flight and from every landing-target sighting
+    /// (LANDING_TARGET); the descent needs the offset certain below
+    /// `safe_height_m`.
+    Target,
+}
+
+/// `[relative]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RelativeConfig {
+    pub estimate: OffsetEstimation,
+    /// The estimator's model (prior, drift, measurement noise).
+    pub model: crate::relative::OffsetModel,
+    /// The pre-flight check accepts the UAV's report this far from the
+    /// platform centre (m); with an estimate, what lies beyond the platform
+    /// is taken as the offset between the sources.
+    pub max_preflight_offset_m: f64,
+    /// With `estimate = "target"`: below this height above the platform's
+    /// top the descent goes on only with the offset certain (m).
+    pub safe_height_m: f64,
+    /// Certain: a horizontal σ within this (m) ...
+    pub landing_sigma_m: f64,
+    /// ... and the target seen within this (s).
+    pub target_lost_s: f64,
+    /// Uncertain this long in the descent: climb back to the landing
+    /// formation and align again (s).
+    pub search_s: f64,
+}
+
+pub const DEFAULT_SAFE_HEIGHT_M: f64 = 0.4;
+pub const DEFAULT_LANDING_SIGMA_M: f64 = 0.05;
+pub const DEFAULT_TARGET_LOST_S: f64 = 0.5;
+pub const DEFAULT_SEARCH_S: f64 = 5.0;
+/// With an estimate, the pre-flight check accepts this much disagreement
+/// between the two sources (m): two GPS receivers disagree by a metre or
+/// two. A UAV truly this close beside the platform cannot be told from a
+/// disagreement by GPS alone: the operator puts it on the platform.
+pub const DEFAULT_MAX_PREFLIGHT_OFFSET_M: f64 = 2.5;
 
 /// Failsafes.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -28,6 +28,23 @@ pub(crate) struct RawMission {
     pub failsafe: Option<S<RawFailsafe>>,
     pub perception: Option<S<RawPerception>>,
     pub signing: Option<S<RawSigning>>,
+    pub relative: Option<S<RawRelative>>,
+}
+
+/// `[relative]`: the offset between the two vehicles' position sources.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawRelative {
+    pub estimate: Option<S<String>>,
+    pub prior_sigma_m: Option<S<f64>>,
+    pub walk_m_per_min: Option<S<f64>>,
+    pub preflight_sigma_m: Option<S<f64>>,
+    pub target_sigma_m: Option<S<f64>>,
+    pub max_preflight_offset_m: Option<S<f64>>,
+    pub safe_height_m: Option<S<f64>>,
+    pub landing_sigma_m: Option<S<f64>>,
+    pub target_lost_s: Option<S<f64>>,
+    pub search_s: Option<S<f64>>,
 }
 
 /// `[signing]`: where the MAVLink 2 signing key is (never the key itself).

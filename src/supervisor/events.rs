@@ -99,6 +99,17 @@ pub enum EventKind {
     /// A log file of the run could not be written to the end (the flight
     /// went on; the file stops at the error).
     LogIncomplete { file: String, error: String },
+    /// The offset between the UAV's and the UGV's position sources, as
+    /// measured before the flight (UAV source minus UGV source, m).
+    OffsetEstimated {
+        east_m: f64,
+        north_m: f64,
+        up_m: f64,
+        sigma_h_m: f64,
+        measurements: u64,
+    },
+    /// The landing target came into sight or was lost (during a landing).
+    LandingTarget { seen: bool, sigma_h_m: f64 },
     /// The safe end put a vehicle in a safe mode (or could not).
     SafeState {
         vehicle: Vehicle,
@@ -145,6 +156,22 @@ impl fmt::Display for EventKind {
                 "telemetry stale from {}: UGV stopped, UAV holding",
                 join(vehicles)
             ),
+            EventKind::OffsetEstimated {
+                east_m,
+                north_m,
+                up_m,
+                sigma_h_m,
+                measurements,
+            } => write!(
+                f,
+                "the UAV's position source is {east_m:+.2} m east, {north_m:+.2} m north, {up_m:+.2} m up of the UGV's (σ {sigma_h_m:.3} m, {measurements} measurements on the platform): taken off its reports"
+            ),
+            EventKind::LandingTarget { seen: true, sigma_h_m } => {
+                write!(f, "landing target in sight (offset σ {sigma_h_m:.3} m)")
+            }
+            EventKind::LandingTarget { seen: false, sigma_h_m } => {
+                write!(f, "landing target lost (offset σ {sigma_h_m:.3} m)")
+            }
             EventKind::PerceptionStale => f.write_str(
                 "the perception source is silent: UGV stopped, UAV holding (obstacles cannot be seen)",
             ),

@@ -433,6 +433,14 @@ pub struct Supervisor {
     /// Per link (UGV, UAV, perception): when signing first refused a frame,
     /// the last refusal and how many.
     refused: [Option<RefusedFrames>; 3],
+    /// The offset between the UAV's and the UGV's position sources.
+    relative: crate::relative::OffsetEstimate,
+    /// The UAV report last taken as a pre-flight measurement (its time).
+    preflight_sampled_s: Option<f64>,
+    /// The pre-flight measurements end when the UAV first arms.
+    preflight_open: bool,
+    /// Whether the landing target was in sight at the last sighting check.
+    target_in_sight: bool,
 }
 
 /// Frames a link's signing refused.
@@ -502,6 +510,7 @@ impl Supervisor {
             CommandQueue::new(targets[0], ugv_limits, config.commands),
             CommandQueue::new(targets[1], uav_limits, config.commands),
         ];
+        let mission_relative_model = mission.relative.model;
         Supervisor {
             program: Program::Mission,
             stage: Stage::Startup(Box::new(Startup {
@@ -531,6 +540,10 @@ impl Supervisor {
             identify_records: Vec::new(),
             perception_heard_s: None,
             refused: [None; 3],
+            relative: crate::relative::OffsetEstimate::new(mission_relative_model),
+            preflight_sampled_s: None,
+            preflight_open: true,
+            target_in_sight: false,
         }
     }
 
@@ -627,7 +640,10 @@ impl Supervisor {
         }
         self.now_s = self.now_s.max(now_s);
         match input {
-            Input::Frame { link, header, msg } => self.on_frame(link, header, msg),
+            Input::Frame { link, header, msg } => {
+                self.on_frame(link, header, msg);
+                self.sample_preflight_offset();
+            }
             Input::Undecodable { link } => match link.vehicle() {
                 Some(v) => self.views[idx(v)].counters.undecodable += 1,
                 None => self.perception_counters.undecodable += 1,
@@ -687,6 +703,11 @@ impl Supervisor {
         match counted {
             Some(v) => self.views[idx(v)].counters.received += 1,
             None => self.perception_counters.received += 1,
+        }
+        if let (MavMessage::LANDING_TARGET(t), Some(Vehicle::Uav)) = (msg, sender) {
+            self.on_landing_target(t);
+            self.count_accepted(counted);
+            return;
         }
         let decoded = codec::decode(msg);
         // Obstacles: from the perception source's id, or the UGV's (a
@@ -1463,6 +1484,19 @@ impl Supervisor {
     fn begin_flight(&mut self) {
         let now = self.now_s;
         self.event_at(0.0, EventKind::Ready { after_s: now });
+        if self.mission.relative.estimate != crate::mission::OffsetEstimation::None
+            && self.relative.measurements() > 0
+        {
+            let d = self.relative.offset();
+            let kind = EventKind::OffsetEstimated {
+                east_m: d.east(),
+                north_m: d.north(),
+                up_m: d.up(),
+                sigma_h_m: self.relative.sigma_h_m(),
+                measurements: self.relative.measurements(),
+            };
+            self.event_at(0.0, kind);
+        }
         self.mission_start_s = Some(now);
         tracing::info!("both vehicles ready; flying '{}'", self.mission.name);
         self.stage = Stage::Flying(Box::new(Flight {
@@ -1508,6 +1542,22 @@ impl Supervisor {
         };
         let _ = next;
         let t_s = now - start_s;
+        self.relative.predict(now);
+        if self.mission.relative.estimate == crate::mission::OffsetEstimation::Target {
+            let lost_s = self.mission.relative.target_lost_s;
+            let in_sight = self
+                .relative
+                .last_target_t_s()
+                .is_some_and(|t| now - t <= lost_s);
+            if in_sight != self.target_in_sight {
+                self.target_in_sight = in_sight;
+                let sigma_h_m = self.relative.sigma_h_m();
+                self.event(EventKind::LandingTarget {
+                    seen: in_sight,
+                    sigma_h_m,
+                });
+            }
+        }
         if t_s > self.mission.sim.max_duration_s {
             return self.begin_safe_end(
                 Ok(Outcome::Failed(FailReason::MaxDuration {
@@ -1803,7 +1853,13 @@ impl Supervisor {
         let speed = ugv_vel.0.x * ugv_yaw.cos() + ugv_vel.0.y * ugv_yaw.sin();
         let uav_vel = uav.velocity_enu().unwrap_or_default();
         let uav_rate = uav.yaw_rate_enu_radps().unwrap_or(0.0);
-        let uav_pos = Enu(uav.position_in(frame)?.0 + uav_vel.0 * age(uav.local_position?.at_s));
+        let uav_reported =
+            Enu(uav.position_in(frame)?.0 + uav_vel.0 * age(uav.local_position?.at_s));
+        // In the UGV's frame: the offset between the two sources taken off.
+        let uav_pos = match self.mission.relative.estimate {
+            crate::mission::OffsetEstimation::None => uav_reported,
+            _ => self.relative.correct(uav_reported),
+        };
         let uav_yaw = crate::frames::wrap_pi(uav.yaw_enu()?.0 + uav_rate * age(uav.attitude?.at_s));
         let landed = match uav.landed() {
             Some(Mav::InAir) => LandedState::InAir,
@@ -1847,7 +1903,119 @@ impl Supervisor {
                 landed,
             },
             obstacles_seen,
+            offset: match self.mission.relative.estimate {
+                crate::mission::OffsetEstimation::None => Default::default(),
+                _ => crate::phases::OffsetSense {
+                    sigma_h_m: self.relative.sigma_h_m(),
+                    target_age_s: self.relative.last_target_t_s().map(|t| now - t),
+                },
+            },
         })
+    }
+
+    /// The UGV's report carried to now, in the mission frame, and its yaw.
+    fn ugv_now(&self, frame: &MissionFrame) -> Option<UgvState> {
+        let ugv = &self.views[0];
+        let now = self.now_s;
+        let age = |at_s: f64| (now - at_s).clamp(0.0, PREDICT_MAX_S);
+        let vel = ugv.velocity_enu().unwrap_or_default();
+        let turn = ugv.yaw_rate_enu_radps().unwrap_or(0.0);
+        let pos = Enu(ugv.position_in(frame)?.0 + vel.0 * age(ugv.local_position?.at_s));
+        let yaw = crate::frames::wrap_pi(ugv.yaw_enu()?.0 + turn * age(ugv.attitude?.at_s));
+        Some(UgvState {
+            position: Enu::new(pos.0.x, pos.0.y, 0.0),
+            yaw_rad: yaw,
+            speed_mps: 0.0,
+            turn_rate_radps: turn,
+        })
+    }
+
+    /// The mission frame, or before it is anchored the UGV's origin's.
+    fn frame_or_provisional(&self) -> Option<MissionFrame> {
+        self.frame
+            .or_else(|| MissionFrame::new(self.views[0].ekf_origin?.value).ok())
+    }
+
+    /// Where the platform's top is by the UGV's report (mission frame).
+    fn platform_top_by_ugv(&self, frame: &MissionFrame) -> Option<Enu> {
+        let ugv = self.ugv_now(frame)?;
+        let c = phases::platform_centre(&self.mission, &ugv);
+        Some(Enu::new(c.x, c.y, self.mission.world.platform.height_m))
+    }
+
+    /// Before the UAV first arms, with it on the platform: each new UAV
+    /// report is a measurement of the offset between the two sources.
+    fn sample_preflight_offset(&mut self) {
+        if self.mission.relative.estimate == crate::mission::OffsetEstimation::None
+            || self.mission.uav.start != UavStart::Platform
+            || !self.uses(Vehicle::Ugv)
+        {
+            return;
+        }
+        let uav = &self.views[1];
+        if uav.armed() == Some(true) {
+            self.preflight_open = false;
+        }
+        if !self.preflight_open || matches!(uav.landed(), Some(Mav::InAir | Mav::Takeoff)) {
+            return;
+        }
+        let Some(report) = uav.local_position else {
+            return;
+        };
+        if self.preflight_sampled_s == Some(report.at_s) || uav.implausible.is_some() {
+            return;
+        }
+        let Some(frame) = self.frame_or_provisional() else {
+            return;
+        };
+        let (Some(uav_pos), Some(top)) =
+            (uav.position_in(&frame), self.platform_top_by_ugv(&frame))
+        else {
+            return;
+        };
+        self.preflight_sampled_s = Some(report.at_s);
+        self.relative.preflight(self.now_s, uav_pos, top);
+    }
+
+    /// A LANDING_TARGET from the UAV (its camera or companion): the
+    /// platform's marker seen from the UAV is a measurement of the offset.
+    fn on_landing_target(&mut self, t: &mavlink::dialects::ardupilotmega::LANDING_TARGET_DATA) {
+        if self.mission.relative.estimate != crate::mission::OffsetEstimation::Target {
+            return;
+        }
+        use mavlink::dialects::ardupilotmega::{MavBool, MavFrame};
+        let Some(sighting) = crate::relative::sighting_body_frd(
+            t.position_valid.contains(MavBool::MAV_BOOL_TRUE),
+            t.frame == MavFrame::MAV_FRAME_BODY_FRD,
+            [f64::from(t.x), f64::from(t.y), f64::from(t.z)],
+            f64::from(t.angle_x),
+            f64::from(t.angle_y),
+            f64::from(t.distance),
+        ) else {
+            return;
+        };
+        let Some(frame) = self.frame else {
+            return;
+        };
+        let now = self.now_s;
+        let uav = &self.views[1];
+        let (Some(att), Some(pos), Some(lp)) =
+            (uav.attitude, uav.position_in(&frame), uav.local_position)
+        else {
+            return;
+        };
+        let vel = uav.velocity_enu().unwrap_or_default();
+        let uav_now = Enu(pos.0 + vel.0 * (now - lp.at_s).clamp(0.0, PREDICT_MAX_S));
+        let from_uav = crate::relative::body_frd_to_enu(
+            sighting,
+            att.value.roll_rad,
+            att.value.pitch_rad,
+            att.value.yaw_ned.0,
+        );
+        let Some(platform) = self.platform_top_by_ugv(&frame) else {
+            return;
+        };
+        self.relative.target(now, uav_now, from_uav, platform);
     }
 
     fn send_ugv_setpoint(&mut self, speed_mps: f64, turn_rate_radps: f64) {
@@ -2169,10 +2337,14 @@ fn preflight_check(
                 turn_rate_radps: 0.0,
             };
             let offset = (phases::platform_centre(m, &state) - uav_pos.xy()).norm();
-            if offset > m.world.platform.radius_m + PREFLIGHT_PLATFORM_SLACK_M {
+            if offset > m.relative.max_preflight_offset_m {
+                let hint = match m.relative.estimate {
+                    crate::mission::OffsetEstimation::None => "put it on the platform, set uav.start to where it is, or let tandem estimate the offset between the two GPS (relative.estimate = \"preflight\")",
+                    _ => "put it on the platform, set uav.start to where it is, or raise relative.max_preflight_offset_m if the two GPS disagree that much",
+                };
                 return Err(format!(
-                    "the uav is {offset:.2} m from the UGV's platform centre (radius {:.2} m): put it on the platform, or set uav.start to where it is",
-                    m.world.platform.radius_m
+                    "the uav is {offset:.2} m from the UGV's platform centre (radius {:.2} m; accepted: {:.2} m): {hint}",
+                    m.world.platform.radius_m, m.relative.max_preflight_offset_m
                 ));
             }
         }
