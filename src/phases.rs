@@ -61,6 +61,8 @@ pub struct Observation {
 /// ([`crate::relative`]); the default is certain (motion capture, RTK).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct OffsetSense {
+    /// The estimated offset, UAV source minus UGV source (ENU, m).
+    pub offset_m: Enu,
     /// Horizontal σ of the estimate (m).
     pub sigma_h_m: f64,
     /// Time since the landing target was last seen (s); `None`: never.

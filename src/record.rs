@@ -99,6 +99,14 @@ pub struct Row {
     pub path_error_m: f64,
     pub uav_error_m: f64,
     pub on_arc: bool,
+    /// The estimated offset of the UAV's position source from the UGV's
+    /// (ENU, m; [`crate::relative`]), its horizontal σ, and how long ago the
+    /// landing target was seen (s; empty: never).
+    pub offset_east_m: f64,
+    pub offset_north_m: f64,
+    pub offset_up_m: f64,
+    pub offset_sigma_h_m: f64,
+    pub target_age_s: Option<f64>,
 }
 
 /// The CSV header, in [`Row`]'s field order (a test keeps the two the
@@ -154,6 +162,11 @@ pub const CSV_COLUMNS: &[&str] = &[
     "path_error_m",
     "uav_error_m",
     "on_arc",
+    "offset_east_m",
+    "offset_north_m",
+    "offset_up_m",
+    "offset_sigma_h_m",
+    "target_age_s",
 ];
 
 impl Row {
@@ -222,6 +235,11 @@ impl Row {
             path_error_m: step.path_error_m,
             uav_error_m: v.uav_error_m,
             on_arc: step.on_arc,
+            offset_east_m: obs.offset.offset_m.east(),
+            offset_north_m: obs.offset.offset_m.north(),
+            offset_up_m: obs.offset.offset_m.up(),
+            offset_sigma_h_m: obs.offset.sigma_h_m,
+            target_age_s: obs.offset.target_age_s,
         }
     }
 }

@@ -219,6 +219,14 @@ pub fn sitl_config_for(m: &Mission, opts: &SimOptions) -> SitlConfig {
     if opts.seed.is_some() {
         link.seed = seed;
     }
+    // The mission's radio, unless the options give one of their own.
+    if link.uplink_latency_ms == 0.0 && link.downlink_latency_ms == 0.0 {
+        link.uplink_latency_ms = m.sim.latency_ms;
+        link.downlink_latency_ms = m.sim.latency_ms;
+    }
+    if link.loss == 0.0 {
+        link.loss = m.sim.loss;
+    }
     let mut config = SitlConfig {
         sim,
         link,

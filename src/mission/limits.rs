@@ -152,6 +152,8 @@ pub const LIMITS: &[Limit] = &[
     lim("relative.target_lost_s", 0.05, true, 10.0, "s", "a few camera frames"),
     lim("relative.search_s", 0.1, true, 120.0, "s", "how long to wait for the target before aligning again"),
     // [sim], [failsafe]
+    lim("sim.latency_ms", 0.0, true, 2000.0, "ms", "a telemetry radio's delay each way; beyond 2 s the failsafes act first"),
+    lim("sim.loss", 0.0, true, 0.9, "fraction", "datagrams lost each way; at 90 % nothing is left to fly on"),
     lim("sim.max_duration_s", 1.0, true, MAX_TIME_S, "s", "a simulation of at most a day"),
     lim("failsafe.telemetry_timeout_s", 0.1, true, 10.0, "s", "shorter than a telemetry period is a false alarm; longer than 10 s the vehicles fly blind"),
     lim("failsafe.hold_then_land_s", 0.0, true, 120.0, "s", "how long to hold before landing; a hover burns battery"),

@@ -447,6 +447,11 @@ pub struct SimConfig {
     pub seed: u64,
     /// The simulation gives up after this much mission time, s, > 0.
     pub max_duration_s: f64,
+    /// The simulated links' delay each way (ms, ≥ 0) and the fraction of
+    /// datagrams lost each way ([0, 1)): a telemetry radio. `tandem sim
+    /// --latency-ms / --loss` override them.
+    pub latency_ms: f64,
+    pub loss: f64,
 }
 
 /// What a user interrupt (Ctrl-C) does.

@@ -315,6 +315,8 @@ pub(crate) struct RawWorld {
 pub(crate) struct RawSim {
     pub seed: Option<S<i64>>,
     pub max_duration_s: Option<S<f64>>,
+    pub latency_ms: Option<S<f64>>,
+    pub loss: Option<S<f64>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -1845,9 +1845,30 @@ impl<'a> Ctx<'a> {
                 format!("{max_duration_s} s is shorter than the {timed_s} s the timed phases need: raise it"),
             ));
         }
+        let none = None;
+        let latency_ms = self.num(
+            "sim",
+            "latency_ms",
+            s.map(|s| &s.latency_ms).unwrap_or(&none),
+            Rule::NonNegative,
+            Some(0.0),
+            "ms",
+            line,
+        )?;
+        let loss = self.num(
+            "sim",
+            "loss",
+            s.map(|s| &s.loss).unwrap_or(&none),
+            Rule::NonNegative,
+            Some(0.0),
+            "fraction",
+            line,
+        )?;
         Ok(SimConfig {
             seed,
             max_duration_s,
+            latency_ms,
+            loss,
         })
     }
 

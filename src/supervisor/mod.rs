@@ -1906,6 +1906,7 @@ impl Supervisor {
             offset: match self.mission.relative.estimate {
                 crate::mission::OffsetEstimation::None => Default::default(),
                 _ => crate::phases::OffsetSense {
+                    offset_m: self.relative.offset(),
                     sigma_h_m: self.relative.sigma_h_m(),
                     target_age_s: self.relative.last_target_t_s().map(|t| now - t),
                 },
