@@ -20,8 +20,8 @@ use serde::Deserialize;
 
 use crate::physics::copter::TABLE_1_K;
 use crate::physics::{
-    ArduCopterParams, CopterParams, CopterStart, NoiseModel, Obstacle, PhysicsError, Platform,
-    RoverState, WorldConfig,
+    ArduCopterParams, CopterParams, CopterStart, GpsErrorModel, NoiseModel, Obstacle, PhysicsError,
+    Platform, RoverState, WorldConfig,
 };
 
 /// ArduPilot SITL's default home (CMAC, Canberra): the geodetic datum of the
@@ -148,9 +148,15 @@ pub struct VehicleSetup {
     /// Where its local frame (LOCAL_POSITION_NED) starts. `None`: where the
     /// vehicle stands at start-up, as the EKF sets it on the first GPS fix.
     pub ekf_origin: Option<Geodetic>,
-    /// A constant error of its reported position (world ENU, m): what a GPS
-    /// receiver's bias does to the EKF's estimate.
+    /// A constant error of its reported position (world ENU, m), on the
+    /// reports only (its position targets are not shifted by it): a
+    /// reporting fault. For a GPS error that the vehicle's own position
+    /// control also sees, as in the field, use `gps`.
     pub position_bias_m: [f64; 3],
+    /// The error of its GPS-fed EKF position (bias, random walk, white
+    /// noise; [`crate::physics::gps`]): on everything it reports as its
+    /// position and on the position targets it is given. Default: none.
+    pub gps: GpsErrorModel,
 }
 
 impl Default for VehicleSetup {
@@ -159,6 +165,7 @@ impl Default for VehicleSetup {
             system_id: 1,
             ekf_origin: None,
             position_bias_m: [0.0; 3],
+            gps: GpsErrorModel::default(),
         }
     }
 }

@@ -20,6 +20,8 @@
 //! - [`world`]: the two vehicles, the landing platform that rides on the
 //!   rover, obstacles, contact resolution and the rover's obstacle sensor.
 //! - [`noise`]: seeded Gaussian measurement noise.
+//! - [`gps`]: seeded GPS error of a vehicle's position estimate (bias,
+//!   random walk, white noise; RTK and standalone presets).
 //!
 //! Known limitations: everything is planar for the rover, the copter is a
 //! point for contact, and bodies pass through each other (collisions are
@@ -30,6 +32,8 @@ pub mod rover;
 pub use rover::{Rover, RoverCommand, RoverParams, RoverState};
 pub mod noise;
 pub use noise::{Noise, NoiseModel};
+pub mod gps;
+pub use gps::{GpsError, GpsErrorModel};
 pub mod copter;
 pub use copter::{
     ArduCopterParams, Contact, Copter, CopterCommand, CopterDynamics, CopterParams, CopterRefusal,

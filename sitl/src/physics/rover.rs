@@ -8,8 +8,20 @@
 //! Out: the [`RoverState`] (axle midpoint, yaw, speed, turn rate) plus the
 //! thesis control point h1 = p + a·[cos ψ, sin ψ] and its velocity (2.4).
 //!
+//! Two profiles ([`RoverParams::pioneer`], the default, and
+//! [`RoverParams::car`]): the thesis Pioneer 3-DX (skid steer, 0.75 m/s,
+//! turns on the spot) and a car-sized Ackermann vehicle under ArduRover
+//! (several m/s, a speed lag of most of a second, braking harder than it
+//! accelerates, and a minimum turning radius: |ω| ≤ |v| / R_min, so it
+//! cannot turn standing still). Both take the same command: ArduRover
+//! GUIDED's speed + turn rate (`sitl/FIRMWARE.md`); a turn rate above what
+//! the radius allows at the present speed is cut to it, as ArduRover's
+//! steering controller saturates at full lock.
+//!
 //! Known limitations: no wheel slip, no terrain, no collision response
-//! (the world measures overlaps, the rover drives on).
+//! (the world measures overlaps, the rover drives on); the car's steering
+//! is a turn-rate lag bounded by the radius, not a steering-angle model
+//! (no steering rate limit, no understeer).
 
 use nalgebra::Vector2;
 
@@ -34,16 +46,51 @@ pub struct RoverParams {
     pub speed_tau_s: f64,
     /// Time constant of the turn-rate response, s (0 = immediate).
     pub turn_tau_s: f64,
-    /// Bound on |dv/dt|, m/s².
+    /// Bound on |dv/dt| while speeding up, m/s².
     pub max_accel_mps2: f64,
+    /// Bound on |dv/dt| while slowing down (braking), m/s².
+    pub max_decel_mps2: f64,
     /// Bound on |dω/dt|, rad/s².
     pub max_turn_accel_radps2: f64,
     /// Radius of the circle that stands for the rover's body, m.
     pub body_radius_m: f64,
+    /// Smallest turning radius of the axle midpoint, m: |ω| ≤ |v| / R_min
+    /// (Ackermann steering). 0: none (skid steer, turns on the spot).
+    pub min_turn_radius_m: f64,
 }
 
 impl Default for RoverParams {
     fn default() -> Self {
+        Self::pioneer()
+    }
+}
+
+/// Car profile: top speed, m/s (a small car or a 1/5-scale ArduRover car on
+/// a field track).
+pub const CAR_MAX_SPEED_MPS: f64 = 8.0;
+/// Car profile: 63 % of a speed step in this time, s (a throttle and
+/// drive-train lag; ArduRover's speed controller adds its own).
+pub const CAR_SPEED_TAU_S: f64 = 0.7;
+/// Car profile: acceleration limit, m/s² (ArduRover ATC_ACCEL_MAX class).
+pub const CAR_MAX_ACCEL_MPS2: f64 = 2.5;
+/// Car profile: braking limit, m/s² (ArduRover ATC_DECEL_MAX class).
+pub const CAR_MAX_DECEL_MPS2: f64 = 3.0;
+/// Car profile: minimum turning radius of the axle midpoint, m.
+pub const CAR_MIN_TURN_RADIUS_M: f64 = 4.0;
+/// Car profile: turn-rate limit, rad/s (reached at 4 m/s at full lock).
+pub const CAR_MAX_TURN_RATE_RADPS: f64 = 1.0;
+/// Car profile: turn-rate lag, s.
+pub const CAR_TURN_TAU_S: f64 = 0.3;
+/// Car profile: bound on the turn-rate change, rad/s².
+pub const CAR_MAX_TURN_ACCEL_RADPS2: f64 = 2.0;
+/// Car profile: the body's radius, m (a 2.5 m × 1.4 m footprint).
+pub const CAR_BODY_RADIUS_M: f64 = 1.4;
+/// Car profile: the control point ahead of the rear axle, m.
+pub const CAR_CONTROL_POINT_M: f64 = 0.5;
+
+impl RoverParams {
+    /// The thesis Pioneer 3-DX (the default): skid steer, 0.75 m/s.
+    pub fn pioneer() -> Self {
         Self {
             control_point_m: 0.15,
             max_speed_mps: 0.75,
@@ -51,13 +98,40 @@ impl Default for RoverParams {
             speed_tau_s: 0.1,
             turn_tau_s: 0.1,
             max_accel_mps2: 1.5,
+            max_decel_mps2: 1.5,
             max_turn_accel_radps2: 6.0,
             body_radius_m: 0.25,
+            min_turn_radius_m: 0.0,
         }
     }
-}
 
-impl RoverParams {
+    /// A car-sized Ackermann vehicle under ArduRover (`CAR_*` constants).
+    pub fn car() -> Self {
+        Self {
+            control_point_m: CAR_CONTROL_POINT_M,
+            max_speed_mps: CAR_MAX_SPEED_MPS,
+            max_turn_rate_radps: CAR_MAX_TURN_RATE_RADPS,
+            speed_tau_s: CAR_SPEED_TAU_S,
+            turn_tau_s: CAR_TURN_TAU_S,
+            max_accel_mps2: CAR_MAX_ACCEL_MPS2,
+            max_decel_mps2: CAR_MAX_DECEL_MPS2,
+            max_turn_accel_radps2: CAR_MAX_TURN_ACCEL_RADPS2,
+            body_radius_m: CAR_BODY_RADIUS_M,
+            min_turn_radius_m: CAR_MIN_TURN_RADIUS_M,
+        }
+    }
+
+    /// The turn-rate limit at forward speed `speed_mps`: the rate limit, and
+    /// |v| / R_min with a minimum turning radius.
+    pub fn turn_rate_limit_radps(&self, speed_mps: f64) -> f64 {
+        if self.min_turn_radius_m > 0.0 {
+            self.max_turn_rate_radps
+                .min(speed_mps.abs() / self.min_turn_radius_m)
+        } else {
+            self.max_turn_rate_radps
+        }
+    }
+
     /// Checks every field; the error names the bad one.
     pub fn validate(&self) -> Result<(), PhysicsError> {
         non_negative("rover.control_point_m", self.control_point_m)?;
@@ -66,6 +140,8 @@ impl RoverParams {
         non_negative("rover.speed_tau_s", self.speed_tau_s)?;
         non_negative("rover.turn_tau_s", self.turn_tau_s)?;
         positive("rover.max_accel_mps2", self.max_accel_mps2)?;
+        positive("rover.max_decel_mps2", self.max_decel_mps2)?;
+        non_negative("rover.min_turn_radius_m", self.min_turn_radius_m)?;
         positive("rover.max_turn_accel_radps2", self.max_turn_accel_radps2)?;
         non_negative("rover.body_radius_m", self.body_radius_m)?;
         Ok(())
@@ -153,20 +229,28 @@ impl Rover {
         let (speed_cmd_mps, turn_cmd_radps) = self.saturate(cmd);
         let p = &self.params;
         let s = &mut self.state;
-        s.speed_mps = lag_step(
-            s.speed_mps,
-            speed_cmd_mps,
-            p.speed_tau_s,
-            p.max_accel_mps2,
-            h_s,
-        );
+        // Slowing down (the change opposes the motion) is braking.
+        let braking = s.speed_mps * (speed_cmd_mps - s.speed_mps) < 0.0;
+        let speed_rate = if braking {
+            p.max_decel_mps2
+        } else {
+            p.max_accel_mps2
+        };
+        s.speed_mps = lag_step(s.speed_mps, speed_cmd_mps, p.speed_tau_s, speed_rate, h_s);
+        // Ackermann: at full lock the turn rate is |v| / R_min, whatever
+        // was asked and whatever the lag had reached. Without a minimum
+        // radius the command is already within the rate limit.
+        let turn_limit_radps = p.turn_rate_limit_radps(s.speed_mps);
         s.turn_rate_radps = lag_step(
             s.turn_rate_radps,
-            turn_cmd_radps,
+            turn_cmd_radps.clamp(-turn_limit_radps, turn_limit_radps),
             p.turn_tau_s,
             p.max_turn_accel_radps2,
             h_s,
         );
+        if p.min_turn_radius_m > 0.0 {
+            s.turn_rate_radps = s.turn_rate_radps.clamp(-turn_limit_radps, turn_limit_radps);
+        }
         // Exact unicycle arc for constant (v, ω) over the sub-step.
         let v = s.speed_mps;
         let w = s.turn_rate_radps;
@@ -397,6 +481,125 @@ mod tests {
         };
         let err = Rover::new(params, RoverState::default()).unwrap_err();
         assert!(err.to_string().contains("rover.max_speed_mps"), "{err}");
+    }
+
+    fn car() -> Rover {
+        Rover::new(RoverParams::car(), RoverState::default()).expect("car params")
+    }
+
+    #[test]
+    fn the_default_is_the_pioneer_and_brakes_as_it_accelerates() {
+        let p = RoverParams::default();
+        assert_eq!(p, RoverParams::pioneer());
+        assert_eq!(p.max_decel_mps2, p.max_accel_mps2);
+        assert_eq!(p.min_turn_radius_m, 0.0);
+        // It still turns on the spot.
+        let mut r = rover();
+        r.step(
+            RoverCommand {
+                speed_mps: 0.0,
+                turn_rate_radps: 1.0,
+            },
+            2.0,
+        );
+        assert!((r.state.turn_rate_radps - 1.0).abs() < 1e-6);
+    }
+
+    /// GIVEN the car at rest WHEN asked for 6 m/s, then for 0 THEN it
+    /// reaches several m/s with a lag of most of a second, never speeds up
+    /// faster than 2.5 m/s² nor brakes harder than 3 m/s², and stops.
+    #[test]
+    fn car_speed_follows_with_lag_and_accel_decel_limits() {
+        let mut r = car();
+        let go = RoverCommand {
+            speed_mps: 6.0,
+            turn_rate_radps: 0.0,
+        };
+        let h_s = 0.01;
+        let mut last = 0.0;
+        let (mut max_accel, mut t_63) = (0.0f64, None);
+        for i in 1..=1000 {
+            r.step(go, h_s);
+            max_accel = max_accel.max((r.state.speed_mps - last) / h_s);
+            last = r.state.speed_mps;
+            if t_63.is_none() && r.state.speed_mps >= 0.632 * 6.0 {
+                t_63 = Some(i as f64 * h_s);
+            }
+        }
+        assert!(
+            (r.state.speed_mps - 6.0).abs() < 1e-3,
+            "{}",
+            r.state.speed_mps
+        );
+        assert!(max_accel <= CAR_MAX_ACCEL_MPS2 + 1e-9, "accel {max_accel}");
+        assert!(
+            max_accel > 0.95 * CAR_MAX_ACCEL_MPS2,
+            "the limit binds: {max_accel}"
+        );
+        // Limited at 2.5 m/s² first (1.5 s to 3.8 m/s), then the lag.
+        let t_63 = t_63.expect("reached 63 %");
+        assert!((1.4..2.5).contains(&t_63), "63 % after {t_63} s");
+        let mut max_decel = 0.0f64;
+        for _ in 0..1000 {
+            r.step(RoverCommand::STOP, h_s);
+            max_decel = max_decel.max((last - r.state.speed_mps) / h_s);
+            last = r.state.speed_mps;
+        }
+        assert!(max_decel <= CAR_MAX_DECEL_MPS2 + 1e-9, "decel {max_decel}");
+        assert!(
+            max_decel > 0.95 * CAR_MAX_DECEL_MPS2,
+            "the limit binds: {max_decel}"
+        );
+        assert!(r.state.speed_mps.abs() < 1e-3);
+        // Its top speed is the profile's.
+        r.step(
+            RoverCommand {
+                speed_mps: 50.0,
+                turn_rate_radps: 0.0,
+            },
+            20.0,
+        );
+        assert!((r.state.speed_mps - CAR_MAX_SPEED_MPS).abs() < 1e-6);
+        assert!(CAR_MAX_SPEED_MPS >= 5.0);
+    }
+
+    /// GIVEN the car WHEN asked to turn hard at several speeds THEN its turn
+    /// rate never exceeds |v| / R_min (nor the rate limit): it drives a
+    /// circle no tighter than R_min, and standing still it does not turn.
+    #[test]
+    fn car_turns_no_tighter_than_its_minimum_radius() {
+        for speed_mps in [0.0, 1.0, 2.0, 3.0, 6.0] {
+            let mut r = car();
+            let cmd = RoverCommand {
+                speed_mps,
+                turn_rate_radps: 5.0,
+            };
+            for _ in 0..1500 {
+                r.step(cmd, 0.01);
+                let limit =
+                    (r.state.speed_mps.abs() / CAR_MIN_TURN_RADIUS_M).min(CAR_MAX_TURN_RATE_RADPS);
+                assert!(
+                    r.state.turn_rate_radps.abs() <= limit + 1e-9,
+                    "at {speed_mps} m/s: ω {} > {limit}",
+                    r.state.turn_rate_radps
+                );
+            }
+            let v = r.state.speed_mps;
+            let w = r.state.turn_rate_radps;
+            if speed_mps == 0.0 {
+                assert_eq!(w, 0.0, "no turn on the spot");
+                assert_eq!(r.state.yaw_rad, 0.0);
+                continue;
+            }
+            let radius_m = v / w;
+            assert!(
+                radius_m >= CAR_MIN_TURN_RADIUS_M - 1e-6,
+                "at {speed_mps} m/s: radius {radius_m}"
+            );
+            // At low speed the radius binds; at high speed the rate limit.
+            let expected = (v / CAR_MIN_TURN_RADIUS_M).min(CAR_MAX_TURN_RATE_RADPS);
+            assert!((w - expected).abs() < 1e-6, "at {speed_mps} m/s: ω {w}");
+        }
     }
 
     #[test]

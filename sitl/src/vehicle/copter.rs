@@ -124,6 +124,7 @@ impl CopterVehicle {
             config.uav.ekf_origin,
             config.noise_seed.wrapping_add(1),
             config.noise,
+            config.uav.gps,
         )?;
         core.position_bias_m = Vector3::from(config.uav.position_bias_m);
         let mut vehicle = Self {
@@ -396,10 +397,14 @@ impl CopterVehicle {
             }
         };
         let ned = |x: f32, y: f32, z: f32| Vector3::new(f64::from(x), f64::from(y), f64::from(z));
+        // A local target is a point of the EKF's frame: with a GPS error e
+        // the copter believes it is at truth + e, so it really goes to
+        // target − e (offset targets are relative to where it is: no shift).
+        let gps_error_m = self.core.gps_error_m(t_s);
         let pos_m = (!pos_ignore).then(|| {
             let p = to_world(ned(sp.x, sp.y, sp.z));
             match sp.coordinate_frame {
-                apm::MavFrame::MAV_FRAME_LOCAL_NED => self.core.origin_enu_m + p,
+                apm::MavFrame::MAV_FRAME_LOCAL_NED => self.core.origin_enu_m + p - gps_error_m,
                 _ => state.pos_m + p,
             }
         });
@@ -806,6 +811,43 @@ mod tests {
     fn local_ned(sim: &Sim) -> Vector3<f64> {
         let origin = sim.copter.core.origin_enu_m;
         super::super::enu_to_ned(sim.world().copter().state.pos_m - origin)
+    }
+
+    /// GIVEN a copter whose GPS reads 1.5 m east and 1 m high WHEN it is
+    /// held at the local point (0, 0, −3) THEN it really stands 1.5 m west
+    /// of it and 1 m lower (its EKF believes it is there), as a real copter
+    /// with a biased GPS does.
+    #[test]
+    fn a_gps_bias_shifts_where_a_local_target_really_is() {
+        let mut config = SimConfig {
+            ekf_delay_s: 0.5,
+            ..SimConfig::default()
+        };
+        config.uav.gps.bias_east_m = 1.5;
+        config.uav.gps.bias_up_m = 1.0;
+        let mut sim = Sim::new(&config).expect("sim");
+        run(&mut sim, UAV, 1.0);
+        let mut sim = flying(sim);
+        for _ in 0..150 {
+            send(
+                &mut sim,
+                target(
+                    LOCAL,
+                    MASK_POS,
+                    [0.0, 0.0, -3.0],
+                    [0.0; 3],
+                    [0.0; 3],
+                    0.0,
+                    0.0,
+                ),
+            );
+            run(&mut sim, UAV, 0.1);
+        }
+        let truth = local_ned(&sim);
+        assert!(
+            (truth - Vector3::new(0.0, -1.5, -2.0)).norm() < 0.05,
+            "{truth:?}"
+        );
     }
 
     #[test]

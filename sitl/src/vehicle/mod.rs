@@ -65,7 +65,7 @@ use mavlink::{MavHeader, MessageData};
 use nalgebra::{Vector2, Vector3};
 
 use crate::config::{ConfigError, Geodetic, SimConfig, VehicleId};
-use crate::physics::{wrap_angle_rad, Noise, NoiseModel, StepEvents, World};
+use crate::physics::{wrap_angle_rad, GpsError, Noise, NoiseModel, StepEvents, World};
 
 pub use copter::CopterVehicle;
 pub use rover::RoverVehicle;
@@ -198,8 +198,12 @@ pub(crate) struct Core {
     next_prearm_report_s: f64,
     /// Messages this firmware does not produce.
     unsupported: Vec<u32>,
-    /// Error of the reported position (world ENU, m): a GPS bias.
+    /// Error of the reported position (world ENU, m): a reporting fault
+    /// (configured bias, scripted glitches); not seen by position targets.
     pub position_bias_m: Vector3<f64>,
+    /// The GPS error of the EKF position: on the reports and on how the
+    /// vehicle's position controller reads a local position target.
+    gps: GpsError,
     origin_announced: bool,
     pub guided_timeout_s: f64,
     streams: BTreeMap<u32, Stream>,
@@ -257,6 +261,15 @@ pub(crate) fn body_frd_to_enu(v: Vector3<f64>, yaw_rad: f64) -> Vector3<f64> {
     Vector3::new(xy.x, xy.y, -v.z)
 }
 
+/// The seed of a vehicle's GPS error from its noise seed: a stream apart
+/// from the white measurement noise's (SplitMix64 finaliser).
+fn gps_seed(noise_seed: u64) -> u64 {
+    let mut z = noise_seed ^ 0x4750_535F_4552_524F; // "GPS_ERRO"
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
 /// Seconds → milliseconds since boot, saturating.
 pub(crate) fn boot_ms(t_s: f64) -> u32 {
     (t_s * 1000.0).clamp(0.0, u32::MAX as f64) as u32
@@ -299,6 +312,7 @@ impl Core {
         ekf_origin: Option<Geodetic>,
         noise_seed: u64,
         noise: NoiseModel,
+        gps: crate::physics::GpsErrorModel,
     ) -> Result<Self, ConfigError> {
         let datum = config.datum;
         // Without a configured origin the EKF sets it where the vehicle
@@ -319,6 +333,7 @@ impl Core {
             next_prearm_report_s: PREARM_REPORT_PERIOD_S,
             unsupported: config.unsupported_messages.clone(),
             position_bias_m: Vector3::zeros(),
+            gps: GpsError::new(gps_seed(noise_seed), gps)?,
             origin_announced: false,
             guided_timeout_s: config.guided_timeout_s,
             streams: BTreeMap::new(),
@@ -329,6 +344,18 @@ impl Core {
             counters: VehicleCounters::default(),
             signing_setup: None,
         })
+    }
+
+    /// The GPS error of the EKF position at `t_s` (world ENU, m): the same
+    /// for every message and target within one GPS epoch.
+    pub fn gps_error_m(&mut self, t_s: f64) -> Vector3<f64> {
+        self.gps.at(t_s)
+    }
+
+    /// Where the vehicle believes it is (world ENU, m): the truth plus the
+    /// GPS error and the reporting bias, before per-message noise.
+    fn estimated_position_m(&mut self, true_m: Vector3<f64>, t_s: f64) -> Vector3<f64> {
+        true_m + self.position_bias_m + self.gps_error_m(t_s)
     }
 
     pub fn ekf_ready(&self, t_s: f64) -> bool {
@@ -631,11 +658,8 @@ impl Core {
         let ready = self.ekf_ready(t_s);
         match msg_id {
             apm::LOCAL_POSITION_NED_DATA::ID if ready => {
-                let pos = enu_to_ned(
-                    self.noise
-                        .measure_position(kin.pos_m + self.position_bias_m)
-                        - self.origin_enu_m,
-                );
+                let estimate_m = self.estimated_position_m(kin.pos_m, t_s);
+                let pos = enu_to_ned(self.noise.measure_position(estimate_m) - self.origin_enu_m);
                 let vel = enu_to_ned(kin.vel_mps);
                 Some(apm::MavMessage::LOCAL_POSITION_NED(
                     apm::LOCAL_POSITION_NED_DATA {
@@ -650,9 +674,8 @@ impl Core {
                 ))
             }
             apm::GLOBAL_POSITION_INT_DATA::ID if ready => {
-                let pos_m = self
-                    .noise
-                    .measure_position(kin.pos_m + self.position_bias_m);
+                let estimate_m = self.estimated_position_m(kin.pos_m, t_s);
+                let pos_m = self.noise.measure_position(estimate_m);
                 let geo = self.datum.offset(pos_m);
                 let vel = enu_to_ned(kin.vel_mps) * 100.0;
                 let hdg_deg = yaw_flip(kin.yaw_rad).to_degrees().rem_euclid(360.0);
@@ -1238,6 +1261,103 @@ mod tests {
         sim.receive(VehicleId::Ugv, &GCS, &other);
         assert!(sim.drain(VehicleId::Ugv).is_empty());
         assert_eq!(sim.counters(VehicleId::Ugv).messages_for_others, 1);
+    }
+
+    /// GIVEN the UAV with a 1.5 m east, 1 m up GPS bias plus a walk and white
+    /// noise WHEN both position messages stream THEN within each GPS epoch
+    /// they report the same position error (LOCAL_POSITION_NED and
+    /// GLOBAL_POSITION_INT agree), the error's mean is the bias, the
+    /// velocities carry none of it, GPS_GLOBAL_ORIGIN does not move and the
+    /// physics (the truth) is the unbiased run's.
+    #[test]
+    fn gps_error_is_one_error_on_every_position_report_and_none_on_velocity() {
+        use crate::physics::GpsErrorModel;
+        let base = SimConfig {
+            ekf_delay_s: 0.0,
+            ..SimConfig::default()
+        };
+        let mut biased = base.clone();
+        biased.uav.gps = GpsErrorModel {
+            bias_east_m: 1.5,
+            bias_north_m: 0.0,
+            bias_up_m: 1.0,
+            walk_m_per_min: 0.05,
+            sigma_m: 0.02,
+        };
+        let mut plain = Sim::new(&base).expect("sim");
+        let mut sim = Sim::new(&biased).expect("sim");
+        for s in [&mut plain, &mut sim] {
+            for id in [
+                apm::LOCAL_POSITION_NED_DATA::ID,
+                apm::GLOBAL_POSITION_INT_DATA::ID,
+                apm::GPS_GLOBAL_ORIGIN_DATA::ID,
+            ] {
+                s.receive(VehicleId::Uav, &GCS, &interval(id, 50_000.0));
+            }
+        }
+        let origin = |m: &apm::MavMessage| match m {
+            apm::MavMessage::GPS_GLOBAL_ORIGIN(o) => Some((o.latitude, o.longitude, o.altitude)),
+            _ => None,
+        };
+        let (mut n, mut sum_east, mut sum_up) = (0, 0.0, 0.0);
+        for _ in 0..300 {
+            plain.step(0.01);
+            sim.step(0.01);
+            let truth = plain.world().copter().state.pos_m;
+            assert_eq!(
+                truth,
+                sim.world().copter().state.pos_m,
+                "physics unaffected"
+            );
+            let a = plain.drain(VehicleId::Uav);
+            let b = sim.drain(VehicleId::Uav);
+            assert_eq!(
+                a.iter().filter_map(origin).collect::<Vec<_>>(),
+                b.iter().filter_map(origin).collect::<Vec<_>>(),
+                "the origin is where it was"
+            );
+            let (mut local, mut global) = (None, None);
+            for m in &b {
+                match m {
+                    apm::MavMessage::LOCAL_POSITION_NED(p) => {
+                        assert_eq!((p.vx, p.vy, p.vz), (0.0, 0.0, 0.0), "no bias on velocity");
+                        local = Some(Vector3::new(
+                            f64::from(p.y),
+                            f64::from(p.x),
+                            -f64::from(p.z),
+                        ));
+                    }
+                    apm::MavMessage::GLOBAL_POSITION_INT(g) => {
+                        assert_eq!((g.vx, g.vy, g.vz), (0, 0, 0), "no bias on velocity");
+                        let geo = Geodetic {
+                            lat_deg: f64::from(g.lat) * 1e-7,
+                            lon_deg: f64::from(g.lon) * 1e-7,
+                            alt_m: f64::from(g.alt) * 1e-3,
+                        };
+                        global = Some(biased.datum.enu_to(&geo));
+                    }
+                    _ => {}
+                }
+            }
+            if let (Some(local), Some(global)) = (local, global) {
+                // Local is from the copter's origin (where it started).
+                let local_error = local + sim.copter.core.origin_enu_m - truth;
+                let global_error = global - truth;
+                assert!(
+                    (local_error - global_error).norm() < 0.02,
+                    "one error: {local_error:?} vs {global_error:?}"
+                );
+                n += 1;
+                sum_east += local_error.x;
+                sum_up += local_error.z;
+            }
+        }
+        assert!(n >= 50, "{n} pairs");
+        let (east, up) = (sum_east / f64::from(n), sum_up / f64::from(n));
+        assert!(
+            (east - 1.5).abs() < 0.1 && (up - 1.0).abs() < 0.1,
+            "{east} {up}"
+        );
     }
 
     #[test]

@@ -84,6 +84,7 @@ impl RoverVehicle {
             config.ugv.ekf_origin,
             config.noise_seed,
             config.noise,
+            config.ugv.gps,
         )?;
         // The simulated pre-arm failure is the copter's.
         core.prearm_failure = None;
@@ -230,8 +231,11 @@ impl RoverVehicle {
         } else if !pos_ignore && vel_ignore {
             let p_ned = Vector3::new(f64::from(sp.x), f64::from(sp.y), 0.0);
             let pos_m = match sp.coordinate_frame {
+                // A point of the EKF's frame: the rover really drives to
+                // target − its GPS error (see the copter's targets).
                 apm::MavFrame::MAV_FRAME_LOCAL_NED => {
                     self.core.origin_enu_m.xy() + ned_to_enu(p_ned).xy()
+                        - self.core.gps_error_m(t_s).xy()
                 }
                 _ => r.pos_m + to_world(p_ned),
             };
