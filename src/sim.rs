@@ -28,6 +28,7 @@ use tandem_sitl::config::{SimConfig, SitlConfig, VehicleId, VehicleSetup, PHYSIC
 use tandem_sitl::physics::rover::{RoverParams, RoverState};
 use tandem_sitl::physics::world::{CopterStart, Obstacle, Platform, World, WorldConfig};
 use tandem_sitl::vehicle::companion::COMPANION_COMPONENT_ID;
+use tandem_sitl::vehicle::precland::PRECLAND_COMPONENT_ID;
 use tandem_sitl::vehicle::{Sim, COMPONENT_ID};
 use tandem_sitl::wire::{Direction, Wire};
 
@@ -422,7 +423,14 @@ fn drive(
             }
             let from_vehicle = sim.drain(id).into_iter().map(|m| (COMPONENT_ID, m));
             let from_companion = companion.into_iter().map(|m| (COMPANION_COMPONENT_ID, m));
-            for (component_id, msg) in from_vehicle.chain(from_companion) {
+            // The UAV's landing-target camera talks on the UAV's link.
+            let from_camera = match v {
+                Vehicle::Uav => sim.drain_landing_target(),
+                Vehicle::Ugv => Vec::new(),
+            }
+            .into_iter()
+            .map(|m| (PRECLAND_COMPONENT_ID, m));
+            for (component_id, msg) in from_vehicle.chain(from_companion).chain(from_camera) {
                 let header = MavHeader {
                     system_id: u32::from(sim.system_id(id)),
                     component_id,

@@ -21,8 +21,9 @@ use serde::Deserialize;
 use crate::physics::copter::TABLE_1_K;
 use crate::physics::{
     ArduCopterParams, CopterParams, CopterStart, GpsErrorModel, NoiseModel, Obstacle, PhysicsError,
-    Platform, RoverState, WorldConfig,
+    Platform, RoverParams, RoverState, WorldConfig,
 };
+use crate::vehicle::precland::LandingTargetConfig;
 
 /// ArduPilot SITL's default home (CMAC, Canberra): the geodetic datum of the
 /// world frame unless configured.
@@ -73,6 +74,10 @@ pub enum ConfigError {
     Vehicle { value: String },
     #[error("`{key}` {message}")]
     UavModel { key: String, message: String },
+    /// A key of a `[world.*]` table tandem-sitl reads itself
+    /// (`world.gps.uav.sigma_m`, `world.landing_target.fov_rad`, ...).
+    #[error("`{key}` {message}")]
+    WorldKey { key: String, message: String },
     #[error("physics: {0}")]
     Physics(#[from] crate::physics::PhysicsError),
     #[error("cannot read the signing key file {path:?}: {source}; check the path (the file holds 64 hex digits or a passphrase)")]
@@ -212,6 +217,9 @@ pub struct SimConfig {
     /// id (its companion) and radios (SYSID_ENFORCE = 1; MAV_OPTIONS bit 0
     /// in 4.7). ArduPilot's default is off: any system id is obeyed.
     pub enforce_gcs_system_id: bool,
+    /// The UAV's landing-target camera ([`crate::vehicle::precland`]);
+    /// `None` (the default): no camera, no LANDING_TARGET.
+    pub landing_target: Option<crate::vehicle::precland::LandingTargetConfig>,
 }
 
 impl Default for SimConfig {
@@ -234,6 +242,7 @@ impl Default for SimConfig {
             unsupported_messages: Vec::new(),
             gcs_system_id: DEFAULT_GCS_SYSTEM_ID,
             enforce_gcs_system_id: false,
+            landing_target: None,
         }
     }
 }
@@ -289,6 +298,20 @@ impl SimConfig {
             self.datum.lat_deg.abs() < 89.0,
             "give a latitude within ±89°",
         )?;
+        if let Some(camera) = &self.landing_target {
+            camera
+                .check()
+                .map_err(|(field, value, expected)| ConfigError::WorldKey {
+                    key: format!("world.landing_target.{field}"),
+                    message: format!("is {value}; {expected}"),
+                })?;
+        }
+        for (vehicle, setup) in [("ugv", &self.ugv), ("uav", &self.uav)] {
+            setup
+                .gps
+                .validate()
+                .map_err(|e| physics_key_error(&format!("world.gps.{vehicle}"), "gps.", &e))?;
+        }
         Ok(())
     }
 }
@@ -452,6 +475,12 @@ struct FileWorld {
     noise: Option<FileNoise>,
     /// The copter's model: read by [`uav_model`].
     uav: Option<toml::Table>,
+    /// The rover's dynamics: read by [`ugv_model`].
+    ugv: Option<toml::Table>,
+    /// Each vehicle's GPS error: read by [`gps_models`].
+    gps: Option<toml::Table>,
+    /// The UAV's landing-target camera: read by [`landing_target_model`].
+    landing_target: Option<toml::Table>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -558,6 +587,15 @@ pub fn apply_world_text(text: &str, origin: &str, sim: &mut SimConfig) -> Result
         }
         if let Some(uav) = &world.uav {
             sim.world.copter_params = uav_model(uav)?;
+        }
+        if let Some(ugv) = &world.ugv {
+            sim.world.rover_params = ugv_model(ugv)?;
+        }
+        if let Some(gps) = &world.gps {
+            (sim.ugv.gps, sim.uav.gps) = gps_models(gps)?;
+        }
+        if let Some(camera) = &world.landing_target {
+            sim.landing_target = landing_target_model(camera)?;
         }
     }
     // tandem's mission frame is the rover's EKF origin: anchor it at the
@@ -750,6 +788,258 @@ pub fn uav_model(table: &toml::Table) -> Result<CopterParams, ConfigError> {
         bad(&key, format!("is {value}; {why}"))
     })?;
     Ok(params)
+}
+
+/// `[world.gps]` keys of each vehicle's table (`[world.gps.ugv]`,
+/// `[world.gps.uav]`) that are numbers, in m ([`GpsErrorModel`]).
+pub const GPS_NUMBER_KEYS: [&str; 5] = [
+    "bias_east_m",
+    "bias_north_m",
+    "bias_up_m",
+    "walk_m_per_min",
+    "sigma_m",
+];
+/// `[world.gps.*] preset` names.
+pub const GPS_PRESETS: [&str; 3] = ["none", "rtk", "gps"];
+
+fn key_error(key: String, message: String) -> ConfigError {
+    ConfigError::WorldKey { key, message }
+}
+
+/// The number at `prefix.key`, or an error naming it.
+fn number_at(prefix: &str, key: &str, value: &toml::Value) -> Result<f64, ConfigError> {
+    toml_number(value).ok_or_else(|| {
+        key_error(
+            format!("{prefix}.{key}"),
+            format!("is {value}; give a number"),
+        )
+    })
+}
+
+/// An unknown key of `prefix`, with the keys it has.
+fn unknown_key(prefix: &str, key: &str, known: &[&str]) -> ConfigError {
+    key_error(
+        format!("{prefix}.{key}"),
+        format!(
+            "is not a key of [{prefix}]; the keys are {}",
+            known.join(", ")
+        ),
+    )
+}
+
+/// Each vehicle's GPS error from a mission's `[world.gps]` table:
+/// `[world.gps.ugv]` and `[world.gps.uav]`, each with `preset = "none" |
+/// "rtk" | "gps"` (default "none") and any of [`GPS_NUMBER_KEYS`], which
+/// replace the preset's value (see [`crate::physics::gps`] for their
+/// meaning). Returns (ugv, uav); a vehicle without a table has none.
+/// Unknown keys, non-numbers, negative spreads, NaN and absurd sizes are
+/// errors naming the key (`world.gps.uav.sigma_m`).
+pub fn gps_models(table: &toml::Table) -> Result<(GpsErrorModel, GpsErrorModel), ConfigError> {
+    let mut out = [GpsErrorModel::default(); 2];
+    for (key, value) in table {
+        let index = match key.as_str() {
+            "ugv" => 0,
+            "uav" => 1,
+            other => return Err(unknown_key("world.gps", other, &["ugv", "uav"])),
+        };
+        let prefix = format!("world.gps.{key}");
+        let Some(t) = value.as_table() else {
+            return Err(key_error(
+                prefix,
+                format!("is {value}; write a table [world.gps.{key}]"),
+            ));
+        };
+        out[index] = gps_model(&prefix, t)?;
+    }
+    Ok((out[0], out[1]))
+}
+
+fn gps_model(prefix: &str, t: &toml::Table) -> Result<GpsErrorModel, ConfigError> {
+    let mut m = match t.get("preset") {
+        None => GpsErrorModel::default(),
+        Some(toml::Value::String(name)) => GpsErrorModel::preset(name).ok_or_else(|| {
+            key_error(
+                format!("{prefix}.preset"),
+                format!(
+                    "is {name:?}; write one of {}",
+                    GPS_PRESETS.map(|p| format!("\"{p}\"")).join(", ")
+                ),
+            )
+        })?,
+        Some(other) => {
+            return Err(key_error(
+                format!("{prefix}.preset"),
+                format!("is {other}; write one of {}", GPS_PRESETS.join(", ")),
+            ))
+        }
+    };
+    for (key, value) in t {
+        let field = match key.as_str() {
+            "preset" => continue,
+            "bias_east_m" => &mut m.bias_east_m,
+            "bias_north_m" => &mut m.bias_north_m,
+            "bias_up_m" => &mut m.bias_up_m,
+            "walk_m_per_min" => &mut m.walk_m_per_min,
+            "sigma_m" => &mut m.sigma_m,
+            other => {
+                let mut known = vec!["preset"];
+                known.extend(GPS_NUMBER_KEYS);
+                return Err(unknown_key(prefix, other, &known));
+            }
+        };
+        *field = number_at(prefix, key, value)?;
+    }
+    m.validate()
+        .map_err(|e| physics_key_error(prefix, "gps.", &e))?;
+    Ok(m)
+}
+
+/// `[world.landing_target]` number keys ([`LandingTargetConfig`] fields).
+pub const LANDING_TARGET_NUMBER_KEYS: [&str; 8] = [
+    "fov_rad",
+    "max_range_m",
+    "min_range_m",
+    "rate_hz",
+    "angle_sigma_rad",
+    "distance_sigma_m",
+    "dropout",
+    "marker_size_m",
+];
+
+/// The UAV's landing-target camera from a mission's
+/// `[world.landing_target]`: present means on (`enabled = false` turns it
+/// off again), every [`LANDING_TARGET_NUMBER_KEYS`] field optional with the
+/// [`crate::vehicle::precland`] defaults. Errors name the key.
+pub fn landing_target_model(
+    table: &toml::Table,
+) -> Result<Option<LandingTargetConfig>, ConfigError> {
+    const PREFIX: &str = "world.landing_target";
+    let mut c = LandingTargetConfig::default();
+    let mut enabled = true;
+    for (key, value) in table {
+        let field = match key.as_str() {
+            "enabled" => {
+                enabled = value.as_bool().ok_or_else(|| {
+                    key_error(
+                        format!("{PREFIX}.enabled"),
+                        format!("is {value}; write true or false"),
+                    )
+                })?;
+                continue;
+            }
+            "fov_rad" => &mut c.fov_rad,
+            "max_range_m" => &mut c.max_range_m,
+            "min_range_m" => &mut c.min_range_m,
+            "rate_hz" => &mut c.rate_hz,
+            "angle_sigma_rad" => &mut c.angle_sigma_rad,
+            "distance_sigma_m" => &mut c.distance_sigma_m,
+            "dropout" => &mut c.dropout,
+            "marker_size_m" => &mut c.marker_size_m,
+            other => {
+                let mut known = vec!["enabled"];
+                known.extend(LANDING_TARGET_NUMBER_KEYS);
+                return Err(unknown_key(PREFIX, other, &known));
+            }
+        };
+        *field = number_at(PREFIX, key, value)?;
+    }
+    c.check().map_err(|(field, value, expected)| {
+        key_error(
+            format!("{PREFIX}.{field}"),
+            format!("is {value}; {expected}"),
+        )
+    })?;
+    Ok(enabled.then_some(c))
+}
+
+/// `[world.ugv] profile` names.
+pub const UGV_PROFILES: [&str; 2] = ["pioneer", "car"];
+/// `[world.ugv]` number keys: the rover's dynamics ([`RoverParams`] fields).
+pub const UGV_NUMBER_KEYS: [&str; 8] = [
+    "max_speed_mps",
+    "max_turn_rate_radps",
+    "speed_tau_s",
+    "turn_tau_s",
+    "max_accel_mps2",
+    "max_decel_mps2",
+    "max_turn_accel_radps2",
+    "min_turn_radius_m",
+];
+
+/// The simulated rover's dynamics from a mission's `[world.ugv]`:
+/// `profile = "pioneer" | "car"` (default "pioneer", the thesis rover) and
+/// any of [`UGV_NUMBER_KEYS`] replacing the profile's value. The geometry
+/// (control point, body radius) is the profile's here; tandem takes it from
+/// its `[ugv]` table. Errors name the key.
+pub fn ugv_model(table: &toml::Table) -> Result<RoverParams, ConfigError> {
+    const PREFIX: &str = "world.ugv";
+    let mut p = match table.get("profile") {
+        None => RoverParams::pioneer(),
+        Some(toml::Value::String(name)) if name == "pioneer" => RoverParams::pioneer(),
+        Some(toml::Value::String(name)) if name == "car" => RoverParams::car(),
+        Some(other) => {
+            return Err(key_error(
+                format!("{PREFIX}.profile"),
+                format!("is {other}; write \"pioneer\" or \"car\""),
+            ))
+        }
+    };
+    for (key, value) in table {
+        let field = match key.as_str() {
+            "profile" => continue,
+            "max_speed_mps" => &mut p.max_speed_mps,
+            "max_turn_rate_radps" => &mut p.max_turn_rate_radps,
+            "speed_tau_s" => &mut p.speed_tau_s,
+            "turn_tau_s" => &mut p.turn_tau_s,
+            "max_accel_mps2" => &mut p.max_accel_mps2,
+            "max_decel_mps2" => &mut p.max_decel_mps2,
+            "max_turn_accel_radps2" => &mut p.max_turn_accel_radps2,
+            "min_turn_radius_m" => &mut p.min_turn_radius_m,
+            other => {
+                let mut known = vec!["profile"];
+                known.extend(UGV_NUMBER_KEYS);
+                return Err(unknown_key(PREFIX, other, &known));
+            }
+        };
+        *field = number_at(PREFIX, key, value)?;
+    }
+    for (name, value, max) in [
+        ("max_speed_mps", p.max_speed_mps, 100.0),
+        ("max_turn_rate_radps", p.max_turn_rate_radps, 100.0),
+        ("speed_tau_s", p.speed_tau_s, 60.0),
+        ("turn_tau_s", p.turn_tau_s, 60.0),
+        ("max_accel_mps2", p.max_accel_mps2, 100.0),
+        ("max_decel_mps2", p.max_decel_mps2, 100.0),
+        ("max_turn_accel_radps2", p.max_turn_accel_radps2, 1000.0),
+        ("min_turn_radius_m", p.min_turn_radius_m, 1000.0),
+    ] {
+        if value > max {
+            return Err(key_error(
+                format!("{PREFIX}.{name}"),
+                format!("is {value}; it must be at most {max}"),
+            ));
+        }
+    }
+    p.validate()
+        .map_err(|e| physics_key_error(PREFIX, "rover.", &e))?;
+    Ok(p)
+}
+
+/// A physics parameter error as a key error: `prefix.field` where the
+/// physics name is `strip` + field.
+fn physics_key_error(prefix: &str, strip: &str, e: &PhysicsError) -> ConfigError {
+    let (name, value) = match e {
+        PhysicsError::NotFinite { name, value }
+        | PhysicsError::NotPositive { name, value }
+        | PhysicsError::Negative { name, value }
+        | PhysicsError::TooLarge { name, value, .. } => (*name, *value),
+    };
+    let why = e.to_string();
+    let why = why.split("; ").nth(1).unwrap_or(&why).to_string();
+    ConfigError::WorldKey {
+        key: format!("{prefix}.{}", name.trim_start_matches(strip)),
+        message: format!("is {value}; {why}"),
+    }
 }
 
 /// A TOML integer or float as f64.
@@ -956,6 +1246,150 @@ land_detect_s = 0.7
                 &mut SimConfig::default(),
             )
             .unwrap_err();
+            let message = err.to_string();
+            assert!(
+                message.starts_with(&format!("`{key}`")),
+                "{text}: {message}"
+            );
+            assert!(message.contains(hint), "{text}: {message}");
+        }
+    }
+
+    #[test]
+    fn world_gps_landing_target_and_ugv_tables_are_read() {
+        // Absent: nothing changes.
+        let mut sim = SimConfig::default();
+        apply_world_text("[world]\nobstacles = []", "t", &mut sim).expect("valid");
+        assert_eq!(sim.ugv.gps, GpsErrorModel::default());
+        assert_eq!(sim.uav.gps, GpsErrorModel::default());
+        assert_eq!(sim.landing_target, None);
+        assert_eq!(sim.world.rover_params, RoverParams::default());
+        let text = r#"
+[world.gps.ugv]
+preset = "rtk"
+bias_east_m = 0.02
+[world.gps.uav]
+bias_east_m = 1.5
+bias_up_m = 1
+walk_m_per_min = 0.3
+sigma_m = 0.1
+[world.landing_target]
+fov_rad = 1.0
+dropout = 0.1
+[world.ugv]
+profile = "car"
+max_speed_mps = 6
+"#;
+        let mut sim = SimConfig::default();
+        apply_world_text(text, "t", &mut sim).expect("valid");
+        let rtk = GpsErrorModel::preset("rtk").expect("rtk");
+        assert_eq!(
+            sim.ugv.gps,
+            GpsErrorModel {
+                bias_east_m: 0.02,
+                ..rtk
+            }
+        );
+        assert_eq!(
+            sim.uav.gps,
+            GpsErrorModel {
+                bias_east_m: 1.5,
+                bias_north_m: 0.0,
+                bias_up_m: 1.0,
+                walk_m_per_min: 0.3,
+                sigma_m: 0.1,
+            }
+        );
+        let camera = sim.landing_target.expect("on");
+        assert_eq!((camera.fov_rad, camera.dropout), (1.0, 0.1));
+        assert_eq!(
+            sim.world.rover_params,
+            RoverParams {
+                max_speed_mps: 6.0,
+                ..RoverParams::car()
+            }
+        );
+        let mut sim = SimConfig::default();
+        apply_world_text("[world.landing_target]\nenabled = false", "t", &mut sim).expect("valid");
+        assert_eq!(sim.landing_target, None);
+    }
+
+    #[test]
+    fn world_gps_landing_target_and_ugv_errors_name_the_key() {
+        for (text, key, hint) in [
+            (
+                "[world.gps.uav]\nsigma_m = -0.1",
+                "world.gps.uav.sigma_m",
+                "negative",
+            ),
+            (
+                "[world.gps.uav]\nbias_east_m = nan",
+                "world.gps.uav.bias_east_m",
+                "finite",
+            ),
+            (
+                "[world.gps.ugv]\nbias_up_m = 1e308",
+                "world.gps.ugv.bias_up_m",
+                "below",
+            ),
+            (
+                "[world.gps.ugv]\nwalk_m_per_min = \"slow\"",
+                "world.gps.ugv.walk_m_per_min",
+                "number",
+            ),
+            (
+                "[world.gps.ugv]\npreset = \"dgps\"",
+                "world.gps.ugv.preset",
+                "rtk",
+            ),
+            (
+                "[world.gps.ugv]\nsigma = 1",
+                "world.gps.ugv.sigma",
+                "sigma_m",
+            ),
+            ("[world.gps.boat]\nsigma_m = 1", "world.gps.boat", "uav"),
+            (
+                "[world.landing_target]\nfov_rad = 4",
+                "world.landing_target.fov_rad",
+                "pi",
+            ),
+            (
+                "[world.landing_target]\ndropout = -1",
+                "world.landing_target.dropout",
+                "probability",
+            ),
+            (
+                "[world.landing_target]\nrate_hz = inf",
+                "world.landing_target.rate_hz",
+                "Hz",
+            ),
+            (
+                "[world.landing_target]\nfps = 5",
+                "world.landing_target.fps",
+                "rate_hz",
+            ),
+            (
+                "[world.ugv]\nprofile = \"tank\"",
+                "world.ugv.profile",
+                "car",
+            ),
+            (
+                "[world.ugv]\nmax_decel_mps2 = 0",
+                "world.ugv.max_decel_mps2",
+                "greater than zero",
+            ),
+            (
+                "[world.ugv]\nmin_turn_radius_m = 1e308",
+                "world.ugv.min_turn_radius_m",
+                "at most",
+            ),
+            (
+                "[world.ugv]\nmin_turn_radius_m = -2",
+                "world.ugv.min_turn_radius_m",
+                "negative",
+            ),
+        ] {
+            let err = apply_world_text(text, "t", &mut SimConfig::default()).unwrap_err();
             let message = err.to_string();
             assert!(
                 message.starts_with(&format!("`{key}`")),

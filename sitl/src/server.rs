@@ -59,6 +59,7 @@ use tokio::time::{sleep_until, Duration, Instant};
 use crate::config::{ConfigError, LinkConfig, SitlConfig, VehicleId, PHYSICS_STEP_S};
 use crate::signing::{Refusal, Signing};
 use crate::vehicle::companion::COMPANION_COMPONENT_ID;
+use crate::vehicle::precland::PRECLAND_COMPONENT_ID;
 use crate::vehicle::{Sim, VehicleCounters, COMPONENT_ID};
 
 /// Largest sim-time lag made up in one wake-up, s.
@@ -539,10 +540,16 @@ impl Server {
             }
             None => companion_msgs,
         };
+        // The UAV's landing-target camera talks on the UAV's link.
         let outgoing = [
             (VehicleId::Ugv, COMPONENT_ID, self.sim.drain(VehicleId::Ugv)),
             (VehicleId::Ugv, COMPANION_COMPONENT_ID, companion_msgs),
             (VehicleId::Uav, COMPONENT_ID, self.sim.drain(VehicleId::Uav)),
+            (
+                VehicleId::Uav,
+                PRECLAND_COMPONENT_ID,
+                self.sim.drain_landing_target(),
+            ),
         ];
         for (vehicle, component_id, msgs) in outgoing {
             if msgs.is_empty() {

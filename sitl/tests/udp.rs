@@ -727,3 +727,44 @@ async fn with_sysid_enforce_only_the_gcs_is_obeyed() {
     assert_eq!(intruder.mode(17).await, apm::MavResult::MAV_RESULT_ACCEPTED);
     sitl.shutdown().await;
 }
+
+/// GIVEN the UAV's landing-target camera on and the copter hovering 2 m
+/// over the platform WHEN a client talks to the UAV's port THEN
+/// LANDING_TARGET arrives there unasked, from the UAV's system id and
+/// component 191 (MAV_COMP_ID_ONBOARD_COMPUTER), in MAV_FRAME_BODY_FRD.
+#[tokio::test]
+async fn landing_target_comes_on_the_uav_link_from_the_onboard_computer() {
+    let mut c = config();
+    c.sim.landing_target = Some(tandem_sitl::vehicle::precland::LandingTargetConfig::default());
+    c.sim.world.copter_start = CopterStart::InAir {
+        pos_m: nalgebra::Vector3::new(0.0, 0.0, 2.3),
+        vel_mps: nalgebra::Vector3::zeros(),
+        yaw_rad: 0.0,
+    };
+    let sitl = start(c).await;
+    let mut uav = Client::new(sitl.uav_addr).await;
+    uav.heartbeat().await;
+    let deadline = Instant::now() + WAIT;
+    let mut buf = vec![0u8; 65_536];
+    let (header, target) = loop {
+        let left = deadline
+            .checked_duration_since(Instant::now())
+            .expect("a LANDING_TARGET in time");
+        let (n, _) = timeout(left, uav.socket.recv_from(&mut buf))
+            .await
+            .expect("a datagram in time")
+            .expect("recv");
+        let found = decode(&buf[..n]).0.into_iter().find_map(|(h, m)| match m {
+            apm::MavMessage::LANDING_TARGET(t) => Some((h, t)),
+            _ => None,
+        });
+        if let Some(found) = found {
+            break found;
+        }
+    };
+    assert_eq!(header.system_id, 1);
+    assert_eq!(header.component_id, 191);
+    assert_eq!(target.frame, apm::MavFrame::MAV_FRAME_BODY_FRD);
+    assert!((target.z - 2.0).abs() < 0.2, "{target:?}");
+    sitl.shutdown().await;
+}

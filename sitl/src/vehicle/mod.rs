@@ -56,6 +56,7 @@
 
 pub mod companion;
 pub mod copter;
+pub mod precland;
 pub mod rover;
 
 use std::collections::BTreeMap;
@@ -902,6 +903,8 @@ pub struct Sim {
     rover: RoverVehicle,
     copter: CopterVehicle,
     companion: companion::Companion,
+    /// The UAV's landing-target camera (off unless configured).
+    precland: precland::LandingTargetSensor,
     gcs_system_id: u8,
     enforce_gcs_system_id: bool,
 }
@@ -918,11 +921,17 @@ impl Sim {
             config.sensor_range_m,
             config.companion_report,
         );
+        // Its own stream: turning the camera on changes no other draw.
+        let precland = precland::LandingTargetSensor::new(
+            config.landing_target,
+            gps_seed(config.noise_seed ^ 0x5052_4543_4C41_4E44), // "PRECLAND"
+        );
         Ok(Self {
             world,
             rover,
             copter,
             companion,
+            precland,
             gcs_system_id: config.gcs_system_id,
             enforce_gcs_system_id: config.enforce_gcs_system_id,
         })
@@ -1028,7 +1037,20 @@ impl Sim {
         self.rover.emit(t_s, &self.world);
         self.copter.emit(t_s, &self.world);
         self.companion.emit(t_s, &self.world);
+        self.precland.emit(t_s, &self.world);
         events
+    }
+
+    /// Takes what the UAV's landing-target camera has to send (from the
+    /// UAV's system id, component [`precland::PRECLAND_COMPONENT_ID`], on
+    /// the UAV's link).
+    pub fn drain_landing_target(&mut self) -> Vec<apm::MavMessage> {
+        self.precland.drain()
+    }
+
+    /// What the landing-target camera has done so far.
+    pub fn landing_target_stats(&self) -> precland::LandingTargetStats {
+        self.precland.stats
     }
 
     /// Takes the SETUP_SIGNING a vehicle accepted, if any.
