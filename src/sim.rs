@@ -96,6 +96,13 @@ pub enum Scripted {
         vehicle: Vehicle,
         by_enu_m: [f64; 3],
     },
+    /// `vehicle`'s GPS error follows `model` from `at_s` on (an RTK fix
+    /// lost or regained; a bias that appears after the start-up checks).
+    GpsError {
+        at_s: f64,
+        vehicle: Vehicle,
+        model: tandem_sitl::physics::GpsErrorModel,
+    },
     /// `vehicle` announces an EKF origin `by_enu_m` away from its own.
     OriginMove {
         at_s: f64,
@@ -111,6 +118,7 @@ impl Scripted {
             | Scripted::Signal { at_s, .. }
             | Scripted::PerceptionSilent { at_s, .. }
             | Scripted::PositionJump { at_s, .. }
+            | Scripted::GpsError { at_s, .. }
             | Scripted::OriginMove { at_s, .. } => *at_s,
         }
     }
@@ -123,12 +131,28 @@ pub fn world_for(m: &Mission) -> Result<World, SimError> {
 
 /// The physics configuration a mission describes (also the SITL's world).
 pub fn world_config_for(m: &Mission) -> WorldConfig {
-    let rover_params = RoverParams {
-        control_point_m: m.ugv.control_point_m,
-        max_speed_mps: m.ugv.max_speed_mps,
-        max_turn_rate_radps: m.ugv.max_turn_rate_radps,
-        body_radius_m: m.ugv.body_radius_m,
-        ..RoverParams::default()
+    // The rover's dynamics are the simulator's to read ([world.ugv],
+    // checked when the mission loaded: a profile such as "car" drives at its
+    // own limits); without it, a Pioneer at the mission's [ugv] limits. The
+    // geometry (control point, body) is always the mission's.
+    let rover_params = match m
+        .world
+        .ugv_model
+        .as_ref()
+        .and_then(|t| tandem_sitl::config::ugv_model(t).ok())
+    {
+        Some(dynamics) => RoverParams {
+            control_point_m: m.ugv.control_point_m,
+            body_radius_m: m.ugv.body_radius_m,
+            ..dynamics
+        },
+        None => RoverParams {
+            control_point_m: m.ugv.control_point_m,
+            max_speed_mps: m.ugv.max_speed_mps,
+            max_turn_rate_radps: m.ugv.max_turn_rate_radps,
+            body_radius_m: m.ugv.body_radius_m,
+            ..RoverParams::default()
+        },
     };
     let rover_start = RoverState::at_rest(
         Vector2::new(m.ugv.start.x_m, m.ugv.start.y_m),
@@ -215,6 +239,23 @@ pub fn sitl_config_for(m: &Mission, opts: &SimOptions) -> SitlConfig {
     if let Some([e, n]) = opts.uav_origin_offset_m {
         sim.uav.ekf_origin = Some(sim.datum.offset(Vector3::new(e, n, 0.0)));
     }
+    // Each vehicle's GPS error and the UAV's landing-target camera
+    // ([world.gps.*], [world.landing_target], checked when the mission loaded).
+    if let Some((ugv, uav)) = m
+        .world
+        .gps
+        .as_ref()
+        .and_then(|t| tandem_sitl::config::gps_models(t).ok())
+    {
+        sim.ugv.gps = ugv;
+        sim.uav.gps = uav;
+    }
+    sim.landing_target = m
+        .world
+        .landing_target
+        .as_ref()
+        .and_then(|t| tandem_sitl::config::landing_target_model(t).ok())
+        .flatten();
     sim.prearm_failure = opts.uav_prearm_failure.clone();
     let mut link = opts.link.clone();
     if opts.seed.is_some() {
@@ -364,6 +405,9 @@ fn drive(
                 Some(Scripted::OriginMove {
                     vehicle, by_enu_m, ..
                 }) => sim.move_origin(sitl_vehicle(vehicle), by_enu_m),
+                Some(Scripted::GpsError { vehicle, model, .. }) => sim
+                    .set_gps_error(sitl_vehicle(vehicle), model)
+                    .map_err(|e| SimError::World(e.to_string()))?,
                 None => {}
             }
         }

@@ -425,6 +425,17 @@ pub struct WorldConfig {
     /// parameters), checked by tandem-sitl when the mission loads. `None`:
     /// the ArduCopter-like default.
     pub uav_model: Option<toml::Table>,
+    /// How the simulated rover drives (`[world.ugv]`: `profile = "pioneer"
+    /// | "car"` and its dynamics), tandem-sitl's keys, checked at load.
+    /// `None`: the rover drives at the `[ugv]` limits as a Pioneer 3-DX.
+    pub ugv_model: Option<toml::Table>,
+    /// Each simulated vehicle's GPS error (`[world.gps.ugv]`,
+    /// `[world.gps.uav]`: bias, walk, white noise, preset), tandem-sitl's
+    /// keys, checked at load. `None`: exact positions.
+    pub gps: Option<toml::Table>,
+    /// The simulated UAV's landing-target camera (`[world.landing_target]`),
+    /// tandem-sitl's keys, checked at load. `None`: no camera.
+    pub landing_target: Option<toml::Table>,
 }
 
 impl WorldConfig {

@@ -291,6 +291,14 @@ pub(crate) struct RawWorld {
     pub noise: Option<S<RawNoise>>,
     /// `[world.uav]`: tandem-sitl's own keys, passed through (checked by it).
     pub uav: Option<S<toml::Table>>,
+    /// `[world.ugv]`: the simulated rover's dynamics, tandem-sitl's keys.
+    pub ugv: Option<S<toml::Table>>,
+    /// `[world.gps.ugv]`, `[world.gps.uav]`: each simulated vehicle's GPS
+    /// error, tandem-sitl's keys.
+    pub gps: Option<S<toml::Table>>,
+    /// `[world.landing_target]`: the simulated UAV's landing-target camera,
+    /// tandem-sitl's keys.
+    pub landing_target: Option<S<toml::Table>>,
 }
 
 #[derive(Debug, Deserialize)]

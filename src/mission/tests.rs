@@ -811,3 +811,144 @@ fn signing_names_where_the_key_is_never_the_key() {
         "empty",
     );
 }
+
+/// The simulator's field tables (issue 11): `[world.gps.ugv]`,
+/// `[world.gps.uav]`, `[world.landing_target]` and `[world.ugv]` load and
+/// are kept for the simulator, and are absent by default.
+#[test]
+fn world_gps_landing_target_and_ugv_tables_load() {
+    let m = Mission::from_toml_str(BASE).expect("base mission");
+    assert!(m.world.gps.is_none() && m.world.landing_target.is_none());
+    assert!(m.world.ugv_model.is_none());
+    let text = format!(
+        "{BASE}
+[world.gps.ugv]
+preset = \"rtk\"
+[world.gps.uav]
+bias_east_m = 1.5
+bias_up_m = 1
+walk_m_per_min = 0.5
+sigma_m = 0.05
+[world.landing_target]
+fov_rad = 1.1
+rate_hz = 20
+dropout = 0.05
+[world.ugv]
+profile = \"car\"
+"
+    );
+    let m = Mission::from_toml_str(&text).expect("valid field tables");
+    let (ugv, uav) =
+        tandem_sitl::config::gps_models(m.world.gps.as_ref().expect("gps")).expect("read");
+    assert_eq!(
+        ugv,
+        tandem_sitl::physics::GpsErrorModel::preset("rtk").expect("rtk")
+    );
+    assert_eq!(
+        (uav.bias_east_m, uav.bias_up_m, uav.sigma_m),
+        (1.5, 1.0, 0.05)
+    );
+    let camera =
+        tandem_sitl::config::landing_target_model(m.world.landing_target.as_ref().expect("camera"))
+            .expect("read")
+            .expect("on");
+    assert_eq!((camera.fov_rad, camera.rate_hz), (1.1, 20.0));
+    let rover =
+        tandem_sitl::config::ugv_model(m.world.ugv_model.as_ref().expect("ugv")).expect("read");
+    assert!(rover.max_speed_mps >= 5.0 && rover.min_turn_radius_m > 0.0);
+}
+
+/// Bad values in the simulator's field tables are refused naming the key:
+/// beyond the plausible range of limits.rs (1e308, a 200 m bias), NaN,
+/// negative spreads, unknown keys and names.
+#[test]
+fn bad_world_gps_landing_target_and_ugv_values_are_refused_by_key() {
+    let cases: &[(&str, &str, &str)] = &[
+        // (table and line, key, what the message says)
+        (
+            "[world.gps.uav]\nbias_east_m = 1e308",
+            "world.gps.uav.bias_east_m",
+            "[-100, 100]",
+        ),
+        (
+            "[world.gps.ugv]\nbias_north_m = -200",
+            "world.gps.ugv.bias_north_m",
+            "wrong datum",
+        ),
+        (
+            "[world.gps.uav]\nsigma_m = -0.5",
+            "world.gps.uav.sigma_m",
+            "[0, 10]",
+        ),
+        (
+            "[world.gps.uav]\nwalk_m_per_min = nan",
+            "world.gps.uav.walk_m_per_min",
+            "finite",
+        ),
+        (
+            "[world.gps.uav]\nbias_up_m = \"high\"",
+            "world.gps.uav.bias_up_m",
+            "number",
+        ),
+        (
+            "[world.gps.uav]\npreset = \"dgps\"",
+            "world.gps.uav.preset",
+            "\"rtk\"",
+        ),
+        (
+            "[world.gps.uav]\nbias_m = 1",
+            "world.gps.uav.bias_m",
+            "bias_east_m",
+        ),
+        (
+            "[world.gps.rover]\nsigma_m = 1",
+            "world.gps.rover",
+            "ugv, uav",
+        ),
+        (
+            "[world.landing_target]\nfov_rad = 1e308",
+            "world.landing_target.fov_rad",
+            "[0.01, 3]",
+        ),
+        (
+            "[world.landing_target]\ndropout = 2",
+            "world.landing_target.dropout",
+            "[0, 1]",
+        ),
+        (
+            "[world.landing_target]\nrate_hz = nan",
+            "world.landing_target.rate_hz",
+            "Hz",
+        ),
+        (
+            "[world.landing_target]\nfps = 10",
+            "world.landing_target.fps",
+            "rate_hz",
+        ),
+        (
+            "[world.ugv]\nmax_speed_mps = 1e308",
+            "world.ugv.max_speed_mps",
+            "[0.01, 50]",
+        ),
+        (
+            "[world.ugv]\nmin_turn_radius_m = -1",
+            "world.ugv.min_turn_radius_m",
+            "[0, 50]",
+        ),
+        (
+            "[world.ugv]\nprofile = \"tank\"",
+            "world.ugv.profile",
+            "\"car\"",
+        ),
+    ];
+    for (table, key, says) in cases {
+        let text = format!("{BASE}\n{table}\n");
+        let msg = error_of(&text);
+        assert!(
+            msg.contains(&format!("{key}: ")),
+            "{table}: expected {key} in: {msg}"
+        );
+        assert!(msg.contains("line "), "{table}: a line in: {msg}");
+        assert!(msg.contains(says), "{table}: expected {says:?} in: {msg}");
+    }
+}

@@ -122,6 +122,21 @@ impl<'a> Ctx<'a> {
         }
     }
 
+    /// Every finite number of a pass-through table (and its sub-tables)
+    /// within its plausible range, where limits.rs lists the key.
+    fn table_numbers_within(&self, prefix: &str, table: &toml::Table, line: usize) -> Result<()> {
+        for (key, value) in table {
+            let key = join(prefix, key);
+            match value {
+                toml::Value::Table(t) => self.table_numbers_within(&key, t, line)?,
+                toml::Value::Float(x) if x.is_finite() => self.within(&key, line, *x)?,
+                toml::Value::Integer(i) => self.within(&key, line, *i as f64)?,
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
     /// A number under `rule`; `default` when absent (`None`: required).
     #[allow(clippy::too_many_arguments)] // one key's whole description; private
     fn num(
@@ -1673,11 +1688,47 @@ impl<'a> Ctx<'a> {
                 Some(u.get_ref().clone())
             }
         };
+        // The simulator's other tables: tandem's plausible ranges first
+        // (limits.rs, KEYS.md), then the simulator's own reader (unknown
+        // keys, types, NaN, negative spreads).
+        let passthrough =
+            |name: &str,
+             table: Option<&S<toml::Table>>,
+             read: &dyn Fn(
+                &toml::Table,
+            )
+                -> std::result::Result<(), tandem_sitl::config::ConfigError>|
+             -> Result<Option<toml::Table>> {
+                let Some(t) = table else { return Ok(None) };
+                let line = self.line(t);
+                self.table_numbers_within(name, t.get_ref(), line)?;
+                read(t.get_ref()).map_err(|e| match e {
+                    tandem_sitl::config::ConfigError::WorldKey { key, message } => {
+                        self.invalid(key, line, message)
+                    }
+                    other => self.invalid(name, line, other.to_string()),
+                })?;
+                Ok(Some(t.get_ref().clone()))
+            };
+        let ugv_model = passthrough("world.ugv", w.and_then(|w| w.ugv.as_ref()), &|t| {
+            tandem_sitl::config::ugv_model(t).map(|_| ())
+        })?;
+        let gps = passthrough("world.gps", w.and_then(|w| w.gps.as_ref()), &|t| {
+            tandem_sitl::config::gps_models(t).map(|_| ())
+        })?;
+        let landing_target = passthrough(
+            "world.landing_target",
+            w.and_then(|w| w.landing_target.as_ref()),
+            &|t| tandem_sitl::config::landing_target_model(t).map(|_| ()),
+        )?;
         Ok(WorldConfig {
             obstacles,
             platform,
             noise,
             uav_model,
+            ugv_model,
+            gps,
+            landing_target,
         })
     }
 

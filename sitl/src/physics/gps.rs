@@ -163,6 +163,13 @@ impl GpsError {
         })
     }
 
+    /// The same source started at sim time `t_s` instead of 0: its walk
+    /// is zero until the epoch that holds `t_s` (a model changed in flight).
+    pub fn starting_at(mut self, t_s: f64) -> Self {
+        self.epoch = epoch_index(t_s).saturating_sub(1);
+        self
+    }
+
     /// The error of the position reported at sim time `t_s` (world ENU, m).
     /// Time must not run backwards; a time before the last call gets the
     /// last epoch's error.
@@ -170,12 +177,7 @@ impl GpsError {
         if self.walk_step.is_none() && self.white.is_none() {
             return self.bias_m;
         }
-        // Epoch k covers [k·T, (k+1)·T); draw up to and including it.
-        let wanted = if t_s.is_finite() && t_s > 0.0 {
-            (t_s / GPS_EPOCH_S + 1e-9).floor() as u64 + 1
-        } else {
-            1
-        };
+        let wanted = epoch_index(t_s);
         while self.epoch < wanted {
             self.epoch += 1;
             if let Some(step) = &self.walk_step {
@@ -188,6 +190,17 @@ impl GpsError {
             }
         }
         self.bias_m + self.walk_m + self.white_m
+    }
+}
+
+/// How many epochs have begun by `t_s`: epoch k covers [k·T, (k+1)·T), so
+/// at `t_s` epochs 0..=k have, k + 1 of them.
+fn epoch_index(t_s: f64) -> u64 {
+    if t_s.is_finite() && t_s > 0.0 {
+        // Float to int saturates for absurd times.
+        (t_s / GPS_EPOCH_S + 1e-9).floor() as u64 + 1
+    } else {
+        1
     }
 }
 
@@ -239,6 +252,14 @@ mod tests {
             differs |= ea != c.at(t);
         }
         assert!(differs, "another seed gives another error");
+    }
+
+    #[test]
+    fn a_source_started_late_walks_from_zero_then() {
+        let m = model([0.0; 3], 1.0, 0.0);
+        let mut late = GpsError::new(4, m).expect("valid").starting_at(600.0);
+        // One epoch's step, not ten minutes of walk (σ 7.7 m per axis).
+        assert!(late.at(600.0).norm() < 1.0, "{:?}", late.at(600.0));
     }
 
     #[test]

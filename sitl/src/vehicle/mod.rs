@@ -205,6 +205,8 @@ pub(crate) struct Core {
     /// The GPS error of the EKF position: on the reports and on how the
     /// vehicle's position controller reads a local position target.
     gps: GpsError,
+    /// The noise seed the GPS error's seed comes from.
+    gps_seed_base: u64,
     origin_announced: bool,
     pub guided_timeout_s: f64,
     streams: BTreeMap<u32, Stream>,
@@ -335,6 +337,7 @@ impl Core {
             unsupported: config.unsupported_messages.clone(),
             position_bias_m: Vector3::zeros(),
             gps: GpsError::new(gps_seed(noise_seed), gps)?,
+            gps_seed_base: noise_seed,
             origin_announced: false,
             guided_timeout_s: config.guided_timeout_s,
             streams: BTreeMap::new(),
@@ -345,6 +348,16 @@ impl Core {
             counters: VehicleCounters::default(),
             signing_setup: None,
         })
+    }
+
+    /// A new GPS error model from `t_s` on (same seed stream, walk from 0).
+    pub fn set_gps_error(
+        &mut self,
+        model: crate::physics::GpsErrorModel,
+        t_s: f64,
+    ) -> Result<(), ConfigError> {
+        self.gps = GpsError::new(gps_seed(self.gps_seed_base), model)?.starting_at(t_s);
+        Ok(())
     }
 
     /// The GPS error of the EKF position at `t_s` (world ENU, m): the same
@@ -1072,6 +1085,18 @@ impl Sim {
             VehicleId::Uav => &mut self.copter.core,
         };
         core.position_bias_m += Vector3::from(by_enu_m);
+    }
+
+    /// The vehicle's GPS error changes to `model` from now on (a receiver
+    /// that loses its RTK fix and falls back to a standalone solution, or
+    /// regains it); its walk starts again from zero.
+    pub fn set_gps_error(
+        &mut self,
+        vehicle: VehicleId,
+        model: crate::physics::GpsErrorModel,
+    ) -> Result<(), ConfigError> {
+        let t_s = self.world.t_s();
+        self.core_mut(vehicle).set_gps_error(model, t_s)
     }
 
     /// Hostile telemetry: the vehicle announces a new EKF origin this far

@@ -1,0 +1,164 @@
+//! Issue 11, the simulator side: each vehicle's position comes from its own
+//! GPS-fed EKF, and two receivers disagree. tandem places the UAV relative
+//! to the UGV by differencing the two reported positions, so a GPS bias
+//! between the vehicles moves the real landing point by the bias while the
+//! controller believes it landed on the centre. These tests demonstrate the
+//! problem (they do not solve it): the world's truth is the oracle.
+//!
+//! Figures (seed 1, thesis 4.1.2): see the `--nocapture` output of
+//! `a_gps_bias_between_the_vehicles_moves_the_real_landing_by_the_bias`.
+
+mod common;
+
+use tandem::mission::Mission;
+use tandem::outcome::Vehicle;
+use tandem::sim::{self, Scripted, SimOptions};
+use tandem::summary::RunSummary;
+use tandem_sitl::physics::GpsErrorModel;
+
+/// Horizontal GPS bias of the UAV relative to the UGV, m (east).
+const BIAS_EAST_M: f64 = 1.5;
+/// Vertical GPS bias of the UAV, m: it reads 1 m LOW (so it really flies
+/// 1 m higher than tandem thinks, and touches down while it believes it is
+/// still 1 m above the platform).
+const BIAS_UP_M: f64 = -1.0;
+
+/// thesis 4.1.2 with `extra` appended (tables of the simulated world).
+fn thesis_4_1_2_with(extra: &str) -> Mission {
+    let path = common::missions_dir().join("thesis_4_1_2.toml");
+    let text = std::fs::read_to_string(&path).expect("mission file");
+    Mission::from_toml_str(&format!("{text}\n{extra}")).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn fly(m: &Mission, options: &SimOptions) -> RunSummary {
+    sim::run_lockstep(m, options, &mut |_| {})
+        .expect("mission simulates")
+        .summary
+}
+
+fn describe(s: &RunSummary) -> String {
+    s.landings
+        .iter()
+        .map(|l| {
+            format!(
+                "t {:.1} s: truth {:.3} m ({}), tandem's estimate {}",
+                l.t_s,
+                l.offset_m,
+                if l.on_platform {
+                    "on the platform"
+                } else {
+                    "missed"
+                },
+                l.estimated.map_or("none".to_string(), |e| format!(
+                    "{:.3} m ({})",
+                    e.offset_m,
+                    if e.on_platform { "on" } else { "off" }
+                ))
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// The UAV's GPS error of the demonstration: 1.5 m east and 1 m low.
+fn biased() -> GpsErrorModel {
+    GpsErrorModel {
+        bias_east_m: BIAS_EAST_M,
+        bias_up_m: BIAS_UP_M,
+        ..GpsErrorModel::default()
+    }
+}
+
+/// GIVEN thesis 4.1.2 with the UAV's GPS biased 1.5 m east and 1 m low
+/// relative to the UGV's from power-on (`[world.gps.uav]`) WHEN it starts
+/// THEN tandem's pre-flight check refuses it: the UAV sitting on the
+/// platform reads 1.5 m from the platform centre. (What the field gives
+/// tandem to work with: the offset is visible, and measurable, right there.)
+#[test]
+fn a_gps_bias_from_power_on_is_seen_on_the_platform_before_take_off() {
+    let m = thesis_4_1_2_with(&format!(
+        "[world.gps.uav]\nbias_east_m = {BIAS_EAST_M}\nbias_up_m = {BIAS_UP_M}\n"
+    ));
+    let err = sim::run_lockstep(&m, &SimOptions::default(), &mut |_| {})
+        .expect_err("the start is refused");
+    let text = err.to_string();
+    println!("{text}");
+    assert!(
+        text.contains("1.50 m from the UGV's platform centre"),
+        "{text}"
+    );
+}
+
+/// GIVEN thesis 4.1.2 (two landings on the UGV, moving then stopped) and
+/// the UAV's GPS becoming biased 1.5 m east and 1 m low relative to the
+/// UGV's 10 s into the mission, after the take-off (an RTK fix lost in
+/// flight) WHEN it is flown in lockstep THEN the world's truth of every
+/// landing is about the bias away from the platform centre (off the
+/// 0.25 m platform), far worse than the unbiased run's, and differs by
+/// about the bias from what tandem believes (`landings[i].estimated`, near
+/// the centre).
+#[test]
+fn a_gps_bias_between_the_vehicles_moves_the_real_landing_by_the_bias() {
+    let m = common::mission("thesis_4_1_2.toml");
+    let plain = fly(&m, &SimOptions::default());
+    let biased = fly(
+        &m,
+        &SimOptions {
+            script: vec![Scripted::GpsError {
+                at_s: 10.0,
+                vehicle: Vehicle::Uav,
+                model: biased(),
+            }],
+            ..SimOptions::default()
+        },
+    );
+    println!("unbiased: {}", describe(&plain));
+    println!("biased:   {}", describe(&biased));
+    assert!(!plain.landings.is_empty() && !biased.landings.is_empty());
+    for l in &plain.landings {
+        assert!(
+            l.on_platform && l.offset_m < 0.15,
+            "unbiased: {}",
+            describe(&plain)
+        );
+    }
+    let worst_plain = plain
+        .landings
+        .iter()
+        .map(|l| l.offset_m)
+        .fold(0.0, f64::max);
+    for l in &biased.landings {
+        // The truth: off the platform by about the horizontal bias.
+        assert!(
+            !l.on_platform && (l.offset_m - BIAS_EAST_M).abs() < 0.4,
+            "biased: {}",
+            describe(&biased)
+        );
+        assert!(l.offset_m > worst_plain + 1.0, "{}", describe(&biased));
+        // tandem's own view: near the centre, so truth and estimate differ.
+        let seen = l
+            .estimated
+            .unwrap_or_else(|| panic!("no estimate: {}", describe(&biased)));
+        assert!(
+            (l.offset_m - seen.offset_m).abs() > 1.0,
+            "truth and estimate: {}",
+            describe(&biased)
+        );
+    }
+}
+
+/// GIVEN the same mission with RTK on both vehicles (`preset = "rtk"`,
+/// centimetre errors) WHEN flown THEN every landing stays on the platform:
+/// the preset is the field's answer to the bias above, and the GPS error
+/// is seeded (the same run twice gives the same landings).
+#[test]
+fn rtk_errors_keep_the_landings_on_the_platform_and_repeat() {
+    let m =
+        thesis_4_1_2_with("[world.gps.ugv]\npreset = \"rtk\"\n[world.gps.uav]\npreset = \"rtk\"\n");
+    let a = fly(&m, &SimOptions::default());
+    let b = fly(&m, &SimOptions::default());
+    println!("rtk: {}", describe(&a));
+    common::assert_landings_on_platform(&a, 0.2);
+    let offsets = |s: &RunSummary| s.landings.iter().map(|l| l.offset_m).collect::<Vec<_>>();
+    assert_eq!(offsets(&a), offsets(&b), "seeded: the same landings");
+}
