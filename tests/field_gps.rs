@@ -162,3 +162,54 @@ fn rtk_errors_keep_the_landings_on_the_platform_and_repeat() {
     let offsets = |s: &RunSummary| s.landings.iter().map(|l| l.offset_m).collect::<Vec<_>>();
     assert_eq!(offsets(&a), offsets(&b), "seeded: the same landings");
 }
+
+/// GIVEN thesis 4.1.2 with the UAV's landing-target camera on
+/// (`[world.landing_target]`, defaults) WHEN it is flown in lockstep with a
+/// telemetry log THEN LANDING_TARGET frames cross the virtual UAV link from
+/// the UAV's system id and component 191, tandem's codec decodes every one
+/// of them, the cruise formation (1.2 m over the control point) sees the
+/// marker about 0.9 m below, and the flight lands on the platform as
+/// without the camera.
+#[test]
+fn the_landing_target_camera_reports_over_the_lockstep_link() {
+    let m = thesis_4_1_2_with("[world.landing_target]\n");
+    let dir = std::env::temp_dir().join(format!("tandem-field-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let tlog = dir.join("camera.tlog");
+    let run = sim::run_lockstep(
+        &m,
+        &SimOptions {
+            tlog: Some(tlog.clone()),
+            ..SimOptions::default()
+        },
+        &mut |_| {},
+    )
+    .expect("mission simulates");
+    common::assert_landings_on_platform(&run.summary, 0.15);
+    let log = tandem::tlog::read_tlog(&tlog).expect("log");
+    let _ = std::fs::remove_dir_all(&dir);
+    let reports: Vec<_> = log
+        .entries
+        .iter()
+        .filter_map(|e| {
+            tandem::link::codec::decode_landing_target(&e.message)
+                .expect("every report decodes")
+                .map(|r| (e.header, r))
+        })
+        .collect();
+    assert!(reports.len() > 300, "{} reports", reports.len());
+    for (header, r) in &reports {
+        assert_eq!((header.system_id, header.component_id), (2, 191));
+        assert_eq!(r.frame, tandem::link::codec::LandingTargetFrame::BodyFrd);
+        assert!(r.position_body_frd_m.is_some());
+    }
+    let near_cruise = reports
+        .iter()
+        .filter_map(|(_, r)| r.position_body_frd_m)
+        .filter(|p| (p[2] - 0.9).abs() < 0.05)
+        .count();
+    assert!(
+        near_cruise > 100,
+        "{near_cruise} reports from the cruise height"
+    );
+}

@@ -28,7 +28,10 @@ use tandem_sitl::server::Sitl;
 #[command(name = "tandem-sitl", version, about, long_about)]
 struct Args {
     /// A tandem mission file: only its [world] (the copter's model in
-    /// [world.uav]: dynamics = "arducopter" (default) or "bebop"), [ugv]
+    /// [world.uav]: dynamics = "arducopter" (default) or "bebop"; the
+    /// rover's in [world.ugv]: profile = "pioneer" (default) or "car"; each
+    /// vehicle's GPS error in [world.gps.ugv] / [world.gps.uav]; the UAV's
+    /// landing-target camera in [world.landing_target]), [ugv]
     /// start/system_id and [uav] start/system_id are read.
     #[arg(long, value_name = "FILE")]
     world: Option<PathBuf>,

@@ -560,7 +560,7 @@ mod tests {
             20.0,
         );
         assert!((r.state.speed_mps - CAR_MAX_SPEED_MPS).abs() < 1e-6);
-        assert!(CAR_MAX_SPEED_MPS >= 5.0);
+        const { assert!(CAR_MAX_SPEED_MPS >= 5.0) };
     }
 
     /// GIVEN the car WHEN asked to turn hard at several speeds THEN its turn
