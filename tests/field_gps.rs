@@ -213,3 +213,37 @@ fn the_landing_target_camera_reports_over_the_lockstep_link() {
         "{near_cruise} reports from the cruise height"
     );
 }
+
+/// GIVEN a mission with `[world.gps.*]`, `[world.landing_target]` and
+/// `[world.ugv] profile = "car"` WHEN tandem builds the simulator's
+/// configuration (lockstep and UDP runs both use it) THEN each vehicle gets
+/// its GPS error, the UAV its camera, and the rover the car's dynamics with
+/// the mission's own control point and body radius.
+#[test]
+fn the_field_tables_reach_the_simulator_configuration() {
+    let m = thesis_4_1_2_with(
+        "[world.gps.ugv]\nbias_north_m = -0.5\n[world.gps.uav]\npreset = \"gps\"\n\
+         [world.landing_target]\ndropout = 0.2\n[world.ugv]\nprofile = \"car\"\n",
+    );
+    let c = sim::sitl_config_for(&m, &SimOptions::default());
+    assert_eq!(c.sim.ugv.gps.bias_north_m, -0.5);
+    assert_eq!(
+        c.sim.uav.gps,
+        GpsErrorModel::preset("gps").expect("a preset")
+    );
+    assert_eq!(c.sim.landing_target.map(|t| t.dropout), Some(0.2));
+    let rover = c.sim.world.rover_params;
+    let car = tandem_sitl::physics::RoverParams::car();
+    assert_eq!(rover.max_speed_mps, car.max_speed_mps);
+    assert_eq!(rover.min_turn_radius_m, car.min_turn_radius_m);
+    assert_eq!(rover.control_point_m, m.ugv.control_point_m);
+    assert_eq!(rover.body_radius_m, m.ugv.body_radius_m);
+    // Without the tables: what it always was.
+    let plain = sim::sitl_config_for(
+        &common::mission("thesis_4_1_2.toml"),
+        &SimOptions::default(),
+    );
+    assert_eq!(plain.sim.uav.gps, GpsErrorModel::default());
+    assert_eq!(plain.sim.landing_target, None);
+    assert_eq!(plain.sim.world.rover_params.min_turn_radius_m, 0.0);
+}

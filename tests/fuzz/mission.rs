@@ -69,7 +69,7 @@ const TOP_LEVEL: [&str; 13] = [
 /// Every key some table of a mission file has (`raw.rs`, `[world.uav]`)
 /// besides the top-level ones, for "add a key" (with [`keys`]): in its own
 /// table it fills a gap, elsewhere it is unknown.
-const TABLE_KEYS: [&str; 53] = [
+const TABLE_KEYS: [&str; 74] = [
     "connection",
     "system_id",
     "obstacle_radius_m",
@@ -123,6 +123,28 @@ const TABLE_KEYS: [&str; 53] = [
     "r_det_m",
     "appears_after_s",
     "dynamics",
+    // [world.gps.*], [world.landing_target], [world.ugv] (tandem-sitl's)
+    "preset",
+    "bias_east_m",
+    "bias_north_m",
+    "bias_up_m",
+    "walk_m_per_min",
+    "sigma_m",
+    "enabled",
+    "fov_rad",
+    "max_range_m",
+    "min_range_m",
+    "rate_hz",
+    "angle_sigma_rad",
+    "distance_sigma_m",
+    "dropout",
+    "marker_size_m",
+    "profile",
+    "speed_tau_s",
+    "turn_tau_s",
+    "max_decel_mps2",
+    "max_turn_accel_radps2",
+    "min_turn_radius_m",
 ];
 
 /// A value put into a mission.
@@ -328,6 +350,9 @@ fn line_op() -> impl Strategy<Value = LineOp> {
             "[ugv]",
             "[[phases]]",
             "[world.uav]",
+            "[world.gps.uav]",
+            "[world.landing_target]",
+            "[world.ugv]",
             "[path]",
             "[controller]",
             "[[world.obstacles]]"
