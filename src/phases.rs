@@ -303,6 +303,10 @@ struct LandState {
     resting_since_t_s: Option<f64>,
     /// Since when the UAV has held for the landing target.
     searching_since_t_s: Option<f64>,
+    /// The descent passed `relative.safe_height_m` with the offset certain:
+    /// below it the marker may leave the camera's view (too close), and the
+    /// estimate it left carries the touchdown.
+    committed: bool,
 }
 
 /// What a landing step asks of the executor besides its goal and action.
@@ -756,7 +760,8 @@ impl Executor {
         let rel = m.relative;
         // With a landing target, the last metres need the offset certain.
         let guarded = rel.estimate == crate::mission::OffsetEstimation::Target;
-        let certain = obs.offset.sigma_h_m <= rel.landing_sigma_m
+        let precise = obs.offset.sigma_h_m <= rel.landing_sigma_m;
+        let certain = precise
             && obs
                 .offset
                 .target_age_s
@@ -819,7 +824,13 @@ impl Executor {
             Stage::Descending => {
                 let offset = centre - uav.state.position.xy();
                 let height = uav.state.position.up() - platform.height_m;
-                if guarded && !certain && height <= rel.safe_height_m {
+                if guarded && height <= rel.safe_height_m && certain {
+                    st.committed = true;
+                }
+                // Above the commitment the marker must be in sight; below
+                // it, the estimate precise enough.
+                let holds = if st.committed { !precise } else { !certain };
+                if guarded && holds && height <= rel.safe_height_m {
                     tracing::warn!(
                         "landing: the offset is uncertain (σ {:.2} m, target {}) at {height:.2} m: holding for the landing target",
                         obs.offset.sigma_h_m,
@@ -831,6 +842,7 @@ impl Executor {
                     st.stage = Stage::Searching;
                     st.searching_since_t_s = Some(obs.t_s);
                     st.resting_since_t_s = None;
+                    st.committed = false;
                 }
                 if uav.landed == LandedState::OnGround {
                     self.contact_seen = true;
@@ -967,6 +979,7 @@ impl Executor {
                 align_error_m: None,
                 resting_since_t_s: None,
                 searching_since_t_s: None,
+                committed: false,
             }),
             PhaseKind::Ride { .. } => PhaseState::Ride,
         };

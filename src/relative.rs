@@ -47,9 +47,10 @@ pub struct OffsetModel {
     pub prior_sigma_m: f64,
     /// Drift of the offset: σ of its displacement after 60 s, per axis, m.
     pub walk_m_per_min: f64,
-    /// Noise of one pre-flight measurement per axis, m (the two reports'
-    /// white noise).
-    pub preflight_sigma_m: f64,
+    /// White noise of the difference of the two reports per axis, m (each
+    /// GPS epoch draws its own): a pre-flight measurement carries it, and a
+    /// sighting, far more precise, sees through it to the epoch's offset.
+    pub report_sigma_m: f64,
     /// Noise of one landing-target measurement per axis, m.
     pub target_sigma_m: f64,
 }
@@ -59,8 +60,8 @@ impl Default for OffsetModel {
         OffsetModel {
             prior_sigma_m: 3.0,
             walk_m_per_min: 0.3,
-            preflight_sigma_m: 0.1,
-            target_sigma_m: 0.05,
+            report_sigma_m: 0.05,
+            target_sigma_m: 0.01,
         }
     }
 }
@@ -154,7 +155,8 @@ impl OffsetEstimate {
         self.update(
             t_s,
             z,
-            self.model.preflight_sigma_m,
+            self.model.report_sigma_m,
+            0.0,
             OffsetSource::Preflight,
         );
     }
@@ -170,26 +172,42 @@ impl OffsetEstimate {
         platform_by_ugv: Enu,
     ) {
         let z = uav_reported.0 + platform_from_uav.0 - platform_by_ugv.0;
-        if self.update(t_s, z, self.model.target_sigma_m, OffsetSource::Target) {
+        // The reports' white noise is part of what the sighting measures:
+        // taken as prior uncertainty, the estimate follows the sighting, and
+        // the UAV is placed by the camera rather than by the two receivers.
+        let w = self.model.report_sigma_m * self.model.report_sigma_m;
+        if self.update(t_s, z, self.model.target_sigma_m, w, OffsetSource::Target) {
             self.last_target_t_s = Some(t_s);
         }
     }
 
-    /// One measurement `z` of the offset with noise `sigma_m` per axis;
-    /// false (and nothing changes) for a non-finite one.
-    fn update(&mut self, t_s: f64, z: Vector3<f64>, sigma_m: f64, source: OffsetSource) -> bool {
+    /// One measurement `z` of the offset with noise `sigma_m` per axis and
+    /// `extra_prior_m2` of prior variance for this update only; false (and
+    /// nothing changes) for a non-finite one.
+    fn update(
+        &mut self,
+        t_s: f64,
+        z: Vector3<f64>,
+        sigma_m: f64,
+        extra_prior_m2: f64,
+        source: OffsetSource,
+    ) -> bool {
         if !(z.iter().all(|v| v.is_finite()) && t_s.is_finite()) {
             return false;
         }
         self.predict(t_s);
         let r = sigma_m * sigma_m;
-        let k_h = self.var_h_m2 / (self.var_h_m2 + r);
-        let k_v = self.var_v_m2 / (self.var_v_m2 + r);
+        let (p_h, p_v) = (
+            self.var_h_m2 + extra_prior_m2,
+            self.var_v_m2 + extra_prior_m2,
+        );
+        let k_h = p_h / (p_h + r);
+        let k_v = p_v / (p_v + r);
         self.offset.x += k_h * (z.x - self.offset.x);
         self.offset.y += k_h * (z.y - self.offset.y);
         self.offset.z += k_v * (z.z - self.offset.z);
-        self.var_h_m2 *= 1.0 - k_h;
-        self.var_v_m2 *= 1.0 - k_v;
+        self.var_h_m2 = (1.0 - k_h) * p_h;
+        self.var_v_m2 = (1.0 - k_v) * p_v;
         self.source = source;
         self.measurements += 1;
         true
@@ -247,7 +265,7 @@ mod tests {
         OffsetModel {
             prior_sigma_m: 3.0,
             walk_m_per_min: 0.3,
-            preflight_sigma_m: 0.1,
+            report_sigma_m: 0.1,
             target_sigma_m: 0.05,
         }
     }
@@ -291,7 +309,9 @@ mod tests {
             e.target(65.0 + f64::from(i) * 0.05, uav, sighting, platform);
         }
         assert!((e.offset().east() - 0.25).abs() < 0.01, "{:?}", e.offset());
-        assert!(e.sigma_h_m() < 0.02);
+        // As certain as one sighting: the reports' white noise is redrawn
+        // every epoch, so the sighting is what places the UAV.
+        assert!(e.sigma_h_m() <= model().target_sigma_m, "{}", e.sigma_h_m());
         assert_eq!(e.source(), OffsetSource::Target);
         assert!(e.last_target_t_s().is_some_and(|t| t > 65.9));
     }

@@ -70,16 +70,16 @@ fn biased() -> GpsErrorModel {
 }
 
 /// GIVEN thesis 4.1.2 with the UAV's GPS biased 1.5 m east and 1 m low
-/// relative to the UGV's from power-on (`[world.gps.uav]`) WHEN it starts
-/// THEN tandem's pre-flight check refuses it: the UAV sitting on the
-/// platform reads 1.5 m from the platform centre. (What the field gives
-/// tandem to work with: the offset is visible, and measurable, right there.)
+/// relative to the UGV's from power-on (`[world.gps.uav]`) WHEN tandem takes
+/// the reports as they are (`relative.estimate = "none"`) THEN its pre-flight
+/// check refuses the start: the UAV sitting on the platform reads 1.5 m from
+/// the platform centre. WHEN it measures the offset there (the default)
+/// THEN both landings are on the platform by the world's truth.
 #[test]
 fn a_gps_bias_from_power_on_is_seen_on_the_platform_before_take_off() {
-    let m = thesis_4_1_2_with(&format!(
-        "[world.gps.uav]\nbias_east_m = {BIAS_EAST_M}\nbias_up_m = {BIAS_UP_M}\n"
-    ));
-    let err = sim::run_lockstep(&m, &SimOptions::default(), &mut |_| {})
+    let table = format!("[world.gps.uav]\nbias_east_m = {BIAS_EAST_M}\nbias_up_m = {BIAS_UP_M}\n");
+    let blind = thesis_4_1_2_with(&format!("[relative]\nestimate = \"none\"\n\n{table}"));
+    let err = sim::run_lockstep(&blind, &SimOptions::default(), &mut |_| {})
         .expect_err("the start is refused");
     let text = err.to_string();
     println!("{text}");
@@ -87,6 +87,13 @@ fn a_gps_bias_from_power_on_is_seen_on_the_platform_before_take_off() {
         text.contains("1.50 m from the UGV's platform centre"),
         "{text}"
     );
+    let m = thesis_4_1_2_with(&table);
+    let s = fly(&m, &SimOptions::default());
+    println!("measured on the platform: {}", describe(&s));
+    assert!(s.completed, "{}", s.human());
+    for l in &s.landings {
+        assert!(l.on_platform && l.offset_m < 0.05, "{}", describe(&s));
+    }
 }
 
 /// GIVEN thesis 4.1.2 (two landings on the UGV, moving then stopped) and

@@ -145,7 +145,7 @@ pub const LIMITS: &[Limit] = &[
     // [relative]
     lim("relative.prior_sigma_m", 0.01, true, 100.0, "m", "how far apart two GPS receivers may be before anything is measured"),
     lim("relative.walk_m_per_min", 0.0, true, 10.0, "m", "the drift of the difference between two receivers in a minute; GPS drifts decimetres"),
-    lim("relative.preflight_sigma_m", 0.001, true, 10.0, "m", "the noise of one pre-flight difference of the two reports"),
+    lim("relative.report_sigma_m", 0.001, true, 10.0, "m", "the white noise of the difference of the two reports per axis (each GPS epoch): a pre-flight measurement has it, and a sighting tells it apart from the slow offset"),
     lim("relative.target_sigma_m", 0.001, true, 10.0, "m", "the noise of one landing-target sighting"),
     lim("relative.max_preflight_offset_m", 0.01, true, 100.0, "m", "the disagreement the pre-flight check accepts"),
     lim("relative.safe_height_m", 0.05, true, 20.0, "m", "above the platform's top; a downward camera sees the marker from here"),

@@ -38,7 +38,7 @@ pub(crate) struct RawRelative {
     pub estimate: Option<S<String>>,
     pub prior_sigma_m: Option<S<f64>>,
     pub walk_m_per_min: Option<S<f64>>,
-    pub preflight_sigma_m: Option<S<f64>>,
+    pub report_sigma_m: Option<S<f64>>,
     pub target_sigma_m: Option<S<f64>>,
     pub max_preflight_offset_m: Option<S<f64>>,
     pub safe_height_m: Option<S<f64>>,

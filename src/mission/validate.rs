@@ -473,7 +473,7 @@ impl<'a> Ctx<'a> {
             estimate: None,
             prior_sigma_m: None,
             walk_m_per_min: None,
-            preflight_sigma_m: None,
+            report_sigma_m: None,
             target_sigma_m: None,
             max_preflight_offset_m: None,
             safe_height_m: None,
@@ -514,11 +514,11 @@ impl<'a> Ctx<'a> {
                 d.walk_m_per_min,
                 "m",
             )?,
-            preflight_sigma_m: num(
-                "preflight_sigma_m",
-                &r.preflight_sigma_m,
+            report_sigma_m: num(
+                "report_sigma_m",
+                &r.report_sigma_m,
                 Rule::Positive,
-                d.preflight_sigma_m,
+                d.report_sigma_m,
                 "m",
             )?,
             target_sigma_m: num(

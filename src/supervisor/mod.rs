@@ -704,9 +704,18 @@ impl Supervisor {
             Some(v) => self.views[idx(v)].counters.received += 1,
             None => self.perception_counters.received += 1,
         }
-        if let (MavMessage::LANDING_TARGET(t), Some(Vehicle::Uav)) = (msg, sender) {
-            self.on_landing_target(t);
-            self.count_accepted(counted);
+        if let (MavMessage::LANDING_TARGET(_), Some(Vehicle::Uav)) = (msg, sender) {
+            match codec::decode_landing_target(msg) {
+                Ok(Some(report)) => {
+                    self.on_landing_target(&report);
+                    self.count_accepted(counted);
+                }
+                Ok(None) => {}
+                Err(e) => {
+                    tracing::debug!(error = %e, "dropped a landing target");
+                    self.views[1].counters.rejected_values += 1;
+                }
+            }
             return;
         }
         let decoded = codec::decode(msg);
@@ -1980,19 +1989,25 @@ impl Supervisor {
 
     /// A LANDING_TARGET from the UAV (its camera or companion): the
     /// platform's marker seen from the UAV is a measurement of the offset.
-    fn on_landing_target(&mut self, t: &mavlink::dialects::ardupilotmega::LANDING_TARGET_DATA) {
+    fn on_landing_target(&mut self, t: &codec::LandingTargetReport) {
         if self.mission.relative.estimate != crate::mission::OffsetEstimation::Target {
             return;
         }
-        use mavlink::dialects::ardupilotmega::{MavBool, MavFrame};
-        let Some(sighting) = crate::relative::sighting_body_frd(
-            t.position_valid.contains(MavBool::MAV_BOOL_TRUE),
-            t.frame == MavFrame::MAV_FRAME_BODY_FRD,
-            [f64::from(t.x), f64::from(t.y), f64::from(t.z)],
-            f64::from(t.angle_x),
-            f64::from(t.angle_y),
-            f64::from(t.distance),
-        ) else {
+        let sighting = match t.position_body_frd_m {
+            Some(p) => Some(p),
+            None if t.frame == codec::LandingTargetFrame::BodyFrd => {
+                crate::relative::sighting_body_frd(
+                    false,
+                    true,
+                    [0.0; 3],
+                    t.angle_x_rad,
+                    t.angle_y_rad,
+                    t.distance_m,
+                )
+            }
+            None => None,
+        };
+        let Some(sighting) = sighting else {
             return;
         };
         let Some(frame) = self.frame else {
@@ -2047,8 +2062,14 @@ impl Supervisor {
         let (Some(frame), Some(origin)) = (self.frame, self.views[1].ekf_origin) else {
             return self.send_uav_hover();
         };
+        // The target is where the UAV should really be (the UGV's frame);
+        // its autopilot reads it in its own source's frame, the offset on.
+        let in_uav_source = match self.mission.relative.estimate {
+            crate::mission::OffsetEstimation::None => t.position_enu(),
+            _ => Enu(t.position_enu().0 + self.relative.offset().0),
+        };
         let target = TrajectoryTarget {
-            position_ned: frame.mission_to_local(&origin.value, t.position_enu()),
+            position_ned: frame.mission_to_local(&origin.value, in_uav_source),
             velocity: t.velocity_enu(),
             acceleration: t.acceleration_enu(),
             yaw_enu_rad: t.yaw_rad,
