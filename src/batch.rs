@@ -188,23 +188,53 @@ impl BatchRow {
         }
     }
 
-    /// The figures the aggregate takes percentiles of.
+    /// A run whose vehicles never got ready (a lost GUIDED ack over a
+    /// lossy radio, say): a failed run with no figures, not the batch's end.
+    pub fn not_started(seed: u64, why: &str) -> BatchRow {
+        BatchRow {
+            seed,
+            completed: false,
+            duration_s: f64::NAN,
+            path_error_rms_m: f64::NAN,
+            path_error_max_m: f64::NAN,
+            uav_formation_error_rms_m: f64::NAN,
+            uav_formation_error_max_m: f64::NAN,
+            ugv_mean_speed_mps: f64::NAN,
+            takeoffs: 0,
+            landings: 0,
+            landings_on_platform: 0,
+            min_landing_offset_m: None,
+            worst_landing_offset_m: None,
+            min_obstacle_clearance_m: None,
+            collisions: 0,
+            avoidance_steps: 0,
+            steps: 0,
+            outcome: format!(
+                "did not start: {}",
+                crate::supervisor::events::printable(why, 300)
+            ),
+        }
+    }
+
+    /// The figures the aggregate takes percentiles of (a run that did not
+    /// start has none).
     fn figures(&self) -> [(&'static str, Option<f64>); 8] {
+        let some = |v: f64| v.is_finite().then_some(v);
         [
-            ("path_error_rms_m", Some(self.path_error_rms_m)),
-            ("path_error_max_m", Some(self.path_error_max_m)),
+            ("path_error_rms_m", some(self.path_error_rms_m)),
+            ("path_error_max_m", some(self.path_error_max_m)),
             (
                 "uav_formation_error_rms_m",
-                Some(self.uav_formation_error_rms_m),
+                some(self.uav_formation_error_rms_m),
             ),
             (
                 "uav_formation_error_max_m",
-                Some(self.uav_formation_error_max_m),
+                some(self.uav_formation_error_max_m),
             ),
             ("worst_landing_offset_m", self.worst_landing_offset_m),
             ("min_obstacle_clearance_m", self.min_obstacle_clearance_m),
-            ("ugv_mean_speed_mps", Some(self.ugv_mean_speed_mps)),
-            ("duration_s", Some(self.duration_s)),
+            ("ugv_mean_speed_mps", some(self.ugv_mean_speed_mps)),
+            ("duration_s", some(self.duration_s)),
         ]
     }
 }
@@ -377,6 +407,10 @@ pub fn run_batch(
                 &mut |_| {},
             )
             .map(|run| BatchRow::from_summary(seed, &run.summary))
+            .or_else(|source| match source {
+                sim::SimError::Start(e) => Ok(BatchRow::not_started(seed, &e.to_string())),
+                source => Err(source),
+            })
             .map_err(|source| BatchError::Sim {
                 index: i,
                 seed,

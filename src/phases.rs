@@ -187,6 +187,9 @@ pub const CONTACT_LOST_HEIGHT_M: f64 = 0.3;
 pub const ALIGN_WIDEN_S: f64 = 10.0;
 /// ... up to this fraction of the platform radius.
 pub const ALIGN_TOLERANCE_MAX_RADIUS_FRACTION: f64 = 0.4;
+/// The descent pauses while the (filtered) horizontal offset from the
+/// platform centre exceeds this many landing tolerances.
+pub const DESCENT_PAUSE_TOLERANCE_FACTOR: f64 = 1.5;
 /// Time constant of the landing-alignment error filter (s).
 pub const ALIGN_FILTER_S: f64 = 0.5;
 /// A moving landing waits at most this long for a gentle stretch of path (s).
@@ -303,6 +306,9 @@ struct LandState {
     resting_since_t_s: Option<f64>,
     /// Since when the UAV has held for the landing target.
     searching_since_t_s: Option<f64>,
+    /// The low-passed horizontal offset from the platform centre while
+    /// descending.
+    descent_offset_m: Option<f64>,
     /// The descent passed `relative.safe_height_m` with the offset certain:
     /// below it the marker may leave the camera's view (too close), and the
     /// estimate it left carries the touchdown.
@@ -874,11 +880,23 @@ impl Executor {
                     st.stage = Stage::Aligning;
                     st.aligned_since_t_s = None;
                 }
+                // Off the centre by more than the landing tolerance (filtered
+                // as the alignment is), the descent pauses while the UAV
+                // centres: a touchdown goes where the UAV is, not where it
+                // should be.
+                let k = (dt_s / ALIGN_FILTER_S).min(1.0);
+                let off = match st.descent_offset_m {
+                    Some(e) => e + k * (offset.norm() - e),
+                    None => offset.norm(),
+                };
+                st.descent_offset_m = Some(off);
+                let pause = off > DESCENT_PAUSE_TOLERANCE_FACTOR * c.landing_tolerance_m
+                    && height > CONTACT_HEIGHT_M;
                 (
                     ShapeGoal::Descend {
                         offset_xy_m: centre - h1.xy(),
                         offset_rate_radps: obs.ugv.turn_rate_radps,
-                        descent_mps: m.uav.land_descent_mps,
+                        descent_mps: if pause { 0.0 } else { m.uav.land_descent_mps },
                     },
                     UavAction::None,
                     LandNext::Stay,
@@ -979,6 +997,7 @@ impl Executor {
                 align_error_m: None,
                 resting_since_t_s: None,
                 searching_since_t_s: None,
+                descent_offset_m: None,
                 committed: false,
             }),
             PhaseKind::Ride { .. } => PhaseState::Ride,

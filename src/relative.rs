@@ -214,6 +214,57 @@ impl OffsetEstimate {
     }
 }
 
+/// A vehicle's position reports smoothed with its velocity reports: GPS
+/// positions carry white noise per epoch, velocities (Doppler) hardly any,
+/// so between reports the position moves with the velocity and each report
+/// pulls it by `dt / smoothing_s` (a complementary filter).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionSmoother {
+    smoothing_s: f64,
+    state: Option<(f64, Vector3<f64>, Vector3<f64>)>,
+}
+
+impl PositionSmoother {
+    /// `smoothing_s` ≤ 0: the reports come through as they are.
+    pub fn new(smoothing_s: f64) -> PositionSmoother {
+        PositionSmoother {
+            smoothing_s,
+            state: None,
+        }
+    }
+
+    /// One report at `t_s` (position and velocity); the smoothed position.
+    pub fn report(&mut self, t_s: f64, position: Enu, velocity: Enu) -> Enu {
+        let finite = t_s.is_finite()
+            && position
+                .0
+                .iter()
+                .chain(velocity.0.iter())
+                .all(|v| v.is_finite());
+        if self.smoothing_s <= 0.0 || !finite {
+            return position;
+        }
+        let next = match self.state {
+            Some((t0, p0, v0)) if t_s > t0 && t_s - t0 < self.smoothing_s * 4.0 => {
+                let dt = t_s - t0;
+                let predicted = p0 + 0.5 * (v0 + velocity.0) * dt;
+                let k = (dt / self.smoothing_s).min(1.0);
+                predicted + k * (position.0 - predicted)
+            }
+            Some((t0, p0, _)) if t_s <= t0 => p0,
+            // The first report, or after a gap: start from the report.
+            _ => position.0,
+        };
+        self.state = Some((t_s.max(self.state.map_or(t_s, |s| s.0)), next, velocity.0));
+        Enu(next)
+    }
+
+    /// The smoothed position of the last report, if any.
+    pub fn last(&self) -> Option<Enu> {
+        self.state.map(|(_, p, _)| Enu(p))
+    }
+}
+
 /// A landing-target report as ArduPilot's AC_PrecLand_Companion reads it:
 /// with `position_valid` and the body FRD frame, the target's position
 /// `xyz` (m); otherwise the line of sight (−tan angle_y, tan angle_x, 1)
@@ -330,6 +381,31 @@ mod tests {
         assert_eq!(e, before);
         e.predict(f64::NAN);
         assert_eq!(e, before);
+    }
+
+    #[test]
+    fn the_smoother_keeps_the_motion_and_takes_out_the_jitter() {
+        let mut s = PositionSmoother::new(0.5);
+        let v = Enu::new(1.0, 0.0, 0.0);
+        let mut worst: f64 = 0.0;
+        for i in 0..100 {
+            let t = f64::from(i) * 0.1;
+            let jitter = if i % 2 == 0 { 0.05 } else { -0.05 };
+            let p = s.report(t, Enu::new(t + jitter, 0.0, 0.0), v);
+            if i > 20 {
+                worst = worst.max((p.east() - t).abs());
+            }
+        }
+        assert!(worst < 0.02, "{worst}");
+        // Off: as reported.
+        let mut off = PositionSmoother::new(0.0);
+        assert_eq!(
+            off.report(1.0, Enu::new(3.0, 0.0, 0.0), v),
+            Enu::new(3.0, 0.0, 0.0)
+        );
+        // A gap restarts from the report.
+        let p = s.report(100.0, Enu::new(50.0, 0.0, 0.0), v);
+        assert_eq!(p, Enu::new(50.0, 0.0, 0.0));
     }
 
     #[test]

@@ -151,6 +151,7 @@ pub const LIMITS: &[Limit] = &[
     lim("relative.safe_height_m", 0.05, true, 20.0, "m", "above the platform's top; a downward camera sees the marker from here"),
     lim("relative.landing_sigma_m", 0.001, true, 1.0, "m", "certain enough to land: well within the platform radius"),
     lim("relative.target_lost_s", 0.05, true, 10.0, "s", "a few camera frames"),
+    lim("relative.smoothing_s", 0.0, true, 10.0, "s", "the position reports smoothed with the velocities over this time; seconds would lag a manoeuvre"),
     lim("relative.search_s", 0.1, true, 120.0, "s", "how long to wait for the target before aligning again"),
     // [world.gps.ugv], [world.gps.uav]: tandem-sitl's GPS error of each vehicle
     lim("world.gps.*.bias_east_m", -100.0, true, 100.0, "m", GPS_BIAS),

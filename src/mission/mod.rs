@@ -510,6 +510,10 @@ pub struct RelativeConfig {
     /// Uncertain this long in the descent: climb back to the landing
     /// formation and align again (s).
     pub search_s: f64,
+    /// Both vehicles' positions are smoothed with their velocities over
+    /// this time (s; 0: as reported): GPS positions jitter every epoch,
+    /// velocities hardly.
+    pub smoothing_s: f64,
 }
 
 pub const DEFAULT_SAFE_HEIGHT_M: f64 = 0.4;

@@ -45,6 +45,7 @@ pub(crate) struct RawRelative {
     pub landing_sigma_m: Option<S<f64>>,
     pub target_lost_s: Option<S<f64>>,
     pub search_s: Option<S<f64>>,
+    pub smoothing_s: Option<S<f64>>,
 }
 
 /// `[signing]`: where the MAVLink 2 signing key is (never the key itself).

@@ -480,6 +480,7 @@ impl<'a> Ctx<'a> {
             landing_sigma_m: None,
             target_lost_s: None,
             search_s: None,
+            smoothing_s: None,
         };
         let (r, line) = match raw {
             Some(t) => (t.get_ref(), self.line(t)),
@@ -574,6 +575,7 @@ impl<'a> Ctx<'a> {
                 DEFAULT_SEARCH_S,
                 "s",
             )?,
+            smoothing_s: num("smoothing_s", &r.smoothing_s, Rule::NonNegative, 0.0, "s")?,
         })
     }
 

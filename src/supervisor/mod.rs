@@ -441,6 +441,10 @@ pub struct Supervisor {
     preflight_open: bool,
     /// Whether the landing target was in sight at the last sighting check.
     target_in_sight: bool,
+    /// Each vehicle's position smoothed with its velocity
+    /// (`relative.smoothing_s`), and the report time it is of.
+    smoothers: [crate::relative::PositionSmoother; 2],
+    smoothed: [Option<At<Enu>>; 2],
 }
 
 /// Frames a link's signing refused.
@@ -511,6 +515,7 @@ impl Supervisor {
             CommandQueue::new(targets[1], uav_limits, config.commands),
         ];
         let mission_relative_model = mission.relative.model;
+        let mission_smoothing_s = mission.relative.smoothing_s;
         Supervisor {
             program: Program::Mission,
             stage: Stage::Startup(Box::new(Startup {
@@ -544,6 +549,8 @@ impl Supervisor {
             preflight_sampled_s: None,
             preflight_open: true,
             target_in_sight: false,
+            smoothers: [crate::relative::PositionSmoother::new(mission_smoothing_s); 2],
+            smoothed: [None; 2],
         }
     }
 
@@ -642,6 +649,7 @@ impl Supervisor {
         match input {
             Input::Frame { link, header, msg } => {
                 self.on_frame(link, header, msg);
+                self.smooth_positions();
                 self.sample_preflight_offset();
             }
             Input::Undecodable { link } => match link.vehicle() {
@@ -1857,13 +1865,14 @@ impl Supervisor {
         let age = |at_s: f64| (now - at_s).clamp(0.0, PREDICT_MAX_S);
         let ugv_vel = ugv.velocity_enu().unwrap_or_default();
         let ugv_turn = ugv.yaw_rate_enu_radps().unwrap_or(0.0);
-        let ugv_pos = Enu(ugv.position_in(frame)?.0 + ugv_vel.0 * age(ugv.local_position?.at_s));
+        let ugv_pos =
+            Enu(self.position_of(0, frame)?.0 + ugv_vel.0 * age(ugv.local_position?.at_s));
         let ugv_yaw = crate::frames::wrap_pi(ugv.yaw_enu()?.0 + ugv_turn * age(ugv.attitude?.at_s));
         let speed = ugv_vel.0.x * ugv_yaw.cos() + ugv_vel.0.y * ugv_yaw.sin();
         let uav_vel = uav.velocity_enu().unwrap_or_default();
         let uav_rate = uav.yaw_rate_enu_radps().unwrap_or(0.0);
         let uav_reported =
-            Enu(uav.position_in(frame)?.0 + uav_vel.0 * age(uav.local_position?.at_s));
+            Enu(self.position_of(1, frame)?.0 + uav_vel.0 * age(uav.local_position?.at_s));
         // In the UGV's frame: the offset between the two sources taken off.
         let uav_pos = match self.mission.relative.estimate {
             crate::mission::OffsetEstimation::None => uav_reported,
@@ -1923,6 +1932,42 @@ impl Supervisor {
         })
     }
 
+    /// Each new position report through its vehicle's smoother.
+    fn smooth_positions(&mut self) {
+        let Some(frame) = self.frame_or_provisional() else {
+            return;
+        };
+        for i in 0..2 {
+            let view = &self.views[i];
+            let (Some(report), Some(pos), Some(vel)) = (
+                view.local_position,
+                view.position_in(&frame),
+                view.velocity_enu(),
+            ) else {
+                continue;
+            };
+            if self.smoothed[i].is_some_and(|s| s.at_s == report.at_s) {
+                continue;
+            }
+            let value = self.smoothers[i].report(report.at_s, pos, vel);
+            self.smoothed[i] = Some(At {
+                value,
+                at_s: report.at_s,
+            });
+        }
+    }
+
+    /// A vehicle's position in the mission frame: smoothed when the mission
+    /// smooths and the smoother has the newest report.
+    fn position_of(&self, i: usize, frame: &MissionFrame) -> Option<Enu> {
+        let view = &self.views[i];
+        let at_s = view.local_position?.at_s;
+        match self.smoothed[i] {
+            Some(s) if s.at_s == at_s && self.mission.relative.smoothing_s > 0.0 => Some(s.value),
+            _ => view.position_in(frame),
+        }
+    }
+
     /// The UGV's report carried to now, in the mission frame, and its yaw.
     fn ugv_now(&self, frame: &MissionFrame) -> Option<UgvState> {
         let ugv = &self.views[0];
@@ -1930,7 +1975,7 @@ impl Supervisor {
         let age = |at_s: f64| (now - at_s).clamp(0.0, PREDICT_MAX_S);
         let vel = ugv.velocity_enu().unwrap_or_default();
         let turn = ugv.yaw_rate_enu_radps().unwrap_or(0.0);
-        let pos = Enu(ugv.position_in(frame)?.0 + vel.0 * age(ugv.local_position?.at_s));
+        let pos = Enu(self.position_of(0, frame)?.0 + vel.0 * age(ugv.local_position?.at_s));
         let yaw = crate::frames::wrap_pi(ugv.yaw_enu()?.0 + turn * age(ugv.attitude?.at_s));
         Some(UgvState {
             position: Enu::new(pos.0.x, pos.0.y, 0.0),
@@ -2015,9 +2060,11 @@ impl Supervisor {
         };
         let now = self.now_s;
         let uav = &self.views[1];
-        let (Some(att), Some(pos), Some(lp)) =
-            (uav.attitude, uav.position_in(&frame), uav.local_position)
-        else {
+        let (Some(att), Some(pos), Some(lp)) = (
+            uav.attitude,
+            self.position_of(1, &frame),
+            uav.local_position,
+        ) else {
             return;
         };
         let vel = uav.velocity_enu().unwrap_or_default();

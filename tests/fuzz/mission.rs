@@ -50,7 +50,7 @@ fn keys() -> Vec<&'static str> {
 }
 
 /// Top-level keys of a mission file (`raw.rs`).
-const TOP_LEVEL: [&str; 13] = [
+const TOP_LEVEL: [&str; 15] = [
     "name",
     "description",
     "ugv",
@@ -64,12 +64,14 @@ const TOP_LEVEL: [&str; 13] = [
     "sim",
     "failsafe",
     "perception",
+    "signing",
+    "relative",
 ];
 
 /// Every key some table of a mission file has (`raw.rs`, `[world.uav]`)
 /// besides the top-level ones, for "add a key" (with [`keys`]): in its own
 /// table it fills a gap, elsewhere it is unknown.
-const TABLE_KEYS: [&str; 74] = [
+const TABLE_KEYS: [&str; 89] = [
     "connection",
     "system_id",
     "obstacle_radius_m",
@@ -145,6 +147,21 @@ const TABLE_KEYS: [&str; 74] = [
     "max_decel_mps2",
     "max_turn_accel_radps2",
     "min_turn_radius_m",
+    "estimate",
+    "prior_sigma_m",
+    "report_sigma_m",
+    "target_sigma_m",
+    "max_preflight_offset_m",
+    "safe_height_m",
+    "landing_sigma_m",
+    "target_lost_s",
+    "search_s",
+    "smoothing_s",
+    "latency_ms",
+    "loss",
+    "key_file",
+    "key_env",
+    "require_signed",
 ];
 
 /// A value put into a mission.
