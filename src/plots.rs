@@ -12,6 +12,11 @@
 //!   Vd (Figs 15 / 33).
 //! - `height.svg`: UAV height over time (side view), the platform height,
 //!   take-offs (▲) and touchdowns (●).
+//! - `offset.svg` (missions that estimate the offset between the two
+//!   position sources, `[relative]`): the estimate against the true offset
+//!   (simulation) per axis, and its σ with the landing-target sightings.
+//! - `approach.svg` (the same): each landing's horizontal distance from the
+//!   platform centre and height above it, with the sightings.
 //!
 //! Each series has its own colour (the `*_COLOUR` constants), which is how
 //! the tests find them in the SVG. Known limitations: SVG only — PNG would
@@ -44,6 +49,11 @@ pub const PATH_SVG: &str = "path.svg";
 pub const ERRORS_SVG: &str = "errors.svg";
 pub const UGV_SPEED_SVG: &str = "ugv_speed.svg";
 pub const HEIGHT_SVG: &str = "height.svg";
+pub const OFFSET_SVG: &str = "offset.svg";
+pub const APPROACH_SVG: &str = "approach.svg";
+/// Landing-target sightings and true values in `offset.svg` / `approach.svg`.
+pub const SIGHTING_COLOUR: RGBColor = RGBColor(0x2C, 0xA0, 0x2C);
+pub const TRUTH_COLOUR: RGBColor = RGBColor(0x30, 0x30, 0x30);
 
 /// The y-axis labels of the five subplots of `errors.svg`.
 pub const ERROR_LABELS: [&str; 5] = ["x̃ (m)", "ỹ (m)", "ρ̃ (m)", "α̃ (rad)", "β̃ (rad)"];
@@ -164,6 +174,24 @@ impl StepTable {
             .collect())
     }
 
+    /// A numeric column whose empty cells are "no value" (NaN, not drawn).
+    pub fn numbers_or_nan(&self, column: &str) -> Result<Vec<f64>, PlotError> {
+        let i = self.index(column)?;
+        Ok(self
+            .rows
+            .iter()
+            .map(|r| match r.get(i).map(String::as_str).unwrap_or("") {
+                "" => f64::NAN,
+                cell => cell.parse::<f64>().unwrap_or(f64::NAN),
+            })
+            .collect())
+    }
+
+    /// Whether the table has `column` (older run folders lack newer ones).
+    pub fn has(&self, column: &str) -> bool {
+        self.headers.iter().any(|h| h == column)
+    }
+
     /// A numeric column (`true` / `false` read as 1 / 0).
     pub fn numbers(&self, column: &str) -> Result<Vec<f64>, PlotError> {
         let i = self.index(column)?;
@@ -244,6 +272,23 @@ pub fn render_all(input: &PlotInput, out: &Path) -> Result<Vec<PathBuf>, PlotErr
         let path = out.join(name);
         draw(input, &path)?;
         written.push(path);
+    }
+    // The offset plots, for missions that estimate it (and folders that
+    // recorded it).
+    let estimates = input.mission.relative.estimate != crate::mission::OffsetEstimation::None
+        && input.steps.has("offset_east_m");
+    if estimates {
+        for (name, draw) in [
+            (
+                OFFSET_SVG,
+                render_offset as fn(&PlotInput, &Path) -> Result<(), PlotError>,
+            ),
+            (APPROACH_SVG, render_approach),
+        ] {
+            let path = out.join(name);
+            draw(input, &path)?;
+            written.push(path);
+        }
     }
     Ok(written)
 }
@@ -912,6 +957,203 @@ pub fn render_height(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
         .label("touchdown")
         .legend(|(x, y)| Circle::new((x + 8, y), 5, UAV_COLOUR.filled()));
     draw_legend(&mut chart, PLOT)?;
+    area.present().map_err(draw_err(PLOT))
+}
+
+/// The steps at which the landing target had just been seen.
+fn sightings(input: &PlotInput) -> Result<Vec<bool>, PlotError> {
+    let lost_s = input.mission.relative.target_lost_s;
+    let age = if input.steps.has("target_age_s") {
+        input.steps.numbers_or_nan("target_age_s")?
+    } else {
+        vec![f64::NAN; input.steps.len()]
+    };
+    Ok(age.iter().map(|a| a.is_finite() && *a <= lost_s).collect())
+}
+
+/// Dots at the steps where `seen`.
+fn draw_sightings(
+    chart: &mut Chart<'_, '_>,
+    plot: &'static str,
+    t: &[f64],
+    values: &[f64],
+    seen: &[bool],
+) -> Result<(), PlotError> {
+    let dots: Vec<(f64, f64)> = t
+        .iter()
+        .zip(values)
+        .zip(seen)
+        .filter(|(_, s)| **s)
+        .filter_map(|((&t, &v), _)| tame(chart, (t, v)))
+        .collect();
+    chart
+        .draw_series(
+            dots.iter()
+                .map(|&p| Circle::new(p, 2, SIGHTING_COLOUR.filled())),
+        )
+        .map_err(draw_err(plot))?
+        .label("landing target seen")
+        .legend(|(x, y)| Circle::new((x + 8, y), 3, SIGHTING_COLOUR.filled()));
+    Ok(())
+}
+
+/// The estimated offset between the two position sources against the true
+/// one (simulation), per axis, and its σ with the sightings.
+pub fn render_offset(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
+    const PLOT: &str = "offset.svg";
+    let s = &input.steps;
+    let t = s.numbers("t_s")?;
+    let landed = landed_spans(s, &t)?;
+    let seen = sightings(input)?;
+    let area = titled_root(
+        out,
+        (900, 1000),
+        &format!(
+            "{} — offset of the UAV's position source from the UGV's (estimate, truth)",
+            input.mission.name
+        ),
+        PLOT,
+    )?;
+    let rows = area.split_evenly((4, 1));
+    for (k, (est, truth, label)) in [
+        ("offset_east_m", "true_offset_east_m", "east (m)"),
+        ("offset_north_m", "true_offset_north_m", "north (m)"),
+        ("offset_up_m", "true_offset_up_m", "up (m)"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let e = s.numbers_or_nan(est)?;
+        let tr = if s.has(truth) {
+            s.numbers_or_nan(truth)?
+        } else {
+            vec![f64::NAN; t.len()]
+        };
+        let mut series = vec![Series {
+            label: "estimate",
+            values: &e,
+            colour: UAV_COLOUR,
+            dashed: false,
+        }];
+        if tr.iter().any(|v| v.is_finite()) {
+            series.push(Series {
+                label: "truth (simulation)",
+                values: &tr,
+                colour: TRUTH_COLOUR,
+                dashed: true,
+            });
+        }
+        time_subplot(&rows[k], PLOT, &t, label, &series, &landed, None)?;
+    }
+    let sigma = s.numbers_or_nan("offset_sigma_h_m")?;
+    let y_range = padded_range(sigma.iter(), 0.08);
+    let mut chart = chart_on(&rows[3], PLOT, X_LABEL_PX, time_range(&t), y_range)?;
+    shade_landed(&mut chart, PLOT, &landed, y_range)?;
+    draw_mesh(&mut chart, PLOT, Some("t (s)"), "σ horizontal (m)")?;
+    draw_line(
+        &mut chart,
+        PLOT,
+        t.iter().copied().zip(sigma.iter().copied()),
+        UAV_COLOUR,
+        2,
+        Some("σ of the estimate"),
+    )?;
+    draw_sightings(&mut chart, PLOT, &t, &sigma, &seen)?;
+    draw_legend(&mut chart, PLOT)?;
+    area.present().map_err(draw_err(PLOT))
+}
+
+/// Each landing's approach: horizontal distance from the platform centre
+/// and height above it (the controller's view), with the sightings.
+pub fn render_approach(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
+    const PLOT: &str = "approach.svg";
+    let s = &input.steps;
+    let m = &input.mission;
+    let t = s.numbers("t_s")?;
+    let phase = s.text("phase")?;
+    let (ux, uy, yaw) = (
+        s.numbers("ugv_x_m")?,
+        s.numbers("ugv_y_m")?,
+        s.numbers("ugv_yaw_rad")?,
+    );
+    let (ax, ay, az) = (
+        s.numbers("uav_x_m")?,
+        s.numbers("uav_y_m")?,
+        s.numbers("uav_z_m")?,
+    );
+    let landing: Vec<bool> = phase.iter().map(|p| *p == "land").collect();
+    let f = m.world.platform.offset_forward_m;
+    let only_landing = |v: f64, i: usize| if landing[i] { v } else { f64::NAN };
+    let distance: Vec<f64> = (0..t.len())
+        .map(|i| {
+            let cx = ux[i] + f * yaw[i].cos();
+            let cy = uy[i] + f * yaw[i].sin();
+            only_landing((ax[i] - cx).hypot(ay[i] - cy), i)
+        })
+        .collect();
+    let height: Vec<f64> = (0..t.len())
+        .map(|i| only_landing(az[i] - m.world.platform.height_m, i))
+        .collect();
+    let seen: Vec<bool> = sightings(input)?
+        .into_iter()
+        .zip(&landing)
+        .map(|(s, l)| s && *l)
+        .collect();
+    let area = titled_root(
+        out,
+        (900, 700),
+        &format!("{} — landing approaches (controller's view)", m.name),
+        PLOT,
+    )?;
+    let rows = area.split_evenly((2, 1));
+    let landed = landed_spans(s, &t)?;
+    for (k, (values, label, line)) in [
+        (
+            &distance,
+            "from the platform centre (m)",
+            m.world.platform.radius_m,
+        ),
+        (&height, "above the platform (m)", m.relative.safe_height_m),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let y_range = padded_range(values.iter().chain(std::iter::once(&line)), 0.08);
+        let y_range = (y_range.0.min(0.0), y_range.1);
+        let last = k == 1;
+        let mut chart = chart_on(
+            &rows[k],
+            PLOT,
+            if last { X_LABEL_PX } else { 22 },
+            time_range(&t),
+            y_range,
+        )?;
+        shade_landed(&mut chart, PLOT, &landed, y_range)?;
+        draw_mesh(&mut chart, PLOT, last.then_some("t (s)"), label)?;
+        let (t0, t1) = time_range(&t);
+        draw_dashed(
+            &mut chart,
+            PLOT,
+            [(t0, line), (t1, line)],
+            (8, 4),
+            PLATFORM_COLOUR,
+            Some(if last {
+                "relative.safe_height_m"
+            } else {
+                "platform radius"
+            }),
+        )?;
+        draw_line(
+            &mut chart,
+            PLOT,
+            t.iter().copied().zip(values.iter().copied()),
+            UAV_COLOUR,
+            2,
+            Some("UAV"),
+        )?;
+        draw_sightings(&mut chart, PLOT, &t, values, &seen)?;
+        draw_legend(&mut chart, PLOT)?;
+    }
     area.present().map_err(draw_err(PLOT))
 }
 

@@ -107,6 +107,11 @@ pub struct Row {
     pub offset_up_m: f64,
     pub offset_sigma_h_m: f64,
     pub target_age_s: Option<f64>,
+    /// The true offset (simulation only: the simulated receivers' errors,
+    /// UAV minus UGV; empty on real vehicles).
+    pub true_offset_east_m: Option<f64>,
+    pub true_offset_north_m: Option<f64>,
+    pub true_offset_up_m: Option<f64>,
 }
 
 /// The CSV header, in [`Row`]'s field order (a test keeps the two the
@@ -167,6 +172,9 @@ pub const CSV_COLUMNS: &[&str] = &[
     "offset_up_m",
     "offset_sigma_h_m",
     "target_age_s",
+    "true_offset_east_m",
+    "true_offset_north_m",
+    "true_offset_up_m",
 ];
 
 impl Row {
@@ -240,6 +248,9 @@ impl Row {
             offset_up_m: obs.offset.offset_m.up(),
             offset_sigma_h_m: obs.offset.sigma_h_m,
             target_age_s: obs.offset.target_age_s,
+            true_offset_east_m: None,
+            true_offset_north_m: None,
+            true_offset_up_m: None,
         }
     }
 }

@@ -432,7 +432,17 @@ fn drive(
                     tlog.write(t, &header, &msg);
                     wire.push(sitl_vehicle(v), Direction::Up, t, (header, msg));
                 }
-                Action::Step(rec) => recorder.step(&rec, on_row),
+                Action::Step(rec) => {
+                    // The world's truth of the offset the controller estimates.
+                    let d = sim.report_error_m(VehicleId::Uav) - sim.report_error_m(VehicleId::Ugv);
+                    recorder.step(&rec, &mut |row: &Row| {
+                        let mut row = row.clone();
+                        row.true_offset_east_m = Some(d.x);
+                        row.true_offset_north_m = Some(d.y);
+                        row.true_offset_up_m = Some(d.z);
+                        on_row(&row)
+                    })
+                }
                 Action::Event(e) => {
                     tracing::debug!("{e}");
                     recorder.event(&e);

@@ -183,3 +183,33 @@ fn hostile_numbers_in_a_run_folder_never_panic_the_plots() {
     assert!(drawn.is_ok(), "the plots panicked");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// GIVEN the field 4.1.2 run with the landing-target camera, THEN
+/// `offset.svg` draws the estimate and the simulation's true offset on each
+/// axis and the sightings on the σ subplot, and `approach.svg` draws both
+/// landings' approaches with the sightings.
+#[test]
+fn the_offset_estimate_and_the_approach_are_drawn_with_the_sightings() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("missions/field_4_1_2_target.toml");
+    let text = std::fs::read_to_string(p).expect("mission file");
+    let (dir, run) = fly(&text, "offset");
+    assert!(run.summary.completed, "{}", run.summary.human());
+    let svg = parse(&dir, plots::OFFSET_SVG);
+    let doc = roxmltree::Document::parse(&svg).expect("valid SVG");
+    // Estimate (solid) and truth (dashed: many short segments) per axis.
+    assert!(count(&doc, "polyline", "stroke", plots::UAV_COLOUR) >= 4);
+    assert!(count(&doc, "polyline", "stroke", plots::TRUTH_COLOUR) >= 3);
+    assert!(
+        count(&doc, "circle", "fill", plots::SIGHTING_COLOUR) > 50,
+        "the camera saw the marker for most of the flight"
+    );
+    let labels = texts(&doc);
+    for want in ["east (m)", "north (m)", "up (m)", "σ horizontal (m)"] {
+        assert!(labels.iter().any(|t| t == want), "{want}: {labels:?}");
+    }
+    let svg = parse(&dir, plots::APPROACH_SVG);
+    let doc = roxmltree::Document::parse(&svg).expect("valid SVG");
+    assert!(count(&doc, "polyline", "stroke", plots::UAV_COLOUR) >= 2);
+    assert!(count(&doc, "circle", "fill", plots::SIGHTING_COLOUR) > 10);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -6,6 +6,10 @@ mod common;
 use common::*;
 use tandem::mission::Priority;
 
+/// The field cases that show what the offset estimate is for: without it
+/// (or with the pre-flight one alone) landings miss the platform.
+const SHOW_A_FAILURE: [&str; 2] = ["field_4_1_2_blind.toml", "field_4_1_2_preflight.toml"];
+
 /// GIVEN every mission in missions/, WHEN flown in lockstep, THEN each
 /// completes, collides with nothing, and lands every time on the platform.
 #[test]
@@ -16,6 +20,12 @@ fn every_mission_completes_and_lands_on_the_platform() {
         "expected the thesis missions, found {files:?}"
     );
     for file in files {
+        // Missions that show a failure on purpose are asserted where they
+        // belong (tests/field_landing.rs).
+        let name = file.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        if SHOW_A_FAILURE.contains(&name) {
+            continue;
+        }
         let m = tandem::mission::Mission::load(&file).unwrap_or_else(|e| panic!("{e}"));
         let s = fly(&m).summary;
         assert!(

@@ -982,6 +982,15 @@ impl Sim {
         }
     }
 
+    /// How far a vehicle's reported position is from the truth now, before
+    /// the per-message noise (world ENU, m): its GPS error and bias. The
+    /// truth of what the controller estimates as the offset between the two.
+    pub fn report_error_m(&mut self, vehicle: VehicleId) -> Vector3<f64> {
+        let t_s = self.world.t_s();
+        let core = self.core_mut(vehicle);
+        core.position_bias_m + core.gps_error_m(t_s)
+    }
+
     /// Whether a vehicle is armed.
     pub fn armed(&self, vehicle: VehicleId) -> bool {
         match vehicle {
