@@ -241,6 +241,7 @@ pub fn control_params(m: &Mission) -> ControlParams {
     };
     p.uav_command = m.uav.command;
     p.trajectory_lead_s = m.uav.trajectory_lead_s;
+    p.lag_correction_per_s = m.uav.lag_correction_per_s;
     p
 }
 

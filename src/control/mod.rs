@@ -113,6 +113,7 @@ pub struct ControlParams {
     pub uav_command: UavCommandMode,
     /// How far ahead (s) a trajectory target leads the measured UGV.
     pub trajectory_lead_s: f64,
+    pub lag_correction_per_s: f64,
     pub limits: Limits,
 }
 
@@ -142,6 +143,7 @@ impl ControlParams {
             cartesian_l2: [2.0, 2.0, 2.0],
             uav_command: UavCommandMode::Velocity,
             trajectory_lead_s: 0.0,
+            lag_correction_per_s: 0.0,
             limits: Limits {
                 ugv_max_speed_mps: 0.75,
                 ugv_max_turn_rate_radps: 1.75,
@@ -370,6 +372,7 @@ impl Controller {
                     gains: p.cartesian_gains,
                     l2: p.cartesian_l2,
                     lead_s: p.trajectory_lead_s,
+                    lag_correction_per_s: p.lag_correction_per_s,
                     max_speed_mps: p.limits.uav_max_speed_mps,
                     max_climb_mps: p.limits.uav_max_climb_mps,
                     max_accel_mps2: p.limits.uav_max_accel_mps2,

@@ -35,6 +35,8 @@ use nalgebra::{Vector2, Vector3};
 
 /// A descending reference stays at most this far below the UAV (m).
 pub const DESCENT_CARROT_M: f64 = 0.3;
+/// The lag correction leads the target by at most this much (m).
+pub const MAX_LAG_CORRECTION_M: f64 = 1.0;
 /// Time constant of the low-pass on v̇, ω̇ and Δ̈r (s).
 pub const RATE_FILTER_S: f64 = 0.1;
 
@@ -88,6 +90,11 @@ pub struct TrajectoryParams {
     /// The target leads the measured UGV by this long (s): telemetry age
     /// plus the link's delay.
     pub lead_s: f64,
+    /// The target also leads by what the UAV has lagged the reference
+    /// horizontally, integrated at this rate (1/s; 0: off): latency and the
+    /// autopilot's response leave a lag proportional to the UGV's speed
+    /// that the fixed lead does not know. Bounded by [`MAX_LAG_CORRECTION_M`].
+    pub lag_correction_per_s: f64,
     pub max_speed_mps: f64,
     pub max_climb_mps: f64,
     pub max_accel_mps2: f64,
@@ -103,6 +110,8 @@ pub struct TrajectoryState {
     /// Previous (v, ω) and the filtered (v̇, ω̇).
     ugv_prev: Option<(f64, f64)>,
     ugv_rates: (f64, f64),
+    /// The integrated horizontal lag of the UAV behind the reference (m).
+    lag_xy: Vector2<f64>,
 }
 
 /// What the shape asks this step (from the phase's goal).
@@ -121,6 +130,7 @@ impl TrajectoryState {
     pub fn reset(&mut self) {
         self.offset = None;
         self.offset_accel = Vector3::zeros();
+        self.lag_xy = Vector2::zeros();
     }
 
     /// One control period of `dt_s`.
@@ -180,7 +190,19 @@ impl TrajectoryState {
         let mut velocity = Vector3::new(vel_xy.x, vel_xy.y, rate.z);
         let acc_xy = h1_acc + self.offset_accel.xy();
         let mut acceleration = Vector3::new(acc_xy.x, acc_xy.y, self.offset_accel.z);
+        if p.lag_correction_per_s > 0.0 && dt_s > 0.0 {
+            let behind = (offset - measured).xy();
+            if behind.iter().all(|v| v.is_finite()) {
+                self.lag_xy += behind * (p.lag_correction_per_s * dt_s).min(1.0);
+                let n = self.lag_xy.norm();
+                if n > MAX_LAG_CORRECTION_M {
+                    self.lag_xy *= MAX_LAG_CORRECTION_M / n;
+                }
+            }
+        }
         let mut position = h1.0 + offset + velocity * lead;
+        position.x += self.lag_xy.x;
+        position.y += self.lag_xy.y;
         // Bounded by what the vehicle may do; the encoder refuses beyond.
         let horizontal = velocity.xy().norm();
         if horizontal > p.max_speed_mps {
@@ -232,6 +254,7 @@ mod tests {
             gains: [1.5; 3],
             l2: [2.0; 3],
             lead_s: 0.0,
+            lag_correction_per_s: 0.0,
             max_speed_mps: 3.0,
             max_climb_mps: 1.0,
             max_accel_mps2: 5.0,

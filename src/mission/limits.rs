@@ -96,6 +96,7 @@ pub const LIMITS: &[Limit] = &[
     lim("uav.takeoff_altitude_m", 0.2, true, MAX_ALTITUDE_M, "m", "below 0.2 m the copter has not left ground effect; 120 m is the usual ceiling"),
     lim("uav.land_descent_mps", 0.05, true, 2.0, "m/s", "ArduCopter's LAND_SPEED allows 0.3–2 m/s; slower than 0.05 m/s a landing takes minutes per metre"),
     lim("uav.max_accel_mps2", 0.1, true, 10.0, "m/s²", "ArduCopter's WPNAV_ACCEL allows up to 5 m/s²; twice that is headroom"),
+    lim("uav.lag_correction_per_s", 0.0, true, 5.0, "1/s", "how fast the target learns the UAV's lag behind it; faster than the position loop it oscillates"),
     lim("uav.trajectory_lead_s", 0.0, true, 1.0, "s", "a lead longer than the position loop's response makes the target run ahead"),
     lim("uav.start.x_m", -MAX_EXTENT_M, true, MAX_EXTENT_M, "m", LOCAL),
     lim("uav.start.y_m", -MAX_EXTENT_M, true, MAX_EXTENT_M, "m", LOCAL),

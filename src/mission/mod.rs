@@ -139,6 +139,11 @@ pub struct UavConfig {
     /// A trajectory target leads the measured UGV by this long, s, ≥ 0
     /// (telemetry age and link delay).
     pub trajectory_lead_s: f64,
+    /// A trajectory target also leads by the UAV's measured horizontal lag
+    /// behind it, integrated at this rate, 1/s, ≥ 0 (0: off): for landings
+    /// at road speed, where latency and the autopilot's response leave a
+    /// lag proportional to the speed.
+    pub lag_correction_per_s: f64,
 }
 
 /// Which partial task the null-space controller serves first.

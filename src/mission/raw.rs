@@ -138,6 +138,7 @@ pub(crate) struct RawUav {
     pub command: Option<S<String>>,
     pub max_accel_mps2: Option<S<f64>>,
     pub trajectory_lead_s: Option<S<f64>>,
+    pub lag_correction_per_s: Option<S<f64>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -863,6 +863,7 @@ impl<'a> Ctx<'a> {
                     command: None,
                     max_accel_mps2: None,
                     trajectory_lead_s: None,
+                    lag_correction_per_s: None,
                 };
                 &empty
             }
@@ -952,6 +953,15 @@ impl<'a> Ctx<'a> {
                 Rule::NonNegative,
                 Some(DEFAULT_TRAJECTORY_LEAD_S),
                 "s",
+                line,
+            )?,
+            lag_correction_per_s: self.num(
+                "uav",
+                "lag_correction_per_s",
+                &u.lag_correction_per_s,
+                Rule::NonNegative,
+                Some(0.0),
+                "1/s",
                 line,
             )?,
         })

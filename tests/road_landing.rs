@@ -1,0 +1,72 @@
+//! Issue 11: landings at road speed — the car-sized UGV (tandem-sitl's car
+//! profile) drives a straight road at 2, 3 and 4.2 m/s and the
+//! ArduCopter-like UAV lands on its roof while it drives, with the GPS
+//! offset, the landing-target camera, 50 ms latency and 5 % loss
+//! (`missions/road_landing_*.toml`). Judged by the world's truth.
+//!
+//! The figures of the note are 20 seeds per speed (`tandem batch
+//! missions/road_landing_4_2mps.toml --runs 20`); these tests fly 10.
+
+mod common;
+
+use tandem::batch;
+use tandem::sim::{self, SimOptions};
+
+const RUNS: usize = 10;
+
+fn lands_every_time_at_speed(file: &str, speed_mps: f64) {
+    let m = common::mission(file);
+    // One run: the touchdown is at road speed, on the platform.
+    let run = sim::run_lockstep(&m, &SimOptions::default(), &mut |_| {})
+        .unwrap_or_else(|e| panic!("{file}: {e:#}"));
+    let s = &run.summary;
+    assert!(s.completed, "{}", s.human());
+    let l = s.landings.first().expect("a landing");
+    assert!(
+        (l.ugv_speed_mps - speed_mps).abs() < 0.1 * speed_mps,
+        "touchdown at {:.2} m/s: {}",
+        l.ugv_speed_mps,
+        s.human()
+    );
+    assert!(l.on_platform && l.offset_m < 0.08, "{}", s.human());
+    // Seeded variations: every one lands on the platform.
+    let report = batch::run_batch(&m, RUNS, 1, batch::default_jobs(), &|_| {})
+        .unwrap_or_else(|e| panic!("{file}: {e}"));
+    eprintln!("{file}: {}", report.aggregate.table());
+    for row in &report.rows {
+        assert!(row.completed, "seed {}: {}", row.seed, row.outcome);
+        assert_eq!(row.landings_on_platform, 1, "seed {}", row.seed);
+        let worst = row.worst_landing_offset_m.expect("a landing");
+        assert!(worst <= 0.08, "seed {}: {worst:.3} m", row.seed);
+    }
+}
+
+#[test]
+fn lands_on_the_car_at_2_mps() {
+    lands_every_time_at_speed("road_landing_2mps.toml", 2.0);
+}
+
+#[test]
+fn lands_on_the_car_at_4_2_mps() {
+    lands_every_time_at_speed("road_landing_4_2mps.toml", 4.2);
+}
+
+/// Without the lag correction the UAV trails the roof by about 6 cm per m/s
+/// at 4.2 m/s (latency and the autopilot's response): it never gets close
+/// enough to descend, and the landing times out.
+#[test]
+fn without_the_lag_correction_the_uav_trails_the_car() {
+    let mut m = common::mission("road_landing_4_2mps.toml");
+    m.uav.lag_correction_per_s = 0.0;
+    let run = sim::run_lockstep(&m, &SimOptions::default(), &mut |_| {})
+        .unwrap_or_else(|e| panic!("{e:#}"));
+    let s = &run.summary;
+    assert!(
+        !s.completed
+            && s.landings
+                .iter()
+                .all(|l| !l.on_platform || l.offset_m > 0.08),
+        "{}",
+        s.human()
+    );
+}
