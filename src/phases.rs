@@ -187,6 +187,12 @@ pub const CONTACT_LOST_HEIGHT_M: f64 = 0.3;
 pub const ALIGN_WIDEN_S: f64 = 10.0;
 /// ... up to this fraction of the platform radius.
 pub const ALIGN_TOLERANCE_MAX_RADIUS_FRACTION: f64 = 0.4;
+/// The landing-target guard acts this long of descent before the safe
+/// height (s).
+pub const GUARD_LOOKAHEAD_S: f64 = 1.0;
+/// Holding for the landing target, the height above the platform returns
+/// to `relative.safe_height_m` at this rate (1/s).
+pub const SEARCH_HEIGHT_GAIN_PER_S: f64 = 1.0;
 /// The descent pauses while the (filtered) horizontal offset from the
 /// platform centre exceeds this many landing tolerances.
 pub const DESCENT_PAUSE_TOLERANCE_FACTOR: f64 = 1.5;
@@ -837,7 +843,11 @@ impl Executor {
                 // Above the commitment the marker must be in sight; below
                 // it, the estimate precise enough.
                 let holds = if st.committed { !precise } else { !certain };
-                if guarded && holds && height <= rel.safe_height_m {
+                // Looked at a second of descent ahead: the reference runs up
+                // to a carrot below the UAV, which must not pass the safe
+                // height before the UAV stops.
+                let ahead_m = height - m.uav.land_descent_mps * GUARD_LOOKAHEAD_S;
+                if guarded && holds && ahead_m <= rel.safe_height_m {
                     tracing::warn!(
                         "landing: the offset is uncertain (σ {:.2} m, target {}) at {height:.2} m: holding for the landing target",
                         obs.offset.sigma_h_m,
@@ -917,12 +927,17 @@ impl Executor {
                     st.aligned_since_t_s = None;
                     st.searching_since_t_s = None;
                 }
-                // Hold the height over the platform centre (by the estimate).
+                // Back up to the safe height over the platform centre (by the
+                // estimate) and hold there: the descending reference may be
+                // below it.
+                let height = uav.state.position.up() - platform.height_m;
+                let descent = m.uav.land_descent_mps;
                 (
                     ShapeGoal::Descend {
                         offset_xy_m: centre - h1.xy(),
                         offset_rate_radps: obs.ugv.turn_rate_radps,
-                        descent_mps: 0.0,
+                        descent_mps: ((height - rel.safe_height_m) * SEARCH_HEIGHT_GAIN_PER_S)
+                            .clamp(-descent, descent),
                     },
                     UavAction::None,
                     LandNext::Stay,

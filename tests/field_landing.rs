@@ -62,3 +62,40 @@ fn with_the_landing_target_every_landing_is_on_the_platform() {
         assert!(worst <= 0.05, "seed {}: {worst:.3} m", row.seed);
     }
 }
+
+/// GIVEN the target case with a camera that never sees the marker (every
+/// frame dropped), THEN the UAV never descends below `safe_height_m` over
+/// the platform: it holds there searching, climbs back, and the landing
+/// ends as a timeout (a safe end) with no touchdown.
+#[test]
+fn without_sightings_the_descent_never_goes_below_the_safe_height() {
+    let path = common::missions_dir().join("field_4_1_2_target.toml");
+    let text = std::fs::read_to_string(path).expect("mission file");
+    let blind_camera = text.replace("dropout = 0.1", "dropout = 1.0");
+    assert_ne!(blind_camera, text);
+    let m = tandem::mission::Mission::from_toml_str(&blind_camera).expect("valid");
+    let mut rows = Vec::new();
+    let run = tandem::sim::run_lockstep(&m, &tandem::sim::SimOptions::default(), &mut |r| {
+        rows.push(r.clone())
+    })
+    .unwrap_or_else(|e| panic!("{e:#}"));
+    let s = &run.summary;
+    assert!(!s.completed, "{}", s.human());
+    assert!(s.landings.is_empty(), "{}", s.human());
+    let platform_m = m.world.platform.height_m;
+    let lowest = rows
+        .iter()
+        .filter(|r| r.phase == tandem::mission::PhaseTag::Land)
+        .map(|r| r.uav_z_m - platform_m)
+        .fold(f64::INFINITY, f64::min);
+    eprintln!("lowest over the platform while landing: {lowest:.3} m");
+    assert!(
+        lowest >= m.relative.safe_height_m - 0.1,
+        "descended to {lowest:.3} m without the marker"
+    );
+    assert!(
+        rows.iter()
+            .any(|r| r.stage == tandem::phases::Stage::Searching),
+        "it held and searched"
+    );
+}
