@@ -77,15 +77,7 @@ impl Companion {
         };
         if t_s + 1e-9 >= self.next_heartbeat_s {
             self.next_heartbeat_s = t_s + HEARTBEAT_PERIOD_S;
-            self.outbox
-                .push(apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
-                    custom_mode: 0,
-                    mavtype: apm::MavType::MAV_TYPE_ONBOARD_CONTROLLER,
-                    autopilot: apm::MavAutopilot::MAV_AUTOPILOT_INVALID,
-                    base_mode: apm::MavModeFlag::empty(),
-                    system_status: apm::MavState::MAV_STATE_ACTIVE,
-                    mavlink_version: 3,
-                }));
+            self.outbox.push(super::onboard_computer_heartbeat());
         }
         if t_s + 1e-9 >= self.next_report_s {
             self.next_report_s = t_s + period;

@@ -81,6 +81,19 @@ pub const MIN_STREAM_INTERVAL_S: f64 = 0.01;
 pub const STATUSTEXT_CHUNK: usize = 50;
 /// HEARTBEAT period, s.
 pub const HEARTBEAT_PERIOD_S: f64 = 1.0;
+
+/// The HEARTBEAT of an onboard computer sharing a vehicle's system id (the
+/// rover's obstacle companion, the UAV's landing camera): not an autopilot.
+pub(crate) fn onboard_computer_heartbeat() -> apm::MavMessage {
+    apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: apm::MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+        autopilot: apm::MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: apm::MavModeFlag::empty(),
+        system_status: apm::MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    })
+}
 /// ArduPilot's "force" value for param2 of MAV_CMD_COMPONENT_ARM_DISARM
 /// when disarming in flight.
 pub const FORCE_DISARM_MAGIC: f32 = 21196.0;
