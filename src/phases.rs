@@ -187,6 +187,9 @@ pub const CONTACT_LOST_HEIGHT_M: f64 = 0.3;
 pub const ALIGN_WIDEN_S: f64 = 10.0;
 /// ... up to this fraction of the platform radius.
 pub const ALIGN_TOLERANCE_MAX_RADIUS_FRACTION: f64 = 0.4;
+/// The descent pauses while the UAV moves over the ground faster than this
+/// relative to the platform (m/s): it has not matched the UGV's motion.
+pub const DESCENT_MATCH_SPEED_MPS: f64 = 0.3;
 /// The landing-target guard acts this long of descent before the safe
 /// height (s).
 pub const GUARD_LOOKAHEAD_S: f64 = 1.0;
@@ -901,7 +904,18 @@ impl Executor {
                     None => offset.norm(),
                 };
                 st.descent_offset_m = Some(off);
-                let pause = off > DESCENT_PAUSE_TOLERANCE_FACTOR * c.landing_tolerance_m
+                // The platform's own motion: the UAV must move with it (a
+                // car at road speed) before it comes down onto it.
+                let (s_yaw, c_yaw) = obs.ugv.yaw_rad.sin_cos();
+                let f = platform.offset_forward_m;
+                let w = obs.ugv.turn_rate_radps;
+                let platform_vel = Vector2::new(
+                    obs.ugv.speed_mps * c_yaw - f * w * s_yaw,
+                    obs.ugv.speed_mps * s_yaw + f * w * c_yaw,
+                );
+                let slip = (uav.state.velocity.xy() - platform_vel).norm();
+                let pause = (off > DESCENT_PAUSE_TOLERANCE_FACTOR * c.landing_tolerance_m
+                    || slip > DESCENT_MATCH_SPEED_MPS)
                     && height > CONTACT_HEIGHT_M;
                 (
                     ShapeGoal::Descend {
