@@ -225,7 +225,19 @@ fn main() -> std::process::ExitCode {
         // The reader went away (`tandem check M | head`): stop quietly.
         Err(e) if is_broken_pipe(&e) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            // An error may quote the user's file (an unknown key, a value):
+            // its escape sequences must not reach the terminal.
+            let text: String = format!("{e:#}")
+                .chars()
+                .map(|c| {
+                    if c.is_control() && c != '\n' && c != '\t' {
+                        '\u{FFFD}'
+                    } else {
+                        c
+                    }
+                })
+                .collect();
+            eprintln!("error: {text}");
             std::process::ExitCode::from(2)
         }
     }

@@ -273,3 +273,25 @@ fn an_existing_run_folder_is_not_overwritten() {
     );
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// Issue 10, row 9, found by the mission fuzz target: a key with an escape
+/// sequence in it is quoted by the parse error; the terminal must get it
+/// without the escape.
+#[test]
+fn an_error_quoting_the_file_carries_no_escape_sequence() {
+    let dir = fresh_dir("escape");
+    std::fs::create_dir_all(&dir).expect("a folder");
+    let file = dir.join("escape.toml");
+    std::fs::write(&file, "name = \"x\"\n\"bad\\u001b[2Jkey\" = 1\n").expect("write");
+    let out = Command::new(BIN)
+        .arg("check")
+        .arg(&file)
+        .output()
+        .expect("tandem runs");
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("unknown field"), "{stderr}");
+    assert!(stderr.contains("bad\u{FFFD}[2Jkey"), "{stderr}");
+    assert!(!stderr.contains('\u{1b}'), "{stderr:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
