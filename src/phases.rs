@@ -775,7 +775,7 @@ impl Executor {
         let platform = m.world.platform;
         let rel = m.relative;
         // With a landing target, the last metres need the offset certain.
-        let guarded = rel.estimate == crate::mission::OffsetEstimation::Target;
+        let guarded = rel.uses_target();
         let precise = obs.offset.sigma_h_m <= rel.landing_sigma_m;
         let certain = precise
             && obs

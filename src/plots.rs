@@ -275,8 +275,7 @@ pub fn render_all(input: &PlotInput, out: &Path) -> Result<Vec<PathBuf>, PlotErr
     }
     // The offset plots, for missions that estimate it (and folders that
     // recorded it).
-    let estimates = input.mission.relative.estimate != crate::mission::OffsetEstimation::None
-        && input.steps.has("offset_east_m");
+    let estimates = input.mission.relative.estimates() && input.steps.has("offset_east_m");
     if estimates {
         for (name, draw) in [
             (

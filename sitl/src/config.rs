@@ -790,15 +790,6 @@ pub fn uav_model(table: &toml::Table) -> Result<CopterParams, ConfigError> {
     Ok(params)
 }
 
-/// `[world.gps]` keys of each vehicle's table (`[world.gps.ugv]`,
-/// `[world.gps.uav]`) that are numbers, in m ([`GpsErrorModel`]).
-pub const GPS_NUMBER_KEYS: [&str; 5] = [
-    "bias_east_m",
-    "bias_north_m",
-    "bias_up_m",
-    "walk_m_per_min",
-    "sigma_m",
-];
 /// `[world.gps.*] preset` names.
 pub const GPS_PRESETS: [&str; 3] = ["none", "rtk", "gps"];
 
@@ -816,6 +807,31 @@ fn number_at(prefix: &str, key: &str, value: &toml::Value) -> Result<f64, Config
     })
 }
 
+/// Sets every key of `table` that names one of `fields` (a number) into
+/// it; the `others` keys are the caller's and skipped; any other key is an
+/// error that lists them all. One place for the `[world.*]` number tables.
+fn set_numbers(
+    prefix: &str,
+    table: &toml::Table,
+    others: &[&str],
+    fields: &mut [(&str, &mut f64)],
+) -> Result<(), ConfigError> {
+    for (key, value) in table {
+        if others.contains(&key.as_str()) {
+            continue;
+        }
+        match fields.iter_mut().find(|(name, _)| *name == key.as_str()) {
+            Some((_, field)) => **field = number_at(prefix, key, value)?,
+            None => {
+                let mut known = others.to_vec();
+                known.extend(fields.iter().map(|(name, _)| *name));
+                return Err(unknown_key(prefix, key, &known));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// An unknown key of `prefix`, with the keys it has.
 fn unknown_key(prefix: &str, key: &str, known: &[&str]) -> ConfigError {
     key_error(
@@ -829,8 +845,8 @@ fn unknown_key(prefix: &str, key: &str, known: &[&str]) -> ConfigError {
 
 /// Each vehicle's GPS error from a mission's `[world.gps]` table:
 /// `[world.gps.ugv]` and `[world.gps.uav]`, each with `preset = "none" |
-/// "rtk" | "gps"` (default "none") and any of [`GPS_NUMBER_KEYS`], which
-/// replace the preset's value (see [`crate::physics::gps`] for their
+/// "rtk" | "gps"` (default "none") and any of the [`GpsErrorModel`] number
+/// fields (`bias_east_m`, …, `sigma_m`, in m), which replace the preset's value (see [`crate::physics::gps`] for their
 /// meaning). Returns (ugv, uav); a vehicle without a table has none.
 /// Unknown keys, non-numbers, negative spreads, NaN and absurd sizes are
 /// errors naming the key (`world.gps.uav.sigma_m`).
@@ -873,76 +889,56 @@ fn gps_model(prefix: &str, t: &toml::Table) -> Result<GpsErrorModel, ConfigError
             ))
         }
     };
-    for (key, value) in t {
-        let field = match key.as_str() {
-            "preset" => continue,
-            "bias_east_m" => &mut m.bias_east_m,
-            "bias_north_m" => &mut m.bias_north_m,
-            "bias_up_m" => &mut m.bias_up_m,
-            "walk_m_per_min" => &mut m.walk_m_per_min,
-            "sigma_m" => &mut m.sigma_m,
-            other => {
-                let mut known = vec!["preset"];
-                known.extend(GPS_NUMBER_KEYS);
-                return Err(unknown_key(prefix, other, &known));
-            }
-        };
-        *field = number_at(prefix, key, value)?;
-    }
+    set_numbers(
+        prefix,
+        t,
+        &["preset"],
+        &mut [
+            ("bias_east_m", &mut m.bias_east_m),
+            ("bias_north_m", &mut m.bias_north_m),
+            ("bias_up_m", &mut m.bias_up_m),
+            ("walk_m_per_min", &mut m.walk_m_per_min),
+            ("sigma_m", &mut m.sigma_m),
+        ],
+    )?;
     m.validate()
         .map_err(|e| physics_key_error(prefix, "gps.", &e))?;
     Ok(m)
 }
 
-/// `[world.landing_target]` number keys ([`LandingTargetConfig`] fields).
-pub const LANDING_TARGET_NUMBER_KEYS: [&str; 8] = [
-    "fov_rad",
-    "max_range_m",
-    "min_range_m",
-    "rate_hz",
-    "angle_sigma_rad",
-    "distance_sigma_m",
-    "dropout",
-    "marker_size_m",
-];
-
 /// The UAV's landing-target camera from a mission's
 /// `[world.landing_target]`: present means on (`enabled = false` turns it
-/// off again), every [`LANDING_TARGET_NUMBER_KEYS`] field optional with the
+/// off again), every [`LandingTargetConfig`] number field optional with the
 /// [`crate::vehicle::precland`] defaults. Errors name the key.
 pub fn landing_target_model(
     table: &toml::Table,
 ) -> Result<Option<LandingTargetConfig>, ConfigError> {
     const PREFIX: &str = "world.landing_target";
     let mut c = LandingTargetConfig::default();
-    let mut enabled = true;
-    for (key, value) in table {
-        let field = match key.as_str() {
-            "enabled" => {
-                enabled = value.as_bool().ok_or_else(|| {
-                    key_error(
-                        format!("{PREFIX}.enabled"),
-                        format!("is {value}; write true or false"),
-                    )
-                })?;
-                continue;
-            }
-            "fov_rad" => &mut c.fov_rad,
-            "max_range_m" => &mut c.max_range_m,
-            "min_range_m" => &mut c.min_range_m,
-            "rate_hz" => &mut c.rate_hz,
-            "angle_sigma_rad" => &mut c.angle_sigma_rad,
-            "distance_sigma_m" => &mut c.distance_sigma_m,
-            "dropout" => &mut c.dropout,
-            "marker_size_m" => &mut c.marker_size_m,
-            other => {
-                let mut known = vec!["enabled"];
-                known.extend(LANDING_TARGET_NUMBER_KEYS);
-                return Err(unknown_key(PREFIX, other, &known));
-            }
-        };
-        *field = number_at(PREFIX, key, value)?;
-    }
+    let enabled = match table.get("enabled") {
+        None => true,
+        Some(value) => value.as_bool().ok_or_else(|| {
+            key_error(
+                format!("{PREFIX}.enabled"),
+                format!("is {value}; write true or false"),
+            )
+        })?,
+    };
+    set_numbers(
+        PREFIX,
+        table,
+        &["enabled"],
+        &mut [
+            ("fov_rad", &mut c.fov_rad),
+            ("max_range_m", &mut c.max_range_m),
+            ("min_range_m", &mut c.min_range_m),
+            ("rate_hz", &mut c.rate_hz),
+            ("angle_sigma_rad", &mut c.angle_sigma_rad),
+            ("distance_sigma_m", &mut c.distance_sigma_m),
+            ("dropout", &mut c.dropout),
+            ("marker_size_m", &mut c.marker_size_m),
+        ],
+    )?;
     c.check().map_err(|(field, value, expected)| {
         key_error(
             format!("{PREFIX}.{field}"),
@@ -954,21 +950,10 @@ pub fn landing_target_model(
 
 /// `[world.ugv] profile` names.
 pub const UGV_PROFILES: [&str; 2] = ["pioneer", "car"];
-/// `[world.ugv]` number keys: the rover's dynamics ([`RoverParams`] fields).
-pub const UGV_NUMBER_KEYS: [&str; 8] = [
-    "max_speed_mps",
-    "max_turn_rate_radps",
-    "speed_tau_s",
-    "turn_tau_s",
-    "max_accel_mps2",
-    "max_decel_mps2",
-    "max_turn_accel_radps2",
-    "min_turn_radius_m",
-];
 
 /// The simulated rover's dynamics from a mission's `[world.ugv]`:
 /// `profile = "pioneer" | "car"` (default "pioneer", the thesis rover) and
-/// any of [`UGV_NUMBER_KEYS`] replacing the profile's value. The geometry
+/// any of the [`RoverParams`] dynamics fields replacing the profile's value. The geometry
 /// (control point, body radius) is the profile's here; tandem takes it from
 /// its `[ugv]` table. Errors name the key.
 pub fn ugv_model(table: &toml::Table) -> Result<RoverParams, ConfigError> {
@@ -984,25 +969,21 @@ pub fn ugv_model(table: &toml::Table) -> Result<RoverParams, ConfigError> {
             ))
         }
     };
-    for (key, value) in table {
-        let field = match key.as_str() {
-            "profile" => continue,
-            "max_speed_mps" => &mut p.max_speed_mps,
-            "max_turn_rate_radps" => &mut p.max_turn_rate_radps,
-            "speed_tau_s" => &mut p.speed_tau_s,
-            "turn_tau_s" => &mut p.turn_tau_s,
-            "max_accel_mps2" => &mut p.max_accel_mps2,
-            "max_decel_mps2" => &mut p.max_decel_mps2,
-            "max_turn_accel_radps2" => &mut p.max_turn_accel_radps2,
-            "min_turn_radius_m" => &mut p.min_turn_radius_m,
-            other => {
-                let mut known = vec!["profile"];
-                known.extend(UGV_NUMBER_KEYS);
-                return Err(unknown_key(PREFIX, other, &known));
-            }
-        };
-        *field = number_at(PREFIX, key, value)?;
-    }
+    set_numbers(
+        PREFIX,
+        table,
+        &["profile"],
+        &mut [
+            ("max_speed_mps", &mut p.max_speed_mps),
+            ("max_turn_rate_radps", &mut p.max_turn_rate_radps),
+            ("speed_tau_s", &mut p.speed_tau_s),
+            ("turn_tau_s", &mut p.turn_tau_s),
+            ("max_accel_mps2", &mut p.max_accel_mps2),
+            ("max_decel_mps2", &mut p.max_decel_mps2),
+            ("max_turn_accel_radps2", &mut p.max_turn_accel_radps2),
+            ("min_turn_radius_m", &mut p.min_turn_radius_m),
+        ],
+    )?;
     for (name, value, max) in [
         ("max_speed_mps", p.max_speed_mps, 100.0),
         ("max_turn_rate_radps", p.max_turn_rate_radps, 100.0),

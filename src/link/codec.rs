@@ -474,6 +474,8 @@ pub enum Decoded {
     EkfStatus(EkfStatus),
     /// OBSTACLE_DISTANCE: a ring of range sectors (a 2-D lidar, a sonar ring).
     ObstacleSectors(ObstacleSectors),
+    /// LANDING_TARGET: the platform's marker seen by the UAV's camera.
+    LandingTarget(LandingTargetReport),
 }
 
 /// OBSTACLE_DISTANCE: distances in sectors around the sensor.
@@ -844,6 +846,7 @@ pub fn decode(msg: &MavMessage) -> Result<Option<Decoded>, DecodeError> {
                 gps_glitching: e.flags.contains(F::EKF_GPS_GLITCHING),
             })
         }
+        M::LANDING_TARGET(_) => return Ok(decode_landing_target(msg)?.map(Decoded::LandingTarget)),
         _ => return Ok(None),
     };
     Ok(Some(decoded))

@@ -521,6 +521,18 @@ pub struct RelativeConfig {
     pub smoothing_s: f64,
 }
 
+impl RelativeConfig {
+    /// Whether tandem estimates the offset at all (takes it off the reports).
+    pub fn estimates(&self) -> bool {
+        self.estimate != OffsetEstimation::None
+    }
+
+    /// Whether landing-target sightings are used, and guard the descent.
+    pub fn uses_target(&self) -> bool {
+        self.estimate == OffsetEstimation::Target
+    }
+}
+
 pub const DEFAULT_SAFE_HEIGHT_M: f64 = 0.4;
 pub const DEFAULT_LANDING_SIGMA_M: f64 = 0.05;
 pub const DEFAULT_TARGET_LOST_S: f64 = 0.5;

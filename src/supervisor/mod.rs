@@ -712,20 +712,6 @@ impl Supervisor {
             Some(v) => self.views[idx(v)].counters.received += 1,
             None => self.perception_counters.received += 1,
         }
-        if let (MavMessage::LANDING_TARGET(_), Some(Vehicle::Uav)) = (msg, sender) {
-            match codec::decode_landing_target(msg) {
-                Ok(Some(report)) => {
-                    self.on_landing_target(&report);
-                    self.count_accepted(counted);
-                }
-                Ok(None) => {}
-                Err(e) => {
-                    tracing::debug!(error = %e, "dropped a landing target");
-                    self.views[1].counters.rejected_values += 1;
-                }
-            }
-            return;
-        }
         let decoded = codec::decode(msg);
         // Obstacles: from the perception source's id, or the UGV's (a
         // companion on the UGV shares its system id).
@@ -795,6 +781,17 @@ impl Supervisor {
                 return;
             }
         };
+        if let Decoded::LandingTarget(report) = &decoded {
+            // The UAV's camera (a companion sharing its system id).
+            let view = &mut self.views[idx(vehicle)];
+            if vehicle == Vehicle::Uav {
+                view.counters.accepted += 1;
+                self.on_landing_target(report);
+            } else {
+                view.counters.ignored += 1;
+            }
+            return;
+        }
         let max_speed = match vehicle {
             Vehicle::Ugv => self.mission.ugv.max_speed_mps,
             Vehicle::Uav => self
@@ -877,7 +874,8 @@ impl Supervisor {
                     },
                 );
             }
-            Decoded::Obstacle(_) | Decoded::ObstacleSectors(_) => {}
+            // Landing targets were taken above.
+            Decoded::Obstacle(_) | Decoded::ObstacleSectors(_) | Decoded::LandingTarget(_) => {}
         }
     }
 
@@ -1501,9 +1499,7 @@ impl Supervisor {
     fn begin_flight(&mut self) {
         let now = self.now_s;
         self.event_at(0.0, EventKind::Ready { after_s: now });
-        if self.mission.relative.estimate != crate::mission::OffsetEstimation::None
-            && self.relative.measurements() > 0
-        {
+        if self.mission.relative.estimates() && self.relative.measurements() > 0 {
             let d = self.relative.offset();
             let kind = EventKind::OffsetEstimated {
                 east_m: d.east(),
@@ -1560,7 +1556,7 @@ impl Supervisor {
         let _ = next;
         let t_s = now - start_s;
         self.relative.predict(now);
-        if self.mission.relative.estimate == crate::mission::OffsetEstimation::Target {
+        if self.mission.relative.uses_target() {
             let lost_s = self.mission.relative.target_lost_s;
             let in_sight = self
                 .relative
@@ -1857,26 +1853,22 @@ impl Supervisor {
 
     /// The telemetry as the executor's observation, in the mission frame.
     fn observe(&self, frame: &MissionFrame, t_s: f64) -> Option<Observation> {
-        let (ugv, uav) = (&self.views[0], &self.views[1]);
+        let uav = &self.views[1];
         let now = self.now_s;
         // Each report is up to a stream period old at the tick: carry it to
         // now at its own velocity (never further than PREDICT_MAX_S; older
         // reports are the freshness failsafe's).
         let age = |at_s: f64| (now - at_s).clamp(0.0, PREDICT_MAX_S);
-        let ugv_vel = ugv.velocity_enu().unwrap_or_default();
-        let ugv_turn = ugv.yaw_rate_enu_radps().unwrap_or(0.0);
-        let ugv_pos =
-            Enu(self.position_of(0, frame)?.0 + ugv_vel.0 * age(ugv.local_position?.at_s));
-        let ugv_yaw = crate::frames::wrap_pi(ugv.yaw_enu()?.0 + ugv_turn * age(ugv.attitude?.at_s));
-        let speed = ugv_vel.0.x * ugv_yaw.cos() + ugv_vel.0.y * ugv_yaw.sin();
+        let ugv = self.ugv_now(frame)?;
         let uav_vel = uav.velocity_enu().unwrap_or_default();
         let uav_rate = uav.yaw_rate_enu_radps().unwrap_or(0.0);
         let uav_reported =
             Enu(self.position_of(1, frame)?.0 + uav_vel.0 * age(uav.local_position?.at_s));
         // In the UGV's frame: the offset between the two sources taken off.
-        let uav_pos = match self.mission.relative.estimate {
-            crate::mission::OffsetEstimation::None => uav_reported,
-            _ => self.relative.correct(uav_reported),
+        let uav_pos = if self.mission.relative.estimates() {
+            self.relative.correct(uav_reported)
+        } else {
+            uav_reported
         };
         let uav_yaw = crate::frames::wrap_pi(uav.yaw_enu()?.0 + uav_rate * age(uav.attitude?.at_s));
         let landed = match uav.landed() {
@@ -1904,12 +1896,7 @@ impl Supervisor {
             .collect();
         Some(Observation {
             t_s,
-            ugv: UgvState {
-                position: Enu::new(ugv_pos.0.x, ugv_pos.0.y, 0.0),
-                yaw_rad: ugv_yaw,
-                speed_mps: speed,
-                turn_rate_radps: ugv_turn,
-            },
+            ugv,
             uav: UavReport {
                 state: UavState {
                     position: uav_pos,
@@ -1921,13 +1908,14 @@ impl Supervisor {
                 landed,
             },
             obstacles_seen,
-            offset: match self.mission.relative.estimate {
-                crate::mission::OffsetEstimation::None => Default::default(),
-                _ => crate::phases::OffsetSense {
+            offset: if !self.mission.relative.estimates() {
+                Default::default()
+            } else {
+                crate::phases::OffsetSense {
                     offset_m: self.relative.offset(),
                     sigma_h_m: self.relative.sigma_h_m(),
                     target_age_s: self.relative.last_target_t_s().map(|t| now - t),
-                },
+                }
             },
         })
     }
@@ -1968,7 +1956,8 @@ impl Supervisor {
         }
     }
 
-    /// The UGV's report carried to now, in the mission frame, and its yaw.
+    /// The UGV's report carried to now, in the mission frame: pose, speed
+    /// along its heading and turn rate.
     fn ugv_now(&self, frame: &MissionFrame) -> Option<UgvState> {
         let ugv = &self.views[0];
         let now = self.now_s;
@@ -1980,7 +1969,7 @@ impl Supervisor {
         Some(UgvState {
             position: Enu::new(pos.0.x, pos.0.y, 0.0),
             yaw_rad: yaw,
-            speed_mps: 0.0,
+            speed_mps: vel.0.x * yaw.cos() + vel.0.y * yaw.sin(),
             turn_rate_radps: turn,
         })
     }
@@ -2001,7 +1990,7 @@ impl Supervisor {
     /// Before the UAV first arms, with it on the platform: each new UAV
     /// report is a measurement of the offset between the two sources.
     fn sample_preflight_offset(&mut self) {
-        if self.mission.relative.estimate == crate::mission::OffsetEstimation::None
+        if !self.mission.relative.estimates()
             || self.mission.uav.start != UavStart::Platform
             || !self.uses(Vehicle::Ugv)
         {
@@ -2035,7 +2024,7 @@ impl Supervisor {
     /// A LANDING_TARGET from the UAV (its camera or companion): the
     /// platform's marker seen from the UAV is a measurement of the offset.
     fn on_landing_target(&mut self, t: &codec::LandingTargetReport) {
-        if self.mission.relative.estimate != crate::mission::OffsetEstimation::Target {
+        if !self.mission.relative.uses_target() {
             return;
         }
         let sighting = match t.position_body_frd_m {
@@ -2111,9 +2100,10 @@ impl Supervisor {
         };
         // The target is where the UAV should really be (the UGV's frame);
         // its autopilot reads it in its own source's frame, the offset on.
-        let in_uav_source = match self.mission.relative.estimate {
-            crate::mission::OffsetEstimation::None => t.position_enu(),
-            _ => Enu(t.position_enu().0 + self.relative.offset().0),
+        let in_uav_source = if self.mission.relative.estimates() {
+            Enu(t.position_enu().0 + self.relative.offset().0)
+        } else {
+            t.position_enu()
         };
         let target = TrajectoryTarget {
             position_ned: frame.mission_to_local(&origin.value, in_uav_source),

@@ -102,6 +102,15 @@ fn check_decoded(d: &Decoded) -> Result<(), String> {
                 finite_within("sector distance", *d, 656.0)?;
             }
         }
+        Decoded::LandingTarget(t) => {
+            let half_pi = std::f64::consts::FRAC_PI_2;
+            finite_within("angle_x", t.angle_x_rad, half_pi)?;
+            finite_within("angle_y", t.angle_y_rad, half_pi)?;
+            finite_within("distance", t.distance_m, codec::MAX_LANDING_TARGET_RANGE_M)?;
+            for x in t.position_body_frd_m.iter().flatten() {
+                finite_within("target", *x, codec::MAX_LANDING_TARGET_RANGE_M)?;
+            }
+        }
         Decoded::Heartbeat(_)
         | Decoded::LandedState(_)
         | Decoded::CommandAck(_)
