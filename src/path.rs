@@ -657,15 +657,21 @@ fn sample(
 }
 
 /// (longest step, total length) of a sampled curve.
+/// The longest sampled step and the length. The closing chord of a closed
+/// path counts in the length but not in the longest step: more samples do
+/// not shorten it (a curve whose ends do not meet would otherwise be
+/// sampled ever finer, to a million points and a controller step of 70 ms).
 fn step_stats(points: &[Point], closed: bool) -> (f64, f64) {
     let mut max_step: f64 = 0.0;
     let mut length = 0.0;
     let n = points.len();
-    let steps = if closed { n } else { n.saturating_sub(1) };
-    for k in 0..steps {
-        let d = (points[(k + 1) % n] - points[k]).norm();
+    for k in 0..n.saturating_sub(1) {
+        let d = (points[k + 1] - points[k]).norm();
         max_step = max_step.max(d);
         length += d;
+    }
+    if closed && n > 1 {
+        length += (points[0] - points[n - 1]).norm();
     }
     (max_step, length)
 }
@@ -850,6 +856,28 @@ mod tests {
             closed: false,
         })
         .unwrap()
+    }
+
+    /// Found by the mission_flight fuzz target: `closed = true` on a curve
+    /// whose ends are 7.5 cm apart (s over [0, 2] of a lemniscate) was
+    /// sampled to about a million points, because refining never shortens
+    /// the closing chord; each control step then took 70 ms.
+    #[test]
+    fn a_closed_curve_whose_ends_do_not_meet_is_sampled_as_finely_as_its_steps_need() {
+        let p = Path::from_spec(&PathSpec::Parametric {
+            x: "0.8*sin(1e-300*pi*s/100)".into(),
+            y: "1.2*sin(pi*s/100)".into(),
+            s_start: 0.0,
+            s_end: 2.0,
+            closed: true,
+        })
+        .expect("a path");
+        assert!(
+            p.points().len() <= 4 * COARSE_SAMPLES,
+            "{} points",
+            p.points().len()
+        );
+        assert!((p.length_m() - 2.0 * 1.2 * (0.02 * std::f64::consts::PI).sin()).abs() < 1e-3);
     }
 
     #[test]
