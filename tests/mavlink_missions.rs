@@ -23,20 +23,25 @@ fn assert_agrees_with_lockstep(m: &tandem::mission::Mission, udp: &RunSummary) {
     let lockstep = tandem::sim::run_lockstep(m, &tandem::sim::SimOptions::default(), &mut |_| {})
         .expect("lockstep flies")
         .summary;
-    for (what, a, b) in [
+    // The path error is a centimetre, so wall-clock jitter of the UDP run
+    // moves it by more than 10 %: 4.1.1 measured 0.0094 m in lockstep and
+    // 0.0094-0.0105 m over UDP across fresh-clone CI runs.
+    for (what, a, b, tolerance) in [
         (
             "UAV formation error rms",
             udp.uav_formation_error_rms_m,
             lockstep.uav_formation_error_rms_m,
+            0.10,
         ),
         (
             "path error rms",
             udp.path_error_rms_m,
             lockstep.path_error_rms_m,
+            0.15,
         ),
     ] {
         assert!(
-            (a - b).abs() <= 0.10 * b,
+            (a - b).abs() <= tolerance * b,
             "{what}: {a:.4} m over UDP, {b:.4} m in lockstep\nUDP: {}\nlockstep: {}",
             udp.human(),
             lockstep.human()
