@@ -45,6 +45,7 @@ fn controller_step(c: &mut Criterion) {
             alpha_rate_radps: 0.0,
         },
         ugv_moving: true,
+        speed_limit_mps: f64::INFINITY,
     };
     c.bench_function(
         "controller step (formation law + mapping + compensator)",

@@ -457,6 +457,22 @@ impl Planner {
         &self.known
     }
 
+    /// Puts an obstacle among the known ones wherever it is (a sidestep
+    /// circle from the planner against time; detection by r_det does not
+    /// apply to it).
+    pub fn insert(&mut self, obstacle: Obstacle) {
+        match self.known.iter_mut().find(|k| k.id == obstacle.id) {
+            Some(k) => *k = obstacle,
+            None => self.known.push(obstacle),
+        }
+    }
+
+    /// Forgets a known obstacle (it turned out to move, or a sidestep circle
+    /// is done with). An arc already taken round it is followed to its end.
+    pub fn forget(&mut self, id: u32) {
+        self.known.retain(|k| k.id != id);
+    }
+
     /// The arc followed now, if any.
     pub fn active_arc(&self) -> Option<&ArcPath> {
         self.stack.last().map(|l| &l.arc)

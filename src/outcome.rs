@@ -100,6 +100,9 @@ pub enum StopReason {
     NoSafeWay { cause: crate::avoidance::StopCause },
     /// A limit of the run was reached (identification: the UAV went too far).
     Limit { why: String },
+    /// A moving obstacle kept the way closed longer than
+    /// `avoidance.max_wait_s`.
+    Blocked { obstacle: Option<u32>, waited_s: f64 },
 }
 
 impl fmt::Display for StopReason {
@@ -112,6 +115,16 @@ impl fmt::Display for StopReason {
                 write!(f, "no safe way past an obstacle: {cause}")
             }
             StopReason::Limit { why } => write!(f, "stopped at a limit: {why}"),
+            StopReason::Blocked { obstacle, waited_s } => {
+                let which = obstacle.map_or("a moving obstacle".to_string(), |id| {
+                    format!("moving obstacle {id}")
+                });
+                write!(
+                    f,
+                    "waited {waited_s:.1} s for {which} to clear the way (avoidance.max_wait_s): \
+                     holding; raise max_wait_s or clear the path"
+                )
+            }
         }
     }
 }

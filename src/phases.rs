@@ -16,6 +16,8 @@
 //! aligns again (a missed approach) instead of landing beside the UGV.
 
 use crate::avoidance::{self, Planner};
+use crate::moving::{self, MoveChoice, MovingObstacle, Route, ROUTE_STEP_M};
+use crate::tracking::{Report, TrackParams, Tracker};
 use crate::control::{
     self, ControlParams, ControlVars, Controller, PathRef, ShapeGoal, StepInput, UavCommand,
     UavOutput, UavState, UavTrajectory, UgvCommand, UgvState,
@@ -74,6 +76,8 @@ pub struct OffsetSense {
 pub struct SeenObstacle {
     /// Centre in the mission frame.
     pub centre_m: Vector2<f64>,
+    /// Mission time at which the sensor took it (s).
+    pub t_s: f64,
     /// Its own avoidance radius when the sensor (or the world) tells it;
     /// `None` takes the mission's default `avoidance.r_avd_m`.
     pub r_avd_m: Option<f64>,
@@ -146,6 +150,13 @@ pub struct Step {
     /// stopped descending at the platform's height): the touchdown.
     pub contact: bool,
     pub outcome: Option<Outcome>,
+    /// What the planner against time chose (moving obstacles).
+    pub moving: MoveChoice,
+    /// The cap it put on Vd (m/s; `INFINITY`: none).
+    pub speed_limit_mps: f64,
+    /// Arc length of the virtual robot's closest point on the mission path
+    /// (m): the formation's progress, for the space-time plot.
+    pub progress_m: f64,
 }
 
 /// Where the executor is within the current phase.
@@ -260,9 +271,18 @@ pub struct Executor {
     mission: Mission,
     controller: Controller,
     tracker: PathTracker,
-    /// Obstacles detected so far (they stay known once seen).
+    /// Obstacles the chapter-3 planner goes round: static tracks (they stay
+    /// known once seen), the mission's map, and a sidestep circle.
     known: Vec<avoidance::Obstacle>,
     planner: Option<Planner>,
+    /// The perception source's reports as tracks (moving or not).
+    obstacle_tracks: Tracker,
+    /// The sidestep circle in force, if any.
+    sidestep: Option<SidestepState>,
+    /// Since when the planner against time has held the formation waiting.
+    waiting_since_t_s: Option<f64>,
+    /// The last choice of the planner against time (logged when it changes).
+    last_move_choice: MoveChoice,
     /// Mission time since which the UGV has been held by an avoidance stop.
     stopped_since_t_s: Option<f64>,
     last_mission_closest: Option<crate::path::Closest>,
@@ -272,6 +292,8 @@ pub struct Executor {
     last_t_s: Option<f64>,
     outcome: Option<Outcome>,
     current_arc: Option<u64>,
+    /// The robot's closest point on the arc followed (its arc length, m).
+    arc_closest_m: Option<f64>,
     /// Contact seen this step (reported once in the step).
     contact_seen: bool,
 }
@@ -325,6 +347,15 @@ struct LandState {
     committed: bool,
 }
 
+/// A sidestep circle handed to the chapter-3 planner.
+#[derive(Debug, Clone, Copy)]
+struct SidestepState {
+    obstacle_id: u32,
+    since_t_s: f64,
+    /// The planner took an arc round it.
+    committed: bool,
+}
+
 /// What a landing step asks of the executor besides its goal and action.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum LandNext {
@@ -356,6 +387,10 @@ impl Executor {
             tracker: PathTracker::new(DEFAULT_HALF_WINDOW_M),
             known,
             planner,
+            obstacle_tracks: Tracker::new(TrackParams::default()),
+            sidestep: None,
+            waiting_since_t_s: None,
+            last_move_choice: MoveChoice::Clear,
             stopped_since_t_s: None,
             last_mission_closest: None,
             phase: None,
@@ -363,6 +398,7 @@ impl Executor {
             last_t_s: None,
             outcome: None,
             current_arc: None,
+            arc_closest_m: None,
             contact_seen: false,
             mission,
         }
@@ -428,7 +464,7 @@ impl Executor {
         let a = self.mission.ugv.control_point_m;
         let h1 = obs.ugv.control_point(a);
         // Obstacles: accumulate detections, then ask the planner what to follow.
-        self.remember_obstacles(&obs.obstacles_seen);
+        self.remember_obstacles(obs.t_s, &obs.obstacles_seen);
         let (guidance, mission_closest) = self.guidance(h1);
         let (path_ref, on_arc, stop_hold) = self.path_reference(guidance, h1, mission_closest);
         match (&stop_hold, self.stopped_since_t_s) {
@@ -500,6 +536,15 @@ impl Executor {
         if stop_hold.is_some() {
             ugv_moving = false;
         }
+        // Moving obstacles: when to be where on the path being followed.
+        let decision = if ugv_moving && self.outcome.is_none() {
+            self.plan_against_time(obs, mission_closest)
+        } else {
+            None
+        };
+        let speed_limit_mps = decision.map_or(f64::INFINITY, |d| d.speed_limit_mps);
+        let move_choice = decision.map_or(MoveChoice::Clear, |d| d.choice);
+        self.note_waiting(obs, decision.as_ref());
 
         let uav_flying = obs.uav.armed && obs.uav.landed == LandedState::InAir;
         let input = StepInput {
@@ -508,6 +553,7 @@ impl Executor {
             path: path_ref,
             shape: if uav_flying { shape } else { ShapeGoal::None },
             ugv_moving,
+            speed_limit_mps,
         };
         let out = self.controller.step(dt, &input);
         if uav_action == UavAction::None {
@@ -542,25 +588,209 @@ impl Executor {
             on_arc,
             contact: std::mem::take(&mut self.contact_seen),
             outcome: self.outcome.clone(),
+            moving: move_choice,
+            speed_limit_mps,
+            progress_m: mission_closest.arc_m,
         }
     }
 
-    fn remember_obstacles(&mut self, seen: &[SeenObstacle]) {
-        for o in seen {
-            let centre = &o.centre_m;
-            let already = self
-                .known
-                .iter()
-                .any(|o| (o.centre_m - centre).norm() < SAME_OBSTACLE_M);
-            if !already {
-                let id = self.known.len() as u32;
-                self.known.push(avoidance::Obstacle {
-                    centre_m: *centre,
-                    r_avd_m: o.r_avd_m.unwrap_or(self.mission.avoidance.r_avd_m),
-                    id,
-                });
+    /// Tracks the reports; a track that stands is a circle for the chapter-3
+    /// planner (its first report's centre, as the thesis keeps the first
+    /// detection; it stays known once seen), one that moves is the planner
+    /// against time's and leaves the planner's circles.
+    fn remember_obstacles(&mut self, now_s: f64, seen: &[SeenObstacle]) {
+        let reports: Vec<Report> = seen
+            .iter()
+            .map(|o| Report {
+                centre_m: o.centre_m,
+                r_avd_m: o.r_avd_m,
+                t_s: o.t_s,
+            })
+            .collect();
+        self.obstacle_tracks.update(now_s, &reports);
+        let default_r_avd_m = self.mission.avoidance.r_avd_m;
+        for track in self.obstacle_tracks.tracks() {
+            let index = self.known.iter().position(|k| k.id == track.id);
+            match (track.moving, index) {
+                (true, Some(i)) => {
+                    self.known.remove(i);
+                    if let Some(p) = self.planner.as_mut() {
+                        p.forget(track.id);
+                    }
+                    tracing::info!(
+                        "avoidance: obstacle {} moves ({:.2} m/s): planned against in time",
+                        track.id,
+                        track.speed_mps()
+                    );
+                }
+                (false, None) => {
+                    // A person who stopped stands where they stopped.
+                    let centre_m = if track.ever_moved {
+                        track.position_m
+                    } else {
+                        track.first_position_m
+                    };
+                    let already = self
+                        .known
+                        .iter()
+                        .any(|k| (k.centre_m - centre_m).norm() < SAME_OBSTACLE_M);
+                    if !already {
+                        self.known.push(avoidance::Obstacle {
+                            centre_m,
+                            r_avd_m: track.r_avd_m.unwrap_or(default_r_avd_m),
+                            id: track.id,
+                        });
+                    }
+                }
+                _ => {}
             }
         }
+    }
+
+    /// The planner against time's decision for this step (`None`: avoidance
+    /// off). Hands a sidestep circle to the chapter-3 planner when asked,
+    /// and takes it back once its arc is done.
+    fn plan_against_time(
+        &mut self,
+        obs: &Observation,
+        mission_closest: crate::path::Closest,
+    ) -> Option<moving::Decision> {
+        let planner = self.planner.as_mut()?;
+        let active = planner.active_arc().map(|a| a.obstacle_id);
+        if let Some(s) = self.sidestep.as_mut() {
+            if active == Some(s.obstacle_id) {
+                s.committed = true;
+            }
+            let done = (s.committed && active != Some(s.obstacle_id))
+                || (!s.committed && obs.t_s - s.since_t_s > SIDESTEP_TAKE_S);
+            if done {
+                let id = s.obstacle_id;
+                planner.forget(id);
+                self.known.retain(|k| k.id != id);
+                self.sidestep = None;
+            }
+        }
+        let cfg = &self.mission.avoidance;
+        let obstacles: Vec<MovingObstacle> = self
+            .obstacle_tracks
+            .tracks()
+            .iter()
+            .filter(|t| t.moving)
+            .map(|t| MovingObstacle::from_track(t, obs.t_s, cfg.r_avd_m))
+            .collect();
+        let params = cfg.moving;
+        let vmax_mps = self.controller.params().vmax_mps;
+        let length_m = vmax_mps * params.horizon_s + 1.0;
+        let decision = match self.route_ahead(mission_closest, length_m) {
+            Some(route) => moving::decide(
+                &params,
+                &route,
+                obs.ugv.speed_mps.max(0.0),
+                vmax_mps,
+                &obstacles,
+            ),
+            // No route (a degenerate path): nothing to plan along, stop if
+            // anything moves.
+            None if !obstacles.is_empty() => moving::Decision {
+                choice: MoveChoice::Wait,
+                speed_limit_mps: 0.0,
+                track_id: None,
+                worst_margin_m: f64::NEG_INFINITY,
+                sidestep: None,
+            },
+            None => return None,
+        };
+        let mut decision = decision;
+        if let (Some(side), None) = (decision.sidestep, self.sidestep) {
+            let id = SIDESTEP_ID_BASE + side.track_id;
+            let circle = avoidance::Obstacle {
+                centre_m: side.centre_m,
+                r_avd_m: side.r_avd_m,
+                id,
+            };
+            self.known.retain(|k| k.id != id);
+            self.known.push(circle);
+            if let Some(p) = self.planner.as_mut() {
+                p.insert(circle);
+            }
+            self.sidestep = Some(SidestepState {
+                obstacle_id: id,
+                since_t_s: obs.t_s,
+                committed: false,
+            });
+            tracing::info!(
+                "avoidance: obstacle {} comes at the formation: stepping aside round ({:.2}, {:.2}), r {:.2} m",
+                side.track_id,
+                side.centre_m.x,
+                side.centre_m.y,
+                side.r_avd_m
+            );
+            // Hold until the arc is taken on the next step: its entry is
+            // just ahead and must not be driven past.
+            decision.speed_limit_mps = 0.0;
+        }
+        if decision.choice != self.last_move_choice {
+            tracing::debug!(
+                "avoidance in time: {:?} (obstacle {:?}, margin {:.2} m, Vd ≤ {:.2} m/s)",
+                decision.choice,
+                decision.track_id,
+                decision.worst_margin_m,
+                decision.speed_limit_mps
+            );
+            self.last_move_choice = decision.choice;
+        }
+        Some(decision)
+    }
+
+    /// A wait that goes on too long ends the mission, stopped with its reason.
+    fn note_waiting(&mut self, obs: &Observation, decision: Option<&moving::Decision>) {
+        let waiting = decision.is_some_and(|d| d.speed_limit_mps <= 0.0);
+        if !waiting {
+            self.waiting_since_t_s = None;
+            return;
+        }
+        let since = *self.waiting_since_t_s.get_or_insert(obs.t_s);
+        let max_wait_s = self.mission.avoidance.max_wait_s;
+        if obs.t_s - since > max_wait_s && self.outcome.is_none() {
+            let track = decision.and_then(|d| d.track_id);
+            self.abort(Outcome::Stopped(StopReason::Blocked {
+                obstacle: track,
+                waited_s: obs.t_s - since,
+            }));
+        }
+    }
+
+    /// The route ahead of the virtual robot: the path being followed from its
+    /// closest point (an arc, then the mission where it rejoins).
+    fn route_ahead(&self, mission_closest: crate::path::Closest, length_m: f64) -> Option<Route> {
+        let n = (length_m / ROUTE_STEP_M).ceil().min(100_000.0) as usize + 1;
+        let mission = &self.mission.path;
+        let mut points = Vec::with_capacity(n);
+        match (
+            self.planner.as_ref().and_then(|p| p.active_arc()),
+            self.arc_closest_m,
+        ) {
+            (Some(arc), Some(from_m)) => {
+                let arc_left_m = (arc.path.length_m() - from_m).max(0.0);
+                for i in 0..n {
+                    let s = i as f64 * ROUTE_STEP_M;
+                    if s <= arc_left_m {
+                        points.push(arc.path.point_at(from_m + s));
+                    } else if let avoidance::Rejoin::Mission { arc_m } = arc.rejoin {
+                        points.push(mission.point_at(arc_m + (s - arc_left_m)));
+                    } else {
+                        // Rejoining an arc below: go on straight (the route's end).
+                        break;
+                    }
+                }
+            }
+            _ => {
+                for i in 0..n {
+                    points.push(mission.point_at(mission_closest.arc_m + i as f64 * ROUTE_STEP_M));
+                }
+            }
+        }
+        Route::new(points)
     }
 
     /// What to follow, and the closest point on the mission path. While an
@@ -619,10 +849,12 @@ impl Executor {
         match guidance {
             Guidance::FollowMission => {
                 self.current_arc = None;
+                self.arc_closest_m = None;
                 (mission_ref, false, None)
             }
             Guidance::FollowArc { id, closest: c } => {
                 self.current_arc = Some(id);
+                self.arc_closest_m = Some(c.arc_m);
                 (
                     PathRef {
                         closest: c.point,
@@ -1072,6 +1304,10 @@ pub const STOPPED_SPEED_MPS: f64 = 0.02;
 pub const SAME_OBSTACLE_M: f64 = 0.3;
 /// Known obstacles from the mission file get ids from here on.
 const KNOWN_ID_BASE: u32 = 1_000_000;
+/// Sidestep circles get ids from here on (plus the track's id).
+const SIDESTEP_ID_BASE: u32 = 2_000_000;
+/// A sidestep circle whose arc is not taken within this long is dropped (s).
+const SIDESTEP_TAKE_S: f64 = 1.0;
 
 /// The platform centre (world) for a UGV pose: the axle midpoint plus the
 /// platform's forward offset.

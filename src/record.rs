@@ -9,6 +9,7 @@
 //! obstacles), and the names and shapes of a run folder's files, which
 //! `runlog` writes and `plots` reads. Pure.
 
+use crate::moving::MoveChoice;
 use crate::mission::{Mission, PhaseTag};
 use crate::phases::{LandedState, Observation, Stage, Step, UavAction, UavActionKind};
 use crate::summary::RunSummary;
@@ -112,6 +113,12 @@ pub struct Row {
     pub true_offset_east_m: Option<f64>,
     pub true_offset_north_m: Option<f64>,
     pub true_offset_up_m: Option<f64>,
+    /// The planner against time's choice (moving obstacles) and its cap on
+    /// Vd (m/s; empty: no cap).
+    pub moving: MoveChoice,
+    pub speed_limit_mps: Option<f64>,
+    /// The virtual robot's closest point on the mission path, as arc length (m).
+    pub progress_m: f64,
 }
 
 /// The CSV header, in [`Row`]'s field order (a test keeps the two the
@@ -175,6 +182,9 @@ pub const CSV_COLUMNS: &[&str] = &[
     "true_offset_east_m",
     "true_offset_north_m",
     "true_offset_up_m",
+    "moving",
+    "speed_limit_mps",
+    "progress_m",
 ];
 
 impl Row {
@@ -251,6 +261,9 @@ impl Row {
             true_offset_east_m: None,
             true_offset_north_m: None,
             true_offset_up_m: None,
+            moving: step.moving,
+            speed_limit_mps: step.speed_limit_mps.is_finite().then_some(step.speed_limit_mps),
+            progress_m: step.progress_m,
         }
     }
 }

@@ -225,6 +225,9 @@ pub struct StepInput {
     pub shape: ShapeGoal,
     /// False makes the path speed zero: the UGV holds its closest point.
     pub ugv_moving: bool,
+    /// Vd never exceeds this (m/s; `INFINITY`: no cap): the planner against
+    /// time slows or stops the formation for a moving obstacle.
+    pub speed_limit_mps: f64,
 }
 
 /// The UGV command: speed and turn rate (ENU, counter-clockwise positive).
@@ -328,6 +331,13 @@ impl Controller {
         } else {
             p.vmax_mps
         };
+        // A NaN cap stops rather than lifts the cap.
+        let cap_mps = if input.speed_limit_mps.is_nan() {
+            0.0
+        } else {
+            input.speed_limit_mps.max(0.0)
+        };
+        let vd = vd.min(cap_mps);
         let ve = if input.ugv_moving {
             law::corridor_speed(vd, input.path.distance_m, p.corridor_m)
         } else {
@@ -754,6 +764,7 @@ mod tests {
                 },
                 shape: ShapeGoal::None,
                 ugv_moving: true,
+                speed_limit_mps: f64::INFINITY,
             },
         );
         assert!((out.ugv.speed_mps - 0.5).abs() < 1e-9);
@@ -776,6 +787,7 @@ mod tests {
                 },
                 shape: ShapeGoal::None,
                 ugv_moving: true,
+                speed_limit_mps: f64::INFINITY,
             },
         );
         assert_eq!(out.vars.ve_mps, 0.0);
@@ -801,6 +813,7 @@ mod tests {
             },
             shape: cruise(),
             ugv_moving: true,
+            speed_limit_mps: f64::INFINITY,
         };
         let out = c.step(0.1, &input);
         let l = c.params().limits;
@@ -842,6 +855,7 @@ mod tests {
                     },
                     shape: cruise(),
                     ugv_moving: false,
+                    speed_limit_mps: f64::INFINITY,
                 },
             );
             Vector3::from_row_slice(&velocity_of(out.uav).velocity)

@@ -129,6 +129,9 @@ pub const LIMITS: &[Limit] = &[
     // [avoidance]
     lim("avoidance.r_det_m", 0.1, true, 100.0, "m", "the detection radius (chapter 3), within a rover's sensor range"),
     lim("avoidance.r_avd_m", 0.1, true, 100.0, "m", "the avoidance radius (chapter 3)"),
+    lim("avoidance.moving_horizon_s", 0.5, true, 60.0, "s", "how far ahead moving obstacles are predicted; beyond a minute a constant velocity means nothing"),
+    lim("avoidance.moving_margin_m", 0.0, true, 10.0, "m", "room kept beyond r_avd from a moving obstacle"),
+    lim("avoidance.max_wait_s", 1.0, true, 3600.0, "s", "longest wait for a moving obstacle"),
     // [perception]
     lim("perception.obstacle_radius_m", 0.01, true, 10.0, "m", "what a range ring sees: a person, a post, a cone, a car"),
     // [world]

@@ -399,6 +399,11 @@ pub struct AvoidanceConfig {
     pub r_avd_m: f64,
     /// Obstacles known before the start (a map), avoided from the start.
     pub known_obstacles: Vec<Obstacle>,
+    /// How moving obstacles are planned against in time
+    /// (`moving`, `moving_horizon_s`, `moving_margin_m`).
+    pub moving: crate::moving::MovingParams,
+    /// Longest wait for a moving obstacle before the mission ends stopped, s.
+    pub max_wait_s: f64,
 }
 
 /// The landing platform on the UGV.
@@ -612,6 +617,8 @@ pub const DEFAULT_UAV_SYSTEM_ID: u8 = 2;
 pub const DEFAULT_CONTROL_POINT_M: f64 = 0.15;
 /// Pioneer 3-DX top speed, m/s (thesis 4.1.1).
 pub const DEFAULT_UGV_MAX_SPEED_MPS: f64 = 0.75;
+/// Longest wait for a moving obstacle, s (`avoidance.max_wait_s`).
+pub const DEFAULT_MAX_WAIT_S: f64 = 60.0;
 pub const DEFAULT_UGV_MAX_TURN_RATE_RADPS: f64 = 1.75;
 pub const DEFAULT_UGV_BODY_RADIUS_M: f64 = 0.25;
 pub const DEFAULT_SENSOR_RANGE_M: f64 = 2.0;

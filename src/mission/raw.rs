@@ -285,6 +285,10 @@ pub(crate) struct RawAvoidance {
     pub r_det_m: Option<S<f64>>,
     pub r_avd_m: Option<S<f64>>,
     pub known_obstacles: Option<S<Vec<S<RawObstacle>>>>,
+    pub moving: Option<S<String>>,
+    pub moving_horizon_s: Option<S<f64>>,
+    pub moving_margin_m: Option<S<f64>>,
+    pub max_wait_s: Option<S<f64>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -1711,11 +1711,56 @@ impl<'a> Ctx<'a> {
             ugv,
             false,
         )?;
+        let a = raw.as_ref().map(|t| t.get_ref());
+        let d = crate::moving::MovingParams::default();
+        let mode = self.choice(
+            "avoidance.moving",
+            a.map_or(&None, |a| &a.moving),
+            &[
+                ("plan", crate::moving::MovingMode::Plan),
+                ("stop_and_wait", crate::moving::MovingMode::StopAndWait),
+            ],
+            crate::moving::MovingMode::Plan,
+        )?;
+        let horizon_s = self.num(
+            "avoidance",
+            "moving_horizon_s",
+            a.map_or(&None, |a| &a.moving_horizon_s),
+            Rule::Positive,
+            Some(d.horizon_s),
+            "s",
+            line,
+        )?;
+        let margin_m = self.num(
+            "avoidance",
+            "moving_margin_m",
+            a.map_or(&None, |a| &a.moving_margin_m),
+            Rule::NonNegative,
+            Some(d.margin_m),
+            "m",
+            line,
+        )?;
+        let max_wait_s = self.num(
+            "avoidance",
+            "max_wait_s",
+            a.map_or(&None, |a| &a.max_wait_s),
+            Rule::Positive,
+            Some(DEFAULT_MAX_WAIT_S),
+            "s",
+            line,
+        )?;
         Ok(AvoidanceConfig {
             enabled,
             r_det_m,
             r_avd_m,
             known_obstacles,
+            moving: crate::moving::MovingParams {
+                mode,
+                horizon_s,
+                margin_m,
+                ..d
+            },
+            max_wait_s,
         })
     }
 

@@ -1891,6 +1891,8 @@ impl Supervisor {
             .filter(|o| now - o.at_s < OBSTACLE_FRESH_S)
             .map(|o| SeenObstacle {
                 centre_m: o.value.centre_m,
+                // Mission time of the report: its age before this observation.
+                t_s: t_s - (now - o.at_s),
                 r_avd_m: None,
             })
             .collect();

@@ -1,0 +1,469 @@
+//! Planning against time for moving obstacles (issue 12, part 3; thesis
+//! chapter 5: "stop the robots and wait on the path until the moving
+//! obstacles no longer pose a risk, or even change the formation's speed so
+//! that the formation and the moving obstacle do not occupy the path at the
+//! same time").
+//!
+//! The controller's speed along the path is free (Vd may be anything down to
+//! 0, 2.20–2.21), so the path ahead can be kept and only *when* the formation
+//! is where is chosen. Each control step, for every moving track, its centre
+//! is predicted at constant velocity over a horizon, and a set of speed
+//! profiles along the route ahead (the path being followed: the mission, or
+//! an avoidance arc and the mission after it) is checked against the
+//! predictions. A profile is safe when, at every instant of the horizon, the
+//! virtual robot is at least r_avd plus a margin from every prediction (the
+//! margin grows with the prediction's age: people turn). Of the safe
+//! profiles the one that gets farthest wins: keep the speed, slow down, go on
+//! and stop short, or stop and wait. When none is safe, even waiting where
+//! the formation stands (an obstacle coming head-on along the path, or one
+//! overtaking from behind faster than the formation), the formation steps
+//! aside: a sidestep circle just ahead of the robot, offset towards the
+//! obstacle's side, is handed to the chapter-3 planner as a static obstacle,
+//! so the formation leaves the path on the side away from the obstacle and
+//! the speed profiles, now along that arc, wait at its far side until the
+//! obstacle has passed.
+//!
+//! `moving = "stop_and_wait"` keeps the thesis' option alone, for
+//! comparison: full speed while the full-speed profile is safe, else stop.
+//!
+//! Pure: no I/O, no clocks.
+
+use crate::path::Point;
+use crate::tracking::Track;
+
+/// How moving obstacles are answered (`avoidance.moving`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MovingMode {
+    /// Keep, slow, stop short, wait, or step aside (the default).
+    Plan,
+    /// The thesis' option only: stop and wait while the way is not clear.
+    StopAndWait,
+}
+
+/// What the planner against time may do, and how safe it must be.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MovingParams {
+    pub mode: MovingMode,
+    /// How far ahead in time the predictions reach (s).
+    pub horizon_s: f64,
+    /// Added to a track's r_avd (m): the prediction is only a prediction.
+    pub margin_m: f64,
+    /// The margin grows by this per second of prediction (m/s), up to
+    /// `max_growth_m`: a person may turn.
+    pub growth_mps: f64,
+    pub max_growth_m: f64,
+    /// The formation's speed changes at most this fast in the profiles (m/s²).
+    pub accel_mps2: f64,
+}
+
+impl Default for MovingParams {
+    fn default() -> Self {
+        MovingParams {
+            mode: MovingMode::Plan,
+            horizon_s: DEFAULT_HORIZON_S,
+            margin_m: DEFAULT_MARGIN_M,
+            growth_mps: 0.05,
+            max_growth_m: 0.3,
+            accel_mps2: 0.5,
+        }
+    }
+}
+
+/// Default prediction horizon, s.
+pub const DEFAULT_HORIZON_S: f64 = 6.0;
+/// Default margin over r_avd for a moving obstacle, m.
+pub const DEFAULT_MARGIN_M: f64 = 0.3;
+/// Time step of the profile check, s.
+const CHECK_STEP_S: f64 = 0.1;
+/// Fractions of Vmax the profiles cruise at.
+const SPEED_FRACTIONS: [f64; 5] = [1.0, 0.75, 0.5, 0.3, 0.15];
+/// After how long a profile stops (s); `INFINITY`: it never does.
+const STOP_AFTER_S: [f64; 9] = [f64::INFINITY, 6.0, 4.5, 3.5, 2.5, 2.0, 1.5, 1.0, 0.5];
+/// Two profiles that get equally far within this are equal (m).
+const SAME_PROGRESS_M: f64 = 0.01;
+
+/// The route ahead of the robot: points every [`ROUTE_STEP_M`] from the
+/// robot's closest point on the path being followed. Beyond its last point
+/// it goes on straight.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Route {
+    points: Vec<Point>,
+}
+
+/// Spacing of a [`Route`]'s points, m.
+pub const ROUTE_STEP_M: f64 = 0.05;
+
+impl Route {
+    /// `None` with fewer than two points or any non-finite one.
+    pub fn new(points: Vec<Point>) -> Option<Route> {
+        let finite = points.iter().all(|p| p.x.is_finite() && p.y.is_finite());
+        (points.len() >= 2 && finite).then_some(Route { points })
+    }
+
+    /// The point `s_m` along the route (≥ 0).
+    pub fn point_at(&self, s_m: f64) -> Point {
+        let u = (s_m.max(0.0)) / ROUTE_STEP_M;
+        let last = self.points.len() - 1;
+        let i = (u.floor() as usize).min(last - 1);
+        let (a, b) = (self.points[i], self.points[i + 1]);
+        a + (b - a) * (u - i as f64)
+    }
+
+    /// Unit tangent at `s_m` (of the segment there; the last one beyond).
+    pub fn tangent_at(&self, s_m: f64) -> Point {
+        let last = self.points.len() - 1;
+        let i = ((s_m.max(0.0) / ROUTE_STEP_M).floor() as usize).min(last - 1);
+        let d = self.points[i + 1] - self.points[i];
+        d.try_normalize(1e-12).unwrap_or(Point::new(1.0, 0.0))
+    }
+}
+
+/// A moving obstacle as the planner against time sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MovingObstacle {
+    pub track_id: u32,
+    /// Centre now (m).
+    pub position_m: Point,
+    pub velocity_mps: Point,
+    /// Robot-centre to obstacle-centre distance to keep (m), before the margin.
+    pub r_avd_m: f64,
+}
+
+impl MovingObstacle {
+    /// From a track, its centre predicted at `now_s`.
+    pub fn from_track(track: &Track, now_s: f64, default_r_avd_m: f64) -> Self {
+        MovingObstacle {
+            track_id: track.id,
+            position_m: track.predicted_at(now_s),
+            velocity_mps: track.velocity_mps,
+            r_avd_m: track.r_avd_m.unwrap_or(default_r_avd_m),
+        }
+    }
+}
+
+/// What was chosen this step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MoveChoice {
+    /// Nothing moving in the way: full speed.
+    Clear,
+    /// Full speed is safe with something moving near.
+    Keep,
+    /// A lower cruise speed, or going on and stopping short.
+    Slow,
+    /// Stop where it is and wait.
+    Wait,
+    /// No profile is safe, even waiting: step aside.
+    Sidestep,
+}
+
+/// A sidestep: a static circle for the chapter-3 planner.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sidestep {
+    pub centre_m: Point,
+    pub r_avd_m: f64,
+    /// The track it steps aside from.
+    pub track_id: u32,
+}
+
+/// The planner's answer for one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decision {
+    pub choice: MoveChoice,
+    /// The speed along the path not to exceed now (m/s).
+    pub speed_limit_mps: f64,
+    /// The track that bound the choice, if any.
+    pub track_id: Option<u32>,
+    /// The chosen profile's smallest margin over the horizon (m): distance
+    /// to a prediction minus what must be kept; +inf with nothing moving.
+    pub worst_margin_m: f64,
+    pub sidestep: Option<Sidestep>,
+}
+
+/// A speed profile: cruise at `speed_mps` from the current speed, and stop
+/// after `stop_after_s`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Profile {
+    speed_mps: f64,
+    stop_after_s: f64,
+}
+
+/// The outcome of checking one profile.
+#[derive(Debug, Clone, Copy)]
+struct Check {
+    profile: Profile,
+    progress_m: f64,
+    worst_margin_m: f64,
+    worst_track: Option<u32>,
+    /// The speed the profile asks for in the next step (m/s).
+    next_speed_mps: f64,
+}
+
+/// The decision for this step: `route` ahead of the robot, its speed now
+/// (m/s, ≥ 0), the top speed (Vmax), the moving obstacles.
+pub fn decide(
+    params: &MovingParams,
+    route: &Route,
+    speed_now_mps: f64,
+    vmax_mps: f64,
+    obstacles: &[MovingObstacle],
+) -> Decision {
+    let clear = Decision {
+        choice: MoveChoice::Clear,
+        speed_limit_mps: vmax_mps,
+        track_id: None,
+        worst_margin_m: f64::INFINITY,
+        sidestep: None,
+    };
+    if obstacles.is_empty() || !(vmax_mps > 0.0) {
+        return clear;
+    }
+    let v0 = speed_now_mps.clamp(0.0, vmax_mps);
+    let full = check(params, route, v0, Profile {
+        speed_mps: vmax_mps,
+        stop_after_s: f64::INFINITY,
+    }, obstacles);
+    if full.worst_margin_m >= 0.0 {
+        // Near enough to matter if the margin is within the horizon's reach.
+        let near = full.worst_margin_m < 2.0 * params.margin_m;
+        return Decision {
+            choice: if near { MoveChoice::Keep } else { MoveChoice::Clear },
+            track_id: near.then_some(full.worst_track).flatten(),
+            worst_margin_m: full.worst_margin_m,
+            ..clear
+        };
+    }
+    let wait = check(params, route, v0, Profile {
+        speed_mps: 0.0,
+        stop_after_s: 0.0,
+    }, obstacles);
+    if params.mode == MovingMode::StopAndWait {
+        return Decision {
+            choice: MoveChoice::Wait,
+            speed_limit_mps: 0.0,
+            track_id: full.worst_track,
+            worst_margin_m: wait.worst_margin_m,
+            sidestep: None,
+        };
+    }
+    let mut checks: Vec<Check> = vec![wait];
+    for fraction in SPEED_FRACTIONS {
+        for stop_after_s in STOP_AFTER_S {
+            let profile = Profile {
+                speed_mps: fraction * vmax_mps,
+                stop_after_s,
+            };
+            checks.push(check(params, route, v0, profile, obstacles));
+        }
+    }
+    // The safe profile that gets farthest; equal progress, the faster one.
+    let best_safe = checks
+        .iter()
+        .filter(|c| c.worst_margin_m >= 0.0)
+        .max_by(|a, b| {
+            if (a.progress_m - b.progress_m).abs() < SAME_PROGRESS_M {
+                a.profile.speed_mps.total_cmp(&b.profile.speed_mps)
+            } else {
+                a.progress_m.total_cmp(&b.progress_m)
+            }
+        })
+        .copied();
+    if let Some(c) = best_safe {
+        let waits = c.progress_m < SAME_PROGRESS_M;
+        return Decision {
+            choice: if waits { MoveChoice::Wait } else { MoveChoice::Slow },
+            speed_limit_mps: if waits { 0.0 } else { c.next_speed_mps },
+            track_id: full.worst_track,
+            worst_margin_m: c.worst_margin_m,
+            sidestep: None,
+        };
+    }
+    // Nothing is safe, waiting included: the obstacle comes to the
+    // formation. Step aside, and until the arc begins take the profile that
+    // keeps the most room.
+    let most_room = checks
+        .iter()
+        .max_by(|a, b| a.worst_margin_m.total_cmp(&b.worst_margin_m))
+        .copied()
+        .unwrap_or(wait);
+    let threat = full
+        .worst_track
+        .and_then(|id| obstacles.iter().find(|o| o.track_id == id))
+        .copied();
+    Decision {
+        choice: MoveChoice::Sidestep,
+        speed_limit_mps: most_room.next_speed_mps,
+        track_id: full.worst_track,
+        worst_margin_m: most_room.worst_margin_m,
+        sidestep: threat.map(|o| sidestep_circle(params, route, &o)),
+    }
+}
+
+/// Sidestep circle offset from the path towards the obstacle's side, so the
+/// short arc (3.9) leaves the path on the other side. Its entry is just
+/// ahead of the robot, so the planner takes the arc at once.
+pub fn sidestep_circle(params: &MovingParams, route: &Route, o: &MovingObstacle) -> Sidestep {
+    // Lateral room to keep at the arc's far side: what the profiles keep.
+    let keep_m = o.r_avd_m + params.margin_m;
+    let offset_m = SIDESTEP_OFFSET_M;
+    let r_avd_m = keep_m + offset_m;
+    // Which side of the path the obstacle is on, from where it is now
+    // relative to the route near the robot; on the path: keep right (the
+    // obstacle counted as on the left).
+    let here = route.point_at(0.0);
+    let tangent = route.tangent_at(0.0);
+    let rel = o.position_m - here;
+    let cross = tangent.x * rel.y - tangent.y * rel.x;
+    let left = Point::new(-tangent.y, tangent.x);
+    let towards = if cross >= -0.05 { left } else { -left };
+    // Entry at SIDESTEP_ENTRY_M ahead: centre at entry + √(r² − offset²).
+    let along_m = SIDESTEP_ENTRY_M + (r_avd_m * r_avd_m - offset_m * offset_m).sqrt();
+    let centre_m = route.point_at(along_m) + towards * offset_m;
+    Sidestep {
+        centre_m,
+        r_avd_m,
+        track_id: o.track_id,
+    }
+}
+
+/// How far the sidestep circle's centre lies off the path, m.
+pub const SIDESTEP_OFFSET_M: f64 = 0.3;
+/// How far ahead of the robot the sidestep arc begins, m (inside the
+/// planner's switch lead, so it is taken on the step it is offered).
+pub const SIDESTEP_ENTRY_M: f64 = 0.05;
+
+/// Walks `profile` along `route` over the horizon against every prediction.
+fn check(
+    params: &MovingParams,
+    route: &Route,
+    v0_mps: f64,
+    profile: Profile,
+    obstacles: &[MovingObstacle],
+) -> Check {
+    let steps = (params.horizon_s / CHECK_STEP_S).ceil().max(1.0) as usize;
+    let dv = params.accel_mps2 * CHECK_STEP_S;
+    let mut v = v0_mps;
+    let mut s = 0.0;
+    let mut worst = f64::INFINITY;
+    let mut worst_track = None;
+    let mut next_speed_mps = v0_mps;
+    for k in 0..=steps {
+        let t = k as f64 * CHECK_STEP_S;
+        let robot = route.point_at(s);
+        let growth = (params.growth_mps * t).min(params.max_growth_m);
+        for o in obstacles {
+            let centre = o.position_m + o.velocity_mps * t;
+            let margin = (robot - centre).norm() - (o.r_avd_m + params.margin_m + growth);
+            if margin < worst {
+                worst = margin;
+                worst_track = Some(o.track_id);
+            }
+        }
+        let target = if t >= profile.stop_after_s {
+            0.0
+        } else {
+            profile.speed_mps
+        };
+        v = if v < target {
+            (v + dv).min(target)
+        } else {
+            (v - dv).max(target)
+        };
+        if k == 0 {
+            next_speed_mps = v;
+        }
+        s += v * CHECK_STEP_S;
+    }
+    Check {
+        profile,
+        progress_m: s,
+        worst_margin_m: worst,
+        worst_track,
+        next_speed_mps,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A straight route east from the origin.
+    fn east_route() -> Route {
+        Route::new((0..200).map(|i| Point::new(i as f64 * ROUTE_STEP_M, 0.0)).collect()).unwrap()
+    }
+
+    fn person(x: f64, y: f64, vx: f64, vy: f64) -> MovingObstacle {
+        MovingObstacle {
+            track_id: 7,
+            position_m: Point::new(x, y),
+            velocity_mps: Point::new(vx, vy),
+            r_avd_m: 0.8,
+        }
+    }
+
+    #[test]
+    fn nothing_moving_is_clear_at_full_speed() {
+        let d = decide(&MovingParams::default(), &east_route(), 0.4, 0.4, &[]);
+        assert_eq!(d.choice, MoveChoice::Clear);
+        assert_eq!(d.speed_limit_mps, 0.4);
+    }
+
+    #[test]
+    fn a_crossing_person_ahead_makes_the_formation_slow_or_wait() {
+        // GIVEN a person 2 m ahead, 2.5 m to the right, crossing at 0.5 m/s:
+        // at full speed (0.4 m/s) the formation reaches x = 2 at t = 5 s,
+        // when the person is on the path.
+        let p = person(2.0, -2.5, 0.0, 0.5);
+        let d = decide(&MovingParams::default(), &east_route(), 0.4, 0.4, &[p]);
+        // THEN it slows down or waits, with room kept
+        assert!(matches!(d.choice, MoveChoice::Slow | MoveChoice::Wait), "{d:?}");
+        assert!(d.speed_limit_mps < 0.4);
+        assert!(d.worst_margin_m >= 0.0);
+        assert_eq!(d.track_id, Some(7));
+    }
+
+    #[test]
+    fn a_person_already_past_the_path_lets_it_keep_its_speed() {
+        let p = person(2.0, 1.5, 0.0, 0.5);
+        let d = decide(&MovingParams::default(), &east_route(), 0.4, 0.4, &[p]);
+        assert!(matches!(d.choice, MoveChoice::Clear | MoveChoice::Keep), "{d:?}");
+        assert_eq!(d.speed_limit_mps, 0.4);
+    }
+
+    #[test]
+    fn head_on_along_the_path_steps_aside_away_from_the_obstacle() {
+        // GIVEN a person 4 m ahead, slightly left, walking west along the path
+        let p = person(4.0, 0.2, -0.6, 0.0);
+        let d = decide(&MovingParams::default(), &east_route(), 0.4, 0.4, &[p]);
+        // THEN no profile is safe, waiting included: a sidestep circle whose
+        // centre is left of the path (the arc goes right), entry just ahead
+        assert_eq!(d.choice, MoveChoice::Sidestep, "{d:?}");
+        let s = d.sidestep.expect("a sidestep circle");
+        assert!(s.centre_m.y > 0.0, "{s:?}");
+        let entry_x = s.centre_m.x - (s.r_avd_m.powi(2) - s.centre_m.y.powi(2)).sqrt();
+        assert!((entry_x - SIDESTEP_ENTRY_M).abs() < 1e-6, "{entry_x}");
+        assert!(s.r_avd_m >= 0.8 + DEFAULT_MARGIN_M);
+    }
+
+    #[test]
+    fn stop_and_wait_only_ever_stops() {
+        let params = MovingParams {
+            mode: MovingMode::StopAndWait,
+            ..MovingParams::default()
+        };
+        let head_on = person(4.0, 0.2, -0.6, 0.0);
+        let d = decide(&params, &east_route(), 0.4, 0.4, &[head_on]);
+        assert_eq!(d.choice, MoveChoice::Wait);
+        assert_eq!(d.speed_limit_mps, 0.0);
+        assert!(d.sidestep.is_none());
+    }
+
+    #[test]
+    fn the_route_goes_on_straight_past_its_end() {
+        let r = Route::new(vec![Point::new(0.0, 0.0), Point::new(0.0, ROUTE_STEP_M)]).unwrap();
+        let p = r.point_at(1.0);
+        assert!((p - Point::new(0.0, 1.0)).norm() < 1e-9, "{p:?}");
+        assert!(Route::new(vec![Point::new(f64::NAN, 0.0), Point::new(0.0, 0.0)]).is_none());
+    }
+}
