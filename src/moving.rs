@@ -80,6 +80,9 @@ const CHECK_STEP_S: f64 = 0.1;
 const SPEED_FRACTIONS: [f64; 5] = [1.0, 0.75, 0.5, 0.3, 0.15];
 /// After how long a profile stops (s); `INFINITY`: it never does.
 const STOP_AFTER_S: [f64; 9] = [f64::INFINITY, 6.0, 4.5, 3.5, 2.5, 2.0, 1.5, 1.0, 0.5];
+/// Slack below an obstacle's current margin that a profile may use (m):
+/// noise in its track, not an approach.
+const FLOOR_SLACK_M: f64 = 0.02;
 /// Two profiles that get equally far within this are equal (m).
 const SAME_PROGRESS_M: f64 = 0.01;
 
@@ -176,7 +179,8 @@ pub struct Decision {
     /// The track that bound the choice, if any.
     pub track_id: Option<u32>,
     /// The chosen profile's smallest margin over the horizon (m): distance
-    /// to a prediction minus what must be kept; +inf with nothing moving.
+    /// to a prediction minus what must be kept, or, for an obstacle already
+    /// closer than that, minus where it is now; +inf with nothing moving.
     pub worst_margin_m: f64,
     pub sidestep: Option<Sidestep>,
 }
@@ -348,15 +352,23 @@ fn check(
     let mut worst = f64::INFINITY;
     let mut worst_track = None;
     let mut next_speed_mps = v0_mps;
+    // An obstacle already closer than the margin asks only that the profile
+    // not close in further (it cannot be undone by any profile).
+    let here = route.point_at(0.0);
+    let floors: Vec<f64> = obstacles
+        .iter()
+        .map(|o| ((here - o.position_m).norm() - (o.r_avd_m + params.margin_m)).min(0.0) - FLOOR_SLACK_M)
+        .collect();
     for k in 0..=steps {
         let t = k as f64 * CHECK_STEP_S;
         let robot = route.point_at(s);
         let growth = (params.growth_mps * t).min(params.max_growth_m);
-        for o in obstacles {
+        for (o, floor) in obstacles.iter().zip(&floors) {
             let centre = o.position_m + o.velocity_mps * t;
             let margin = (robot - centre).norm() - (o.r_avd_m + params.margin_m + growth);
-            if margin < worst {
-                worst = margin;
+            let over_floor = margin - floor;
+            if over_floor < worst {
+                worst = over_floor;
                 worst_track = Some(o.track_id);
             }
         }
@@ -444,6 +456,17 @@ mod tests {
         let entry_x = s.centre_m.x - (s.r_avd_m.powi(2) - s.centre_m.y.powi(2)).sqrt();
         assert!((entry_x - SIDESTEP_ENTRY_M).abs() < 1e-6, "{entry_x}");
         assert!(s.r_avd_m >= 0.8 + DEFAULT_MARGIN_M);
+    }
+
+    #[test]
+    fn a_person_just_past_and_walking_away_does_not_stop_the_formation() {
+        // GIVEN a person 1.0 m to the left (inside r_avd + margin = 1.1 m),
+        // walking away north
+        let p = person(0.3, 1.0, 0.0, 0.8);
+        let d = decide(&MovingParams::default(), &east_route(), 0.4, 0.4, &[p]);
+        // THEN full speed: no profile can undo where it is, and none closes in
+        assert!(matches!(d.choice, MoveChoice::Clear | MoveChoice::Keep), "{d:?}");
+        assert_eq!(d.speed_limit_mps, 0.4);
     }
 
     #[test]

@@ -51,6 +51,7 @@ pub const UGV_SPEED_SVG: &str = "ugv_speed.svg";
 pub const HEIGHT_SVG: &str = "height.svg";
 pub const OFFSET_SVG: &str = "offset.svg";
 pub const APPROACH_SVG: &str = "approach.svg";
+pub const SPACETIME_SVG: &str = "spacetime.svg";
 /// Landing-target sightings and true values in `offset.svg` / `approach.svg`.
 pub const SIGHTING_COLOUR: RGBColor = RGBColor(0x2C, 0xA0, 0x2C);
 pub const TRUTH_COLOUR: RGBColor = RGBColor(0x30, 0x30, 0x30);
@@ -1153,6 +1154,129 @@ pub fn render_approach(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
         draw_sightings(&mut chart, PLOT, &t, values, &seen)?;
         draw_legend(&mut chart, PLOT)?;
     }
+    area.present().map_err(draw_err(PLOT))
+}
+
+/// Where the mission path lies within `r_m` of `centre`: intervals of arc
+/// length (m), from the path's samples (the path is sampled at ≤ 1 cm).
+fn occupied_intervals(path: &crate::path::Path, centre: [f64; 2], r_m: f64) -> Vec<(f64, f64)> {
+    let c = crate::path::Point::new(centre[0], centre[1]);
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    let mut open: Option<(f64, f64)> = None;
+    for (i, p) in path.points().iter().enumerate() {
+        let s = path.arc_of_sample(i);
+        if (p - c).norm() < r_m {
+            open = Some(open.map_or((s, s), |(a, _)| (a, s)));
+        } else if let Some(iv) = open.take() {
+            out.push(iv);
+        }
+    }
+    out.extend(open);
+    out
+}
+
+/// Progress along a closed path unwrapped over laps (it restarts at 0 each lap).
+fn unwrap_progress(progress_m: &[f64], length_m: f64, closed: bool) -> Vec<f64> {
+    let mut laps = 0.0;
+    let mut last: Option<f64> = None;
+    progress_m
+        .iter()
+        .map(|&s| {
+            if let (true, Some(prev)) = (closed, last) {
+                if s - prev < -0.5 * length_m {
+                    laps += length_m;
+                } else if s - prev > 0.5 * length_m {
+                    laps -= length_m;
+                }
+            }
+            last = Some(s);
+            s + laps
+        })
+        .collect()
+}
+
+/// Time step of the obstacles' occupied intervals in `spacetime.svg`, s.
+const SPACETIME_STEP_S: f64 = 0.5;
+
+/// Distance along the mission path against time (issue 12): the formation's
+/// progress, and the stretches of path each obstacle occupies (the path
+/// within r_avd of its centre) at each instant. Where the formation's line
+/// would cross an obstacle's band they were on the same stretch at once.
+pub fn render_spacetime(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
+    const PLOT: &str = "spacetime.svg";
+    let s = &input.steps;
+    let t = s.numbers("t_s")?;
+    let path = &input.mission.path;
+    let length_m = path.length_m();
+    let progress = unwrap_progress(&s.numbers("progress_m")?, length_m, path.is_closed());
+    let on_arc = s.numbers("on_arc")?;
+    let (t0, t1) = time_range(&t);
+    let (p_lo, p_hi) = padded_range(progress.iter(), 0.05);
+    // Copies of each band one lap apart cover the laps the progress spans.
+    let laps: Vec<f64> = if path.is_closed() && length_m > 0.0 {
+        let first = (p_lo / length_m).floor() as i64;
+        let last = (p_hi / length_m).ceil() as i64;
+        (first..=last.min(first + 1000)).map(|k| k as f64 * length_m).collect()
+    } else {
+        vec![0.0]
+    };
+    let area = titled_root(
+        out,
+        (900, 600),
+        &format!("{} — distance along the path against time", input.mission.name),
+        PLOT,
+    )?;
+    let mut chart = chart_on(&area, PLOT, X_LABEL_PX, (t0, t1), (p_lo, p_hi))?;
+    draw_mesh(&mut chart, PLOT, Some("t (s)"), "along the path (m)")?;
+    let r_default = input.mission.avoidance.r_avd_m;
+    let mut labelled = false;
+    for o in &input.arcs.obstacles {
+        let r_m = if o.r_avd_m > 0.0 { o.r_avd_m } else { r_default };
+        let mut bands = Vec::new();
+        let steps = ((t1 - t0) / SPACETIME_STEP_S).ceil().clamp(1.0, 100_000.0) as usize;
+        for k in 0..=steps {
+            let tk = t0 + k as f64 * SPACETIME_STEP_S;
+            let Some(centre) = o.centre_at(tk) else { continue };
+            for (a, b) in occupied_intervals(path, centre, r_m) {
+                for lap in &laps {
+                    let (lo, hi) = (a + lap, b + lap);
+                    if hi >= p_lo && lo <= p_hi {
+                        bands.push(Rectangle::new(
+                            [(tk - 0.5 * SPACETIME_STEP_S, lo), (tk + 0.5 * SPACETIME_STEP_S, hi)],
+                            AVOIDANCE_COLOUR.mix(0.35).filled(),
+                        ));
+                    }
+                }
+            }
+        }
+        let series = chart.draw_series(bands).map_err(draw_err(PLOT))?;
+        if !labelled {
+            series
+                .label("obstacle within r_avd of the path")
+                .legend(legend_bar(AVOIDANCE_COLOUR));
+            labelled = true;
+        }
+    }
+    draw_line(
+        &mut chart,
+        PLOT,
+        t.iter().copied().zip(progress.iter().copied()),
+        UGV_COLOUR,
+        2,
+        Some("formation (h1's closest point)"),
+    )?;
+    // The stretches on an avoidance arc (the progress is frozen there).
+    for (a, b) in intervals(&on_arc.iter().map(|&v| v > 0.5).collect::<Vec<_>>()) {
+        draw_line(
+            &mut chart,
+            PLOT,
+            (a..b).map(|i| (t[i], progress[i])),
+            ARC_COLOUR,
+            4,
+            None,
+        )?;
+    }
+    draw_legend(&mut chart, PLOT)?;
     area.present().map_err(draw_err(PLOT))
 }
 

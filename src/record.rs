@@ -289,6 +289,13 @@ pub struct ObstacleTrace {
     pub r_avd_m: f64,
 }
 
+impl ObstacleTrace {
+    /// Its centre at mission time `t_s` (`None`: not there then).
+    pub fn centre_at(&self, _t_s: f64) -> Option<[f64; 2]> {
+        Some(self.centre_m)
+    }
+}
+
 /// Everything a lockstep run leaves besides its rows.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SimRun {
