@@ -482,6 +482,52 @@ mod tests {
         assert!(d.sidestep.is_none());
     }
 
+    /// A kinematic robot on the x axis (speed follows the cap at 0.5 m/s²)
+    /// against a person walking at constant velocity, deciding every 0.1 s:
+    /// the smallest robot–person distance and the robot's x at the end.
+    fn drive_past(person_at: Point, person_v: Point, seconds: f64) -> (f64, f64) {
+        let params = MovingParams::default();
+        let (mut x, mut v) = (0.0, 0.4);
+        let mut closest = f64::INFINITY;
+        let steps = (seconds / 0.1) as usize;
+        for k in 0..steps {
+            let t = k as f64 * 0.1;
+            let p = person_at + person_v * t;
+            closest = closest.min((Point::new(x, 0.0) - p).norm());
+            let route = Route::new(
+                (0..200).map(|i| Point::new(x + i as f64 * ROUTE_STEP_M, 0.0)).collect(),
+            )
+            .unwrap();
+            let o = MovingObstacle {
+                track_id: 1,
+                position_m: p,
+                velocity_mps: person_v,
+                r_avd_m: 0.8,
+            };
+            let d = decide(&params, &route, v, 0.4, &[o]);
+            let target = d.speed_limit_mps.min(0.4);
+            v = if v < target { (v + 0.05).min(target) } else { (v - 0.05).max(target) };
+            x += v * 0.1;
+        }
+        (closest, x)
+    }
+
+    #[test]
+    fn crossing_people_at_any_phase_are_let_through_with_room() {
+        // GIVEN people crossing 4 m ahead at 0.5 and 1.2 m/s, starting at
+        // every phase of the encounter
+        for speed in [0.5, 1.2] {
+            for k in 0..12 {
+                let start_y = -2.0 - 0.5 * k as f64 * speed;
+                let (closest, x) =
+                    drive_past(Point::new(4.0, start_y), Point::new(0.0, speed), 40.0);
+                // THEN the robot keeps r_avd plus most of the margin, and goes on
+                assert!(closest >= 0.8 + 0.25, "speed {speed}, start {start_y}: {closest:.3} m");
+                assert!(x > 8.0, "speed {speed}, start {start_y}: only got to x = {x:.2}");
+            }
+        }
+    }
+
     #[test]
     fn the_route_goes_on_straight_past_its_end() {
         let r = Route::new(vec![Point::new(0.0, 0.0), Point::new(0.0, ROUTE_STEP_M)]).unwrap();

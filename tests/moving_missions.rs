@@ -9,7 +9,7 @@
 //! Each mission is also flown without its obstacles and with
 //! `avoidance.moving = "stop_and_wait"` (the thesis' option alone), and the
 //! time lost is printed: `TANDEM_MOVING_RUNS=100 cargo test --release --test
-//! moving_obstacles -- --nocapture` gives the figures of the note (the
+//! moving_missions -- --nocapture` gives the figures of the note (the
 //! default is 20 runs each).
 
 mod common;
