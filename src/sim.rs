@@ -16,7 +16,7 @@
 //! due on the downlink reach the supervisor, and the supervisor gets a tick
 //! when its deadline has come.
 
-use crate::mission::{Mission, UavStart};
+use crate::mission::{Mission, ObstacleMotion, ObstacleMotionKind, UavStart};
 use crate::outcome::{Outcome, Vehicle};
 use crate::record::StepRecorder;
 pub use crate::record::{ArcTrace, ObstacleTrace, Row, SimRun};
@@ -26,6 +26,7 @@ use mavlink::MavHeader;
 use nalgebra::{Vector2, Vector3};
 use tandem_sitl::config::{SimConfig, SitlConfig, VehicleId, VehicleSetup, PHYSICS_STEP_S};
 use tandem_sitl::physics::rover::{RoverParams, RoverState};
+use tandem_sitl::physics::motion::{Motion, MotionKind, Track, WalkArea};
 use tandem_sitl::physics::world::{CopterStart, Obstacle, Platform, World, WorldConfig};
 use tandem_sitl::vehicle::companion::COMPANION_COMPONENT_ID;
 use tandem_sitl::vehicle::precland::PRECLAND_COMPONENT_ID;
@@ -124,13 +125,15 @@ impl Scripted {
     }
 }
 
-/// Builds the simulated world a mission describes.
-pub fn world_for(m: &Mission) -> Result<World, SimError> {
-    World::new(world_config_for(m)).map_err(|e| SimError::World(e.to_string()))
+/// Builds the simulated world a mission describes; `seed` is the run's
+/// (moving obstacles' walks and start jitter draw from it).
+pub fn world_for(m: &Mission, seed: u64) -> Result<World, SimError> {
+    World::new(world_config_for(m, seed)).map_err(|e| SimError::World(e.to_string()))
 }
 
-/// The physics configuration a mission describes (also the SITL's world).
-pub fn world_config_for(m: &Mission) -> WorldConfig {
+/// The physics configuration a mission describes (also the SITL's world);
+/// `seed` is the run's (`sim.seed` or `--seed`).
+pub fn world_config_for(m: &Mission, seed: u64) -> WorldConfig {
     // The rover's dynamics are the simulator's to read ([world.ugv],
     // checked when the mission loaded: a profile such as "car" drives at its
     // own limits); without it, a Pioneer at the mission's [ugv] limits. The
@@ -193,10 +196,11 @@ pub fn world_config_for(m: &Mission) -> WorldConfig {
         .map(|o| Obstacle {
             centre_m: Vector2::new(o.x_m, o.y_m),
             radius_m: o.radius_m,
-            // Mission time is world time here (both start at 0 in lockstep);
-            // over UDP the SITL's clock runs ahead by its start-up delay.
+            // Mission time: the world's mission clock is started when the
+            // supervisor's mission starts (lockstep and UDP alike).
             appears_s: o.appears_after_s,
             disappears_s: o.disappears_after_s,
+            motion: sitl_motion(&o.motion),
         })
         .collect();
     WorldConfig {
@@ -206,8 +210,71 @@ pub fn world_config_for(m: &Mission) -> WorldConfig {
         copter_start,
         platform,
         obstacles,
+        obstacle_seed: seed,
         sensor_noise: None,
     }
+}
+
+/// A mission obstacle's motion as tandem-sitl's world runs it.
+pub fn sitl_motion(m: &ObstacleMotion) -> Motion {
+    let v = |p: &[f64; 2]| Vector2::new(p[0], p[1]);
+    let (kind, seed) = match &m.kind {
+        ObstacleMotionKind::Static => (MotionKind::Static, None),
+        ObstacleMotionKind::Line { velocity_mps } => (
+            MotionKind::Line {
+                velocity_mps: v(velocity_mps),
+            },
+            None,
+        ),
+        ObstacleMotionKind::Loop {
+            waypoints_m,
+            speed_mps,
+        } => (
+            MotionKind::Loop {
+                waypoints_m: waypoints_m.iter().map(v).collect(),
+                speed_mps: *speed_mps,
+            },
+            None,
+        ),
+        ObstacleMotionKind::Walk {
+            speed_mps,
+            walk_leg_s,
+            walk_area_m: [x0, y0, x1, y1],
+            walk_seed,
+        } => (
+            MotionKind::Walk {
+                speed_mps: *speed_mps,
+                leg_mean_s: *walk_leg_s,
+                area: WalkArea {
+                    min_m: Vector2::new(*x0, *y0),
+                    max_m: Vector2::new(*x1, *y1),
+                },
+            },
+            *walk_seed,
+        ),
+    };
+    Motion {
+        kind,
+        start_after_s: m.start_after_s,
+        start_jitter_s: m.start_jitter_s,
+        seed,
+    }
+}
+
+/// Where obstacle `index` of a run seeded `seed` is over mission time: the
+/// same track the simulated world moves it on (for plots and checks).
+pub fn obstacle_track(
+    start_m: [f64; 2],
+    motion: &ObstacleMotion,
+    seed: u64,
+    index: usize,
+) -> Result<Track, tandem_sitl::physics::PhysicsError> {
+    Track::new(
+        Vector2::new(start_m[0], start_m[1]),
+        &sitl_motion(motion),
+        seed,
+        index,
+    )
 }
 
 /// The SITL configuration a mission describes (world, vehicles, noise, link).
@@ -230,7 +297,9 @@ pub fn sitl_config_for(m: &Mission, opts: &SimOptions) -> SitlConfig {
         noise_seed: seed,
         ..SimConfig::default()
     };
-    sim.world = world_config_for(m);
+    sim.world = world_config_for(m, seed);
+    // tandem starts the world's mission clock when its mission starts.
+    sim.mission_clock = tandem_sitl::config::MissionClock::External;
     // The mission frame is the UGV's EKF origin: put it at the world's
     // origin, so the mission's coordinates are the world's. The UAV keeps
     // its own origin where it starts (ArduPilot sets it at the first fix),
@@ -541,6 +610,11 @@ fn drive(
         }
         if t >= sup.next_deadline_s() {
             sup.handle(t, Input::Tick);
+        }
+        // The world's obstacles run in mission time: start its clock at the
+        // supervisor's mission start (sim time is the supervisor's time).
+        if let (None, Some(t0)) = (sim.world().mission_clock_start_s(), sup.mission_start_s()) {
+            sim.start_mission_clock_at(t0);
         }
     }
     if let Some(error) = tlog.finish() {

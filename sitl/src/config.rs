@@ -20,8 +20,8 @@ use serde::Deserialize;
 
 use crate::physics::copter::TABLE_1_K;
 use crate::physics::{
-    ArduCopterParams, CopterParams, CopterStart, GpsErrorModel, NoiseModel, Obstacle, PhysicsError,
-    Platform, RoverParams, RoverState, WorldConfig,
+    ArduCopterParams, CopterParams, CopterStart, GpsErrorModel, Motion, MotionKind, NoiseModel,
+    Obstacle, PhysicsError, Platform, RoverParams, RoverState, WalkArea, WorldConfig,
 };
 use crate::vehicle::precland::LandingTargetConfig;
 
@@ -220,6 +220,24 @@ pub struct SimConfig {
     /// The UAV's landing-target camera ([`crate::vehicle::precland`]);
     /// `None` (the default): no camera, no LANDING_TARGET.
     pub landing_target: Option<crate::vehicle::precland::LandingTargetConfig>,
+    /// What starts the world's mission clock (obstacle windows and motions
+    /// run in mission time).
+    pub mission_clock: MissionClock,
+}
+
+/// What starts the world's mission clock ([`crate::physics::World::start_mission_clock`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MissionClock {
+    /// The first vehicle to arm: the standalone SITL, which does not know
+    /// when a ground station's mission starts. tandem arms the UGV as the
+    /// last start-up step and starts its mission when the UGV's HEARTBEAT
+    /// shows it armed, so this clock runs ahead of tandem's mission time by
+    /// up to a HEARTBEAT period (1 s) plus the link's latency.
+    #[default]
+    FirstArm,
+    /// Whoever runs the SITL starts it (in-process tandem: the instant its
+    /// supervisor's mission starts).
+    External,
 }
 
 impl Default for SimConfig {
@@ -243,6 +261,7 @@ impl Default for SimConfig {
             gcs_system_id: DEFAULT_GCS_SYSTEM_ID,
             enforce_gcs_system_id: false,
             landing_target: None,
+            mission_clock: MissionClock::default(),
         }
     }
 }
@@ -488,9 +507,19 @@ struct FileObstacle {
     x_m: f64,
     y_m: f64,
     radius_m: f64,
-    /// Mission time, read as world time (see [`apply_world_text`]).
+    /// Mission time (the world's mission clock, see [`apply_world_text`]).
     appears_after_s: Option<f64>,
     disappears_after_s: Option<f64>,
+    /// `"static"` (default), `"line"`, `"loop"` or `"walk"`: see [`obstacle_motion`].
+    motion: Option<String>,
+    velocity_mps: Option<Vec<f64>>,
+    waypoints: Option<Vec<Vec<f64>>>,
+    speed_mps: Option<f64>,
+    walk_leg_s: Option<f64>,
+    walk_area_m: Option<Vec<f64>>,
+    walk_seed: Option<u64>,
+    start_after_s: Option<f64>,
+    start_jitter_s: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -541,10 +570,10 @@ enum FileUavStart {
 /// tandem mission file into `sim` (other sections and keys are ignored: the
 /// SITL must not depend on tandem's mission schema).
 ///
-/// An obstacle's `appears_after_s` / `disappears_after_s` (mission time) are
-/// taken as world time: the world clock starts with the SITL, so a
-/// controller that starts its mission later sees the windows early by that
-/// start-up delay.
+/// An obstacle's `appears_after_s` / `disappears_after_s` and its motion
+/// ([`obstacle_motion`]) are in mission time: the world's mission clock
+/// starts when the first vehicle arms ([`MissionClock::FirstArm`]) unless
+/// whoever runs the SITL starts it ([`MissionClock::External`]).
 pub fn load_world_file(path: &Path, sim: &mut SimConfig) -> Result<(), ConfigError> {
     let shown = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
@@ -564,13 +593,17 @@ pub fn apply_world_text(text: &str, origin: &str, sim: &mut SimConfig) -> Result
         sim.world.obstacles = world
             .obstacles
             .iter()
-            .map(|o| Obstacle {
-                centre_m: Vector2::new(o.x_m, o.y_m),
-                radius_m: o.radius_m,
-                appears_s: o.appears_after_s.unwrap_or(0.0),
-                disappears_s: o.disappears_after_s,
+            .enumerate()
+            .map(|(i, o)| {
+                Ok(Obstacle {
+                    centre_m: Vector2::new(o.x_m, o.y_m),
+                    radius_m: o.radius_m,
+                    appears_s: o.appears_after_s.unwrap_or(0.0),
+                    disappears_s: o.disappears_after_s,
+                    motion: obstacle_motion(&format!("world.obstacles[{i}]"), o)?,
+                })
             })
-            .collect();
+            .collect::<Result<_, ConfigError>>()?;
         if let Some(p) = world.platform {
             let d = Platform::default();
             sim.world.platform = Platform {
@@ -659,6 +692,213 @@ pub fn apply_world_text(text: &str, origin: &str, sim: &mut SimConfig) -> Result
         }
     }
     Ok(())
+}
+
+/// Fastest obstacle motion, m/s: a running person, a slow cart.
+pub const MAX_OBSTACLE_SPEED_MPS: f64 = 10.0;
+/// Farthest obstacle waypoint or walk border from the origin, m (a local
+/// mission: as tandem's `MAX_EXTENT_M`).
+pub const MAX_OBSTACLE_EXTENT_M: f64 = 10_000.0;
+/// Latest motion start and largest start jitter, s (a day).
+pub const MAX_OBSTACLE_TIME_S: f64 = 86_400.0;
+/// Longest mean walk leg, s.
+pub const MAX_WALK_LEG_S: f64 = 3_600.0;
+/// Mean walk leg when `walk_leg_s` is not given, s: a person ambling.
+pub const DEFAULT_WALK_LEG_S: f64 = 5.0;
+
+/// The motion keys of an obstacle and the kinds that take them.
+const MOTION_KEYS: [(&str, &[&str]); 8] = [
+    ("velocity_mps", &["line"]),
+    ("waypoints", &["loop"]),
+    ("speed_mps", &["loop", "walk"]),
+    ("walk_leg_s", &["walk"]),
+    ("walk_area_m", &["walk"]),
+    ("walk_seed", &["walk"]),
+    ("start_after_s", &["line", "loop", "walk"]),
+    ("start_jitter_s", &["line", "loop", "walk"]),
+];
+
+/// An obstacle's motion from its keys (`prefix` = `world.obstacles[i]`):
+/// - `motion = "static"` (default): it stands; no motion key allowed;
+/// - `"line"`: `velocity_mps = [east, north]` (required) from (x_m, y_m);
+/// - `"loop"`: `waypoints = [[x, y], ...]` (at least one) and `speed_mps`,
+///   round start → waypoints → start;
+/// - `"walk"`: `speed_mps`, `walk_area_m = [x_min, y_min, x_max, y_max]`
+///   (holding the start), `walk_leg_s` (mean leg, default
+///   [`DEFAULT_WALK_LEG_S`]) and `walk_seed` (default: from the run's seed);
+/// - every moving kind: `start_after_s` (mission time it starts, default 0)
+///   and `start_jitter_s` (a seeded extra delay in [0, it], default 0).
+///
+/// A key of another kind, a missing required key, a non-number and a value
+/// beyond the limits above are errors naming the key.
+fn obstacle_motion(prefix: &str, o: &FileObstacle) -> Result<Motion, ConfigError> {
+    let kind = o.motion.as_deref().unwrap_or("static");
+    let key = |k: &str| format!("{prefix}.{k}");
+    let given: [(&str, bool); 8] = [
+        ("velocity_mps", o.velocity_mps.is_some()),
+        ("waypoints", o.waypoints.is_some()),
+        ("speed_mps", o.speed_mps.is_some()),
+        ("walk_leg_s", o.walk_leg_s.is_some()),
+        ("walk_area_m", o.walk_area_m.is_some()),
+        ("walk_seed", o.walk_seed.is_some()),
+        ("start_after_s", o.start_after_s.is_some()),
+        ("start_jitter_s", o.start_jitter_s.is_some()),
+    ];
+    if !["static", "line", "loop", "walk"].contains(&kind) {
+        return Err(key_error(
+            key("motion"),
+            format!("is {kind:?}; write \"static\", \"line\", \"loop\" or \"walk\""),
+        ));
+    }
+    for ((name, is_given), (_, kinds)) in given.iter().zip(MOTION_KEYS.iter()) {
+        if *is_given && !kinds.contains(&kind) {
+            return Err(key_error(
+                key(name),
+                format!(
+                    "is a key of motion = {}, not of motion = \"{kind}\": remove it or change the motion",
+                    kinds
+                        .iter()
+                        .map(|k| format!("\"{k}\""))
+                        .collect::<Vec<_>>()
+                        .join(" or ")
+                ),
+            ));
+        }
+    }
+    let within = |name: &str, x: f64, lo: f64, hi: f64, unit: &str| {
+        if x.is_finite() && (lo..=hi).contains(&x) {
+            Ok(x)
+        } else {
+            Err(key_error(
+                key(name),
+                format!("is {x}; give {lo} to {hi} {unit}"),
+            ))
+        }
+    };
+    let required = |name: &str, what: &str| {
+        key_error(
+            key(name),
+            format!("is missing: motion = \"{kind}\" needs {what}"),
+        )
+    };
+    let point = |name: &str, v: &[f64]| -> Result<Vector2<f64>, ConfigError> {
+        match v {
+            [x, y] => Ok(Vector2::new(
+                within(name, *x, -MAX_OBSTACLE_EXTENT_M, MAX_OBSTACLE_EXTENT_M, "m")?,
+                within(name, *y, -MAX_OBSTACLE_EXTENT_M, MAX_OBSTACLE_EXTENT_M, "m")?,
+            )),
+            _ => Err(key_error(
+                key(name),
+                format!("is {v:?}; write [x_m, y_m]"),
+            )),
+        }
+    };
+    let speed = || -> Result<f64, ConfigError> {
+        let v = o
+            .speed_mps
+            .ok_or_else(|| required("speed_mps", "speed_mps = <m/s>"))?;
+        if v > 0.0 {
+            within("speed_mps", v, 0.0, MAX_OBSTACLE_SPEED_MPS, "m/s")
+        } else {
+            Err(key_error(
+                key("speed_mps"),
+                format!("is {v}; give a speed above 0 m/s"),
+            ))
+        }
+    };
+    let motion_kind = match kind {
+        "line" => {
+            let v = o
+                .velocity_mps
+                .as_deref()
+                .ok_or_else(|| required("velocity_mps", "velocity_mps = [east, north]"))?;
+            let [ve, vn] = v else {
+                return Err(key_error(
+                    key("velocity_mps"),
+                    format!("is {v:?}; write [east_mps, north_mps]"),
+                ));
+            };
+            let velocity_mps = Vector2::new(*ve, *vn);
+            within(
+                "velocity_mps",
+                velocity_mps.norm(),
+                0.0,
+                MAX_OBSTACLE_SPEED_MPS,
+                "m/s (its speed)",
+            )?;
+            MotionKind::Line { velocity_mps }
+        }
+        "loop" => {
+            let list = o
+                .waypoints
+                .as_ref()
+                .ok_or_else(|| required("waypoints", "waypoints = [[x, y], ...]"))?;
+            if list.is_empty() {
+                return Err(key_error(
+                    key("waypoints"),
+                    "is empty; give at least one [x_m, y_m]".into(),
+                ));
+            }
+            let waypoints_m = list
+                .iter()
+                .enumerate()
+                .map(|(i, w)| point(&format!("waypoints[{i}]"), w))
+                .collect::<Result<Vec<_>, _>>()?;
+            MotionKind::Loop {
+                waypoints_m,
+                speed_mps: speed()?,
+            }
+        }
+        "walk" => {
+            let a = o.walk_area_m.as_deref().ok_or_else(|| {
+                required("walk_area_m", "walk_area_m = [x_min, y_min, x_max, y_max]")
+            })?;
+            let [x0, y0, x1, y1] = a else {
+                return Err(key_error(
+                    key("walk_area_m"),
+                    format!("is {a:?}; write [x_min, y_min, x_max, y_max]"),
+                ));
+            };
+            let min_m = point("walk_area_m", &[*x0, *y0])?;
+            let max_m = point("walk_area_m", &[*x1, *y1])?;
+            let leg_mean_s = within(
+                "walk_leg_s",
+                o.walk_leg_s.unwrap_or(DEFAULT_WALK_LEG_S),
+                crate::physics::motion::MIN_WALK_LEG_S,
+                MAX_WALK_LEG_S,
+                "s",
+            )?;
+            MotionKind::Walk {
+                speed_mps: speed()?,
+                leg_mean_s,
+                area: WalkArea { min_m, max_m },
+            }
+        }
+        _ => MotionKind::Static,
+    };
+    let motion = Motion {
+        kind: motion_kind,
+        start_after_s: within(
+            "start_after_s",
+            o.start_after_s.unwrap_or(0.0),
+            0.0,
+            MAX_OBSTACLE_TIME_S,
+            "s",
+        )?,
+        start_jitter_s: within(
+            "start_jitter_s",
+            o.start_jitter_s.unwrap_or(0.0),
+            0.0,
+            MAX_OBSTACLE_TIME_S,
+            "s",
+        )?,
+        seed: o.walk_seed,
+    };
+    // The rest (area order, start inside the area, a loop of some length)
+    // is the track's own check; name the obstacle's key.
+    crate::physics::motion::Track::new(Vector2::new(o.x_m, o.y_m), &motion, 0, 0)
+        .map_err(|e| physics_key_error(prefix, "obstacle.motion.", &e))?;
+    Ok(motion)
 }
 
 /// `[world.uav] dynamics`: the ArduCopter-like copter (default).
@@ -778,6 +1018,7 @@ pub fn uav_model(table: &toml::Table) -> Result<CopterParams, ConfigError> {
             | PhysicsError::NotPositive { name, value }
             | PhysicsError::Negative { name, value }
             | PhysicsError::TooLarge { name, value, .. } => (*name, *value),
+            PhysicsError::Inconsistent { name, why } => return bad(name, why.to_string()),
         };
         let key = name
             .trim_start_matches("copter.arducopter.")
@@ -1014,6 +1255,12 @@ fn physics_key_error(prefix: &str, strip: &str, e: &PhysicsError) -> ConfigError
         | PhysicsError::NotPositive { name, value }
         | PhysicsError::Negative { name, value }
         | PhysicsError::TooLarge { name, value, .. } => (*name, *value),
+        PhysicsError::Inconsistent { name, why } => {
+            return ConfigError::WorldKey {
+                key: format!("{prefix}.{}", name.trim_start_matches(strip)),
+                message: why.to_string(),
+            }
+        }
     };
     let why = e.to_string();
     let why = why.split("; ").nth(1).unwrap_or(&why).to_string();
@@ -1136,6 +1383,130 @@ obstacles = [{ x_m = 3.0, y_m = 1.0, radius_m = 0.2, r_avd_m = 0.9 },
         )
         .unwrap_err();
         assert!(err.to_string().contains("ugv.start.yaw_rad"), "{err}");
+    }
+
+    #[test]
+    fn obstacle_motions_are_read_from_the_world() {
+        let text = r#"
+[[world.obstacles]]
+x_m = 1.0
+y_m = 2.0
+radius_m = 0.3
+motion = "line"
+velocity_mps = [0.5, -0.5]
+start_after_s = 3
+
+[[world.obstacles]]
+x_m = 0.0
+y_m = 0.0
+radius_m = 0.3
+motion = "loop"
+waypoints = [[4, 0], [4, 4]]
+speed_mps = 1.2
+start_jitter_s = 2
+
+[[world.obstacles]]
+x_m = 0.0
+y_m = 0.0
+radius_m = 0.3
+motion = "walk"
+speed_mps = 0.8
+walk_area_m = [-5, -5, 5, 5]
+walk_seed = 9
+
+[[world.obstacles]]
+x_m = 7.0
+y_m = 0.0
+radius_m = 0.3
+"#;
+        let mut sim = SimConfig::default();
+        apply_world_text(text, "t", &mut sim).expect("valid");
+        let o = &sim.world.obstacles;
+        assert_eq!(
+            o[0].motion.kind,
+            MotionKind::Line {
+                velocity_mps: Vector2::new(0.5, -0.5)
+            }
+        );
+        assert_eq!(o[0].motion.start_after_s, 3.0);
+        assert_eq!(
+            o[1].motion.kind,
+            MotionKind::Loop {
+                waypoints_m: vec![Vector2::new(4.0, 0.0), Vector2::new(4.0, 4.0)],
+                speed_mps: 1.2
+            }
+        );
+        assert_eq!(o[1].motion.start_jitter_s, 2.0);
+        assert_eq!(
+            o[2].motion.kind,
+            MotionKind::Walk {
+                speed_mps: 0.8,
+                leg_mean_s: DEFAULT_WALK_LEG_S,
+                area: WalkArea {
+                    min_m: Vector2::new(-5.0, -5.0),
+                    max_m: Vector2::new(5.0, 5.0)
+                }
+            }
+        );
+        assert_eq!(o[2].motion.seed, Some(9));
+        assert!(o[3].motion.is_static());
+    }
+
+    #[test]
+    fn obstacle_motion_errors_name_the_key() {
+        let refused = |keys: &str| {
+            let text = format!("[[world.obstacles]]\nx_m = 0\ny_m = 0\nradius_m = 0.3\n{keys}");
+            apply_world_text(&text, "t", &mut SimConfig::default())
+                .unwrap_err()
+                .to_string()
+        };
+        for (keys, key, words) in [
+            (
+                "motion = \"line\"\nvelocity_mps = [1, 0]\nwaypoints = [[1, 1]]",
+                "world.obstacles[0].waypoints",
+                "is a key of motion = \"loop\", not of motion = \"line\"",
+            ),
+            (
+                "start_after_s = 3",
+                "world.obstacles[0].start_after_s",
+                "not of motion = \"static\"",
+            ),
+            ("motion = \"run\"", "world.obstacles[0].motion", "\"walk\""),
+            ("motion = \"line\"", "world.obstacles[0].velocity_mps", "missing"),
+            (
+                "motion = \"line\"\nvelocity_mps = [20, 0]",
+                "world.obstacles[0].velocity_mps",
+                "0 to 10 m/s",
+            ),
+            (
+                "motion = \"loop\"\nwaypoints = [[1, 1]]",
+                "world.obstacles[0].speed_mps",
+                "missing",
+            ),
+            (
+                "motion = \"loop\"\nwaypoints = [[0, 0]]\nspeed_mps = 1",
+                "world.obstacles[0].waypoints_m",
+                "loop length",
+            ),
+            (
+                "motion = \"loop\"\nwaypoints = [[1, 20000]]\nspeed_mps = 1",
+                "world.obstacles[0].waypoints[0]",
+                "-10000 to 10000 m",
+            ),
+            (
+                "motion = \"walk\"\nspeed_mps = 1\nwalk_area_m = [1, 1, 5, 5]",
+                "world.obstacles[0].area",
+                "starts inside its area",
+            ),
+            (
+                "motion = \"walk\"\nspeed_mps = 1\nwalk_area_m = [-1, -1, 1]",
+                "world.obstacles[0].walk_area_m",
+                "x_min, y_min, x_max, y_max",
+            ),
+        ] {
+            let e = refused(keys);
+            assert!(e.contains(key) && e.contains(words), "{keys:?}: {e}");
+        }
     }
 
     #[test]

@@ -32,7 +32,12 @@ struct Args {
     /// rover's in [world.ugv]: profile = "pioneer" (default) or "car"; each
     /// vehicle's GPS error in [world.gps.ugv] / [world.gps.uav]; the UAV's
     /// landing-target camera in [world.landing_target]), [ugv]
-    /// start/system_id and [uav] start/system_id are read.
+    /// start/system_id and [uav] start/system_id are read. Obstacles may
+    /// move (motion = "line" | "loop" | "walk"); their windows and motions
+    /// run in mission time, whose clock starts here when the first vehicle
+    /// arms (tandem arms the UGV last in its start-up and starts its
+    /// mission when the UGV's HEARTBEAT shows it armed: up to about 1 s
+    /// plus the link latency later).
     #[arg(long, value_name = "FILE")]
     world: Option<PathBuf>,
     /// Sim time per wall-clock time (e.g. 5 runs five times faster).
@@ -68,7 +73,7 @@ struct Args {
     /// Fraction of datagrams lost in each direction, 0..1.
     #[arg(long, default_value_t = 0.0)]
     loss: f64,
-    /// Seed of noise and losses.
+    /// Seed of noise, losses and moving obstacles' walks and start jitter.
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Link cut-out VEHICLE:START_S:DURATION_S in sim time (ugv or uav);
@@ -123,6 +128,7 @@ fn main() -> anyhow::Result<()> {
         config.sim.noise.position_sigma_m = sigma;
     }
     config.sim.noise_seed = args.seed;
+    config.sim.world.obstacle_seed = args.seed;
     config.sim.ekf_delay_s = args.ekf_delay_s;
     config.sim.gcs_system_id = args.gcs_sysid;
     config.sim.enforce_gcs_system_id = args.enforce_gcs_sysid;

@@ -150,6 +150,9 @@ pub struct ServerStats {
     /// True copter position, world ENU, m.
     pub uav_pos_m: [f64; 3],
     pub uav_armed: bool,
+    /// World time at which the mission clock started (obstacles run in
+    /// mission time from then), s; `None`: not yet.
+    pub mission_clock_start_s: Option<f64>,
     /// The world's own record of the run (touchdowns, clearance, collisions).
     pub truth: crate::physics::Truth,
 }
@@ -171,11 +174,47 @@ pub struct SitlHandle {
     /// Where the copter listens.
     pub uav_addr: SocketAddr,
     stats: Arc<Mutex<ServerStats>>,
+    mission_clock: MissionClockHandle,
     stop: Option<oneshot::Sender<()>>,
     task: Option<JoinHandle<()>>,
 }
 
+/// Starts the running world's mission clock from another task (the
+/// controller in the same process, when its mission starts); cheap to clone.
+#[derive(Debug, Clone, Default)]
+pub struct MissionClockHandle(Arc<Mutex<Option<f64>>>);
+
+impl MissionClockHandle {
+    /// The mission started at world time `world_t_s` (the vehicles'
+    /// `time_boot_ms` is world time). Applied at the server's next
+    /// wake-up, at most one physics step later; the obstacles are then
+    /// where they are at that mission time, as if it had been on time.
+    pub fn start_at(&self, world_t_s: f64) {
+        match self.0.lock() {
+            Ok(mut s) => *s = Some(world_t_s),
+            Err(poisoned) => *poisoned.into_inner() = Some(world_t_s),
+        }
+    }
+
+    fn take(&self) -> Option<f64> {
+        match self.0.lock() {
+            Ok(mut s) => s.take(),
+            Err(poisoned) => poisoned.into_inner().take(),
+        }
+    }
+}
+
 impl SitlHandle {
+    /// A handle that starts the world's mission clock ([`MissionClockHandle::start_at`]).
+    pub fn mission_clock(&self) -> MissionClockHandle {
+        self.mission_clock.clone()
+    }
+
+    /// The mission started at world time `world_t_s`: see [`MissionClockHandle::start_at`].
+    pub fn start_mission_clock_at(&self, world_t_s: f64) {
+        self.mission_clock.start_at(world_t_s);
+    }
+
     /// The latest counters.
     pub fn stats(&self) -> ServerStats {
         match self.stats.lock() {
@@ -233,6 +272,7 @@ impl Sitl {
             tracing::info!(fingerprint = %key.fingerprint(), "both vehicles keyed: signing");
         }
         let stats = Arc::new(Mutex::new(ServerStats::default()));
+        let mission_clock = MissionClockHandle::default();
         let (stop_tx, stop_rx) = oneshot::channel();
         let server = Server {
             sim,
@@ -243,6 +283,7 @@ impl Sitl {
             companion,
             rng: SmallRng::seed_from_u64(config.link.seed),
             stats: Arc::clone(&stats),
+            mission_clock: mission_clock.clone(),
             truth: crate::physics::Truth::default(),
         };
         let task = tokio::spawn(server.run(async move {
@@ -252,6 +293,7 @@ impl Sitl {
             ugv_addr,
             uav_addr,
             stats,
+            mission_clock,
             stop: Some(stop_tx),
             task: Some(task),
         })
@@ -387,6 +429,8 @@ struct Server {
     companion: Option<Endpoint>,
     rng: SmallRng,
     stats: Arc<Mutex<ServerStats>>,
+    /// A mission-clock start asked for by the handle, not yet applied.
+    mission_clock: MissionClockHandle,
     truth: crate::physics::Truth,
 }
 
@@ -420,6 +464,9 @@ impl Server {
                 // Fallen behind (a stalled machine): slow sim time down.
                 let lag_s = target_s - self.sim.t_s() - MAX_CATCH_UP_S;
                 epoch += wall(lag_s, self.speedup);
+            }
+            if let Some(world_t_s) = self.mission_clock.take() {
+                self.sim.start_mission_clock_at(world_t_s);
             }
             let target_s = Instant::now().duration_since(epoch).as_secs_f64() * self.speedup;
             while self.sim.t_s() + PHYSICS_STEP_S <= target_s + 1e-9 {
@@ -632,6 +679,7 @@ impl Server {
             ugv_pos_m: [rover.x, rover.y],
             uav_pos_m: [copter.pos_m.x, copter.pos_m.y, copter.pos_m.z],
             uav_armed: copter.armed,
+            mission_clock_start_s: world.mission_clock_start_s(),
             truth: self.truth.clone(),
         };
         match self.stats.lock() {

@@ -363,8 +363,53 @@ pub struct Phase {
     pub line: usize,
 }
 
+/// How a world obstacle moves, in mission time (`motion` and its keys).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ObstacleMotion {
+    pub kind: ObstacleMotionKind,
+    /// Mission time the motion starts, s, ≥ 0 (`start_after_s`); before it
+    /// the obstacle stands at (x_m, y_m).
+    pub start_after_s: f64,
+    /// A seeded extra start delay, uniform in [0, this], s, ≥ 0
+    /// (`start_jitter_s`): seeded runs meet it at different phases.
+    pub start_jitter_s: f64,
+}
+
+impl ObstacleMotion {
+    /// Whether it moves at all.
+    pub fn moves(&self) -> bool {
+        self.kind != ObstacleMotionKind::Static
+    }
+}
+
+/// The path of a moving obstacle (`motion = "static" | "line" | "loop" | "walk"`).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum ObstacleMotionKind {
+    /// It stands at (x_m, y_m).
+    #[default]
+    Static,
+    /// A constant velocity from (x_m, y_m), m/s (`velocity_mps = [east, north]`).
+    Line { velocity_mps: [f64; 2] },
+    /// (x_m, y_m) → each waypoint → (x_m, y_m), forever, at `speed_mps`; one
+    /// waypoint is a back-and-forth.
+    Loop {
+        waypoints_m: Vec<[f64; 2]>,
+        speed_mps: f64,
+    },
+    /// A seeded random walk at `speed_mps` inside `walk_area_m = [x_min,
+    /// y_min, x_max, y_max]`: straight legs of random heading lasting
+    /// uniformly 0.5–1.5 × `walk_leg_s`, reflected at the border. `walk_seed`
+    /// `None`: drawn from the run's seed and the obstacle's index.
+    Walk {
+        speed_mps: f64,
+        walk_leg_s: f64,
+        walk_area_m: [f64; 4],
+        walk_seed: Option<u64>,
+    },
+}
+
 /// A circular obstacle in the mission frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Obstacle {
     pub x_m: f64,
     pub y_m: f64,
@@ -380,6 +425,9 @@ pub struct Obstacle {
     /// `None`: it stays (`disappears_after_s`). The planner keeps an obstacle
     /// it has detected after it is gone.
     pub disappears_after_s: Option<f64>,
+    /// How it moves; (x_m, y_m) is then its start point. World obstacles
+    /// only (a known obstacle is a fixed map).
+    pub motion: ObstacleMotion,
 }
 
 impl Obstacle {

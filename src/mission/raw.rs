@@ -276,6 +276,15 @@ pub(crate) struct RawObstacle {
     pub r_avd_m: Option<S<f64>>,
     pub appears_after_s: Option<S<f64>>,
     pub disappears_after_s: Option<S<f64>>,
+    pub motion: Option<S<String>>,
+    pub velocity_mps: Option<S<Vec<f64>>>,
+    pub waypoints: Option<S<Vec<S<Vec<f64>>>>>,
+    pub speed_mps: Option<S<f64>>,
+    pub walk_leg_s: Option<S<f64>>,
+    pub walk_area_m: Option<S<Vec<f64>>>,
+    pub walk_seed: Option<S<i64>>,
+    pub start_after_s: Option<S<f64>>,
+    pub start_jitter_s: Option<S<f64>>,
 }
 
 #[derive(Debug, Deserialize)]

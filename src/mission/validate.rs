@@ -1562,14 +1562,203 @@ impl<'a> Ctx<'a> {
             ));
         }
         let (appears_after_s, disappears_after_s) = self.obstacle_window(key, o, timed, line)?;
+        let x_m = self.num(key, "x_m", &o.x_m, Rule::Finite, None, "m", line)?;
+        let y_m = self.num(key, "y_m", &o.y_m, Rule::Finite, None, "m", line)?;
+        let motion = self.obstacle_motion(key, o, timed, line, [x_m, y_m])?;
         Ok(Obstacle {
-            x_m: self.num(key, "x_m", &o.x_m, Rule::Finite, None, "m", line)?,
-            y_m: self.num(key, "y_m", &o.y_m, Rule::Finite, None, "m", line)?,
+            x_m,
+            y_m,
             radius_m,
             r_avd_m: own,
             appears_after_s,
             disappears_after_s,
+            motion,
         })
+    }
+
+    /// A world obstacle's motion (`motion` and the keys of its kind). A key
+    /// of another kind is refused by name and line; a known obstacle does
+    /// not move.
+    fn obstacle_motion(
+        &self,
+        key: &str,
+        o: &RawObstacle,
+        timed: bool,
+        line: usize,
+        start_m: [f64; 2],
+    ) -> Result<ObstacleMotion> {
+        const KINDS: [&str; 4] = ["static", "line", "loop", "walk"];
+        // Each motion key, where it is written, and the kinds that take it.
+        let given: [(&str, Option<usize>, &[&str]); 9] = [
+            ("motion", o.motion.as_ref().map(|v| self.line(v)), &KINDS),
+            ("velocity_mps", o.velocity_mps.as_ref().map(|v| self.line(v)), &["line"]),
+            ("waypoints", o.waypoints.as_ref().map(|v| self.line(v)), &["loop"]),
+            ("speed_mps", o.speed_mps.as_ref().map(|v| self.line(v)), &["loop", "walk"]),
+            ("walk_leg_s", o.walk_leg_s.as_ref().map(|v| self.line(v)), &["walk"]),
+            ("walk_area_m", o.walk_area_m.as_ref().map(|v| self.line(v)), &["walk"]),
+            ("walk_seed", o.walk_seed.as_ref().map(|v| self.line(v)), &["walk"]),
+            ("start_after_s", o.start_after_s.as_ref().map(|v| self.line(v)), &["line", "loop", "walk"]),
+            ("start_jitter_s", o.start_jitter_s.as_ref().map(|v| self.line(v)), &["line", "loop", "walk"]),
+        ];
+        if !timed {
+            if let Some((field, Some(l), _)) = given.iter().find(|(_, l, _)| l.is_some()) {
+                return Err(self.invalid(
+                    join(key, field),
+                    *l,
+                    "a known obstacle is a fixed map and cannot move: remove the key, or list it under [[world.obstacles]]",
+                ));
+            }
+            return Ok(ObstacleMotion::default());
+        }
+        let kind = self.choice(
+            &join(key, "motion"),
+            &o.motion,
+            &[("static", "static"), ("line", "line"), ("loop", "loop"), ("walk", "walk")],
+            "static",
+        )?;
+        for (field, l, kinds) in &given {
+            if let (Some(l), false) = (l, kinds.contains(&kind)) {
+                let takers: Vec<String> = kinds.iter().map(|k| format!("\"{k}\"")).collect();
+                return Err(self.invalid(
+                    join(key, field),
+                    *l,
+                    format!(
+                        "is a key of motion = {}, not of motion = \"{kind}\": remove it or change the motion",
+                        takers.join(" or ")
+                    ),
+                ));
+            }
+        }
+        let missing = |field: &str, what: &str| {
+            self.invalid(
+                join(key, field),
+                line,
+                format!("missing: motion = \"{kind}\" needs `{field} = {what}`"),
+            )
+        };
+        // A list of numbers, each within the limit of `field` (or `field[]`).
+        let numbers = |field: &str, v: &S<Vec<f64>>, n: usize, form: &str| -> Result<Vec<f64>> {
+            let k = join(key, field);
+            let l = self.line(v);
+            let xs = v.get_ref();
+            if xs.len() != n || xs.iter().any(|x| !x.is_finite()) {
+                return Err(self.invalid(
+                    &k,
+                    l,
+                    format!("{} is not valid: write {form} with finite numbers", fmt_list(xs)),
+                ));
+            }
+            for x in xs {
+                self.within(&k, l, *x)?;
+            }
+            Ok(xs.clone())
+        };
+        let speed = || {
+            if o.speed_mps.is_none() {
+                return Err(missing("speed_mps", "<m/s>"));
+            }
+            self.num(key, "speed_mps", &o.speed_mps, Rule::Positive, None, "m/s", line)
+        };
+        let motion_kind = match kind {
+            "line" => {
+                let v = o
+                    .velocity_mps
+                    .as_ref()
+                    .ok_or_else(|| missing("velocity_mps", "[east_mps, north_mps]"))?;
+                let xs = numbers("velocity_mps", v, 2, "[east_mps, north_mps]")?;
+                let speed_mps = xs[0].hypot(xs[1]);
+                self.within(&join(key, "speed_mps"), self.line(v), speed_mps)
+                    .map_err(|_| {
+                        self.invalid(
+                            join(key, "velocity_mps"),
+                            self.line(v),
+                            format!(
+                                "is {speed_mps} m/s fast: an obstacle moves at most 10 m/s; give a slower velocity"
+                            ),
+                        )
+                    })?;
+                ObstacleMotionKind::Line {
+                    velocity_mps: [xs[0], xs[1]],
+                }
+            }
+            "loop" => {
+                let list = o
+                    .waypoints
+                    .as_ref()
+                    .ok_or_else(|| missing("waypoints", "[[x_m, y_m], ...]"))?;
+                if list.get_ref().is_empty() {
+                    return Err(self.invalid(
+                        join(key, "waypoints"),
+                        self.line(list),
+                        "is empty: a loop needs at least one waypoint [x_m, y_m] (one is a back-and-forth)",
+                    ));
+                }
+                let mut waypoints_m = Vec::with_capacity(list.get_ref().len());
+                for (i, w) in list.get_ref().iter().enumerate() {
+                    let xs = numbers(&format!("waypoints[{i}]"), w, 2, "[x_m, y_m]")?;
+                    waypoints_m.push([xs[0], xs[1]]);
+                }
+                ObstacleMotionKind::Loop {
+                    waypoints_m,
+                    speed_mps: speed()?,
+                }
+            }
+            "walk" => {
+                let a = o
+                    .walk_area_m
+                    .as_ref()
+                    .ok_or_else(|| missing("walk_area_m", "[x_min, y_min, x_max, y_max]"))?;
+                let xs = numbers("walk_area_m", a, 4, "[x_min, y_min, x_max, y_max]")?;
+                let walk_seed = match &o.walk_seed {
+                    None => None,
+                    Some(v) => Some(u64::try_from(*v.get_ref()).map_err(|_| {
+                        self.invalid(
+                            join(key, "walk_seed"),
+                            self.line(v),
+                            format!("{} is not valid: give a seed ≥ 0", v.get_ref()),
+                        )
+                    })?),
+                };
+                ObstacleMotionKind::Walk {
+                    speed_mps: speed()?,
+                    walk_leg_s: self.num(
+                        key,
+                        "walk_leg_s",
+                        &o.walk_leg_s,
+                        Rule::Positive,
+                        Some(tandem_sitl::config::DEFAULT_WALK_LEG_S),
+                        "s",
+                        line,
+                    )?,
+                    walk_area_m: [xs[0], xs[1], xs[2], xs[3]],
+                    walk_seed,
+                }
+            }
+            _ => ObstacleMotionKind::Static,
+        };
+        let motion = ObstacleMotion {
+            kind: motion_kind,
+            start_after_s: self.num(key, "start_after_s", &o.start_after_s, Rule::NonNegative, Some(0.0), "s", line)?,
+            start_jitter_s: self.num(key, "start_jitter_s", &o.start_jitter_s, Rule::NonNegative, Some(0.0), "s", line)?,
+        };
+        // What only the whole motion can tell (a walk's start inside its
+        // area, a loop of some length), as the simulator will build it.
+        if let Err(e) = crate::sim::obstacle_track(start_m, &motion, 0, 0) {
+            let (field, l) = match &motion.kind {
+                ObstacleMotionKind::Walk { .. } => ("walk_area_m", o.walk_area_m.as_ref().map(|v| self.line(v))),
+                ObstacleMotionKind::Loop { .. } => ("waypoints", o.waypoints.as_ref().map(|v| self.line(v))),
+                _ => ("motion", o.motion.as_ref().map(|v| self.line(v))),
+            };
+            let why = match &e {
+                tandem_sitl::physics::PhysicsError::Inconsistent { why, .. } => why.to_string(),
+                tandem_sitl::physics::PhysicsError::NotPositive { .. } => {
+                    "the loop has no length: give a waypoint away from (x_m, y_m)".to_string()
+                }
+                other => other.to_string(),
+            };
+            return Err(self.invalid(join(key, field), l.unwrap_or(line), why));
+        }
+        Ok(motion)
     }
 
     /// The mission-time window in which an obstacle stands: `[appears,
@@ -2013,7 +2202,7 @@ impl UavState {
 mod obstacle_window_tests {
     use crate::mission::Mission;
 
-    const BASE: &str = r#"name = "window"
+    pub(super) const BASE: &str = r#"name = "window"
 [uav]
 start = { x_m = 0.0, y_m = 0.0, z_m = 1.0 }
 [path]
@@ -2034,7 +2223,7 @@ until = "path_end"
         format!("{BASE}\n[[{table}]]\nx_m = 5\ny_m = 0.3\nradius_m = 0.2\n{keys}")
     }
 
-    fn refusal(text: &str) -> String {
+    pub(super) fn refusal(text: &str) -> String {
         match Mission::from_toml_str(text) {
             Ok(_) => panic!("accepted but should be refused:\n{text}"),
             Err(e) => e.to_string(),
@@ -2042,7 +2231,7 @@ until = "path_end"
     }
 
     /// 1-based line of the first line holding `needle`.
-    fn line_of(text: &str, needle: &str) -> usize {
+    pub(super) fn line_of(text: &str, needle: &str) -> usize {
         text.lines()
             .position(|l| l.contains(needle))
             .map_or(0, |i| i + 1)
@@ -2052,7 +2241,7 @@ until = "path_end"
     fn a_world_obstacle_stands_in_its_window_and_by_default_always() {
         let m =
             Mission::from_toml_str(&with_obstacle("world.obstacles", "")).expect("valid mission");
-        let o = m.world.obstacles[0];
+        let o = &m.world.obstacles[0];
         assert_eq!((o.appears_after_s, o.disappears_after_s), (0.0, None));
         assert!(o.present_at(0.0) && o.present_at(1e6));
 
@@ -2063,7 +2252,8 @@ until = "path_end"
         let o = Mission::from_toml_str(&text)
             .expect("valid mission")
             .world
-            .obstacles[0];
+            .obstacles[0]
+            .clone();
         assert_eq!(
             (o.appears_after_s, o.disappears_after_s),
             (40.0, Some(80.5))
@@ -2104,6 +2294,147 @@ until = "path_end"
             msg.contains(&format!("line {line}"))
                 && msg.contains("avoidance.known_obstacles[0].disappears_after_s: ")
                 && msg.contains("[[world.obstacles]]"),
+            "{msg}"
+        );
+    }
+}
+
+/// World obstacles' motions (`motion` and the keys of each kind).
+#[cfg(test)]
+mod obstacle_motion_tests {
+    use crate::mission::{Mission, ObstacleMotion, ObstacleMotionKind};
+
+    fn with_obstacle(table: &str, keys: &str) -> String {
+        let base = super::obstacle_window_tests::BASE;
+        format!("{base}\n[[{table}]]\nx_m = 5\ny_m = 0.3\nradius_m = 0.2\n{keys}")
+    }
+
+    fn motion_of(keys: &str) -> ObstacleMotion {
+        Mission::from_toml_str(&with_obstacle("world.obstacles", keys))
+            .expect("valid mission")
+            .world
+            .obstacles[0]
+            .motion
+            .clone()
+    }
+
+    #[test]
+    fn each_motion_kind_is_read_with_its_keys() {
+        assert_eq!(motion_of(""), ObstacleMotion::default());
+        let m = motion_of("motion = \"line\"\nvelocity_mps = [0, -1.2]\nstart_after_s = 4\n");
+        assert_eq!(
+            m.kind,
+            ObstacleMotionKind::Line {
+                velocity_mps: [0.0, -1.2]
+            }
+        );
+        assert_eq!(m.start_after_s, 4.0);
+        let m = motion_of(
+            "motion = \"loop\"\nwaypoints = [[8, 0.3], [8, 3]]\nspeed_mps = 1\nstart_jitter_s = 6\n",
+        );
+        assert_eq!(
+            m.kind,
+            ObstacleMotionKind::Loop {
+                waypoints_m: vec![[8.0, 0.3], [8.0, 3.0]],
+                speed_mps: 1.0
+            }
+        );
+        assert_eq!(m.start_jitter_s, 6.0);
+        let m = motion_of(
+            "motion = \"walk\"\nspeed_mps = 0.8\nwalk_area_m = [3, -2, 7, 2]\nwalk_leg_s = 3\nwalk_seed = 11\n",
+        );
+        assert_eq!(
+            m.kind,
+            ObstacleMotionKind::Walk {
+                speed_mps: 0.8,
+                walk_leg_s: 3.0,
+                walk_area_m: [3.0, -2.0, 7.0, 2.0],
+                walk_seed: Some(11)
+            }
+        );
+    }
+
+    #[test]
+    fn bad_motions_are_refused_by_key_and_line() {
+        for (keys, key, needle, words) in [
+            (
+                "motion = \"line\"\nvelocity_mps = [1, 0]\nwaypoints = [[1, 1]]\n",
+                "world.obstacles[0].waypoints",
+                "waypoints = [[1",
+                "is a key of motion = \"loop\", not of motion = \"line\"",
+            ),
+            (
+                "walk_seed = 3\n",
+                "world.obstacles[0].walk_seed",
+                "walk_seed",
+                "not of motion = \"static\"",
+            ),
+            (
+                "motion = \"fly\"\n",
+                "world.obstacles[0].motion",
+                "motion",
+                "is not one of",
+            ),
+            (
+                "motion = \"line\"\n",
+                "world.obstacles[0].velocity_mps",
+                "[[world.obstacles]]",
+                "missing: motion = \"line\" needs",
+            ),
+            (
+                "motion = \"line\"\nvelocity_mps = [8, 8]\n",
+                "world.obstacles[0].velocity_mps",
+                "velocity_mps",
+                "at most 10 m/s",
+            ),
+            (
+                "motion = \"loop\"\nwaypoints = [[5, 0.3]]\nspeed_mps = 1\n",
+                "world.obstacles[0].waypoints",
+                "waypoints = [[5",
+                "no length",
+            ),
+            (
+                "motion = \"loop\"\nwaypoints = [[5, 20000]]\nspeed_mps = 1\n",
+                "world.obstacles[0].waypoints[0]",
+                "waypoints = [[5",
+                "plausible range",
+            ),
+            (
+                "motion = \"walk\"\nspeed_mps = 11\nwalk_area_m = [0, 0, 9, 9]\n",
+                "world.obstacles[0].speed_mps",
+                "speed_mps",
+                "plausible range",
+            ),
+            (
+                "motion = \"walk\"\nspeed_mps = 1\nwalk_area_m = [6, 0, 9, 9]\n",
+                "world.obstacles[0].walk_area_m",
+                "walk_area_m",
+                "starts inside its area",
+            ),
+            (
+                "motion = \"walk\"\nspeed_mps = 1\nwalk_area_m = [0, 0, 9]\n",
+                "world.obstacles[0].walk_area_m",
+                "walk_area_m",
+                "[x_min, y_min, x_max, y_max]",
+            ),
+        ] {
+            let text = with_obstacle("world.obstacles", keys);
+            let msg = super::obstacle_window_tests::refusal(&text);
+            let line = super::obstacle_window_tests::line_of(&text, needle);
+            assert!(
+                msg.contains(&format!("{key}: ")) && msg.contains(words),
+                "{keys:?}: {msg}"
+            );
+            assert!(msg.contains(&format!("line {line}")), "{keys:?}: line {line}: {msg}");
+        }
+        // A known obstacle is a fixed map: it does not move.
+        let text = with_obstacle(
+            "avoidance.known_obstacles",
+            "motion = \"line\"\nvelocity_mps = [1, 0]\n",
+        );
+        let msg = super::obstacle_window_tests::refusal(&text);
+        assert!(
+            msg.contains("avoidance.known_obstacles[0].motion: ") && msg.contains("cannot move"),
             "{msg}"
         );
     }

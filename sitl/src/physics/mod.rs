@@ -19,6 +19,8 @@
 //!   (`sqrt_controller`, `shape_vel_accel`, `shape_pos_vel_accel`).
 //! - [`world`]: the two vehicles, the landing platform that rides on the
 //!   rover, obstacles, contact resolution and the rover's obstacle sensor.
+//! - [`motion`]: where a moving obstacle is at a mission time (line, loop,
+//!   seeded walk).
 //! - [`noise`]: seeded Gaussian measurement noise.
 //! - [`gps`]: seeded GPS error of a vehicle's position estimate (bias,
 //!   random walk, white noise; RTK and standalone presets).
@@ -39,12 +41,14 @@ pub use copter::{
     ArduCopterParams, Contact, Copter, CopterCommand, CopterDynamics, CopterParams, CopterRefusal,
     CopterState, GuidedTarget, LandedState, YawTarget,
 };
+pub mod motion;
+pub use motion::{obstacle_seed, Motion, MotionKind, Track, WalkArea};
 pub mod response;
 pub mod shaping;
 pub mod world;
 pub use world::{
-    Collision, CopterStart, LiftOff, Obstacle, ObstacleReading, Platform, SensorNoise, StepEvents,
-    Touchdown, Truth, World, WorldConfig,
+    Collision, CopterStart, LiftOff, Obstacle, ObstacleNow, ObstacleReading, Platform, SensorNoise,
+    StepEvents, Touchdown, Truth, World, WorldConfig,
 };
 
 use std::f64::consts::PI;
@@ -67,6 +71,11 @@ pub enum PhysicsError {
         name: &'static str,
         value: f64,
         max: f64,
+    },
+    #[error("physics parameter `{name}`: {why}")]
+    Inconsistent {
+        name: &'static str,
+        why: &'static str,
     },
 }
 

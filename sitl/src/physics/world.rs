@@ -6,9 +6,17 @@
 //! [`World::rover`], [`World::copter`]) and the [`StepEvents`] of the step:
 //! touchdowns (on the platform or a missed landing on the ground), lift-offs,
 //! rover–obstacle overlaps and the minimum clearance seen. The rover's
-//! obstacle sensor is [`World::obstacles_in_range`]. An obstacle may stand
-//! only during a window of world time ([`Obstacle::present_at`]); outside it
-//! the sensor, the clearance and the collisions ignore it.
+//! obstacle sensor is [`World::obstacles_in_range`].
+//!
+//! Obstacles live in mission time: the world's mission clock
+//! ([`World::start_mission_clock`]) records the world time at which the
+//! controller's mission starts, and an obstacle's window
+//! ([`Obstacle::present_at`]) and motion ([`super::motion`]) are functions
+//! of world time − that start. Before the clock is started every obstacle
+//! stands at its start point and its window is read at mission time 0.
+//! Outside its window the sensor, the clearance and the collisions ignore
+//! an obstacle; inside it they all use where it is at that instant
+//! ([`World::obstacles_now`]).
 //!
 //! Contact: the platform is a disc of `radius_m` at `height_m`, centred at
 //! the rover's axle midpoint + `offset_m` (rover body frame). A copter coming
@@ -28,6 +36,7 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 
 use super::copter::{Contact, Copter, CopterCommand, CopterParams, CopterRefusal};
+use super::motion::{Motion, Track};
 use super::noise::normal;
 use super::rover::{Rover, RoverCommand, RoverParams, RoverState};
 use super::{finite, non_negative, positive, substeps, wrap_angle_rad, PhysicsError};
@@ -57,18 +66,22 @@ impl Default for Platform {
 
 /// A round obstacle body (no safety margin: that is the avoider's business).
 ///
-/// It exists only during its window `[appears_s, disappears_s)` of world
-/// simulation time (someone puts a box down between laps and takes it away
-/// later): outside it the sensor does not see it and the rover drives
-/// through its place freely.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// It exists only during its window `[appears_s, disappears_s)` of mission
+/// time (someone puts a box down between laps and takes it away later):
+/// outside it the sensor does not see it and the rover drives through its
+/// place freely. It may move ([`Motion`]): `centre_m` is then where it
+/// starts, and [`Obstacle::track`] says where it is at any mission time.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Obstacle {
+    /// Centre, world ENU, m; a moving obstacle's start point.
     pub centre_m: Vector2<f64>,
     pub radius_m: f64,
-    /// World time at which it appears, s (0: there from the start).
+    /// Mission time at which it appears, s (0: there from the start).
     pub appears_s: f64,
-    /// World time at which it disappears, s, after `appears_s`; `None`: never.
+    /// Mission time at which it disappears, s, after `appears_s`; `None`: never.
     pub disappears_s: Option<f64>,
+    /// How it moves (default: it stands).
+    pub motion: Motion,
 }
 
 impl Obstacle {
@@ -79,13 +92,34 @@ impl Obstacle {
             radius_m,
             appears_s: 0.0,
             disappears_s: None,
+            motion: Motion::default(),
         }
     }
 
-    /// Whether it exists at world time `t_s`.
+    /// Whether it exists at mission time `t_s`.
     pub fn present_at(&self, t_s: f64) -> bool {
         t_s >= self.appears_s && self.disappears_s.is_none_or(|end_s| t_s < end_s)
     }
+
+    /// Its motion made concrete: [`Track::centre_at`] is its centre at a
+    /// mission time (the pure function the world uses). `run_seed` and
+    /// `index` (its place in the world's list) pick the walk and the start
+    /// jitter unless its motion has a seed of its own.
+    pub fn track(&self, run_seed: u64, index: usize) -> Result<Track, PhysicsError> {
+        Track::new(self.centre_m, &self.motion, run_seed, index)
+    }
+}
+
+/// One obstacle as it is now (the world's truth, not a sensor's view).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObstacleNow {
+    /// Index into the configured obstacles.
+    pub index: usize,
+    /// Its centre now, world ENU, m.
+    pub centre_m: Vector2<f64>,
+    pub radius_m: f64,
+    /// Whether it stands now (inside its time window).
+    pub present: bool,
 }
 
 /// Where the copter starts.
@@ -124,6 +158,9 @@ pub struct WorldConfig {
     pub copter_start: CopterStart,
     pub platform: Platform,
     pub obstacles: Vec<Obstacle>,
+    /// The run's seed: moving obstacles without a seed of their own draw
+    /// their walk and start jitter from it ([`super::motion::obstacle_seed`]).
+    pub obstacle_seed: u64,
     pub sensor_noise: Option<SensorNoise>,
 }
 
@@ -136,6 +173,7 @@ impl Default for WorldConfig {
             copter_start: CopterStart::OnPlatform { armed: false },
             platform: Platform::default(),
             obstacles: Vec::new(),
+            obstacle_seed: 0,
             sensor_noise: None,
         }
     }
@@ -219,7 +257,7 @@ impl Truth {
 pub struct ObstacleReading {
     /// Index into the configured obstacles.
     pub obstacle_index: usize,
-    /// True centre, world frame, m.
+    /// True centre now, world frame, m.
     pub centre_m: Vector2<f64>,
     pub radius_m: f64,
     /// Measured distance from the rover's axle midpoint to the obstacle's
@@ -244,7 +282,11 @@ pub struct World {
     copter: Copter,
     platform: Platform,
     obstacles: Vec<Obstacle>,
+    /// Each obstacle's centre over mission time, in index order.
+    tracks: Vec<Track>,
     t_s: f64,
+    /// World time at which the mission started (the mission clock's zero).
+    mission_start_s: Option<f64>,
     /// Steps taken: with the seed it picks the sensor noise of a step.
     step_index: u64,
     sensor_noise: Option<(u64, Normal<f64>)>,
@@ -262,7 +304,9 @@ impl World {
         non_negative("platform.radius_m", platform.radius_m)?;
         finite("platform.offset_m.x", platform.offset_m.x)?;
         finite("platform.offset_m.y", platform.offset_m.y)?;
-        for obstacle in &config.obstacles {
+        let mut tracks = Vec::with_capacity(config.obstacles.len());
+        for (i, obstacle) in config.obstacles.iter().enumerate() {
+            tracks.push(obstacle.track(config.obstacle_seed, i)?);
             finite("obstacle.centre_m.x", obstacle.centre_m.x)?;
             finite("obstacle.centre_m.y", obstacle.centre_m.y)?;
             non_negative("obstacle.radius_m", obstacle.radius_m)?;
@@ -326,7 +370,9 @@ impl World {
             platform,
             overlapping: vec![false; config.obstacles.len()],
             obstacles: config.obstacles,
+            tracks,
             t_s: 0.0,
+            mission_start_s: None,
             step_index: 0,
             sensor_noise,
             carried,
@@ -354,6 +400,49 @@ impl World {
     /// Simulated time since the start, s.
     pub fn t_s(&self) -> f64 {
         self.t_s
+    }
+
+    /// Starts the mission clock now: obstacle windows and motions run from
+    /// this instant on.
+    pub fn start_mission_clock(&mut self) {
+        self.start_mission_clock_at(self.t_s);
+    }
+
+    /// Starts the mission clock at world time `world_t_s` (a controller that
+    /// learns of its own start a moment late says when it was; a
+    /// non-finite time is ignored). Calling it again moves the zero.
+    pub fn start_mission_clock_at(&mut self, world_t_s: f64) {
+        if world_t_s.is_finite() {
+            self.mission_start_s = Some(world_t_s);
+        }
+    }
+
+    /// World time at which the mission clock was started, s; `None`: not yet.
+    pub fn mission_clock_start_s(&self) -> Option<f64> {
+        self.mission_start_s
+    }
+
+    /// Mission time now, s: world time − the mission clock's start, never
+    /// negative; 0 until the clock is started.
+    pub fn mission_t_s(&self) -> f64 {
+        self.mission_start_s
+            .map_or(0.0, |start_s| (self.t_s - start_s).max(0.0))
+    }
+
+    /// Every configured obstacle as it is now: where its centre is and
+    /// whether it stands, in index order.
+    pub fn obstacles_now(&self) -> impl Iterator<Item = ObstacleNow> + '_ {
+        let t_s = self.mission_t_s();
+        self.obstacles
+            .iter()
+            .zip(&self.tracks)
+            .enumerate()
+            .map(move |(index, (o, track))| ObstacleNow {
+                index,
+                centre_m: track.centre_at(t_s),
+                radius_m: o.radius_m,
+                present: o.present_at(t_s),
+            })
     }
 
     /// Arms the copter (refused while airborne).
@@ -421,11 +510,10 @@ impl World {
     pub fn obstacles_in_range(&self, range_m: f64) -> Vec<ObstacleReading> {
         let sensor_m = self.rover.state.pos_m;
         let mut readings: Vec<ObstacleReading> = self
-            .obstacles
-            .iter()
-            .enumerate()
-            .filter(|(_, o)| o.present_at(self.t_s))
-            .filter_map(|(i, o)| {
+            .obstacles_now()
+            .filter(|o| o.present)
+            .filter_map(|o| {
+                let i = o.index;
                 let line_of_sight = o.centre_m - sensor_m;
                 let true_distance_m = (line_of_sight.norm() - o.radius_m).max(0.0);
                 if range_m.is_nan() || true_distance_m > range_m {
@@ -542,14 +630,13 @@ impl World {
         self.copter.rest(h_s, vel, yaw_rate);
     }
 
-    /// Clearance to each configured obstacle, in index order; +inf for one
-    /// outside its time window (it is not there to hit).
+    /// Clearance to each configured obstacle where it is now, in index
+    /// order; +inf for one outside its time window (it is not there to hit).
     fn clearances(&self) -> impl Iterator<Item = f64> + '_ {
         let p = self.rover.state.pos_m;
         let r = self.rover.params.body_radius_m;
-        let t_s = self.t_s;
-        self.obstacles.iter().map(move |o| {
-            if o.present_at(t_s) {
+        self.obstacles_now().map(move |o| {
+            if o.present {
                 (o.centre_m - p).norm() - r - o.radius_m
             } else {
                 f64::INFINITY
@@ -830,7 +917,7 @@ mod tests {
         // GIVEN an obstacle of radius 0.3 m 2 m ahead of the rover (radius 0.25)
         let obstacle = Obstacle::permanent(Vector2::new(2.0, 0.0), 0.3);
         let mut world = World::new(WorldConfig {
-            obstacles: vec![obstacle],
+            obstacles: vec![obstacle.clone()],
             ..WorldConfig::default()
         })
         .expect("valid world");
@@ -924,10 +1011,12 @@ mod tests {
         };
         let far = Obstacle::permanent(Vector2::new(20.0, 0.0), 0.5);
         let mut world = World::new(WorldConfig {
-            obstacles: vec![window, far],
+            obstacles: vec![window.clone(), far],
             ..WorldConfig::default()
         })
         .expect("valid world");
+        // The mission starts with the world.
+        world.start_mission_clock();
         let far_clearance_m = 20.0 - 0.25 - 0.5;
         let seen_ids = |w: &World| -> Vec<usize> {
             w.obstacles_in_range(5.0)
@@ -973,6 +1062,7 @@ mod tests {
             ..WorldConfig::default()
         })
         .expect("valid world");
+        world.start_mission_clock();
         // WHEN it drives at 0.5 m/s for 8 s (it is over the spot at 2-3 s)
         let mut collisions = Vec::new();
         for _ in 0..80 {
@@ -1003,11 +1093,113 @@ mod tests {
             ..WorldConfig::default()
         })
         .expect("valid world");
+        early.start_mission_clock();
         for _ in 0..80 {
             let events = early.step(drive(0.5, 0.0), CopterCommand::Idle, DT_S);
             assert!(events.collisions.is_empty());
             assert_eq!(events.min_clearance_m, f64::INFINITY);
         }
+    }
+
+    #[test]
+    fn windows_run_on_the_mission_clock_not_on_world_time() {
+        // GIVEN an obstacle 0.5 m ahead of the parked rover that appears at
+        // mission time 1 s, in a world whose mission starts at world time 3 s
+        let mut world = World::new(WorldConfig {
+            obstacles: vec![Obstacle {
+                appears_s: 1.0,
+                ..Obstacle::permanent(Vector2::new(1.0, 0.0), 0.25)
+            }],
+            ..WorldConfig::default()
+        })
+        .expect("valid world");
+        let seen = |w: &World| !w.obstacles_in_range(5.0).is_empty();
+        // WHEN world time passes the window's start before the mission
+        for _ in 0..30 {
+            world.step(RoverCommand::STOP, CopterCommand::Idle, DT_S);
+            // THEN it is not there: mission time is still 0
+            assert!(!seen(&world), "at world {} s", world.t_s());
+            assert_eq!(world.mission_t_s(), 0.0);
+        }
+        world.start_mission_clock();
+        assert_eq!(world.mission_clock_start_s(), Some(world.t_s()));
+        let mut first_seen_s = None;
+        for _ in 0..30 {
+            world.step(RoverCommand::STOP, CopterCommand::Idle, DT_S);
+            if seen(&world) && first_seen_s.is_none() {
+                first_seen_s = Some(world.mission_t_s());
+            }
+        }
+        // AND it appears 1 s of mission time after the start
+        let first = first_seen_s.expect("seen");
+        assert!((first - 1.0).abs() < 1e-9, "{first}");
+        assert!((world.min_clearance_m() - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_moving_obstacle_is_sensed_measured_and_hit_where_it_is_now() {
+        use crate::physics::motion::MotionKind;
+        // GIVEN a parked rover at the origin (body 0.25 m) and a 0.25 m
+        // obstacle walking towards it along x from 4 m at 0.5 m/s, from
+        // mission time 1 s
+        let obstacle = Obstacle {
+            motion: Motion {
+                kind: MotionKind::Line {
+                    velocity_mps: Vector2::new(-0.5, 0.0),
+                },
+                start_after_s: 1.0,
+                ..Motion::default()
+            },
+            ..Obstacle::permanent(Vector2::new(4.0, 0.0), 0.25)
+        };
+        let track = obstacle.track(0, 0).expect("valid");
+        let mut world = World::new(WorldConfig {
+            obstacles: vec![obstacle],
+            ..WorldConfig::default()
+        })
+        .expect("valid world");
+        // Before the mission clock it stands at its start point.
+        for _ in 0..20 {
+            world.step(RoverCommand::STOP, CopterCommand::Idle, DT_S);
+        }
+        let now: Vec<ObstacleNow> = world.obstacles_now().collect();
+        assert_eq!(now[0].centre_m, Vector2::new(4.0, 0.0));
+        assert!(now[0].present);
+        world.start_mission_clock();
+        // WHEN 5 s of mission pass
+        let mut collisions = Vec::new();
+        for _ in 0..50 {
+            collisions.extend(
+                world
+                    .step(RoverCommand::STOP, CopterCommand::Idle, DT_S)
+                    .collisions,
+            );
+        }
+        // THEN it has walked 2 m (4 s of motion): centre at 2 m, the
+        // sensor's reading, its measured centre and the clearance agree
+        let t_s = world.mission_t_s();
+        assert!((t_s - 5.0).abs() < 1e-9);
+        let want = Vector2::new(2.0, 0.0);
+        assert!((track.centre_at(t_s) - want).norm() < 1e-9);
+        let reading = world.obstacles_in_range(5.0)[0];
+        assert!((reading.centre_m - want).norm() < 1e-9);
+        assert!((reading.measured_centre_m - want).norm() < 1e-9);
+        assert!((reading.distance_m - 1.75).abs() < 1e-9);
+        assert!((world.min_clearance_m() - 1.5).abs() < 1e-9);
+        assert!(collisions.is_empty());
+        // AND when it reaches the rover, it collides (once)
+        for _ in 0..40 {
+            collisions.extend(
+                world
+                    .step(RoverCommand::STOP, CopterCommand::Idle, DT_S)
+                    .collisions,
+            );
+        }
+        assert_eq!(collisions.iter().filter(|c| c.started).count(), 1);
+        // Contact when the centre is 0.5 m away: 7 s of motion, mission 8 s.
+        let start_s = world.mission_clock_start_s().expect("started");
+        let contact_s = collisions[0].t_s - start_s;
+        assert!((contact_s - 8.0).abs() < 0.011, "{contact_s}");
     }
 
     #[test]

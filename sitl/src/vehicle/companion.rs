@@ -16,6 +16,11 @@
 //! component [`COMPANION_COMPONENT_ID`], plus its own 1 Hz HEARTBEAT
 //! (MAV_TYPE_ONBOARD_CONTROLLER, autopilot INVALID).
 //!
+//! Obstacles are reported where they are at the instant of the report
+//! (a moving one's current centre, measured along the line of sight);
+//! `obstacle_id` is the obstacle's index in the world, stable over the run,
+//! so a tracker may associate reports by it or ignore it.
+//!
 //! In: sim time and the world. Out: the messages to send ([`Companion::drain`]).
 
 use mavlink::dialects::ardupilotmega as apm;
@@ -130,11 +135,8 @@ pub fn sector_message(world: &World, t_s: f64, range_m: f64) -> apm::MavMessage 
     let max_cm = (range_m * 100.0)
         .round()
         .clamp(0.0, f64::from(u16::MAX - 1)) as u16;
-    let standing: Vec<_> = world
-        .obstacles()
-        .iter()
-        .filter(|o| o.present_at(world.t_s()))
-        .collect();
+    // Where each standing obstacle is now (moving ones move between rings).
+    let standing: Vec<_> = world.obstacles_now().filter(|o| o.present).collect();
     let mut distances = [max_cm.saturating_add(1); SECTORS];
     for (i, d) in distances.iter_mut().enumerate() {
         let cw = (f64::from(SECTOR_DEG) * i as f64).to_radians();

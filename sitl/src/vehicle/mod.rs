@@ -933,6 +933,7 @@ pub struct Sim {
     precland: precland::LandingTargetSensor,
     gcs_system_id: u8,
     enforce_gcs_system_id: bool,
+    mission_clock: crate::config::MissionClock,
 }
 
 impl Sim {
@@ -960,6 +961,7 @@ impl Sim {
             precland,
             gcs_system_id: config.gcs_system_id,
             enforce_gcs_system_id: config.enforce_gcs_system_id,
+            mission_clock: config.mission_clock,
         })
     }
 
@@ -971,6 +973,12 @@ impl Sim {
     /// The physics, for observation (ground truth).
     pub fn world(&self) -> &World {
         &self.world
+    }
+
+    /// Starts the world's mission clock at world time `world_t_s`: the
+    /// controller's mission started then (see [`World::start_mission_clock_at`]).
+    pub fn start_mission_clock_at(&mut self, world_t_s: f64) {
+        self.world.start_mission_clock_at(world_t_s);
     }
 
     pub fn system_id(&self, vehicle: VehicleId) -> u8 {
@@ -1063,6 +1071,15 @@ impl Sim {
     /// Advances the world by `dt_s` of sim time under the vehicles'
     /// autopilots, then queues due heartbeats and telemetry.
     pub fn step(&mut self, dt_s: f64) -> StepEvents {
+        let first_arm = self.mission_clock == crate::config::MissionClock::FirstArm;
+        if first_arm
+            && self.world.mission_clock_start_s().is_none()
+            && (self.rover.core.armed || self.copter.core.armed)
+        {
+            // No controller in the process to say when its mission starts:
+            // the first arming is the best sign of it.
+            self.world.start_mission_clock();
+        }
         let t_s = self.world.t_s();
         let rover_cmd = self.rover.command(t_s, &self.world);
         let copter_cmd = self.copter.command(t_s, &self.world);
