@@ -73,6 +73,20 @@ pub struct RunOptions {
     pub max_wall_s: Option<f64>,
     /// MAVLink 2 signing of every link; `None`: unsigned.
     pub signing: Option<SigningSetup>,
+    /// Told once, when the mission starts, the clock source's boot time of
+    /// that instant (s): an in-process simulator starts its world's mission
+    /// clock with it.
+    pub on_mission_start: Option<MissionStartHook>,
+}
+
+/// Called once with the vehicles' boot time (s) at which the mission started.
+#[derive(Clone)]
+pub struct MissionStartHook(pub Arc<dyn Fn(f64) + Send + Sync>);
+
+impl std::fmt::Debug for MissionStartHook {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("MissionStartHook")
+    }
 }
 
 impl RunOptions {
@@ -85,6 +99,7 @@ impl RunOptions {
             tlog: None,
             max_wall_s: None,
             signing: None,
+            on_mission_start: None,
         }
     }
 }
@@ -431,7 +446,20 @@ async fn drive(
     let mut shutting_down = false;
 
     sup.handle(clock.now_s(local_s()), Input::Tick);
+    let mut mission_start_told = false;
     let end = 'run: loop {
+        // The mission has just started (in the last input handled): say
+        // when, in the vehicles' boot time, to whoever asked.
+        if let (false, Some(t0), Some(hook)) = (
+            mission_start_told,
+            sup.mission_start_s(),
+            &options.on_mission_start,
+        ) {
+            mission_start_told = true;
+            if let Some(boot_s) = clock.boot_s_at(t0) {
+                (hook.0)(boot_s);
+            }
+        }
         // Carry out what the supervisor asked.
         while let Some(action) = sup.poll_action() {
             match action {
@@ -699,6 +727,12 @@ pub async fn fly_on_sitl(
         / opts.speedup.max(0.1)
         * 3.0;
     options.max_wall_s = Some(budget_s.max(60.0));
+    // The world's obstacles run in mission time: tandem-sitl's boot time is
+    // its world time, so the mission started at that world time.
+    let mission_clock = sitl.mission_clock();
+    options.on_mission_start = Some(MissionStartHook(Arc::new(move |boot_s| {
+        mission_clock.start_at(boot_s)
+    })));
     let result = fly(m, &options, shutdown, on_row).await;
     let stats = sitl.stats();
     sitl.shutdown().await;

@@ -228,7 +228,9 @@ pub struct SimConfig {
 /// What starts the world's mission clock ([`crate::physics::World::start_mission_clock`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum MissionClock {
-    /// The first vehicle to arm: the standalone SITL, which does not know
+    /// The first arming of either vehicle (disarmed → armed; a copter that
+    /// starts in the air is armed from the start and does not count): the
+    /// standalone SITL, which does not know
     /// when a ground station's mission starts. tandem arms the UGV as the
     /// last start-up step and starts its mission when the UGV's HEARTBEAT
     /// shows it armed, so this clock runs ahead of tandem's mission time by

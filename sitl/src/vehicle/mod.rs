@@ -934,6 +934,9 @@ pub struct Sim {
     gcs_system_id: u8,
     enforce_gcs_system_id: bool,
     mission_clock: crate::config::MissionClock,
+    /// Whether (rover, copter) were armed at the last step: an arming is a
+    /// change to armed (a copter that starts flying is armed from the start).
+    armed_before: [bool; 2],
 }
 
 impl Sim {
@@ -962,6 +965,11 @@ impl Sim {
             gcs_system_id: config.gcs_system_id,
             enforce_gcs_system_id: config.enforce_gcs_system_id,
             mission_clock: config.mission_clock,
+            armed_before: [false; 2],
+        })
+        .map(|mut sim| {
+            sim.armed_before = [sim.rover.core.armed, sim.copter.core.armed];
+            sim
         })
     }
 
@@ -1071,11 +1079,11 @@ impl Sim {
     /// Advances the world by `dt_s` of sim time under the vehicles'
     /// autopilots, then queues due heartbeats and telemetry.
     pub fn step(&mut self, dt_s: f64) -> StepEvents {
+        let armed = [self.rover.core.armed, self.copter.core.armed];
+        let arming = armed.iter().zip(&self.armed_before).any(|(now, before)| *now && !before);
+        self.armed_before = armed;
         let first_arm = self.mission_clock == crate::config::MissionClock::FirstArm;
-        if first_arm
-            && self.world.mission_clock_start_s().is_none()
-            && (self.rover.core.armed || self.copter.core.armed)
-        {
+        if first_arm && arming && self.world.mission_clock_start_s().is_none() {
             // No controller in the process to say when its mission starts:
             // the first arming is the best sign of it.
             self.world.start_mission_clock();

@@ -1,0 +1,205 @@
+//! Obstacles in mission time (issue 12): an obstacle's time window and its
+//! motion run on the world's mission clock, which starts when tandem's
+//! mission starts, in lockstep and over UDP alike. The oracle is what
+//! reached tandem (the telemetry log of every frame it received) against
+//! the mission start it announced (the `Ready` event).
+
+mod common;
+
+use tandem::mission::Mission;
+use tandem::sim::{self, SimOptions};
+use tandem::supervisor::events::EventKind;
+
+/// Mission time the obstacle appears, s.
+const APPEARS_S: f64 = 8.0;
+/// The companion's report period, s (tandem-sitl's default 10 Hz).
+const SENSOR_PERIOD_S: f64 = 0.1;
+
+/// A straight line with one obstacle beside it, within the sensor's range
+/// of the whole first part of the line, that is put down at `APPEARS_S`.
+fn appearing_obstacle_mission() -> Mission {
+    let text = format!(
+        r#"name = "an obstacle put down at {APPEARS_S} s"
+[ugv]
+control_point_m = 0.15
+max_speed_mps = 0.75
+body_radius_m = 0.25
+sensor_range_m = 5.0
+start = {{ x_m = 0.0, y_m = 0.0, yaw_rad = 0.0 }}
+[uav]
+model_k = [0.8417, 0.18227, 0.8354, 0.17095, 3.966, 4.001, 9.8524, 4.7295]
+command = "velocity"
+start = {{ x_m = 0.0, y_m = -1.0, z_m = 1.0 }}
+[path]
+waypoints = [[0, 0], [6, 0]]
+[controller]
+vmax_mps = 0.4
+[formations.cruise]
+rho_m = 1.5
+alpha_rad = 0
+beta_rad = "pi/2"
+[[phases]]
+kind = "navigate"
+formation = "cruise"
+until = "path_end"
+[avoidance]
+r_det_m = 1.2
+r_avd_m = 0.8
+[[world.obstacles]]
+x_m = 3.0
+y_m = 1.6
+radius_m = 0.2
+appears_after_s = {APPEARS_S}
+[world.uav]
+dynamics = "bebop"
+[sim]
+seed = 1
+max_duration_s = 60
+"#
+    );
+    Mission::from_toml_str(&text).expect("valid mission")
+}
+
+/// Mission time of the first OBSTACLE_DISTANCE_3D tandem received, from a
+/// run's telemetry log and its summary's `Ready` event (run time of the
+/// mission start).
+fn first_report_mission_s(tlog: &std::path::Path, events: &[tandem::supervisor::events::Event]) -> f64 {
+    let start_s = events
+        .iter()
+        .find_map(|e| match e.kind {
+            EventKind::Ready { after_s } => Some(after_s),
+            _ => None,
+        })
+        .expect("the mission started");
+    let log = tandem::tlog::read_tlog(tlog).expect("the log reads back");
+    let first_s = log
+        .entries
+        .iter()
+        .find(|e| {
+            matches!(
+                e.message,
+                mavlink::dialects::ardupilotmega::MavMessage::OBSTACLE_DISTANCE_3D(_)
+            )
+        })
+        .map(|e| e.t_us as f64 * 1e-6)
+        .expect("the obstacle was reported");
+    first_s - start_s
+}
+
+fn tlog_path(name: &str) -> std::path::PathBuf {
+    std::env::temp_dir().join(format!("tandem-{name}-{}.tlog", std::process::id()))
+}
+
+/// GIVEN an obstacle within the sensor's range that appears at mission time
+/// 8 s WHEN the mission is flown in lockstep THEN tandem hears of it first
+/// 8 s (to one sensor period) after its mission started, not early by the
+/// start-up (EKF delay, arming) as when its window ran on world time.
+#[test]
+fn an_appearing_obstacle_is_first_reported_at_its_mission_time_in_lockstep() {
+    let m = appearing_obstacle_mission();
+    let path = tlog_path("appears-lockstep");
+    let opts = SimOptions {
+        tlog: Some(path.clone()),
+        ..SimOptions::default()
+    };
+    let run = sim::run_lockstep(&m, &opts, &mut |_| {}).expect("flies");
+    assert!(run.summary.completed, "{}", run.summary.human());
+    let first_s = first_report_mission_s(&path, &run.summary.events);
+    let _ = std::fs::remove_file(&path);
+    eprintln!("lockstep: first report at mission time {first_s:.3} s");
+    assert!(
+        first_s >= APPEARS_S - 1e-6 && first_s <= APPEARS_S + SENSOR_PERIOD_S + 0.011,
+        "first reported at mission time {first_s} s, appears at {APPEARS_S} s"
+    );
+}
+
+/// The same over MAVLink/UDP against the in-process tandem-sitl: the runner
+/// tells the SITL when its mission started (in the vehicles' boot time).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_appearing_obstacle_is_first_reported_at_its_mission_time_over_udp() {
+    let _one_at_a_time = common::udp_flight_lock();
+    let m = appearing_obstacle_mission();
+    let path = tlog_path("appears-udp");
+    let opts = tandem::runner::SitlRunOptions {
+        speedup: common::UDP_TEST_SPEEDUP,
+        sim: SimOptions {
+            tlog: Some(path.clone()),
+            ..SimOptions::default()
+        },
+        ..tandem::runner::SitlRunOptions::default()
+    };
+    let (run, stats) =
+        tandem::runner::fly_on_sitl(&m, &opts, tandem::runner::Shutdown::never(), &mut |_| {})
+            .await
+            .unwrap_or_else(|e| panic!("{e:#}"));
+    assert!(run.summary.completed, "{}", run.summary.human());
+    assert!(stats.mission_clock_start_s.is_some(), "the SITL's mission clock started");
+    let first_s = first_report_mission_s(&path, &run.summary.events);
+    let _ = std::fs::remove_file(&path);
+    eprintln!(
+        "UDP: first report at mission time {first_s:.3} s (SITL mission clock from world {:?} s)",
+        stats.mission_clock_start_s
+    );
+    // One sensor period, plus the wall-clock jitter of the vehicle clock
+    // tandem follows over UDP (a few ms at the test speed-up).
+    assert!(
+        first_s >= APPEARS_S - 0.05 && first_s <= APPEARS_S + SENSOR_PERIOD_S + 0.05,
+        "first reported at mission time {first_s} s, appears at {APPEARS_S} s"
+    );
+}
+
+/// GIVEN the same mission with the obstacle walking across the line from
+/// mission time 2 s WHEN flown in lockstep with different seeds THEN the
+/// world's truth differs between the seeds (the walk is the run seed's) and
+/// is the same for the same seed.
+#[test]
+fn a_walking_obstacle_follows_the_run_seed() {
+    let mut m = appearing_obstacle_mission();
+    m.world.obstacles[0].appears_after_s = 0.0;
+    m.world.obstacles[0].motion = tandem::mission::ObstacleMotion {
+        kind: tandem::mission::ObstacleMotionKind::Walk {
+            speed_mps: 0.6,
+            walk_leg_s: 2.0,
+            walk_area_m: [1.0, -1.5, 5.0, 2.0],
+            walk_seed: None,
+        },
+        start_after_s: 2.0,
+        start_jitter_s: 1.0,
+    };
+    let clearance = |seed: u64| {
+        let opts = SimOptions {
+            seed: Some(seed),
+            ..SimOptions::default()
+        };
+        let run = sim::run_lockstep(&m, &opts, &mut |_| {}).expect("flies");
+        run.summary.min_obstacle_clearance_m.expect("an obstacle")
+    };
+    let (a, b, a_again) = (clearance(1), clearance(2), clearance(1));
+    assert_eq!(a, a_again, "the same seed walks the same");
+    assert_ne!(a, b, "another seed walks another way");
+}
+
+/// GIVEN the standalone SITL's mission clock (it starts when the first
+/// vehicle arms: no tandem in its process to say when the mission starts)
+/// WHEN tandem flies the mission THEN the obstacle is reported up to a
+/// HEARTBEAT period early: tandem arms the UGV last and starts its mission
+/// when the UGV's HEARTBEAT (1 Hz) shows it armed.
+#[test]
+fn the_standalone_clock_starts_at_the_first_arming_at_most_a_heartbeat_early() {
+    let m = appearing_obstacle_mission();
+    let path = tlog_path("appears-first-arm");
+    let opts = SimOptions {
+        tlog: Some(path.clone()),
+        adjust: Some(|c| c.sim.mission_clock = tandem_sitl::config::MissionClock::FirstArm),
+        ..SimOptions::default()
+    };
+    let run = sim::run_lockstep(&m, &opts, &mut |_| {}).expect("flies");
+    let first_s = first_report_mission_s(&path, &run.summary.events);
+    let _ = std::fs::remove_file(&path);
+    let early_s = APPEARS_S - first_s;
+    eprintln!("first arming: reported {early_s:.3} s before mission time {APPEARS_S} s");
+    assert!(
+        (-SENSOR_PERIOD_S - 0.011..=1.0 + SENSOR_PERIOD_S + 0.011).contains(&early_s),
+        "{early_s} s early"
+    );
+}
