@@ -38,6 +38,10 @@ pub const ARC_COLOUR: RGBColor = RGBColor(0x2C, 0xA0, 0x2C);
 /// Dashed circle the arcs follow where it differs from the obstacle's own.
 pub const ARC_CIRCLE_COLOUR: RGBColor = RGBColor(0x98, 0xDF, 0x8A);
 pub const OBSTACLE_COLOUR: RGBColor = RGBColor(0x40, 0x40, 0x40);
+/// A moving obstacle's trail: the obstacle's grey, lighter.
+pub const TRAIL_COLOUR: RGBColor = RGBColor(0x90, 0x90, 0x90);
+/// A moving obstacle's body is drawn along its trail this often, s of mission time.
+pub const TRAIL_BODY_EVERY_S: f64 = 10.0;
 pub const AVOIDANCE_COLOUR: RGBColor = RGBColor(0xFF, 0x7F, 0x0E);
 pub const COMMAND_COLOUR: RGBColor = RGBColor(0x94, 0x67, 0xBD);
 pub const VD_COLOUR: RGBColor = RGBColor(0x17, 0xBE, 0xCF);
@@ -572,6 +576,10 @@ pub fn render_path(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
         let r = o.r_avd_m.max(o.radius_m);
         xs.extend([o.centre_m[0] - r, o.centre_m[0] + r]);
         ys.extend([o.centre_m[1] - r, o.centre_m[1] + r]);
+        for [_, x, y] in &o.trail {
+            xs.extend([x - o.radius_m, x + o.radius_m]);
+            ys.extend([y - o.radius_m, y + o.radius_m]);
+        }
     }
     for a in &input.arcs.arcs {
         xs.extend([a.centre_m[0] - a.r_avd_m, a.centre_m[0] + a.r_avd_m]);
@@ -597,7 +605,37 @@ pub fn render_path(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
     let mut chart = chart_on(&area, PLOT, X_LABEL_PX, (x0, x1), (y0, y1))?;
     draw_mesh(&mut chart, PLOT, Some("x (m, east)"), "y (m, north)")?;
 
+    let mut first_trail = true;
+    for o in input.arcs.obstacles.iter().filter(|o| !o.trail.is_empty()) {
+        // A moving obstacle: its trail over the run, its body faint at a
+        // few instants (start, every TRAIL_BODY_EVERY_S, end).
+        draw_line(
+            &mut chart,
+            PLOT,
+            o.trail.iter().map(|p| (p[1], p[2])),
+            TRAIL_COLOUR,
+            1,
+            first_trail.then_some("moving obstacle's trail"),
+        )?;
+        first_trail = false;
+        let mut next_body_s = 0.0;
+        let last = o.trail.len() - 1;
+        for (k, p) in o.trail.iter().enumerate() {
+            if p[0] + 1e-9 >= next_body_s || k == last {
+                chart
+                    .draw_series(std::iter::once(Polygon::new(
+                        circle_points([p[1], p[2]], o.radius_m),
+                        OBSTACLE_COLOUR.mix(0.2).filled(),
+                    )))
+                    .map_err(draw_err(PLOT))?;
+                next_body_s = p[0] + TRAIL_BODY_EVERY_S;
+            }
+        }
+    }
     for (i, o) in input.arcs.obstacles.iter().enumerate() {
+        if !o.trail.is_empty() {
+            continue;
+        }
         let body = chart
             .draw_series(std::iter::once(Polygon::new(
                 circle_points(o.centre_m, o.radius_m),

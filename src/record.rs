@@ -268,12 +268,18 @@ pub struct ArcTrace {
     pub t_s: f64,
 }
 
-/// An obstacle of the run: where it is and whether the formation knew of it.
+/// An obstacle of the run: where it is (a moving one: where it starts, and
+/// its trail) and its avoidance radius.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct ObstacleTrace {
     pub centre_m: [f64; 2],
     pub radius_m: f64,
     pub r_avd_m: f64,
+    /// A moving obstacle's centre over the run, `[t_s, x_m, y_m]` in mission
+    /// time from 0 to the run's end (the world's truth: the simulated world
+    /// moves it on the same track); empty for a static one.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub trail: Vec<[f64; 3]>,
 }
 
 /// Everything a lockstep run leaves besides its rows.
@@ -284,16 +290,45 @@ pub struct SimRun {
     pub obstacles: Vec<ObstacleTrace>,
 }
 
-/// The world's obstacles, for plots.
-pub fn obstacle_traces(mission: &Mission) -> Vec<ObstacleTrace> {
+/// A trail's sample period, s (a walking person moves a dozen cm in it).
+pub const TRAIL_STEP_S: f64 = 0.1;
+/// A trail holds at most this many samples (a long run is sampled coarser).
+pub const MAX_TRAIL_SAMPLES: usize = 5_000;
+
+/// The world's obstacles, for plots: a moving one with its trail over
+/// mission time [0, `end_s`] in a run seeded `seed` (its walk and start
+/// jitter are the seed's).
+pub fn obstacle_traces(mission: &Mission, seed: u64, end_s: f64) -> Vec<ObstacleTrace> {
     mission
         .world
         .obstacles
         .iter()
-        .map(|o| ObstacleTrace {
+        .enumerate()
+        .map(|(i, o)| ObstacleTrace {
             centre_m: [o.x_m, o.y_m],
             radius_m: o.radius_m,
             r_avd_m: o.r_avd_m.unwrap_or(mission.avoidance.r_avd_m),
+            trail: trail(o, seed, i, end_s),
+        })
+        .collect()
+}
+
+fn trail(o: &crate::mission::Obstacle, seed: u64, index: usize, end_s: f64) -> Vec<[f64; 3]> {
+    if !o.motion.moves() || !end_s.is_finite() {
+        return Vec::new();
+    }
+    // A motion the mission validated always builds; none drawn otherwise.
+    let Ok(track) = crate::sim::obstacle_track([o.x_m, o.y_m], &o.motion, seed, index) else {
+        return Vec::new();
+    };
+    let end_s = end_s.max(0.0);
+    let step_s = TRAIL_STEP_S.max(end_s / MAX_TRAIL_SAMPLES as f64);
+    let n = (end_s / step_s).ceil() as usize;
+    (0..=n)
+        .map(|k| {
+            let t_s = (k as f64 * step_s).min(end_s);
+            let c = track.centre_at(t_s);
+            [t_s, c.x, c.y]
         })
         .collect()
 }
@@ -388,10 +423,16 @@ impl StepRecorder {
         seed: Option<u64>,
         link: Option<crate::summary::LinkCounts>,
     ) -> SimRun {
+        let summary = self.recorder.finish(&mission.name, outcome, seed, link);
+        let obstacles = obstacle_traces(
+            mission,
+            seed.unwrap_or(mission.sim.seed),
+            summary.duration_s,
+        );
         SimRun {
-            summary: self.recorder.finish(&mission.name, outcome, seed, link),
+            summary,
             arcs: self.arcs,
-            obstacles: obstacle_traces(mission),
+            obstacles,
         }
     }
 }

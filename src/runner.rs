@@ -737,8 +737,10 @@ pub async fn fly_on_sitl(
     let stats = sitl.stats();
     sitl.shutdown().await;
     let (mut run, flown) = result?;
-    // The SITL's noise and link impairments ran from this seed.
-    run.summary.seed = Some(opts.sim.seed.unwrap_or(m.sim.seed));
+    // The SITL's noise, link impairments and obstacle walks ran from this seed.
+    let seed = opts.sim.seed.unwrap_or(m.sim.seed);
+    run.summary.seed = Some(seed);
+    run.obstacles = crate::record::obstacle_traces(m, seed, run.summary.duration_s);
     // tandem-sitl's clocks are its world time: the mission started at the
     // vehicles' boot time of the run's mission start.
     let world_t0 = flown.boot_at_zero_s.unwrap_or(0.0) + flown.mission_start_s.unwrap_or(0.0);

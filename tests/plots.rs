@@ -213,3 +213,52 @@ fn the_offset_estimate_and_the_approach_are_drawn_with_the_sightings() {
     assert!(count(&doc, "circle", "fill", plots::SIGHTING_COLOUR) > 10);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 12: GIVEN thesis 4.1.2 with an obstacle walking a straight line
+/// away from the path from mission time 5 s WHEN flown THEN the run carries
+/// its trail (start point until 5 s, then the line, to the run's end), and
+/// path.svg draws that trail as one polyline with the body faint at the
+/// start, every 10 s and at the end.
+#[test]
+fn a_moving_obstacle_is_drawn_as_its_trail() {
+    let text = thesis_4_1_2()
+        + "\n[[world.obstacles]]\nx_m = 4\ny_m = -3\nradius_m = 0.2\n\
+           motion = \"line\"\nvelocity_mps = [0, -0.05]\nstart_after_s = 5\n";
+    let (dir, run) = fly(&text, "trail");
+    let trail = &run.obstacles[0].trail;
+    let end_s = run.summary.duration_s;
+    assert!(trail.len() > 100, "{} samples", trail.len());
+    assert_eq!(trail[0], [0.0, 4.0, -3.0]);
+    let last = trail[trail.len() - 1];
+    assert!((last[0] - end_s).abs() < 1e-9, "{last:?} vs {end_s}");
+    let moved_m = 0.05 * (end_s - 5.0);
+    assert!((last[2] - (-3.0 - moved_m)).abs() < 1e-9, "{last:?}");
+    assert!(trail.iter().filter(|p| p[0] <= 5.0).all(|p| p[1] == 4.0 && p[2] == -3.0));
+
+    let svg = parse(&dir, plots::PATH_SVG);
+    let doc = roxmltree::Document::parse(&svg).expect("path.svg is XML");
+    let trails: Vec<_> = doc
+        .descendants()
+        .filter(|n| {
+            n.has_tag_name("polyline")
+                && n.attribute("stroke") == Some(hex(plots::TRAIL_COLOUR).as_str())
+        })
+        .collect();
+    assert_eq!(trails.len(), 1, "one trail");
+    let points = trails[0].attribute("points").unwrap_or("").split_whitespace().count();
+    assert_eq!(points, trail.len(), "the trail's every sample is drawn");
+    // Bodies at 0, 10, 20, ... s and at the end; no static body.
+    let bodies = (end_s / plots::TRAIL_BODY_EVERY_S).floor() as usize + 2;
+    assert_eq!(
+        count(&doc, "polygon", "fill", plots::OBSTACLE_COLOUR),
+        bodies,
+        "a body at the start, every 10 s and at the end of {end_s} s"
+    );
+    // arcs.json carries the trail for a redraw.
+    let arcs = std::fs::read_to_string(dir.join(tandem::record::ARCS_FILE)).expect("arcs.json");
+    assert!(arcs.contains("\"trail\""), "{arcs}");
+    std::fs::remove_dir_all(dir.join(PLOTS_DIR)).expect("remove plots");
+    plots::render_run_folder(&dir).expect("redraw");
+    assert_eq!(parse(&dir, plots::PATH_SVG), svg);
+    std::fs::remove_dir_all(&dir).ok();
+}
