@@ -119,6 +119,15 @@ pub fn vary_mission(base: &Mission, seed: u64) -> (Mission, Variation) {
     for o in &mut m.world.obstacles {
         o.x_m += rng.symmetric(OBSTACLE_JITTER_M);
         o.y_m += rng.symmetric(OBSTACLE_JITTER_M);
+        // A walk starts inside its area: a start jittered out is put back.
+        if let crate::mission::ObstacleMotionKind::Walk {
+            walk_area_m: [x0, y0, x1, y1],
+            ..
+        } = o.motion.kind
+        {
+            o.x_m = o.x_m.clamp(x0, x1);
+            o.y_m = o.y_m.clamp(y0, y1);
+        }
     }
     let noise_added = m.world.noise.position_sigma_m <= 0.0;
     if noise_added {
