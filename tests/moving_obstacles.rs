@@ -63,7 +63,10 @@ max_duration_s = 60
 /// Mission time of the first OBSTACLE_DISTANCE_3D tandem received, from a
 /// run's telemetry log and its summary's `Ready` event (run time of the
 /// mission start).
-fn first_report_mission_s(tlog: &std::path::Path, events: &[tandem::supervisor::events::Event]) -> f64 {
+fn first_report_mission_s(
+    tlog: &std::path::Path,
+    events: &[tandem::supervisor::events::Event],
+) -> f64 {
     let start_s = events
         .iter()
         .find_map(|e| match e.kind {
@@ -108,7 +111,7 @@ fn an_appearing_obstacle_is_first_reported_at_its_mission_time_in_lockstep() {
     let _ = std::fs::remove_file(&path);
     eprintln!("lockstep: first report at mission time {first_s:.3} s");
     assert!(
-        first_s >= APPEARS_S - 1e-6 && first_s <= APPEARS_S + SENSOR_PERIOD_S + 0.011,
+        (APPEARS_S - 1e-6..=APPEARS_S + SENSOR_PERIOD_S + 0.011).contains(&first_s),
         "first reported at mission time {first_s} s, appears at {APPEARS_S} s"
     );
 }
@@ -133,7 +136,10 @@ async fn an_appearing_obstacle_is_first_reported_at_its_mission_time_over_udp() 
             .await
             .unwrap_or_else(|e| panic!("{e:#}"));
     assert!(run.summary.completed, "{}", run.summary.human());
-    assert!(stats.mission_clock_start_s.is_some(), "the SITL's mission clock started");
+    assert!(
+        stats.mission_clock_start_s.is_some(),
+        "the SITL's mission clock started"
+    );
     let first_s = first_report_mission_s(&path, &run.summary.events);
     let _ = std::fs::remove_file(&path);
     eprintln!(
@@ -143,7 +149,7 @@ async fn an_appearing_obstacle_is_first_reported_at_its_mission_time_over_udp() 
     // One sensor period, plus the wall-clock jitter of the vehicle clock
     // tandem follows over UDP (a few ms at the test speed-up).
     assert!(
-        first_s >= APPEARS_S - 0.05 && first_s <= APPEARS_S + SENSOR_PERIOD_S + 0.05,
+        (APPEARS_S - 0.05..=APPEARS_S + SENSOR_PERIOD_S + 0.05).contains(&first_s),
         "first reported at mission time {first_s} s, appears at {APPEARS_S} s"
     );
 }

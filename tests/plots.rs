@@ -233,7 +233,10 @@ fn a_moving_obstacle_is_drawn_as_its_trail() {
     assert!((last[0] - end_s).abs() < 1e-9, "{last:?} vs {end_s}");
     let moved_m = 0.05 * (end_s - 5.0);
     assert!((last[2] - (-3.0 - moved_m)).abs() < 1e-9, "{last:?}");
-    assert!(trail.iter().filter(|p| p[0] <= 5.0).all(|p| p[1] == 4.0 && p[2] == -3.0));
+    assert!(trail
+        .iter()
+        .filter(|p| p[0] <= 5.0)
+        .all(|p| p[1] == 4.0 && p[2] == -3.0));
 
     let svg = parse(&dir, plots::PATH_SVG);
     let doc = roxmltree::Document::parse(&svg).expect("path.svg is XML");
@@ -245,7 +248,11 @@ fn a_moving_obstacle_is_drawn_as_its_trail() {
         })
         .collect();
     assert_eq!(trails.len(), 1, "one trail");
-    let points = trails[0].attribute("points").unwrap_or("").split_whitespace().count();
+    let points = trails[0]
+        .attribute("points")
+        .unwrap_or("")
+        .split_whitespace()
+        .count();
     assert_eq!(points, trail.len(), "the trail's every sample is drawn");
     // Bodies at 0, 10, 20, ... s and at the end; no static body.
     let bodies = (end_s / plots::TRAIL_BODY_EVERY_S).floor() as usize + 2;

@@ -789,10 +789,7 @@ fn obstacle_motion(prefix: &str, o: &FileObstacle) -> Result<Motion, ConfigError
                 within(name, *x, -MAX_OBSTACLE_EXTENT_M, MAX_OBSTACLE_EXTENT_M, "m")?,
                 within(name, *y, -MAX_OBSTACLE_EXTENT_M, MAX_OBSTACLE_EXTENT_M, "m")?,
             )),
-            _ => Err(key_error(
-                key(name),
-                format!("is {v:?}; write [x_m, y_m]"),
-            )),
+            _ => Err(key_error(key(name), format!("is {v:?}; write [x_m, y_m]"))),
         }
     };
     let speed = || -> Result<f64, ConfigError> {
@@ -1474,7 +1471,11 @@ radius_m = 0.3
                 "not of motion = \"static\"",
             ),
             ("motion = \"run\"", "world.obstacles[0].motion", "\"walk\""),
-            ("motion = \"line\"", "world.obstacles[0].velocity_mps", "missing"),
+            (
+                "motion = \"line\"",
+                "world.obstacles[0].velocity_mps",
+                "missing",
+            ),
             (
                 "motion = \"line\"\nvelocity_mps = [20, 0]",
                 "world.obstacles[0].velocity_mps",

@@ -1591,14 +1591,46 @@ impl<'a> Ctx<'a> {
         // Each motion key, where it is written, and the kinds that take it.
         let given: [(&str, Option<usize>, &[&str]); 9] = [
             ("motion", o.motion.as_ref().map(|v| self.line(v)), &KINDS),
-            ("velocity_mps", o.velocity_mps.as_ref().map(|v| self.line(v)), &["line"]),
-            ("waypoints", o.waypoints.as_ref().map(|v| self.line(v)), &["loop"]),
-            ("speed_mps", o.speed_mps.as_ref().map(|v| self.line(v)), &["loop", "walk"]),
-            ("walk_leg_s", o.walk_leg_s.as_ref().map(|v| self.line(v)), &["walk"]),
-            ("walk_area_m", o.walk_area_m.as_ref().map(|v| self.line(v)), &["walk"]),
-            ("walk_seed", o.walk_seed.as_ref().map(|v| self.line(v)), &["walk"]),
-            ("start_after_s", o.start_after_s.as_ref().map(|v| self.line(v)), &["line", "loop", "walk"]),
-            ("start_jitter_s", o.start_jitter_s.as_ref().map(|v| self.line(v)), &["line", "loop", "walk"]),
+            (
+                "velocity_mps",
+                o.velocity_mps.as_ref().map(|v| self.line(v)),
+                &["line"],
+            ),
+            (
+                "waypoints",
+                o.waypoints.as_ref().map(|v| self.line(v)),
+                &["loop"],
+            ),
+            (
+                "speed_mps",
+                o.speed_mps.as_ref().map(|v| self.line(v)),
+                &["loop", "walk"],
+            ),
+            (
+                "walk_leg_s",
+                o.walk_leg_s.as_ref().map(|v| self.line(v)),
+                &["walk"],
+            ),
+            (
+                "walk_area_m",
+                o.walk_area_m.as_ref().map(|v| self.line(v)),
+                &["walk"],
+            ),
+            (
+                "walk_seed",
+                o.walk_seed.as_ref().map(|v| self.line(v)),
+                &["walk"],
+            ),
+            (
+                "start_after_s",
+                o.start_after_s.as_ref().map(|v| self.line(v)),
+                &["line", "loop", "walk"],
+            ),
+            (
+                "start_jitter_s",
+                o.start_jitter_s.as_ref().map(|v| self.line(v)),
+                &["line", "loop", "walk"],
+            ),
         ];
         if !timed {
             if let Some((field, Some(l), _)) = given.iter().find(|(_, l, _)| l.is_some()) {
@@ -1613,7 +1645,12 @@ impl<'a> Ctx<'a> {
         let kind = self.choice(
             &join(key, "motion"),
             &o.motion,
-            &[("static", "static"), ("line", "line"), ("loop", "loop"), ("walk", "walk")],
+            &[
+                ("static", "static"),
+                ("line", "line"),
+                ("loop", "loop"),
+                ("walk", "walk"),
+            ],
             "static",
         )?;
         for (field, l, kinds) in &given {
@@ -1645,7 +1682,10 @@ impl<'a> Ctx<'a> {
                 return Err(self.invalid(
                     &k,
                     l,
-                    format!("{} is not valid: write {form} with finite numbers", fmt_list(xs)),
+                    format!(
+                        "{} is not valid: write {form} with finite numbers",
+                        fmt_list(xs)
+                    ),
                 ));
             }
             for x in xs {
@@ -1657,7 +1697,15 @@ impl<'a> Ctx<'a> {
             if o.speed_mps.is_none() {
                 return Err(missing("speed_mps", "<m/s>"));
             }
-            self.num(key, "speed_mps", &o.speed_mps, Rule::Positive, None, "m/s", line)
+            self.num(
+                key,
+                "speed_mps",
+                &o.speed_mps,
+                Rule::Positive,
+                None,
+                "m/s",
+                line,
+            )
         };
         let motion_kind = match kind {
             "line" => {
@@ -1738,15 +1786,35 @@ impl<'a> Ctx<'a> {
         };
         let motion = ObstacleMotion {
             kind: motion_kind,
-            start_after_s: self.num(key, "start_after_s", &o.start_after_s, Rule::NonNegative, Some(0.0), "s", line)?,
-            start_jitter_s: self.num(key, "start_jitter_s", &o.start_jitter_s, Rule::NonNegative, Some(0.0), "s", line)?,
+            start_after_s: self.num(
+                key,
+                "start_after_s",
+                &o.start_after_s,
+                Rule::NonNegative,
+                Some(0.0),
+                "s",
+                line,
+            )?,
+            start_jitter_s: self.num(
+                key,
+                "start_jitter_s",
+                &o.start_jitter_s,
+                Rule::NonNegative,
+                Some(0.0),
+                "s",
+                line,
+            )?,
         };
         // What only the whole motion can tell (a walk's start inside its
         // area, a loop of some length), as the simulator will build it.
         if let Err(e) = crate::sim::obstacle_track(start_m, &motion, 0, 0) {
             let (field, l) = match &motion.kind {
-                ObstacleMotionKind::Walk { .. } => ("walk_area_m", o.walk_area_m.as_ref().map(|v| self.line(v))),
-                ObstacleMotionKind::Loop { .. } => ("waypoints", o.waypoints.as_ref().map(|v| self.line(v))),
+                ObstacleMotionKind::Walk { .. } => {
+                    ("walk_area_m", o.walk_area_m.as_ref().map(|v| self.line(v)))
+                }
+                ObstacleMotionKind::Loop { .. } => {
+                    ("waypoints", o.waypoints.as_ref().map(|v| self.line(v)))
+                }
                 _ => ("motion", o.motion.as_ref().map(|v| self.line(v))),
             };
             let why = match &e {
@@ -2425,7 +2493,10 @@ mod obstacle_motion_tests {
                 msg.contains(&format!("{key}: ")) && msg.contains(words),
                 "{keys:?}: {msg}"
             );
-            assert!(msg.contains(&format!("line {line}")), "{keys:?}: line {line}: {msg}");
+            assert!(
+                msg.contains(&format!("line {line}")),
+                "{keys:?}: line {line}: {msg}"
+            );
         }
         // A known obstacle is a fixed map: it does not move.
         let text = with_obstacle(

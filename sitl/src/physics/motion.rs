@@ -274,7 +274,8 @@ impl Track {
     /// starts, and for a non-finite time).
     pub fn centre_at(&self, t_s: f64) -> Vector2<f64> {
         let tau_s = t_s - self.moves_from_s;
-        if !(tau_s > 0.0) || !tau_s.is_finite() {
+        // Not yet moving, or a NaN / infinite time: the start point.
+        if !tau_s.is_finite() || tau_s <= 0.0 {
             return self.start_m;
         }
         match &self.path {
@@ -320,12 +321,7 @@ impl Track {
 /// The walk's legs over [`WALK_HORIZON_S`], unfolded: the border's
 /// reflection is applied when the position is asked ([`fold`]), so a leg
 /// stays one straight line here. Also returns when the last leg ends, s.
-fn walk_legs(
-    seed: u64,
-    start_m: Vector2<f64>,
-    speed_mps: f64,
-    leg_mean_s: f64,
-) -> (Vec<Leg>, f64) {
+fn walk_legs(seed: u64, start_m: Vector2<f64>, speed_mps: f64, leg_mean_s: f64) -> (Vec<Leg>, f64) {
     let mut rng = SmallRng::seed_from_u64(seed);
     let mut legs = Vec::new();
     let (mut t_s, mut p_m) = (0.0, start_m);
@@ -451,7 +447,10 @@ mod tests {
             let mut travelled_m = 0.0;
             for k in 1..=60_000 {
                 let p = track.centre_at(k as f64 * 0.01);
-                assert!((-2.0..=3.0).contains(&p.x) && (-1.0..=1.0).contains(&p.y), "{p:?}");
+                assert!(
+                    (-2.0..=3.0).contains(&p.x) && (-1.0..=1.0).contains(&p.y),
+                    "{p:?}"
+                );
                 let step_m = (p - last).norm();
                 // Never faster than its speed (a bounce only shortens a step).
                 assert!(step_m <= 1.2 * 0.01 + 1e-9, "{step_m}");
@@ -467,7 +466,10 @@ mod tests {
         let at_100: Vec<Vector2<f64>> = tracks.iter().map(|t| t.centre_at(100.0)).collect();
         for i in 0..at_100.len() {
             for j in 0..i {
-                assert!((at_100[i] - at_100[j]).norm() > 1e-6, "seeds {i} and {j} walk alike");
+                assert!(
+                    (at_100[i] - at_100[j]).norm() > 1e-6,
+                    "seeds {i} and {j} walk alike"
+                );
             }
         }
         // Another index of the same run walks differently too; an explicit
@@ -495,7 +497,10 @@ mod tests {
                     .moves_from_s()
             })
             .collect();
-        assert!(starts.iter().all(|s| (10.0..=14.0).contains(s)), "{starts:?}");
+        assert!(
+            starts.iter().all(|s| (10.0..=14.0).contains(s)),
+            "{starts:?}"
+        );
         let spread = starts.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
             - starts.iter().cloned().fold(f64::INFINITY, f64::min);
         assert!(spread > 2.0, "the phases differ between seeds: {starts:?}");
@@ -508,9 +513,8 @@ mod tests {
 
     #[test]
     fn bad_motions_are_refused_by_name() {
-        let err = |m: Motion, start: Vector2<f64>| {
-            Track::new(start, &m, 0, 0).unwrap_err().to_string()
-        };
+        let err =
+            |m: Motion, start: Vector2<f64>| Track::new(start, &m, 0, 0).unwrap_err().to_string();
         let e = err(
             moving(MotionKind::Loop {
                 waypoints_m: vec![v(0.0, 0.0)],

@@ -1080,7 +1080,10 @@ impl Sim {
     /// autopilots, then queues due heartbeats and telemetry.
     pub fn step(&mut self, dt_s: f64) -> StepEvents {
         let armed = [self.rover.core.armed, self.copter.core.armed];
-        let arming = armed.iter().zip(&self.armed_before).any(|(now, before)| *now && !before);
+        let arming = armed
+            .iter()
+            .zip(&self.armed_before)
+            .any(|(now, before)| *now && !before);
         self.armed_before = armed;
         let first_arm = self.mission_clock == crate::config::MissionClock::FirstArm;
         if first_arm && arming && self.world.mission_clock_start_s().is_none() {
