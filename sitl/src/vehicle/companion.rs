@@ -216,6 +216,47 @@ mod tests {
     }
 
     #[test]
+    fn a_moving_obstacle_is_reported_where_it_is_now_under_its_index() {
+        use crate::physics::{Motion, MotionKind};
+        // GIVEN a rover at the origin facing east and an obstacle 3 m ahead
+        // walking north at 1 m/s from mission time 0
+        let mut config = SimConfig::default();
+        config.mission_clock = crate::config::MissionClock::External;
+        config.world.obstacles = vec![Obstacle {
+            motion: Motion {
+                kind: MotionKind::Line {
+                    velocity_mps: Vector2::new(0.0, 1.0),
+                },
+                ..Motion::default()
+            },
+            ..Obstacle::permanent(Vector2::new(3.0, 0.0), 0.5)
+        }];
+        let mut sim = Sim::new(&config).expect("sim");
+        sim.start_mission_clock_at(0.0);
+        let mut last = None;
+        // WHEN 2 s pass
+        for _ in 0..200 {
+            sim.step(0.01);
+            for m in sim.drain_companion() {
+                if let apm::MavMessage::OBSTACLE_DISTANCE_3D(o) = m {
+                    last = Some(o);
+                }
+            }
+        }
+        // THEN the last report has it 3 m ahead and t m to the left at its
+        // time t (body FRD: y negative), still as obstacle 0
+        let o = last.expect("reported");
+        let t_s = f64::from(o.time_boot_ms) / 1000.0;
+        assert!(t_s > 1.8, "{o:?}");
+        let left_m = -f64::from(o.y);
+        assert!(
+            (o.x - 3.0).abs() < 1e-4 && (left_m - t_s).abs() < 1e-4,
+            "{o:?}"
+        );
+        assert_eq!(o.obstacle_id, 0);
+    }
+
+    #[test]
     fn sectors_see_the_nearest_surface_clockwise_from_the_front() {
         // Rover at the origin facing north; a 0.5 m obstacle 2 m east (to its right).
         let mut config = SimConfig::default();
