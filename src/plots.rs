@@ -17,6 +17,10 @@
 //!   (simulation) per axis, and its σ with the landing-target sightings.
 //! - `approach.svg` (the same): each landing's horizontal distance from the
 //!   platform centre and height above it, with the sightings.
+//! - `spacetime.svg` (runs with moving obstacles): distance along the
+//!   mission path against time: the formation's progress (thick where it is
+//!   on an avoidance arc) and, at each instant, the stretch of path within
+//!   r_avd of each obstacle; the formation's line never runs through a band.
 //!
 //! Each series has its own colour (the `*_COLOUR` constants), which is how
 //! the tests find them in the SVG. Known limitations: SVG only — PNG would
@@ -293,6 +297,13 @@ pub fn render_all(input: &PlotInput, out: &Path) -> Result<Vec<PathBuf>, PlotErr
             draw(input, &path)?;
             written.push(path);
         }
+    }
+    // The space-time picture, for runs with moving obstacles (and folders
+    // that recorded the progress).
+    if input.arcs.obstacles.iter().any(|o| o.moves()) && input.steps.has("progress_m") {
+        let path = out.join(SPACETIME_SVG);
+        render_spacetime(input, &path)?;
+        written.push(path);
     }
     Ok(written)
 }

@@ -296,9 +296,32 @@ pub struct ObstacleTrace {
 }
 
 impl ObstacleTrace {
-    /// Its centre at mission time `t_s` (`None`: not there then).
-    pub fn centre_at(&self, _t_s: f64) -> Option<[f64; 2]> {
-        Some(self.centre_m)
+    /// Its centre at mission time `t_s`, from its trail (linear between
+    /// samples, held before the first and after the last); a static one's
+    /// centre. `None` for a non-finite time.
+    pub fn centre_at(&self, t_s: f64) -> Option<[f64; 2]> {
+        if !t_s.is_finite() {
+            return None;
+        }
+        let (Some(first), Some(last)) = (self.trail.first(), self.trail.last()) else {
+            return Some(self.centre_m);
+        };
+        if t_s <= first[0] {
+            return Some([first[1], first[2]]);
+        }
+        if t_s >= last[0] {
+            return Some([last[1], last[2]]);
+        }
+        let i = self.trail.partition_point(|p| p[0] <= t_s).max(1);
+        let (a, b) = (self.trail[i - 1], self.trail[i]);
+        let span = b[0] - a[0];
+        let u = if span > 0.0 { (t_s - a[0]) / span } else { 0.0 };
+        Some([a[1] + u * (b[1] - a[1]), a[2] + u * (b[2] - a[2])])
+    }
+
+    /// Whether it moves during the run.
+    pub fn moves(&self) -> bool {
+        !self.trail.is_empty()
     }
 }
 
