@@ -64,14 +64,44 @@
 //!   point) inside a known circle while the robot is outside (for example the
 //!   start of the mission path lies in a circle): stop where it is, outside.
 //!
-//! Known limitations: circles only (the thesis model); obstacles are static;
+//! Cluster model (`avoidance.cluster`, [`ClusterModel`]; issue 12): with
+//! `circles` (the default, the thesis) each circle is its own shape. With
+//! `ellipse`, each connected component of known circles whose avoidance
+//! circles overlap (centres closer than the sum of the radii) becomes one
+//! shape, the ellipse enclosing all of them ([`crate::ellipse`]); a lone
+//! circle stays a circle. Everything above then runs on shapes: entries and
+//! exits are the followed path's crossings with the ellipse, the arc is built
+//! in the ellipse's own frame (origin at its centre, x along its major axis)
+//! with the eccentric angle shifted so that c_avd_f sits at ±π as in (3.7),
+//! so the arc parameter runs from ±π to ψl without wrap-around
+//! ([`ellipse_arc_geometry`]); the short arc is the shorter one by length;
+//! free, wall, chain (3.15, closest approach to the previous shape's
+//! boundary) as for circles. Stops name the cluster's lowest obstacle id and
+//! list the cluster (`cluster`). The shapes are rebuilt whenever a detection
+//! changes the known circles. When a cluster grows while the robot is on an
+//! arc (or on the path) near it:
+//! - the point followed is outside the new ellipse: the committed arc is
+//!   kept; where the new ellipse cuts its rest ahead, the robot is met by
+//!   it as by any new shape on an arc (3.15, a chained arc from the crossing);
+//! - it is inside the new ellipse (the usual case: the circle the robot goes
+//!   round lies inside the ellipse round the grown cluster): replan from the
+//!   robot's point on the followed path: a straight lead-in to the nearest
+//!   point of the new ellipse, then its arc to the exit, chosen and checked
+//!   like any arc (the lead-in must not enter any known circle);
+//! - no such arc is free or chains through: that cluster is kept as its
+//!   separate circles (the thesis chain) until the robot is back on the
+//!   mission path outside its ellipse, or the cluster grows again.
+//!
+//! Known limitations: obstacles are static;
 //! a wall across the path stops the robot even where going round its end
 //! would be free; the chain looks ahead only through circles already known
 //! (one detected later is met as in the thesis, or stops the robot).
 //!
 //! Pure: no I/O, no clocks.
 
-use crate::path::{Closest, Path, PathTracker, Point, MAX_SAMPLE_SPACING_M};
+use crate::ellipse::{enclosing_ellipse, Ellipse};
+use crate::frames::wrap_pi;
+use crate::path::{CircleCrossing, Closest, Path, PathTracker, Point, MAX_SAMPLE_SPACING_M};
 use std::f64::consts::PI;
 
 /// Detection radius around xf, thesis section 4.3.1.
@@ -108,11 +138,24 @@ pub struct Obstacle {
     pub id: u32,
 }
 
-/// Planner radii (thesis 4.3.1: r_det = 1.2 m, r_avd = 0.8 m).
+/// How a cluster of overlapping avoidance circles is modelled
+/// (`avoidance.cluster`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ClusterModel {
+    /// Every circle on its own, chained as in the thesis (3.12–3.15).
+    #[default]
+    Circles,
+    /// Every connected component of overlapping circles as one enclosing ellipse.
+    Ellipse,
+}
+
+/// Planner radii (thesis 4.3.1: r_det = 1.2 m, r_avd = 0.8 m) and the cluster model.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AvoidanceParams {
     pub r_det_m: f64,
     pub default_r_avd_m: f64,
+    pub cluster: ClusterModel,
 }
 
 impl Default for AvoidanceParams {
@@ -120,6 +163,118 @@ impl Default for AvoidanceParams {
         AvoidanceParams {
             r_det_m: DEFAULT_R_DET_M,
             default_r_avd_m: DEFAULT_R_AVD_M,
+            cluster: ClusterModel::Circles,
+        }
+    }
+}
+
+/// The boundary an arc runs on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ShapeGeometry {
+    /// One obstacle's avoidance circle (the thesis).
+    Circle { centre_m: Point, r_avd_m: f64 },
+    /// The ellipse enclosing a cluster's circles.
+    Ellipse(Ellipse),
+}
+
+/// What the planner goes round: an obstacle's circle or a cluster's ellipse.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AvoidShape {
+    /// The obstacles it stands for, ids ascending (one for a circle); two
+    /// shapes with the same members are the same shape.
+    pub members: Vec<u32>,
+    pub geometry: ShapeGeometry,
+}
+
+impl AvoidShape {
+    fn circle(o: &Obstacle) -> AvoidShape {
+        AvoidShape {
+            members: vec![o.id],
+            geometry: ShapeGeometry::Circle {
+                centre_m: o.centre_m,
+                r_avd_m: o.r_avd_m,
+            },
+        }
+    }
+
+    /// The obstacle named for it in arcs and stops: its lowest id.
+    pub fn id(&self) -> u32 {
+        self.members.first().copied().unwrap_or_default()
+    }
+
+    pub fn centre_m(&self) -> Point {
+        match self.geometry {
+            ShapeGeometry::Circle { centre_m, .. } => centre_m,
+            ShapeGeometry::Ellipse(e) => e.centre_m,
+        }
+    }
+
+    /// The radius of a circle, the semi-major axis of an ellipse, m.
+    pub fn extent_m(&self) -> f64 {
+        match self.geometry {
+            ShapeGeometry::Circle { r_avd_m, .. } => r_avd_m,
+            ShapeGeometry::Ellipse(e) => e.semi_major_m,
+        }
+    }
+
+    /// The members of an ellipse's cluster (empty for a circle), for stops.
+    fn cluster(&self) -> Vec<u32> {
+        match self.geometry {
+            ShapeGeometry::Circle { .. } => Vec::new(),
+            ShapeGeometry::Ellipse(_) => self.members.clone(),
+        }
+    }
+
+    /// `p` lies inside by more than `tolerance_m`.
+    fn inside_by(&self, p: Point, tolerance_m: f64) -> bool {
+        match self.geometry {
+            ShapeGeometry::Circle { centre_m, r_avd_m } => {
+                (p - centre_m).norm() < r_avd_m - tolerance_m
+            }
+            // The level test first: most points are outside, and it is cheap.
+            ShapeGeometry::Ellipse(e) => e.level(p) < 0.0 && e.signed_distance_m(p) < -tolerance_m,
+        }
+    }
+
+    fn crossings(&self, path: &Path, from_arc_m: f64, max_ahead_m: f64) -> Vec<CircleCrossing> {
+        match self.geometry {
+            ShapeGeometry::Circle { centre_m, r_avd_m } => {
+                path.circle_crossings(centre_m, r_avd_m, from_arc_m, max_ahead_m)
+            }
+            ShapeGeometry::Ellipse(e) => path.ellipse_crossings(&e, from_arc_m, max_ahead_m),
+        }
+    }
+
+    /// How close `path` comes to the shape, for the (3.15) comparison: the
+    /// distance to the centre of a circle (as in the thesis), the signed
+    /// distance to the boundary of an ellipse.
+    fn approach_m(&self, path: &Path) -> f64 {
+        match self.geometry {
+            ShapeGeometry::Circle { centre_m, .. } => min_distance_m(path, centre_m),
+            ShapeGeometry::Ellipse(e) => path
+                .points()
+                .iter()
+                .map(|p| e.signed_distance_m(*p))
+                .fold(f64::INFINITY, f64::min),
+        }
+    }
+
+    /// The arc of `kind` from `entry` to `exit` on the boundary; with
+    /// `lead_from`, a straight lead-in from that point to `entry` first.
+    fn arc(
+        &self,
+        lead_from: Option<Point>,
+        entry: Point,
+        exit: Point,
+        kind: ArcKind,
+    ) -> Option<ArcGeometry> {
+        match (self.geometry, lead_from) {
+            (ShapeGeometry::Circle { centre_m, r_avd_m }, None) => {
+                arc_geometry(centre_m, r_avd_m, entry, exit, kind)
+            }
+            // Only an ellipse is entered from inside (a cluster grown round the robot).
+            (ShapeGeometry::Circle { .. }, Some(_)) => None,
+            (ShapeGeometry::Ellipse(e), lead) => ellipse_arc(&e, lead, entry, exit, kind),
         }
     }
 }
@@ -167,9 +322,13 @@ pub struct ArcGeometry {
 pub struct ArcPath {
     /// Unique per planner: a new value means a new path to follow.
     pub seq: u64,
+    /// The obstacle (for an ellipse: the cluster's lowest id).
     pub obstacle_id: u32,
     pub centre_m: Point,
+    /// The circle's radius, or the ellipse's semi-major axis.
     pub r_avd_m: f64,
+    /// The shape the arc runs on (a circle, or a cluster's ellipse).
+    pub shape: AvoidShape,
     pub kind: ArcKind,
     pub geometry: ArcGeometry,
     pub rejoin: Rejoin,
@@ -199,6 +358,9 @@ pub enum StopCause {
         obstacle: u32,
         centre_m: [f64; 2],
         r_avd_m: f64,
+        /// The cluster whose ellipse it is (empty: the obstacle's own circle).
+        #[serde(skip_serializing_if = "Vec::is_empty")]
+        cluster: Vec<u32>,
     },
     /// The path enters and leaves the circle too close together for an arc.
     NoArc {
@@ -207,6 +369,8 @@ pub enum StopCause {
         r_avd_m: f64,
         entry_m: [f64; 2],
         exit_m: [f64; 2],
+        #[serde(skip_serializing_if = "Vec::is_empty")]
+        cluster: Vec<u32>,
     },
     /// Each arc runs into a different circle: a wall across the path.
     Wall {
@@ -214,6 +378,8 @@ pub enum StopCause {
         centre_m: [f64; 2],
         r_avd_m: f64,
         blocking: Vec<u32>,
+        #[serde(skip_serializing_if = "Vec::is_empty")]
+        cluster: Vec<u32>,
     },
     /// Both arcs enter other circles and no chain of arcs gets through.
     NoFreeArc {
@@ -221,6 +387,8 @@ pub enum StopCause {
         centre_m: [f64; 2],
         r_avd_m: f64,
         blocking: Vec<u32>,
+        #[serde(skip_serializing_if = "Vec::is_empty")]
+        cluster: Vec<u32>,
     },
 }
 
@@ -270,11 +438,12 @@ impl std::fmt::Display for StopCause {
                 obstacle,
                 centre_m,
                 r_avd_m,
+                cluster,
             } => write!(
                 f,
-                "obstacle {obstacle} (centre ({:.2}, {:.2}), radius {r_avd_m:.2} m) covers the end of the path: \
+                "{} covers the end of the path: \
                  the path enters its circle and never leaves it; move the path end or the obstacle",
-                centre_m[0], centre_m[1]
+                subject(*obstacle, centre_m, *r_avd_m, cluster)
             ),
             StopCause::NoArc {
                 obstacle,
@@ -282,38 +451,61 @@ impl std::fmt::Display for StopCause {
                 r_avd_m,
                 entry_m,
                 exit_m,
+                cluster,
             } => write!(
                 f,
-                "no arc around obstacle {obstacle} (centre ({:.2}, {:.2}), radius {r_avd_m:.2} m): the path \
+                "no arc around {}: the path \
                  enters its circle at ({:.2}, {:.2}) and leaves it at ({:.2}, {:.2}), closer than \
                  {MIN_CHORD_M} m; holding before it, move the obstacle or the path",
-                centre_m[0], centre_m[1], entry_m[0], entry_m[1], exit_m[0], exit_m[1]
+                subject(*obstacle, centre_m, *r_avd_m, cluster),
+                entry_m[0],
+                entry_m[1],
+                exit_m[0],
+                exit_m[1]
             ),
             StopCause::Wall {
                 obstacle,
                 centre_m,
                 r_avd_m,
                 blocking,
+                cluster,
             } => write!(
                 f,
-                "no free arc around obstacle {obstacle} (centre ({:.2}, {:.2}), radius {r_avd_m:.2} m): \
+                "no free arc around {}: \
                  its arcs enter the avoidance circles of obstacles {blocking:?} on either side of the path, \
                  a wall of overlapping circles across the way; holding before it",
-                centre_m[0], centre_m[1]
+                subject(*obstacle, centre_m, *r_avd_m, cluster)
             ),
             StopCause::NoFreeArc {
                 obstacle,
                 centre_m,
                 r_avd_m,
                 blocking,
+                cluster,
             } => write!(
                 f,
-                "no free arc around obstacle {obstacle} (centre ({:.2}, {:.2}), radius {r_avd_m:.2} m): \
+                "no free arc around {}: \
                  both arcs enter the avoidance circles of obstacles {blocking:?} and no chain of arcs \
                  round them gets through; the gap is too narrow, holding before it",
-                centre_m[0], centre_m[1]
+                subject(*obstacle, centre_m, *r_avd_m, cluster)
             ),
         }
+    }
+}
+
+/// "obstacle 3 (centre (..), radius ..)", or for a cluster's ellipse the
+/// cluster it encloses.
+fn subject(obstacle: u32, centre_m: &[f64; 2], r_avd_m: f64, cluster: &[u32]) -> String {
+    if cluster.is_empty() {
+        format!(
+            "obstacle {obstacle} (centre ({:.2}, {:.2}), radius {r_avd_m:.2} m)",
+            centre_m[0], centre_m[1]
+        )
+    } else {
+        format!(
+            "the ellipse enclosing obstacles {cluster:?} (centre ({:.2}, {:.2}), semi-major axis {r_avd_m:.2} m)",
+            centre_m[0], centre_m[1]
+        )
     }
 }
 
@@ -395,6 +587,93 @@ pub fn arc_geometry(
     })
 }
 
+/// The arc of ellipse `e` from `entry` to `exit` (both on it) in the
+/// ellipse's own frame (origin at its centre, x along its major axis), the
+/// boundary parametrised by the eccentric angle θ as centre + R·[a cos θ,
+/// b sin θ]. As in (3.1)–(3.7) the parameter is shifted so that c_avd_f sits
+/// at ±π: s = θ − θf − π, so ψl = wrap(θl − θf − π) and s runs from ψf = ±π to
+/// ψl without crossing the ±π cut (3.8–3.11): counter-clockwise from −π,
+/// clockwise from +π. Short = the shorter of the two by length (on an
+/// ellipse half the eccentric angle is not half the boundary). `None` when
+/// the points coincide.
+pub fn ellipse_arc_geometry(
+    e: &Ellipse,
+    entry: Point,
+    exit: Point,
+    kind: ArcKind,
+) -> Option<ArcGeometry> {
+    ellipse_arc(e, None, entry, exit, kind)
+}
+
+/// [`ellipse_arc_geometry`], after a straight lead-in from `lead_from` to `entry`.
+fn ellipse_arc(
+    e: &Ellipse,
+    lead_from: Option<Point>,
+    entry: Point,
+    exit: Point,
+    kind: ArcKind,
+) -> Option<ArcGeometry> {
+    if (exit - entry).norm() < MIN_CHORD_M {
+        return None;
+    }
+    let theta_f = e.eccentric_angle_rad(entry);
+    let psi_l = wrap_pi(e.eccentric_angle_rad(exit) - theta_f - PI);
+    let at = |s: f64| e.point_at(theta_f + PI + s);
+    // Boundary length over s from psi_f by sweep (|dc/ds| integrated).
+    let length_m = |psi_f: f64, sweep: f64| {
+        let n = 256;
+        (0..n)
+            .map(|i| {
+                let s0 = psi_f + sweep * i as f64 / n as f64;
+                let s1 = psi_f + sweep * (i + 1) as f64 / n as f64;
+                (at(s1) - at(s0)).norm()
+            })
+            .sum::<f64>()
+    };
+    let ccw = (-PI, psi_l + PI);
+    let cw = (PI, psi_l - PI);
+    let ccw_shorter = length_m(ccw.0, ccw.1) <= length_m(cw.0, cw.1);
+    let (psi_f, sweep) = match (kind, ccw_shorter) {
+        (ArcKind::Short, true) | (ArcKind::Long, false) => ccw,
+        (ArcKind::Short, false) | (ArcKind::Long, true) => cw,
+    };
+    let lead = lead_from.filter(|p| (p - entry).norm() >= MIN_CHORD_M);
+    let lead_m = lead.map_or(0.0, |p| (p - entry).norm());
+    // The semi-major axis bounds |dc/ds|, so these samples are ≤ 1 cm apart.
+    let bound_m = e.semi_major_m * sweep.abs();
+    let samples = (((lead_m + bound_m) / MAX_SAMPLE_SPACING_M).ceil() as usize + 1).max(3);
+    let lead_share = lead_m / (lead_m + bound_m);
+    let path = Path::from_fn(
+        |u| match lead {
+            Some(p) if u < lead_share => p + (u / lead_share) * (entry - p),
+            _ => {
+                let v = if lead_share < 1.0 {
+                    ((u - lead_share) / (1.0 - lead_share)).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                at(psi_f + v * sweep)
+            }
+        },
+        0.0,
+        1.0,
+        samples,
+        false,
+    )
+    .ok()?;
+    Some(ArcGeometry {
+        frame_heading_rad: e.heading_rad,
+        psi_f_rad: psi_f,
+        psi_l_rad: psi_l,
+        direction: if sweep > 0.0 {
+            ArcDirection::CounterClockwise
+        } else {
+            ArcDirection::Clockwise
+        },
+        path,
+    })
+}
+
 /// Smallest distance from the points of `path` to `centre`.
 fn min_distance_m(path: &Path, centre: Point) -> f64 {
     path.points()
@@ -418,14 +697,17 @@ enum LegOn {
     Mission,
 }
 
-/// A found threat: an entry into a circle on the followed path.
-#[derive(Debug, Clone, Copy)]
+/// A found threat: an entry into a shape on the followed path.
+#[derive(Debug, Clone)]
 struct Threat {
-    obstacle: Obstacle,
+    shape: AvoidShape,
     entry_ahead_m: f64,
     /// Arc length of the entry on the followed path.
     entry_arc_m: f64,
     entry: Point,
+    /// The followed point is already inside the shape (a cluster's ellipse
+    /// grown round the robot): the arc starts with a lead-in from `entry`.
+    from_inside: bool,
 }
 
 /// The avoidance planner: call [`Planner::update`] every control step.
@@ -433,6 +715,12 @@ struct Threat {
 pub struct Planner {
     params: AvoidanceParams,
     known: Vec<Obstacle>,
+    /// What the arcs go round: the known circles, or in ellipse mode their
+    /// clusters' ellipses (rebuilt when `known` changes).
+    shapes: Vec<AvoidShape>,
+    /// Clusters kept as their circles because no arc round their ellipse
+    /// could be taken from where the robot was: (members, the ellipse).
+    split: Vec<(Vec<u32>, Ellipse)>,
     /// The chain of arcs; the last is the one followed now.
     stack: Vec<Level>,
     next_seq: u64,
@@ -446,6 +734,8 @@ impl Planner {
         Planner {
             params,
             known: Vec::new(),
+            shapes: Vec::new(),
+            split: Vec::new(),
             stack: Vec::new(),
             next_seq: 1,
             stopped: None,
@@ -455,6 +745,11 @@ impl Planner {
     /// Obstacles detected so far.
     pub fn known_obstacles(&self) -> &[Obstacle] {
         &self.known
+    }
+
+    /// The shapes planned around now (the known circles, or their clusters).
+    pub fn shapes(&self) -> &[AvoidShape] {
+        &self.shapes
     }
 
     /// The arc followed now, if any.
@@ -518,6 +813,15 @@ impl Planner {
                 }
             }
         }
+        // A split cluster gets its ellipse back once the robot is on the
+        // mission path outside it.
+        if self.stack.is_empty() && !self.split.is_empty() {
+            let before = self.split.len();
+            self.split.retain(|(_, e)| e.level(robot) < 0.0);
+            if self.split.len() != before {
+                self.rebuild_shapes();
+            }
+        }
         let from_arc_m = match (closest_on_arc, rejoin_arc_m) {
             (Some(c), _) => c.arc_m,
             (None, Some(a)) => a,
@@ -547,6 +851,7 @@ impl Planner {
     }
 
     fn detect(&mut self, robot: Point, obstacles: &[Obstacle]) {
+        let mut changed = false;
         for o in obstacles {
             let finite = o.centre_m.x.is_finite() && o.centre_m.y.is_finite();
             if !finite || (o.centre_m - robot).norm() > self.params.r_det_m {
@@ -559,10 +864,103 @@ impl Planner {
             };
             let seen = Obstacle { r_avd_m, ..*o };
             match self.known.iter_mut().find(|k| k.id == o.id) {
-                Some(k) => *k = seen,
-                None => self.known.push(seen),
+                Some(k) => {
+                    changed |= *k != seen;
+                    *k = seen;
+                }
+                None => {
+                    self.known.push(seen);
+                    changed = true;
+                }
             }
         }
+        if changed {
+            self.rebuild_shapes();
+        }
+    }
+
+    /// The shapes from the known circles: each circle (circles mode, lone
+    /// circles, split clusters), or the ellipse enclosing each connected
+    /// component of overlapping circles.
+    fn rebuild_shapes(&mut self) {
+        if self.params.cluster == ClusterModel::Circles {
+            self.shapes = self.known.iter().map(AvoidShape::circle).collect();
+            return;
+        }
+        let components = self.clusters();
+        let mut shapes = Vec::with_capacity(self.known.len());
+        let mut clusters: Vec<Vec<u32>> = Vec::new();
+        for component in components {
+            if component.len() == 1 {
+                shapes.push(AvoidShape::circle(&self.known[component[0]]));
+                continue;
+            }
+            let mut members: Vec<u32> = component.iter().map(|&i| self.known[i].id).collect();
+            members.sort_unstable();
+            let circles: Vec<(Point, f64)> = component
+                .iter()
+                .map(|&i| (self.known[i].centre_m, self.known[i].r_avd_m))
+                .collect();
+            let split = self.split.iter().any(|(m, _)| *m == members);
+            match enclosing_ellipse(&circles) {
+                Ok(e) if !split => shapes.push(AvoidShape {
+                    members: members.clone(),
+                    geometry: ShapeGeometry::Ellipse(e),
+                }),
+                // Split, or no ellipse (never seen: the circles always span
+                // an area): the circles, as in the thesis.
+                _ => shapes.extend(
+                    component
+                        .iter()
+                        .map(|&i| AvoidShape::circle(&self.known[i])),
+                ),
+            }
+            clusters.push(members);
+        }
+        // A split cluster that grew is a new cluster: its ellipse is tried again.
+        self.split.retain(|(m, _)| clusters.contains(m));
+        self.shapes = shapes;
+    }
+
+    /// The clusters of the known circles (index lists): the connected
+    /// components of overlapping circles, then any circle (or cluster) that
+    /// cuts a cluster's ellipse joins that cluster, until none does. Without
+    /// the second step an ellipse's exit could lie a hair inside a circle
+    /// next to it (seen: 1.5 mm, under [`FREE_TOLERANCE_M`], so no threat),
+    /// and the robot would drive on into that circle.
+    fn clusters(&self) -> Vec<Vec<usize>> {
+        let known = &self.known;
+        let mut components = overlapping_components(known);
+        let ellipse_of = |c: &[usize]| {
+            let circles: Vec<(Point, f64)> = c
+                .iter()
+                .map(|&i| (known[i].centre_m, known[i].r_avd_m))
+                .collect();
+            enclosing_ellipse(&circles).ok()
+        };
+        // Each pass merges two clusters, so at most len − 1 passes.
+        for _ in 0..known.len() {
+            let mut merge = None;
+            'search: for (a, ca) in components.iter().enumerate() {
+                if ca.len() < 2 {
+                    continue;
+                }
+                let Some(e) = ellipse_of(ca) else { continue };
+                for (b, cb) in components.iter().enumerate() {
+                    let cuts =
+                        |&i: &usize| e.signed_distance_m(known[i].centre_m) < known[i].r_avd_m;
+                    if a != b && cb.iter().any(cuts) {
+                        merge = Some((a, b));
+                        break 'search;
+                    }
+                }
+            }
+            let Some((a, b)) = merge else { break };
+            let moved = std::mem::take(&mut components[b]);
+            components[a].extend(moved);
+            components.retain(|c| !c.is_empty());
+        }
+        components
     }
 
     fn stop<'a>(&mut self, reason: StopCause, hold_point: Point) -> Guidance<'a> {
@@ -578,6 +976,25 @@ impl Planner {
     /// The path being followed now and the robot's arc on it.
     fn followed<'p>(&'p self, mission: &'p Path) -> &'p Path {
         self.stack.last().map_or(mission, |l| &l.arc.path)
+    }
+
+    /// The members of the shape the followed arc runs on.
+    fn own(&self) -> Option<Vec<u32>> {
+        self.stack.last().map(|l| l.arc.shape.members.clone())
+    }
+
+    /// Pushes `arc` (keeping `keep_levels` of the chain below it) and
+    /// returns the robot's closest point on it.
+    fn commit(&mut self, mut arc: ArcPath, keep_levels: usize, robot: Point) -> Closest {
+        arc.seq = self.next_seq;
+        self.next_seq += 1;
+        self.stack.truncate(keep_levels);
+        let mut tracker = PathTracker::default();
+        tracker.seed_at(&arc.path, 0.0);
+        let closest = tracker.update(&arc.path, robot);
+        self.stack.push(Level { arc, tracker });
+        self.stopped = None;
+        closest
     }
 
     /// Looks for threats ahead; commits a new arc when the robot reaches its
@@ -602,8 +1019,41 @@ impl Planner {
             };
             return Err(self.stop(reason, robot));
         }
-        let own = self.stack.last().map(|l| l.arc.obstacle_id);
-        let Some(threat) = self.first_threat(followed, own, from_arc_m, PLAN_HORIZON_M) else {
+        let own = self.own();
+        // A cluster's ellipse grown round the followed point (outside every
+        // circle, checked above): replan from here onto the new ellipse, or
+        // keep that cluster as its circles.
+        let grown_round = self
+            .shapes
+            .iter()
+            .find(|s| {
+                matches!(s.geometry, ShapeGeometry::Ellipse(_))
+                    && Some(&s.members) != own.as_ref()
+                    && s.inside_by(here, FREE_TOLERANCE_M)
+            })
+            .cloned();
+        if let Some(shape) = grown_round {
+            let threat = Threat {
+                shape: shape.clone(),
+                entry_ahead_m: 0.0,
+                entry_arc_m: from_arc_m,
+                entry: here,
+                from_inside: true,
+            };
+            let chain: Vec<&ArcPath> = self.stack.iter().map(|l| &l.arc).collect();
+            match self.plan_arc(&chain, &threat, mission, from_arc_m, 0) {
+                Ok((arc, keep_levels)) => return Ok(Some(self.commit(arc, keep_levels, robot))),
+                Err(_) => {
+                    if let ShapeGeometry::Ellipse(e) = shape.geometry {
+                        self.split.push((shape.members.clone(), e));
+                    }
+                    self.rebuild_shapes();
+                }
+            }
+        }
+        let followed = self.followed(mission);
+        let Some(threat) = self.first_threat(followed, own.as_deref(), from_arc_m, PLAN_HORIZON_M)
+        else {
             return Ok(None);
         };
         let chain: Vec<&ArcPath> = self.stack.iter().map(|l| &l.arc).collect();
@@ -615,38 +1065,27 @@ impl Planner {
                 Err(self.stop(reason, hold))
             }
             Ok(_) if threat.entry_ahead_m > SWITCH_LEAD_M => Ok(None),
-            Ok((mut arc, keep_levels)) => {
-                arc.seq = self.next_seq;
-                self.next_seq += 1;
-                self.stack.truncate(keep_levels);
-                let mut tracker = PathTracker::default();
-                tracker.seed_at(&arc.path, 0.0);
-                let closest = tracker.update(&arc.path, robot);
-                self.stack.push(Level { arc, tracker });
-                self.stopped = None;
-                Ok(Some(closest))
-            }
+            Ok((arc, keep_levels)) => Ok(Some(self.commit(arc, keep_levels, robot))),
         }
     }
 
-    /// The known obstacle whose circle the followed path enters first, within
-    /// `horizon_m` ahead of `from_arc_m` (`own`, the obstacle of the arc
-    /// followed, excluded: the arc runs on its circle).
+    /// The known shape whose boundary the followed path enters first, within
+    /// `horizon_m` ahead of `from_arc_m` (`own`, the shape of the arc
+    /// followed, excluded: the arc runs on it).
     fn first_threat(
         &self,
         followed: &Path,
-        own: Option<u32>,
+        own: Option<&[u32]>,
         from_arc_m: f64,
         horizon_m: f64,
     ) -> Option<Threat> {
         let mut best: Option<Threat> = None;
-        for o in self.known.iter().filter(|o| Some(o.id) != own) {
-            let crossings = followed.circle_crossings(
-                o.centre_m,
-                o.r_avd_m,
-                from_arc_m,
-                horizon_m + 2.0 * o.r_avd_m,
-            );
+        for o in self
+            .shapes
+            .iter()
+            .filter(|o| Some(o.members.as_slice()) != own)
+        {
+            let crossings = o.crossings(followed, from_arc_m, horizon_m + 2.0 * o.extent_m());
             let Some(i) = crossings.iter().position(|c| c.inward) else {
                 continue;
             };
@@ -655,23 +1094,42 @@ impl Planner {
                 continue;
             }
             // Only a real cut is a threat: the path must go deeper into the
-            // circle than FREE_TOLERANCE_M between the entry and the next
+            // shape than FREE_TOLERANCE_M between the entry and the next
             // crossing. A graze, or the end of an arc that rejoins the
             // previous obstacle's circle exactly on its boundary, is not.
             let span_m = crossings
                 .get(i + 1)
-                .map_or(2.0 * o.r_avd_m, |x| x.ahead_m - entry.ahead_m);
-            let deepest =
-                followed.closest_in_window(o.centre_m, entry.arc_m + 0.5 * span_m, 0.5 * span_m);
-            if deepest.distance_m > o.r_avd_m - FREE_TOLERANCE_M {
+                .map_or(2.0 * o.extent_m(), |x| x.ahead_m - entry.ahead_m);
+            let cuts = match o.geometry {
+                ShapeGeometry::Circle { centre_m, r_avd_m } => {
+                    let deepest = followed.closest_in_window(
+                        centre_m,
+                        entry.arc_m + 0.5 * span_m,
+                        0.5 * span_m,
+                    );
+                    deepest.distance_m <= r_avd_m - FREE_TOLERANCE_M
+                }
+                ShapeGeometry::Ellipse(_) => {
+                    let n = ((span_m / MAX_SAMPLE_SPACING_M).ceil() as usize).max(2);
+                    (0..=n).any(|k| {
+                        let a = entry.arc_m + span_m * k as f64 / n as f64;
+                        o.inside_by(followed.point_at(a), FREE_TOLERANCE_M)
+                    })
+                }
+            };
+            if !cuts {
                 continue;
             }
-            if best.is_none_or(|b| entry.ahead_m < b.entry_ahead_m) {
+            if best
+                .as_ref()
+                .is_none_or(|b| entry.ahead_m < b.entry_ahead_m)
+            {
                 best = Some(Threat {
-                    obstacle: *o,
+                    shape: o.clone(),
                     entry_ahead_m: entry.ahead_m,
                     entry_arc_m: entry.arc_m,
                     entry: entry.point,
+                    from_inside: false,
                 });
             }
         }
@@ -690,41 +1148,51 @@ impl Planner {
         from_arc_m: f64,
         depth: usize,
     ) -> Result<(ArcPath, usize), StopCause> {
-        let o = threat.obstacle;
-        let centre_m = [o.centre_m.x, o.centre_m.y];
+        let o = &threat.shape;
+        let centre = o.centre_m();
+        let centre_m = [centre.x, centre.y];
         let (exit, exit_on) =
             self.find_exit(chain, threat, mission, from_arc_m)
                 .ok_or(StopCause::CoversPathEnd {
-                    obstacle: o.id,
+                    obstacle: o.id(),
                     centre_m,
-                    r_avd_m: o.r_avd_m,
+                    r_avd_m: o.extent_m(),
+                    cluster: o.cluster(),
                 })?;
         let (exit_point, exit_arc_m) = exit;
-        let previous = chain.last().map(|a| a.centre_m);
-        let short = arc_geometry(
-            o.centre_m,
-            o.r_avd_m,
-            threat.entry,
-            exit_point,
-            ArcKind::Short,
-        );
-        let long = arc_geometry(
-            o.centre_m,
-            o.r_avd_m,
-            threat.entry,
-            exit_point,
-            ArcKind::Long,
-        );
+        let previous = chain.last().map(|a| &a.shape);
+        // Entered from inside: a lead-in to the nearest boundary point first.
+        let (lead_from, entry) = match (threat.from_inside, o.geometry) {
+            (true, ShapeGeometry::Ellipse(e)) => {
+                (Some(threat.entry), e.closest_boundary(threat.entry).0)
+            }
+            _ => (None, threat.entry),
+        };
+        let make = |kind| {
+            let g = o.arc(lead_from, entry, exit_point, kind)?;
+            // A lead-in runs inside the ellipse: it must stay out of every circle.
+            let lead_enters_a_circle = lead_from.is_some()
+                && self.known.iter().any(|k| {
+                    g.path
+                        .points()
+                        .iter()
+                        .any(|p| (p - k.centre_m).norm() < k.r_avd_m - FREE_TOLERANCE_M)
+                });
+            (!lead_enters_a_circle).then_some(g)
+        };
+        let short = make(ArcKind::Short);
+        let long = make(ArcKind::Long);
         if short.is_none() && long.is_none() {
             // Seen once as a stop listing no obstacle: the followed path dips
             // into the circle and the exit found below it lies next to the
             // entry, so no arc exists, and nothing blocks one either.
             return Err(StopCause::NoArc {
-                obstacle: o.id,
+                obstacle: o.id(),
                 centre_m,
-                r_avd_m: o.r_avd_m,
+                r_avd_m: o.extent_m(),
                 entry_m: [threat.entry.x, threat.entry.y],
                 exit_m: [exit_point.x, exit_point.y],
+                cluster: o.cluster(),
             });
         }
         let mut order = vec![(ArcKind::Short, short), (ArcKind::Long, long)];
@@ -733,19 +1201,19 @@ impl Planner {
             // is larger goes first.
             let d = |g: &Option<ArcGeometry>| {
                 g.as_ref()
-                    .map_or(f64::NEG_INFINITY, |g| min_distance_m(&g.path, prev))
+                    .map_or(f64::NEG_INFINITY, |g| prev.approach_m(&g.path))
             };
             // Ties (and a missing arc) go to the long arc, as in (3.15).
             if d(&order[0].1) <= d(&order[1].1) {
                 order.swap(0, 1);
             }
         }
-        // The circles each arc enters (its own excluded).
+        // The obstacles each arc enters (its own shape excluded).
         let entered: Vec<Vec<u32>> = order
             .iter()
             .map(|(_, g)| {
                 g.as_ref()
-                    .map_or(Vec::new(), |g| self.entered_by(&g.path, o.id))
+                    .map_or(Vec::new(), |g| self.entered_by(&g.path, &o.members))
             })
             .collect();
         let mut blocked_by: Vec<u32> = entered.iter().flatten().copied().collect();
@@ -761,10 +1229,11 @@ impl Planner {
             // wall across the way. Going round it means going round its far
             // end, away from the path, and is not attempted.
             return Err(StopCause::Wall {
-                obstacle: o.id,
+                obstacle: o.id(),
                 centre_m,
-                r_avd_m: o.r_avd_m,
+                r_avd_m: o.extent_m(),
                 blocking: blocked_by,
+                cluster: o.cluster(),
             });
         }
         // A free arc first (the thesis choice among the free ones), then one
@@ -787,9 +1256,10 @@ impl Planner {
             };
             let arc = ArcPath {
                 seq: 0, // assigned when committed
-                obstacle_id: o.id,
-                centre_m: o.centre_m,
-                r_avd_m: o.r_avd_m,
+                obstacle_id: o.id(),
+                centre_m: centre,
+                r_avd_m: o.extent_m(),
+                shape: o.clone(),
                 kind,
                 path: geometry.path.clone(),
                 geometry,
@@ -802,28 +1272,33 @@ impl Planner {
             }
         }
         Err(StopCause::NoFreeArc {
-            obstacle: o.id,
+            obstacle: o.id(),
             centre_m,
-            r_avd_m: o.r_avd_m,
+            r_avd_m: o.extent_m(),
             blocking: blocked_by,
+            cluster: o.cluster(),
         })
     }
 
-    /// Known circles (other than `own`) that `path` enters by more than
-    /// [`FREE_TOLERANCE_M`].
-    fn entered_by(&self, path: &Path, own: u32) -> Vec<u32> {
-        self.known
+    /// The obstacles of the known shapes (other than `own`) that `path`
+    /// enters by more than [`FREE_TOLERANCE_M`].
+    fn entered_by(&self, path: &Path, own: &[u32]) -> Vec<u32> {
+        self.shapes
             .iter()
             .filter(|k| {
-                k.id != own && min_distance_m(path, k.centre_m) < k.r_avd_m - FREE_TOLERANCE_M
+                k.members.as_slice() != own
+                    && path
+                        .points()
+                        .iter()
+                        .any(|p| k.inside_by(*p, FREE_TOLERANCE_M))
             })
-            .map(|k| k.id)
+            .flat_map(|k| k.members.iter().copied())
             .collect()
     }
 
     /// Whether the samples of `path` from `from_arc_m` to `to_arc_m` stay out
-    /// of every known circle but `own` (to [`FREE_TOLERANCE_M`]).
-    fn free_between(&self, path: &Path, own: u32, from_arc_m: f64, to_arc_m: f64) -> bool {
+    /// of every known shape but `own` (to [`FREE_TOLERANCE_M`]).
+    fn free_between(&self, path: &Path, own: &[u32], from_arc_m: f64, to_arc_m: f64) -> bool {
         let points = path.points();
         (0..points.len())
             .filter(|&i| {
@@ -831,15 +1306,15 @@ impl Planner {
                 a >= from_arc_m - MAX_SAMPLE_SPACING_M && a <= to_arc_m
             })
             .all(|i| {
-                self.known.iter().all(|k| {
-                    k.id == own || (points[i] - k.centre_m).norm() >= k.r_avd_m - FREE_TOLERANCE_M
+                self.shapes.iter().all(|k| {
+                    k.members.as_slice() == own || !k.inside_by(points[i], FREE_TOLERANCE_M)
                 })
             })
     }
 
     /// Walks the chain `ahead` (its top a candidate arc, not yet followed)
-    /// as the planner will follow it through the circles known now: along
-    /// the top arc until a known circle cuts it, there onto the arc the
+    /// as the planner will follow it through the shapes known now: along
+    /// the top arc until a known shape cuts it, there onto the arc the
     /// planner would choose (3.15), and back down the chain at each rejoin,
     /// until it reaches the mission path. True when every arc on the way is
     /// free or chains on: the thesis' chaining of close obstacles (3.12–3.15)
@@ -848,9 +1323,11 @@ impl Planner {
         let mut levels: Vec<&ArcPath> = ahead.to_vec();
         let mut from_arc_m = 0.0;
         while let Some(top) = levels.last() {
-            let own = top.obstacle_id;
+            let own = top.shape.members.as_slice();
             let threat = self.first_threat(&top.path, Some(own), from_arc_m, f64::INFINITY);
-            let until_m = threat.map_or(top.path.length_m(), |t| t.entry_arc_m);
+            let until_m = threat
+                .as_ref()
+                .map_or(top.path.length_m(), |t| t.entry_arc_m);
             if !self.free_between(&top.path, own, from_arc_m, until_m) {
                 return false;
             }
@@ -861,9 +1338,11 @@ impl Planner {
                 levels.pop();
                 continue;
             };
-            // A chain never comes back to a circle it is going round: the
+            // A chain never comes back to a shape it is going round: the
             // arc would run into the previous obstacle (what 3.15 avoids).
-            let revisits = levels.iter().any(|l| l.obstacle_id == threat.obstacle.id);
+            let revisits = levels
+                .iter()
+                .any(|l| l.shape.members == threat.shape.members);
             if revisits || depth + levels.len() >= MAX_CHAIN_ARCS {
                 return false;
             }
@@ -874,7 +1353,7 @@ impl Planner {
         true
     }
 
-    /// c_avd_l: the first crossing out of the threat's circle after its entry,
+    /// c_avd_l: the first crossing out of the threat's shape after its entry,
     /// along the top of `chain` and then the paths below it (the mission last).
     fn find_exit(
         &self,
@@ -883,7 +1362,7 @@ impl Planner {
         mission: &Path,
         from_arc_m: f64,
     ) -> Option<((Point, f64), LegOn)> {
-        let o = threat.obstacle;
+        let o = &threat.shape;
         // Legs of the look-ahead: (which path, the path, from arc).
         let mut legs: Vec<(LegOn, &Path, f64)> = Vec::new();
         let mut next_from = from_arc_m;
@@ -894,14 +1373,15 @@ impl Planner {
             };
         }
         legs.push((LegOn::Mission, mission, next_from));
-        let mut entered = false;
+        // Entered from inside: the first crossing met is the way out.
+        let mut entered = threat.from_inside;
         for (on, path, from) in legs {
             let ahead_limit = if path.is_closed() {
                 path.length_m()
             } else {
                 f64::INFINITY
             };
-            for c in path.circle_crossings(o.centre_m, o.r_avd_m, from, ahead_limit) {
+            for c in o.crossings(path, from, ahead_limit) {
                 if !entered {
                     // The first leg holds the entry; skip up to it.
                     if c.inward && (c.point - threat.entry).norm() < 1e-9 {
@@ -918,6 +1398,43 @@ impl Planner {
         }
         None
     }
+}
+
+/// The connected components of circles whose avoidance circles overlap
+/// (centres closer than the sum of the radii), as index lists in the order
+/// of `known` (each component in the order of its first member).
+fn overlapping_components(known: &[Obstacle]) -> Vec<Vec<usize>> {
+    let mut root: Vec<usize> = (0..known.len()).collect();
+    fn find(root: &mut [usize], i: usize) -> usize {
+        let mut r = i;
+        while root[r] != r {
+            r = root[r];
+        }
+        root[i] = r;
+        r
+    }
+    for i in 0..known.len() {
+        for j in i + 1..known.len() {
+            let d = (known[i].centre_m - known[j].centre_m).norm();
+            if d < known[i].r_avd_m + known[j].r_avd_m {
+                let (a, b) = (find(&mut root, i), find(&mut root, j));
+                root[a.max(b)] = a.min(b);
+            }
+        }
+    }
+    let mut components: Vec<Vec<usize>> = Vec::new();
+    let mut of_root: Vec<Option<usize>> = vec![None; known.len()];
+    for i in 0..known.len() {
+        let r = find(&mut root, i);
+        match of_root[r] {
+            Some(c) => components[c].push(i),
+            None => {
+                of_root[r] = Some(components.len());
+                components.push(vec![i]);
+            }
+        }
+    }
+    components
 }
 
 #[cfg(test)]
@@ -943,6 +1460,8 @@ mod tests {
     #[derive(Debug, Default)]
     struct Trace {
         arcs: Vec<(u32, ArcKind, ArcDirection)>,
+        /// The members of each arc's shape.
+        shapes: Vec<Vec<u32>>,
         /// (entry distance to arc start, heading change at the entry).
         entries: Vec<(f64, f64)>,
         rejoins: Vec<f64>,
@@ -995,6 +1514,7 @@ mod tests {
                         trace
                             .arcs
                             .push((arc.obstacle_id, arc.kind, arc.geometry.direction));
+                        trace.shapes.push(arc.shape.members.clone());
                         let mission_heading = mission_closest.map(|c| c.heading_rad);
                         let entry_gap = (arc.path.start() - robot).norm();
                         let turn =
@@ -1492,5 +2012,215 @@ mod tests {
             }
             other => panic!("expected a stop, got {other:?}"),
         }
+    }
+
+    fn ellipse_params(r_det_m: f64) -> AvoidanceParams {
+        AvoidanceParams {
+            r_det_m,
+            cluster: ClusterModel::Ellipse,
+            ..AvoidanceParams::default()
+        }
+    }
+
+    #[test]
+    fn ellipse_arcs_stay_on_the_ellipse_and_run_from_crossing_to_crossing() {
+        let mission = line_through(Point::new(-6.0, 0.0), 0.0, 12.0);
+        for (i, heading) in [0.0, 0.4, 1.2, -0.9, PI / 2.0].into_iter().enumerate() {
+            for offset in [-0.6, 0.0, 0.5] {
+                let e = Ellipse::new(Point::new(0.3, offset), 1.6, 0.9, heading).unwrap();
+                let c = mission.ellipse_crossings(&e, 0.0, f64::INFINITY);
+                assert_eq!(c.len(), 2, "case {i}");
+                assert!(c[0].inward && !c[1].inward);
+                for p in [c[0].point, c[1].point] {
+                    assert!(e.level(p).abs() < 1e-9);
+                }
+                let short =
+                    ellipse_arc_geometry(&e, c[0].point, c[1].point, ArcKind::Short).unwrap();
+                let long = ellipse_arc_geometry(&e, c[0].point, c[1].point, ArcKind::Long).unwrap();
+                assert!(short.path.length_m() <= long.path.length_m() + 1e-6);
+                assert_ne!(short.direction, long.direction);
+                for g in [&short, &long] {
+                    // (3.7): the entry at ±π, the parameter running to ψl without a wrap.
+                    assert_eq!(g.psi_f_rad.abs(), PI);
+                    assert!(g.psi_l_rad > -PI && g.psi_l_rad <= PI);
+                    assert!((g.path.start() - c[0].point).norm() < 1e-6);
+                    assert!((g.path.end() - c[1].point).norm() < 1e-6);
+                    for p in g.path.points() {
+                        assert!(e.signed_distance_m(*p).abs() < 1e-9);
+                    }
+                    let steps = g.path.points().windows(2).map(|w| (w[1] - w[0]).norm());
+                    assert!(steps.fold(0.0, f64::max) <= MAX_SAMPLE_SPACING_M + 1e-12);
+                }
+                // Together the two arcs go once round the ellipse.
+                let round =
+                    crate::path::Path::from_fn(|t| e.point_at(t), 0.0, 2.0 * PI, 20_000, true)
+                        .unwrap()
+                        .length_m();
+                let both = short.path.length_m() + long.path.length_m();
+                assert!((both - round).abs() < 1e-3, "{both} vs {round}");
+            }
+        }
+        let e = Ellipse::new(Point::new(0.0, 0.0), 1.0, 0.5, 0.0).unwrap();
+        assert!(
+            ellipse_arc_geometry(&e, e.point_at(1.0), e.point_at(1.0), ArcKind::Short).is_none()
+        );
+    }
+
+    #[test]
+    fn overlapping_circles_become_one_ellipse_and_a_lone_circle_stays_a_circle() {
+        let obs = [
+            obstacle(1, 3.0, -0.3),
+            obstacle(2, 3.9, 0.6),
+            obstacle(3, 5.2, -0.4),
+            obstacle(4, 9.0, 0.2),
+        ];
+        let mission = line_through(Point::new(0.0, 0.0), 0.0, 12.0);
+        let mut planner = Planner::new(ellipse_params(20.0));
+        planner.update(Point::new(0.0, 0.0), &obs, &mission, 0.0);
+        let shapes = planner.shapes();
+        assert_eq!(shapes.len(), 2, "{shapes:?}");
+        assert_eq!(shapes[0].members, vec![1, 2, 3]);
+        let ShapeGeometry::Ellipse(e) = shapes[0].geometry else {
+            panic!("{:?}", shapes[0]);
+        };
+        for o in &obs[..3] {
+            assert!(e.contains_circle(o.centre_m, o.r_avd_m));
+        }
+        assert_eq!(shapes[1].members, vec![4]);
+        assert!(matches!(shapes[1].geometry, ShapeGeometry::Circle { .. }));
+        // The default model keeps the thesis circles.
+        let mut circles = Planner::new(AvoidanceParams {
+            r_det_m: 20.0,
+            ..AvoidanceParams::default()
+        });
+        circles.update(Point::new(0.0, 0.0), &obs, &mission, 0.0);
+        assert_eq!(circles.shapes().len(), 4);
+    }
+
+    #[test]
+    fn ellipse_mode_goes_round_a_known_cluster_in_one_arc_without_entering_a_circle() {
+        // GIVEN the three-close-obstacles layout known at once,
+        let mission = line_through(Point::new(0.0, 0.0), 0.0, 10.0);
+        let obs = [
+            obstacle(1, 3.0, -0.3),
+            obstacle(2, 3.9, 0.6),
+            obstacle(3, 5.2, -0.4),
+        ];
+        // WHEN the robot drives the path in ellipse mode,
+        let t = drive(
+            ellipse_params(20.0),
+            &mission,
+            &obs,
+            Point::new(0.0, 0.0),
+            1200,
+        );
+        // THEN one arc round the cluster's ellipse takes it past all three,
+        // never inside a circle, and it rejoins the path and reaches its end.
+        assert!(t.stop.is_none(), "{:?} {:?} {:?}", t.stop, t.shapes, t.arcs);
+        assert_eq!(t.shapes, vec![vec![1, 2, 3]], "{:?}", t.arcs);
+        assert!(t.min_clearance_m > -0.05, "clearance {}", t.min_clearance_m);
+        assert_eq!(t.rejoins.len(), 1);
+        assert!(
+            (t.end - mission.end()).norm() < 0.05,
+            "ended at {:?}",
+            t.end
+        );
+    }
+
+    #[test]
+    fn a_cluster_growing_round_the_robot_is_replanned_onto_its_new_ellipse() {
+        // GIVEN the thesis layout met one circle at a time (r_det 1.2 m): the
+        // robot is on the arc round circle 1 when circle 2 is detected, and
+        // the new ellipse round {1, 2} encloses that arc,
+        let mission = line_through(Point::new(0.0, 0.0), 0.0, 12.0);
+        let obs = [
+            obstacle(1, 3.0, -0.3),
+            obstacle(2, 3.9, 0.6),
+            obstacle(3, 5.2, -0.4),
+        ];
+        // WHEN the robot drives the path in ellipse mode,
+        let t = drive(
+            ellipse_params(DEFAULT_R_DET_M),
+            &mission,
+            &obs,
+            Point::new(0.0, 0.0),
+            1500,
+        );
+        // THEN it leaves circle 1's arc for an arc round the grown cluster's
+        // ellipse (from its point on the old arc), never enters a circle and
+        // reaches the end.
+        assert!(t.stop.is_none(), "{:?}", t.stop);
+        assert_eq!(t.shapes.first(), Some(&vec![1]), "{:?}", t.shapes);
+        assert!(t.shapes.iter().any(|m| m.len() >= 2), "{:?}", t.shapes);
+        assert!(t.min_clearance_m > -0.05, "clearance {}", t.min_clearance_m);
+        assert!(
+            (t.end - mission.end()).norm() < 0.05,
+            "ended at {:?}",
+            t.end
+        );
+    }
+
+    #[test]
+    fn random_clusters_near_a_line_are_passed_or_stopped_before_without_entering_a_circle() {
+        let mission = line_through(Point::new(0.0, 0.0), 0.0, 14.0);
+        let mut seed: u64 = 0x5EED_E11;
+        let mut next = move || {
+            seed = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = seed;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut passed, mut stopped) = (0, 0);
+        for case in 0..40 {
+            // GIVEN a chain of 2–5 overlapping circles, the first cutting the line,
+            let count = 2 + (next() * 4.0) as usize;
+            let mut obs = vec![obstacle(0, 5.0 + 2.0 * next(), 1.4 * next() - 0.7)];
+            while obs.len() < count {
+                let prev = obs[(next() * obs.len() as f64) as usize].centre_m;
+                let bearing = PI * (2.0 * next() - 1.0);
+                let d = 0.6 + 0.9 * next();
+                let c = prev + d * Point::new(bearing.cos(), bearing.sin());
+                obs.push(obstacle(obs.len() as u32, c.x, c.y));
+            }
+            if obs.iter().any(|o| o.centre_m.norm() < 1.2) {
+                continue;
+            }
+            for r_det_m in [DEFAULT_R_DET_M, 30.0] {
+                // WHEN the robot drives the line in ellipse mode (clusters met
+                // one circle at a time, or known at once),
+                let t = drive(
+                    ellipse_params(r_det_m),
+                    &mission,
+                    &obs,
+                    Point::new(0.0, 0.0),
+                    2500,
+                );
+                // THEN it never enters a circle (beyond the kinematic robot's
+                // tracking error) and reaches the end or stops before.
+                assert!(
+                    t.min_clearance_m > -0.06,
+                    "case {case} r_det {r_det_m}: {} {obs:?}",
+                    t.min_clearance_m
+                );
+                match &t.stop {
+                    None => {
+                        assert!(
+                            (t.end - mission.end()).norm() < 0.1,
+                            "case {case}: ended at {:?}",
+                            t.end
+                        );
+                        passed += 1;
+                    }
+                    Some((_, _, robot)) => {
+                        assert!(obs
+                            .iter()
+                            .all(|o| (robot - o.centre_m).norm() > o.r_avd_m - 0.06));
+                        stopped += 1;
+                    }
+                }
+            }
+        }
+        assert!(passed > stopped, "{passed} passed, {stopped} stopped");
     }
 }

@@ -8,6 +8,7 @@
 //! - [`formation`]: formation transforms and Jacobians (thesis 2.16–2.19, 2.26–2.27, 2.41).
 //! - [`control`]: the control layers (2.20–2.43) and the controller that joins them.
 //! - [`avoidance`]: the obstacle avoidance planner of chapter 3.
+//! - [`ellipse`]: ellipses enclosing clusters of avoidance circles (issue 12).
 //! - [`mission`]: mission files, validation, phases.
 //! - [`phases`]: the mission phases (take off, navigate, land, ride, hold) as a pure executor.
 //! - [`identify`]: excitation plans and the fit of an airframe's response.
@@ -30,6 +31,7 @@
 pub mod avoidance;
 pub mod batch;
 pub mod control;
+pub mod ellipse;
 pub mod expr;
 pub mod formation;
 pub mod frames;

@@ -559,11 +559,47 @@ impl Path {
         from_arc_m: f64,
         max_ahead_m: f64,
     ) -> Vec<CircleCrossing> {
-        let mut out = Vec::new();
         if !(radius_m > 0.0 && radius_m.is_finite() && centre.x.is_finite() && centre.y.is_finite())
         {
-            return out;
+            return Vec::new();
         }
+        self.quadric_crossings(from_arc_m, max_ahead_m, |a, d| {
+            let qa = d.norm_squared();
+            let m = a - centre;
+            (qa, 2.0 * d.dot(&m), m.norm_squared() - radius_m * radius_m)
+        })
+    }
+
+    /// The crossings of the ellipse `e`, as [`Path::circle_crossings`]: in the
+    /// ellipse's frame scaled by 1/a and 1/b the ellipse is the unit circle
+    /// and each segment stays a segment with the same parameter, so each
+    /// crossing is a root of the same quadratic.
+    pub fn ellipse_crossings(
+        &self,
+        e: &crate::ellipse::Ellipse,
+        from_arc_m: f64,
+        max_ahead_m: f64,
+    ) -> Vec<CircleCrossing> {
+        let (s, c) = e.heading_rad.sin_cos();
+        let (a_m, b_m) = (e.semi_major_m, e.semi_minor_m);
+        let to_unit = |v: Point| Point::new((c * v.x + s * v.y) / a_m, (-s * v.x + c * v.y) / b_m);
+        self.quadric_crossings(from_arc_m, max_ahead_m, |a, d| {
+            let m = to_unit(a - e.centre_m);
+            let du = to_unit(d);
+            (du.norm_squared(), 2.0 * du.dot(&m), m.norm_squared() - 1.0)
+        })
+    }
+
+    /// Crossings of a conic whose inside is q(t) = qa t² + qb t + qc < 0 along
+    /// each segment a + t·d (`coefficients(a, d)`), walked as in
+    /// [`Path::circle_crossings`].
+    fn quadric_crossings(
+        &self,
+        from_arc_m: f64,
+        max_ahead_m: f64,
+        coefficients: impl Fn(Point, Point) -> (f64, f64, f64),
+    ) -> Vec<CircleCrossing> {
+        let mut out = Vec::new();
         let length = self.length_m();
         let limit = if self.closed {
             max_ahead_m.min(length)
@@ -582,10 +618,7 @@ impl Path {
             let a = self.points[k];
             let d = self.seg_end(k) - a;
             let len = self.arc[k + 1] - self.arc[k];
-            let qa = d.norm_squared();
-            let m = a - centre;
-            let qb = 2.0 * d.dot(&m);
-            let qc = m.norm_squared() - radius_m * radius_m;
+            let (qa, qb, qc) = coefficients(a, d);
             let disc = qb * qb - 4.0 * qa * qc;
             if qa > 0.0 && disc > 0.0 {
                 let sq = disc.sqrt();

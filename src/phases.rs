@@ -341,6 +341,7 @@ impl Executor {
             Planner::new(avoidance::AvoidanceParams {
                 r_det_m: mission.avoidance.r_det_m,
                 default_r_avd_m: mission.avoidance.r_avd_m,
+                cluster: mission.avoidance.cluster,
             })
         });
         let mut known = Vec::new();

@@ -574,6 +574,7 @@ pub fn render_path(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
         ys.extend([o.centre_m[1] - r, o.centre_m[1] + r]);
     }
     for a in &input.arcs.arcs {
+        // An ellipse's semi-major axis bounds it as r_avd bounds a circle.
         xs.extend([a.centre_m[0] - a.r_avd_m, a.centre_m[0] + a.r_avd_m]);
         ys.extend([a.centre_m[1] - a.r_avd_m, a.centre_m[1] + a.r_avd_m]);
     }
@@ -619,7 +620,15 @@ pub fn render_path(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
     // The circle the planner actually used, where it differs from the
     // obstacle's configured one (e.g. the default r_avd, or a measured centre).
     let mut used_circles: Vec<([f64; 2], f64)> = Vec::new();
+    // The ellipses round clusters (avoidance.cluster = "ellipse"), each once.
+    let mut ellipses: Vec<&crate::record::EllipseTrace> = Vec::new();
     for arc in &input.arcs.arcs {
+        if let Some(e) = &arc.ellipse {
+            if !ellipses.iter().any(|k| *k == e) {
+                ellipses.push(e);
+            }
+            continue;
+        }
         let same = |c: [f64; 2], r: f64| {
             (c[0] - arc.centre_m[0]).hypot(c[1] - arc.centre_m[1]) < CIRCLE_MATCH_M
                 && (r - arc.r_avd_m).abs() < CIRCLE_MATCH_M
@@ -642,6 +651,16 @@ pub fn render_path(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
             (3, 5),
             ARC_CIRCLE_COLOUR,
             (i == 0).then_some("circle the arcs follow"),
+        )?;
+    }
+    for (i, e) in ellipses.iter().enumerate() {
+        draw_dashed(
+            &mut chart,
+            PLOT,
+            e.outline(180),
+            (3, 5),
+            ARC_CIRCLE_COLOUR,
+            (i == 0).then_some("ellipse round a cluster"),
         )?;
     }
     draw_line(

@@ -266,6 +266,39 @@ pub struct ArcTrace {
     pub points_m: Vec<[f64; 2]>,
     /// Mission time when the formation started following it.
     pub t_s: f64,
+    /// The ellipse the arc runs on, when it goes round a cluster
+    /// (`avoidance.cluster = "ellipse"`); absent: the circle above.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ellipse: Option<EllipseTrace>,
+}
+
+/// A cluster's ellipse, for plots.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct EllipseTrace {
+    pub centre_m: [f64; 2],
+    pub semi_major_m: f64,
+    pub semi_minor_m: f64,
+    /// Heading of the major axis from east, counter-clockwise.
+    pub heading_rad: f64,
+    /// The obstacles it encloses.
+    pub members: Vec<u32>,
+}
+
+impl EllipseTrace {
+    /// `n` points round the ellipse, closed.
+    pub fn outline(&self, n: usize) -> Vec<(f64, f64)> {
+        let (s, c) = self.heading_rad.sin_cos();
+        (0..=n)
+            .map(|i| {
+                let t = 2.0 * std::f64::consts::PI * i as f64 / n as f64;
+                let (x, y) = (self.semi_major_m * t.cos(), self.semi_minor_m * t.sin());
+                (
+                    self.centre_m[0] + c * x - s * y,
+                    self.centre_m[1] + s * x + c * y,
+                )
+            })
+            .collect()
+    }
 }
 
 /// An obstacle of the run: where it is and whether the formation knew of it.
@@ -313,6 +346,16 @@ pub fn trace_arc(arc: &crate::avoidance::ArcPath, t_s: f64) -> ArcTrace {
         r_avd_m: arc.r_avd_m,
         points_m,
         t_s,
+        ellipse: match arc.shape.geometry {
+            crate::avoidance::ShapeGeometry::Ellipse(e) => Some(EllipseTrace {
+                centre_m: [e.centre_m.x, e.centre_m.y],
+                semi_major_m: e.semi_major_m,
+                semi_minor_m: e.semi_minor_m,
+                heading_rad: e.heading_rad,
+                members: arc.shape.members.clone(),
+            }),
+            crate::avoidance::ShapeGeometry::Circle { .. } => None,
+        },
     }
 }
 

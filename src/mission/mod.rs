@@ -399,6 +399,10 @@ pub struct AvoidanceConfig {
     pub r_avd_m: f64,
     /// Obstacles known before the start (a map), avoided from the start.
     pub known_obstacles: Vec<Obstacle>,
+    /// How a cluster of overlapping avoidance circles is gone round:
+    /// `"circles"` (default, the thesis chain 3.15) or `"ellipse"` (one
+    /// enclosing ellipse per cluster, issue 12).
+    pub cluster: crate::avoidance::ClusterModel,
 }
 
 /// The landing platform on the UGV.

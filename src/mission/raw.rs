@@ -285,6 +285,7 @@ pub(crate) struct RawAvoidance {
     pub r_det_m: Option<S<f64>>,
     pub r_avd_m: Option<S<f64>>,
     pub known_obstacles: Option<S<Vec<S<RawObstacle>>>>,
+    pub cluster: Option<S<String>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -1650,7 +1650,7 @@ impl<'a> Ctx<'a> {
 
     fn avoidance(&self, raw: &Option<S<RawAvoidance>>, ugv: &UgvConfig) -> Result<AvoidanceConfig> {
         let line = self.table_line(raw);
-        let (enabled, r_det, r_avd, known) = match raw {
+        let (enabled, r_det, r_avd, known, cluster) = match raw {
             Some(t) => {
                 let a = t.get_ref();
                 (
@@ -1658,10 +1658,20 @@ impl<'a> Ctx<'a> {
                     &a.r_det_m,
                     &a.r_avd_m,
                     &a.known_obstacles,
+                    &a.cluster,
                 )
             }
-            None => (None, &None, &None, &None),
+            None => (None, &None, &None, &None, &None),
         };
+        let cluster = self.choice(
+            "avoidance.cluster",
+            cluster,
+            &[
+                ("circles", crate::avoidance::ClusterModel::Circles),
+                ("ellipse", crate::avoidance::ClusterModel::Ellipse),
+            ],
+            crate::avoidance::ClusterModel::Circles,
+        )?;
         let enabled = enabled.map(|v| *v.get_ref()).unwrap_or(true);
         let r_det_m = self.num(
             "avoidance",
@@ -1716,6 +1726,7 @@ impl<'a> Ctx<'a> {
             r_det_m,
             r_avd_m,
             known_obstacles,
+            cluster,
         })
     }
 
