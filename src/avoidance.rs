@@ -1160,7 +1160,14 @@ impl Planner {
                     cluster: o.cluster(),
                 })?;
         let (exit_point, exit_arc_m) = exit;
-        let previous = chain.last().map(|a| &a.shape);
+        // (3.15) compares with the previous obstacle; when the new shape
+        // encloses it (a cluster's ellipse grown round the circle or ellipse
+        // the robot is on), every arc of the new shape is clear of it and
+        // the rule would only pick the long way round: the short arc first.
+        let previous = chain
+            .last()
+            .map(|a| &a.shape)
+            .filter(|p| !p.members.iter().all(|m| o.members.contains(m)));
         // Entered from inside: a lead-in to the nearest boundary point first.
         let (lead_from, entry) = match (threat.from_inside, o.geometry) {
             (true, ShapeGeometry::Ellipse(e)) => {
@@ -2163,7 +2170,7 @@ mod tests {
     #[test]
     fn random_clusters_near_a_line_are_passed_or_stopped_before_without_entering_a_circle() {
         let mission = line_through(Point::new(0.0, 0.0), 0.0, 14.0);
-        let mut seed: u64 = 0x5EED_E11;
+        let mut seed: u64 = 0x05EE_DE11;
         let mut next = move || {
             seed = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
             let mut z = seed;

@@ -624,7 +624,7 @@ pub fn render_path(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
     let mut ellipses: Vec<&crate::record::EllipseTrace> = Vec::new();
     for arc in &input.arcs.arcs {
         if let Some(e) = &arc.ellipse {
-            if !ellipses.iter().any(|k| *k == e) {
+            if !ellipses.contains(&e) {
                 ellipses.push(e);
             }
             continue;
