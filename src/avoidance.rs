@@ -92,6 +92,22 @@
 //!   separate circles (the thesis chain) until the robot is back on the
 //!   mission path outside its ellipse, or the cluster grows again.
 //!
+//! A circle (or a cluster) that cuts a cluster's ellipse without overlapping
+//! any of its circles joins the cluster too: otherwise the ellipse's exit can
+//! lie a hair inside that circle, under the graze tolerance, and the robot
+//! would drive on into it (seen on the three-close layout). (3.15) is not
+//! applied against a previous shape that the new one encloses (every arc of
+//! the new shape clears it; the rule would only pick the long way round).
+//!
+//! Known limitations of the ellipse model: the enclosing ellipse is the
+//! smallest by area (to 1 %), not the one with the shortest detour, so a
+//! long thin cluster along the path is gone round wider than the chain of
+//! circles would; remembered circles (an obstacle seen on an earlier lap and
+//! gone since) still shape a cluster's ellipse; the lead-in from inside a
+//! grown ellipse is a straight segment with a corner at each end; each
+//! rebuild costs a few milliseconds per cluster (Khachiyan) and happens only
+//! when a detection changes the known circles.
+//!
 //! Known limitations: obstacles are static;
 //! a wall across the path stops the robot even where going round its end
 //! would be free; the chain looks ahead only through circles already known
@@ -306,9 +322,11 @@ pub enum Rejoin {
 /// The geometry of one circular arc in the obstacle frame (3.1–3.14).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ArcGeometry {
-    /// ψo (3.2): heading of the obstacle frame's x axis, from c_avd_f to the centre.
+    /// ψo (3.2): heading of the obstacle frame's x axis, from c_avd_f to the
+    /// centre; on an ellipse, the heading of its major axis (its own frame).
     pub frame_heading_rad: f64,
-    /// ψf^o: ±π (3.9 short, 3.12 long).
+    /// ψf^o: ±π (3.9 short, 3.12 long); on an ellipse the shifted
+    /// eccentric angle of c_avd_f (see [`ellipse_arc_geometry`]).
     pub psi_f_rad: f64,
     /// ψl^o: angle of c_avd_l in the obstacle frame, in (−π, π].
     pub psi_l_rad: f64,

@@ -504,10 +504,12 @@ mod tests {
         // Two equal circles side by side: the major axis along the line of centres.
         let e =
             enclosing_ellipse(&[(Point::new(0.0, 0.0), 0.8), (Point::new(0.0, 1.0), 0.8)]).unwrap();
+        // To Khachiyan's loose tolerance (1e-3): within 0.01 rad and 1 cm.
         assert!(
-            crate::frames::wrap_pi(2.0 * (e.heading_rad - PI / 2.0)).abs() < 1e-4,
+            crate::frames::wrap_pi(2.0 * (e.heading_rad - PI / 2.0)).abs() < 1e-2,
             "{e:?}"
         );
-        assert!((e.centre_m - Point::new(0.0, 0.5)).norm() < 1e-4, "{e:?}");
+        assert!((e.centre_m - Point::new(0.0, 0.5)).norm() < 1e-2, "{e:?}");
+        assert!(e.semi_major_m > e.semi_minor_m + 0.2, "{e:?}");
     }
 }

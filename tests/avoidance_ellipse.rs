@@ -176,6 +176,49 @@ fn thesis_layouts_with_circles_and_with_the_ellipse() {
     }
 }
 
+#[test]
+fn long_thin_and_crosswise_clusters_with_circles_and_with_the_ellipse() {
+    // GIVEN two made-up clusters on the 12 m line: four circles in a row
+    // along it (1.2 m apart, 0.5 m to its left), and three across it (a
+    // wall: 1.0 m apart, the middle one 0.1 m off the line),
+    type Field = Vec<(f64, f64, f64)>;
+    let layouts: [(&str, Field); 2] = [
+        (
+            "row of 4 along the line",
+            (0..4).map(|i| (4.0 + 1.2 * i as f64, 0.5, 0.2)).collect(),
+        ),
+        (
+            "wall of 3 across the line",
+            (0..3).map(|i| (5.0, 0.1 + (i as f64 - 1.0), 0.2)).collect(),
+        ),
+    ];
+    let baseline = fly(&mission_for(TestPath::Line, &[])).distance_m;
+    print_header();
+    let mut figures = Vec::new();
+    for (name, field) in &layouts {
+        let m = mission_for(TestPath::Line, field);
+        // WHEN each is flown with either model,
+        let mut tallies = [Tally::new(), Tally::new()];
+        let mut f = Vec::new();
+        for (t, model) in tallies
+            .iter_mut()
+            .zip([ClusterModel::Circles, ClusterModel::Ellipse])
+        {
+            let fig = fly(&with_model(&m, model));
+            // THEN neither collides.
+            assert_eq!(fig.collisions, 0, "{name} {model:?}: {fig:?}");
+            t.add(&fig, baseline);
+            f.push(fig);
+        }
+        print_row(name, &tallies[0], &tallies[1]);
+        figures.push(f);
+    }
+    // Measured: along the path the ellipse detours wider than the chain.
+    let row = &figures[0];
+    assert!(row[0].completed && row[1].completed);
+    assert!(row[1].distance_m > row[0].distance_m, "{row:?}");
+}
+
 /// The straight line and the L-shaped polyline of tests/avoidance_random.rs.
 #[derive(Debug, Clone, Copy)]
 enum TestPath {
