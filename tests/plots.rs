@@ -213,3 +213,44 @@ fn the_offset_estimate_and_the_approach_are_drawn_with_the_sightings() {
     assert!(count(&doc, "circle", "fill", plots::SIGHTING_COLOUR) > 10);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn arcs_round_a_cluster_ellipse_plot_the_ellipse_they_follow() {
+    // GIVEN scenario 6 flown with avoidance.cluster = "ellipse",
+    let p =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("missions/avoid_6_two_clusters_ellipse.toml");
+    let text = std::fs::read_to_string(p).expect("mission file");
+    let (dir, run) = fly(&text, "ellipse");
+    // WHEN its arcs are recorded and plotted,
+    let ellipses: Vec<_> = run.arcs.iter().filter_map(|a| a.ellipse.as_ref()).collect();
+    // THEN the arcs round the grown clusters carry their ellipses, every
+    // recorded arc point lies on the ellipse it goes round (or on the
+    // lead-in inside it), and path.svg names the ellipse in its legend.
+    assert!(
+        ellipses.iter().any(|e| e.members.len() == 3),
+        "{ellipses:?}"
+    );
+    for a in run.arcs.iter().filter(|a| a.ellipse.is_some()) {
+        let e = a.ellipse.as_ref().unwrap();
+        let (s, c) = e.heading_rad.sin_cos();
+        let level = |p: &[f64; 2]| {
+            let (dx, dy) = (p[0] - e.centre_m[0], p[1] - e.centre_m[1]);
+            let (x, y) = (c * dx + s * dy, -s * dx + c * dy);
+            (x / e.semi_major_m).powi(2) + (y / e.semi_minor_m).powi(2) - 1.0
+        };
+        assert!(
+            a.points_m.iter().all(|p| level(p) < 1e-6),
+            "arc {} leaves its ellipse",
+            a.seq
+        );
+        assert!(
+            level(a.points_m.last().unwrap()).abs() < 1e-6,
+            "arc {} ends off it",
+            a.seq
+        );
+    }
+    let svg = parse(&dir, plots::PATH_SVG);
+    let doc = roxmltree::Document::parse(&svg).expect("path.svg is XML");
+    assert!(texts(&doc).iter().any(|t| t == "ellipse round a cluster"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
