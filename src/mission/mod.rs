@@ -452,6 +452,10 @@ pub struct AvoidanceConfig {
     pub moving: crate::moving::MovingParams,
     /// Longest wait for a moving obstacle before the mission ends stopped, s.
     pub max_wait_s: f64,
+    /// How a cluster of overlapping avoidance circles is gone round:
+    /// `"circles"` (default, the thesis chain 3.15) or `"ellipse"` (one
+    /// enclosing ellipse per cluster, issue 12).
+    pub cluster: crate::avoidance::ClusterModel,
 }
 
 /// The landing platform on the UGV.

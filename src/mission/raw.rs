@@ -298,6 +298,7 @@ pub(crate) struct RawAvoidance {
     pub moving_horizon_s: Option<S<f64>>,
     pub moving_margin_m: Option<S<f64>>,
     pub max_wait_s: Option<S<f64>>,
+    pub cluster: Option<S<String>>,
 }
 
 #[derive(Debug, Deserialize)]

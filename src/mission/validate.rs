@@ -1907,7 +1907,7 @@ impl<'a> Ctx<'a> {
 
     fn avoidance(&self, raw: &Option<S<RawAvoidance>>, ugv: &UgvConfig) -> Result<AvoidanceConfig> {
         let line = self.table_line(raw);
-        let (enabled, r_det, r_avd, known) = match raw {
+        let (enabled, r_det, r_avd, known, cluster) = match raw {
             Some(t) => {
                 let a = t.get_ref();
                 (
@@ -1915,10 +1915,20 @@ impl<'a> Ctx<'a> {
                     &a.r_det_m,
                     &a.r_avd_m,
                     &a.known_obstacles,
+                    &a.cluster,
                 )
             }
-            None => (None, &None, &None, &None),
+            None => (None, &None, &None, &None, &None),
         };
+        let cluster = self.choice(
+            "avoidance.cluster",
+            cluster,
+            &[
+                ("circles", crate::avoidance::ClusterModel::Circles),
+                ("ellipse", crate::avoidance::ClusterModel::Ellipse),
+            ],
+            crate::avoidance::ClusterModel::Circles,
+        )?;
         let enabled = enabled.map(|v| *v.get_ref()).unwrap_or(true);
         let r_det_m = self.num(
             "avoidance",
@@ -2018,6 +2028,7 @@ impl<'a> Ctx<'a> {
                 ..d
             },
             max_wait_s,
+            cluster,
         })
     }
 
