@@ -30,6 +30,7 @@
 
 use crate::path::Point;
 use crate::tracking::Track;
+use std::f64::consts::FRAC_1_SQRT_2;
 
 /// How moving obstacles are answered (`avoidance.moving`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -49,9 +50,10 @@ pub struct MovingParams {
     pub horizon_s: f64,
     /// Added to a track's r_avd (m): the prediction is only a prediction.
     pub margin_m: f64,
-    /// The margin grows by this per second of prediction (m/s), up to
-    /// `max_growth_m`: a person may turn.
-    pub growth_mps: f64,
+    /// The margin grows by this fraction of the obstacle's speed per second
+    /// of prediction, up to `max_growth_m`: a person may turn (a walker
+    /// that turns by 60° is off its straight line by its speed × t).
+    pub growth_per_speed: f64,
     pub max_growth_m: f64,
     /// The formation's speed changes at most this fast in the profiles (m/s²).
     pub accel_mps2: f64,
@@ -63,8 +65,8 @@ impl Default for MovingParams {
             mode: MovingMode::Plan,
             horizon_s: DEFAULT_HORIZON_S,
             margin_m: DEFAULT_MARGIN_M,
-            growth_mps: 0.05,
-            max_growth_m: 0.3,
+            growth_per_speed: 0.5,
+            max_growth_m: 0.5,
             accel_mps2: 0.5,
         }
     }
@@ -283,31 +285,60 @@ pub fn decide(
             sidestep: None,
         };
     }
-    // Nothing is safe, waiting included: the obstacle comes to the
-    // formation. Step aside, and until the arc begins take the profile that
-    // keeps the most room.
+    // Nothing is safe, waiting included. The profile that keeps the most
+    // room is taken when it misses the margin by little (the margin is there
+    // for that); an obstacle that comes along the route (head-on, or from
+    // behind faster than the formation) is stepped aside from: no speed on
+    // the route lets it by.
     let most_room = checks
         .iter()
-        .max_by(|a, b| a.worst_margin_m.total_cmp(&b.worst_margin_m))
+        .max_by(|a, b| {
+            a.worst_margin_m
+                .total_cmp(&b.worst_margin_m)
+                .then(a.progress_m.total_cmp(&b.progress_m))
+        })
         .copied()
         .unwrap_or(wait);
     let threat = full
         .worst_track
         .and_then(|id| obstacles.iter().find(|o| o.track_id == id))
         .copied();
+    let along_route = threat.is_some_and(|o| moves_along(route, &o));
+    if most_room.worst_margin_m >= -SOFT_MISS_M || !along_route {
+        let waits = most_room.progress_m < SAME_PROGRESS_M;
+        return Decision {
+            choice: if waits { MoveChoice::Wait } else { MoveChoice::Slow },
+            speed_limit_mps: if waits { 0.0 } else { most_room.next_speed_mps },
+            track_id: full.worst_track,
+            worst_margin_m: most_room.worst_margin_m,
+            sidestep: None,
+        };
+    }
     Decision {
         choice: MoveChoice::Sidestep,
         speed_limit_mps: most_room.next_speed_mps,
         track_id: full.worst_track,
         worst_margin_m: most_room.worst_margin_m,
-        sidestep: threat.map(|o| sidestep_circle(params, route, &o)),
+        sidestep: threat.and_then(|o| sidestep_circle(params, route, &o)),
     }
+}
+
+/// A profile that misses the margin by less than this is taken rather than
+/// stepping aside (m).
+pub const SOFT_MISS_M: f64 = 0.1;
+
+/// Whether `o` moves along the route near the robot (within 45°, either way).
+fn moves_along(route: &Route, o: &MovingObstacle) -> bool {
+    let speed = o.velocity_mps.norm();
+    speed > 0.0 && route.tangent_at(0.0).dot(&o.velocity_mps).abs() >= FRAC_1_SQRT_2 * speed
 }
 
 /// Sidestep circle offset from the path towards the obstacle's side, so the
 /// short arc (3.9) leaves the path on the other side. Its entry is just
-/// ahead of the robot, so the planner takes the arc at once.
-pub fn sidestep_circle(params: &MovingParams, route: &Route, o: &MovingObstacle) -> Sidestep {
+/// ahead of the robot, so the planner takes the arc at once; on a curve the
+/// centre is moved on along the route until the robot is outside the circle
+/// by half [`SIDESTEP_ENTRY_M`]. `None` when no such place lies on the route.
+pub fn sidestep_circle(params: &MovingParams, route: &Route, o: &MovingObstacle) -> Option<Sidestep> {
     // Lateral room to keep at the arc's far side: what the profiles keep.
     let keep_m = o.r_avd_m + params.margin_m;
     let offset_m = SIDESTEP_OFFSET_M;
@@ -319,16 +350,23 @@ pub fn sidestep_circle(params: &MovingParams, route: &Route, o: &MovingObstacle)
     let tangent = route.tangent_at(0.0);
     let rel = o.position_m - here;
     let cross = tangent.x * rel.y - tangent.y * rel.x;
-    let left = Point::new(-tangent.y, tangent.x);
-    let towards = if cross >= -0.05 { left } else { -left };
-    // Entry at SIDESTEP_ENTRY_M ahead: centre at entry + √(r² − offset²).
-    let along_m = SIDESTEP_ENTRY_M + (r_avd_m * r_avd_m - offset_m * offset_m).sqrt();
-    let centre_m = route.point_at(along_m) + towards * offset_m;
-    Sidestep {
-        centre_m,
-        r_avd_m,
-        track_id: o.track_id,
+    let left_of = |t: Point| Point::new(-t.y, t.x);
+    let side = if cross >= -0.05 { 1.0 } else { -1.0 };
+    // On a straight route: entry at SIDESTEP_ENTRY_M ahead.
+    let straight_m = SIDESTEP_ENTRY_M + (r_avd_m * r_avd_m - offset_m * offset_m).sqrt();
+    let mut along_m = straight_m;
+    while along_m < straight_m + 3.0 * r_avd_m {
+        let centre_m = route.point_at(along_m) + side * offset_m * left_of(route.tangent_at(along_m));
+        if (centre_m - here).norm() >= r_avd_m + 0.5 * SIDESTEP_ENTRY_M {
+            return Some(Sidestep {
+                centre_m,
+                r_avd_m,
+                track_id: o.track_id,
+            });
+        }
+        along_m += ROUTE_STEP_M;
     }
+    None
 }
 
 /// How far the sidestep circle's centre lies off the path, m.
@@ -362,8 +400,9 @@ fn check(
     for k in 0..=steps {
         let t = k as f64 * CHECK_STEP_S;
         let robot = route.point_at(s);
-        let growth = (params.growth_mps * t).min(params.max_growth_m);
         for (o, floor) in obstacles.iter().zip(&floors) {
+            let growth =
+                (params.growth_per_speed * o.velocity_mps.norm() * t).min(params.max_growth_m);
             let centre = o.position_m + o.velocity_mps * t;
             let margin = (robot - centre).norm() - (o.r_avd_m + params.margin_m + growth);
             let over_floor = margin - floor;
@@ -454,7 +493,8 @@ mod tests {
         let s = d.sidestep.expect("a sidestep circle");
         assert!(s.centre_m.y > 0.0, "{s:?}");
         let entry_x = s.centre_m.x - (s.r_avd_m.powi(2) - s.centre_m.y.powi(2)).sqrt();
-        assert!((entry_x - SIDESTEP_ENTRY_M).abs() < 1e-6, "{entry_x}");
+        assert!((entry_x - SIDESTEP_ENTRY_M).abs() < 0.01, "{entry_x}");
+        assert!(s.centre_m.norm() >= s.r_avd_m + 0.5 * SIDESTEP_ENTRY_M - 1e-9);
         assert!(s.r_avd_m >= 0.8 + DEFAULT_MARGIN_M);
     }
 
@@ -467,6 +507,39 @@ mod tests {
         // THEN full speed: no profile can undo where it is, and none closes in
         assert!(matches!(d.choice, MoveChoice::Clear | MoveChoice::Keep), "{d:?}");
         assert_eq!(d.speed_limit_mps, 0.4);
+    }
+
+    #[test]
+    fn on_a_curve_the_sidestep_circle_leaves_the_robot_outside() {
+        // GIVEN a route curving left on a 1 m radius, a person coming along it
+        let route = Route::new(
+            (0..200)
+                .map(|i| {
+                    let a = i as f64 * ROUTE_STEP_M;
+                    Point::new(a.sin(), 1.0 - a.cos())
+                })
+                .collect(),
+        )
+        .unwrap();
+        let p = MovingObstacle {
+            track_id: 3,
+            position_m: Point::new(1.0, 1.0),
+            velocity_mps: Point::new(-0.3, 0.3),
+            r_avd_m: 0.8,
+        };
+        let s = sidestep_circle(&MovingParams::default(), &route, &p).expect("a place");
+        assert!(s.centre_m.norm() >= s.r_avd_m + 0.5 * SIDESTEP_ENTRY_M - 1e-9, "{s:?}");
+    }
+
+    #[test]
+    fn a_crossing_person_never_makes_the_formation_step_aside() {
+        // GIVEN the robot already 1 m before a crossing the person reaches
+        // in 2 s: no profile keeps the whole margin
+        let p = person(1.0, -1.0, 0.0, 0.5);
+        let d = decide(&MovingParams::default(), &east_route(), 0.4, 0.4, &[p]);
+        // THEN the profile with the most room, not a sidestep across its way
+        assert_ne!(d.choice, MoveChoice::Sidestep, "{d:?}");
+        assert!(d.sidestep.is_none());
     }
 
     #[test]

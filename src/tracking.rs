@@ -37,6 +37,9 @@ pub struct TrackParams {
     pub static_below_mps: f64,
     /// A track's velocity is trusted after this long (s).
     pub confirm_s: f64,
+    /// A moving track stops moving only after this long below
+    /// `static_below_mps` (s): a walker turning round slows through zero.
+    pub still_for_s: f64,
 }
 
 impl Default for TrackParams {
@@ -47,6 +50,7 @@ impl Default for TrackParams {
             moving_above_mps: 0.15,
             static_below_mps: 0.08,
             confirm_s: 0.5,
+            still_for_s: 3.0,
         }
     }
 }
@@ -76,6 +80,8 @@ pub struct Track {
     pub moving: bool,
     /// It has been moving at some time (a person who stopped).
     pub ever_moved: bool,
+    /// Since when a moving track has been slower than `static_below_mps`.
+    pub still_since_s: Option<f64>,
 }
 
 impl Track {
@@ -195,6 +201,7 @@ impl Tracker {
                 reports: 1,
                 moving: false,
                 ever_moved: false,
+                still_since_s: None,
             });
             self.next_id = self.next_id.wrapping_add(1);
         }
@@ -234,8 +241,15 @@ fn correct(track: &mut Track, report: &Report, params: &TrackParams) {
         if speed > params.moving_above_mps {
             track.moving = true;
             track.ever_moved = true;
-        } else if speed < params.static_below_mps {
-            track.moving = false;
+            track.still_since_s = None;
+        } else if speed < params.static_below_mps && track.moving {
+            let since = *track.still_since_s.get_or_insert(report.t_s);
+            if report.t_s - since >= params.still_for_s {
+                track.moving = false;
+                track.still_since_s = None;
+            }
+        } else {
+            track.still_since_s = None;
         }
     }
 }
@@ -273,6 +287,28 @@ mod tests {
         let v = tracks[0].velocity_mps;
         assert!((v.x).abs() < 0.1 && (v.y - 1.2).abs() < 0.1, "{v:?}");
         assert!(tracks[0].moving);
+    }
+
+    #[test]
+    fn a_walker_turning_round_stays_moving_and_one_who_stops_is_static_later() {
+        // GIVEN a walker going east at 0.3 m/s, turning back west at 5 s,
+        // and standing still from 10 s
+        let mut tracker = Tracker::new(TrackParams::default());
+        let x_at = |t: f64| if t < 5.0 { 0.3 * t } else if t < 10.0 { 1.5 - 0.3 * (t - 5.0) } else { 0.0 };
+        let mut moving_until = 0.0;
+        for i in 0..200u64 {
+            let t = i as f64 * 0.1;
+            tracker.update(t, &[report(x_at(t), 0.0, t)]);
+            if tracker.tracks()[0].moving {
+                moving_until = t;
+            }
+            // THEN through the turn it never stops moving
+            if (1.0..12.0).contains(&t) {
+                assert!(tracker.tracks()[0].moving, "at {t:.1} s: {:?}", tracker.tracks()[0]);
+            }
+        }
+        // AND it is static about 3 s after it stood still
+        assert!((12.0..15.0).contains(&moving_until), "moving until {moving_until}");
     }
 
     #[test]
