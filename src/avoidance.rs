@@ -423,6 +423,24 @@ impl StopCause {
         }
     }
 
+    /// Whether obstacle `id` has a part in the stop: its subject, in its
+    /// cluster, or blocking its arcs.
+    pub fn involves(&self, id: u32) -> bool {
+        let lists: [&[u32]; 2] = match self {
+            StopCause::Wall {
+                blocking, cluster, ..
+            }
+            | StopCause::NoFreeArc {
+                blocking, cluster, ..
+            } => [blocking, cluster],
+            StopCause::CoversPathEnd { cluster, .. } | StopCause::NoArc { cluster, .. } => {
+                [cluster, &[]]
+            }
+            _ => [&[], &[]],
+        };
+        self.obstacle() == id || lists.iter().any(|l| l.contains(&id))
+    }
+
     /// The same kind of stop at the same obstacle.
     pub fn same_stop(&self, other: &StopCause) -> bool {
         std::mem::discriminant(self) == std::mem::discriminant(other)

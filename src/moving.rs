@@ -84,7 +84,7 @@ const SPEED_FRACTIONS: [f64; 5] = [1.0, 0.75, 0.5, 0.3, 0.15];
 const STOP_AFTER_S: [f64; 9] = [f64::INFINITY, 6.0, 4.5, 3.5, 2.5, 2.0, 1.5, 1.0, 0.5];
 /// Slack below an obstacle's current margin that a profile may use (m):
 /// noise in its track, not an approach.
-const FLOOR_SLACK_M: f64 = 0.02;
+const FLOOR_SLACK_M: f64 = 0.0;
 /// Two profiles that get equally far within this are equal (m).
 const SAME_PROGRESS_M: f64 = 0.01;
 

@@ -465,7 +465,7 @@ impl Executor {
         let a = self.mission.ugv.control_point_m;
         let h1 = obs.ugv.control_point(a);
         // Obstacles: accumulate detections, then ask the planner what to follow.
-        self.remember_obstacles(obs.t_s, &obs.obstacles_seen);
+        self.remember_obstacles(obs.t_s, h1.xy(), &obs.obstacles_seen);
         let (guidance, mission_closest) = self.guidance(h1);
         let (path_ref, on_arc, stop_hold) = self.path_reference(guidance, h1, mission_closest);
         match (&stop_hold, self.stopped_since_t_s) {
@@ -599,7 +599,7 @@ impl Executor {
     /// planner (its first report's centre, as the thesis keeps the first
     /// detection; it stays known once seen), one that moves is the planner
     /// against time's and leaves the planner's circles.
-    fn remember_obstacles(&mut self, now_s: f64, seen: &[SeenObstacle]) {
+    fn remember_obstacles(&mut self, now_s: f64, robot: Vector2<f64>, seen: &[SeenObstacle]) {
         let reports: Vec<Report> = seen
             .iter()
             .map(|o| Report {
@@ -625,12 +625,18 @@ impl Executor {
                     );
                 }
                 (false, None) => {
-                    // A person who stopped stands where they stopped.
+                    // A person who stopped stands where they stopped; next
+                    // to the robot they stay the planner against time's (a
+                    // circle round the robot would stop it where it is).
                     let centre_m = if track.ever_moved {
                         track.position_m
                     } else {
                         track.first_position_m
                     };
+                    let r_avd_m = track.r_avd_m.unwrap_or(default_r_avd_m);
+                    if track.ever_moved && (centre_m - robot).norm() < r_avd_m + STILL_CLEAR_M {
+                        continue;
+                    }
                     let already = self
                         .known
                         .iter()
@@ -672,11 +678,13 @@ impl Executor {
             }
         }
         let cfg = &self.mission.avoidance;
+        let known = &self.known;
+        // Moving tracks, and people standing still who are not circles yet.
         let obstacles: Vec<MovingObstacle> = self
             .obstacle_tracks
             .tracks()
             .iter()
-            .filter(|t| t.moving)
+            .filter(|t| t.moving || (t.ever_moved && !known.iter().any(|k| k.id == t.id)))
             .map(|t| MovingObstacle::from_track(t, obs.t_s, cfg.r_avd_m))
             .collect();
         let params = cfg.moving;
@@ -821,6 +829,17 @@ impl Executor {
                 id: arc.seq,
                 closest,
             },
+            // A sidestep circle that leaves no way on is dropped, not
+            // stopped for: it was only one way of letting an obstacle by.
+            avoidance::Guidance::Stop { reason, .. }
+                if self.sidestep.is_some_and(|s| reason.involves(s.obstacle_id)) =>
+            {
+                let id = self.sidestep.take().map_or(0, |s| s.obstacle_id);
+                planner.forget(id);
+                self.known.retain(|k| k.id != id);
+                tracing::debug!("avoidance: sidestep circle {id} dropped: {reason}");
+                Guidance::FollowMission
+            }
             avoidance::Guidance::Stop { reason, hold_point } => {
                 Guidance::Stop { reason, hold_point }
             }
@@ -1307,6 +1326,9 @@ pub const SAME_OBSTACLE_M: f64 = 0.3;
 const KNOWN_ID_BASE: u32 = 1_000_000;
 /// Sidestep circles get ids from here on (plus the track's id).
 const SIDESTEP_ID_BASE: u32 = 2_000_000;
+/// A still track whose circle would come this close to the robot (beyond
+/// r_avd) stays with the planner against time, m.
+const STILL_CLEAR_M: f64 = 0.3;
 /// A sidestep circle whose arc is not taken within this long is dropped (s).
 const SIDESTEP_TAKE_S: f64 = 1.0;
 

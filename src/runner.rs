@@ -746,6 +746,7 @@ pub async fn fly_on_sitl(
     let world_t0 = flown.boot_at_zero_s.unwrap_or(0.0) + flown.mission_start_s.unwrap_or(0.0);
     run.summary
         .judge_by_world(&crate::sim::world_truth(&stats.truth, world_t0));
+    crate::sim::trails_from_truth(&mut run, &stats.truth);
     Ok((run, stats))
 }
 

@@ -258,6 +258,7 @@ pub fn sitl_motion(m: &ObstacleMotion) -> Motion {
         start_after_s: m.start_after_s,
         start_jitter_s: m.start_jitter_s,
         seed,
+        gives_way: m.gives_way,
     }
 }
 
@@ -637,7 +638,19 @@ fn drive(
     // Lockstep: sim time is the supervisor's run time.
     let t0 = sup.mission_start_s().unwrap_or(0.0);
     run.summary.judge_by_world(&world_truth(&truth, t0));
+    trails_from_truth(&mut run, &truth);
     Ok((run, sup))
+}
+
+/// The moving obstacles' trails as the world moved them (an obstacle that
+/// gives way leaves its computed track), to the run's end.
+pub fn trails_from_truth(run: &mut SimRun, truth: &tandem_sitl::physics::Truth) {
+    let end_s = run.summary.duration_s;
+    for (trace, trail) in run.obstacles.iter_mut().zip(&truth.obstacle_trails) {
+        if !trail.is_empty() {
+            trace.trail = trail.iter().copied().filter(|p| p[0] <= end_s + 1e-9).collect();
+        }
+    }
 }
 
 /// The world's record in mission time; `world_t0_s` is the world time the

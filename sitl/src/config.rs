@@ -522,6 +522,7 @@ struct FileObstacle {
     walk_seed: Option<u64>,
     start_after_s: Option<f64>,
     start_jitter_s: Option<f64>,
+    gives_way: Option<bool>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -709,7 +710,7 @@ pub const MAX_WALK_LEG_S: f64 = 3_600.0;
 pub const DEFAULT_WALK_LEG_S: f64 = 5.0;
 
 /// The motion keys of an obstacle and the kinds that take them.
-const MOTION_KEYS: [(&str, &[&str]); 8] = [
+const MOTION_KEYS: [(&str, &[&str]); 9] = [
     ("velocity_mps", &["line"]),
     ("waypoints", &["loop"]),
     ("speed_mps", &["loop", "walk"]),
@@ -718,6 +719,7 @@ const MOTION_KEYS: [(&str, &[&str]); 8] = [
     ("walk_seed", &["walk"]),
     ("start_after_s", &["line", "loop", "walk"]),
     ("start_jitter_s", &["line", "loop", "walk"]),
+    ("gives_way", &["line", "loop", "walk"]),
 ];
 
 /// An obstacle's motion from its keys (`prefix` = `world.obstacles[i]`):
@@ -728,15 +730,16 @@ const MOTION_KEYS: [(&str, &[&str]); 8] = [
 /// - `"walk"`: `speed_mps`, `walk_area_m = [x_min, y_min, x_max, y_max]`
 ///   (holding the start), `walk_leg_s` (mean leg, default
 ///   [`DEFAULT_WALK_LEG_S`]) and `walk_seed` (default: from the run's seed);
-/// - every moving kind: `start_after_s` (mission time it starts, default 0)
-///   and `start_jitter_s` (a seeded extra delay in [0, it], default 0).
+/// - every moving kind: `start_after_s` (mission time it starts, default 0),
+///   `start_jitter_s` (a seeded extra delay in [0, it], default 0) and
+///   `gives_way` (it stops for the rover close ahead, default false).
 ///
 /// A key of another kind, a missing required key, a non-number and a value
 /// beyond the limits above are errors naming the key.
 fn obstacle_motion(prefix: &str, o: &FileObstacle) -> Result<Motion, ConfigError> {
     let kind = o.motion.as_deref().unwrap_or("static");
     let key = |k: &str| format!("{prefix}.{k}");
-    let given: [(&str, bool); 8] = [
+    let given: [(&str, bool); 9] = [
         ("velocity_mps", o.velocity_mps.is_some()),
         ("waypoints", o.waypoints.is_some()),
         ("speed_mps", o.speed_mps.is_some()),
@@ -745,6 +748,7 @@ fn obstacle_motion(prefix: &str, o: &FileObstacle) -> Result<Motion, ConfigError
         ("walk_seed", o.walk_seed.is_some()),
         ("start_after_s", o.start_after_s.is_some()),
         ("start_jitter_s", o.start_jitter_s.is_some()),
+        ("gives_way", o.gives_way.is_some()),
     ];
     if !["static", "line", "loop", "walk"].contains(&kind) {
         return Err(key_error(
@@ -892,6 +896,7 @@ fn obstacle_motion(prefix: &str, o: &FileObstacle) -> Result<Motion, ConfigError
             "s",
         )?,
         seed: o.walk_seed,
+        gives_way: o.gives_way.unwrap_or(false),
     };
     // The rest (area order, start inside the area, a loop of some length)
     // is the track's own check; name the obstacle's key.

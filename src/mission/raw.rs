@@ -285,6 +285,7 @@ pub(crate) struct RawObstacle {
     pub walk_seed: Option<S<i64>>,
     pub start_after_s: Option<S<f64>>,
     pub start_jitter_s: Option<S<f64>>,
+    pub gives_way: Option<S<bool>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -1589,7 +1589,7 @@ impl<'a> Ctx<'a> {
     ) -> Result<ObstacleMotion> {
         const KINDS: [&str; 4] = ["static", "line", "loop", "walk"];
         // Each motion key, where it is written, and the kinds that take it.
-        let given: [(&str, Option<usize>, &[&str]); 9] = [
+        let given: [(&str, Option<usize>, &[&str]); 10] = [
             ("motion", o.motion.as_ref().map(|v| self.line(v)), &KINDS),
             (
                 "velocity_mps",
@@ -1629,6 +1629,11 @@ impl<'a> Ctx<'a> {
             (
                 "start_jitter_s",
                 o.start_jitter_s.as_ref().map(|v| self.line(v)),
+                &["line", "loop", "walk"],
+            ),
+            (
+                "gives_way",
+                o.gives_way.as_ref().map(|v| self.line(v)),
                 &["line", "loop", "walk"],
             ),
         ];
@@ -1804,6 +1809,7 @@ impl<'a> Ctx<'a> {
                 "s",
                 line,
             )?,
+            gives_way: self.flag(&o.gives_way, false),
         };
         // What only the whole motion can tell (a walk's start inside its
         // area, a loop of some length), as the simulator will build it.

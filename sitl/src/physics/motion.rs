@@ -80,6 +80,10 @@ pub struct Motion {
     /// Seed of the walk and the jitter; `None`: [`obstacle_seed`] of the
     /// run's seed and the obstacle's index.
     pub seed: Option<u64>,
+    /// It gives way to the rover: a person who sees the rover's body close
+    /// ahead stops on their track until it has gone (the world pauses the
+    /// obstacle's own clock, [`crate::physics::world::GIVE_WAY_M`]).
+    pub gives_way: bool,
 }
 
 impl Motion {

@@ -64,6 +64,21 @@ impl Default for Platform {
     }
 }
 
+/// An obstacle that gives way stands while the rover's body is closer than
+/// this to its own, ahead of it, m: a person keeps about this far from a
+/// robot they see.
+pub const GIVE_WAY_M: f64 = 0.6;
+/// ... and after standing this long it steps back along its track, s, until
+/// the rover is no longer close ahead (a person makes room).
+pub const GIVE_WAY_STAND_S: f64 = 2.0;
+/// How far ahead on its track an obstacle that gives way looks for its
+/// heading, s.
+const GIVE_WAY_LOOK_S: f64 = 0.2;
+/// Trail sample period of the world's truth, s (mission time).
+pub const TRAIL_SAMPLE_S: f64 = 0.1;
+/// Most trail samples kept per obstacle (over 8 minutes at 10 Hz).
+pub const MAX_TRAIL_SAMPLES: usize = 5_000;
+
 /// A round obstacle body (no safety margin: that is the avoider's business).
 ///
 /// It exists only during its window `[appears_s, disappears_s)` of mission
@@ -221,6 +236,9 @@ pub struct StepEvents {
     pub touchdowns: Vec<Touchdown>,
     pub lift_offs: Vec<LiftOff>,
     pub collisions: Vec<Collision>,
+    /// Where the moving obstacles stood, when the step passed a trail
+    /// sample time: (index, [mission t_s, x_m, y_m]).
+    pub obstacle_samples: Vec<(usize, [f64; 3])>,
     /// Smallest rover-body to obstacle-body clearance over the step's
     /// sub-steps, m (+inf without obstacles).
     pub min_clearance_m: f64,
@@ -236,6 +254,9 @@ pub struct Truth {
     pub min_clearance_m: Option<f64>,
     /// Overlaps that began.
     pub collisions: usize,
+    /// Each moving obstacle's centre over mission time, `[t_s, x_m, y_m]`
+    /// every [`TRAIL_SAMPLE_S`] (by index; empty for a static one).
+    pub obstacle_trails: Vec<Vec<[f64; 3]>>,
 }
 
 impl Truth {
@@ -249,6 +270,14 @@ impl Truth {
             );
         }
         self.collisions += events.collisions.iter().filter(|c| c.started).count();
+        for (i, sample) in &events.obstacle_samples {
+            if self.obstacle_trails.len() <= *i {
+                self.obstacle_trails.resize(i + 1, Vec::new());
+            }
+            if self.obstacle_trails[*i].len() < MAX_TRAIL_SAMPLES {
+                self.obstacle_trails[*i].push(*sample);
+            }
+        }
     }
 }
 
@@ -284,6 +313,15 @@ pub struct World {
     obstacles: Vec<Obstacle>,
     /// Each obstacle's centre over mission time, in index order.
     tracks: Vec<Track>,
+    /// Per obstacle: how far its track's clock is behind mission time from
+    /// giving way to the rover (standing or stepping back), s.
+    given_way_s: Vec<f64>,
+    /// Per obstacle: how long it has been blocked by the rover without a break, s.
+    blocked_for_s: Vec<f64>,
+    /// Mission time at the last sub-step, s.
+    last_mission_t_s: f64,
+    /// Mission time of the next trail sample, s.
+    next_trail_t_s: f64,
     t_s: f64,
     /// World time at which the mission started (the mission clock's zero).
     mission_start_s: Option<f64>,
@@ -370,7 +408,11 @@ impl World {
             platform,
             overlapping: vec![false; config.obstacles.len()],
             obstacles: config.obstacles,
+            given_way_s: vec![0.0; tracks.len()],
+            blocked_for_s: vec![0.0; tracks.len()],
             tracks,
+            last_mission_t_s: 0.0,
+            next_trail_t_s: 0.0,
             t_s: 0.0,
             mission_start_s: None,
             step_index: 0,
@@ -439,10 +481,74 @@ impl World {
             .enumerate()
             .map(move |(index, (o, track))| ObstacleNow {
                 index,
-                centre_m: track.centre_at(t_s),
+                centre_m: track.centre_at(self.track_time_s(index, t_s)),
                 radius_m: o.radius_m,
                 present: o.present_at(t_s),
             })
+    }
+
+    /// The time on obstacle `index`'s own track: mission time, less the
+    /// time it has stood giving way to the rover.
+    fn track_time_s(&self, index: usize, mission_t_s: f64) -> f64 {
+        match self.given_way_s.get(index) {
+            Some(&waited_s) if self.obstacles[index].motion.gives_way => {
+                (mission_t_s - waited_s).max(0.0)
+            }
+            _ => mission_t_s,
+        }
+    }
+
+    /// An obstacle that gives way stands while the rover's body is within
+    /// [`GIVE_WAY_M`] of its own, ahead of where it walks: its track's
+    /// clock stops for the sub-step (a person who sees a robot in the way
+    /// waits for it to pass); after [`GIVE_WAY_STAND_S`] the clock runs
+    /// back, so it steps back the way it came.
+    fn advance_obstacle_clocks(&mut self) {
+        let now_s = self.mission_t_s();
+        let h_s = (now_s - self.last_mission_t_s).max(0.0);
+        self.last_mission_t_s = now_s;
+        if h_s <= 0.0 {
+            return;
+        }
+        let rover_m = self.rover.state.pos_m;
+        let rover_r = self.rover.params.body_radius_m;
+        for i in 0..self.obstacles.len() {
+            let o = &self.obstacles[i];
+            if !o.motion.gives_way {
+                continue;
+            }
+            let track = &self.tracks[i];
+            let tau = self.track_time_s(i, now_s - h_s);
+            let here = track.centre_at(tau);
+            let heading = track.centre_at(tau + GIVE_WAY_LOOK_S) - here;
+            let to_rover = rover_m - here;
+            let close = to_rover.norm() - rover_r - o.radius_m < GIVE_WAY_M;
+            if close && heading.dot(&to_rover) > 0.0 {
+                let back = if self.blocked_for_s[i] >= GIVE_WAY_STAND_S { 2.0 } else { 1.0 };
+                self.blocked_for_s[i] += h_s;
+                self.given_way_s[i] = (self.given_way_s[i] + back * h_s).min(now_s);
+            } else {
+                self.blocked_for_s[i] = 0.0;
+            }
+        }
+    }
+
+    /// Samples the moving obstacles' centres every [`TRAIL_SAMPLE_S`] of
+    /// mission time, for the run's truth.
+    fn sample_trails(&mut self, events: &mut StepEvents) {
+        if self.mission_start_s.is_none() || self.mission_t_s() < self.next_trail_t_s {
+            return;
+        }
+        let t_s = self.mission_t_s();
+        self.next_trail_t_s = t_s + TRAIL_SAMPLE_S - 1e-9;
+        let moving: Vec<(usize, Vector2<f64>)> = self
+            .obstacles_now()
+            .filter(|o| !self.obstacles[o.index].motion.is_static())
+            .map(|o| (o.index, o.centre_m))
+            .collect();
+        for (i, c) in moving {
+            events.obstacle_samples.push((i, [t_s, c.x, c.y]));
+        }
     }
 
     /// Arms the copter (refused while airborne).
@@ -484,6 +590,7 @@ impl World {
             touchdowns: Vec::new(),
             lift_offs: Vec::new(),
             collisions: Vec::new(),
+            obstacle_samples: Vec::new(),
             min_clearance_m: f64::INFINITY,
         };
         let (n, h_s) = substeps(dt_s);
@@ -492,8 +599,10 @@ impl World {
             self.rover.substep(rover_cmd, h_s);
             // From the step's start, so rounding does not pile up per sub-step.
             self.t_s = t_start_s + i as f64 * h_s;
+            self.advance_obstacle_clocks();
             self.copter_substep(h_s, &mut events);
             self.record_clearances(&mut events);
+            self.sample_trails(&mut events);
         }
         if n > 0 {
             self.step_index += 1;
