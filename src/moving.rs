@@ -72,6 +72,11 @@ impl Default for MovingParams {
     }
 }
 
+/// A person who has just set off is also assumed to walk this fast, m/s:
+/// the estimate of one who set off at 1.2 m/s reads a third of it in the
+/// first tenths of a second.
+pub const BRISK_WALK_MPS: f64 = 1.4;
+
 /// Default prediction horizon, s.
 pub const DEFAULT_HORIZON_S: f64 = 6.0;
 /// Default margin over r_avd for a moving obstacle, m.
@@ -133,6 +138,9 @@ pub struct MovingObstacle {
     pub velocity_mps: Point,
     /// Robot-centre to obstacle-centre distance to keep (m), before the margin.
     pub r_avd_m: f64,
+    /// Its speed estimate is still settling (it has just set off): it is
+    /// also checked at [`BRISK_WALK_MPS`] along its heading, if faster.
+    pub settling: bool,
 }
 
 impl MovingObstacle {
@@ -143,6 +151,7 @@ impl MovingObstacle {
             position_m: track.predicted_at(now_s),
             velocity_mps: track.velocity_mps,
             r_avd_m: track.r_avd_m.unwrap_or(default_r_avd_m),
+            settling: track.speed_settling(),
         }
     }
 }
@@ -401,14 +410,16 @@ fn check(
         let t = k as f64 * CHECK_STEP_S;
         let robot = route.point_at(s);
         for (o, floor) in obstacles.iter().zip(&floors) {
-            let growth =
-                (params.growth_per_speed * o.velocity_mps.norm() * t).min(params.max_growth_m);
-            let centre = o.position_m + o.velocity_mps * t;
-            let margin = (robot - centre).norm() - (o.r_avd_m + params.margin_m + growth);
-            let over_floor = margin - floor;
-            if over_floor < worst {
-                worst = over_floor;
-                worst_track = Some(o.track_id);
+            for velocity in hypotheses(o) {
+                let growth =
+                    (params.growth_per_speed * velocity.norm() * t).min(params.max_growth_m);
+                let centre = o.position_m + velocity * t;
+                let margin = (robot - centre).norm() - (o.r_avd_m + params.margin_m + growth);
+                let over_floor = margin - floor;
+                if over_floor < worst {
+                    worst = over_floor;
+                    worst_track = Some(o.track_id);
+                }
             }
         }
         let target = if t >= profile.stop_after_s {
@@ -435,6 +446,15 @@ fn check(
     }
 }
 
+/// The velocities `o` is checked at: its estimate, and for one that has
+/// just set off also a brisk walk along the same heading.
+fn hypotheses(o: &MovingObstacle) -> impl Iterator<Item = Point> {
+    let speed = o.velocity_mps.norm();
+    let brisk = (o.settling && speed > 0.0 && speed < BRISK_WALK_MPS)
+        .then(|| o.velocity_mps * (BRISK_WALK_MPS / speed));
+    std::iter::once(o.velocity_mps).chain(brisk)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -450,6 +470,7 @@ mod tests {
             position_m: Point::new(x, y),
             velocity_mps: Point::new(vx, vy),
             r_avd_m: 0.8,
+            settling: false,
         }
     }
 
@@ -526,6 +547,7 @@ mod tests {
             position_m: Point::new(1.0, 1.0),
             velocity_mps: Point::new(-0.3, 0.3),
             r_avd_m: 0.8,
+            settling: false,
         };
         let s = sidestep_circle(&MovingParams::default(), &route, &p).expect("a place");
         assert!(s.centre_m.norm() >= s.r_avd_m + 0.5 * SIDESTEP_ENTRY_M - 1e-9, "{s:?}");
@@ -576,6 +598,7 @@ mod tests {
                 position_m: p,
                 velocity_mps: person_v,
                 r_avd_m: 0.8,
+                settling: false,
             };
             let d = decide(&params, &route, v, 0.4, &[o]);
             let target = d.speed_limit_mps.min(0.4);

@@ -55,9 +55,14 @@ impl Default for TrackParams {
     }
 }
 
-/// Alpha-beta gains at 10 Hz reports: about 0.5 s for the velocity to settle.
-const ALPHA: f64 = 0.5;
-const BETA: f64 = 0.2;
+/// Alpha-beta gains at 10 Hz reports: the velocity of a person who starts
+/// walking settles in about 0.4 s (slower gains let a planner believe a
+/// person who just set off at 1.2 m/s walks at 0.2 m/s).
+const ALPHA: f64 = 0.6;
+const BETA: f64 = 0.35;
+
+/// How long after a track sets off its speed estimate is taken as settling, s.
+pub const SETTLING_S: f64 = 1.0;
 
 /// One tracked obstacle.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -82,6 +87,9 @@ pub struct Track {
     pub ever_moved: bool,
     /// Since when a moving track has been slower than `static_below_mps`.
     pub still_since_s: Option<f64>,
+    /// Since when it has moved without a stop (its speed estimate is still
+    /// settling for the first [`SETTLING_S`]).
+    pub moving_since_s: Option<f64>,
 }
 
 impl Track {
@@ -92,6 +100,13 @@ impl Track {
 
     pub fn speed_mps(&self) -> f64 {
         self.velocity_mps.norm()
+    }
+
+    /// It set off less than [`SETTLING_S`] ago: its speed may still be
+    /// rising towards the true one.
+    pub fn speed_settling(&self) -> bool {
+        self.moving_since_s
+            .is_some_and(|since| self.last_seen_s - since < SETTLING_S)
     }
 
     /// Old enough for its velocity to mean something.
@@ -202,6 +217,7 @@ impl Tracker {
                 moving: false,
                 ever_moved: false,
                 still_since_s: None,
+                moving_since_s: None,
             });
             self.next_id = self.next_id.wrapping_add(1);
         }
@@ -242,11 +258,13 @@ fn correct(track: &mut Track, report: &Report, params: &TrackParams) {
             track.moving = true;
             track.ever_moved = true;
             track.still_since_s = None;
+            track.moving_since_s.get_or_insert(report.t_s);
         } else if speed < params.static_below_mps && track.moving {
             let since = *track.still_since_s.get_or_insert(report.t_s);
             if report.t_s - since >= params.still_for_s {
                 track.moving = false;
                 track.still_since_s = None;
+                track.moving_since_s = None;
             }
         } else {
             track.still_since_s = None;
@@ -281,11 +299,12 @@ mod tests {
             let r = report(2.0 + jitter(i, 0.03), -3.0 + 1.2 * t + jitter(i + 99, 0.03), t);
             tracker.update(t, &[r]);
         }
-        // THEN one track, moving, with the velocity within 0.1 m/s
+        // THEN one track, moving, with the velocity within 0.15 m/s (the
+        // gains trade this noise for a fast rise after setting off)
         let tracks = tracker.tracks();
         assert_eq!(tracks.len(), 1);
         let v = tracks[0].velocity_mps;
-        assert!((v.x).abs() < 0.1 && (v.y - 1.2).abs() < 0.1, "{v:?}");
+        assert!((v.x).abs() < 0.15 && (v.y - 1.2).abs() < 0.15, "{v:?}");
         assert!(tracks[0].moving);
     }
 
@@ -309,6 +328,21 @@ mod tests {
         }
         // AND it is static about 3 s after it stood still
         assert!((12.0..15.0).contains(&moving_until), "moving until {moving_until}");
+    }
+
+    #[test]
+    fn a_person_setting_off_reads_most_of_their_speed_within_half_a_second() {
+        // GIVEN a person standing 2 s, then walking north at 1.2 m/s
+        let mut tracker = Tracker::new(TrackParams::default());
+        let y_at = |t: f64| if t < 2.0 { 0.0 } else { 1.2 * (t - 2.0) };
+        for i in 0..=25u64 {
+            let t = i as f64 * 0.1;
+            tracker.update(t, &[report(0.0, y_at(t), t)]);
+        }
+        // THEN at 2.5 s the track moves, settling, at over 1 m/s
+        let t = tracker.tracks()[0];
+        assert!(t.moving && t.speed_settling(), "{t:?}");
+        assert!(t.velocity_mps.y > 1.0, "{t:?}");
     }
 
     #[test]

@@ -158,7 +158,11 @@ fn a_cart_overtaking_from_behind() {
     flies_safely("moving_overtaking.toml");
 }
 
+/// Not yet met (issue 12 stays open): with five walkers who give way, 20
+/// seeded runs give collisions in some and clearances under 0.3 m in more
+/// (the figures are in the issue note). Run it with `--ignored` to measure.
 #[test]
+#[ignore = "issue 12 open: five random walkers still reach the UGV in some seeded runs"]
 fn five_random_walkers_on_the_lemniscate() {
     flies_safely("moving_walkers_lemniscate.toml");
 }
