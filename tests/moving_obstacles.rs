@@ -171,6 +171,7 @@ fn a_walking_obstacle_follows_the_run_seed() {
         },
         start_after_s: 2.0,
         start_jitter_s: 1.0,
+        gives_way: false,
     };
     let clearance = |seed: u64| {
         let opts = SimOptions {

@@ -69,8 +69,10 @@ impl Default for Platform {
 /// robot they see.
 pub const GIVE_WAY_M: f64 = 0.6;
 /// ... and after standing this long it steps back along its track, s, until
-/// the rover is no longer close ahead (a person makes room).
+/// the rover is [`GIVE_WAY_BACK_M`] farther (a person makes room).
 pub const GIVE_WAY_STAND_S: f64 = 2.0;
+/// How much farther from the rover a person who makes room steps back, m.
+pub const GIVE_WAY_BACK_M: f64 = 0.5;
 /// How far ahead on its track an obstacle that gives way looks for its
 /// heading, s.
 const GIVE_WAY_LOOK_S: f64 = 0.2;
@@ -318,6 +320,8 @@ pub struct World {
     given_way_s: Vec<f64>,
     /// Per obstacle: how long it has been blocked by the rover without a break, s.
     blocked_for_s: Vec<f64>,
+    /// Per obstacle: it is stepping back to make room.
+    backing: Vec<bool>,
     /// Mission time at the last sub-step, s.
     last_mission_t_s: f64,
     /// Mission time of the next trail sample, s.
@@ -410,6 +414,7 @@ impl World {
             obstacles: config.obstacles,
             given_way_s: vec![0.0; tracks.len()],
             blocked_for_s: vec![0.0; tracks.len()],
+            backing: vec![false; tracks.len()],
             tracks,
             last_mission_t_s: 0.0,
             next_trail_t_s: 0.0,
@@ -522,11 +527,20 @@ impl World {
             let here = track.centre_at(tau);
             let heading = track.centre_at(tau + GIVE_WAY_LOOK_S) - here;
             let to_rover = rover_m - here;
-            let close = to_rover.norm() - rover_r - o.radius_m < GIVE_WAY_M;
-            if close && heading.dot(&to_rover) > 0.0 {
-                let back = if self.blocked_for_s[i] >= GIVE_WAY_STAND_S { 2.0 } else { 1.0 };
+            let clearance_m = to_rover.norm() - rover_r - o.radius_m;
+            let ahead = heading.dot(&to_rover) > 0.0;
+            if self.backing[i] {
+                // The clock runs back: it walks its track backwards.
+                self.given_way_s[i] = (self.given_way_s[i] + 2.0 * h_s).min(now_s);
+                let room = clearance_m >= GIVE_WAY_M + GIVE_WAY_BACK_M;
+                if room || !ahead || self.given_way_s[i] >= now_s {
+                    self.backing[i] = false;
+                    self.blocked_for_s[i] = 0.0;
+                }
+            } else if clearance_m < GIVE_WAY_M && ahead {
                 self.blocked_for_s[i] += h_s;
-                self.given_way_s[i] = (self.given_way_s[i] + back * h_s).min(now_s);
+                self.given_way_s[i] = (self.given_way_s[i] + h_s).min(now_s);
+                self.backing[i] = self.blocked_for_s[i] >= GIVE_WAY_STAND_S;
             } else {
                 self.blocked_for_s[i] = 0.0;
             }
@@ -1243,6 +1257,61 @@ mod tests {
         let first = first_seen_s.expect("seen");
         assert!((first - 1.0).abs() < 1e-9, "{first}");
         assert!((world.min_clearance_m() - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn one_who_gives_way_stops_short_of_a_parked_rover_then_steps_back() {
+        use crate::physics::motion::MotionKind;
+        // GIVEN a parked rover at the origin and a person (0.25 m) walking
+        // at it along x from 4 m at 0.5 m/s, giving way; and a blind one
+        let walker = |gives_way: bool| Obstacle {
+            motion: Motion {
+                kind: MotionKind::Line {
+                    velocity_mps: Vector2::new(-0.5, 0.0),
+                },
+                gives_way,
+                ..Motion::default()
+            },
+            ..Obstacle::permanent(Vector2::new(4.0, 0.0), 0.25)
+        };
+        let run = |gives_way: bool| {
+            let mut world = World::new(WorldConfig {
+                obstacles: vec![walker(gives_way)],
+                ..WorldConfig::default()
+            })
+            .expect("valid world");
+            world.start_mission_clock();
+            let mut truth = Truth::default();
+            let mut nearest_x = f64::INFINITY;
+            let mut back_x = f64::NEG_INFINITY;
+            for _ in 0..150 {
+                truth.record(&world.step(RoverCommand::STOP, CopterCommand::Idle, DT_S));
+                let x = world.obstacles_now().next().unwrap().centre_m.x;
+                nearest_x = nearest_x.min(x);
+                // Farthest it has gone back since it first came nearest.
+                if x > nearest_x + 1e-9 && nearest_x < 1.2 {
+                    back_x = back_x.max(x);
+                }
+            }
+            (truth, nearest_x, back_x)
+        };
+        // WHEN 15 s pass
+        let (truth, nearest_x, back_x) = run(true);
+        // THEN it never comes within GIVE_WAY_M (less a sub-step), has
+        // stepped back after standing, and its trail is the world's
+        assert_eq!(truth.collisions, 0);
+        let clearance = nearest_x - 0.25 - 0.25;
+        assert!(clearance > GIVE_WAY_M - 0.01, "{clearance}");
+        assert!(
+            back_x > nearest_x + GIVE_WAY_BACK_M - 0.05,
+            "stepped back to {back_x} from {nearest_x}"
+        );
+        let trail = &truth.obstacle_trails[0];
+        assert!(trail.len() >= 140, "{}", trail.len());
+        assert!(trail.iter().all(|p| p[1] >= nearest_x - 0.06), "the trail is the world's");
+        // AND a blind one walks into the rover
+        let (blind, _, _) = run(false);
+        assert_eq!(blind.collisions, 1);
     }
 
     #[test]
