@@ -1226,14 +1226,17 @@ pub fn render_approach(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
 }
 
 /// Where the mission path lies within `r_m` of `centre`: intervals of arc
-/// length (m), from the path's samples (the path is sampled at ≤ 1 cm).
+/// length (m), sampled every [`SPACETIME_STEP_M`] along it (a waypoint
+/// path's own points are only its corners).
 fn occupied_intervals(path: &crate::path::Path, centre: [f64; 2], r_m: f64) -> Vec<(f64, f64)> {
     let c = crate::path::Point::new(centre[0], centre[1]);
+    let length_m = path.length_m();
+    let n = (length_m / SPACETIME_STEP_M).ceil().clamp(1.0, 1_000_000.0) as usize;
     let mut out: Vec<(f64, f64)> = Vec::new();
     let mut open: Option<(f64, f64)> = None;
-    for (i, p) in path.points().iter().enumerate() {
-        let s = path.arc_of_sample(i);
-        if (p - c).norm() < r_m {
+    for i in 0..=n {
+        let s = (i as f64 * SPACETIME_STEP_M).min(length_m);
+        if (path.point_at(s) - c).norm() < r_m {
             open = Some(open.map_or((s, s), |(a, _)| (a, s)));
         } else if let Some(iv) = open.take() {
             out.push(iv);
@@ -1242,6 +1245,9 @@ fn occupied_intervals(path: &crate::path::Path, centre: [f64; 2], r_m: f64) -> V
     out.extend(open);
     out
 }
+
+/// Sample spacing along the path for `spacetime.svg`, m.
+const SPACETIME_STEP_M: f64 = 0.02;
 
 /// Progress along a closed path unwrapped over laps (it restarts at 0 each lap).
 fn unwrap_progress(progress_m: &[f64], length_m: f64, closed: bool) -> Vec<f64> {

@@ -268,6 +268,8 @@ fn a_moving_obstacle_is_drawn_as_its_trail() {
     plots::render_run_folder(&dir).expect("redraw");
     assert_eq!(parse(&dir, plots::PATH_SVG), svg);
     std::fs::remove_dir_all(&dir).ok();
+}
+
 #[test]
 fn arcs_round_a_cluster_ellipse_plot_the_ellipse_they_follow() {
     // GIVEN scenario 6 flown with avoidance.cluster = "ellipse",
@@ -306,5 +308,27 @@ fn arcs_round_a_cluster_ellipse_plot_the_ellipse_they_follow() {
     let svg = parse(&dir, plots::PATH_SVG);
     let doc = roxmltree::Document::parse(&svg).expect("path.svg is XML");
     assert!(texts(&doc).iter().any(|t| t == "ellipse round a cluster"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 12: GIVEN the head-on mission (a person walking along the path at
+/// the formation) WHEN flown THEN spacetime.svg is drawn: the formation's
+/// progress as one line and the person's occupied stretches as bands that
+/// move down the path over time; a run without moving obstacles has none.
+#[test]
+fn a_moving_obstacle_run_has_a_space_time_plot() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("missions/moving_head_on.toml");
+    let text = std::fs::read_to_string(p).expect("mission file");
+    let (dir, run) = fly(&text, "spacetime");
+    assert!(run.obstacles[0].moves());
+    let svg = parse(&dir, plots::SPACETIME_SVG);
+    let doc = roxmltree::Document::parse(&svg).expect("spacetime.svg is XML");
+    assert!(count(&doc, "polyline", "stroke", plots::UGV_COLOUR) >= 1, "the progress line");
+    let bands = count(&doc, "rect", "fill", plots::AVOIDANCE_COLOUR);
+    // The person is on the path for tens of seconds, a band every 0.5 s.
+    assert!(bands > 40, "{bands} bands");
+    let _ = std::fs::remove_dir_all(&dir);
+    let (dir, _) = fly(&thesis_4_1_2(), "no-spacetime");
+    assert!(!dir.join(PLOTS_DIR).join(plots::SPACETIME_SVG).exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
