@@ -231,28 +231,45 @@ pub fn decide(
         worst_margin_m: f64::INFINITY,
         sidestep: None,
     };
-    if obstacles.is_empty() || !(vmax_mps > 0.0) {
+    // A NaN or non-positive top speed plans nothing (nothing can move).
+    if obstacles.is_empty() || vmax_mps.is_nan() || vmax_mps <= 0.0 {
         return clear;
     }
     let v0 = speed_now_mps.clamp(0.0, vmax_mps);
-    let full = check(params, route, v0, Profile {
-        speed_mps: vmax_mps,
-        stop_after_s: f64::INFINITY,
-    }, obstacles);
+    let full = check(
+        params,
+        route,
+        v0,
+        Profile {
+            speed_mps: vmax_mps,
+            stop_after_s: f64::INFINITY,
+        },
+        obstacles,
+    );
     if full.worst_margin_m >= 0.0 {
         // Near enough to matter if the margin is within the horizon's reach.
         let near = full.worst_margin_m < 2.0 * params.margin_m;
         return Decision {
-            choice: if near { MoveChoice::Keep } else { MoveChoice::Clear },
+            choice: if near {
+                MoveChoice::Keep
+            } else {
+                MoveChoice::Clear
+            },
             track_id: near.then_some(full.worst_track).flatten(),
             worst_margin_m: full.worst_margin_m,
             ..clear
         };
     }
-    let wait = check(params, route, v0, Profile {
-        speed_mps: 0.0,
-        stop_after_s: 0.0,
-    }, obstacles);
+    let wait = check(
+        params,
+        route,
+        v0,
+        Profile {
+            speed_mps: 0.0,
+            stop_after_s: 0.0,
+        },
+        obstacles,
+    );
     if params.mode == MovingMode::StopAndWait {
         return Decision {
             choice: MoveChoice::Wait,
@@ -287,7 +304,11 @@ pub fn decide(
     if let Some(c) = best_safe {
         let waits = c.progress_m < SAME_PROGRESS_M;
         return Decision {
-            choice: if waits { MoveChoice::Wait } else { MoveChoice::Slow },
+            choice: if waits {
+                MoveChoice::Wait
+            } else {
+                MoveChoice::Slow
+            },
             speed_limit_mps: if waits { 0.0 } else { c.next_speed_mps },
             track_id: full.worst_track,
             worst_margin_m: c.worst_margin_m,
@@ -316,7 +337,11 @@ pub fn decide(
     if most_room.worst_margin_m >= -SOFT_MISS_M || !along_route {
         let waits = most_room.progress_m < SAME_PROGRESS_M;
         return Decision {
-            choice: if waits { MoveChoice::Wait } else { MoveChoice::Slow },
+            choice: if waits {
+                MoveChoice::Wait
+            } else {
+                MoveChoice::Slow
+            },
             speed_limit_mps: if waits { 0.0 } else { most_room.next_speed_mps },
             track_id: full.worst_track,
             worst_margin_m: most_room.worst_margin_m,
@@ -347,7 +372,11 @@ fn moves_along(route: &Route, o: &MovingObstacle) -> bool {
 /// ahead of the robot, so the planner takes the arc at once; on a curve the
 /// centre is moved on along the route until the robot is outside the circle
 /// by half [`SIDESTEP_ENTRY_M`]. `None` when no such place lies on the route.
-pub fn sidestep_circle(params: &MovingParams, route: &Route, o: &MovingObstacle) -> Option<Sidestep> {
+pub fn sidestep_circle(
+    params: &MovingParams,
+    route: &Route,
+    o: &MovingObstacle,
+) -> Option<Sidestep> {
     // Lateral room to keep at the arc's far side: what the profiles keep.
     let keep_m = o.r_avd_m + params.margin_m;
     let offset_m = SIDESTEP_OFFSET_M;
@@ -365,7 +394,8 @@ pub fn sidestep_circle(params: &MovingParams, route: &Route, o: &MovingObstacle)
     let straight_m = SIDESTEP_ENTRY_M + (r_avd_m * r_avd_m - offset_m * offset_m).sqrt();
     let mut along_m = straight_m;
     while along_m < straight_m + 3.0 * r_avd_m {
-        let centre_m = route.point_at(along_m) + side * offset_m * left_of(route.tangent_at(along_m));
+        let centre_m =
+            route.point_at(along_m) + side * offset_m * left_of(route.tangent_at(along_m));
         if (centre_m - here).norm() >= r_avd_m + 0.5 * SIDESTEP_ENTRY_M {
             return Some(Sidestep {
                 centre_m,
@@ -404,7 +434,9 @@ fn check(
     let here = route.point_at(0.0);
     let floors: Vec<f64> = obstacles
         .iter()
-        .map(|o| ((here - o.position_m).norm() - (o.r_avd_m + params.margin_m)).min(0.0) - FLOOR_SLACK_M)
+        .map(|o| {
+            ((here - o.position_m).norm() - (o.r_avd_m + params.margin_m)).min(0.0) - FLOOR_SLACK_M
+        })
         .collect();
     for k in 0..=steps {
         let t = k as f64 * CHECK_STEP_S;
@@ -461,7 +493,12 @@ mod tests {
 
     /// A straight route east from the origin.
     fn east_route() -> Route {
-        Route::new((0..200).map(|i| Point::new(i as f64 * ROUTE_STEP_M, 0.0)).collect()).unwrap()
+        Route::new(
+            (0..200)
+                .map(|i| Point::new(i as f64 * ROUTE_STEP_M, 0.0))
+                .collect(),
+        )
+        .unwrap()
     }
 
     fn person(x: f64, y: f64, vx: f64, vy: f64) -> MovingObstacle {
@@ -489,7 +526,10 @@ mod tests {
         let p = person(2.0, -2.5, 0.0, 0.5);
         let d = decide(&MovingParams::default(), &east_route(), 0.4, 0.4, &[p]);
         // THEN it slows down or waits, with room kept
-        assert!(matches!(d.choice, MoveChoice::Slow | MoveChoice::Wait), "{d:?}");
+        assert!(
+            matches!(d.choice, MoveChoice::Slow | MoveChoice::Wait),
+            "{d:?}"
+        );
         assert!(d.speed_limit_mps < 0.4);
         assert!(d.worst_margin_m >= 0.0);
         assert_eq!(d.track_id, Some(7));
@@ -499,7 +539,10 @@ mod tests {
     fn a_person_already_past_the_path_lets_it_keep_its_speed() {
         let p = person(2.0, 1.5, 0.0, 0.5);
         let d = decide(&MovingParams::default(), &east_route(), 0.4, 0.4, &[p]);
-        assert!(matches!(d.choice, MoveChoice::Clear | MoveChoice::Keep), "{d:?}");
+        assert!(
+            matches!(d.choice, MoveChoice::Clear | MoveChoice::Keep),
+            "{d:?}"
+        );
         assert_eq!(d.speed_limit_mps, 0.4);
     }
 
@@ -526,7 +569,10 @@ mod tests {
         let p = person(0.3, 1.0, 0.0, 0.8);
         let d = decide(&MovingParams::default(), &east_route(), 0.4, 0.4, &[p]);
         // THEN full speed: no profile can undo where it is, and none closes in
-        assert!(matches!(d.choice, MoveChoice::Clear | MoveChoice::Keep), "{d:?}");
+        assert!(
+            matches!(d.choice, MoveChoice::Clear | MoveChoice::Keep),
+            "{d:?}"
+        );
         assert_eq!(d.speed_limit_mps, 0.4);
     }
 
@@ -550,7 +596,10 @@ mod tests {
             settling: false,
         };
         let s = sidestep_circle(&MovingParams::default(), &route, &p).expect("a place");
-        assert!(s.centre_m.norm() >= s.r_avd_m + 0.5 * SIDESTEP_ENTRY_M - 1e-9, "{s:?}");
+        assert!(
+            s.centre_m.norm() >= s.r_avd_m + 0.5 * SIDESTEP_ENTRY_M - 1e-9,
+            "{s:?}"
+        );
     }
 
     #[test]
@@ -590,7 +639,9 @@ mod tests {
             let p = person_at + person_v * t;
             closest = closest.min((Point::new(x, 0.0) - p).norm());
             let route = Route::new(
-                (0..200).map(|i| Point::new(x + i as f64 * ROUTE_STEP_M, 0.0)).collect(),
+                (0..200)
+                    .map(|i| Point::new(x + i as f64 * ROUTE_STEP_M, 0.0))
+                    .collect(),
             )
             .unwrap();
             let o = MovingObstacle {
@@ -602,7 +653,11 @@ mod tests {
             };
             let d = decide(&params, &route, v, 0.4, &[o]);
             let target = d.speed_limit_mps.min(0.4);
-            v = if v < target { (v + 0.05).min(target) } else { (v - 0.05).max(target) };
+            v = if v < target {
+                (v + 0.05).min(target)
+            } else {
+                (v - 0.05).max(target)
+            };
             x += v * 0.1;
         }
         (closest, x)
@@ -618,8 +673,14 @@ mod tests {
                 let (closest, x) =
                     drive_past(Point::new(4.0, start_y), Point::new(0.0, speed), 40.0);
                 // THEN the robot keeps r_avd plus most of the margin, and goes on
-                assert!(closest >= 0.8 + 0.25, "speed {speed}, start {start_y}: {closest:.3} m");
-                assert!(x > 8.0, "speed {speed}, start {start_y}: only got to x = {x:.2}");
+                assert!(
+                    closest >= 0.8 + 0.25,
+                    "speed {speed}, start {start_y}: {closest:.3} m"
+                );
+                assert!(
+                    x > 8.0,
+                    "speed {speed}, start {start_y}: only got to x = {x:.2}"
+                );
             }
         }
     }

@@ -102,7 +102,10 @@ pub enum StopReason {
     Limit { why: String },
     /// A moving obstacle kept the way closed longer than
     /// `avoidance.max_wait_s`.
-    Blocked { obstacle: Option<u32>, waited_s: f64 },
+    Blocked {
+        obstacle: Option<u32>,
+        waited_s: f64,
+    },
 }
 
 impl fmt::Display for StopReason {

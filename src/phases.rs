@@ -16,16 +16,16 @@
 //! aligns again (a missed approach) instead of landing beside the UGV.
 
 use crate::avoidance::{self, Planner};
-use crate::moving::{self, MoveChoice, MovingObstacle, Route, ROUTE_STEP_M};
-use crate::tracking::{Report, TrackParams, Tracker};
 use crate::control::{
     self, ControlParams, ControlVars, Controller, PathRef, ShapeGoal, StepInput, UavCommand,
     UavOutput, UavState, UavTrajectory, UgvCommand, UgvState,
 };
 use crate::frames::Enu;
 use crate::mission::{self, Mission, PhaseKind, PhaseTag, UgvMotion, Until};
+use crate::moving::{self, MoveChoice, MovingObstacle, Route, ROUTE_STEP_M};
 pub use crate::outcome::{FailReason, Outcome, StopReason};
 use crate::path::{PathTracker, DEFAULT_HALF_WINDOW_M};
+use crate::tracking::{Report, TrackParams, Tracker};
 use nalgebra::Vector2;
 
 /// The UAV's landed state, as MAVLink's EXTENDED_SYS_STATE reports it.
@@ -81,6 +81,11 @@ pub struct SeenObstacle {
     /// Its own avoidance radius when the sensor (or the world) tells it;
     /// `None` takes the mission's default `avoidance.r_avd_m`.
     pub r_avd_m: Option<f64>,
+    /// The sensor measures the object's centre, so its motion means
+    /// something; false for a ring of range sectors (OBSTACLE_DISTANCE),
+    /// whose centre is guessed from the nearest return and shifts as the
+    /// rover passes.
+    pub may_move: bool,
 }
 
 /// What the UAV should do this step.
@@ -606,6 +611,7 @@ impl Executor {
                 centre_m: o.centre_m,
                 r_avd_m: o.r_avd_m,
                 t_s: o.t_s,
+                may_move: o.may_move,
             })
             .collect();
         self.obstacle_tracks.update(now_s, &reports);
@@ -832,7 +838,9 @@ impl Executor {
             // A sidestep circle that leaves no way on is dropped, not
             // stopped for: it was only one way of letting an obstacle by.
             avoidance::Guidance::Stop { reason, .. }
-                if self.sidestep.is_some_and(|s| reason.involves(s.obstacle_id)) =>
+                if self
+                    .sidestep
+                    .is_some_and(|s| reason.involves(s.obstacle_id)) =>
             {
                 let id = self.sidestep.take().map_or(0, |s| s.obstacle_id);
                 planner.forget(id);

@@ -1290,14 +1290,19 @@ pub fn render_spacetime(input: &PlotInput, out: &Path) -> Result<(), PlotError> 
     let laps: Vec<f64> = if path.is_closed() && length_m > 0.0 {
         let first = (p_lo / length_m).floor() as i64;
         let last = (p_hi / length_m).ceil() as i64;
-        (first..=last.min(first + 1000)).map(|k| k as f64 * length_m).collect()
+        (first..=last.min(first + 1000))
+            .map(|k| k as f64 * length_m)
+            .collect()
     } else {
         vec![0.0]
     };
     let area = titled_root(
         out,
         (900, 600),
-        &format!("{} — distance along the path against time", input.mission.name),
+        &format!(
+            "{} — distance along the path against time",
+            input.mission.name
+        ),
         PLOT,
     )?;
     let mut chart = chart_on(&area, PLOT, X_LABEL_PX, (t0, t1), (p_lo, p_hi))?;
@@ -1305,18 +1310,27 @@ pub fn render_spacetime(input: &PlotInput, out: &Path) -> Result<(), PlotError> 
     let r_default = input.mission.avoidance.r_avd_m;
     let mut labelled = false;
     for o in &input.arcs.obstacles {
-        let r_m = if o.r_avd_m > 0.0 { o.r_avd_m } else { r_default };
+        let r_m = if o.r_avd_m > 0.0 {
+            o.r_avd_m
+        } else {
+            r_default
+        };
         let mut bands = Vec::new();
         let steps = ((t1 - t0) / SPACETIME_STEP_S).ceil().clamp(1.0, 100_000.0) as usize;
         for k in 0..=steps {
             let tk = t0 + k as f64 * SPACETIME_STEP_S;
-            let Some(centre) = o.centre_at(tk) else { continue };
+            let Some(centre) = o.centre_at(tk) else {
+                continue;
+            };
             for (a, b) in occupied_intervals(path, centre, r_m) {
                 for lap in &laps {
                     let (lo, hi) = (a + lap, b + lap);
                     if hi >= p_lo && lo <= p_hi {
                         bands.push(Rectangle::new(
-                            [(tk - 0.5 * SPACETIME_STEP_S, lo), (tk + 0.5 * SPACETIME_STEP_S, hi)],
+                            [
+                                (tk - 0.5 * SPACETIME_STEP_S, lo),
+                                (tk + 0.5 * SPACETIME_STEP_S, hi),
+                            ],
                             AVOIDANCE_COLOUR.mix(0.35).filled(),
                         ));
                     }

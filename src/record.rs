@@ -9,8 +9,8 @@
 //! obstacles), and the names and shapes of a run folder's files, which
 //! `runlog` writes and `plots` reads. Pure.
 
-use crate::moving::MoveChoice;
 use crate::mission::{Mission, PhaseTag};
+use crate::moving::MoveChoice;
 use crate::phases::{LandedState, Observation, Stage, Step, UavAction, UavActionKind};
 use crate::summary::RunSummary;
 use serde::Deserialize;
@@ -262,7 +262,10 @@ impl Row {
             true_offset_north_m: None,
             true_offset_up_m: None,
             moving: step.moving,
-            speed_limit_mps: step.speed_limit_mps.is_finite().then_some(step.speed_limit_mps),
+            speed_limit_mps: step
+                .speed_limit_mps
+                .is_finite()
+                .then_some(step.speed_limit_mps),
             progress_m: step.progress_m,
         }
     }

@@ -648,7 +648,11 @@ pub fn trails_from_truth(run: &mut SimRun, truth: &tandem_sitl::physics::Truth) 
     let end_s = run.summary.duration_s;
     for (trace, trail) in run.obstacles.iter_mut().zip(&truth.obstacle_trails) {
         if !trail.is_empty() {
-            trace.trail = trail.iter().copied().filter(|p| p[0] <= end_s + 1e-9).collect();
+            trace.trail = trail
+                .iter()
+                .copied()
+                .filter(|p| p[0] <= end_s + 1e-9)
+                .collect();
         }
     }
 }

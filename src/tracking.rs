@@ -90,6 +90,8 @@ pub struct Track {
     /// Since when it has moved without a stop (its speed estimate is still
     /// settling for the first [`SETTLING_S`]).
     pub moving_since_s: Option<f64>,
+    /// Its reports can tell motion (see [`Report::may_move`]).
+    pub may_move: bool,
 }
 
 impl Track {
@@ -122,6 +124,9 @@ pub struct Report {
     pub r_avd_m: Option<f64>,
     /// Mission time at which it was taken (s).
     pub t_s: f64,
+    /// Its motion can be told (a measured centre); false: the track never
+    /// counts as moving (a sector ring's guessed centre).
+    pub may_move: bool,
 }
 
 /// The tracks kept so far.
@@ -199,9 +204,11 @@ impl Tracker {
             }
             if self.tracks.len() >= MAX_TRACKS {
                 // The oldest-seen track makes room.
-                if let Some(i) = (0..self.tracks.len())
-                    .min_by(|&a, &b| self.tracks[a].last_seen_s.total_cmp(&self.tracks[b].last_seen_s))
-                {
+                if let Some(i) = (0..self.tracks.len()).min_by(|&a, &b| {
+                    self.tracks[a]
+                        .last_seen_s
+                        .total_cmp(&self.tracks[b].last_seen_s)
+                }) {
                     self.tracks.remove(i);
                 }
             }
@@ -218,6 +225,7 @@ impl Tracker {
                 ever_moved: false,
                 still_since_s: None,
                 moving_since_s: None,
+                may_move: r.may_move,
             });
             self.next_id = self.next_id.wrapping_add(1);
         }
@@ -252,7 +260,8 @@ fn correct(track: &mut Track, report: &Report, params: &TrackParams) {
     if report.r_avd_m.is_some() {
         track.r_avd_m = report.r_avd_m;
     }
-    if track.confirmed(params) {
+    track.may_move &= report.may_move;
+    if track.confirmed(params) && track.may_move {
         let speed = track.speed_mps();
         if speed > params.moving_above_mps {
             track.moving = true;
@@ -281,6 +290,7 @@ mod tests {
             centre_m: Point::new(x, y),
             r_avd_m: None,
             t_s,
+            may_move: true,
         }
     }
 
@@ -296,7 +306,11 @@ mod tests {
         let mut tracker = Tracker::new(TrackParams::default());
         for i in 0..30u64 {
             let t = i as f64 * 0.1;
-            let r = report(2.0 + jitter(i, 0.03), -3.0 + 1.2 * t + jitter(i + 99, 0.03), t);
+            let r = report(
+                2.0 + jitter(i, 0.03),
+                -3.0 + 1.2 * t + jitter(i + 99, 0.03),
+                t,
+            );
             tracker.update(t, &[r]);
         }
         // THEN one track, moving, with the velocity within 0.15 m/s (the
@@ -313,7 +327,15 @@ mod tests {
         // GIVEN a walker going east at 0.3 m/s, turning back west at 5 s,
         // and standing still from 10 s
         let mut tracker = Tracker::new(TrackParams::default());
-        let x_at = |t: f64| if t < 5.0 { 0.3 * t } else if t < 10.0 { 1.5 - 0.3 * (t - 5.0) } else { 0.0 };
+        let x_at = |t: f64| {
+            if t < 5.0 {
+                0.3 * t
+            } else if t < 10.0 {
+                1.5 - 0.3 * (t - 5.0)
+            } else {
+                0.0
+            }
+        };
         let mut moving_until = 0.0;
         for i in 0..200u64 {
             let t = i as f64 * 0.1;
@@ -323,11 +345,18 @@ mod tests {
             }
             // THEN through the turn it never stops moving
             if (1.0..12.0).contains(&t) {
-                assert!(tracker.tracks()[0].moving, "at {t:.1} s: {:?}", tracker.tracks()[0]);
+                assert!(
+                    tracker.tracks()[0].moving,
+                    "at {t:.1} s: {:?}",
+                    tracker.tracks()[0]
+                );
             }
         }
         // AND it is static about 3 s after it stood still
-        assert!((12.0..15.0).contains(&moving_until), "moving until {moving_until}");
+        assert!(
+            (12.0..15.0).contains(&moving_until),
+            "moving until {moving_until}"
+        );
     }
 
     #[test]
@@ -343,6 +372,23 @@ mod tests {
         let t = tracker.tracks()[0];
         assert!(t.moving && t.speed_settling(), "{t:?}");
         assert!(t.velocity_mps.y > 1.0, "{t:?}");
+    }
+
+    #[test]
+    fn a_sector_rings_guessed_centre_never_moves() {
+        // GIVEN reports that cannot tell motion (a sector ring), sliding at 0.5 m/s
+        let mut tracker = Tracker::new(TrackParams::default());
+        for i in 0..30u64 {
+            let t = i as f64 * 0.1;
+            let r = Report {
+                may_move: false,
+                ..report(0.5 * t, 0.0, t)
+            };
+            tracker.update(t, &[r]);
+        }
+        // THEN the track stays static (the chapter-3 planner's circle)
+        assert_eq!(tracker.tracks().len(), 1);
+        assert!(!tracker.tracks()[0].moving);
     }
 
     #[test]
@@ -402,7 +448,11 @@ mod tests {
         let mut tracker = Tracker::new(TrackParams::default());
         tracker.update(
             0.0,
-            &[report(f64::NAN, 0.0, 0.0), report(0.0, f64::INFINITY, 0.0), report(0.0, 0.0, f64::NAN)],
+            &[
+                report(f64::NAN, 0.0, 0.0),
+                report(0.0, f64::INFINITY, 0.0),
+                report(0.0, 0.0, f64::NAN),
+            ],
         );
         assert!(tracker.tracks().is_empty());
     }

@@ -92,8 +92,14 @@ fn flies_safely(file: &str) -> Figures {
     let n = runs();
     let planned = batch_of(&m);
     for row in &planned {
-        assert_eq!(row.collisions, 0, "{file} seed {}: {}", row.seed, row.outcome);
-        let clearance = row.min_obstacle_clearance_m.expect("obstacles in the world");
+        assert_eq!(
+            row.collisions, 0,
+            "{file} seed {}: {}",
+            row.seed, row.outcome
+        );
+        let clearance = row
+            .min_obstacle_clearance_m
+            .expect("obstacles in the world");
         assert!(
             clearance >= MIN_CLEARANCE_M,
             "{file} seed {}: clearance {clearance:.3} m < {MIN_CLEARANCE_M} m ({})",
@@ -131,7 +137,11 @@ fn flies_safely(file: &str) -> Figures {
 #[test]
 fn a_person_crossing_at_0_5_mps() {
     let f = flies_safely("moving_crossing_0_5mps.toml");
-    assert_eq!(f.completed, runs(), "a crossing person never blocks the way for long");
+    assert_eq!(
+        f.completed,
+        runs(),
+        "a crossing person never blocks the way for long"
+    );
 }
 
 #[test]
@@ -145,7 +155,11 @@ fn a_person_crossing_at_1_2_mps_and_a_landing_on_the_moving_ugv_after_it() {
     let s = &run.summary;
     let l = s.landings.first().expect("a landing");
     assert!(l.on_platform && l.offset_m < 0.1, "{}", s.human());
-    assert!(l.ugv_speed_mps > 0.2, "landed on a moving UGV: {}", s.human());
+    assert!(
+        l.ugv_speed_mps > 0.2,
+        "landed on a moving UGV: {}",
+        s.human()
+    );
 }
 
 #[test]

@@ -228,11 +228,16 @@ fn a_moving_obstacle_is_drawn_as_its_trail() {
     let trail = &run.obstacles[0].trail;
     let end_s = run.summary.duration_s;
     assert!(trail.len() > 100, "{} samples", trail.len());
-    assert_eq!(trail[0], [0.0, 4.0, -3.0]);
+    // The world's truth, sampled every 0.1 s of mission time.
+    assert!(
+        trail[0][0] < 0.1 && trail[0][1..] == [4.0, -3.0],
+        "{:?}",
+        trail[0]
+    );
     let last = trail[trail.len() - 1];
-    assert!((last[0] - end_s).abs() < 1e-9, "{last:?} vs {end_s}");
-    let moved_m = 0.05 * (end_s - 5.0);
-    assert!((last[2] - (-3.0 - moved_m)).abs() < 1e-9, "{last:?}");
+    assert!((last[0] - end_s).abs() <= 0.1 + 1e-9, "{last:?} vs {end_s}");
+    let moved_m = 0.05 * (last[0] - 5.0);
+    assert!((last[2] - (-3.0 - moved_m)).abs() < 1e-6, "{last:?}");
     assert!(trail
         .iter()
         .filter(|p| p[0] <= 5.0)
@@ -323,7 +328,10 @@ fn a_moving_obstacle_run_has_a_space_time_plot() {
     assert!(run.obstacles[0].moves());
     let svg = parse(&dir, plots::SPACETIME_SVG);
     let doc = roxmltree::Document::parse(&svg).expect("spacetime.svg is XML");
-    assert!(count(&doc, "polyline", "stroke", plots::UGV_COLOUR) >= 1, "the progress line");
+    assert!(
+        count(&doc, "polyline", "stroke", plots::UGV_COLOUR) >= 1,
+        "the progress line"
+    );
     let bands = count(&doc, "rect", "fill", plots::AVOIDANCE_COLOUR);
     // The person is on the path for tens of seconds, a band every 0.5 s.
     assert!(bands > 40, "{bands} bands");

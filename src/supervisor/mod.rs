@@ -1894,6 +1894,7 @@ impl Supervisor {
                 // Mission time of the report: its age before this observation.
                 t_s: t_s - (now - o.at_s),
                 r_avd_m: None,
+                may_move: o.value.obstacle_id < SECTOR_OBSTACLE_ID_BASE,
             })
             .collect();
         Some(Observation {

@@ -1308,7 +1308,10 @@ mod tests {
         );
         let trail = &truth.obstacle_trails[0];
         assert!(trail.len() >= 140, "{}", trail.len());
-        assert!(trail.iter().all(|p| p[1] >= nearest_x - 0.06), "the trail is the world's");
+        assert!(
+            trail.iter().all(|p| p[1] >= nearest_x - 0.06),
+            "the trail is the world's"
+        );
         // AND a blind one walks into the rover
         let (blind, _, _) = run(false);
         assert_eq!(blind.collisions, 1);
