@@ -57,6 +57,10 @@ pub struct MovingParams {
     pub max_growth_m: f64,
     /// The formation's speed changes at most this fast in the profiles (m/s²).
     pub accel_mps2: f64,
+    /// The route is the control point's, this far ahead of the UGV's body
+    /// centre (the axle midpoint, thesis a): distances to obstacles are
+    /// the body's, which lags the control point by up to this much.
+    pub control_point_m: f64,
 }
 
 impl Default for MovingParams {
@@ -68,6 +72,7 @@ impl Default for MovingParams {
             growth_per_speed: 0.5,
             max_growth_m: 0.5,
             accel_mps2: 0.5,
+            control_point_m: 0.0,
         }
     }
 }
@@ -211,7 +216,8 @@ struct Check {
     progress_m: f64,
     worst_margin_m: f64,
     worst_track: Option<u32>,
-    /// The speed the profile asks for in the next step (m/s).
+    /// The cap the profile puts on Vd now (m/s): its target when it slows
+    /// down, the next step of its ramp when it speeds up.
     next_speed_mps: f64,
 }
 
@@ -431,7 +437,8 @@ fn check(
     let mut next_speed_mps = v0_mps;
     // An obstacle already closer than the margin asks only that the profile
     // not close in further (it cannot be undone by any profile).
-    let here = route.point_at(0.0);
+    let body_at = |s: f64| route.point_at(s) - params.control_point_m * route.tangent_at(s);
+    let here = body_at(0.0);
     let floors: Vec<f64> = obstacles
         .iter()
         .map(|o| {
@@ -440,7 +447,7 @@ fn check(
         .collect();
     for k in 0..=steps {
         let t = k as f64 * CHECK_STEP_S;
-        let robot = route.point_at(s);
+        let robot = body_at(s);
         for (o, floor) in obstacles.iter().zip(&floors) {
             for velocity in hypotheses(o) {
                 let growth =
@@ -465,7 +472,10 @@ fn check(
             (v - dv).max(target)
         };
         if k == 0 {
-            next_speed_mps = v;
+            // Slowing down, the cap is the profile's target at once: the
+            // UGV then brakes as hard as it can, never softer than the
+            // profile assumed. Speeding up, the ramp.
+            next_speed_mps = if target < v0_mps { target } else { v };
         }
         s += v * CHECK_STEP_S;
     }

@@ -693,7 +693,10 @@ impl Executor {
             .filter(|t| t.moving || (t.ever_moved && !known.iter().any(|k| k.id == t.id)))
             .map(|t| MovingObstacle::from_track(t, obs.t_s, cfg.r_avd_m))
             .collect();
-        let params = cfg.moving;
+        let params = crate::moving::MovingParams {
+            control_point_m: self.mission.ugv.control_point_m,
+            ..cfg.moving
+        };
         let vmax_mps = self.controller.params().vmax_mps;
         let length_m = vmax_mps * params.horizon_s + 1.0;
         let decision = match self.route_ahead(mission_closest, length_m) {
