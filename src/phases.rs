@@ -619,10 +619,9 @@ impl Executor {
         for track in self.obstacle_tracks.tracks() {
             let index = self.known.iter().position(|k| k.id == track.id);
             match (track.moving, index) {
-                (true, Some(i)) => {
-                    self.known.remove(i);
+                (true, Some(_)) => {
                     if let Some(p) = self.planner.as_mut() {
-                        p.forget(track.id);
+                        forget_known(&mut self.known, p, track.id);
                     }
                     tracing::info!(
                         "avoidance: obstacle {} moves ({:.2} m/s): planned against in time",
@@ -677,9 +676,7 @@ impl Executor {
             let done = (s.committed && active != Some(s.obstacle_id))
                 || (!s.committed && obs.t_s - s.since_t_s > SIDESTEP_TAKE_S);
             if done {
-                let id = s.obstacle_id;
-                planner.forget(id);
-                self.known.retain(|k| k.id != id);
+                forget_known(&mut self.known, planner, s.obstacle_id);
                 self.sidestep = None;
             }
         }
@@ -846,8 +843,7 @@ impl Executor {
                     .is_some_and(|s| reason.involves(s.obstacle_id)) =>
             {
                 let id = self.sidestep.take().map_or(0, |s| s.obstacle_id);
-                planner.forget(id);
-                self.known.retain(|k| k.id != id);
+                forget_known(&mut self.known, planner, id);
                 tracing::debug!("avoidance: sidestep circle {id} dropped: {reason}");
                 Guidance::FollowMission
             }
@@ -1342,6 +1338,13 @@ const SIDESTEP_ID_BASE: u32 = 2_000_000;
 const STILL_CLEAR_M: f64 = 0.3;
 /// A sidestep circle whose arc is not taken within this long is dropped (s).
 const SIDESTEP_TAKE_S: f64 = 1.0;
+
+/// Drops obstacle `id` from the executor's circles and the planner's alike
+/// (the two lists must agree: the planner takes its circles from `known`).
+fn forget_known(known: &mut Vec<avoidance::Obstacle>, planner: &mut Planner, id: u32) {
+    known.retain(|k| k.id != id);
+    planner.forget(id);
+}
 
 /// The platform centre (world) for a UGV pose: the axle midpoint plus the
 /// platform's forward offset.
