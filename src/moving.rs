@@ -23,6 +23,16 @@
 //! the speed profiles, now along that arc, wait at its far side until the
 //! obstacle has passed.
 //!
+//! Whatever the predictions say, a profile is also checked against every
+//! obstacle standing still from now on, over the next [`STAND_HORIZON_S`]:
+//! the UGV must be able to stop r_avd short of a person who stops or turns
+//! (a walker's next leg is anyone's guess), and one already closer must not
+//! be closed in on. A profile that fails this is never taken, not even when
+//! nothing keeps the margin and the one with the most room is wanted: in a
+//! crowd, the UGV then stops rather than squeeze past someone to get away
+//! from someone else. A track slower than [`STANDING_BELOW_MPS`] is
+//! predicted standing: its velocity is the track's noise.
+//!
 //! `moving = "stop_and_wait"` keeps the thesis' option alone, for
 //! comparison: full speed while the full-speed profile is safe, else stop.
 //!
@@ -216,6 +226,11 @@ struct Check {
     progress_m: f64,
     worst_margin_m: f64,
     worst_track: Option<u32>,
+    /// The smallest room kept, over [`STAND_HORIZON_S`], from where every
+    /// obstacle is now, as if it stood still from now on, beyond its r_avd
+    /// (or, closer already, beyond where it is): negative, the profile
+    /// would drive into a person who stops.
+    stand_margin_m: f64,
     /// The cap the profile puts on Vd now (m/s): its target when it slows
     /// down, the next step of its ramp when it speeds up.
     next_speed_mps: f64,
@@ -252,7 +267,7 @@ pub fn decide(
         },
         obstacles,
     );
-    if full.worst_margin_m >= 0.0 {
+    if full.worst_margin_m >= 0.0 && stands_clear(&full) {
         // Near enough to matter if the margin is within the horizon's reach.
         let near = full.worst_margin_m < 2.0 * params.margin_m;
         return Decision {
@@ -298,7 +313,7 @@ pub fn decide(
     // The safe profile that gets farthest; equal progress, the faster one.
     let best_safe = checks
         .iter()
-        .filter(|c| c.worst_margin_m >= 0.0)
+        .filter(|c| c.worst_margin_m >= 0.0 && stands_clear(c))
         .max_by(|a, b| {
             if (a.progress_m - b.progress_m).abs() < SAME_PROGRESS_M {
                 a.profile.speed_mps.total_cmp(&b.profile.speed_mps)
@@ -326,15 +341,27 @@ pub fn decide(
     // for that); an obstacle that comes along the route (head-on, or from
     // behind faster than the formation) is stepped aside from: no speed on
     // the route lets it by.
-    let most_room = checks
-        .iter()
-        .max_by(|a, b| {
-            a.worst_margin_m
-                .total_cmp(&b.worst_margin_m)
-                .then(a.progress_m.total_cmp(&b.progress_m))
-        })
-        .copied()
-        .unwrap_or(wait);
+    // Only among profiles that can still stop short of everyone standing
+    // where they are now; if none can (the UGV is already too close and
+    // moving), the one that intrudes least: the hardest stop.
+    let most_room = if checks.iter().any(stands_clear) {
+        checks
+            .iter()
+            .filter(|c| stands_clear(c))
+            .max_by(|a, b| {
+                a.worst_margin_m
+                    .total_cmp(&b.worst_margin_m)
+                    .then(a.progress_m.total_cmp(&b.progress_m))
+            })
+            .copied()
+            .unwrap_or(wait)
+    } else {
+        checks
+            .iter()
+            .max_by(|a, b| a.stand_margin_m.total_cmp(&b.stand_margin_m))
+            .copied()
+            .unwrap_or(wait)
+    };
     let threat = full
         .worst_track
         .and_then(|id| obstacles.iter().find(|o| o.track_id == id))
@@ -361,6 +388,11 @@ pub fn decide(
         worst_margin_m: most_room.worst_margin_m,
         sidestep: threat.and_then(|o| sidestep_circle(params, route, &o)),
     }
+}
+
+/// Whether `c` keeps r_avd from every obstacle were it to stand still now.
+fn stands_clear(c: &Check) -> bool {
+    c.stand_margin_m >= -STAND_SLACK_M
 }
 
 /// A profile that misses the margin by less than this is taken rather than
@@ -434,6 +466,7 @@ fn check(
     let mut s = 0.0;
     let mut worst = f64::INFINITY;
     let mut worst_track = None;
+    let mut stand_margin_m = f64::INFINITY;
     let mut next_speed_mps = v0_mps;
     // An obstacle already closer than the margin asks only that the profile
     // not close in further (it cannot be undone by any profile).
@@ -445,9 +478,19 @@ fn check(
             ((here - o.position_m).norm() - (o.r_avd_m + params.margin_m)).min(0.0) - FLOOR_SLACK_M
         })
         .collect();
+    let stand_floors: Vec<f64> = obstacles
+        .iter()
+        .map(|o| ((here - o.position_m).norm() - o.r_avd_m).min(0.0))
+        .collect();
     for k in 0..=steps {
         let t = k as f64 * CHECK_STEP_S;
         let robot = body_at(s);
+        if t <= STAND_HORIZON_S {
+            for (o, floor) in obstacles.iter().zip(&stand_floors) {
+                let room = (robot - o.position_m).norm() - o.r_avd_m - floor;
+                stand_margin_m = stand_margin_m.min(room);
+            }
+        }
         for (o, floor) in obstacles.iter().zip(&floors) {
             for velocity in hypotheses(o) {
                 let growth =
@@ -484,6 +527,7 @@ fn check(
         progress_m: s,
         worst_margin_m: worst,
         worst_track,
+        stand_margin_m,
         next_speed_mps,
     }
 }
@@ -494,8 +538,31 @@ fn hypotheses(o: &MovingObstacle) -> impl Iterator<Item = Point> {
     let speed = o.velocity_mps.norm();
     let brisk = (o.settling && speed > 0.0 && speed < BRISK_WALK_MPS)
         .then(|| o.velocity_mps * (BRISK_WALK_MPS / speed));
-    std::iter::once(o.velocity_mps).chain(brisk)
+    // Below a walking pace the estimate is the track's noise: one standing
+    // is predicted standing (a noise velocity over 6 s leaves no profile
+    // safe next to a person who waits, and a profile picked for room then
+    // drives anywhere).
+    let constant = if speed < STANDING_BELOW_MPS {
+        Point::zeros()
+    } else {
+        o.velocity_mps
+    };
+    std::iter::once(constant).chain(brisk)
 }
+
+/// A track slower than this is predicted standing, m/s (the tracker's
+/// noise on a standing person reads 0.02–0.05 m/s).
+pub const STANDING_BELOW_MPS: f64 = 0.1;
+
+/// How far ahead the profiles are checked against every obstacle standing
+/// still from now on, s: the UGV must be able to stop short of a person who
+/// stops, whatever the predictions say (at 0.4 m/s it brakes to rest in
+/// under 1 s).
+pub const STAND_HORIZON_S: f64 = 2.0;
+
+/// A profile may come this much closer than r_avd to where an obstacle
+/// stands (m): the position noise of its track, not an approach.
+const STAND_SLACK_M: f64 = 0.005;
 
 #[cfg(test)]
 mod tests {
@@ -692,6 +759,91 @@ mod tests {
                     "speed {speed}, start {start_y}: only got to x = {x:.2}"
                 );
             }
+        }
+    }
+
+    /// Like [`drive_past`], against people whose centres and velocity
+    /// estimates at time t are `people(t)`: the smallest robot–person
+    /// distance of each, and the robot's x at the end.
+    fn drive_by(people: impl Fn(f64) -> Vec<(Point, Point)>, seconds: f64) -> (Vec<f64>, f64) {
+        let params = MovingParams::default();
+        let (mut x, mut v) = (0.0, 0.4);
+        let mut closest = vec![f64::INFINITY; people(0.0).len()];
+        for k in 0..(seconds / 0.1) as usize {
+            let now = people(k as f64 * 0.1);
+            let route = Route::new(
+                (0..200)
+                    .map(|i| Point::new(x + i as f64 * ROUTE_STEP_M, 0.0))
+                    .collect(),
+            )
+            .unwrap();
+            let mut seen = Vec::new();
+            for (i, (p, pv)) in now.into_iter().enumerate() {
+                closest[i] = closest[i].min((Point::new(x, 0.0) - p).norm());
+                seen.push(MovingObstacle {
+                    track_id: i as u32,
+                    position_m: p,
+                    velocity_mps: pv,
+                    r_avd_m: 0.8,
+                    settling: false,
+                });
+            }
+            let target = decide(&params, &route, v, 0.4, &seen)
+                .speed_limit_mps
+                .min(0.4);
+            v = if v < target {
+                (v + 0.05).min(target)
+            } else {
+                (v - 0.05).max(target)
+            };
+            x += v * 0.1;
+        }
+        (closest, x)
+    }
+
+    #[test]
+    fn a_person_standing_close_by_is_never_driven_into() {
+        // GIVEN a person standing 1.0–1.1 m from the robot, 0.45–0.6 m off
+        // the route ahead (closer than r_avd + margin already), whose track
+        // reads a noise velocity of 0.04 m/s turning every step
+        for (start_x, off_y) in [(0.9, 0.45), (1.0, 0.45), (0.7, 0.6), (0.8, 0.6), (0.9, 0.6)] {
+            let at = Point::new(start_x, off_y);
+            let (closest, x) = drive_by(
+                |t| {
+                    let a = t * 7.0;
+                    vec![(at, Point::new(0.04 * a.cos(), 0.04 * a.sin()))]
+                },
+                20.0,
+            );
+            let closest = closest[0];
+            // THEN the robot keeps r_avd from them, and stops short
+            // instead of squeezing past
+            assert!(closest >= 0.8 - 0.01, "from {at:?}: {closest:.3} m");
+            assert!(x < start_x, "from {at:?}: drove on to {x:.2}");
+        }
+    }
+
+    #[test]
+    fn a_person_standing_by_is_not_driven_into_to_get_away_from_another() {
+        // GIVEN a person standing 1.0 m ahead-left of the robot, and another
+        // coming along the route from behind, faster than the formation:
+        // no profile keeps the margin from the second
+        for (at, behind_x) in [
+            (Point::new(0.8, 0.6), -2.0),
+            (Point::new(0.9, 0.5), -1.5),
+            (Point::new(0.6, 0.8), -2.5),
+        ] {
+            let (closest, _) = drive_by(
+                |t| {
+                    vec![
+                        (at, Point::zeros()),
+                        (Point::new(behind_x + 0.6 * t, -0.1), Point::new(0.6, 0.0)),
+                    ]
+                },
+                6.0,
+            );
+            // THEN the robot does not flee into the one standing
+            assert!(closest[0] >= 0.8 - 0.01, "{at:?}: {:.3} m", closest[0]);
         }
     }
 
