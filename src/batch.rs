@@ -2,8 +2,8 @@
 //! parallel, with each run's summary in a table and the aggregate.
 //!
 //! In: a validated mission, N, a base seed S and a number of worker threads.
-//! Out: one [`BatchRow`] per run and an [`Aggregate`] (success rate; p50 /
-//! p90 / p99 / max of each error figure); [`write_batch`] writes them as
+//! Out: one [`BatchRow`] per run and an [`Aggregate`] (success rate; min /
+//! p50 / p90 / p99 / max of each error figure); [`write_batch`] writes them as
 //! `batch.csv` and `aggregate.json`.
 //!
 //! Run i uses seed S + i, both for its variation and for the simulator's
@@ -248,10 +248,12 @@ impl BatchRow {
     }
 }
 
-/// Percentiles of one figure over the runs that have it (nearest rank).
+/// Percentiles of one figure over the runs that have it (nearest rank),
+/// and its smallest value (for a clearance, the one that matters).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Percentiles {
     pub n: usize,
+    pub min: f64,
     pub p50: f64,
     pub p90: f64,
     pub p99: f64,
@@ -273,6 +275,7 @@ impl Percentiles {
         v.sort_by(f64::total_cmp);
         Some(Percentiles {
             n: v.len(),
+            min: v[0],
             p50: nearest_rank(&v, 50.0),
             p90: nearest_rank(&v, 90.0),
             p99: nearest_rank(&v, 99.0),
@@ -356,13 +359,13 @@ impl Aggregate {
             }
         );
         s += &format!(
-            "\n{:<28} {:>5} {:>10} {:>10} {:>10} {:>10}",
-            "figure", "n", "p50", "p90", "p99", "max"
+            "\n{:<28} {:>5} {:>10} {:>10} {:>10} {:>10} {:>10}",
+            "figure", "n", "min", "p50", "p90", "p99", "max"
         );
         for (name, p) in &self.figures {
             s += &format!(
-                "\n{name:<28} {:>5} {:>10.4} {:>10.4} {:>10.4} {:>10.4}",
-                p.n, p.p50, p.p90, p.p99, p.max
+                "\n{name:<28} {:>5} {:>10.4} {:>10.4} {:>10.4} {:>10.4} {:>10.4}",
+                p.n, p.min, p.p50, p.p90, p.p99, p.max
             );
         }
         s
@@ -498,7 +501,10 @@ mod tests {
     fn percentiles_use_nearest_rank() {
         let v: Vec<f64> = (1..=100).map(f64::from).collect();
         let p = Percentiles::of(&v).expect("values");
-        assert_eq!((p.p50, p.p90, p.p99, p.max), (50.0, 90.0, 99.0, 100.0));
+        assert_eq!(
+            (p.min, p.p50, p.p90, p.p99, p.max),
+            (1.0, 50.0, 90.0, 99.0, 100.0)
+        );
         let one = Percentiles::of(&[3.0]).expect("one value");
         assert_eq!((one.p50, one.max), (3.0, 3.0));
         assert!(Percentiles::of(&[f64::NAN]).is_none());

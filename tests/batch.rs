@@ -60,7 +60,11 @@ fn batch_of_four_gives_four_rows_and_a_success_rate() {
         "4.1.2 has no noise"
     );
     let p = &agg["figures"]["path_error_rms_m"];
-    assert!(p["p50"].as_f64() <= p["p90"].as_f64() && p["p90"].as_f64() <= p["max"].as_f64());
+    assert!(
+        p["min"].as_f64() <= p["p50"].as_f64()
+            && p["p50"].as_f64() <= p["p90"].as_f64()
+            && p["p90"].as_f64() <= p["max"].as_f64()
+    );
     assert!(stdout.contains("success rate"), "{stdout}");
     assert!(stdout.contains("uav_formation_error_max_m"), "{stdout}");
     std::fs::remove_dir_all(&dir).ok();
