@@ -732,7 +732,8 @@ const MOTION_KEYS: [(&str, &[&str]); 9] = [
 ///   [`DEFAULT_WALK_LEG_S`]) and `walk_seed` (default: from the run's seed);
 /// - every moving kind: `start_after_s` (mission time it starts, default 0),
 ///   `start_jitter_s` (a seeded extra delay in [0, it], default 0) and
-///   `gives_way` (it stops for the rover close ahead, default false).
+///   `gives_way` (it stops for the rover close ahead, then walks round it;
+///   default false).
 ///
 /// A key of another kind, a missing required key, a non-number and a value
 /// beyond the limits above are errors naming the key.

@@ -373,8 +373,9 @@ pub struct ObstacleMotion {
     /// A seeded extra start delay, uniform in [0, this], s, ≥ 0
     /// (`start_jitter_s`): seeded runs meet it at different phases.
     pub start_jitter_s: f64,
-    /// It stops for the UGV close ahead of it, as a person who sees it does
-    /// (`gives_way`, default false: it walks on blind).
+    /// It stops for the UGV close ahead of it and, after a while, walks
+    /// round it, as a person who sees it does (`gives_way`, default false:
+    /// it walks on blind).
     pub gives_way: bool,
 }
 

@@ -81,8 +81,9 @@ pub struct Motion {
     /// run's seed and the obstacle's index.
     pub seed: Option<u64>,
     /// It gives way to the rover: a person who sees the rover's body close
-    /// ahead stops on their track until it has gone (the world pauses the
-    /// obstacle's own clock, [`crate::physics::world::GIVE_WAY_M`]).
+    /// ahead stops on their track and, if it stays, steps aside round it
+    /// and walks on (the world pauses the obstacle's own clock and shifts
+    /// its track, [`crate::physics::world::GIVE_WAY_M`]).
     pub gives_way: bool,
 }
 

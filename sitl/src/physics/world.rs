@@ -68,11 +68,14 @@ impl Default for Platform {
 /// this to its own, ahead of it, m: a person keeps about this far from a
 /// robot they see.
 pub const GIVE_WAY_M: f64 = 0.6;
-/// ... and after standing this long it steps back along its track, s, until
-/// the rover is [`GIVE_WAY_BACK_M`] farther (a person makes room).
+/// ... and after standing this long it steps sideways, away from the rover,
+/// until its way passes [`GIVE_WAY_M`] clear of the rover, then walks on
+/// (a person walks round a robot that waits for them), s.
 pub const GIVE_WAY_STAND_S: f64 = 2.0;
-/// How much farther from the rover a person who makes room steps back, m.
-pub const GIVE_WAY_BACK_M: f64 = 0.5;
+/// A person stepping round the rover goes at most this far aside, m.
+pub const GIVE_WAY_ASIDE_MAX_M: f64 = 2.0;
+/// Speed of a step aside of an obstacle that stood (its track is still), m/s.
+const GIVE_WAY_ASIDE_MPS: f64 = 0.3;
 /// How far ahead on its track an obstacle that gives way looks for its
 /// heading, s.
 const GIVE_WAY_LOOK_S: f64 = 0.2;
@@ -316,12 +319,15 @@ pub struct World {
     /// Each obstacle's centre over mission time, in index order.
     tracks: Vec<Track>,
     /// Per obstacle: how far its track's clock is behind mission time from
-    /// giving way to the rover (standing or stepping back), s.
+    /// giving way to the rover (standing or stepping aside), s.
     given_way_s: Vec<f64>,
     /// Per obstacle: how long it has been blocked by the rover without a break, s.
     blocked_for_s: Vec<f64>,
-    /// Per obstacle: it is stepping back to make room.
-    backing: Vec<bool>,
+    /// Per obstacle: the way it is stepping aside round the rover (unit),
+    /// and how far it has stepped so far (m), if it is.
+    aside_dir: Vec<Option<(Vector2<f64>, f64)>>,
+    /// Per obstacle: how far off its track its steps aside have taken it (m).
+    aside_m: Vec<Vector2<f64>>,
     /// Mission time at the last sub-step, s.
     last_mission_t_s: f64,
     /// Mission time of the next trail sample, s.
@@ -414,7 +420,8 @@ impl World {
             obstacles: config.obstacles,
             given_way_s: vec![0.0; tracks.len()],
             blocked_for_s: vec![0.0; tracks.len()],
-            backing: vec![false; tracks.len()],
+            aside_dir: vec![None; tracks.len()],
+            aside_m: vec![Vector2::zeros(); tracks.len()],
             tracks,
             last_mission_t_s: 0.0,
             next_trail_t_s: 0.0,
@@ -486,7 +493,7 @@ impl World {
             .enumerate()
             .map(move |(index, (o, track))| ObstacleNow {
                 index,
-                centre_m: track.centre_at(self.track_time_s(index, t_s)),
+                centre_m: track.centre_at(self.track_time_s(index, t_s)) + self.aside_m[index],
                 radius_m: o.radius_m,
                 present: o.present_at(t_s),
             })
@@ -506,8 +513,11 @@ impl World {
     /// An obstacle that gives way stands while the rover's body is within
     /// [`GIVE_WAY_M`] of its own, ahead of where it walks: its track's
     /// clock stops for the sub-step (a person who sees a robot in the way
-    /// waits for it to pass); after [`GIVE_WAY_STAND_S`] the clock runs
-    /// back, so it steps back the way it came.
+    /// waits for it to pass). After [`GIVE_WAY_STAND_S`] it steps sideways,
+    /// away from the rover, until its way passes [`GIVE_WAY_M`] clear of
+    /// the rover's body, and walks on from there, its track shifted by the
+    /// step (a person walks round a robot that waits for them; one who
+    /// stepped back and came again would meet it again for ever).
     fn advance_obstacle_clocks(&mut self) {
         let now_s = self.mission_t_s();
         let h_s = (now_s - self.last_mission_t_s).max(0.0);
@@ -524,23 +534,45 @@ impl World {
             }
             let track = &self.tracks[i];
             let tau = self.track_time_s(i, now_s - h_s);
-            let here = track.centre_at(tau);
-            let heading = track.centre_at(tau + GIVE_WAY_LOOK_S) - here;
+            let on_track = track.centre_at(tau);
+            let heading = track.centre_at(tau + GIVE_WAY_LOOK_S) - on_track;
+            let here = on_track + self.aside_m[i];
             let to_rover = rover_m - here;
             let clearance_m = to_rover.norm() - rover_r - o.radius_m;
             let ahead = heading.dot(&to_rover) > 0.0;
-            if self.backing[i] {
-                // The clock runs back: it walks its track backwards.
-                self.given_way_s[i] = (self.given_way_s[i] + 2.0 * h_s).min(now_s);
-                let room = clearance_m >= GIVE_WAY_M + GIVE_WAY_BACK_M;
-                if room || !ahead || self.given_way_s[i] >= now_s {
-                    self.backing[i] = false;
+            let Some(forward) = heading.try_normalize(1e-12) else {
+                // Standing on its track (not yet set off, or at rest): it
+                // walks into nothing.
+                self.blocked_for_s[i] = 0.0;
+                self.aside_dir[i] = None;
+                continue;
+            };
+            if let Some((dir, stepped_m)) = self.aside_dir[i] {
+                self.given_way_s[i] = (self.given_way_s[i] + h_s).min(now_s);
+                let step_m = GIVE_WAY_ASIDE_MPS * h_s;
+                self.aside_m[i] += dir * step_m;
+                let stepped_m = stepped_m + step_m;
+                self.aside_dir[i] = Some((dir, stepped_m));
+                // Its way (the line ahead) passes the rover this far off.
+                let lateral_m = (forward.x * to_rover.y - forward.y * to_rover.x).abs();
+                let clear_way = lateral_m >= rover_r + o.radius_m + GIVE_WAY_M;
+                if clear_way || !ahead || stepped_m >= GIVE_WAY_ASIDE_MAX_M {
+                    self.aside_dir[i] = None;
                     self.blocked_for_s[i] = 0.0;
                 }
             } else if clearance_m < GIVE_WAY_M && ahead {
                 self.blocked_for_s[i] += h_s;
                 self.given_way_s[i] = (self.given_way_s[i] + h_s).min(now_s);
-                self.backing[i] = self.blocked_for_s[i] >= GIVE_WAY_STAND_S;
+                if self.blocked_for_s[i] >= GIVE_WAY_STAND_S {
+                    // Aside, on the side of its way the rover is not on.
+                    let left = Vector2::new(-forward.y, forward.x);
+                    let away = if left.dot(&to_rover) > 0.0 {
+                        -left
+                    } else {
+                        left
+                    };
+                    self.aside_dir[i] = Some((away, 0.0));
+                }
             } else {
                 self.blocked_for_s[i] = 0.0;
             }
@@ -1260,7 +1292,7 @@ mod tests {
     }
 
     #[test]
-    fn one_who_gives_way_stops_short_of_a_parked_rover_then_steps_back() {
+    fn one_who_gives_way_stops_short_of_a_parked_rover_then_walks_round_it() {
         use crate::physics::motion::MotionKind;
         // GIVEN a parked rover at the origin and a person (0.25 m) walking
         // at it along x from 4 m at 0.5 m/s, giving way; and a blind one
@@ -1282,38 +1314,45 @@ mod tests {
             .expect("valid world");
             world.start_mission_clock();
             let mut truth = Truth::default();
-            let mut nearest_x = f64::INFINITY;
-            let mut back_x = f64::NEG_INFINITY;
-            for _ in 0..150 {
+            let mut closest_m = f64::INFINITY;
+            let mut stood_s = 0.0;
+            let mut last = Vector2::new(4.0, 0.0);
+            for _ in 0..300 {
                 truth.record(&world.step(RoverCommand::STOP, CopterCommand::Idle, DT_S));
-                let x = world.obstacles_now().next().unwrap().centre_m.x;
-                nearest_x = nearest_x.min(x);
-                // Farthest it has gone back since it first came nearest.
-                if x > nearest_x + 1e-9 && nearest_x < 1.2 {
-                    back_x = back_x.max(x);
+                let c = world.obstacles_now().next().unwrap().centre_m;
+                closest_m = closest_m.min(c.norm() - 0.25 - 0.25);
+                if (c - last).norm() < 1e-9 {
+                    stood_s += DT_S;
                 }
+                last = c;
             }
-            (truth, nearest_x, back_x)
+            (truth, closest_m, stood_s, last)
         };
-        // WHEN 15 s pass
-        let (truth, nearest_x, back_x) = run(true);
-        // THEN it never comes within GIVE_WAY_M (less a sub-step), has
-        // stepped back after standing, and its trail is the world's
+        // WHEN 30 s pass
+        let (truth, closest_m, stood_s, end) = run(true);
+        // THEN it never comes within GIVE_WAY_M (less a sub-step), stands
+        // for GIVE_WAY_STAND_S, steps aside until its way clears the rover
+        // by GIVE_WAY_M, and walks on past it; its trail is the world's
         assert_eq!(truth.collisions, 0);
-        let clearance = nearest_x - 0.25 - 0.25;
-        assert!(clearance > GIVE_WAY_M - 0.01, "{clearance}");
+        assert!(closest_m > GIVE_WAY_M - 0.01, "{closest_m}");
         assert!(
-            back_x > nearest_x + GIVE_WAY_BACK_M - 0.05,
-            "stepped back to {back_x} from {nearest_x}"
+            (stood_s - GIVE_WAY_STAND_S).abs() < 0.15,
+            "stood {stood_s} s"
         );
-        let trail = &truth.obstacle_trails[0];
-        assert!(trail.len() >= 140, "{}", trail.len());
+        let way_clear_m = 0.25 + 0.25 + GIVE_WAY_M;
         assert!(
-            trail.iter().all(|p| p[1] >= nearest_x - 0.06),
-            "the trail is the world's"
+            end.y.abs() >= way_clear_m - 0.01 && end.y.abs() < way_clear_m + 0.05,
+            "{end:?}"
+        );
+        assert!(end.x < -2.0, "walked on to {end:?}");
+        let trail = &truth.obstacle_trails[0];
+        assert!(trail.len() >= 290, "{}", trail.len());
+        assert!(
+            trail.iter().any(|p| p[2].abs() > 1.0),
+            "the trail is the world's, aside included"
         );
         // AND a blind one walks into the rover
-        let (blind, _, _) = run(false);
+        let (blind, _, _, _) = run(false);
         assert_eq!(blind.collisions, 1);
     }
 
