@@ -176,45 +176,72 @@ fn a_cart_overtaking_from_behind() {
     flies_safely("moving_overtaking.toml");
 }
 
-/// Five walkers who give way on the lemniscate. The issue's thresholds are
-/// NOT met here yet (issue 12 stays open): planned runs still collide in
-/// some seeds (17 of 100 measured), so those figures are printed, not
-/// asserted. What holds and is asserted: every planned run completes with
-/// the UAV in formation, and stop-and-wait alone, which these walkers can
-/// walk round, never comes within 0.3 m of them.
+/// Five walkers who give way (they stand for a UGV in their way, then walk
+/// round it) on the lemniscate: the thresholds of the others, and every run
+/// completes, the UAV in formation through the crowd and the landing on the
+/// moving UGV after it.
 #[test]
 fn five_random_walkers_on_the_lemniscate() {
-    let m = common::mission("moving_walkers_lemniscate.toml");
-    let n = runs();
-    let planned = batch_of(&m);
-    for row in &planned {
-        assert!(row.completed, "seed {}: {}", row.seed, row.outcome);
-        assert!(
-            row.uav_formation_error_max_m < 0.5,
-            "seed {}: UAV formation error {:.3} m",
-            row.seed,
-            row.uav_formation_error_max_m
+    let f = flies_safely("moving_walkers_lemniscate.toml");
+    assert_eq!(f.completed, runs(), "no walker blocks the way for good");
+    assert!(
+        f.uav_max_m < 0.5,
+        "UAV formation error {:.3} m",
+        f.uav_max_m
+    );
+}
+
+/// The same missions over MAVLink/UDP against the in-process tandem-sitl
+/// (the vehicles' clocks, the companion's OBSTACLE_DISTANCE_3D, the world's
+/// mission clock started by the runner): a crossing with the landing on the
+/// moving UGV after it, and the five walkers, each once, with the
+/// thresholds of the lockstep runs.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn moving_obstacles_over_udp() {
+    let _one_at_a_time = common::udp_flight_lock();
+    // The crossing lands on a UGV at speed; among the walkers the UGV may
+    // be waiting for one as the UAV touches down.
+    for (file, ugv_moving) in [
+        ("moving_crossing_1_2mps.toml", true),
+        ("moving_walkers_lemniscate.toml", false),
+    ] {
+        let m = common::mission(file);
+        let opts = tandem::runner::SitlRunOptions {
+            speedup: common::UDP_TEST_SPEEDUP,
+            ..tandem::runner::SitlRunOptions::default()
+        };
+        let (run, _) =
+            tandem::runner::fly_on_sitl(&m, &opts, tandem::runner::Shutdown::never(), &mut |_| {})
+                .await
+                .unwrap_or_else(|e| panic!("{file}: {e:#}"));
+        let s = &run.summary;
+        let l = s.landings.last();
+        eprintln!(
+            "{file} over UDP: {}; collisions {}, min clearance {:?} m, UAV formation error rms {:.3} / max {:.3} m, \
+             touchdown {:?} m off centre at UGV {:?} m/s, {:.1} s",
+            s.human(),
+            s.collisions,
+            s.min_obstacle_clearance_m,
+            s.uav_formation_error_rms_m,
+            s.uav_formation_error_max_m,
+            l.map(|l| l.offset_m),
+            l.map(|l| l.ugv_speed_mps),
+            s.duration_s
         );
-    }
-    let mut thesis = m.clone();
-    thesis.avoidance.moving.mode = MovingMode::StopAndWait;
-    let waited = batch_of(&thesis);
-    for row in &waited {
-        assert_eq!(
-            row.collisions, 0,
-            "stop-and-wait seed {}: {}",
-            row.seed, row.outcome
-        );
-        let clearance = row
-            .min_obstacle_clearance_m
-            .expect("obstacles in the world");
+        assert!(s.completed, "{file}: {}", s.human());
+        assert_eq!(s.collisions, 0, "{file}: {}", s.human());
+        let clearance = s.min_obstacle_clearance_m.expect("obstacles in the world");
         assert!(
             clearance >= MIN_CLEARANCE_M,
-            "stop-and-wait seed {}: clearance {clearance:.3} m",
-            row.seed
+            "{file}: clearance {clearance:.3} m"
+        );
+        assert!(s.uav_formation_error_max_m < 0.5, "{file}: {}", s.human());
+        let l = s.landings.last().expect("a landing");
+        assert!(l.on_platform && l.offset_m < 0.1, "{file}: {}", s.human());
+        assert!(
+            !ugv_moving || l.ugv_speed_mps > 0.2,
+            "{file}: landed on a moving UGV: {}",
+            s.human()
         );
     }
-    eprintln!("moving_walkers_lemniscate.toml ({n} seeds; planned collisions not yet asserted):");
-    show("planned", &figures(&planned), n);
-    show("stop-and-wait", &figures(&waited), n);
 }
