@@ -186,13 +186,14 @@ fn a_walking_obstacle_follows_the_run_seed() {
     assert_ne!(a, b, "another seed walks another way");
 }
 
-/// GIVEN the standalone SITL's mission clock (it starts when the first
-/// vehicle arms: no tandem in its process to say when the mission starts)
-/// WHEN tandem flies the mission THEN the obstacle is reported up to a
-/// HEARTBEAT period early: tandem arms the UGV last and starts its mission
-/// when the UGV's HEARTBEAT (1 Hz) shows it armed.
+/// GIVEN the standalone SITL's mission clock (no tandem in its process to
+/// say when the mission starts: it starts with the first HEARTBEAT that
+/// shows a vehicle armed) WHEN tandem flies the mission THEN the obstacle
+/// is first reported at its mission time, early by at most one control
+/// period and late by at most one sensor period: tandem arms the UGV last
+/// and starts its mission at its first step after that same HEARTBEAT.
 #[test]
-fn the_standalone_clock_starts_at_the_first_arming_at_most_a_heartbeat_early() {
+fn the_standalone_clock_starts_with_the_first_armed_heartbeat() {
     let m = appearing_obstacle_mission();
     let path = tlog_path("appears-first-arm");
     let opts = SimOptions {
@@ -203,10 +204,12 @@ fn the_standalone_clock_starts_at_the_first_arming_at_most_a_heartbeat_early() {
     let run = sim::run_lockstep(&m, &opts, &mut |_| {}).expect("flies");
     let first_s = first_report_mission_s(&path, &run.summary.events);
     let _ = std::fs::remove_file(&path);
-    let early_s = APPEARS_S - first_s;
-    eprintln!("first arming: reported {early_s:.3} s before mission time {APPEARS_S} s");
+    eprintln!(
+        "standalone clock: first report at mission time {first_s:.3} s, appears at {APPEARS_S} s"
+    );
     assert!(
-        (-SENSOR_PERIOD_S - 0.011..=1.0 + SENSOR_PERIOD_S + 0.011).contains(&early_s),
-        "{early_s} s early"
+        (APPEARS_S - m.controller.period_s - 0.011..=APPEARS_S + SENSOR_PERIOD_S + 0.011)
+            .contains(&first_s),
+        "first reported at mission time {first_s} s, appears at {APPEARS_S} s"
     );
 }

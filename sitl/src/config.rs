@@ -228,13 +228,13 @@ pub struct SimConfig {
 /// What starts the world's mission clock ([`crate::physics::World::start_mission_clock`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum MissionClock {
-    /// The first arming of either vehicle (disarmed → armed; a copter that
-    /// starts in the air is armed from the start and does not count): the
-    /// standalone SITL, which does not know
+    /// The first HEARTBEAT that shows a vehicle armed after it armed
+    /// (disarmed → armed; a copter that starts in the air is armed from the
+    /// start and does not count): the standalone SITL, which does not know
     /// when a ground station's mission starts. tandem arms the UGV as the
     /// last start-up step and starts its mission when the UGV's HEARTBEAT
     /// shows it armed, so this clock runs ahead of tandem's mission time by
-    /// up to a HEARTBEAT period (1 s) plus the link's latency.
+    /// the link's latency only.
     #[default]
     FirstArm,
     /// Whoever runs the SITL starts it (in-process tandem: the instant its
@@ -575,7 +575,8 @@ enum FileUavStart {
 ///
 /// An obstacle's `appears_after_s` / `disappears_after_s` and its motion
 /// ([`obstacle_motion`]) are in mission time: the world's mission clock
-/// starts when the first vehicle arms ([`MissionClock::FirstArm`]) unless
+/// starts with the first HEARTBEAT that shows a vehicle armed
+/// ([`MissionClock::FirstArm`]) unless
 /// whoever runs the SITL starts it ([`MissionClock::External`]).
 pub fn load_world_file(path: &Path, sim: &mut SimConfig) -> Result<(), ConfigError> {
     let shown = path.display().to_string();

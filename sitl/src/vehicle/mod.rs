@@ -937,6 +937,9 @@ pub struct Sim {
     /// Whether (rover, copter) were armed at the last step: an arming is a
     /// change to armed (a copter that starts flying is armed from the start).
     armed_before: [bool; 2],
+    /// Which vehicles have armed with the mission clock not yet started:
+    /// it starts with the first HEARTBEAT one of them sends armed.
+    armed_unheard: [bool; 2],
 }
 
 impl Sim {
@@ -966,6 +969,7 @@ impl Sim {
             enforce_gcs_system_id: config.enforce_gcs_system_id,
             mission_clock: config.mission_clock,
             armed_before: [false; 2],
+            armed_unheard: [false; 2],
         })
         .map(|mut sim| {
             sim.armed_before = [sim.rover.core.armed, sim.copter.core.armed];
@@ -1080,25 +1084,41 @@ impl Sim {
     /// autopilots, then queues due heartbeats and telemetry.
     pub fn step(&mut self, dt_s: f64) -> StepEvents {
         let armed = [self.rover.core.armed, self.copter.core.armed];
-        let arming = armed
-            .iter()
-            .zip(&self.armed_before)
-            .any(|(now, before)| *now && !before);
-        self.armed_before = armed;
-        let first_arm = self.mission_clock == crate::config::MissionClock::FirstArm;
-        if first_arm && arming && self.world.mission_clock_start_s().is_none() {
-            // No controller in the process to say when its mission starts:
-            // the first arming is the best sign of it.
-            self.world.start_mission_clock();
+        for ((unheard, now), before) in self
+            .armed_unheard
+            .iter_mut()
+            .zip(armed)
+            .zip(self.armed_before)
+        {
+            // Disarmed since, or never armed: no HEARTBEAT of it to wait for.
+            *unheard = now && (*unheard || !before);
         }
+        self.armed_before = armed;
         let t_s = self.world.t_s();
         let rover_cmd = self.rover.command(t_s, &self.world);
         let copter_cmd = self.copter.command(t_s, &self.world);
         let events = self.world.step(rover_cmd, copter_cmd, dt_s);
         self.copter.after_step(dt_s, &mut self.world);
         let t_s = self.world.t_s();
+        let beats_before = [
+            self.rover.core.next_heartbeat_s,
+            self.copter.core.next_heartbeat_s,
+        ];
         self.rover.emit(t_s, &self.world);
         self.copter.emit(t_s, &self.world);
+        let beat = [
+            self.rover.core.next_heartbeat_s != beats_before[0],
+            self.copter.core.next_heartbeat_s != beats_before[1],
+        ];
+        let first_arm = self.mission_clock == crate::config::MissionClock::FirstArm;
+        let heard_armed = (0..2).any(|i| self.armed_unheard[i] && beat[i]);
+        if first_arm && heard_armed && self.world.mission_clock_start_s().is_none() {
+            // No controller in the process to say when its mission starts:
+            // the first HEARTBEAT that shows a vehicle armed is the best
+            // sign of it (tandem arms the UGV last and starts its mission
+            // when the UGV's HEARTBEAT shows it armed).
+            self.world.start_mission_clock();
+        }
         self.companion.emit(t_s, &self.world);
         self.precland.emit(t_s, &self.world);
         events
