@@ -53,6 +53,12 @@ pub enum BatchError {
     },
     #[error("writing '{path}' failed: {source}")]
     Csv { path: String, source: csv::Error },
+    #[error("run {index} (seed {seed}) could not be kept as a run folder: {source}")]
+    Keep {
+        index: usize,
+        seed: u64,
+        source: Box<crate::runlog::RunLogError>,
+    },
     #[error("a batch worker thread panicked")]
     Worker,
 }
@@ -394,6 +400,25 @@ pub fn run_batch(
     jobs: usize,
     on_done: &(dyn Fn(&BatchRow) + Sync),
 ) -> Result<BatchReport, BatchError> {
+    run_batch_keeping(mission, runs, base_seed, jobs, None, on_done)
+}
+
+/// The run folder [`run_batch_keeping`] writes run `seed` to, in `dir`.
+pub fn kept_run_dir(dir: &Path, seed: u64) -> std::path::PathBuf {
+    dir.join(format!("seed-{seed}"))
+}
+
+/// [`run_batch`], and with `keep_in` each run's whole run folder (rows,
+/// telemetry, plots: what `tandem sim` writes) in [`kept_run_dir`] of it,
+/// to look at the runs that failed.
+pub fn run_batch_keeping(
+    mission: &Mission,
+    runs: usize,
+    base_seed: u64,
+    jobs: usize,
+    keep_in: Option<&Path>,
+    on_done: &(dyn Fn(&BatchRow) + Sync),
+) -> Result<BatchReport, BatchError> {
     if runs == 0 {
         return Err(BatchError::NoRuns(runs));
     }
@@ -410,24 +435,38 @@ pub fn run_batch(
             }
             let seed = base_seed.wrapping_add(i as u64);
             let (varied, _) = vary_mission(base, seed);
-            let result = sim::run_lockstep(
-                &varied,
-                &SimOptions {
-                    seed: Some(seed),
-                    ..SimOptions::default()
-                },
-                &mut |_| {},
-            )
-            .map(|run| BatchRow::from_summary(seed, &run.summary))
-            .or_else(|source| match source {
+            let options = SimOptions {
+                seed: Some(seed),
+                ..SimOptions::default()
+            };
+            let not_started = |source: sim::SimError| match source {
                 sim::SimError::Start(e) => Ok(BatchRow::not_started(seed, &e.to_string())),
-                source => Err(source),
-            })
-            .map_err(|source| BatchError::Sim {
-                index: i,
-                seed,
-                source,
-            });
+                source => Err(BatchError::Sim {
+                    index: i,
+                    seed,
+                    source,
+                }),
+            };
+            let result = match keep_in {
+                None => sim::run_lockstep(&varied, &options, &mut |_| {})
+                    .map(|run| BatchRow::from_summary(seed, &run.summary))
+                    .or_else(not_started),
+                Some(dir) => crate::runlog::sim_to_folder(
+                    &varied,
+                    &options,
+                    &kept_run_dir(dir, seed),
+                    &mut |_| {},
+                )
+                .map(|run| BatchRow::from_summary(seed, &run.summary))
+                .or_else(|e| match e {
+                    crate::runlog::RunLogError::Sim(source) => not_started(source),
+                    e => Err(BatchError::Keep {
+                        index: i,
+                        seed,
+                        source: Box::new(e),
+                    }),
+                }),
+            };
             if let Ok(row) = &result {
                 on_done(row);
             }

@@ -206,6 +206,11 @@ enum Command {
         /// Output folder. Default: runs/<mission-file-stem>-batch-<YYYYmmdd-HHMMSS> (UTC).
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
+        /// Also keep every run's run folder (steps, telemetry, plots, as
+        /// `tandem sim` writes) in the output folder as seed-<N>/. To look
+        /// at one run of a batch: --seed N --runs 1 --keep-runs.
+        #[arg(long)]
+        keep_runs: bool,
     },
     /// Check a mission file and print what it will do.
     Check {
@@ -394,7 +399,8 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
             seed,
             jobs,
             out,
-        } => batch_command(&mission, runs, seed, jobs, out),
+            keep_runs,
+        } => batch_command(&mission, runs, seed, jobs, out, keep_runs),
         Command::Keys => {
             out!("{}", tandem::mission::limits::markdown().trim_end());
             Ok(std::process::ExitCode::SUCCESS)
@@ -836,6 +842,7 @@ fn batch_command(
     seed: u64,
     jobs: Option<usize>,
     out: Option<PathBuf>,
+    keep_runs: bool,
 ) -> anyhow::Result<std::process::ExitCode> {
     use tandem::batch;
     let m = Mission::load(mission)?;
@@ -856,11 +863,12 @@ fn batch_command(
     if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {msg}") {
         bar.set_style(style);
     }
-    let report = batch::run_batch(
+    let report = batch::run_batch_keeping(
         &m,
         runs,
         seed,
         jobs.unwrap_or_else(batch::default_jobs),
+        keep_runs.then_some(dir.as_path()),
         &|row: &batch::BatchRow| {
             bar.inc(1);
             if !row.completed {
@@ -872,5 +880,25 @@ fn batch_command(
     batch::write_batch(&dir, &report)?;
     out!("{}", report.aggregate.table());
     out!("batch folder: {}", dir.display());
+    if keep_runs {
+        out!(
+            "run folders: {} (… seed-{})",
+            batch::kept_run_dir(&dir, seed).display(),
+            seed.wrapping_add(runs as u64 - 1)
+        );
+    } else if let Some(row) = report
+        .rows
+        .iter()
+        .find(|r| !r.completed || r.collisions > 0)
+    {
+        // The first run worth a look, and how to get its run folder.
+        out!(
+            "seed {} {}: to see its run folder, run `tandem batch {} --seed {} --runs 1 --keep-runs`",
+            row.seed,
+            if row.collisions > 0 { "collided" } else { "did not complete" },
+            mission.display(),
+            row.seed
+        );
+    }
     Ok(std::process::ExitCode::SUCCESS)
 }

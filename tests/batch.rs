@@ -89,3 +89,55 @@ fn variations_are_seeded_and_threads_do_not_change_results() {
         Err(batch::BatchError::NoRuns(0))
     ));
 }
+
+/// GIVEN a batch of two runs WHEN flown with `--keep-runs` THEN each run
+/// has its run folder, seed-<N>, whose summary is the run's row (the same
+/// variation, flown the same), and the output says where they are; without
+/// it the output says how to get one.
+#[test]
+fn keep_runs_writes_each_runs_folder_with_the_same_figures() {
+    let dir = std::env::temp_dir().join(format!("tandem-batch-keep-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .arg("batch")
+        .arg(mission_file())
+        .args(["--runs", "2", "--seed", "7", "--keep-runs", "--out"])
+        .arg(&dir)
+        .output()
+        .expect("tandem runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("seed-7"), "{stdout}");
+    let mut csv = csv::Reader::from_path(dir.join(BATCH_CSV)).expect("batch.csv");
+    let rows: Vec<csv::StringRecord> = csv.records().map(|r| r.expect("a row")).collect();
+    let header = csv.headers().expect("header").clone();
+    let col = |name: &str| header.iter().position(|h| h == name).expect(name);
+    assert_eq!(rows.len(), 2);
+    for row in &rows {
+        let seed = &row[col("seed")];
+        let folder = batch::kept_run_dir(&dir, seed.parse().expect("a seed"));
+        for file in [
+            "summary.json",
+            "steps.csv",
+            "telemetry.tlog",
+            "plots/path.svg",
+        ] {
+            assert!(folder.join(file).is_file(), "{}/{file}", folder.display());
+        }
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(folder.join("summary.json")).expect("read"),
+        )
+        .expect("json");
+        let rms: f64 = row[col("path_error_rms_m")].parse().expect("a number");
+        let kept = summary["path_error_rms_m"].as_f64().expect("a figure");
+        assert!(
+            (rms - kept).abs() < 1e-12,
+            "seed {seed}: row {rms}, folder {kept}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
