@@ -703,41 +703,10 @@ mod tests {
         assert!(d.sidestep.is_none());
     }
 
-    /// A kinematic robot on the x axis (speed follows the cap at 0.5 m/s²)
-    /// against a person walking at constant velocity, deciding every 0.1 s:
-    /// the smallest robot–person distance and the robot's x at the end.
+    /// [`drive_by`] against one person walking at constant velocity.
     fn drive_past(person_at: Point, person_v: Point, seconds: f64) -> (f64, f64) {
-        let params = MovingParams::default();
-        let (mut x, mut v) = (0.0, 0.4);
-        let mut closest = f64::INFINITY;
-        let steps = (seconds / 0.1) as usize;
-        for k in 0..steps {
-            let t = k as f64 * 0.1;
-            let p = person_at + person_v * t;
-            closest = closest.min((Point::new(x, 0.0) - p).norm());
-            let route = Route::new(
-                (0..200)
-                    .map(|i| Point::new(x + i as f64 * ROUTE_STEP_M, 0.0))
-                    .collect(),
-            )
-            .unwrap();
-            let o = MovingObstacle {
-                track_id: 1,
-                position_m: p,
-                velocity_mps: person_v,
-                r_avd_m: 0.8,
-                settling: false,
-            };
-            let d = decide(&params, &route, v, 0.4, &[o]);
-            let target = d.speed_limit_mps.min(0.4);
-            v = if v < target {
-                (v + 0.05).min(target)
-            } else {
-                (v - 0.05).max(target)
-            };
-            x += v * 0.1;
-        }
-        (closest, x)
+        let (closest, x) = drive_by(|t| vec![(person_at + person_v * t, person_v)], seconds);
+        (closest[0], x)
     }
 
     #[test]
@@ -762,9 +731,10 @@ mod tests {
         }
     }
 
-    /// Like [`drive_past`], against people whose centres and velocity
-    /// estimates at time t are `people(t)`: the smallest robot–person
-    /// distance of each, and the robot's x at the end.
+    /// A kinematic robot on the x axis (speed follows the cap at 0.5 m/s²,
+    /// from 0.4 m/s) against people whose centres and velocity estimates at
+    /// time t are `people(t)`, deciding every 0.1 s: the smallest
+    /// robot–person distance of each, and the robot's x at the end.
     fn drive_by(people: impl Fn(f64) -> Vec<(Point, Point)>, seconds: f64) -> (Vec<f64>, f64) {
         let params = MovingParams::default();
         let (mut x, mut v) = (0.0, 0.4);

@@ -8,24 +8,31 @@ fn mission_file() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("missions/thesis_4_1_2.toml")
 }
 
-#[test]
-fn batch_of_four_gives_four_rows_and_a_success_rate() {
-    let dir = std::env::temp_dir().join(format!("tandem-batch-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    // WHEN `tandem batch` flies 4 variations of thesis 4.1.2 on 2 threads
+/// `tandem batch` on thesis 4.1.2 with `args`, into `dir` (emptied first):
+/// its standard output, once it has succeeded.
+fn batch_cli(args: &[&str], dir: &Path) -> String {
+    let _ = std::fs::remove_dir_all(dir);
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_tandem"))
         .arg("batch")
         .arg(mission_file())
-        .args(["--runs", "4", "--seed", "10", "--jobs", "2", "--out"])
-        .arg(&dir)
+        .args(args)
+        .arg("--out")
+        .arg(dir)
         .output()
         .expect("tandem runs");
-    let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+#[test]
+fn batch_of_four_gives_four_rows_and_a_success_rate() {
+    let dir = std::env::temp_dir().join(format!("tandem-batch-{}", std::process::id()));
+    // WHEN `tandem batch` flies 4 variations of thesis 4.1.2 on 2 threads
+    let stdout = batch_cli(&["--runs", "4", "--seed", "10", "--jobs", "2"], &dir);
     // THEN batch.csv has one row per run, seeds S..S+3
     let mut csv = csv::Reader::from_path(dir.join(BATCH_CSV)).expect("batch.csv");
     let headers = csv.headers().expect("headers").clone();
@@ -92,25 +99,11 @@ fn variations_are_seeded_and_threads_do_not_change_results() {
 
 /// GIVEN a batch of two runs WHEN flown with `--keep-runs` THEN each run
 /// has its run folder, seed-<N>, whose summary is the run's row (the same
-/// variation, flown the same), and the output says where they are; without
-/// it the output says how to get one.
+/// variation, flown the same), and the output says where they are.
 #[test]
 fn keep_runs_writes_each_runs_folder_with_the_same_figures() {
     let dir = std::env::temp_dir().join(format!("tandem-batch-keep-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_tandem"))
-        .arg("batch")
-        .arg(mission_file())
-        .args(["--runs", "2", "--seed", "7", "--keep-runs", "--out"])
-        .arg(&dir)
-        .output()
-        .expect("tandem runs");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let stdout = batch_cli(&["--runs", "2", "--seed", "7", "--keep-runs"], &dir);
     assert!(stdout.contains("seed-7"), "{stdout}");
     let mut csv = csv::Reader::from_path(dir.join(BATCH_CSV)).expect("batch.csv");
     let rows: Vec<csv::StringRecord> = csv.records().map(|r| r.expect("a row")).collect();
