@@ -86,6 +86,9 @@ pub struct SeenObstacle {
     /// whose centre is guessed from the nearest return and shifts as the
     /// rover passes.
     pub may_move: bool,
+    /// How far the UGV's turning may have swung its placement (m): motion
+    /// within it is not told from the pose's skew.
+    pub swing_m: f64,
 }
 
 /// What the UAV should do this step.
@@ -612,6 +615,7 @@ impl Executor {
                 r_avd_m: o.r_avd_m,
                 t_s: o.t_s,
                 may_move: o.may_move,
+                swing_m: o.swing_m,
             })
             .collect();
         self.obstacle_tracks.update(now_s, &reports);

@@ -61,6 +61,15 @@ impl Default for TrackParams {
 const ALPHA: f64 = 0.6;
 const BETA: f64 = 0.35;
 
+/// A track placed from a turning UGV moves only once it is this many times
+/// its reports' swing from where it stood: a box placed with a yaw a few
+/// tens of ms off jitters by centimetres a report and reads 0.2 m/s, but
+/// goes nowhere. On a straight run the swing is 0 and nothing waits.
+pub const SWING_FACTOR: f64 = 2.0;
+/// A report's swing fades from a track's with this time constant, s (the
+/// velocity filter's memory).
+pub const SWING_FADE_S: f64 = 0.5;
+
 /// How long after a track sets off its speed estimate is taken as settling, s.
 pub const SETTLING_S: f64 = 1.0;
 
@@ -92,6 +101,12 @@ pub struct Track {
     pub moving_since_s: Option<f64>,
     /// Its reports can tell motion (see [`Report::may_move`]).
     pub may_move: bool,
+    /// Where it last stood (its first report, or where it stopped moving),
+    /// and the largest recent swing of its reports (m, fading over
+    /// [`SWING_FADE_S`]): it moves only once it is [`SWING_FACTOR`] times
+    /// that swing from there.
+    pub stood_at_m: Point,
+    pub swing_m: f64,
 }
 
 impl Track {
@@ -127,6 +142,10 @@ pub struct Report {
     /// Its motion can be told (a measured centre); false: the track never
     /// counts as moving (a sector ring's guessed centre).
     pub may_move: bool,
+    /// How far its placement may have been swung by the UGV's turning (m):
+    /// a track moves only once it is [`SWING_FACTOR`] times this from where
+    /// it stood.
+    pub swing_m: f64,
 }
 
 /// The tracks kept so far.
@@ -226,6 +245,8 @@ impl Tracker {
                 still_since_s: None,
                 moving_since_s: None,
                 may_move: r.may_move,
+                stood_at_m: r.centre_m,
+                swing_m: r.swing_m,
             });
             self.next_id = self.next_id.wrapping_add(1);
         }
@@ -261,9 +282,17 @@ fn correct(track: &mut Track, report: &Report, params: &TrackParams) {
         track.r_avd_m = report.r_avd_m;
     }
     track.may_move &= report.may_move;
+    if !track.moving {
+        // The swing of the last half second or so: what a turn long ago
+        // did to a far report says nothing of this one.
+        let fade = (-dt.max(0.0) / SWING_FADE_S).exp();
+        track.swing_m = (track.swing_m * fade).max(report.swing_m);
+    }
     if track.confirmed(params) && track.may_move {
         let speed = track.speed_mps();
-        if speed > params.moving_above_mps {
+        let gone_m = (track.position_m - track.stood_at_m).norm();
+        let beyond_swing = gone_m >= SWING_FACTOR * track.swing_m;
+        if speed > params.moving_above_mps && (track.moving || beyond_swing) {
             track.moving = true;
             track.ever_moved = true;
             track.still_since_s = None;
@@ -274,6 +303,8 @@ fn correct(track: &mut Track, report: &Report, params: &TrackParams) {
                 track.moving = false;
                 track.still_since_s = None;
                 track.moving_since_s = None;
+                track.stood_at_m = track.position_m;
+                track.swing_m = 0.0;
             }
         } else {
             track.still_since_s = None;
@@ -291,6 +322,7 @@ mod tests {
             r_avd_m: None,
             t_s,
             may_move: true,
+            swing_m: 0.0,
         }
     }
 
@@ -382,6 +414,7 @@ mod tests {
             let t = i as f64 * 0.1;
             let r = Report {
                 may_move: false,
+                swing_m: 0.0,
                 ..report(0.5 * t, 0.0, t)
             };
             tracker.update(t, &[r]);
@@ -400,6 +433,34 @@ mod tests {
         }
         assert_eq!(tracker.tracks().len(), 1);
         assert!(!tracker.tracks()[0].moving, "{:?}", tracker.tracks()[0]);
+    }
+
+    #[test]
+    fn a_box_swung_by_the_pose_of_a_turning_ugv_goes_nowhere_and_stays_static() {
+        // GIVEN a box 1.56 m away whose reports swing 6 cm back and forth
+        // over a second (placed with a yaw 40 ms off while the UGV turns at
+        // 1 rad/s: measured over UDP), so that its speed estimate passes
+        // 0.15 m/s; the supervisor says each may be swung by 1 × 1.56 ×
+        // POSE_SKEW_S
+        let mut tracker = Tracker::new(TrackParams::default());
+        let mut fastest = 0.0_f64;
+        for i in 0..100u64 {
+            let t = i as f64 * 0.1;
+            let swing = 0.06 * (std::f64::consts::TAU * t).sin();
+            let r = Report {
+                swing_m: 1.56 * 0.05,
+                ..report(1.0, 1.2 + swing, t)
+            };
+            tracker.update(t, &[r]);
+            fastest = fastest.max(tracker.tracks()[0].speed_mps());
+            // THEN it never moves
+            assert!(
+                !tracker.tracks()[0].ever_moved,
+                "{t}: {:?}",
+                tracker.tracks()[0]
+            );
+        }
+        assert!(fastest > 0.15, "the swing reads as a walk: {fastest}");
     }
 
     #[test]

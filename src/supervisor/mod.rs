@@ -35,6 +35,7 @@
 
 pub mod commands;
 pub mod events;
+pub mod source_clock;
 pub mod view;
 
 use crate::control::{UavState, UgvState};
@@ -92,6 +93,10 @@ const TAKEOFF_COOLDOWN_S: f64 = 5.0;
 /// reading is placed with the UGV pose of the step that uses it, so an old
 /// one would land where the UGV has moved since (0.75 m/s × 0.15 s ≈ 11 cm).
 pub const OBSTACLE_FRESH_S: f64 = 0.15;
+/// The UGV's yaw and a body-frame report may be this far apart in time
+/// (s): they come in different messages (ATTITUDE 40 ms older than the
+/// report, measured over UDP).
+pub const POSE_SKEW_S: f64 = 0.05;
 /// A report is carried forward to the tick at most this far (s).
 const PREDICT_MAX_S: f64 = 0.2;
 /// Obstacles from range sectors get ids from here on (one per sector).
@@ -223,6 +228,9 @@ pub struct StepRecord {
 pub struct PlacedObstacle {
     pub obstacle_id: u16,
     pub centre_m: Vector2<f64>,
+    /// How far the UGV's turning may have swung it (m): its range × the
+    /// turn rate × [`POSE_SKEW_S`].
+    pub swing_m: f64,
 }
 
 /// Why a run could not start.
@@ -430,6 +438,10 @@ pub struct Supervisor {
     identify_records: Vec<crate::identify::Record>,
     /// When the perception source was last heard (a report or its HEARTBEAT).
     perception_heard_s: Option<f64>,
+    /// The perception source's clock (OBSTACLE_DISTANCE_3D's
+    /// `time_boot_ms`) in run time: reports are tracked at the time they
+    /// were measured, not read.
+    perception_clock: source_clock::SourceClock,
     /// Per link (UGV, UAV, perception): when signing first refused a frame,
     /// the last refusal and how many.
     refused: [Option<RefusedFrames>; 3],
@@ -544,6 +556,7 @@ impl Supervisor {
             mission_start_s: None,
             identify_records: Vec::new(),
             perception_heard_s: None,
+            perception_clock: source_clock::SourceClock::default(),
             refused: [None; 3],
             relative: crate::relative::OffsetEstimate::new(mission_relative_model),
             preflight_sampled_s: None,
@@ -738,8 +751,11 @@ impl Supervisor {
             }
             Ok(Some(Decoded::Obstacle(o))) if from_perception => {
                 self.perception_heard_s = Some(now);
+                let measured_s = self
+                    .perception_clock
+                    .measured_at(f64::from(o.time_boot_ms) / 1000.0, now);
                 if let Some(p) = self.place(o) {
-                    self.remember_obstacle(p, now);
+                    self.remember_obstacle(p, measured_s);
                 }
                 self.count_accepted(counted);
                 return;
@@ -887,14 +903,20 @@ impl Supervisor {
     }
 
     /// Places a report in the mission frame with the UGV's pose now; `None`
-    /// before the frame or the UGV's pose is known.
+    /// before the frame or the UGV's pose is known. The pose comes in other
+    /// messages, at other instants: a yaw 40 ms older than the report on a
+    /// UGV turning at 1 rad/s swings a box 1.2 m away by 5 cm a report
+    /// (measured over UDP), which the tracker must not read as walking.
     fn place(&self, o: &ObstacleReport) -> Option<PlacedObstacle> {
         let frame = self.frame.as_ref()?;
         let ugv = &self.views[0];
+        let mut swing_m = 0.0;
         let centre_m = match o.position {
             ObstaclePosition::BodyFrd {
                 forward_m, right_m, ..
             } => {
+                let turn = ugv.yaw_rate_enu_radps().unwrap_or(0.0).abs();
+                swing_m = turn * forward_m.hypot(right_m) * POSE_SKEW_S;
                 let pos = ugv.position_in(frame)?;
                 let (s, c) = ugv.yaw_enu()?.0.sin_cos();
                 // FRD: y is to the right, ENU's left is +y.
@@ -912,6 +934,7 @@ impl Supervisor {
         Some(PlacedObstacle {
             obstacle_id: o.obstacle_id,
             centre_m,
+            swing_m,
         })
     }
 
@@ -953,6 +976,8 @@ impl Supervisor {
                     out.push(PlacedObstacle {
                         obstacle_id: SECTOR_OBSTACLE_ID_BASE.saturating_add(nearest as u16),
                         centre_m: Vector2::new(pos.0.x + c * reach, pos.0.y + s * reach),
+                        // A sector ring's centre never counts as moving.
+                        swing_m: 0.0,
                     });
                     run = None;
                 }
@@ -961,11 +986,8 @@ impl Supervisor {
         out
     }
 
-    fn remember_obstacle(&mut self, o: PlacedObstacle, now: f64) {
-        let report = At {
-            value: o,
-            at_s: now,
-        };
+    fn remember_obstacle(&mut self, o: PlacedObstacle, at_s: f64) {
+        let report = At { value: o, at_s };
         if let Some(old) = self
             .obstacles
             .iter_mut()
@@ -1895,6 +1917,7 @@ impl Supervisor {
                 t_s: t_s - (now - o.at_s),
                 r_avd_m: None,
                 may_move: o.value.obstacle_id < SECTOR_OBSTACLE_ID_BASE,
+                swing_m: o.value.swing_m,
             })
             .collect();
         Some(Observation {
