@@ -34,8 +34,6 @@ use mavlink::dialects::ardupilotmega as apm;
 use mavlink::{MAVLinkMessageRaw, MAVLinkV2MessageRaw, MavHeader, MessageData};
 use sha2::{Digest, Sha256};
 
-use crate::config::ConfigError;
-
 /// Signing timestamps count 10 µs ticks.
 pub const TICKS_PER_S: u64 = 100_000;
 /// 2015-01-01 00:00:00 UTC as Unix time, s: the signing clock's zero.
@@ -91,13 +89,13 @@ impl SecretKey {
     }
 
     /// Reads a key file (see [`SecretKey::from_text`]).
-    pub fn from_file(path: &Path) -> Result<SecretKey, ConfigError> {
+    pub fn from_file(path: &Path) -> Result<SecretKey, KeyFileError> {
         let shown = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::KeyRead {
+        let text = std::fs::read_to_string(path).map_err(|source| KeyFileError::Read {
             path: shown.clone(),
             source,
         })?;
-        SecretKey::from_text(&text).ok_or(ConfigError::EmptyKey { path: shown })
+        SecretKey::from_text(&text).ok_or(KeyFileError::Empty { path: shown })
     }
 
     /// First 4 bytes of SHA-256 of the key, in hex: tells keys apart
@@ -109,6 +107,18 @@ impl SecretKey {
             .map(|b| format!("{b:02x}"))
             .collect()
     }
+}
+
+/// A signing key file that gives no key ([`SecretKey::from_file`]).
+#[derive(Debug, thiserror::Error)]
+pub enum KeyFileError {
+    #[error("cannot read the signing key file {path:?}: {source}; check the path (the file holds 64 hex digits or a passphrase)")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("the signing key file {path:?} is empty; write the key in it: 64 hex digits, or the passphrase given to MAVProxy's `signing setup` or Mission Planner")]
+    Empty { path: String },
 }
 
 /// Why a frame was refused.

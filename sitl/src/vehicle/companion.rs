@@ -26,26 +26,15 @@
 use mavlink::dialects::ardupilotmega as apm;
 
 use super::{boot_ms, HEARTBEAT_PERIOD_S};
+// A field of SimConfig, so defined with the configuration; named here too,
+// beside the companion that sends what it selects.
+pub use crate::config::CompanionReport;
 use crate::physics::World;
 
 /// MAV_COMP_ID_OBSTACLE_AVOIDANCE.
 pub const COMPANION_COMPONENT_ID: u8 = 196;
 /// Closest the obstacle sensor reports, m.
 pub const SENSOR_MIN_DISTANCE_M: f64 = 0.1;
-/// Default report rate, Hz.
-pub const DEFAULT_COMPANION_HZ: f64 = 10.0;
-
-/// What the companion sends.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum CompanionReport {
-    /// OBSTACLE_DISTANCE_3D, one per obstacle in range.
-    #[default]
-    Obstacle3d,
-    /// OBSTACLE_DISTANCE, a ring of range sectors.
-    Sectors,
-}
-
 /// Sectors of the ring.
 pub const SECTORS: usize = 72;
 /// Width of a sector, degrees.
