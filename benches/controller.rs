@@ -4,12 +4,12 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 use std::path::Path;
-use tandem::control::{
+use tandem::core::control::{
     ControlParams, Controller, PathRef, ShapeGoal, StepInput, UavState, UgvState,
 };
-use tandem::frames::Enu;
+use tandem::core::frames::Enu;
 use tandem::mission::Mission;
-use tandem::sim::{self, SimOptions};
+use tandem::run::lockstep::{self, SimOptions};
 
 fn mission(name: &str) -> Mission {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -52,7 +52,7 @@ fn controller_step(c: &mut Criterion) {
         |b| b.iter(|| black_box(controller.step(0.1, black_box(&input)))),
     );
     let mut shape = controller.params().clone();
-    shape.priority = tandem::control::Priority::Shape;
+    shape.priority = tandem::core::control::Priority::Shape;
     let mut shape_controller = Controller::new(shape);
     c.bench_function("controller step, shape priority (2.43)", |b| {
         b.iter(|| black_box(shape_controller.step(0.1, black_box(&input))))
@@ -66,7 +66,8 @@ fn whole_mission(c: &mut Criterion) {
     group.sample_size(20);
     group.bench_function("thesis 4.2.1 (60 s navigate) in-process lockstep", |b| {
         b.iter(|| {
-            let run = sim::run_lockstep(&m, &SimOptions::default(), &mut |_| {}).expect("runs");
+            let run =
+                lockstep::run_lockstep(&m, &SimOptions::default(), &mut |_| {}).expect("runs");
             black_box(run.summary.steps)
         })
     });

@@ -2,53 +2,32 @@
 //! multicopter (UAV) as one formation (thesis method, DESIGN.md).
 //!
 //! # Layout
-//! - [`frames`]: ENU / NED newtypes and the one place they convert.
-//! - [`expr`]: mission-file expressions (`0.8*sin(2*pi*s/100)`, `psi1 + pi`).
-//! - [`path`]: sampled mission paths, windowed closest point, tangent, curvature.
-//! - [`formation`]: formation transforms and Jacobians (thesis 2.16–2.19, 2.26–2.27, 2.41).
-//! - [`control`]: the control layers (2.20–2.43) and the controller that joins them.
-//! - [`avoidance`]: the obstacle avoidance planner of chapter 3.
-//! - [`ellipse`]: ellipses enclosing clusters of avoidance circles (issue 12).
-//! - [`mission`]: mission files, validation, phases.
-//! - [`phases`]: the mission phases (take off, navigate, land, ride, hold) as a pure executor.
-//! - [`identify`]: excitation plans and the fit of an airframe's response.
-//! - [`supervisor`]: sans-IO run logic: decoded frames and ticks in; frames to
-//!   send, control steps, events and the run's end out (start-up checklist,
+//! Bottom-up, as `src/LAYERS` lists them; a module imports only from the
+//! ones below it.
+//! - [`core`]: the pure method, numbers in and out: frames, expressions,
+//!   paths, ellipses, the formation, the relative-position estimate, the
+//!   control law.
+//! - [`avoid`]: obstacle tracks, the chapter-3 planner, planning against time.
+//! - [`link`]: all MAVLink I/O: the codec (raw integers ⇄ typed values),
+//!   connections, the mission frame, the vehicle clock, signing, `.tlog` files.
+//! - [`mission`]: mission files: raw TOML → validated `Mission`, limits,
+//!   errors with line numbers, and the world a mission describes for tandem-sitl.
+//! - [`executor`]: the phases (take off, navigate, land, ride, hold) as a
+//!   pure `Executor::step(observation)`; how a run ends; `tandem identify`.
+//! - [`supervisor`]: sans-IO run logic: decoded frames and ticks in; frames
+//!   to send, control steps, events and the run's end out (start-up,
 //!   failsafes, safe end). No sockets or clocks: time is an argument.
-//! - [`record`], [`summary`], [`outcome`]: the step records, the run summary
-//!   (DESIGN.md section 7), and how a run ended, typed.
-//! - [`link`]: all MAVLink I/O: the codec, connections, the vehicle clock,
-//!   MAVLink 2 signing.
-//! - [`runner`]: the thin async loop that feeds the supervisor from real links.
-//! - [`sim`]: the same supervisor in lockstep with the `tandem-sitl` vehicles.
-//! - [`tlog`]: MAVLink telemetry logs (`.tlog`) written and read back.
-//! - [`runlog`]: run folders (mission, steps CSV, tlog, summary, arcs, plots) and reports.
-//! - [`plots`]: the thesis-style SVG plots of a run folder.
-//! - [`batch`]: seeded variations of a mission flown in parallel, with percentiles.
+//! - [`report`]: step records, the run summary (DESIGN.md section 7), plots.
+//! - [`run`]: the shells that carry out the supervisor's actions over real
+//!   links and in lockstep; run folders; batches.
 //!
-//! Everything above `link` is pure: numbers in, numbers out, no sockets or clocks.
-//! `runner` and `sim` are the only places time and transport meet the supervisor.
-pub mod avoidance;
-pub mod batch;
-pub mod control;
-pub mod ellipse;
-pub mod expr;
-pub mod formation;
-pub mod frames;
-pub mod identify;
+//! Everything below `run` is sans-IO: numbers in, numbers out. `run` is the
+//! only place where time and transport meet the supervisor.
+pub mod avoid;
+pub mod core;
+pub mod executor;
 pub mod link;
 pub mod mission;
-pub mod moving;
-pub mod outcome;
-pub mod path;
-pub mod phases;
-pub mod plots;
-pub mod record;
-pub mod relative;
-pub mod runlog;
-pub mod runner;
-pub mod sim;
-pub mod summary;
+pub mod report;
+pub mod run;
 pub mod supervisor;
-pub mod tlog;
-pub mod tracking;

@@ -4,7 +4,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use tandem::mission::Mission;
-use tandem::sim::{Row, SimOptions};
+use tandem::run::lockstep::{Row, SimOptions};
 
 /// `println!` that returns the write error instead of panicking: output
 /// piped into `head` closes early, and that is not a crash (see `main`).
@@ -50,7 +50,7 @@ enum Command {
         lockstep: bool,
         /// Simulated seconds per wall second (UDP mode). Use 1 to watch with a
         /// ground station.
-        #[arg(long, default_value_t = tandem::runner::DEFAULT_SITL_SPEEDUP)]
+        #[arg(long, default_value_t = tandem::run::udp::DEFAULT_SITL_SPEEDUP)]
         speedup: f64,
         /// One-way link latency in milliseconds (UDP mode).
         #[arg(long, default_value_t = 0.0)]
@@ -144,22 +144,22 @@ enum Command {
         #[arg(long)]
         sim: bool,
         /// Horizontal step amplitudes, m/s (each flown + and −).
-        #[arg(long, value_delimiter = ',', default_values_t = tandem::identify::DEFAULT_AMPLITUDES_MPS)]
+        #[arg(long, value_delimiter = ',', default_values_t = tandem::executor::identify::DEFAULT_AMPLITUDES_MPS)]
         amplitudes_mps: Vec<f64>,
         /// How long each level is held, s.
-        #[arg(long, default_value_t = tandem::identify::DEFAULT_HOLD_S)]
+        #[arg(long, default_value_t = tandem::executor::identify::DEFAULT_HOLD_S)]
         hold_s: f64,
         /// Height of the steps above the take-off point, m.
-        #[arg(long, default_value_t = tandem::identify::DEFAULT_ALTITUDE_M)]
+        #[arg(long, default_value_t = tandem::executor::identify::DEFAULT_ALTITUDE_M)]
         altitude_m: f64,
         /// Vertical step, m/s.
-        #[arg(long, default_value_t = tandem::identify::DEFAULT_VERTICAL_MPS)]
+        #[arg(long, default_value_t = tandem::executor::identify::DEFAULT_VERTICAL_MPS)]
         vertical_mps: f64,
         /// Yaw-rate step, rad/s.
-        #[arg(long, default_value_t = tandem::identify::DEFAULT_YAW_RATE_RADPS)]
+        #[arg(long, default_value_t = tandem::executor::identify::DEFAULT_YAW_RATE_RADPS)]
         yaw_rate_radps: f64,
         /// Stop the steps (and land) if the UAV gets further than this from where they began, m.
-        #[arg(long, default_value_t = tandem::identify::DEFAULT_MAX_DISTANCE_M)]
+        #[arg(long, default_value_t = tandem::executor::identify::DEFAULT_MAX_DISTANCE_M)]
         max_distance_m: f64,
         /// Our MAVLink system id.
         #[arg(long, default_value_t = 255)]
@@ -313,14 +313,14 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
                     .map(|c| c.parse().map_err(|e| anyhow::anyhow!("--cut '{c}': {e}")))
                     .collect::<anyhow::Result<_>>()?,
             };
-            let opts = tandem::runner::SitlRunOptions {
+            let opts = tandem::run::udp::SitlRunOptions {
                 speedup,
                 sim: SimOptions {
                     link,
                     seed,
                     ..SimOptions::default()
                 },
-                ..tandem::runner::SitlRunOptions::default()
+                ..tandem::run::udp::SitlRunOptions::default()
             };
             flight_command(
                 &mission,
@@ -372,14 +372,14 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
             json,
             out,
         } => {
-            let plan = tandem::identify::Plan {
+            let plan = tandem::executor::identify::Plan {
                 altitude_m,
                 amplitudes_mps,
                 vertical_mps,
                 yaw_rate_radps,
                 hold_s,
                 max_distance_m,
-                ..tandem::identify::Plan::default()
+                ..tandem::executor::identify::Plan::default()
             };
             identify_command(
                 &mission,
@@ -407,7 +407,7 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
         }
         Command::Check { mission } => {
             let m = Mission::load(&mission)?;
-            let signing = tandem::link::signing::mission_signing(&m, &mission)?;
+            let signing = tandem::mission::signing::mission_signing(&m, &mission)?;
             out!("{}: {}", m.name, m.description.trim());
             out!(
                 "path: {:.2} m, {}",
@@ -464,18 +464,19 @@ fn sim_command(
     out: Option<PathBuf>,
 ) -> anyhow::Result<std::process::ExitCode> {
     let m = Mission::load(mission)?;
-    let dir = out.unwrap_or_else(|| tandem::runlog::default_run_dir(mission, wall_clock_unix_s()));
+    let dir =
+        out.unwrap_or_else(|| tandem::run::folder::default_run_dir(mission, wall_clock_unix_s()));
     let bar = progress_bar(m.sim.max_duration_s);
     let options = SimOptions {
         seed,
         ..SimOptions::default()
     };
-    let mut folder = tandem::runlog::FlightFolder::create_with_csv(&dir, &m, csv)?;
+    let mut folder = tandem::run::folder::FlightFolder::create_with_csv(&dir, &m, csv)?;
     let options = SimOptions {
         tlog: Some(folder.tlog_path()),
         ..options
     };
-    let run = tandem::sim::run_lockstep(&m, &options, &mut |row: &Row| {
+    let run = tandem::run::lockstep::run_lockstep(&m, &options, &mut |row: &Row| {
         folder.row(row);
         bar.set_position(row.t_s as u64);
         bar.set_message(format!(
@@ -493,8 +494,8 @@ fn sim_command(
 /// folder that could not be written (a full disk) never hides the summary;
 /// its error follows it.
 fn finish_and_print(
-    folder: tandem::runlog::FlightFolder,
-    run: &tandem::sim::SimRun,
+    folder: tandem::run::folder::FlightFolder,
+    run: &tandem::run::lockstep::SimRun,
     dir: &std::path::Path,
     json: bool,
 ) -> anyhow::Result<std::process::ExitCode> {
@@ -506,7 +507,7 @@ fn finish_and_print(
 
 /// Where a MAVLink flight goes.
 enum Flight {
-    Sitl(tandem::runner::SitlRunOptions),
+    Sitl(tandem::run::udp::SitlRunOptions),
     Real {
         ugv: Option<String>,
         uav: Option<String>,
@@ -531,12 +532,13 @@ fn flight_command(
     if let Some(seed) = seed {
         m.sim.seed = seed;
     }
-    let signing = tandem::link::signing::flight_signing(&m, mission, signing_key_file)?;
+    let signing = tandem::mission::signing::flight_signing(&m, mission, signing_key_file)?;
     if let Some(s) = &signing {
         tracing::info!("signing with key fingerprint {}", s.key.fingerprint());
     }
-    let dir = out.unwrap_or_else(|| tandem::runlog::default_run_dir(mission, wall_clock_unix_s()));
-    let mut folder = tandem::runlog::FlightFolder::create_with_csv(&dir, &m, csv)?;
+    let dir =
+        out.unwrap_or_else(|| tandem::run::folder::default_run_dir(mission, wall_clock_unix_s()));
+    let mut folder = tandem::run::folder::FlightFolder::create_with_csv(&dir, &m, csv)?;
     let tlog_path = folder.tlog_path();
     let bar = progress_bar(m.sim.max_duration_s);
     let mut last_phase = None;
@@ -573,7 +575,7 @@ fn flight_command(
             Flight::Sitl(mut opts) => {
                 opts.sim.tlog = Some(tlog_path.clone());
                 opts.signing = signing;
-                tandem::runner::fly_on_sitl(&m, &opts, shutdown, &mut on_row)
+                tandem::run::udp::fly_on_sitl(&m, &opts, shutdown, &mut on_row)
                     .await
                     .map(|(run, _)| run)
             }
@@ -591,7 +593,7 @@ fn flight_command(
                     text.parse::<tandem::link::Endpoint>()
                         .with_context(|| format!("{key} connection '{text}'"))
                 };
-                let mut options = tandem::runner::RunOptions::new(
+                let mut options = tandem::run::udp::RunOptions::new(
                     endpoint(ugv, &m.ugv.connection, "ugv")?,
                     endpoint(uav, &m.uav.connection, "uav")?,
                 );
@@ -608,7 +610,7 @@ fn flight_command(
                 options.supervisor.perception.sector_obstacle_radius_m = m.perception.obstacle_radius_m;
                 options.tlog = Some(tlog_path.clone());
                 options.signing = signing;
-                Ok(tandem::runner::fly(&m, &options, shutdown, &mut on_row)
+                Ok(tandem::run::udp::fly(&m, &options, shutdown, &mut on_row)
                     .await?
                     .0)
             }
@@ -623,10 +625,10 @@ fn flight_command(
 /// Ctrl-C, SIGTERM and SIGHUP all stop a run the same way: the supervisor
 /// makes both vehicles safe. Once these handlers exist, a second signal no
 /// longer kills the process, so it cannot skip the safe end.
-fn signals() -> anyhow::Result<tandem::runner::Shutdown> {
-    use tandem::outcome::Signal;
+fn signals() -> anyhow::Result<tandem::run::udp::Shutdown> {
+    use tandem::executor::outcome::Signal;
     use tokio::signal::unix::{signal, SignalKind};
-    let (tx, shutdown) = tandem::runner::Shutdown::channel();
+    let (tx, shutdown) = tandem::run::udp::Shutdown::channel();
     for (kind, which) in [
         (SignalKind::interrupt(), Signal::Interrupt),
         (SignalKind::terminate(), Signal::Terminate),
@@ -648,7 +650,7 @@ fn signals() -> anyhow::Result<tandem::runner::Shutdown> {
 /// Prints the run summary (JSON or human) and the run folder; the exit code
 /// says whether the mission completed.
 fn print_summary(
-    summary: &tandem::summary::RunSummary,
+    summary: &tandem::report::summary::RunSummary,
     dir: &std::path::Path,
     json: bool,
 ) -> anyhow::Result<std::process::ExitCode> {
@@ -673,7 +675,7 @@ fn identify_command(
     mission: &std::path::Path,
     uav: Option<String>,
     sim: bool,
-    plan: tandem::identify::Plan,
+    plan: tandem::executor::identify::Plan,
     sysid: u8,
     startup_timeout_s: f64,
     json: bool,
@@ -691,13 +693,13 @@ fn identify_command(
             || "mission".to_string(),
             |s| s.to_string_lossy().into_owned(),
         );
-        PathBuf::from(tandem::runlog::DEFAULT_RUNS_DIR).join(format!(
+        PathBuf::from(tandem::run::folder::DEFAULT_RUNS_DIR).join(format!(
             "{stem}-identify-{}",
-            tandem::runlog::utc_stamp(wall_clock_unix_s())
+            tandem::run::folder::utc_stamp(wall_clock_unix_s())
         ))
     });
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let tlog = dir.join(tandem::runlog::TLOG_FILE);
+    let tlog = dir.join(tandem::run::folder::TLOG_FILE);
     tracing::info!(
         "identify: {} steps of {:.0} s each ({:.0} s of steps)",
         plan.segments().len(),
@@ -709,7 +711,7 @@ fn identify_command(
             tlog: Some(tlog),
             ..SimOptions::default()
         };
-        tandem::sim::identify_lockstep(&m, &options, plan)?
+        tandem::run::lockstep::identify_lockstep(&m, &options, plan)?
     } else {
         let text = uav.or_else(|| m.uav.connection.clone()).ok_or_else(|| {
             anyhow::anyhow!(
@@ -719,9 +721,9 @@ fn identify_command(
         let endpoint = text
             .parse::<tandem::link::Endpoint>()
             .with_context(|| format!("uav connection '{text}'"))?;
-        let mut options = tandem::runner::RunOptions::new(endpoint.clone(), endpoint);
+        let mut options = tandem::run::udp::RunOptions::new(endpoint.clone(), endpoint);
         options.ugv = None;
-        options.signing = tandem::link::signing::mission_signing(&m, mission)?;
+        options.signing = tandem::mission::signing::mission_signing(&m, mission)?;
         options.supervisor.our_system_id = sysid;
         options.supervisor.startup_timeout_s = startup_timeout_s;
         options.tlog = Some(tlog);
@@ -731,11 +733,11 @@ fn identify_command(
             .context("cannot start the async runtime")?;
         runtime.block_on(async {
             let shutdown = signals()?;
-            Ok::<_, anyhow::Error>(tandem::runner::identify(&m, &options, plan, shutdown).await?)
+            Ok::<_, anyhow::Error>(tandem::run::udp::identify(&m, &options, plan, shutdown).await?)
         })?
     };
-    let limits = tandem::identify::axis_limits(&m);
-    let report = tandem::identify::fit(&records, limits);
+    let limits = tandem::executor::identify::axis_limits(&m);
+    let report = tandem::executor::identify::fit(&records, limits);
     let mut csv = csv::Writer::from_path(dir.join("records.csv"))
         .with_context(|| format!("cannot write {}", dir.join("records.csv").display()))?;
     for r in &records {
@@ -762,7 +764,7 @@ fn identify_command(
     std::fs::write(dir.join("mission_lines.toml"), &lines)?;
     // The mission with the lines in it, ready to fly.
     if let Ok(merged) = report.merged_into(&m.source) {
-        std::fs::write(dir.join(tandem::runlog::MISSION_FILE), merged)?;
+        std::fs::write(dir.join(tandem::run::folder::MISSION_FILE), merged)?;
     }
     if json {
         out!("{}", serde_json::to_string_pretty(&report)?);
@@ -778,7 +780,7 @@ fn identify_command(
                 a.k_even,
                 100.0 * a.nrmse_first_order,
                 m.accel_max,
-                if a.axis == tandem::identify::Axis::Yaw { "input tc" } else { "jerk" },
+                if a.axis == tandem::executor::identify::Axis::Yaw { "input tc" } else { "jerk" },
                 m.jerk_max,
                 m.delay_s,
                 m.lag_s,
@@ -791,7 +793,7 @@ fn identify_command(
         out!("\nmission lines to paste:\n{lines}");
         out!("folder: {}", dir.display());
     }
-    if report.axes.len() < tandem::identify::Axis::ALL.len() {
+    if report.axes.len() < tandem::executor::identify::Axis::ALL.len() {
         anyhow::bail!(
             "only {} of 4 axes were flown ({}): nothing to paste for the others",
             report.axes.len(),
@@ -803,15 +805,15 @@ fn identify_command(
 
 /// `tandem report RUN_DIR [RUN_DIR]`.
 fn report_command(runs: &[PathBuf], json: bool) -> anyhow::Result<std::process::ExitCode> {
-    use tandem::runlog;
+    use tandem::run::folder;
     match runs {
         [dir] => {
-            let plots = tandem::plots::render_run_folder(dir)?;
-            let summary = runlog::read_summary(dir)?;
+            let plots = tandem::report::plots::render_run_folder(dir)?;
+            let summary = folder::read_summary(dir)?;
             if json {
                 out!("{}", serde_json::to_string_pretty(&summary)?);
             } else {
-                out!("{}", runlog::human_summary(&summary));
+                out!("{}", folder::human_summary(&summary));
                 for p in plots {
                     out!("plot: {}", p.display());
                 }
@@ -819,10 +821,10 @@ fn report_command(runs: &[PathBuf], json: bool) -> anyhow::Result<std::process::
         }
         [a, b] => {
             anyhow::ensure!(!json, "--json prints one summary: give one run folder");
-            let (sa, sb) = (runlog::read_summary(a)?, runlog::read_summary(b)?);
+            let (sa, sb) = (folder::read_summary(a)?, folder::read_summary(b)?);
             out!(
                 "{}",
-                runlog::compare_summaries(
+                folder::compare_summaries(
                     &a.display().to_string(),
                     &sa,
                     &b.display().to_string(),
@@ -844,16 +846,16 @@ fn batch_command(
     out: Option<PathBuf>,
     keep_runs: bool,
 ) -> anyhow::Result<std::process::ExitCode> {
-    use tandem::batch;
+    use tandem::run::batch;
     let m = Mission::load(mission)?;
     let dir = out.unwrap_or_else(|| {
         let stem = mission.file_stem().map_or_else(
             || "mission".to_string(),
             |s| s.to_string_lossy().into_owned(),
         );
-        PathBuf::from(tandem::runlog::DEFAULT_RUNS_DIR).join(format!(
+        PathBuf::from(tandem::run::folder::DEFAULT_RUNS_DIR).join(format!(
             "{stem}-batch-{}",
-            tandem::runlog::utc_stamp(wall_clock_unix_s())
+            tandem::run::folder::utc_stamp(wall_clock_unix_s())
         ))
     });
     let bar = indicatif::ProgressBar::with_draw_target(

@@ -7,8 +7,8 @@ mod common;
 
 use common::ardupilot::{firmware_dir, one_at_a_time, Firmware};
 use tandem::mission::Mission;
-use tandem::runner::{self, RunOptions, Shutdown};
-use tandem::summary::RunSummary;
+use tandem::report::summary::RunSummary;
+use tandem::run::udp::{self, RunOptions, Shutdown};
 
 /// SITL speed-up: 10 runs fine on 2 cores (about 15 % CPU per SITL).
 const SPEEDUP: f64 = 10.0;
@@ -49,7 +49,7 @@ async fn fly_cold(dir: &std::path::Path, m: &Mission) -> RunSummary {
     let mut options = RunOptions::new(fw.ugv_endpoint(), fw.uav_endpoint());
     // A cold start and the mission, at the speed-up, with room to spare.
     options.max_wall_s = Some(240.0);
-    let (run, _) = runner::fly(m, &options, Shutdown::never(), &mut |_| {})
+    let (run, _) = udp::fly(m, &options, Shutdown::never(), &mut |_| {})
         .await
         .unwrap_or_else(|e| panic!("{e:#}"));
     run.summary
@@ -64,7 +64,7 @@ fn assert_figure_eight_figures(s: &RunSummary) {
     assert_eq!(s.landings.len(), 1, "{}", s.human());
     assert!(s.landings[0].offset_m <= 0.10, "{}", s.human());
     // A real run's figures are the controller's view, and say so.
-    assert_eq!(s.source, tandem::summary::FigureSource::Telemetry);
+    assert_eq!(s.source, tandem::report::summary::FigureSource::Telemetry);
 }
 
 /// GIVEN ArduCopter SITL just launched WHEN `tandem identify` flies its
@@ -82,17 +82,20 @@ async fn identify_on_arducopter_then_fly_its_model() {
     let mut options = RunOptions::new(fw.ugv_endpoint(), fw.uav_endpoint());
     options.ugv = None;
     options.max_wall_s = Some(240.0);
-    let plan = tandem::identify::Plan::default();
-    let (run, records) = runner::identify(&m, &options, plan, Shutdown::never())
+    let plan = tandem::executor::identify::Plan::default();
+    let (run, records) = udp::identify(&m, &options, plan, Shutdown::never())
         .await
         .unwrap_or_else(|e| panic!("{e:#}"));
     drop(fw);
     assert!(run.summary.completed, "{}", run.summary.human());
-    let limits = tandem::identify::axis_limits(&m);
-    let fit = tandem::identify::fit(&records, limits);
+    let limits = tandem::executor::identify::axis_limits(&m);
+    let fit = tandem::executor::identify::fit(&records, limits);
     eprintln!("{}", fit.mission_lines());
     assert_eq!(fit.axes.len(), 4, "{fit:?}");
-    for axis in [tandem::identify::Axis::X, tandem::identify::Axis::Y] {
+    for axis in [
+        tandem::executor::identify::Axis::X,
+        tandem::executor::identify::Axis::Y,
+    ] {
         let a = fit.axis(axis).expect("fitted");
         assert!((a.arducopter.accel_max - 2.5).abs() < 0.4, "{a:?}");
         assert!((a.arducopter.jerk_max - 5.0).abs() < 1.0, "{a:?}");
@@ -103,7 +106,7 @@ async fn identify_on_arducopter_then_fly_its_model() {
     assert!(
         (with_fit.uav.max_accel_mps2
             - fit
-                .axis(tandem::identify::Axis::X)
+                .axis(tandem::executor::identify::Axis::X)
                 .map_or(0.0, |a| a.arducopter.accel_max))
         .abs()
             < 0.2

@@ -13,10 +13,10 @@ mod common;
 
 use common::SplitMix;
 use std::f64::consts::PI;
-use tandem::avoidance::ClusterModel;
+use tandem::avoid::planner::ClusterModel;
+use tandem::executor::outcome::StopReason;
+use tandem::executor::Outcome;
 use tandem::mission::{Mission, PhaseTag};
-use tandem::outcome::StopReason;
-use tandem::phases::Outcome;
 
 /// A UGV that has stopped moves slower than this.
 const AT_REST_MPS: f64 = 0.02;

@@ -9,8 +9,8 @@ mod common;
 use common::SplitMix;
 
 use std::f64::consts::PI;
+use tandem::executor::Outcome;
 use tandem::mission::Mission;
-use tandem::phases::Outcome;
 
 /// Fields flown in all (spread over the three paths).
 const FIELDS: usize = 60;
@@ -156,8 +156,8 @@ max_duration_s = 150
 }
 
 /// The planner's stop case, for the tally.
-fn stop_kind(cause: &tandem::avoidance::StopCause) -> &'static str {
-    use tandem::avoidance::StopCause as C;
+fn stop_kind(cause: &tandem::avoid::planner::StopCause) -> &'static str {
+    use tandem::avoid::planner::StopCause as C;
     match cause {
         C::NoFreeArc { .. } => "no free arc",
         C::Wall { .. } => "wall",
@@ -179,7 +179,7 @@ fn random_obstacle_fields_never_collide_and_end_completed_or_stopped_safely() {
         let field = random_field(&mut rng, path);
         let m = mission_for(path, &field);
         let mut last_speed_mps = f64::NAN;
-        let run = tandem::sim::run_lockstep(&m, &Default::default(), &mut |r| {
+        let run = tandem::run::lockstep::run_lockstep(&m, &Default::default(), &mut |r| {
             last_speed_mps = r.ugv_speed_mps
         })
         .expect("mission simulates");
@@ -188,7 +188,9 @@ fn random_obstacle_fields_never_collide_and_end_completed_or_stopped_safely() {
         assert_eq!(s.collisions, 0, "{what}: {}", s.human());
         match &s.outcome {
             Outcome::Completed => completed += 1,
-            Outcome::Stopped(tandem::outcome::StopReason::NoSafeWay { cause: reason }) => {
+            Outcome::Stopped(tandem::executor::outcome::StopReason::NoSafeWay {
+                cause: reason,
+            }) => {
                 assert!(
                     last_speed_mps.abs() < AT_REST_MPS,
                     "{what}: stopped ({reason}) with the UGV at {last_speed_mps} m/s"

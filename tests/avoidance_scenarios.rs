@@ -8,10 +8,10 @@ mod common;
 
 use common::*;
 use std::f64::consts::PI;
-use tandem::avoidance::StopCause;
+use tandem::avoid::planner::StopCause;
+use tandem::executor::{Outcome, Stage};
 use tandem::mission::Mission;
-use tandem::phases::{Outcome, Stage};
-use tandem::sim::{ArcTrace, Row, SimRun};
+use tandem::run::lockstep::{ArcTrace, Row, SimRun};
 
 /// UGV body to obstacle body, m: the scenarios keep at least this much
 /// (measured 0.305 m at the worst, scenario 4; r_avd 0.8 m leaves 0.35 m
@@ -66,9 +66,11 @@ fn on_circle(arc: &ArcTrace, p: [f64; 2]) -> bool {
 /// Flies a mission, keeping the rows and the arcs.
 fn fly_all(m: &Mission) -> (SimRun, Vec<Row>) {
     let mut rows = Vec::new();
-    let run = tandem::sim::run_lockstep(m, &tandem::sim::SimOptions::default(), &mut |r| {
-        rows.push(r.clone())
-    })
+    let run = tandem::run::lockstep::run_lockstep(
+        m,
+        &tandem::run::lockstep::SimOptions::default(),
+        &mut |r| rows.push(r.clone()),
+    )
     .expect("mission simulates");
     (run, rows)
 }
@@ -456,7 +458,8 @@ fn assert_stopped_safely(
         s.min_obstacle_clearance_m.unwrap_or(f64::NAN)
     );
     assert!(!s.completed, "{}: {}", m.name, s.human());
-    let Outcome::Stopped(tandem::outcome::StopReason::NoSafeWay { cause: reason }) = &s.outcome
+    let Outcome::Stopped(tandem::executor::outcome::StopReason::NoSafeWay { cause: reason }) =
+        &s.outcome
     else {
         panic!("{}: expected a safe stop, got {:?}", m.name, s.outcome);
     };

@@ -1,8 +1,8 @@
 //! `tandem batch`: seeded variations in parallel, a row per run and the aggregate.
 
 use std::path::Path;
-use tandem::batch::{self, AGGREGATE_JSON, BATCH_CSV};
 use tandem::mission::Mission;
+use tandem::run::batch::{self, AGGREGATE_JSON, BATCH_CSV};
 
 fn mission_file() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("missions/thesis_4_1_2.toml")

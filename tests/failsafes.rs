@@ -9,14 +9,14 @@ mod common;
 
 use mavlink::dialects::ardupilotmega as apm;
 use mavlink::MavHeader;
+use tandem::executor::outcome::{FailReason, Outcome, Signal, StopReason, Vehicle};
 use tandem::mission::Mission;
-use tandem::outcome::{FailReason, Outcome, Signal, StopReason, Vehicle};
-use tandem::sim::{self, Scripted, SimOptions, SimRun};
+use tandem::run::lockstep::{self, Scripted, SimOptions, SimRun};
 use tandem::supervisor::events::{EventKind, SafeAction};
 use tandem_sitl::config::{LinkConfig, LinkCut};
 
 fn fly(m: &Mission, o: &SimOptions) -> SimRun {
-    sim::run_lockstep(m, o, &mut |_| {}).unwrap_or_else(|e| panic!("{e:#}"))
+    lockstep::run_lockstep(m, o, &mut |_| {}).unwrap_or_else(|e| panic!("{e:#}"))
 }
 
 fn cut(spec: &str) -> SimOptions {
@@ -121,7 +121,7 @@ fn a_stale_link_does_not_flood_the_vehicles() {
     );
     // Per second: 2 setpoints at 10 Hz + 2 heartbeats; a 2 s hold adds at
     // most that again, and the mission takes a little longer.
-    let per_s = |sent: f64, s: &tandem::summary::RunSummary| sent / s.duration_s.max(1.0);
+    let per_s = |sent: f64, s: &tandem::report::summary::RunSummary| sent / s.duration_s.max(1.0);
     assert!(
         per_s(b, &cut) < per_s(a, &clean) * 1.2,
         "{b} frames sent in {:.1} s with the cut against {a} in {:.1} s",
@@ -140,7 +140,7 @@ fn a_prearm_failure_that_does_not_clear_fails_the_start_with_its_words() {
         uav_prearm_failure: Some("Battery below minimum".into()),
         ..SimOptions::default()
     };
-    let e = sim::run_lockstep(&m, &o, &mut |_| {}).expect_err("the start fails");
+    let e = lockstep::run_lockstep(&m, &o, &mut |_| {}).expect_err("the start fails");
     let text = e.to_string();
     assert!(text.contains("pre-arm checks failing"), "{text}");
     assert!(
@@ -315,8 +315,8 @@ fn preflight_refuses_a_uav_off_the_platform() {
         }),
         ..SimOptions::default()
     };
-    match sim::run_lockstep(&m, &o, &mut |_| {}) {
-        Err(sim::SimError::Start(tandem::supervisor::StartError::PreFlight(msg))) => {
+    match lockstep::run_lockstep(&m, &o, &mut |_| {}) {
+        Err(lockstep::SimError::Start(tandem::supervisor::StartError::PreFlight(msg))) => {
             assert!(msg.contains("from the UGV's platform centre"), "{msg}")
         }
         Err(e) => panic!("expected a pre-flight refusal, got {e}"),
@@ -384,7 +384,7 @@ fn the_world_judges_a_landing_the_controller_saw_otherwise() {
         },
     );
     let s = &run.summary;
-    assert_eq!(s.source, tandem::summary::FigureSource::World);
+    assert_eq!(s.source, tandem::report::summary::FigureSource::World);
     let l = s.landings.first().expect("a landing");
     assert!(
         (l.offset_m - 0.2).abs() < 0.03 && l.on_platform,
@@ -444,7 +444,7 @@ fn an_impossible_ekf_origin_is_named_as_refused() {
         }),
         ..SimOptions::default()
     };
-    let err = sim::run_lockstep(&m, &o, &mut |_| {}).expect_err("must not start");
+    let err = lockstep::run_lockstep(&m, &o, &mut |_| {}).expect_err("must not start");
     let text = format!("{err:#}");
     eprintln!("{text}");
     assert!(text.contains("uav: its EKF origin was refused"), "{text}");
@@ -453,7 +453,7 @@ fn an_impossible_ekf_origin_is_named_as_refused() {
 }
 
 /// The largest UAV velocity command of a run (m/s).
-fn max_uav_command_mps(rows: &[tandem::sim::Row]) -> f64 {
+fn max_uav_command_mps(rows: &[tandem::run::lockstep::Row]) -> f64 {
     rows.iter()
         .map(|r| {
             (r.cmd_uav_vx_mps.powi(2) + r.cmd_uav_vy_mps.powi(2) + r.cmd_uav_vz_mps.powi(2)).sqrt()
@@ -518,7 +518,7 @@ fn implausible_telemetry_is_treated_as_lost() {
     ];
     for (what, o, says) in cases {
         let mut rows = Vec::new();
-        let run = sim::run_lockstep(&m, &o, &mut |r| rows.push(r.clone()));
+        let run = lockstep::run_lockstep(&m, &o, &mut |r| rows.push(r.clone()));
         let run = match run {
             Ok(run) => run,
             // Jitter from the first report on stops the start, saying so.

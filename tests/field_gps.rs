@@ -10,10 +10,10 @@
 
 mod common;
 
+use tandem::executor::outcome::Vehicle;
 use tandem::mission::Mission;
-use tandem::outcome::Vehicle;
-use tandem::sim::{self, Scripted, SimOptions};
-use tandem::summary::RunSummary;
+use tandem::report::summary::RunSummary;
+use tandem::run::lockstep::{self, Scripted, SimOptions};
 use tandem_sitl::physics::GpsErrorModel;
 
 /// Horizontal GPS bias of the UAV relative to the UGV, m (east).
@@ -31,7 +31,7 @@ fn thesis_4_1_2_with(extra: &str) -> Mission {
 }
 
 fn fly(m: &Mission, options: &SimOptions) -> RunSummary {
-    sim::run_lockstep(m, options, &mut |_| {})
+    lockstep::run_lockstep(m, options, &mut |_| {})
         .expect("mission simulates")
         .summary
 }
@@ -79,7 +79,7 @@ fn biased() -> GpsErrorModel {
 fn a_gps_bias_from_power_on_is_seen_on_the_platform_before_take_off() {
     let table = format!("[world.gps.uav]\nbias_east_m = {BIAS_EAST_M}\nbias_up_m = {BIAS_UP_M}\n");
     let blind = thesis_4_1_2_with(&format!("[relative]\nestimate = \"none\"\n\n{table}"));
-    let err = sim::run_lockstep(&blind, &SimOptions::default(), &mut |_| {})
+    let err = lockstep::run_lockstep(&blind, &SimOptions::default(), &mut |_| {})
         .expect_err("the start is refused");
     let text = err.to_string();
     println!("{text}");
@@ -183,7 +183,7 @@ fn the_landing_target_camera_reports_over_the_lockstep_link() {
     let dir = std::env::temp_dir().join(format!("tandem-field-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let tlog = dir.join("camera.tlog");
-    let run = sim::run_lockstep(
+    let run = lockstep::run_lockstep(
         &m,
         &SimOptions {
             tlog: Some(tlog.clone()),
@@ -193,7 +193,7 @@ fn the_landing_target_camera_reports_over_the_lockstep_link() {
     )
     .expect("mission simulates");
     common::assert_landings_on_platform(&run.summary, 0.15);
-    let log = tandem::tlog::read_tlog(&tlog).expect("log");
+    let log = tandem::link::tlog::read_tlog(&tlog).expect("log");
     let _ = std::fs::remove_dir_all(&dir);
     let reports: Vec<_> = log
         .entries
@@ -232,7 +232,7 @@ fn the_field_tables_reach_the_simulator_configuration() {
         "[world.gps.ugv]\nbias_north_m = -0.5\n[world.gps.uav]\npreset = \"gps\"\n\
          [world.landing_target]\ndropout = 0.2\n[world.ugv]\nprofile = \"car\"\n",
     );
-    let c = sim::sitl_config_for(&m, &SimOptions::default());
+    let c = lockstep::sitl_config_for(&m, &SimOptions::default());
     assert_eq!(c.sim.ugv.gps.bias_north_m, -0.5);
     assert_eq!(
         c.sim.uav.gps,
@@ -246,7 +246,7 @@ fn the_field_tables_reach_the_simulator_configuration() {
     assert_eq!(rover.control_point_m, m.ugv.control_point_m);
     assert_eq!(rover.body_radius_m, m.ugv.body_radius_m);
     // Without the tables: what it always was.
-    let plain = sim::sitl_config_for(
+    let plain = lockstep::sitl_config_for(
         &common::mission("thesis_4_1_2.toml"),
         &SimOptions::default(),
     );

@@ -9,7 +9,7 @@
 
 mod common;
 
-use tandem::batch::{self, BatchReport};
+use tandem::run::batch::{self, BatchReport};
 
 const RUNS: usize = 25;
 
@@ -75,9 +75,11 @@ fn without_sightings_the_descent_never_goes_below_the_safe_height() {
     assert_ne!(blind_camera, text);
     let m = tandem::mission::Mission::from_toml_str(&blind_camera).expect("valid");
     let mut rows = Vec::new();
-    let run = tandem::sim::run_lockstep(&m, &tandem::sim::SimOptions::default(), &mut |r| {
-        rows.push(r.clone())
-    })
+    let run = tandem::run::lockstep::run_lockstep(
+        &m,
+        &tandem::run::lockstep::SimOptions::default(),
+        &mut |r| rows.push(r.clone()),
+    )
     .unwrap_or_else(|e| panic!("{e:#}"));
     let s = &run.summary;
     assert!(!s.completed, "{}", s.human());
@@ -95,7 +97,7 @@ fn without_sightings_the_descent_never_goes_below_the_safe_height() {
     );
     assert!(
         rows.iter()
-            .any(|r| r.stage == tandem::phases::Stage::Searching),
+            .any(|r| r.stage == tandem::executor::Stage::Searching),
         "it held and searched"
     );
 }

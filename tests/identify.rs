@@ -4,9 +4,9 @@
 
 mod common;
 
-use tandem::identify::{self, Axis, Plan};
+use tandem::executor::identify::{self, Axis, Plan};
 use tandem::mission::Mission;
-use tandem::sim::{self, SimOptions};
+use tandem::run::lockstep::{self, SimOptions};
 
 fn within(got: f64, want: f64, rel: f64) -> bool {
     (got / want - 1.0).abs() <= rel
@@ -21,9 +21,9 @@ fn within(got: f64, want: f64, rel: f64) -> bool {
 fn identify_recovers_the_arducopter_like_copter() {
     let m = common::mission("ardupilot_figure_eight.toml");
     let (run, records) =
-        sim::identify_lockstep(&m, &SimOptions::default(), Plan::default()).expect("flies");
+        lockstep::identify_lockstep(&m, &SimOptions::default(), Plan::default()).expect("flies");
     assert!(run.summary.completed, "{}", run.summary.human());
-    let limits = tandem::identify::axis_limits(&m);
+    let limits = tandem::executor::identify::axis_limits(&m);
     let f = identify::fit(&records, limits);
     let truth = match tandem_sitl::physics::copter::CopterParams::default().dynamics {
         tandem_sitl::physics::copter::CopterDynamics::ArduCopter(a) => a,
@@ -102,7 +102,8 @@ fn identify_recovers_the_thesis_model_k() {
         altitude_m: 10.0,
         ..Plan::default()
     };
-    let (run, records) = sim::identify_lockstep(&m, &SimOptions::default(), plan).expect("flies");
+    let (run, records) =
+        lockstep::identify_lockstep(&m, &SimOptions::default(), plan).expect("flies");
     assert!(run.summary.completed, "{}", run.summary.human());
     let f = identify::fit(&records, [6.0, 6.0, 2.0, 3.0]);
     let got = f.model_k().expect("every axis");

@@ -13,8 +13,8 @@ use mavlink::dialects::ardupilotmega as apm;
 use mavlink::error::MessageReadError;
 use mavlink::{MavHeader, MavlinkReader, MessageData};
 use proptest::prelude::*;
+use tandem::executor::outcome::Vehicle;
 use tandem::link::codec::{self, Decoded};
-use tandem::outcome::Vehicle;
 use tandem::supervisor::{Input, LinkId, Supervisor, SupervisorConfig};
 
 mod common;

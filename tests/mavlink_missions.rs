@@ -3,14 +3,14 @@
 
 mod common;
 
-use tandem::runner::{self, SitlRunOptions};
-use tandem::summary::RunSummary;
+use tandem::report::summary::RunSummary;
+use tandem::run::udp::{self, SitlRunOptions};
 
 const SPEEDUP: f64 = common::UDP_TEST_SPEEDUP;
 
 async fn fly_udp(m: &tandem::mission::Mission, opts: SitlRunOptions) -> RunSummary {
     let (run, _stats) =
-        runner::fly_on_sitl(m, &opts, tandem::runner::Shutdown::never(), &mut |_| {})
+        udp::fly_on_sitl(m, &opts, tandem::run::udp::Shutdown::never(), &mut |_| {})
             .await
             .unwrap_or_else(|e| panic!("{e:#}"));
     run.summary
@@ -20,9 +20,13 @@ async fn fly_udp(m: &tandem::mission::Mission, opts: SitlRunOptions) -> RunSumma
 /// formation and path error rms within 10 % (measured within 7 % at 10× and
 /// 1× on 4.1.1, 4.1.2 and 4.3.2).
 fn assert_agrees_with_lockstep(m: &tandem::mission::Mission, udp: &RunSummary) {
-    let lockstep = tandem::sim::run_lockstep(m, &tandem::sim::SimOptions::default(), &mut |_| {})
-        .expect("lockstep flies")
-        .summary;
+    let lockstep = tandem::run::lockstep::run_lockstep(
+        m,
+        &tandem::run::lockstep::SimOptions::default(),
+        &mut |_| {},
+    )
+    .expect("lockstep flies")
+    .summary;
     // The path error is a centimetre, so wall-clock jitter of the UDP run
     // moves it by more than 10 %: 4.1.1 measured 0.0094 m in lockstep and
     // 0.0094-0.0105 m over UDP across fresh-clone CI runs.
@@ -110,10 +114,14 @@ async fn avoidance_over_udp() {
     assert_eq!(files.len(), 1, "{files:?}");
     for file in files {
         let m = tandem::mission::Mission::load(&file).unwrap_or_else(|e| panic!("{e}"));
-        let (run, _) =
-            runner::fly_on_sitl(&m, &opts(), tandem::runner::Shutdown::never(), &mut |_| {})
-                .await
-                .unwrap_or_else(|e| panic!("{}: {e:#}", file.display()));
+        let (run, _) = udp::fly_on_sitl(
+            &m,
+            &opts(),
+            tandem::run::udp::Shutdown::never(),
+            &mut |_| {},
+        )
+        .await
+        .unwrap_or_else(|e| panic!("{}: {e:#}", file.display()));
         let s = &run.summary;
         assert!(s.completed, "{}: {}", file.display(), s.human());
         assert_eq!(s.collisions, 0, "{}", file.display());

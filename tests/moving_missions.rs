@@ -14,10 +14,10 @@
 
 mod common;
 
-use tandem::batch::{self, BatchRow};
+use tandem::avoid::moving::MovingMode;
 use tandem::mission::Mission;
-use tandem::moving::MovingMode;
-use tandem::sim::{self, SimOptions};
+use tandem::run::batch::{self, BatchRow};
+use tandem::run::lockstep::{self, SimOptions};
 
 /// Smallest UGV-body to obstacle-body clearance any run may have, m (issue 12).
 const MIN_CLEARANCE_M: f64 = 0.3;
@@ -154,7 +154,7 @@ fn a_person_crossing_at_1_2_mps_and_a_landing_on_the_moving_ugv_after_it() {
     assert_eq!(f.completed, runs());
     // The landing after the encounter: on the platform, the UGV moving.
     let m = common::mission("moving_crossing_1_2mps.toml");
-    let run = sim::run_lockstep(&m, &SimOptions::default(), &mut |_| {})
+    let run = lockstep::run_lockstep(&m, &SimOptions::default(), &mut |_| {})
         .unwrap_or_else(|e| panic!("{e:#}"));
     let s = &run.summary;
     let l = s.landings.first().expect("a landing");
@@ -206,14 +206,18 @@ async fn moving_obstacles_over_udp() {
         ("moving_walkers_lemniscate.toml", false),
     ] {
         let m = common::mission(file);
-        let opts = tandem::runner::SitlRunOptions {
+        let opts = tandem::run::udp::SitlRunOptions {
             speedup: common::UDP_TEST_SPEEDUP,
-            ..tandem::runner::SitlRunOptions::default()
+            ..tandem::run::udp::SitlRunOptions::default()
         };
-        let (run, _) =
-            tandem::runner::fly_on_sitl(&m, &opts, tandem::runner::Shutdown::never(), &mut |_| {})
-                .await
-                .unwrap_or_else(|e| panic!("{file}: {e:#}"));
+        let (run, _) = tandem::run::udp::fly_on_sitl(
+            &m,
+            &opts,
+            tandem::run::udp::Shutdown::never(),
+            &mut |_| {},
+        )
+        .await
+        .unwrap_or_else(|e| panic!("{file}: {e:#}"));
         let s = &run.summary;
         let l = s.landings.last();
         eprintln!(

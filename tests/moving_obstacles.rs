@@ -7,7 +7,7 @@
 mod common;
 
 use tandem::mission::Mission;
-use tandem::sim::{self, SimOptions};
+use tandem::run::lockstep::{self, SimOptions};
 use tandem::supervisor::events::EventKind;
 
 /// Mission time the obstacle appears, s.
@@ -74,7 +74,7 @@ fn first_report_mission_s(
             _ => None,
         })
         .expect("the mission started");
-    let log = tandem::tlog::read_tlog(tlog).expect("the log reads back");
+    let log = tandem::link::tlog::read_tlog(tlog).expect("the log reads back");
     let first_s = log
         .entries
         .iter()
@@ -105,7 +105,7 @@ fn an_appearing_obstacle_is_first_reported_at_its_mission_time_in_lockstep() {
         tlog: Some(path.clone()),
         ..SimOptions::default()
     };
-    let run = sim::run_lockstep(&m, &opts, &mut |_| {}).expect("flies");
+    let run = lockstep::run_lockstep(&m, &opts, &mut |_| {}).expect("flies");
     assert!(run.summary.completed, "{}", run.summary.human());
     let first_s = first_report_mission_s(&path, &run.summary.events);
     let _ = std::fs::remove_file(&path);
@@ -123,16 +123,16 @@ async fn an_appearing_obstacle_is_first_reported_at_its_mission_time_over_udp() 
     let _one_at_a_time = common::udp_flight_lock();
     let m = appearing_obstacle_mission();
     let path = tlog_path("appears-udp");
-    let opts = tandem::runner::SitlRunOptions {
+    let opts = tandem::run::udp::SitlRunOptions {
         speedup: common::UDP_TEST_SPEEDUP,
         sim: SimOptions {
             tlog: Some(path.clone()),
             ..SimOptions::default()
         },
-        ..tandem::runner::SitlRunOptions::default()
+        ..tandem::run::udp::SitlRunOptions::default()
     };
     let (run, stats) =
-        tandem::runner::fly_on_sitl(&m, &opts, tandem::runner::Shutdown::never(), &mut |_| {})
+        tandem::run::udp::fly_on_sitl(&m, &opts, tandem::run::udp::Shutdown::never(), &mut |_| {})
             .await
             .unwrap_or_else(|e| panic!("{e:#}"));
     assert!(run.summary.completed, "{}", run.summary.human());
@@ -178,7 +178,7 @@ fn a_walking_obstacle_follows_the_run_seed() {
             seed: Some(seed),
             ..SimOptions::default()
         };
-        let run = sim::run_lockstep(&m, &opts, &mut |_| {}).expect("flies");
+        let run = lockstep::run_lockstep(&m, &opts, &mut |_| {}).expect("flies");
         run.summary.min_obstacle_clearance_m.expect("an obstacle")
     };
     let (a, b, a_again) = (clearance(1), clearance(2), clearance(1));
@@ -201,7 +201,7 @@ fn the_standalone_clock_starts_with_the_first_armed_heartbeat() {
         adjust: Some(|c| c.sim.mission_clock = tandem_sitl::config::MissionClock::FirstArm),
         ..SimOptions::default()
     };
-    let run = sim::run_lockstep(&m, &opts, &mut |_| {}).expect("flies");
+    let run = lockstep::run_lockstep(&m, &opts, &mut |_| {}).expect("flies");
     let first_s = first_report_mission_s(&path, &run.summary.events);
     let _ = std::fs::remove_file(&path);
     eprintln!(

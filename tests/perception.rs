@@ -6,7 +6,7 @@
 mod common;
 
 use mavlink::MessageData;
-use tandem::sim::{self, SimOptions};
+use tandem::run::lockstep::{self, SimOptions};
 use tandem::supervisor::events::EventKind;
 use tandem_sitl::vehicle::companion::CompanionReport;
 
@@ -40,7 +40,8 @@ fn obstacles_come_from_any_perception_link_and_either_message() {
         ),
     ];
     for (what, o) in cases {
-        let run = sim::run_lockstep(&m, &o, &mut |_| {}).unwrap_or_else(|e| panic!("{what}: {e}"));
+        let run =
+            lockstep::run_lockstep(&m, &o, &mut |_| {}).unwrap_or_else(|e| panic!("{what}: {e}"));
         let s = &run.summary;
         eprintln!(
             "{what}: clearance {:?}, arcs {}",
@@ -71,7 +72,7 @@ fn a_refused_stream_the_mission_does_not_need_is_only_an_event() {
         }),
         ..SimOptions::default()
     };
-    let run = sim::run_lockstep(&m, &o, &mut |_| {}).expect("flies");
+    let run = lockstep::run_lockstep(&m, &o, &mut |_| {}).expect("flies");
     assert!(run.summary.completed, "{}", run.summary.human());
     assert!(run.summary.events.iter().any(|e| matches!(
         &e.kind,
@@ -92,9 +93,9 @@ fn a_refused_stream_the_mission_needs_fails_the_start_saying_what_to_configure()
         }),
         ..SimOptions::default()
     };
-    let e = sim::run_lockstep(&m, &o, &mut |_| {}).expect_err("the start fails");
+    let e = lockstep::run_lockstep(&m, &o, &mut |_| {}).expect_err("the start fails");
     match e {
-        sim::SimError::Start(tandem::supervisor::StartError::StreamRefused {
+        lockstep::SimError::Start(tandem::supervisor::StartError::StreamRefused {
             message,
             hint,
             ..
@@ -112,17 +113,17 @@ fn a_refused_stream_the_mission_needs_fails_the_start_saying_what_to_configure()
 async fn a_perception_link_of_its_own_over_udp() {
     let _one_at_a_time = common::udp_flight_lock();
     let m = common::mission("avoid_1_lone.toml");
-    let opts = tandem::runner::SitlRunOptions {
+    let opts = tandem::run::udp::SitlRunOptions {
         speedup: common::UDP_TEST_SPEEDUP,
         sim: SimOptions {
             adjust: Some(sectors),
             perception_link: true,
             ..SimOptions::default()
         },
-        ..tandem::runner::SitlRunOptions::default()
+        ..tandem::run::udp::SitlRunOptions::default()
     };
     let (run, _) =
-        tandem::runner::fly_on_sitl(&m, &opts, tandem::runner::Shutdown::never(), &mut |_| {})
+        tandem::run::udp::fly_on_sitl(&m, &opts, tandem::run::udp::Shutdown::never(), &mut |_| {})
             .await
             .unwrap_or_else(|e| panic!("{e:#}"));
     let s = &run.summary;
@@ -133,12 +134,12 @@ async fn a_perception_link_of_its_own_over_udp() {
 
 fn silent(at_s: f64, for_s: f64) -> SimOptions {
     SimOptions {
-        script: vec![sim::Scripted::PerceptionSilent { at_s, for_s }],
+        script: vec![lockstep::Scripted::PerceptionSilent { at_s, for_s }],
         ..SimOptions::default()
     }
 }
 
-fn has(run: &sim::SimRun, pred: impl Fn(&EventKind) -> bool) -> bool {
+fn has(run: &lockstep::SimRun, pred: impl Fn(&EventKind) -> bool) -> bool {
     run.summary.events.iter().any(|e| pred(&e.kind))
 }
 
@@ -149,7 +150,7 @@ fn has(run: &sim::SimRun, pred: impl Fn(&EventKind) -> bool) -> bool {
 #[test]
 fn a_silent_perception_source_stops_the_formation_until_it_is_back() {
     let m = common::mission("avoid_1_lone.toml");
-    let run = sim::run_lockstep(&m, &silent(8.0, 3.0), &mut |_| {}).expect("flies");
+    let run = lockstep::run_lockstep(&m, &silent(8.0, 3.0), &mut |_| {}).expect("flies");
     let s = &run.summary;
     assert!(
         has(&run, |k| matches!(k, EventKind::PerceptionStale)),
@@ -168,7 +169,7 @@ fn a_silent_perception_source_stops_the_formation_until_it_is_back() {
     assert_eq!(s.collisions, 0, "{}", s.human());
     // The rover stood still while blind: the world's rover moved little
     // over the hold (its path time grew by about the hold).
-    let clean = sim::run_lockstep(&m, &SimOptions::default(), &mut |_| {}).expect("flies");
+    let clean = lockstep::run_lockstep(&m, &SimOptions::default(), &mut |_| {}).expect("flies");
     assert!(
         s.duration_s > clean.summary.duration_s + 1.0,
         "held {:.1} s against {:.1} s without the silence",
@@ -181,7 +182,7 @@ fn a_silent_perception_source_stops_the_formation_until_it_is_back() {
 #[test]
 fn a_short_perception_gap_is_not_a_failsafe() {
     let m = common::mission("avoid_1_lone.toml");
-    let run = sim::run_lockstep(&m, &silent(8.0, 0.8), &mut |_| {}).expect("flies");
+    let run = lockstep::run_lockstep(&m, &silent(8.0, 0.8), &mut |_| {}).expect("flies");
     assert!(
         !has(&run, |k| matches!(k, EventKind::PerceptionStale)),
         "{}",
@@ -195,12 +196,14 @@ fn a_short_perception_gap_is_not_a_failsafe() {
 #[test]
 fn a_perception_source_that_stays_silent_ends_the_mission() {
     let m = common::mission("avoid_1_lone.toml");
-    let run = sim::run_lockstep(&m, &silent(8.0, 60.0), &mut |_| {}).expect("flies");
+    let run = lockstep::run_lockstep(&m, &silent(8.0, 60.0), &mut |_| {}).expect("flies");
     let s = &run.summary;
     assert!(
         matches!(
             &s.outcome,
-            tandem::outcome::Outcome::Failed(tandem::outcome::FailReason::PerceptionLost { .. })
+            tandem::executor::outcome::Outcome::Failed(
+                tandem::executor::outcome::FailReason::PerceptionLost { .. }
+            )
         ),
         "{}",
         s.human()
@@ -210,7 +213,7 @@ fn a_perception_source_that_stays_silent_ends_the_mission() {
         has(&run, |k| matches!(
             k,
             EventKind::SafeState {
-                vehicle: tandem::outcome::Vehicle::Ugv,
+                vehicle: tandem::executor::outcome::Vehicle::Ugv,
                 action: tandem::supervisor::events::SafeAction::Hold,
                 done: true,
                 ..
@@ -231,13 +234,13 @@ fn avoidance_without_a_perception_source_does_not_start_unless_told() {
         adjust: Some(|c| c.sim.companion_hz = 0.0),
         ..SimOptions::default()
     };
-    let err = sim::run_lockstep(&m, &o, &mut |_| {}).expect_err("must not start blind");
+    let err = lockstep::run_lockstep(&m, &o, &mut |_| {}).expect_err("must not start blind");
     let text = format!("{err:#}");
     assert!(
         text.contains("perception") && text.contains("perception.required"),
         "{text}"
     );
     m.perception.required = false;
-    let run = sim::run_lockstep(&m, &o, &mut |_| {}).expect("flies blind when told to");
+    let run = lockstep::run_lockstep(&m, &o, &mut |_| {}).expect("flies blind when told to");
     assert!(run.summary.completed, "{}", run.summary.human());
 }

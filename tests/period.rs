@@ -6,11 +6,12 @@ mod common;
 
 use mavlink::dialects::ardupilotmega::MavMessage;
 use tandem::mission::Mission;
-use tandem::sim::SimOptions;
+use tandem::run::lockstep::SimOptions;
 
 /// UGV setpoints per second of mission time in a run folder's tlog.
 fn ugv_setpoint_rate(dir: &std::path::Path, m: &Mission, duration_s: f64) -> f64 {
-    let log = tandem::tlog::read_tlog(&dir.join(tandem::runlog::TLOG_FILE)).expect("tlog");
+    let log =
+        tandem::link::tlog::read_tlog(&dir.join(tandem::run::folder::TLOG_FILE)).expect("tlog");
     let n = log
         .entries
         .iter()
@@ -34,7 +35,7 @@ fn the_setpoint_rate_follows_period_s_in_lockstep() {
         let dir =
             std::env::temp_dir().join(format!("tandem-period-{}-{period_s}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        let run = tandem::runlog::sim_to_folder(&m, &SimOptions::default(), &dir, &mut |_| {})
+        let run = tandem::run::folder::sim_to_folder(&m, &SimOptions::default(), &dir, &mut |_| {})
             .expect("flies");
         assert!(run.summary.completed, "{period_s}: {}", run.summary.human());
         let rate = ugv_setpoint_rate(&dir, &m, run.summary.duration_s);
@@ -58,18 +59,22 @@ async fn the_setpoint_rate_follows_period_s_over_udp() {
         ));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).expect("dir");
-        let opts = tandem::runner::SitlRunOptions {
+        let opts = tandem::run::udp::SitlRunOptions {
             speedup: common::UDP_TEST_SPEEDUP,
             sim: SimOptions {
-                tlog: Some(dir.join(tandem::runlog::TLOG_FILE)),
+                tlog: Some(dir.join(tandem::run::folder::TLOG_FILE)),
                 ..SimOptions::default()
             },
-            ..tandem::runner::SitlRunOptions::default()
+            ..tandem::run::udp::SitlRunOptions::default()
         };
-        let (run, _) =
-            tandem::runner::fly_on_sitl(&m, &opts, tandem::runner::Shutdown::never(), &mut |_| {})
-                .await
-                .unwrap_or_else(|e| panic!("{e:#}"));
+        let (run, _) = tandem::run::udp::fly_on_sitl(
+            &m,
+            &opts,
+            tandem::run::udp::Shutdown::never(),
+            &mut |_| {},
+        )
+        .await
+        .unwrap_or_else(|e| panic!("{e:#}"));
         assert!(run.summary.completed, "{period_s}: {}", run.summary.human());
         let rate = ugv_setpoint_rate(&dir, &m, run.summary.duration_s);
         assert!(

@@ -2,15 +2,15 @@
 
 use std::path::{Path, PathBuf};
 use tandem::mission::Mission;
-use tandem::plots::{self, ERROR_LABELS};
-use tandem::runlog::{self, PLOTS_DIR};
-use tandem::sim::{SimOptions, SimRun};
+use tandem::report::plots::{self, ERROR_LABELS};
+use tandem::run::folder::{self, PLOTS_DIR};
+use tandem::run::lockstep::{SimOptions, SimRun};
 
 fn fly(mission_text: &str, name: &str) -> (PathBuf, SimRun) {
     let m = Mission::from_toml_str(mission_text).expect("mission validates");
     let dir = std::env::temp_dir().join(format!("tandem-plots-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let run = runlog::sim_to_folder(&m, &SimOptions::default(), &dir, &mut |_| {}).expect("sim");
+    let run = folder::sim_to_folder(&m, &SimOptions::default(), &dir, &mut |_| {}).expect("sim");
     (dir, run)
 }
 
@@ -267,7 +267,8 @@ fn a_moving_obstacle_is_drawn_as_its_trail() {
         "a body at the start, every 10 s and at the end of {end_s} s"
     );
     // arcs.json carries the trail for a redraw.
-    let arcs = std::fs::read_to_string(dir.join(tandem::record::ARCS_FILE)).expect("arcs.json");
+    let arcs =
+        std::fs::read_to_string(dir.join(tandem::report::record::ARCS_FILE)).expect("arcs.json");
     assert!(arcs.contains("\"trail\""), "{arcs}");
     std::fs::remove_dir_all(dir.join(PLOTS_DIR)).expect("remove plots");
     plots::render_run_folder(&dir).expect("redraw");

@@ -5,11 +5,11 @@
 mod common;
 
 use tandem::mission::{Mission, OffsetEstimation};
-use tandem::sim::{self, SimOptions, SimRun};
+use tandem::run::lockstep::{self, SimOptions, SimRun};
 use tandem::supervisor::events::EventKind;
 
 fn fly(m: &Mission, o: &SimOptions) -> SimRun {
-    sim::run_lockstep(m, o, &mut |_| {}).unwrap_or_else(|e| panic!("{e:#}"))
+    lockstep::run_lockstep(m, o, &mut |_| {}).unwrap_or_else(|e| panic!("{e:#}"))
 }
 
 /// The UAV's receiver 1.5 m off horizontally and 1 m vertically (the
@@ -35,8 +35,8 @@ fn a_constant_offset_is_measured_before_the_flight() {
     let mut blind = m.clone();
     blind.relative.estimate = OffsetEstimation::None;
     blind.relative.max_preflight_offset_m = 0.75;
-    match sim::run_lockstep(&blind, &biased(), &mut |_| {}) {
-        Err(sim::SimError::Start(tandem::supervisor::StartError::PreFlight(msg))) => {
+    match lockstep::run_lockstep(&blind, &biased(), &mut |_| {}) {
+        Err(lockstep::SimError::Start(tandem::supervisor::StartError::PreFlight(msg))) => {
             assert!(msg.contains("relative.estimate"), "{msg}")
         }
         Err(e) => panic!("expected a pre-flight refusal, got {e}"),

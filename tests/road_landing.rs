@@ -9,15 +9,15 @@
 
 mod common;
 
-use tandem::batch;
-use tandem::sim::{self, SimOptions};
+use tandem::run::batch;
+use tandem::run::lockstep::{self, SimOptions};
 
 const RUNS: usize = 10;
 
 fn lands_every_time_at_speed(file: &str, speed_mps: f64) {
     let m = common::mission(file);
     // One run: the touchdown is at road speed, on the platform.
-    let run = sim::run_lockstep(&m, &SimOptions::default(), &mut |_| {})
+    let run = lockstep::run_lockstep(&m, &SimOptions::default(), &mut |_| {})
         .unwrap_or_else(|e| panic!("{file}: {e:#}"));
     let s = &run.summary;
     assert!(s.completed, "{}", s.human());
@@ -58,7 +58,7 @@ fn lands_on_the_car_at_4_2_mps() {
 fn without_the_lag_correction_the_uav_trails_the_car() {
     let mut m = common::mission("road_landing_4_2mps.toml");
     m.uav.lag_correction_per_s = 0.0;
-    let run = sim::run_lockstep(&m, &SimOptions::default(), &mut |_| {})
+    let run = lockstep::run_lockstep(&m, &SimOptions::default(), &mut |_| {})
         .unwrap_or_else(|e| panic!("{e:#}"));
     let s = &run.summary;
     assert!(

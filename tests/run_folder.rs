@@ -2,10 +2,10 @@
 
 use std::path::{Path, PathBuf};
 use tandem::mission::Mission;
-use tandem::runlog::{
+use tandem::run::folder::{
     self, ARCS_FILE, MISSION_FILE, PLOTS_DIR, STEPS_FILE, SUMMARY_FILE, TLOG_FILE,
 };
-use tandem::sim::SimOptions;
+use tandem::run::lockstep::SimOptions;
 
 fn fresh_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("tandem-{name}-{}", std::process::id()));
@@ -23,7 +23,7 @@ fn a_sim_run_folder_has_every_file_and_consistent_counts() {
     let m = Mission::load(&mission_file()).expect("mission loads");
     let dir = fresh_dir("run-folder");
     // WHEN it is flown into a run folder
-    let run = runlog::sim_to_folder(&m, &SimOptions::default(), &dir, &mut |_| {}).expect("sim");
+    let run = folder::sim_to_folder(&m, &SimOptions::default(), &dir, &mut |_| {}).expect("sim");
     // THEN every file is there and not empty
     for f in [MISSION_FILE, STEPS_FILE, TLOG_FILE, SUMMARY_FILE, ARCS_FILE] {
         let len = std::fs::metadata(dir.join(f)).map(|m| m.len()).unwrap_or(0);
@@ -40,7 +40,7 @@ fn a_sim_run_folder_has_every_file_and_consistent_counts() {
         std::fs::read_to_string(dir.join(MISSION_FILE)).expect("mission"),
         m.source
     );
-    let summary = runlog::read_summary(&dir).expect("summary.json parses");
+    let summary = folder::read_summary(&dir).expect("summary.json parses");
     let steps = summary["steps"].as_u64().expect("steps");
     assert_eq!(steps as usize, run.summary.steps);
     let mut rows = csv::Reader::from_path(dir.join(STEPS_FILE)).expect("csv");
@@ -51,7 +51,7 @@ fn a_sim_run_folder_has_every_file_and_consistent_counts() {
         .link
         .expect("the virtual link fills link counts");
     assert_eq!(summary["link"]["sent"].as_u64(), Some(link.sent));
-    let log = tandem::tlog::read_tlog(&dir.join(TLOG_FILE)).expect("tlog reads back");
+    let log = tandem::link::tlog::read_tlog(&dir.join(TLOG_FILE)).expect("tlog reads back");
     assert_eq!(log.undecoded_frames, 0);
     let by_system = log.counts_by_system();
     let controller = by_system.get(&255).copied().unwrap_or(0);

@@ -19,9 +19,9 @@ use std::time::Duration;
 
 use mavlink::dialects::ardupilotmega as apm;
 use mavlink::MavHeader;
+use tandem::executor::outcome::{Outcome, Signal, StopReason};
 use tandem::link::signing::{LinkSigner, Refusal, SigningKey, SigningSetup};
-use tandem::outcome::{Outcome, Signal, StopReason};
-use tandem::runner::{self, RunError, RunOptions, Shutdown, SitlRunOptions};
+use tandem::run::udp::{self, RunError, RunOptions, Shutdown, SitlRunOptions};
 use tandem::supervisor::events::EventKind;
 use tandem::supervisor::{LinkId, StartError};
 use tandem_sitl::server::{Sitl, SitlHandle};
@@ -44,7 +44,8 @@ fn sitl_key(passphrase: &str) -> tandem_sitl::signing::SecretKey {
 
 /// tandem-sitl for `m` keyed with `key` (or not), obeying only tandem's id.
 async fn start_sitl(m: &tandem::mission::Mission, key: Option<&str>) -> SitlHandle {
-    let mut config = tandem::sim::sitl_config_for(m, &tandem::sim::SimOptions::default());
+    let mut config =
+        tandem::run::lockstep::sitl_config_for(m, &tandem::run::lockstep::SimOptions::default());
     config.speedup = SPEEDUP;
     config.sim.enforce_gcs_system_id = true;
     config.signing_key = key.map(sitl_key);
@@ -74,7 +75,7 @@ async fn signed_moving_landing_over_udp() {
         signing: Some(setup(PASSPHRASE)),
         ..SitlRunOptions::default()
     };
-    let (run, stats) = runner::fly_on_sitl(&m, &opts, Shutdown::never(), &mut |_| {})
+    let (run, stats) = udp::fly_on_sitl(&m, &opts, Shutdown::never(), &mut |_| {})
         .await
         .unwrap_or_else(|e| panic!("{e:#}"));
     let s = run.summary;
@@ -204,7 +205,7 @@ async fn replays_and_intruders_are_refused_in_flight() {
     let counted = steps.clone();
     let uav_system_id = m.uav.system_id;
     let flight = tokio::spawn(async move {
-        runner::fly(&m, &options, shutdown, &mut |_| {
+        udp::fly(&m, &options, shutdown, &mut |_| {
             counted.fetch_add(1, Ordering::Relaxed);
         })
         .await
@@ -317,7 +318,7 @@ async fn a_vehicle_that_does_not_sign_fails_the_start_naming_signing() {
         let sitl = start_sitl(&m, vehicle_key).await;
         let options = run_options(sitl.ugv_addr, sitl.uav_addr, setup(PASSPHRASE));
         let started = std::time::Instant::now();
-        let result = runner::fly(&m, &options, Shutdown::never(), &mut |_| {}).await;
+        let result = udp::fly(&m, &options, Shutdown::never(), &mut |_| {}).await;
         let wall_s = started.elapsed().as_secs_f64();
         sitl.shutdown().await;
         let Err(RunError::Start(e @ StartError::SigningRefused { refusal, count, .. })) = &result
@@ -341,14 +342,14 @@ async fn a_vehicle_that_does_not_sign_fails_the_start_naming_signing() {
 }
 
 /// The raw frame of a `.tlog` entry, as a signing check takes it.
-fn raw_frame(entry: &tandem::tlog::TlogEntry) -> mavlink::MAVLinkMessageRaw {
+fn raw_frame(entry: &tandem::link::tlog::TlogEntry) -> mavlink::MAVLinkMessageRaw {
     mavlink::MavlinkReader::new(&entry.frame[..])
         .read_any_raw_message::<apm::MavMessage>()
         .expect("a logged frame reads back")
 }
 
 /// A signed frame's link id (the first signature byte).
-fn signature_link_id(entry: &tandem::tlog::TlogEntry) -> u8 {
+fn signature_link_id(entry: &tandem::link::tlog::TlogEntry) -> u8 {
     entry.frame[entry.frame.len() - 13]
 }
 
@@ -373,7 +374,7 @@ async fn frames_replayed_from_the_tlog_are_refused() {
     let counted = steps.clone();
     let (ugv_id, uav_id) = (m.ugv.system_id, m.uav.system_id);
     let flight = tokio::spawn(async move {
-        runner::fly(&m, &options, shutdown, &mut |_| {
+        udp::fly(&m, &options, shutdown, &mut |_| {
             counted.fetch_add(1, Ordering::Relaxed);
         })
         .await
@@ -381,7 +382,7 @@ async fn frames_replayed_from_the_tlog_are_refused() {
     wait_until("100 control steps", || steps.load(Ordering::Relaxed) >= 100).await;
 
     // The log so far (it is flushed as frames come).
-    let log = tandem::tlog::read_tlog(&tlog_path).expect("the tlog reads");
+    let log = tandem::link::tlog::read_tlog(&tlog_path).expect("the tlog reads");
     let ours = tandem::link::DEFAULT_OUR_SYSTEM_ID;
     let unsigned = log.entries.iter().filter(|e| !e.is_signed()).count();
     assert_eq!(unsigned, 0, "every logged frame keeps its signature");

@@ -88,7 +88,7 @@ fn constant_speed_runs_are_faster_in_the_curves_than_speed_reduction() {
         assert_landings_on_platform(s, 0.05);
     }
     // Vd stays at 0.45 without the reduction and drops below it with it.
-    let min_vd = |rows: &[tandem::sim::Row]| {
+    let min_vd = |rows: &[tandem::run::lockstep::Row]| {
         rows.iter()
             .filter(|r| r.phase == "navigate")
             .map(|r| r.vd_mps)
@@ -165,11 +165,11 @@ fn lockstep_is_deterministic_for_a_seed() {
 #[test]
 fn different_ekf_origins_land_in_one_frame() {
     let m = mission("thesis_4_1_1_vmax065.toml");
-    let o = tandem::sim::SimOptions {
+    let o = tandem::run::lockstep::SimOptions {
         uav_origin_offset_m: Some([11.0, -3.0]),
-        ..tandem::sim::SimOptions::default()
+        ..tandem::run::lockstep::SimOptions::default()
     };
-    let s = tandem::sim::run_lockstep(&m, &o, &mut |_| {})
+    let s = tandem::run::lockstep::run_lockstep(&m, &o, &mut |_| {})
         .expect("mission simulates")
         .summary;
     assert!(s.completed, "{}", s.human());

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 use tandem::mission::Mission;
-use tandem::sim::SimOptions;
+use tandem::run::lockstep::SimOptions;
 
 #[test]
 fn pymavlink_reads_the_tlog_with_the_summary_counts() {
@@ -11,10 +11,10 @@ fn pymavlink_reads_the_tlog_with_the_summary_counts() {
     let m = Mission::load(&root.join("missions/thesis_4_1_2.toml")).expect("mission loads");
     let dir = std::env::temp_dir().join(format!("tandem-pymavlink-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let run =
-        tandem::runlog::sim_to_folder(&m, &SimOptions::default(), &dir, &mut |_| {}).expect("sim");
+    let run = tandem::run::folder::sim_to_folder(&m, &SimOptions::default(), &dir, &mut |_| {})
+        .expect("sim");
     let link = run.summary.link.expect("link counts");
-    let tlog = dir.join(tandem::runlog::TLOG_FILE);
+    let tlog = dir.join(tandem::run::folder::TLOG_FILE);
     // WHEN pymavlink's mavlink_connection reads the log
     let out = std::process::Command::new("python3")
         .arg(root.join("tests/interop/read_tlog.py"))
@@ -39,7 +39,7 @@ fn pymavlink_reads_the_tlog_with_the_summary_counts() {
         .sum();
     assert_eq!(from_vehicles, link.received);
     // ... and the same counts per message type as tandem's own reader
-    let ours = tandem::tlog::read_tlog(&tlog).expect("tlog reads back");
+    let ours = tandem::link::tlog::read_tlog(&tlog).expect("tlog reads back");
     for (kind, n) in ours.counts_by_type() {
         assert_eq!(counts["by_type"][&kind].as_u64(), Some(n), "{kind}");
     }
@@ -59,17 +59,17 @@ async fn pymavlink_reads_a_udp_flight_tlog_with_the_summary_counts() {
     let m = Mission::load(&root.join("missions/thesis_4_1_1_vmax065.toml")).expect("mission loads");
     let dir = std::env::temp_dir().join(format!("tandem-udp-tlog-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let mut folder = tandem::runlog::FlightFolder::create(&dir, &m).expect("folder");
-    let opts = tandem::runner::SitlRunOptions {
+    let mut folder = tandem::run::folder::FlightFolder::create(&dir, &m).expect("folder");
+    let opts = tandem::run::udp::SitlRunOptions {
         speedup: 5.0,
-        sim: tandem::sim::SimOptions {
+        sim: tandem::run::lockstep::SimOptions {
             tlog: Some(folder.tlog_path()),
             ..Default::default()
         },
-        ..tandem::runner::SitlRunOptions::default()
+        ..tandem::run::udp::SitlRunOptions::default()
     };
-    let shutdown = tandem::runner::Shutdown::never();
-    let (run, _) = tandem::runner::fly_on_sitl(&m, &opts, shutdown, &mut |row| folder.row(row))
+    let shutdown = tandem::run::udp::Shutdown::never();
+    let (run, _) = tandem::run::udp::fly_on_sitl(&m, &opts, shutdown, &mut |row| folder.row(row))
         .await
         .expect("flies");
     folder.finish(&run).expect("folder finishes");
@@ -88,7 +88,7 @@ async fn pymavlink_reads_a_udp_flight_tlog_with_the_summary_counts() {
     let link = run.summary.link.expect("link counts");
     let out = std::process::Command::new("python3")
         .arg(root.join("tests/interop/read_tlog.py"))
-        .arg(dir.join(tandem::runlog::TLOG_FILE))
+        .arg(dir.join(tandem::run::folder::TLOG_FILE))
         .output()
         .expect("python3 runs");
     let stderr = String::from_utf8_lossy(&out.stderr);

@@ -5,9 +5,9 @@
 mod common;
 
 use std::time::Duration;
-use tandem::outcome::{Outcome, Signal, StopReason, Vehicle};
-use tandem::runner::{self, Shutdown, SitlRunOptions};
-use tandem::sim::SimOptions;
+use tandem::executor::outcome::{Outcome, Signal, StopReason, Vehicle};
+use tandem::run::lockstep::SimOptions;
+use tandem::run::udp::{self, Shutdown, SitlRunOptions};
 use tandem::supervisor::events::{EventKind, SafeAction};
 use tandem_sitl::config::{LinkConfig, LinkCut};
 
@@ -34,7 +34,7 @@ async fn two_second_uav_cut_over_udp() {
         cuts: vec!["uav:20:2".parse::<LinkCut>().expect("cut")],
         ..LinkConfig::default()
     };
-    let (run, _) = runner::fly_on_sitl(&m, &opts(link), Shutdown::never(), &mut |_| {})
+    let (run, _) = udp::fly_on_sitl(&m, &opts(link), Shutdown::never(), &mut |_| {})
         .await
         .unwrap_or_else(|e| panic!("{e:#}"));
     let s = &run.summary;
@@ -69,7 +69,7 @@ async fn sigterm_over_udp_makes_both_safe() {
         tokio::time::sleep(Duration::from_secs_f64(20.0 / SPEEDUP)).await;
         let _ = tx.send(Signal::Terminate);
     });
-    let (run, _) = runner::fly_on_sitl(&m, &opts(LinkConfig::default()), shutdown, &mut |_| {})
+    let (run, _) = udp::fly_on_sitl(&m, &opts(LinkConfig::default()), shutdown, &mut |_| {})
         .await
         .unwrap_or_else(|e| panic!("{e:#}"));
     let s = &run.summary;

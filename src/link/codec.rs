@@ -27,7 +27,8 @@
 //! OBSTACLE_DISTANCE_3D is accepted in MAV_FRAME_BODY_FRD (what ArduPilot's
 //! AP_Proximity_MAV accepts) and MAV_FRAME_LOCAL_NED only.
 
-use crate::frames::{yaw_rate_enu_to_ned, Enu, Ned, YawNed};
+use crate::core::control::LandedState;
+use crate::core::frames::{yaw_rate_enu_to_ned, Enu, Ned, YawNed};
 use crate::link::frame::GeoPoint;
 use mavlink::dialects::ardupilotmega as apm;
 use mavlink::MessageData;
@@ -306,16 +307,6 @@ pub struct GlobalPosition {
     pub heading_ned: Option<YawNed>,
 }
 
-/// EXTENDED_SYS_STATE landed_state (Rover always reports Undefined).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LandedState {
-    Undefined,
-    OnGround,
-    InAir,
-    Takeoff,
-    Landing,
-}
-
 /// The commands this controller sends (others appear as `Other`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MavCommand {
@@ -464,7 +455,9 @@ pub enum Decoded {
     GlobalPosition(GlobalPosition),
     /// GPS_GLOBAL_ORIGIN: the EKF origin of the vehicle's local frame.
     EkfOrigin(GeoPoint),
-    LandedState(LandedState),
+    /// EXTENDED_SYS_STATE's landed state; `None`: UNDEFINED (a rover
+    /// always reports it).
+    LandedState(Option<LandedState>),
     CommandAck(CommandAck),
     StatusText(StatusText),
     Obstacle(ObstacleReport),
@@ -677,7 +670,7 @@ pub fn decode(msg: &MavMessage) -> Result<Option<Decoded>, DecodeError> {
                 time_boot_ms: a.time_boot_ms,
                 roll_rad: bounded(N, "roll", a.roll, MAX_ANGLE_RAD)?,
                 pitch_rad: bounded(N, "pitch", a.pitch, MAX_ANGLE_RAD)?,
-                yaw_ned: YawNed(crate::frames::wrap_pi(bounded(
+                yaw_ned: YawNed(crate::core::frames::wrap_pi(bounded(
                     N,
                     "yaw",
                     a.yaw,
@@ -694,7 +687,7 @@ pub fn decode(msg: &MavMessage) -> Result<Option<Decoded>, DecodeError> {
             }
             let heading_ned = match g.hdg {
                 HEADING_UNKNOWN_CDEG => None,
-                h if h < 36_000 => Some(YawNed(crate::frames::wrap_pi(
+                h if h < 36_000 => Some(YawNed(crate::core::frames::wrap_pi(
                     (f64::from(h) * 0.01).to_radians(),
                 ))),
                 h => {
@@ -724,11 +717,11 @@ pub fn decode(msg: &MavMessage) -> Result<Option<Decoded>, DecodeError> {
         M::EXTENDED_SYS_STATE(s) => {
             use apm::MavLandedState as L;
             Decoded::LandedState(match s.landed_state {
-                L::MAV_LANDED_STATE_UNDEFINED => LandedState::Undefined,
-                L::MAV_LANDED_STATE_ON_GROUND => LandedState::OnGround,
-                L::MAV_LANDED_STATE_IN_AIR => LandedState::InAir,
-                L::MAV_LANDED_STATE_TAKEOFF => LandedState::Takeoff,
-                L::MAV_LANDED_STATE_LANDING => LandedState::Landing,
+                L::MAV_LANDED_STATE_UNDEFINED => None,
+                L::MAV_LANDED_STATE_ON_GROUND => Some(LandedState::OnGround),
+                L::MAV_LANDED_STATE_IN_AIR => Some(LandedState::InAir),
+                L::MAV_LANDED_STATE_TAKEOFF => Some(LandedState::Takeoff),
+                L::MAV_LANDED_STATE_LANDING => Some(LandedState::Landing),
             })
         }
         M::COMMAND_ACK(a) => Decoded::CommandAck(CommandAck {
@@ -1130,7 +1123,7 @@ pub fn encode_uav_trajectory(
     )?;
     let v = t.velocity.to_ned();
     let a = t.acceleration.to_ned();
-    let yaw_ned = crate::frames::YawEnu(yaw).to_ned().0;
+    let yaw_ned = crate::core::frames::YawEnu(yaw).to_ned().0;
     Ok(MavMessage::SET_POSITION_TARGET_LOCAL_NED(
         apm::SET_POSITION_TARGET_LOCAL_NED_DATA {
             time_boot_ms: 0,
@@ -1143,7 +1136,7 @@ pub fn encode_uav_trajectory(
             afx: a.north() as f32,
             afy: a.east() as f32,
             afz: a.down() as f32,
-            yaw: crate::frames::wrap_pi(yaw_ned) as f32,
+            yaw: crate::core::frames::wrap_pi(yaw_ned) as f32,
             yaw_rate: yaw_rate_enu_to_ned(yaw_rate) as f32,
             type_mask: apm::PositionTargetTypemask::empty(),
             target_system: target.system_id,
@@ -1842,7 +1835,7 @@ mod tests {
         };
         assert_eq!(
             decoded(&MavMessage::EXTENDED_SYS_STATE(s)),
-            Decoded::LandedState(LandedState::Takeoff)
+            Decoded::LandedState(Some(LandedState::Takeoff))
         );
         let ack = apm::COMMAND_ACK_DATA {
             command: apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,

@@ -25,7 +25,7 @@
 //! - Local NED velocities are used as mission velocities unrotated; the
 //!   meridian convergence between two origins a few km apart is < 1e-3 rad.
 
-use crate::frames::{Enu, Ned};
+use crate::core::frames::{Enu, Ned};
 use thiserror::Error;
 
 /// ArduPilot's LOCATION_SCALING_FACTOR expressed per degree (m/deg):

@@ -19,7 +19,7 @@
 //! What is said on the links and when — heartbeats, streams, commands and
 //! their acks, setpoints, failsafes — is the sans-IO
 //! [`crate::supervisor`]'s; the async loop that moves its frames is
-//! [`crate::runner`].
+//! [`crate::run::udp`].
 //!
 //! Known limitations: garbage and bad-CRC frames are skipped by rust-mavlink
 //! without a count.
@@ -28,6 +28,7 @@ pub mod codec;
 pub mod connection;
 pub mod frame;
 pub mod signing;
+pub mod tlog;
 
 pub use codec::{CopterMode, RoverMode, SetpointLimits, TelemetryMessage, VehicleMode};
 pub use connection::Endpoint;

@@ -33,7 +33,7 @@ use mavlink::dialects::ardupilotmega as apm;
 use mavlink::{MAVLinkMessageRaw, MAVLinkV2MessageRaw, MavHeader, MessageData};
 use sha2::{Digest, Sha256};
 use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Frames a keyed ArduPilot accepts unsigned (`accept_unsigned_callback`).
 // RADIO is superseded, but ArduPilot still lists it.
@@ -244,61 +244,6 @@ impl LinkSigner {
             other => other,
         }
     }
-}
-
-/// The key a mission file's `[signing]` names, with errors that name the
-/// file, the line and the key; `None` without `[signing]`.
-pub fn mission_signing(
-    mission: &crate::mission::Mission,
-    mission_file: &Path,
-) -> Result<Option<SigningSetup>, crate::mission::MissionError> {
-    let Some(s) = &mission.signing else {
-        return Ok(None);
-    };
-    let source = match &s.key {
-        KeySource::File(p) if p.is_relative() => KeySource::File(
-            mission_file
-                .parent()
-                .map_or_else(|| p.clone(), |dir| dir.join(p)),
-        ),
-        other => other.clone(),
-    };
-    let key = SigningKey::load(&source).map_err(|e| crate::mission::MissionError::Invalid {
-        file: Some(mission_file.display().to_string()),
-        key: s.key_name().to_string(),
-        line: s.line,
-        message: e.to_string(),
-    })?;
-    Ok(Some(SigningSetup {
-        key,
-        require_signed: s.require_signed,
-    }))
-}
-
-/// The signing of a flight: `--signing-key-file` when given (the mission's
-/// `require_signed` still applies, default on), else the mission's.
-pub fn flight_signing(
-    mission: &crate::mission::Mission,
-    mission_file: &Path,
-    key_file: Option<&Path>,
-) -> Result<Option<SigningSetup>, SigningError> {
-    match key_file {
-        Some(path) => Ok(Some(SigningSetup {
-            key: SigningKey::load(&KeySource::File(path.to_path_buf()))
-                .map_err(SigningError::KeyFile)?,
-            require_signed: mission.signing.as_ref().is_none_or(|s| s.require_signed),
-        })),
-        None => Ok(mission_signing(mission, mission_file)?),
-    }
-}
-
-/// Why a flight's signing could not be set up.
-#[derive(Debug, thiserror::Error)]
-pub enum SigningError {
-    #[error("--signing-key-file: {0}")]
-    KeyFile(#[source] KeyError),
-    #[error(transparent)]
-    Mission(#[from] crate::mission::MissionError),
 }
 
 #[cfg(test)]

@@ -24,13 +24,15 @@
 mod error;
 pub mod limits;
 mod raw;
+pub mod signing;
 mod validate;
+pub mod world;
 
 pub use error::MissionError;
 
-use crate::expr::{Expr, ExprError};
-use crate::frames::wrap_pi;
-use crate::path::{Path, PathSpec};
+use crate::core::expr::{Expr, ExprError};
+use crate::core::frames::wrap_pi;
+use crate::core::path::{Path, PathSpec};
 use std::collections::BTreeMap;
 
 /// A validated mission.
@@ -133,7 +135,7 @@ pub struct UavConfig {
     /// What the UAV is sent: `"trajectory"` (position + velocity +
     /// acceleration targets its autopilot tracks, the default: no model
     /// needed) or `"velocity"` (the thesis compensator 2.36 on `model_k`).
-    pub command: crate::control::UavCommandMode,
+    pub command: crate::core::control::UavCommandMode,
     /// Bound of the acceleration feed-forward of a trajectory target, m/s², > 0.
     pub max_accel_mps2: f64,
     /// A trajectory target leads the measured UGV by this long, s, ≥ 0
@@ -453,13 +455,13 @@ pub struct AvoidanceConfig {
     pub known_obstacles: Vec<Obstacle>,
     /// How moving obstacles are planned against in time
     /// (`moving`, `moving_horizon_s`, `moving_margin_m`).
-    pub moving: crate::moving::MovingParams,
+    pub moving: crate::avoid::moving::MovingParams,
     /// Longest wait for a moving obstacle before the mission ends stopped, s.
     pub max_wait_s: f64,
     /// How a cluster of overlapping avoidance circles is gone round:
     /// `"circles"` (default, the thesis chain 3.15) or `"ellipse"` (one
     /// enclosing ellipse per cluster, issue 12).
-    pub cluster: crate::avoidance::ClusterModel,
+    pub cluster: crate::avoid::planner::ClusterModel,
 }
 
 /// The landing platform on the UGV.
@@ -541,7 +543,7 @@ pub enum InterruptAction {
 }
 
 /// How tandem estimates the offset between the UAV's and the UGV's position
-/// sources (two GPS receivers disagree by metres; see [`crate::relative`]).
+/// sources (two GPS receivers disagree by metres; see [`crate::core::relative`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum OffsetEstimation {
@@ -561,7 +563,7 @@ pub enum OffsetEstimation {
 pub struct RelativeConfig {
     pub estimate: OffsetEstimation,
     /// The estimator's model (prior, drift, measurement noise).
-    pub model: crate::relative::OffsetModel,
+    pub model: crate::core::relative::OffsetModel,
     /// The pre-flight check accepts the UAV's report this far from the
     /// platform centre (m); with an estimate, what lies beyond the platform
     /// is taken as the offset between the sources.
@@ -603,6 +605,9 @@ pub const DEFAULT_SEARCH_S: f64 = 5.0;
 /// two. A UAV truly this close beside the platform cannot be told from a
 /// disagreement by GPS alone: the operator puts it on the platform.
 pub const DEFAULT_MAX_PREFLIGHT_OFFSET_M: f64 = 2.5;
+/// Without an estimate, the pre-flight check accepts the platform radius
+/// plus this much (m): the GPS and EKF noise of two vehicles at rest.
+pub const PREFLIGHT_PLATFORM_SLACK_M: f64 = 0.5;
 
 /// Failsafes.
 #[derive(Debug, Clone, Copy, PartialEq)]

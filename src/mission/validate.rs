@@ -6,7 +6,7 @@ use super::error::LineIndex;
 use super::limits::{limit_for, Limit, MAX_EXTENT_M};
 use super::raw::*;
 use super::*;
-use crate::path::PathError;
+use crate::core::path::PathError;
 use std::f64::consts::{FRAC_PI_2, PI};
 
 type Result<T> = std::result::Result<T, MissionError>;
@@ -496,11 +496,11 @@ impl<'a> Ctx<'a> {
             ],
             OffsetEstimation::Preflight,
         )?;
-        let d = crate::relative::OffsetModel::default();
+        let d = crate::core::relative::OffsetModel::default();
         let num = |field: &str, v: &Option<S<f64>>, rule: Rule, default: f64, unit: &str| {
             self.num("relative", field, v, rule, Some(default), unit, line)
         };
-        let model = crate::relative::OffsetModel {
+        let model = crate::core::relative::OffsetModel {
             prior_sigma_m: num(
                 "prior_sigma_m",
                 &r.prior_sigma_m,
@@ -532,7 +532,7 @@ impl<'a> Ctx<'a> {
         };
         // Without an estimate the check is as strict as the platform: a UAV
         // off it is off it. With one, metres of disagreement are the offset.
-        let strict = platform.radius_m + crate::supervisor::PREFLIGHT_PLATFORM_SLACK_M;
+        let strict = platform.radius_m + PREFLIGHT_PLATFORM_SLACK_M;
         let max_default = match estimate {
             OffsetEstimation::None => strict,
             _ => DEFAULT_MAX_PREFLIGHT_OFFSET_M,
@@ -935,10 +935,13 @@ impl<'a> Ctx<'a> {
                 "uav.command",
                 &u.command,
                 &[
-                    ("trajectory", crate::control::UavCommandMode::Trajectory),
-                    ("velocity", crate::control::UavCommandMode::Velocity),
+                    (
+                        "trajectory",
+                        crate::core::control::UavCommandMode::Trajectory,
+                    ),
+                    ("velocity", crate::core::control::UavCommandMode::Velocity),
                 ],
-                crate::control::UavCommandMode::Trajectory,
+                crate::core::control::UavCommandMode::Trajectory,
             )?,
             max_accel_mps2: pos(
                 "max_accel_mps2",
@@ -1813,7 +1816,7 @@ impl<'a> Ctx<'a> {
         };
         // What only the whole motion can tell (a walk's start inside its
         // area, a loop of some length), as the simulator will build it.
-        if let Err(e) = crate::sim::obstacle_track(start_m, &motion, 0, 0) {
+        if let Err(e) = crate::mission::world::obstacle_track(start_m, &motion, 0, 0) {
             let (field, l) = match &motion.kind {
                 ObstacleMotionKind::Walk { .. } => {
                     ("walk_area_m", o.walk_area_m.as_ref().map(|v| self.line(v)))
@@ -1930,10 +1933,10 @@ impl<'a> Ctx<'a> {
             "avoidance.cluster",
             cluster,
             &[
-                ("circles", crate::avoidance::ClusterModel::Circles),
-                ("ellipse", crate::avoidance::ClusterModel::Ellipse),
+                ("circles", crate::avoid::planner::ClusterModel::Circles),
+                ("ellipse", crate::avoid::planner::ClusterModel::Ellipse),
             ],
-            crate::avoidance::ClusterModel::Circles,
+            crate::avoid::planner::ClusterModel::Circles,
         )?;
         let enabled = enabled.map(|v| *v.get_ref()).unwrap_or(true);
         let r_det_m = self.num(
@@ -1985,15 +1988,18 @@ impl<'a> Ctx<'a> {
             false,
         )?;
         let a = raw.as_ref().map(|t| t.get_ref());
-        let d = crate::moving::MovingParams::default();
+        let d = crate::avoid::moving::MovingParams::default();
         let mode = self.choice(
             "avoidance.moving",
             a.map_or(&None, |a| &a.moving),
             &[
-                ("plan", crate::moving::MovingMode::Plan),
-                ("stop_and_wait", crate::moving::MovingMode::StopAndWait),
+                ("plan", crate::avoid::moving::MovingMode::Plan),
+                (
+                    "stop_and_wait",
+                    crate::avoid::moving::MovingMode::StopAndWait,
+                ),
             ],
-            crate::moving::MovingMode::Plan,
+            crate::avoid::moving::MovingMode::Plan,
         )?;
         let horizon_s = self.num(
             "avoidance",
@@ -2027,7 +2033,7 @@ impl<'a> Ctx<'a> {
             r_det_m,
             r_avd_m,
             known_obstacles,
-            moving: crate::moving::MovingParams {
+            moving: crate::avoid::moving::MovingParams {
                 mode,
                 horizon_s,
                 margin_m,

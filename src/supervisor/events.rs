@@ -3,8 +3,8 @@
 //! terminal, the summary's human form); the serialised form (`{"t_s": 12.3,
 //! "kind": "telemetry_stale", ...}`) is what the summary and tools read.
 
+use crate::executor::outcome::{join, Signal, Vehicle};
 use crate::link::codec::Severity;
-use crate::outcome::{join, Signal, Vehicle};
 use serde::Serialize;
 use std::fmt;
 
@@ -79,7 +79,7 @@ pub enum EventKind {
     /// A command failed but the telemetry shows its effect (a lost ack).
     DoneDespiteError {
         vehicle: Vehicle,
-        command: crate::outcome::CommandKind,
+        command: crate::executor::outcome::CommandKind,
         error: String,
     },
     /// A setpoint the encoder refused (nothing was sent).

@@ -28,7 +28,7 @@
 //!   period), resumes when fresh again within `failsafe.hold_then_land_s`,
 //!   else ends the mission and lands the UAV; a vehicle leaving GUIDED or
 //!   disarming ends it; a refused command ends it with the vehicle's words.
-//! - **the executor** ([`crate::phases`]), stepped every `controller.period_s`
+//! - **the executor** ([`crate::executor`]), stepped every `controller.period_s`
 //!   of vehicle time.
 //! - **the safe end**: UGV to HOLD, the UAV to LAND or LOITER, retried until
 //!   confirmed; a second signal does not skip it.
@@ -38,20 +38,18 @@ pub mod events;
 pub mod source_clock;
 pub mod view;
 
-use crate::control::{UavState, UgvState};
-use crate::frames::Enu;
+use crate::avoid::trace::ArcTrace;
+use crate::core::control::{LandedState, UavState, UgvState};
+use crate::core::frames::Enu;
+use crate::executor::outcome::{CommandKind, FailReason, Outcome, Signal, StopReason, Vehicle};
+use crate::executor::{self, Executor, Observation, SeenObstacle, Step, UavAction, UavReport};
 use crate::link::codec::{
-    self, CommandRequest, CommandResult, ControllerKind, CopterMode, Decoded, LandedState as Mav,
-    MavMessage, ObstaclePosition, ObstacleReport, RoverMode, SetpointLimits, Target,
-    TelemetryMessage, TrajectoryTarget, VehicleMode, VehicleType, AUTOPILOT_COMPONENT_ID,
+    self, CommandRequest, CommandResult, ControllerKind, CopterMode, Decoded, MavMessage,
+    ObstaclePosition, ObstacleReport, RoverMode, SetpointLimits, Target, TelemetryMessage,
+    TrajectoryTarget, VehicleMode, VehicleType, AUTOPILOT_COMPONENT_ID,
 };
 use crate::link::frame::MissionFrame;
 use crate::mission::{InterruptAction, Mission, UavStart};
-use crate::outcome::{CommandKind, FailReason, Outcome, Signal, StopReason, Vehicle};
-use crate::phases::{
-    self, Executor, LandedState, Observation, SeenObstacle, Step, UavAction, UavReport,
-};
-use crate::record::ArcTrace;
 use commands::{CommandEnd, CommandQueue, CommandTiming, Finished};
 use events::{printable, severity_name, Event, EventKind, SafeAction};
 use mavlink::MavHeader;
@@ -342,7 +340,7 @@ enum StartStep {
 #[derive(Debug, Clone)]
 enum FlightProgram {
     Mission(Box<Executor>),
-    Identify(Box<crate::identify::Sequence>),
+    Identify(Box<crate::executor::identify::Sequence>),
 }
 
 #[derive(Debug, Clone)]
@@ -409,7 +407,7 @@ pub enum Program {
     /// The mission's phases (both vehicles).
     Mission,
     /// `tandem identify`: velocity steps on the UAV alone.
-    Identify(crate::identify::Plan),
+    Identify(crate::executor::identify::Plan),
 }
 
 /// The supervisor of one run.
@@ -435,7 +433,7 @@ pub struct Supervisor {
     /// Run time of the first control step, once flying began.
     mission_start_s: Option<f64>,
     /// An identification's records, kept once the flight is over.
-    identify_records: Vec<crate::identify::Record>,
+    identify_records: Vec<crate::executor::identify::Record>,
     /// When the perception source was last heard (a report or its HEARTBEAT).
     perception_heard_s: Option<f64>,
     /// The perception source's clock (OBSTACLE_DISTANCE_3D's
@@ -446,7 +444,7 @@ pub struct Supervisor {
     /// the last refusal and how many.
     refused: [Option<RefusedFrames>; 3],
     /// The offset between the UAV's and the UGV's position sources.
-    relative: crate::relative::OffsetEstimate,
+    relative: crate::core::relative::OffsetEstimate,
     /// The UAV report last taken as a pre-flight measurement (its time).
     preflight_sampled_s: Option<f64>,
     /// The pre-flight measurements end when the UAV first arms.
@@ -455,7 +453,7 @@ pub struct Supervisor {
     target_in_sight: bool,
     /// Each vehicle's position smoothed with its velocity
     /// (`relative.smoothing_s`), and the report time it is of.
-    smoothers: [crate::relative::PositionSmoother; 2],
+    smoothers: [crate::core::relative::PositionSmoother; 2],
     smoothed: [Option<At<Enu>>; 2],
 }
 
@@ -486,7 +484,7 @@ fn idx(v: Vehicle) -> usize {
 pub fn link_limits(m: &Mission) -> (SetpointLimits, SetpointLimits) {
     // A hair above the bounds: a setpoint exactly at them must pass the
     // encoder's check despite rounding.
-    let b = phases::uav_setpoint_bounds(m).map(|v| v * LIMIT_MARGIN);
+    let b = executor::uav_setpoint_bounds(m).map(|v| v * LIMIT_MARGIN);
     let ugv = SetpointLimits {
         max_speed_mps: m.ugv.max_speed_mps * LIMIT_MARGIN,
         max_turn_rate_radps: m.ugv.max_turn_rate_radps * LIMIT_MARGIN,
@@ -558,11 +556,11 @@ impl Supervisor {
             perception_heard_s: None,
             perception_clock: source_clock::SourceClock::default(),
             refused: [None; 3],
-            relative: crate::relative::OffsetEstimate::new(mission_relative_model),
+            relative: crate::core::relative::OffsetEstimate::new(mission_relative_model),
             preflight_sampled_s: None,
             preflight_open: true,
             target_in_sight: false,
-            smoothers: [crate::relative::PositionSmoother::new(mission_smoothing_s); 2],
+            smoothers: [crate::core::relative::PositionSmoother::new(mission_smoothing_s); 2],
             smoothed: [None; 2],
         }
     }
@@ -572,7 +570,7 @@ impl Supervisor {
     pub fn identify(
         mission: Mission,
         config: SupervisorConfig,
-        plan: crate::identify::Plan,
+        plan: crate::executor::identify::Plan,
     ) -> Supervisor {
         let mut s = Supervisor::new(mission, config);
         s.program = Program::Identify(plan);
@@ -597,7 +595,7 @@ impl Supervisor {
     }
 
     /// The identification steps recorded so far (identify runs only).
-    pub fn identify_records(&self) -> &[crate::identify::Record] {
+    pub fn identify_records(&self) -> &[crate::executor::identify::Record] {
         match &self.stage {
             Stage::Flying(f) => match &f.program {
                 FlightProgram::Identify(seq) => seq.records(),
@@ -788,7 +786,7 @@ impl Supervisor {
                 let view = &mut self.views[idx(vehicle)];
                 view.counters.rejected_values += 1;
                 view.rejected.insert(
-                    e.message(),
+                    mavlink::Message::message_id(msg),
                     At {
                         value: printable(&e.to_string(), 200),
                         at_s: now,
@@ -1331,7 +1329,7 @@ impl Supervisor {
             }
             let Some(origin) = view.ekf_origin else {
                 // An origin that came but was refused is not "not yet".
-                match view.rejected.get("GPS_GLOBAL_ORIGIN") {
+                match view.rejected.get(&TelemetryMessage::GpsGlobalOrigin.id()) {
                     Some(r) => missing.push(format!(
                         "{v}: its EKF origin was refused: {} (check the vehicle's GPS and EKF origin)",
                         r.value
@@ -1541,9 +1539,9 @@ impl Supervisor {
                 Program::Mission => {
                     FlightProgram::Mission(Box::new(Executor::new(self.mission.clone())))
                 }
-                Program::Identify(plan) => {
-                    FlightProgram::Identify(Box::new(crate::identify::Sequence::new(plan.clone())))
-                }
+                Program::Identify(plan) => FlightProgram::Identify(Box::new(
+                    crate::executor::identify::Sequence::new(plan.clone()),
+                )),
             },
             stale_since: None,
             last_command_ok: None,
@@ -1642,7 +1640,7 @@ impl Supervisor {
                     });
                     tracing::warn!(
                         "telemetry stale from {}: stopping the UGV, holding the UAV",
-                        crate::outcome::join(&stale)
+                        crate::executor::outcome::join(&stale)
                     );
                 }
                 self.flight().stale_since = Some((now, stale.clone()));
@@ -1652,7 +1650,7 @@ impl Supervisor {
             if self.uses(Vehicle::Ugv) {
                 self.send_ugv_setpoint(0.0, 0.0);
             }
-            if self.views[1].landed() == Some(Mav::InAir) {
+            if self.views[1].landed() == Some(LandedState::InAir) {
                 self.send_uav_hover();
             }
             let stale_for = now - since;
@@ -1703,7 +1701,7 @@ impl Supervisor {
             let new_arc = match executor.active_arc() {
                 Some(arc) if f.last_arc != Some(arc.seq) => {
                     f.last_arc = Some(arc.seq);
-                    Some(crate::record::trace_arc(arc, t_s))
+                    Some(crate::avoid::trace::trace_arc(arc, t_s))
                 }
                 _ => None,
             };
@@ -1735,18 +1733,13 @@ impl Supervisor {
     /// One period of `tandem identify`: the UAV's state to the step
     /// sequence, its action to the UAV.
     fn identify_tick(&mut self, frame: &MissionFrame, t_s: f64) {
-        use crate::identify::{IdentifyAction, SequenceEnd, UavSample};
+        use crate::executor::identify::{IdentifyAction, SequenceEnd, UavSample};
         let uav = &self.views[1];
         let (Some(position), Some(yaw)) = (uav.position_in(frame), uav.yaw_enu()) else {
             return;
         };
         let velocity = uav.velocity_enu().unwrap_or_default();
-        let landed = match uav.landed() {
-            Some(Mav::InAir) => LandedState::InAir,
-            Some(Mav::Takeoff) => LandedState::Takeoff,
-            Some(Mav::Landing) => LandedState::Landing,
-            _ => LandedState::OnGround,
-        };
+        let landed = uav.landed().unwrap_or(LandedState::OnGround);
         let sample = UavSample {
             t_s,
             position: [position.0.x, position.0.y, position.0.z],
@@ -1778,7 +1771,7 @@ impl Supervisor {
             IdentifyAction::Velocity {
                 velocity,
                 yaw_rate_radps,
-            } => UavAction::Velocity(crate::control::UavCommand {
+            } => UavAction::Velocity(crate::core::control::UavCommand {
                 velocity,
                 yaw_rate_radps,
             }),
@@ -1892,14 +1885,12 @@ impl Supervisor {
         } else {
             uav_reported
         };
-        let uav_yaw = crate::frames::wrap_pi(uav.yaw_enu()?.0 + uav_rate * age(uav.attitude?.at_s));
+        let uav_yaw =
+            crate::core::frames::wrap_pi(uav.yaw_enu()?.0 + uav_rate * age(uav.attitude?.at_s));
         let landed = match uav.landed() {
-            Some(Mav::InAir) => LandedState::InAir,
-            Some(Mav::Takeoff) => LandedState::Takeoff,
-            Some(Mav::Landing) => LandedState::Landing,
-            Some(Mav::OnGround) => LandedState::OnGround,
+            Some(l) => l,
             // Without EXTENDED_SYS_STATE: armed and above 0.5 m counts as flying.
-            Some(Mav::Undefined) | None => {
+            None => {
                 if uav.armed() == Some(true) && uav_pos.up() > 0.5 {
                     LandedState::InAir
                 } else {
@@ -1937,7 +1928,7 @@ impl Supervisor {
             offset: if !self.mission.relative.estimates() {
                 Default::default()
             } else {
-                crate::phases::OffsetSense {
+                crate::executor::OffsetSense {
                     offset_m: self.relative.offset(),
                     sigma_h_m: self.relative.sigma_h_m(),
                     target_age_s: self.relative.last_target_t_s().map(|t| now - t),
@@ -1991,7 +1982,7 @@ impl Supervisor {
         let vel = ugv.velocity_enu().unwrap_or_default();
         let turn = ugv.yaw_rate_enu_radps().unwrap_or(0.0);
         let pos = Enu(self.position_of(0, frame)?.0 + vel.0 * age(ugv.local_position?.at_s));
-        let yaw = crate::frames::wrap_pi(ugv.yaw_enu()?.0 + turn * age(ugv.attitude?.at_s));
+        let yaw = crate::core::frames::wrap_pi(ugv.yaw_enu()?.0 + turn * age(ugv.attitude?.at_s));
         Some(UgvState {
             position: Enu::new(pos.0.x, pos.0.y, 0.0),
             yaw_rad: yaw,
@@ -2009,7 +2000,7 @@ impl Supervisor {
     /// Where the platform's top is by the UGV's report (mission frame).
     fn platform_top_by_ugv(&self, frame: &MissionFrame) -> Option<Enu> {
         let ugv = self.ugv_now(frame)?;
-        let c = phases::platform_centre(&self.mission, &ugv);
+        let c = executor::platform_centre(&self.mission, &ugv);
         Some(Enu::new(c.x, c.y, self.mission.world.platform.height_m))
     }
 
@@ -2026,7 +2017,12 @@ impl Supervisor {
         if uav.armed() == Some(true) {
             self.preflight_open = false;
         }
-        if !self.preflight_open || matches!(uav.landed(), Some(Mav::InAir | Mav::Takeoff)) {
+        if !self.preflight_open
+            || matches!(
+                uav.landed(),
+                Some(LandedState::InAir | LandedState::Takeoff)
+            )
+        {
             return;
         }
         let Some(report) = uav.local_position else {
@@ -2056,7 +2052,7 @@ impl Supervisor {
         let sighting = match t.position_body_frd_m {
             Some(p) => Some(p),
             None if t.frame == codec::LandingTargetFrame::BodyFrd => {
-                crate::relative::sighting_body_frd(
+                crate::core::relative::sighting_body_frd(
                     false,
                     true,
                     [0.0; 3],
@@ -2084,7 +2080,7 @@ impl Supervisor {
         };
         let vel = uav.velocity_enu().unwrap_or_default();
         let uav_now = Enu(pos.0 + vel.0 * (now - lp.at_s).clamp(0.0, PREDICT_MAX_S));
-        let from_uav = crate::relative::body_frd_to_enu(
+        let from_uav = crate::core::relative::body_frd_to_enu(
             sighting,
             att.value.roll_rad,
             att.value.pitch_rad,
@@ -2120,7 +2116,7 @@ impl Supervisor {
         self.send_uav_velocity(Enu::default(), 0.0);
     }
 
-    fn send_uav_trajectory(&mut self, t: &crate::control::UavTrajectory) {
+    fn send_uav_trajectory(&mut self, t: &crate::core::control::UavTrajectory) {
         let (Some(frame), Some(origin)) = (self.frame, self.views[1].ekf_origin) else {
             return self.send_uav_hover();
         };
@@ -2181,7 +2177,10 @@ impl Supervisor {
             SafeTask::NotNeeded
         };
         let uav_view = &self.views[1];
-        let flying = matches!(uav_view.landed(), Some(Mav::InAir | Mav::Takeoff));
+        let flying = matches!(
+            uav_view.landed(),
+            Some(LandedState::InAir | LandedState::Takeoff)
+        );
         let interrupted = matches!(end, Ok(Outcome::Stopped(StopReason::Interrupted { .. })));
         let hold = interrupted && self.mission.failsafe.on_interrupt == InterruptAction::Hold;
         let uav = if flying && uav_in_guided(uav_view) {
@@ -2317,7 +2316,10 @@ fn guided_mode(v: Vehicle) -> VehicleMode {
 
 /// `tandem identify` starts with the UAV on the ground (it takes off itself).
 fn identify_preflight(uav: &VehicleView) -> Result<(), String> {
-    if matches!(uav.landed(), Some(Mav::InAir | Mav::Takeoff)) {
+    if matches!(
+        uav.landed(),
+        Some(LandedState::InAir | LandedState::Takeoff)
+    ) {
         return Err("the uav is flying: `tandem identify` takes off itself; land it first".into());
     }
     Ok(())
@@ -2372,7 +2374,7 @@ fn control_lost(ugv: &VehicleView, uav: &VehicleView) -> Option<FailReason> {
             });
         }
     }
-    let flying = uav.landed() == Some(Mav::InAir);
+    let flying = uav.landed() == Some(LandedState::InAir);
     if flying && uav.armed() == Some(false) {
         return Some(FailReason::Disarmed {
             vehicle: Vehicle::Uav,
@@ -2385,13 +2387,13 @@ fn control_lost(ugv: &VehicleView, uav: &VehicleView) -> Option<FailReason> {
 fn already_done(kind: CommandKind, uav: &VehicleView) -> bool {
     match kind {
         CommandKind::Arm => uav.armed() == Some(true),
-        CommandKind::TakeOff => matches!(uav.landed(), Some(Mav::Takeoff | Mav::InAir)),
+        CommandKind::TakeOff => matches!(
+            uav.landed(),
+            Some(LandedState::Takeoff | LandedState::InAir)
+        ),
         CommandKind::Disarm => uav.armed() == Some(false),
     }
 }
-
-/// GPS and EKF noise allowance over the platform radius in the pre-flight check (m).
-pub const PREFLIGHT_PLATFORM_SLACK_M: f64 = 0.5;
 
 /// The vehicles are where the mission's first phase expects them: a UAV that
 /// starts on the platform is landed and on the UGV's platform; one that
@@ -2402,7 +2404,10 @@ fn preflight_check(
     uav: &VehicleView,
     frame: &MissionFrame,
 ) -> Result<(), String> {
-    let flying = matches!(uav.landed(), Some(Mav::InAir | Mav::Takeoff));
+    let flying = matches!(
+        uav.landed(),
+        Some(LandedState::InAir | LandedState::Takeoff)
+    );
     match m.uav.start {
         UavStart::Platform => {
             if flying {
@@ -2421,7 +2426,7 @@ fn preflight_check(
                 speed_mps: 0.0,
                 turn_rate_radps: 0.0,
             };
-            let offset = (phases::platform_centre(m, &state) - uav_pos.xy()).norm();
+            let offset = (executor::platform_centre(m, &state) - uav_pos.xy()).norm();
             if offset > m.relative.max_preflight_offset_m {
                 let hint = match m.relative.estimate {
                     crate::mission::OffsetEstimation::None => "put it on the platform, set uav.start to where it is, or let tandem estimate the offset between the two GPS (relative.estimate = \"preflight\")",

@@ -12,10 +12,11 @@
 //! GPS_GLOBAL_ORIGIN that moves after it was set, marks the vehicle's
 //! position as implausible: the failsafe treats that as lost telemetry.
 
-use crate::frames::{yaw_rate_ned_to_enu, Enu, YawEnu};
+use crate::core::control::LandedState;
+use crate::core::frames::{yaw_rate_ned_to_enu, Enu, YawEnu};
 use crate::link::codec::{
-    Attitude, EkfStatus, GlobalPosition, Heartbeat, LandedState, LocalPosition, StatusText,
-    SysStatus, VehicleMode,
+    Attitude, EkfStatus, GlobalPosition, Heartbeat, LocalPosition, StatusText, SysStatus,
+    VehicleMode,
 };
 use crate::link::frame::{GeoPoint, MissionFrame};
 use std::collections::VecDeque;
@@ -72,7 +73,8 @@ pub struct VehicleView {
     pub global_position: Option<At<GlobalPosition>>,
     /// GPS_GLOBAL_ORIGIN: where the vehicle's local NED frame starts.
     pub ekf_origin: Option<At<GeoPoint>>,
-    pub landed_state: Option<At<LandedState>>,
+    /// EXTENDED_SYS_STATE's landed state (`None` inside: UNDEFINED).
+    pub landed_state: Option<At<Option<LandedState>>>,
     pub sys_status: Option<At<SysStatus>>,
     pub ekf_status: Option<At<EkfStatus>>,
     /// The newest STATUSTEXTs, oldest first.
@@ -81,7 +83,8 @@ pub struct VehicleView {
     pub implausible: Option<At<String>>,
     /// Per message, the newest one refused for its values, and why (shown
     /// while the start-up waits for what it would have given).
-    pub rejected: std::collections::BTreeMap<&'static str, At<String>>,
+    /// By MAVLink message id.
+    pub rejected: std::collections::BTreeMap<u32, At<String>>,
     pub counters: LinkCounters,
 }
 
@@ -123,7 +126,7 @@ impl VehicleView {
     }
 
     pub fn landed(&self) -> Option<LandedState> {
-        self.landed_state.map(|l| l.value)
+        self.landed_state.and_then(|l| l.value)
     }
 
     /// The newest STATUSTEXT received at or after `since_s`.
@@ -229,7 +232,7 @@ impl VehicleView {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::frames::Ned;
+    use crate::core::frames::Ned;
 
     fn pos(t_ms: u32, north: f64) -> LocalPosition {
         LocalPosition {

@@ -5,8 +5,8 @@ pub mod ardupilot;
 
 use std::path::{Path, PathBuf};
 use tandem::mission::Mission;
-use tandem::sim::{self, Row, SimOptions, SimRun};
-use tandem::summary::RunSummary;
+use tandem::report::summary::RunSummary;
+use tandem::run::lockstep::{self, Row, SimOptions, SimRun};
 
 /// The repository's `missions/` folder.
 pub fn missions_dir() -> PathBuf {
@@ -32,13 +32,13 @@ pub fn all_mission_files() -> Vec<PathBuf> {
 
 /// Flies a mission in lockstep and returns the whole run.
 pub fn fly(m: &Mission) -> SimRun {
-    sim::run_lockstep(m, &SimOptions::default(), &mut |_| {}).expect("mission simulates")
+    lockstep::run_lockstep(m, &SimOptions::default(), &mut |_| {}).expect("mission simulates")
 }
 
 /// Flies a mission in lockstep and returns its summary and rows.
 pub fn fly_rows(m: &Mission) -> (RunSummary, Vec<Row>) {
     let mut rows = Vec::new();
-    let run = sim::run_lockstep(m, &SimOptions::default(), &mut |r| rows.push(r.clone()))
+    let run = lockstep::run_lockstep(m, &SimOptions::default(), &mut |r| rows.push(r.clone()))
         .expect("mission simulates");
     (run.summary, rows)
 }

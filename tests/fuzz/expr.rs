@@ -1,4 +1,4 @@
-//! Target: the expression evaluator (`tandem::expr`, exmex underneath) and
+//! Target: the expression evaluator (`tandem::core::expr`, exmex underneath) and
 //! the layer that uses it for paths (`Path::from_spec`).
 //!
 //! Inputs: arbitrary text, text from the expression alphabet, and
@@ -14,8 +14,8 @@
 use crate::budget::{self, Persist, Verdict};
 use proptest::prelude::*;
 use proptest::sample::select;
-use tandem::expr::{self as texpr, Expr};
-use tandem::path::{Path, PathSpec};
+use tandem::core::expr::{self as texpr, Expr};
+use tandem::core::path::{Path, PathSpec};
 
 const NUMBERS: [&str; 20] = [
     "0", "1", "2", "0.5", ".5", "1.", "100", "8e-1", "1e308", "1e-300", "2.5e3",

@@ -10,9 +10,9 @@
 use mavlink::dialects::ardupilotmega as apm;
 use mavlink::error::MessageReadError;
 use mavlink::{MavHeader, MavlinkReader, Message};
+use tandem::executor::outcome::Vehicle;
 use tandem::link::codec::{SetpointLimits, MAX_LOCAL_POSITION_M};
 use tandem::mission::Mission;
-use tandem::outcome::Vehicle;
 use tandem::supervisor::{
     link_limits, Action, Input, LinkId, RunEnd, Supervisor, SupervisorConfig,
 };
@@ -155,7 +155,10 @@ impl Flight {
     /// The mission's supervisor and simulated vehicles; `Err` when the
     /// simulator cannot build the mission's world.
     pub fn new(m: &Mission) -> Result<Flight, String> {
-        let config = tandem::sim::sitl_config_for(m, &tandem::sim::SimOptions::default());
+        let config = tandem::run::lockstep::sitl_config_for(
+            m,
+            &tandem::run::lockstep::SimOptions::default(),
+        );
         let sim = Sim::new(&config.sim).map_err(|e| e.to_string())?;
         let mut sup = Supervisor::new(m.clone(), SupervisorConfig::default());
         sup.handle(0.0, Input::Tick);

@@ -868,7 +868,8 @@ pub fn check_text(text: &str) -> Verdict {
     }
     // The run can be set up from it: the supervisor, and the simulator's world.
     let _ = Supervisor::new(m.clone(), SupervisorConfig::default());
-    let config = tandem::sim::sitl_config_for(&m, &tandem::sim::SimOptions::default());
+    let config =
+        tandem::run::lockstep::sitl_config_for(&m, &tandem::run::lockstep::SimOptions::default());
     let _ = tandem_sitl::vehicle::Sim::new(&config.sim);
     if known {
         return Ok("accepted, known non-finite");

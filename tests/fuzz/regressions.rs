@@ -165,7 +165,7 @@ fn a_moving_landing_at_1e_300_mps_does_not_hang() {
 /// checked the f64, sent `vz = inf`: a finite f64 beyond f32's range.
 #[test]
 fn a_velocity_beyond_f32_is_refused_not_sent_as_infinity() {
-    use tandem::frames::Enu;
+    use tandem::core::frames::Enu;
     use tandem::link::codec::{encode_uav_velocity, EncodeError, SetpointLimits, Target};
     let huge = SetpointLimits {
         max_speed_mps: 4e300,

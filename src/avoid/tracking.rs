@@ -19,7 +19,7 @@
 //!
 //! Pure: no I/O, no clocks.
 
-use crate::path::Point;
+use crate::core::path::Point;
 
 /// How tracks are kept.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -35,7 +35,7 @@ pub fn axis_limits(m: &crate::mission::Mission) -> [f64; 4] {
     ]
 }
 
-use crate::phases::LandedState;
+use crate::core::control::LandedState;
 use serde::Serialize;
 
 /// Steps flown.

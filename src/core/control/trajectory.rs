@@ -30,7 +30,7 @@
 //! compensated by a fixed lead (`lead_s`), not measured.
 
 use super::law;
-use crate::frames::Enu;
+use crate::core::frames::Enu;
 use nalgebra::{Vector2, Vector3};
 
 /// A descending reference stays at most this far below the UAV (m).

@@ -19,8 +19,9 @@
 //! - `min_obstacle_clearance_m`: UGV body to obstacle body (null without
 //!   obstacles); `collisions`: how many times the bodies started to overlap.
 
+use crate::core::control::LandedState;
+use crate::executor::{Observation, Outcome, Step};
 use crate::mission::PhaseTag;
-use crate::phases::{LandedState, Observation, Outcome, Step};
 use crate::supervisor::events::Event;
 use serde::Serialize;
 
@@ -296,7 +297,7 @@ impl Recorder {
         let rms = |sum: f64, n: usize| if n == 0 { 0.0 } else { (sum / n as f64).sqrt() };
         let outcome = match (self.non_finite, outcome) {
             (Some(figure), o) if !matches!(o, Outcome::Failed(_)) => {
-                Outcome::Failed(crate::outcome::FailReason::NonFinite {
+                Outcome::Failed(crate::executor::outcome::FailReason::NonFinite {
                     figure: figure.to_string(),
                 })
             }
@@ -441,11 +442,11 @@ impl RunSummary {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::{UavState, UgvState};
-    use crate::frames::Enu;
-    use crate::phases::{Executor, Observation, UavReport};
+    use crate::core::control::{UavState, UgvState};
+    use crate::core::frames::Enu;
+    use crate::executor::{Executor, Observation, UavReport};
 
-    fn first_step() -> (Observation, crate::phases::Step) {
+    fn first_step() -> (Observation, crate::executor::Step) {
         let m = crate::mission::Mission::load(std::path::Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/missions/thesis_4_1_1_vmax065.toml"
@@ -497,7 +498,7 @@ mod tests {
         let s = bad.finish("m", Outcome::Completed, None, None);
         assert!(!s.completed);
         assert!(
-            matches!(&s.outcome, Outcome::Failed(crate::outcome::FailReason::NonFinite { figure }) if figure == "path_error_m"),
+            matches!(&s.outcome, Outcome::Failed(crate::executor::outcome::FailReason::NonFinite { figure }) if figure == "path_error_m"),
             "{:?}",
             s.outcome
         );

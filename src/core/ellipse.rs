@@ -23,7 +23,7 @@
 //! shortest detour round a cluster (a long thin cluster along the path gets
 //! a long ellipse, a cluster across it a wide one). Pure: no I/O, no clocks.
 
-use crate::path::Point;
+use crate::core::path::Point;
 use nalgebra::{Matrix2, Matrix3, Vector3};
 use std::f64::consts::PI;
 
@@ -91,7 +91,7 @@ impl Ellipse {
             centre_m,
             semi_major_m: a,
             semi_minor_m: b,
-            heading_rad: crate::frames::wrap_pi(h),
+            heading_rad: crate::core::frames::wrap_pi(h),
         })
     }
 
@@ -437,7 +437,7 @@ mod tests {
             let t = -PI + 2.0 * PI * (i as f64 + 0.5) / 64.0;
             let p = e.point_at(t);
             assert!(e.level(p).abs() < 1e-12);
-            assert!(crate::frames::wrap_pi(e.eccentric_angle_rad(p) - t).abs() < 1e-12);
+            assert!(crate::core::frames::wrap_pi(e.eccentric_angle_rad(p) - t).abs() < 1e-12);
         }
         assert!(Ellipse::new(Point::new(0.0, 0.0), 0.0, 1.0, 0.0).is_none());
         assert!(Ellipse::new(Point::new(f64::NAN, 0.0), 1.0, 1.0, 0.0).is_none());
@@ -506,7 +506,7 @@ mod tests {
             enclosing_ellipse(&[(Point::new(0.0, 0.0), 0.8), (Point::new(0.0, 1.0), 0.8)]).unwrap();
         // To Khachiyan's loose tolerance (1e-3): within 0.01 rad and 1 cm.
         assert!(
-            crate::frames::wrap_pi(2.0 * (e.heading_rad - PI / 2.0)).abs() < 1e-2,
+            crate::core::frames::wrap_pi(2.0 * (e.heading_rad - PI / 2.0)).abs() < 1e-2,
             "{e:?}"
         );
         assert!((e.centre_m - Point::new(0.0, 0.5)).norm() < 1e-2, "{e:?}");

@@ -29,7 +29,7 @@
 //! so legends may be a little wider than their text.
 
 use crate::mission::Mission;
-use crate::record::{ArcsFile, ARCS_FILE, MISSION_FILE, PLOTS_DIR, STEPS_FILE};
+use crate::report::record::{ArcsFile, ARCS_FILE, MISSION_FILE, PLOTS_DIR, STEPS_FILE};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -671,7 +671,7 @@ pub fn render_path(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
     // obstacle's configured one (e.g. the default r_avd, or a measured centre).
     let mut used_circles: Vec<([f64; 2], f64)> = Vec::new();
     // The ellipses round clusters (avoidance.cluster = "ellipse"), each once.
-    let mut ellipses: Vec<&crate::record::EllipseTrace> = Vec::new();
+    let mut ellipses: Vec<&crate::report::record::EllipseTrace> = Vec::new();
     for arc in &input.arcs.arcs {
         if let Some(e) = &arc.ellipse {
             if !ellipses.contains(&e) {
@@ -1228,8 +1228,12 @@ pub fn render_approach(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
 /// Where the mission path lies within `r_m` of `centre`: intervals of arc
 /// length (m), sampled every [`SPACETIME_STEP_M`] along it (a waypoint
 /// path's own points are only its corners).
-fn occupied_intervals(path: &crate::path::Path, centre: [f64; 2], r_m: f64) -> Vec<(f64, f64)> {
-    let c = crate::path::Point::new(centre[0], centre[1]);
+fn occupied_intervals(
+    path: &crate::core::path::Path,
+    centre: [f64; 2],
+    r_m: f64,
+) -> Vec<(f64, f64)> {
+    let c = crate::core::path::Point::new(centre[0], centre[1]);
     let length_m = path.length_m();
     let n = (length_m / SPACETIME_STEP_M).ceil().clamp(1.0, 1_000_000.0) as usize;
     let mut out: Vec<(f64, f64)> = Vec::new();

@@ -17,10 +17,10 @@
 //!
 //! Pure apart from the threads: no clocks, no I/O besides [`write_batch`].
 
-use crate::frames::wrap_pi;
+use crate::core::frames::wrap_pi;
 use crate::mission::{Mission, UavStart};
-use crate::sim::{self, SimOptions};
-use crate::summary::RunSummary;
+use crate::report::summary::RunSummary;
+use crate::run::lockstep::{self, SimOptions};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -44,7 +44,7 @@ pub enum BatchError {
     Sim {
         index: usize,
         seed: u64,
-        source: sim::SimError,
+        source: lockstep::SimError,
     },
     #[error("cannot write '{path}': {source} (choose another folder with --out)")]
     Write {
@@ -57,7 +57,7 @@ pub enum BatchError {
     Keep {
         index: usize,
         seed: u64,
-        source: Box<crate::runlog::RunLogError>,
+        source: Box<crate::run::folder::RunLogError>,
     },
     #[error("a batch worker thread panicked")]
     Worker,
@@ -196,9 +196,9 @@ impl BatchRow {
             avoidance_steps: s.avoidance_steps,
             steps: s.steps,
             outcome: match &s.outcome {
-                crate::phases::Outcome::Completed => "completed".to_string(),
-                crate::phases::Outcome::Stopped(r) => format!("stopped: {r}"),
-                crate::phases::Outcome::Failed(r) => format!("failed: {r}"),
+                crate::executor::Outcome::Completed => "completed".to_string(),
+                crate::executor::Outcome::Stopped(r) => format!("stopped: {r}"),
+                crate::executor::Outcome::Failed(r) => format!("failed: {r}"),
             },
         }
     }
@@ -439,8 +439,8 @@ pub fn run_batch_keeping(
                 seed: Some(seed),
                 ..SimOptions::default()
             };
-            let not_started = |source: sim::SimError| match source {
-                sim::SimError::Start(e) => Ok(BatchRow::not_started(seed, &e.to_string())),
+            let not_started = |source: lockstep::SimError| match source {
+                lockstep::SimError::Start(e) => Ok(BatchRow::not_started(seed, &e.to_string())),
                 source => Err(BatchError::Sim {
                     index: i,
                     seed,
@@ -448,10 +448,10 @@ pub fn run_batch_keeping(
                 }),
             };
             let result = match keep_in {
-                None => sim::run_lockstep(&varied, &options, &mut |_| {})
+                None => lockstep::run_lockstep(&varied, &options, &mut |_| {})
                     .map(|run| BatchRow::from_summary(seed, &run.summary))
                     .or_else(not_started),
-                Some(dir) => crate::runlog::sim_to_folder(
+                Some(dir) => crate::run::folder::sim_to_folder(
                     &varied,
                     &options,
                     &kept_run_dir(dir, seed),
@@ -459,7 +459,7 @@ pub fn run_batch_keeping(
                 )
                 .map(|run| BatchRow::from_summary(seed, &run.summary))
                 .or_else(|e| match e {
-                    crate::runlog::RunLogError::Sim(source) => not_started(source),
+                    crate::run::folder::RunLogError::Sim(source) => not_started(source),
                     e => Err(BatchError::Keep {
                         index: i,
                         seed,

@@ -19,8 +19,8 @@
 //!   its corners are sharp, and the controller's speed reduction (2.37), which
 //!   reads the UGV's turn rate, is what slows the formation there.
 
-use crate::expr::{Expr, ExprError};
-use crate::frames::wrap_pi;
+use crate::core::expr::{Expr, ExprError};
+use crate::core::frames::wrap_pi;
 
 /// A point in the horizontal ENU mission frame, metres (x east, y north).
 pub type Point = nalgebra::Vector2<f64>;
@@ -576,7 +576,7 @@ impl Path {
     /// crossing is a root of the same quadratic.
     pub fn ellipse_crossings(
         &self,
-        e: &crate::ellipse::Ellipse,
+        e: &crate::core::ellipse::Ellipse,
         from_arc_m: f64,
         max_ahead_m: f64,
     ) -> Vec<CircleCrossing> {

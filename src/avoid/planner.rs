@@ -68,7 +68,7 @@
 //! `circles` (the default, the thesis) each circle is its own shape. With
 //! `ellipse`, each connected component of known circles whose avoidance
 //! circles overlap (centres closer than the sum of the radii) becomes one
-//! shape, the ellipse enclosing all of them ([`crate::ellipse`]); a lone
+//! shape, the ellipse enclosing all of them ([`crate::core::ellipse`]); a lone
 //! circle stays a circle. Everything above then runs on shapes: entries and
 //! exits are the followed path's crossings with the ellipse, the arc is built
 //! in the ellipse's own frame (origin at its centre, x along its major axis)
@@ -115,9 +115,9 @@
 //!
 //! Pure: no I/O, no clocks.
 
-use crate::ellipse::{enclosing_ellipse, Ellipse};
-use crate::frames::wrap_pi;
-use crate::path::{CircleCrossing, Closest, Path, PathTracker, Point, MAX_SAMPLE_SPACING_M};
+use crate::core::ellipse::{enclosing_ellipse, Ellipse};
+use crate::core::frames::wrap_pi;
+use crate::core::path::{CircleCrossing, Closest, Path, PathTracker, Point, MAX_SAMPLE_SPACING_M};
 use std::f64::consts::PI;
 
 /// Detection radius around xf, thesis section 4.3.1.
@@ -1504,8 +1504,8 @@ fn overlapping_components(known: &[Obstacle]) -> Vec<Vec<usize>> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::frames::wrap_pi;
-    use crate::path::PathSpec;
+    use crate::core::frames::wrap_pi;
+    use crate::core::path::PathSpec;
 
     fn line_through(start: Point, heading_rad: f64, length_m: f64) -> Path {
         let end = start + length_m * Point::new(heading_rad.cos(), heading_rad.sin());
@@ -2116,10 +2116,15 @@ mod tests {
                     assert!(steps.fold(0.0, f64::max) <= MAX_SAMPLE_SPACING_M + 1e-12);
                 }
                 // Together the two arcs go once round the ellipse.
-                let round =
-                    crate::path::Path::from_fn(|t| e.point_at(t), 0.0, 2.0 * PI, 20_000, true)
-                        .unwrap()
-                        .length_m();
+                let round = crate::core::path::Path::from_fn(
+                    |t| e.point_at(t),
+                    0.0,
+                    2.0 * PI,
+                    20_000,
+                    true,
+                )
+                .unwrap()
+                .length_m();
                 let both = short.path.length_m() + long.path.length_m();
                 assert!((both - round).abs() < 1e-3, "{both} vs {round}");
             }

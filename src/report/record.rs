@@ -9,10 +9,12 @@
 //! obstacles), and the names and shapes of a run folder's files, which
 //! `runlog` writes and `plots` reads. Pure.
 
+use crate::avoid::moving::MoveChoice;
+pub use crate::avoid::trace::{trace_arc, ArcTrace, EllipseTrace};
+use crate::core::control::LandedState;
+use crate::executor::{Observation, Stage, Step, UavAction, UavActionKind};
 use crate::mission::{Mission, PhaseTag};
-use crate::moving::MoveChoice;
-use crate::phases::{LandedState, Observation, Stage, Step, UavAction, UavActionKind};
-use crate::summary::RunSummary;
+use crate::report::summary::RunSummary;
 use serde::Deserialize;
 use serde::Serialize;
 
@@ -101,7 +103,7 @@ pub struct Row {
     pub uav_error_m: f64,
     pub on_arc: bool,
     /// The estimated offset of the UAV's position source from the UGV's
-    /// (ENU, m; [`crate::relative`]), its horizontal σ, and how long ago the
+    /// (ENU, m; [`crate::core::relative`]), its horizontal σ, and how long ago the
     /// landing target was seen (s; empty: never).
     pub offset_east_m: f64,
     pub offset_north_m: f64,
@@ -271,52 +273,6 @@ impl Row {
     }
 }
 
-/// An avoidance arc the formation was given, for plots.
-#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
-pub struct ArcTrace {
-    pub seq: u64,
-    pub obstacle_id: u32,
-    pub centre_m: [f64; 2],
-    pub r_avd_m: f64,
-    /// The arc's points, thinned to about 5 cm.
-    pub points_m: Vec<[f64; 2]>,
-    /// Mission time when the formation started following it.
-    pub t_s: f64,
-    /// The ellipse the arc runs on, when it goes round a cluster
-    /// (`avoidance.cluster = "ellipse"`); absent: the circle above.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub ellipse: Option<EllipseTrace>,
-}
-
-/// A cluster's ellipse, for plots.
-#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
-pub struct EllipseTrace {
-    pub centre_m: [f64; 2],
-    pub semi_major_m: f64,
-    pub semi_minor_m: f64,
-    /// Heading of the major axis from east, counter-clockwise.
-    pub heading_rad: f64,
-    /// The obstacles it encloses.
-    pub members: Vec<u32>,
-}
-
-impl EllipseTrace {
-    /// `n` points round the ellipse, closed.
-    pub fn outline(&self, n: usize) -> Vec<(f64, f64)> {
-        let (s, c) = self.heading_rad.sin_cos();
-        (0..=n)
-            .map(|i| {
-                let t = 2.0 * std::f64::consts::PI * i as f64 / n as f64;
-                let (x, y) = (self.semi_major_m * t.cos(), self.semi_minor_m * t.sin());
-                (
-                    self.centre_m[0] + c * x - s * y,
-                    self.centre_m[1] + s * x + c * y,
-                )
-            })
-            .collect()
-    }
-}
-
 /// An obstacle of the run: where it is (a moving one: where it starts, and
 /// its trail) and its avoidance radius.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
@@ -397,7 +353,8 @@ fn trail(o: &crate::mission::Obstacle, seed: u64, index: usize, end_s: f64) -> V
         return Vec::new();
     }
     // A motion the mission validated always builds; none drawn otherwise.
-    let Ok(track) = crate::sim::obstacle_track([o.x_m, o.y_m], &o.motion, seed, index) else {
+    let Ok(track) = crate::mission::world::obstacle_track([o.x_m, o.y_m], &o.motion, seed, index)
+    else {
         return Vec::new();
     };
     let end_s = end_s.max(0.0);
@@ -412,38 +369,10 @@ fn trail(o: &crate::mission::Obstacle, seed: u64, index: usize, end_s: f64) -> V
         .collect()
 }
 
-/// Keeps about one point every 5 cm of an arc.
-pub fn trace_arc(arc: &crate::avoidance::ArcPath, t_s: f64) -> ArcTrace {
-    let pts = arc.path.points();
-    let every = ((0.05 / crate::path::MAX_SAMPLE_SPACING_M) as usize).max(1);
-    let mut points_m: Vec<[f64; 2]> = pts.iter().step_by(every).map(|p| [p.x, p.y]).collect();
-    if let Some(last) = pts.last() {
-        points_m.push([last.x, last.y]);
-    }
-    ArcTrace {
-        seq: arc.seq,
-        obstacle_id: arc.obstacle_id,
-        centre_m: [arc.centre_m.x, arc.centre_m.y],
-        r_avd_m: arc.r_avd_m,
-        points_m,
-        t_s,
-        ellipse: match arc.shape.geometry {
-            crate::avoidance::ShapeGeometry::Ellipse(e) => Some(EllipseTrace {
-                centre_m: [e.centre_m.x, e.centre_m.y],
-                semi_major_m: e.semi_major_m,
-                semi_minor_m: e.semi_minor_m,
-                heading_rad: e.heading_rad,
-                members: arc.shape.members.clone(),
-            }),
-            crate::avoidance::ShapeGeometry::Circle { .. } => None,
-        },
-    }
-}
-
 /// Accumulates a run from the supervisor's step records and events.
 #[derive(Debug, Clone)]
 pub struct StepRecorder {
-    recorder: crate::summary::Recorder,
+    recorder: crate::report::summary::Recorder,
     arcs: Vec<ArcTrace>,
     corridor_m: f64,
     platform_radius_m: f64,
@@ -453,7 +382,7 @@ pub struct StepRecorder {
 impl StepRecorder {
     pub fn new(mission: &Mission) -> StepRecorder {
         StepRecorder {
-            recorder: crate::summary::Recorder::new(),
+            recorder: crate::report::summary::Recorder::new(),
             arcs: Vec::new(),
             corridor_m: mission.controller.corridor_m,
             platform_radius_m: mission.world.platform.radius_m,
@@ -508,9 +437,9 @@ impl StepRecorder {
     pub fn finish(
         self,
         mission: &Mission,
-        outcome: crate::outcome::Outcome,
+        outcome: crate::executor::outcome::Outcome,
         seed: Option<u64>,
-        link: Option<crate::summary::LinkCounts>,
+        link: Option<crate::report::summary::LinkCounts>,
     ) -> SimRun {
         let summary = self.recorder.finish(&mission.name, outcome, seed, link);
         let obstacles = obstacle_traces(

@@ -20,7 +20,7 @@
 //! In: measurements and their times (s). Out: the estimate and its standard
 //! deviation. No clocks, no I/O.
 
-use crate::frames::Enu;
+use crate::core::frames::Enu;
 use nalgebra::Vector3;
 
 /// A random walk's variance growth per second from its spread per minute.

@@ -13,7 +13,7 @@
 //! undefined. [`shape_pinv`] gives the pseudo-inverse of the shape rows in a
 //! closed form that stays finite through that singularity.
 
-use crate::frames::Enu;
+use crate::core::frames::Enu;
 use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3, Vector6};
 
 /// 3×6 task Jacobian (rows of position or of shape).

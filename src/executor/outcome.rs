@@ -42,6 +42,55 @@ impl fmt::Display for Vehicle {
     }
 }
 
+/// One value per vehicle, indexed by [`Vehicle`]: what the supervisor
+/// keeps of each (its view, its command queue) without parallel arrays.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PerVehicle<T> {
+    pub ugv: T,
+    pub uav: T,
+}
+
+impl<T> PerVehicle<T> {
+    pub fn new(ugv: T, uav: T) -> PerVehicle<T> {
+        PerVehicle { ugv, uav }
+    }
+
+    /// One value per vehicle from `f`.
+    pub fn from_fn(mut f: impl FnMut(Vehicle) -> T) -> PerVehicle<T> {
+        PerVehicle {
+            ugv: f(Vehicle::Ugv),
+            uav: f(Vehicle::Uav),
+        }
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = (Vehicle, &T)> {
+        [(Vehicle::Ugv, &self.ugv), (Vehicle::Uav, &self.uav)].into_iter()
+    }
+
+    pub fn iter_mut(&mut self) -> impl Iterator<Item = (Vehicle, &mut T)> {
+        [(Vehicle::Ugv, &mut self.ugv), (Vehicle::Uav, &mut self.uav)].into_iter()
+    }
+}
+
+impl<T> std::ops::Index<Vehicle> for PerVehicle<T> {
+    type Output = T;
+    fn index(&self, v: Vehicle) -> &T {
+        match v {
+            Vehicle::Ugv => &self.ugv,
+            Vehicle::Uav => &self.uav,
+        }
+    }
+}
+
+impl<T> std::ops::IndexMut<Vehicle> for PerVehicle<T> {
+    fn index_mut(&mut self, v: Vehicle) -> &mut T {
+        match v {
+            Vehicle::Ugv => &mut self.ugv,
+            Vehicle::Uav => &mut self.uav,
+        }
+    }
+}
+
 /// What asked the run to stop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -97,7 +146,9 @@ pub enum StopReason {
     /// The operator asked (a signal).
     Interrupted { signal: Signal },
     /// Obstacle avoidance found no safe way on.
-    NoSafeWay { cause: crate::avoidance::StopCause },
+    NoSafeWay {
+        cause: crate::avoid::planner::StopCause,
+    },
     /// A limit of the run was reached (identification: the UAV went too far).
     Limit { why: String },
     /// A moving obstacle kept the way closed longer than

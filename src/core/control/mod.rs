@@ -25,8 +25,8 @@ pub mod trajectory;
 
 pub use trajectory::UavTrajectory;
 
-use crate::formation::{self, RobotVars, TaskJacobian, TaskPinv};
-use crate::frames::{wrap_pi, Enu};
+use crate::core::formation::{self, RobotVars, TaskJacobian, TaskPinv};
+use crate::core::frames::{wrap_pi, Enu};
 use nalgebra::{Matrix3, Vector2, Vector3, Vector6};
 use std::f64::consts::FRAC_PI_2;
 
@@ -174,6 +174,17 @@ impl UgvState {
             0.0,
         )
     }
+}
+
+/// The UAV's landed state, as its autopilot reports it (MAVLink's EXTENDED_SYS_STATE): one type for the
+/// link, the executor and the records.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LandedState {
+    OnGround,
+    Takeoff,
+    InAir,
+    Landing,
 }
 
 /// The UAV as observed.

@@ -14,29 +14,21 @@
 //! the UGV), touchdown when the UAV reports it is on the ground, then disarm.
 //! A descent that drifts off the platform near touchdown climbs back and
 //! aligns again (a missed approach) instead of landing beside the UGV.
+pub mod identify;
+pub mod outcome;
 
-use crate::avoidance::{self, Planner};
-use crate::control::{
-    self, ControlParams, ControlVars, Controller, PathRef, ShapeGoal, StepInput, UavCommand,
-    UavOutput, UavState, UavTrajectory, UgvCommand, UgvState,
+use crate::avoid::moving::{self, MoveChoice, MovingObstacle, Route, ROUTE_STEP_M};
+use crate::avoid::planner::{self, Planner};
+use crate::avoid::tracking::{Report, TrackParams, Tracker};
+use crate::core::control::{
+    self, ControlParams, ControlVars, Controller, LandedState, PathRef, ShapeGoal, StepInput,
+    UavCommand, UavOutput, UavState, UavTrajectory, UgvCommand, UgvState,
 };
-use crate::frames::Enu;
+use crate::core::frames::Enu;
+use crate::core::path::{PathTracker, DEFAULT_HALF_WINDOW_M};
+pub use crate::executor::outcome::{FailReason, Outcome, StopReason};
 use crate::mission::{self, Mission, PhaseKind, PhaseTag, UgvMotion, Until};
-use crate::moving::{self, MoveChoice, MovingObstacle, Route, ROUTE_STEP_M};
-pub use crate::outcome::{FailReason, Outcome, StopReason};
-use crate::path::{PathTracker, DEFAULT_HALF_WINDOW_M};
-use crate::tracking::{Report, TrackParams, Tracker};
 use nalgebra::Vector2;
-
-/// The UAV's landed state, as MAVLink's EXTENDED_SYS_STATE reports it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum LandedState {
-    OnGround,
-    Takeoff,
-    InAir,
-    Landing,
-}
 
 /// What the UAV reports.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -60,7 +52,7 @@ pub struct Observation {
 }
 
 /// How well the offset between the two position sources is known
-/// ([`crate::relative`]); the default is certain (motion capture, RTK).
+/// ([`crate::core::relative`]); the default is certain (motion capture, RTK).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct OffsetSense {
     /// The estimated offset, UAV source minus UGV source (ENU, m).
@@ -281,7 +273,7 @@ pub struct Executor {
     tracker: PathTracker,
     /// Obstacles the chapter-3 planner goes round: static tracks (they stay
     /// known once seen), the mission's map, and a sidestep circle.
-    known: Vec<avoidance::Obstacle>,
+    known: Vec<planner::Obstacle>,
     planner: Option<Planner>,
     /// The perception source's reports as tracks (moving or not).
     obstacle_tracks: Tracker,
@@ -293,7 +285,7 @@ pub struct Executor {
     last_move_choice: MoveChoice,
     /// Mission time since which the UGV has been held by an avoidance stop.
     stopped_since_t_s: Option<f64>,
-    last_mission_closest: Option<crate::path::Closest>,
+    last_mission_closest: Option<crate::core::path::Closest>,
     /// The phase under way and its own state; `None` before the first step.
     phase: Option<PhaseRun>,
     last_takeoff_t_s: Option<f64>,
@@ -377,7 +369,7 @@ impl Executor {
     pub fn new(mission: Mission) -> Executor {
         let controller = Controller::new(control_params(&mission));
         let planner = mission.avoidance.enabled.then(|| {
-            Planner::new(avoidance::AvoidanceParams {
+            Planner::new(planner::AvoidanceParams {
                 r_det_m: mission.avoidance.r_det_m,
                 default_r_avd_m: mission.avoidance.r_avd_m,
                 cluster: mission.avoidance.cluster,
@@ -385,7 +377,7 @@ impl Executor {
         });
         let mut known = Vec::new();
         for (i, o) in mission.avoidance.known_obstacles.iter().enumerate() {
-            known.push(avoidance::Obstacle {
+            known.push(planner::Obstacle {
                 centre_m: Vector2::new(o.x_m, o.y_m),
                 r_avd_m: o.r_avd_m.unwrap_or(mission.avoidance.r_avd_m),
                 id: KNOWN_ID_BASE + i as u32,
@@ -422,7 +414,7 @@ impl Executor {
     }
 
     /// Obstacles known to the planner so far.
-    pub fn known_obstacles(&self) -> &[avoidance::Obstacle] {
+    pub fn known_obstacles(&self) -> &[planner::Obstacle] {
         &self.known
     }
 
@@ -651,7 +643,7 @@ impl Executor {
                         .iter()
                         .any(|k| (k.centre_m - centre_m).norm() < SAME_OBSTACLE_M);
                     if !already {
-                        self.known.push(avoidance::Obstacle {
+                        self.known.push(planner::Obstacle {
                             centre_m,
                             r_avd_m: track.r_avd_m.unwrap_or(default_r_avd_m),
                             id: track.id,
@@ -669,7 +661,7 @@ impl Executor {
     fn plan_against_time(
         &mut self,
         obs: &Observation,
-        mission_closest: crate::path::Closest,
+        mission_closest: crate::core::path::Closest,
     ) -> Option<moving::Decision> {
         let planner = self.planner.as_mut()?;
         let active = planner.active_arc().map(|a| a.obstacle_id);
@@ -694,7 +686,7 @@ impl Executor {
             .filter(|t| t.moving || (t.ever_moved && !known.iter().any(|k| k.id == t.id)))
             .map(|t| MovingObstacle::from_track(t, obs.t_s, cfg.r_avd_m))
             .collect();
-        let params = crate::moving::MovingParams {
+        let params = crate::avoid::moving::MovingParams {
             control_point_m: self.mission.ugv.control_point_m,
             ..cfg.moving
         };
@@ -722,7 +714,7 @@ impl Executor {
         let mut decision = decision;
         if let (Some(side), None) = (decision.sidestep, self.sidestep) {
             let id = SIDESTEP_ID_BASE + side.track_id;
-            let circle = avoidance::Obstacle {
+            let circle = planner::Obstacle {
                 centre_m: side.centre_m,
                 r_avd_m: side.r_avd_m,
                 id,
@@ -781,7 +773,11 @@ impl Executor {
 
     /// The route ahead of the virtual robot: the path being followed from its
     /// closest point (an arc, then the mission where it rejoins).
-    fn route_ahead(&self, mission_closest: crate::path::Closest, length_m: f64) -> Option<Route> {
+    fn route_ahead(
+        &self,
+        mission_closest: crate::core::path::Closest,
+        length_m: f64,
+    ) -> Option<Route> {
         let n = (length_m / ROUTE_STEP_M).ceil().min(100_000.0) as usize + 1;
         let mission = &self.mission.path;
         let mut points = Vec::with_capacity(n);
@@ -795,7 +791,7 @@ impl Executor {
                     let s = i as f64 * ROUTE_STEP_M;
                     if s <= arc_left_m {
                         points.push(arc.path.point_at(from_m + s));
-                    } else if let avoidance::Rejoin::Mission { arc_m } = arc.rejoin {
+                    } else if let planner::Rejoin::Mission { arc_m } = arc.rejoin {
                         points.push(mission.point_at(arc_m + (s - arc_left_m)));
                     } else {
                         // Rejoining an arc below: go on straight (the route's end).
@@ -815,7 +811,7 @@ impl Executor {
     /// What to follow, and the closest point on the mission path. While an
     /// avoidance arc is followed the mission tracker is frozen (the robot is
     /// off the path on purpose) and re-seeded at the rejoin point after it.
-    fn guidance(&mut self, h1: Enu) -> (Guidance, crate::path::Closest) {
+    fn guidance(&mut self, h1: Enu) -> (Guidance, crate::core::path::Closest) {
         let path = &self.mission.path;
         let Some(planner) = self.planner.as_mut() else {
             return (Guidance::FollowMission, self.tracker.update(path, h1.xy()));
@@ -826,7 +822,7 @@ impl Executor {
             _ => self.tracker.update(path, h1.xy()),
         };
         let guidance = match planner.update(h1.xy(), &self.known, path, mission_closest.arc_m) {
-            avoidance::Guidance::FollowMission { rejoin_arc_m } => {
+            planner::Guidance::FollowMission { rejoin_arc_m } => {
                 if let Some(arc) = rejoin_arc_m {
                     self.tracker.seed_at(path, arc);
                     let c = self.tracker.update(path, h1.xy());
@@ -835,13 +831,13 @@ impl Executor {
                 }
                 Guidance::FollowMission
             }
-            avoidance::Guidance::FollowArc { arc, closest } => Guidance::FollowArc {
+            planner::Guidance::FollowArc { arc, closest } => Guidance::FollowArc {
                 id: arc.seq,
                 closest,
             },
             // A sidestep circle that leaves no way on is dropped, not
             // stopped for: it was only one way of letting an obstacle by.
-            avoidance::Guidance::Stop { reason, .. }
+            planner::Guidance::Stop { reason, .. }
                 if self
                     .sidestep
                     .is_some_and(|s| reason.involves(s.obstacle_id)) =>
@@ -851,16 +847,14 @@ impl Executor {
                 tracing::debug!("avoidance: sidestep circle {id} dropped: {reason}");
                 Guidance::FollowMission
             }
-            avoidance::Guidance::Stop { reason, hold_point } => {
-                Guidance::Stop { reason, hold_point }
-            }
+            planner::Guidance::Stop { reason, hold_point } => Guidance::Stop { reason, hold_point },
         };
         self.last_mission_closest = Some(mission_closest);
         (guidance, mission_closest)
     }
 
     /// The active avoidance arc, for plots and logs.
-    pub fn active_arc(&self) -> Option<&avoidance::ArcPath> {
+    pub fn active_arc(&self) -> Option<&planner::ArcPath> {
         self.planner.as_ref().and_then(|p| p.active_arc())
     }
 
@@ -870,8 +864,8 @@ impl Executor {
         &mut self,
         guidance: Guidance,
         h1: Enu,
-        mission_closest: crate::path::Closest,
-    ) -> (PathRef, bool, Option<avoidance::StopCause>) {
+        mission_closest: crate::core::path::Closest,
+    ) -> (PathRef, bool, Option<planner::StopCause>) {
         let mission_ref = PathRef {
             closest: mission_closest.point,
             distance_m: mission_closest.distance_m,
@@ -1070,7 +1064,8 @@ impl Executor {
                     ..
                 } = goal_formation
                 {
-                    let desired = h1.0 + crate::formation::shape_offset(rho_m, alpha_rad, beta_rad);
+                    let desired =
+                        h1.0 + crate::core::formation::shape_offset(rho_m, alpha_rad, beta_rad);
                     // Low-passed, so position noise does not keep resetting
                     // the settle timer; the descent still waits for a steady fit.
                     let raw = (desired - uav.state.position.0).norm();
@@ -1254,7 +1249,12 @@ impl Executor {
         }
     }
 
-    fn until_reached(&self, until: Until, phase_t_s: f64, closest: &crate::path::Closest) -> bool {
+    fn until_reached(
+        &self,
+        until: Until,
+        phase_t_s: f64,
+        closest: &crate::core::path::Closest,
+    ) -> bool {
         let start = self.phase.as_ref().map_or(0.0, |p| p.start_progress_m);
         let progress = self.tracker.progress_m() - start;
         match until {
@@ -1318,10 +1318,10 @@ enum Guidance {
     FollowMission,
     FollowArc {
         id: u64,
-        closest: crate::path::Closest,
+        closest: crate::core::path::Closest,
     },
     Stop {
-        reason: avoidance::StopCause,
+        reason: planner::StopCause,
         hold_point: Vector2<f64>,
     },
 }
@@ -1345,7 +1345,7 @@ const SIDESTEP_TAKE_S: f64 = 1.0;
 
 /// Drops obstacle `id` from the executor's circles and the planner's alike
 /// (the two lists must agree: the planner takes its circles from `known`).
-fn forget_known(known: &mut Vec<avoidance::Obstacle>, planner: &mut Planner, id: u32) {
+fn forget_known(known: &mut Vec<planner::Obstacle>, planner: &mut Planner, id: u32) {
     known.retain(|k| k.id != id);
     planner.forget(id);
 }

@@ -38,8 +38,8 @@
 //!
 //! Pure: no I/O, no clocks.
 
-use crate::path::Point;
-use crate::tracking::Track;
+use crate::avoid::tracking::Track;
+use crate::core::path::Point;
 use std::f64::consts::FRAC_1_SQRT_2;
 
 /// How moving obstacles are answered (`avoidance.moving`).

@@ -16,18 +16,16 @@
 //! due on the downlink reach the supervisor, and the supervisor gets a tick
 //! when its deadline has come.
 
-use crate::mission::{Mission, ObstacleMotion, ObstacleMotionKind, UavStart};
-use crate::outcome::{Outcome, Vehicle};
-use crate::record::StepRecorder;
-pub use crate::record::{ArcTrace, ObstacleTrace, Row, SimRun};
-use crate::summary::{LinkCounts, WorldTouchdown, WorldTruth};
+use crate::executor::outcome::{Outcome, Vehicle};
+use crate::mission::Mission;
+use crate::report::record::StepRecorder;
+pub use crate::report::record::{ArcTrace, ObstacleTrace, Row, SimRun};
+use crate::report::summary::LinkCounts;
+use crate::report::truth::{trails_from_truth, world_truth};
 use crate::supervisor::{Action, Input, LinkId, Supervisor, SupervisorConfig};
 use mavlink::MavHeader;
-use nalgebra::{Vector2, Vector3};
-use tandem_sitl::config::{SimConfig, SitlConfig, VehicleId, VehicleSetup, PHYSICS_STEP_S};
-use tandem_sitl::physics::motion::{Motion, MotionKind, Track, WalkArea};
-use tandem_sitl::physics::rover::{RoverParams, RoverState};
-use tandem_sitl::physics::world::{CopterStart, Obstacle, Platform, World, WorldConfig};
+use nalgebra::Vector3;
+use tandem_sitl::config::{SitlConfig, VehicleId, PHYSICS_STEP_S};
 use tandem_sitl::vehicle::companion::COMPANION_COMPONENT_ID;
 use tandem_sitl::vehicle::precland::PRECLAND_COMPONENT_ID;
 use tandem_sitl::vehicle::{Sim, COMPONENT_ID};
@@ -85,7 +83,7 @@ pub enum Scripted {
     /// The operator sends `signal`.
     Signal {
         at_s: f64,
-        signal: crate::outcome::Signal,
+        signal: crate::executor::outcome::Signal,
     },
     /// The rover's companion computer (the perception source) sends nothing
     /// from `at_s` for `for_s`: a crashed obstacle detector.
@@ -125,207 +123,15 @@ impl Scripted {
     }
 }
 
-/// Builds the simulated world a mission describes; `seed` is the run's
-/// (moving obstacles' walks and start jitter draw from it).
-pub fn world_for(m: &Mission, seed: u64) -> Result<World, SimError> {
-    World::new(world_config_for(m, seed)).map_err(|e| SimError::World(e.to_string()))
-}
-
-/// The physics configuration a mission describes (also the SITL's world);
-/// `seed` is the run's (`sim.seed` or `--seed`).
-pub fn world_config_for(m: &Mission, seed: u64) -> WorldConfig {
-    // The rover's dynamics are the simulator's to read ([world.ugv],
-    // checked when the mission loaded: a profile such as "car" drives at its
-    // own limits); without it, a Pioneer at the mission's [ugv] limits. The
-    // geometry (control point, body) is always the mission's.
-    let rover_params = match m
-        .world
-        .ugv_model
-        .as_ref()
-        .and_then(|t| tandem_sitl::config::ugv_model(t).ok())
-    {
-        Some(dynamics) => RoverParams {
-            control_point_m: m.ugv.control_point_m,
-            body_radius_m: m.ugv.body_radius_m,
-            ..dynamics
-        },
-        None => RoverParams {
-            control_point_m: m.ugv.control_point_m,
-            max_speed_mps: m.ugv.max_speed_mps,
-            max_turn_rate_radps: m.ugv.max_turn_rate_radps,
-            body_radius_m: m.ugv.body_radius_m,
-            ..RoverParams::default()
-        },
-    };
-    let rover_start = RoverState::at_rest(
-        Vector2::new(m.ugv.start.x_m, m.ugv.start.y_m),
-        m.ugv.start.yaw_rad,
-    );
-    // The copter's model is the simulator's to read ([world.uav], checked
-    // when the mission loaded): the ArduCopter-like default, or Bebop.
-    let copter_params = m
-        .world
-        .uav_model
-        .as_ref()
-        .and_then(|t| tandem_sitl::config::uav_model(t).ok())
-        .unwrap_or_default();
-    let copter_start = match m.uav.start {
-        UavStart::Platform => CopterStart::OnPlatform { armed: false },
-        UavStart::At { x_m, y_m, z_m } if z_m > crate::mission::FLYING_ABOVE_M => {
-            CopterStart::InAir {
-                pos_m: Vector3::new(x_m, y_m, z_m),
-                vel_mps: Vector3::zeros(),
-                yaw_rad: m.ugv.start.yaw_rad,
-            }
-        }
-        UavStart::At { x_m, y_m, .. } => CopterStart::OnGround {
-            pos_m: Vector2::new(x_m, y_m),
-            yaw_rad: m.ugv.start.yaw_rad,
-            armed: false,
-        },
-    };
-    let platform = Platform {
-        height_m: m.world.platform.height_m,
-        radius_m: m.world.platform.radius_m,
-        offset_m: Vector2::new(m.world.platform.offset_forward_m, 0.0),
-    };
-    let obstacles = m
-        .world
-        .obstacles
-        .iter()
-        .map(|o| Obstacle {
-            centre_m: Vector2::new(o.x_m, o.y_m),
-            radius_m: o.radius_m,
-            // Mission time: the world's mission clock is started when the
-            // supervisor's mission starts (lockstep and UDP alike).
-            appears_s: o.appears_after_s,
-            disappears_s: o.disappears_after_s,
-            motion: sitl_motion(&o.motion),
-        })
-        .collect();
-    WorldConfig {
-        rover_params,
-        rover_start,
-        copter_params,
-        copter_start,
-        platform,
-        obstacles,
-        obstacle_seed: seed,
-        sensor_noise: None,
-    }
-}
-
-/// A mission obstacle's motion as tandem-sitl's world runs it.
-pub fn sitl_motion(m: &ObstacleMotion) -> Motion {
-    let v = |p: &[f64; 2]| Vector2::new(p[0], p[1]);
-    let (kind, seed) = match &m.kind {
-        ObstacleMotionKind::Static => (MotionKind::Static, None),
-        ObstacleMotionKind::Line { velocity_mps } => (
-            MotionKind::Line {
-                velocity_mps: v(velocity_mps),
-            },
-            None,
-        ),
-        ObstacleMotionKind::Loop {
-            waypoints_m,
-            speed_mps,
-        } => (
-            MotionKind::Loop {
-                waypoints_m: waypoints_m.iter().map(v).collect(),
-                speed_mps: *speed_mps,
-            },
-            None,
-        ),
-        ObstacleMotionKind::Walk {
-            speed_mps,
-            walk_leg_s,
-            walk_area_m: [x0, y0, x1, y1],
-            walk_seed,
-        } => (
-            MotionKind::Walk {
-                speed_mps: *speed_mps,
-                leg_mean_s: *walk_leg_s,
-                area: WalkArea {
-                    min_m: Vector2::new(*x0, *y0),
-                    max_m: Vector2::new(*x1, *y1),
-                },
-            },
-            *walk_seed,
-        ),
-    };
-    Motion {
-        kind,
-        start_after_s: m.start_after_s,
-        start_jitter_s: m.start_jitter_s,
-        seed,
-        gives_way: m.gives_way,
-    }
-}
-
-/// Where obstacle `index` of a run seeded `seed` is over mission time: the
-/// same track the simulated world moves it on (for plots and checks).
-pub fn obstacle_track(
-    start_m: [f64; 2],
-    motion: &ObstacleMotion,
-    seed: u64,
-    index: usize,
-) -> Result<Track, tandem_sitl::physics::PhysicsError> {
-    Track::new(
-        Vector2::new(start_m[0], start_m[1]),
-        &sitl_motion(motion),
-        seed,
-        index,
-    )
-}
-
-/// The SITL configuration a mission describes (world, vehicles, noise, link).
+/// The SITL configuration of a simulated run: the mission's
+/// ([`crate::mission::world::sim_config`]) with the options' changes (another
+/// seed, the UAV's EKF origin moved, a pre-arm failure, link impairments).
 pub fn sitl_config_for(m: &Mission, opts: &SimOptions) -> SitlConfig {
     let seed = opts.seed.unwrap_or(m.sim.seed);
-    let mut sim = SimConfig {
-        ugv: VehicleSetup {
-            system_id: m.ugv.system_id,
-            ..VehicleSetup::default()
-        },
-        uav: VehicleSetup {
-            system_id: m.uav.system_id,
-            ..VehicleSetup::default()
-        },
-        sensor_range_m: m.ugv.sensor_range_m,
-        noise: tandem_sitl::physics::noise::NoiseModel {
-            position_sigma_m: m.world.noise.position_sigma_m,
-            yaw_sigma_rad: m.world.noise.yaw_sigma_rad,
-        },
-        noise_seed: seed,
-        ..SimConfig::default()
-    };
-    sim.world = world_config_for(m, seed);
-    // tandem starts the world's mission clock when its mission starts.
-    sim.mission_clock = tandem_sitl::config::MissionClock::External;
-    // The mission frame is the UGV's EKF origin: put it at the world's
-    // origin, so the mission's coordinates are the world's. The UAV keeps
-    // its own origin where it starts (ArduPilot sets it at the first fix),
-    // or one offset from the world's origin by the option.
-    sim.ugv.ekf_origin = Some(sim.datum);
+    let mut sim = crate::mission::world::sim_config(m, seed);
     if let Some([e, n]) = opts.uav_origin_offset_m {
         sim.uav.ekf_origin = Some(sim.datum.offset(Vector3::new(e, n, 0.0)));
     }
-    // Each vehicle's GPS error and the UAV's landing-target camera
-    // ([world.gps.*], [world.landing_target], checked when the mission loaded).
-    if let Some((ugv, uav)) = m
-        .world
-        .gps
-        .as_ref()
-        .and_then(|t| tandem_sitl::config::gps_models(t).ok())
-    {
-        sim.ugv.gps = ugv;
-        sim.uav.gps = uav;
-    }
-    sim.landing_target = m
-        .world
-        .landing_target
-        .as_ref()
-        .and_then(|t| tandem_sitl::config::landing_target_model(t).ok())
-        .flatten();
     sim.prearm_failure = opts.uav_prearm_failure.clone();
     let mut link = opts.link.clone();
     if opts.seed.is_some() {
@@ -353,7 +159,7 @@ pub fn sitl_config_for(m: &Mission, opts: &SimOptions) -> SitlConfig {
 /// The lockstep `.tlog`: the first write error is kept, later frames are
 /// dropped, and the run goes on.
 struct TlogSink {
-    writer: Option<crate::tlog::TlogWriter>,
+    writer: Option<crate::link::tlog::TlogWriter>,
     error: Option<String>,
 }
 
@@ -407,8 +213,8 @@ pub fn run_lockstep(
 pub fn identify_lockstep(
     mission: &Mission,
     options: &SimOptions,
-    plan: crate::identify::Plan,
-) -> Result<(SimRun, Vec<crate::identify::Record>), SimError> {
+    plan: crate::executor::identify::Plan,
+) -> Result<(SimRun, Vec<crate::executor::identify::Record>), SimError> {
     let sup = Supervisor::identify(mission.clone(), SupervisorConfig::default(), plan);
     let (run, sup) = drive(mission, options, sup, &mut |_| {})?;
     Ok((run, sup.identify_records().to_vec()))
@@ -430,20 +236,19 @@ fn drive(
         component_id: SupervisorConfig::default().our_component_id,
         sequence: 0,
     };
-    let mut tlog = TlogSink {
-        writer: match &options.tlog {
-            Some(path) => {
-                Some(
-                    crate::tlog::TlogWriter::create(path).map_err(|e| SimError::Tlog {
+    let mut tlog =
+        TlogSink {
+            writer: match &options.tlog {
+                Some(path) => Some(crate::link::tlog::TlogWriter::create(path).map_err(|e| {
+                    SimError::Tlog {
                         path: path.display().to_string(),
                         error: e.to_string(),
-                    })?,
-                )
-            }
-            None => None,
-        },
-        error: None,
-    };
+                    }
+                })?),
+                None => None,
+            },
+            error: None,
+        };
     let mut sequences = SequenceCounters::default();
     let mut recorder = StepRecorder::new(mission);
     let mut truth = tandem_sitl::physics::Truth::default();
@@ -525,7 +330,7 @@ fn drive(
         }
         if t > give_up_s {
             end = Some(Ok(Outcome::Failed(
-                crate::outcome::FailReason::MaxDuration {
+                crate::executor::outcome::FailReason::MaxDuration {
                     limit_s: mission.sim.max_duration_s,
                 },
             )));
@@ -623,7 +428,7 @@ fn drive(
         recorder.event(&crate::supervisor::events::Event {
             t_s: recorder.last_t_s(),
             kind: crate::supervisor::events::EventKind::LogIncomplete {
-                file: crate::record::TLOG_FILE.into(),
+                file: crate::report::record::TLOG_FILE.into(),
                 error,
             },
         });
@@ -640,42 +445,6 @@ fn drive(
     run.summary.judge_by_world(&world_truth(&truth, t0));
     trails_from_truth(&mut run, &truth);
     Ok((run, sup))
-}
-
-/// The moving obstacles' trails as the world moved them (an obstacle that
-/// gives way leaves its computed track), to the run's end.
-pub fn trails_from_truth(run: &mut SimRun, truth: &tandem_sitl::physics::Truth) {
-    let end_s = run.summary.duration_s;
-    for (trace, trail) in run.obstacles.iter_mut().zip(&truth.obstacle_trails) {
-        if !trail.is_empty() {
-            trace.trail = trail
-                .iter()
-                .copied()
-                .filter(|p| p[0] <= end_s + 1e-9)
-                .collect();
-        }
-    }
-}
-
-/// The world's record in mission time; `world_t0_s` is the world time the
-/// mission started at.
-pub fn world_truth(truth: &tandem_sitl::physics::Truth, world_t0_s: f64) -> WorldTruth {
-    WorldTruth {
-        touchdowns: truth
-            .touchdowns
-            .iter()
-            // A touchdown before the mission is the start-up's, not a landing.
-            .filter(|td| td.t_s >= world_t0_s)
-            .map(|td| WorldTouchdown {
-                t_s: td.t_s - world_t0_s,
-                ugv_speed_mps: td.rover_speed_mps,
-                offset_m: td.offset_m,
-                on_platform: td.on_platform,
-            })
-            .collect(),
-        min_clearance_m: truth.min_clearance_m,
-        collisions: truth.collisions,
-    }
 }
 
 /// MAVLink sequence numbers, per sender and link.

@@ -3,10 +3,10 @@
 //! A run folder holds
 //! - `mission.toml`: the mission text as used,
 //! - `steps.csv`: one [`Row`] per control step,
-//! - `telemetry.tlog`: the MAVLink traffic (see [`crate::tlog`]),
+//! - `telemetry.tlog`: the MAVLink traffic (see [`crate::link::tlog`]),
 //! - `summary.json`: the [`RunSummary`] (DESIGN.md section 7),
 //! - `arcs.json`: the avoidance arcs taken and the world's obstacles,
-//! - `plots/*.svg`: the plots of [`crate::plots`], rebuilt from the files above.
+//! - `plots/*.svg`: the plots of [`crate::report::plots`], rebuilt from the files above.
 //!
 //! In: a mission and a folder (the CLI picks the default name from the wall
 //! clock with [`default_run_dir`]; this module never reads a clock). Out: the
@@ -16,14 +16,14 @@
 //! the frames that crossed the link (the virtual one of a lockstep run
 //! too), written by the run itself.
 
+use crate::link::tlog::TlogError;
 use crate::mission::Mission;
-use crate::sim::{self, Row, SimError, SimOptions, SimRun};
-use crate::summary::RunSummary;
-use crate::tlog::TlogError;
+use crate::report::summary::RunSummary;
+use crate::run::lockstep::{self, Row, SimError, SimOptions, SimRun};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
-pub use crate::record::{
+pub use crate::report::record::{
     ArcRecord, ArcsFile, ObstacleRecord, ARCS_FILE, MISSION_FILE, PLOTS_DIR, STEPS_FILE,
     SUMMARY_FILE, TLOG_FILE,
 };
@@ -59,7 +59,7 @@ pub enum RunLogError {
     #[error(transparent)]
     Sim(#[from] SimError),
     #[error(transparent)]
-    Plot(#[from] crate::plots::PlotError),
+    Plot(#[from] crate::report::plots::PlotError),
 }
 
 fn write_err(path: &Path) -> impl FnOnce(std::io::Error) -> RunLogError + '_ {
@@ -128,7 +128,7 @@ pub fn sim_to_folder_with_csv(
     let mut folder = FlightFolder::create_with_csv(dir, mission, extra_csv)?;
     let mut options = options.clone();
     options.tlog = Some(folder.tlog_path());
-    let run = sim::run_lockstep(mission, &options, &mut |row: &Row| {
+    let run = lockstep::run_lockstep(mission, &options, &mut |row: &Row| {
         folder.row(row);
         on_row(row);
     })?;
@@ -365,7 +365,7 @@ impl CsvOut {
             .from_path(path)
             .map_err(fail)?;
         writer
-            .write_record(crate::record::CSV_COLUMNS)
+            .write_record(crate::report::record::CSV_COLUMNS)
             .map_err(fail)?;
         writer.flush().map_err(|e| fail(csv::Error::from(e)))?;
         Ok(CsvOut {
@@ -486,7 +486,7 @@ impl FlightFolder {
         steps?;
         summary?;
         arcs?;
-        crate::plots::render_run_folder(&self.dir)?;
+        crate::report::plots::render_run_folder(&self.dir)?;
         Ok(())
     }
 }

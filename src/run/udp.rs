@@ -20,14 +20,14 @@
 //! [`Input::Refused`] and is counted per link in the summary's
 //! `link.signing`.
 
+use crate::executor::outcome::Signal;
 use crate::link::clock::VehicleClock;
 use crate::link::codec::MavMessage;
 use crate::link::connection::{self, Endpoint, MavConnection, OpenError};
 use crate::link::signing::{LinkSigner, Refusal, SigningSetup};
-use crate::outcome::Signal;
-use crate::record::{Row, SimRun, StepRecorder};
-use crate::sim::SimOptions;
-use crate::summary::{LinkCounts, SigningCounts};
+use crate::report::record::{Row, SimRun, StepRecorder};
+use crate::report::summary::{LinkCounts, SigningCounts};
+use crate::run::lockstep::SimOptions;
 use crate::supervisor::events::{Event, EventKind};
 use crate::supervisor::{Action, Input, LinkId, StartError, Supervisor, SupervisorConfig};
 use mavlink::error::MessageReadError;
@@ -312,7 +312,7 @@ struct TlogTask {
 
 impl TlogTask {
     fn start(path: &std::path::Path) -> Result<TlogTask, RunError> {
-        let mut writer = crate::tlog::TlogWriter::create(path)
+        let mut writer = crate::link::tlog::TlogWriter::create(path)
             .map_err(|e| RunError::Tlog(format!("{}: {e}", path.display())))?;
         let (tx, mut rx) = mpsc::unbounded_channel::<(u64, TlogFrame)>();
         let task = tokio::task::spawn_blocking(move || {
@@ -401,9 +401,9 @@ pub async fn fly(
 pub async fn identify(
     mission: &crate::mission::Mission,
     options: &RunOptions,
-    plan: crate::identify::Plan,
+    plan: crate::executor::identify::Plan,
     shutdown: Shutdown,
-) -> Result<(SimRun, Vec<crate::identify::Record>), RunError> {
+) -> Result<(SimRun, Vec<crate::executor::identify::Record>), RunError> {
     let sup = Supervisor::identify(mission.clone(), options.supervisor.clone(), plan);
     let (run, _, sup) = drive(mission, options, sup, shutdown, &mut |_| {}).await?;
     Ok((run, sup.identify_records().to_vec()))
@@ -589,7 +589,7 @@ async fn drive(
                 let event = Event {
                     t_s: recorder.last_t_s(),
                     kind: EventKind::LogIncomplete {
-                        file: crate::runlog::TLOG_FILE.into(),
+                        file: crate::run::folder::TLOG_FILE.into(),
                         error: e.to_string(),
                     },
                 };
@@ -681,7 +681,7 @@ pub async fn fly_on_sitl(
     shutdown: Shutdown,
     on_row: &mut (dyn FnMut(&Row) + Send),
 ) -> Result<(SimRun, tandem_sitl::server::ServerStats), RunError> {
-    let mut config = crate::sim::sitl_config_for(m, &opts.sim);
+    let mut config = crate::run::lockstep::sitl_config_for(m, &opts.sim);
     config.speedup = opts.speedup;
     let supervisor = SupervisorConfig::default();
     config.sim.gcs_system_id = supervisor.our_system_id;
@@ -740,13 +740,13 @@ pub async fn fly_on_sitl(
     // The SITL's noise, link impairments and obstacle walks ran from this seed.
     let seed = opts.sim.seed.unwrap_or(m.sim.seed);
     run.summary.seed = Some(seed);
-    run.obstacles = crate::record::obstacle_traces(m, seed, run.summary.duration_s);
+    run.obstacles = crate::report::record::obstacle_traces(m, seed, run.summary.duration_s);
     // tandem-sitl's clocks are its world time: the mission started at the
     // vehicles' boot time of the run's mission start.
     let world_t0 = flown.boot_at_zero_s.unwrap_or(0.0) + flown.mission_start_s.unwrap_or(0.0);
     run.summary
-        .judge_by_world(&crate::sim::world_truth(&stats.truth, world_t0));
-    crate::sim::trails_from_truth(&mut run, &stats.truth);
+        .judge_by_world(&crate::report::truth::world_truth(&stats.truth, world_t0));
+    crate::report::truth::trails_from_truth(&mut run, &stats.truth);
     Ok((run, stats))
 }
 
@@ -761,7 +761,7 @@ mod tests {
         let said = |severity: &str| Event {
             t_s: 1.0,
             kind: EventKind::VehicleSaid {
-                vehicle: crate::outcome::Vehicle::Uav,
+                vehicle: crate::executor::outcome::Vehicle::Uav,
                 severity: severity.into(),
                 text: "x".into(),
             },
