@@ -466,7 +466,7 @@ fn sim_command(
     let m = Mission::load(mission)?;
     let dir =
         out.unwrap_or_else(|| tandem::run::folder::default_run_dir(mission, wall_clock_unix_s()));
-    let bar = progress_bar(m.sim.max_duration_s);
+    let bar = progress_bar(m.failsafe.max_mission_s);
     let options = SimOptions {
         seed,
         ..SimOptions::default()
@@ -540,7 +540,7 @@ fn flight_command(
         out.unwrap_or_else(|| tandem::run::folder::default_run_dir(mission, wall_clock_unix_s()));
     let mut folder = tandem::run::folder::FlightFolder::create_with_csv(&dir, &m, csv)?;
     let tlog_path = folder.tlog_path();
-    let bar = progress_bar(m.sim.max_duration_s);
+    let bar = progress_bar(m.failsafe.max_mission_s);
     let mut last_phase = None;
     let mut on_row = |row: &Row| {
         if last_phase != Some(row.phase_index) {
@@ -606,8 +606,6 @@ fn flight_command(
                 };
                 options.supervisor.our_system_id = sysid;
                 options.supervisor.startup_timeout_s = startup_timeout_s;
-                options.supervisor.perception.system_id = m.perception.system_id;
-                options.supervisor.perception.sector_obstacle_radius_m = m.perception.obstacle_radius_m;
                 options.tlog = Some(tlog_path.clone());
                 options.signing = signing;
                 Ok(tandem::run::udp::fly(&m, &options, shutdown, &mut on_row)

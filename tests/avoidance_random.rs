@@ -143,8 +143,8 @@ formation = "cruise"
 [avoidance]
 r_det_m = 1.2
 r_avd_m = 0.8
-[sim]
-max_duration_s = 150
+[failsafe]
+max_mission_s = 150
 "#
     );
     for (ox, oy, r) in field {

@@ -430,8 +430,8 @@ until = "path_end"
 [avoidance]
 r_det_m = {r_det_m}
 r_avd_m = 0.8
-[sim]
-max_duration_s = 120
+[failsafe]
+max_mission_s = 120
 "#
     );
     for (x, y, r) in obstacles {

@@ -88,7 +88,7 @@ fn identify_recovers_the_thesis_model_k() {
             "max_speed_mps = 6.0\nmax_yaw_rate_radps = 3.0",
         )
         .replace("max_climb_mps = 1.0", "max_climb_mps = 2.0")
-        .replace("max_duration_s = 300", "max_duration_s = 900")
+        .replace("max_mission_s = 300", "max_mission_s = 900")
         .replace("[sim]", "[world.uav]\ndynamics = \"bebop\"\n\n[sim]");
     let m = Mission::from_toml_str(&text).unwrap_or_else(|e| panic!("{e}"));
     let plan = Plan {

@@ -52,9 +52,10 @@ radius_m = 0.2
 appears_after_s = {APPEARS_S}
 [world.uav]
 dynamics = "bebop"
+[failsafe]
+max_mission_s = 60
 [sim]
 seed = 1
-max_duration_s = 60
 "#
     );
     Mission::from_toml_str(&text).expect("valid mission")

@@ -1,7 +1,8 @@
 //! Frames: the controller works in a local ENU mission frame (x east, y north,
 //! z up, yaw counter-clockwise from east), as the thesis does. MAVLink speaks
 //! NED (x north, y east, z down, yaw clockwise from north). Both are distinct
-//! newtypes so they cannot be mixed; every conversion between them lives here
+//! newtypes so they cannot be mixed, and so is a vehicle's body frame (FRD:
+//! x forward, y right, z down); every conversion between them lives here
 //! (DESIGN.md section 3).
 
 use nalgebra::{Vector2, Vector3};
@@ -87,6 +88,48 @@ impl Sub for Ned {
     }
 }
 
+/// A point in a vehicle's body frame, FRD: forward, right, down (m).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Frd(pub Vector3<f64>);
+
+impl Frd {
+    pub fn new(forward: f64, right: f64, down: f64) -> Self {
+        Frd(Vector3::new(forward, right, down))
+    }
+    pub fn forward_m(&self) -> f64 {
+        self.0.x
+    }
+    pub fn right_m(&self) -> f64 {
+        self.0.y
+    }
+    pub fn down_m(&self) -> f64 {
+        self.0.z
+    }
+    pub fn is_finite(&self) -> bool {
+        self.0.iter().all(|v| v.is_finite())
+    }
+
+    /// The same offset in ENU from a level vehicle heading `yaw` (a rover:
+    /// its roll and pitch are taken as zero).
+    pub fn level_to_enu(self, yaw: YawEnu) -> Enu {
+        let (s, c) = yaw.0.sin_cos();
+        // FRD's right is ENU's −left.
+        let left = -self.right_m();
+        Enu::new(
+            c * self.forward_m() - s * left,
+            s * self.forward_m() + c * left,
+            -self.down_m(),
+        )
+    }
+
+    /// The same offset in ENU from a vehicle at this attitude (ATTITUDE's
+    /// roll, pitch and NED yaw, rad).
+    pub fn to_enu(self, roll_rad: f64, pitch_rad: f64, yaw: YawNed) -> Enu {
+        let r = nalgebra::Rotation3::from_euler_angles(roll_rad, pitch_rad, yaw.0);
+        Ned(r * self.0).to_enu()
+    }
+}
+
 /// A yaw in the ENU convention: counter-clockwise from east (rad).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct YawEnu(pub f64);
@@ -96,6 +139,15 @@ pub struct YawEnu(pub f64);
 pub struct YawNed(pub f64);
 
 impl YawEnu {
+    /// Facing north.
+    pub const NORTH: YawEnu = YawEnu(PI / 2.0);
+
+    /// A bearing `cw_rad` clockwise from this heading (MAVLink's sector
+    /// angles count clockwise), as an ENU heading (not wrapped).
+    pub fn turned_clockwise(self, cw_rad: f64) -> YawEnu {
+        YawEnu(self.0 - cw_rad)
+    }
+
     /// ψ_ned = π/2 − ψ_enu, wrapped to (−π, π].
     pub fn to_ned(self) -> YawNed {
         YawNed(wrap_pi(PI / 2.0 - self.0))
@@ -131,6 +183,42 @@ pub fn wrap_pi(angle_rad: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_point_ahead_of_a_rover_is_ahead_in_enu() {
+        // Facing north, 2 m ahead and 0.5 m left (right = −0.5).
+        let p = Frd::new(2.0, -0.5, 0.0).level_to_enu(YawEnu::NORTH);
+        assert!((p.0 - Vector3::new(-0.5, 2.0, 0.0)).norm() < 1e-12, "{p:?}");
+        // Facing east, 1 m to the right is 1 m south.
+        let p = Frd::new(0.0, 1.0, 0.0).level_to_enu(YawEnu(0.0));
+        assert!((p.0 - Vector3::new(0.0, -1.0, 0.0)).norm() < 1e-12, "{p:?}");
+    }
+
+    #[test]
+    fn a_sighting_straight_below_a_level_uav_is_down() {
+        let p = Frd::new(0.0, 0.0, 2.0).to_enu(0.0, 0.0, YawNed(0.3));
+        assert!((p.0 - Vector3::new(0.0, 0.0, -2.0)).norm() < 1e-12);
+        // Facing east (yaw 90° NED), 1 m ahead is 1 m east.
+        let p = Frd::new(1.0, 0.0, 0.0).to_enu(0.0, 0.0, YawNed(PI / 2.0));
+        assert!((p.0 - Vector3::new(1.0, 0.0, 0.0)).norm() < 1e-12);
+        // Facing north, 1 m to the right is 1 m east.
+        let p = Frd::new(0.0, 1.0, 0.0).to_enu(0.0, 0.0, YawNed(0.0));
+        assert!((p.0 - Vector3::new(1.0, 0.0, 0.0)).norm() < 1e-12);
+        // Pitched nose-up 10°, the belly faces forward: a point straight
+        // below the body is ahead (north), by sin 10°.
+        let p = Frd::new(0.0, 0.0, 1.0).to_enu(0.0, 10f64.to_radians(), YawNed(0.0));
+        assert!(
+            (p.north() - 10f64.to_radians().sin()).abs() < 1e-12,
+            "{p:?}"
+        );
+    }
+
+    #[test]
+    fn sector_bearings_count_clockwise() {
+        // 90° clockwise from north is east; from a UGV facing east, south.
+        assert!((YawEnu::NORTH.turned_clockwise(PI / 2.0).0).abs() < 1e-12);
+        assert!((YawEnu(0.0).turned_clockwise(PI / 2.0).0 + PI / 2.0).abs() < 1e-12);
+    }
     use proptest::prelude::*;
 
     #[test]

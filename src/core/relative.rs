@@ -299,15 +299,6 @@ pub fn sighting_body_frd(
     finite.then_some(p)
 }
 
-/// A sighting of the platform's marker in the UAV's body frame (FRD, m)
-/// turned into ENU with the UAV's attitude (roll, pitch, yaw of ATTITUDE:
-/// NED, FRD body).
-pub fn body_frd_to_enu(p_frd_m: [f64; 3], roll_rad: f64, pitch_rad: f64, yaw_ned_rad: f64) -> Enu {
-    let r = nalgebra::Rotation3::from_euler_angles(roll_rad, pitch_rad, yaw_ned_rad);
-    let ned = r * Vector3::new(p_frd_m[0], p_frd_m[1], p_frd_m[2]);
-    Enu::new(ned.y, ned.x, -ned.z)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -443,25 +434,6 @@ mod tests {
         assert_eq!(
             sighting_body_frd(true, true, [1e30, 0.0, 1.0], 0.0, 0.0, 1.0),
             None
-        );
-    }
-
-    #[test]
-    fn a_sighting_straight_below_a_level_uav_is_down() {
-        let p = body_frd_to_enu([0.0, 0.0, 2.0], 0.0, 0.0, 0.3);
-        assert!((p.0 - Vector3::new(0.0, 0.0, -2.0)).norm() < 1e-12);
-        // Facing east (yaw 90° NED), 1 m ahead is 1 m east.
-        let p = body_frd_to_enu([1.0, 0.0, 0.0], 0.0, 0.0, std::f64::consts::FRAC_PI_2);
-        assert!((p.0 - Vector3::new(1.0, 0.0, 0.0)).norm() < 1e-12);
-        // Facing north, 1 m to the right is 1 m east.
-        let p = body_frd_to_enu([0.0, 1.0, 0.0], 0.0, 0.0, 0.0);
-        assert!((p.0 - Vector3::new(1.0, 0.0, 0.0)).norm() < 1e-12);
-        // Pitched nose-up 10°, the belly faces forward: a point straight
-        // below the body is ahead (north), by sin 10°.
-        let p = body_frd_to_enu([0.0, 0.0, 1.0], 0.0, 10f64.to_radians(), 0.0);
-        assert!(
-            (p.north() - 10f64.to_radians().sin()).abs() < 1e-12,
-            "{p:?}"
         );
     }
 }

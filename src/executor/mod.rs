@@ -83,9 +83,9 @@ pub struct SeenObstacle {
     pub swing_m: f64,
 }
 
-/// What the UAV should do this step.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-#[serde(rename_all = "snake_case", tag = "action")]
+/// What the UAV should do this step (its kind is what rows record:
+/// [`UavActionKind`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum UavAction {
     /// Nothing: no setpoint (taking off, landed, carried).
     None,
@@ -572,7 +572,7 @@ impl Executor {
         if self.outcome.is_some() && uav_flying {
             // Mission over with the UAV in the air: hover, never drift.
             uav_action = UavAction::Velocity(UavCommand {
-                velocity: [0.0; 3],
+                velocity: crate::core::frames::Enu::default(),
                 yaw_rate_radps: 0.0,
             });
         }

@@ -259,7 +259,7 @@ impl fmt::Display for FailReason {
             }
             FailReason::MaxDuration { limit_s } => write!(
                 f,
-                "mission did not finish within sim.max_duration_s = {limit_s} s"
+                "mission did not finish within failsafe.max_mission_s = {limit_s} s"
             ),
             FailReason::TelemetryLost {
                 vehicles,

@@ -28,7 +28,7 @@
 //! AP_Proximity_MAV accepts) and MAV_FRAME_LOCAL_NED only.
 
 use crate::core::control::LandedState;
-use crate::core::frames::{yaw_rate_enu_to_ned, Enu, Ned, YawNed};
+use crate::core::frames::{yaw_rate_enu_to_ned, Enu, Frd, Ned, YawNed};
 use crate::link::frame::GeoPoint;
 use mavlink::dialects::ardupilotmega as apm;
 use mavlink::MessageData;
@@ -404,8 +404,10 @@ pub struct CommandAck {
     pub target_system: Option<u8>,
 }
 
-/// STATUSTEXT severity (MAV_SEVERITY, most severe first).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+/// STATUSTEXT severity (MAV_SEVERITY, most severe first); serialised and
+/// shown by its MAVLink name (`"WARNING"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
+#[serde(rename_all = "UPPERCASE")]
 pub enum Severity {
     Emergency,
     Alert,
@@ -415,6 +417,33 @@ pub enum Severity {
     Notice,
     Info,
     Debug,
+}
+
+impl Severity {
+    /// MAV_SEVERITY's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Severity::Emergency => "EMERGENCY",
+            Severity::Alert => "ALERT",
+            Severity::Critical => "CRITICAL",
+            Severity::Error => "ERROR",
+            Severity::Warning => "WARNING",
+            Severity::Notice => "NOTICE",
+            Severity::Info => "INFO",
+            Severity::Debug => "DEBUG",
+        }
+    }
+
+    /// EMERGENCY to ERROR: something is wrong, not just worth saying.
+    pub fn is_error(self) -> bool {
+        self <= Severity::Error
+    }
+}
+
+impl fmt::Display for Severity {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -427,11 +456,7 @@ pub struct StatusText {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ObstaclePosition {
     /// Body frame: x forward, y right, z down from the vehicle (m).
-    BodyFrd {
-        forward_m: f64,
-        right_m: f64,
-        down_m: f64,
-    },
+    BodyFrd(Frd),
     /// The vehicle's local NED frame, relative to its EKF origin (m).
     LocalNed(Ned),
 }
@@ -747,11 +772,7 @@ pub fn decode(msg: &MavMessage) -> Result<Option<Decoded>, DecodeError> {
             let r = |f, v| bounded(N, f, v, MAX_OBSTACLE_RANGE_M);
             let (x, y, z) = (r("x", o.x)?, r("y", o.y)?, r("z", o.z)?);
             let position = match o.frame {
-                apm::MavFrame::MAV_FRAME_BODY_FRD => ObstaclePosition::BodyFrd {
-                    forward_m: x,
-                    right_m: y,
-                    down_m: z,
-                },
+                apm::MavFrame::MAV_FRAME_BODY_FRD => ObstaclePosition::BodyFrd(Frd::new(x, y, z)),
                 apm::MavFrame::MAV_FRAME_LOCAL_NED => ObstaclePosition::LocalNed(Ned::new(x, y, z)),
                 other => {
                     return Err(DecodeError::Invalid {
@@ -1887,11 +1908,7 @@ mod tests {
         assert_eq!(r.obstacle_id, 7);
         assert_eq!(
             r.position,
-            ObstaclePosition::BodyFrd {
-                forward_m: 2.0,
-                right_m: -0.5,
-                down_m: 0.0
-            }
+            ObstaclePosition::BodyFrd(Frd::new(2.0, -0.5, 0.0))
         );
         let local = apm::OBSTACLE_DISTANCE_3D_DATA {
             frame: apm::MavFrame::MAV_FRAME_LOCAL_NED,

@@ -193,7 +193,7 @@ pub const LIMITS: &[Limit] = &[
     // [sim], [failsafe]
     lim("sim.latency_ms", 0.0, true, 2000.0, "ms", "a telemetry radio's delay each way; beyond 2 s the failsafes act first"),
     lim("sim.loss", 0.0, true, 0.9, "fraction", "datagrams lost each way; at 90 % nothing is left to fly on"),
-    lim("sim.max_duration_s", 1.0, true, MAX_TIME_S, "s", "a simulation of at most a day"),
+    lim("failsafe.max_mission_s", 1.0, true, MAX_TIME_S, "s", "a mission of at most a day"),
     lim("failsafe.telemetry_timeout_s", 0.1, true, 10.0, "s", "shorter than a telemetry period is a false alarm; longer than 10 s the vehicles fly blind"),
     lim("failsafe.hold_then_land_s", 0.0, true, 120.0, "s", "how long to hold before landing; a hover burns battery"),
     lim("failsafe.perception_timeout_s", 0.1, true, 30.0, "s", "as telemetry_timeout_s, for the perception source"),

@@ -524,8 +524,6 @@ impl WorldConfig {
 pub struct SimConfig {
     /// Random seed (noise), ≥ 0.
     pub seed: u64,
-    /// The simulation gives up after this much mission time, s, > 0.
-    pub max_duration_s: f64,
     /// The simulated links' delay each way (ms, ≥ 0) and the fraction of
     /// datagrams lost each way ([0, 1)): a telemetry radio. `tandem sim
     /// --latency-ms / --loss` override them.
@@ -612,6 +610,10 @@ pub const PREFLIGHT_PLATFORM_SLACK_M: f64 = 0.5;
 /// Failsafes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FailsafeConfig {
+    /// The mission's time limit, in the field as in simulation: past it the
+    /// mission fails, the UGV stops and the UAV lands, s, > 0
+    /// (`max_mission_s`; default [`DEFAULT_MAX_MISSION_S`]).
+    pub max_mission_s: f64,
     /// Telemetry older than this is stale: stop / hold, s, > 0.
     pub telemetry_timeout_s: f64,
     /// After holding this long without telemetry recovering, land, s, ≥ 0.
@@ -729,7 +731,7 @@ pub const DEFAULT_R_AVD_M: f64 = 0.8;
 pub const DEFAULT_PLATFORM_HEIGHT_M: f64 = 0.3;
 pub const DEFAULT_PLATFORM_RADIUS_M: f64 = 0.25;
 pub const DEFAULT_SEED: u64 = 1;
-pub const DEFAULT_MAX_DURATION_S: f64 = 600.0;
+pub const DEFAULT_MAX_MISSION_S: f64 = 600.0;
 pub const DEFAULT_TELEMETRY_TIMEOUT_S: f64 = 0.5;
 pub const DEFAULT_HOLD_THEN_LAND_S: f64 = 5.0;
 /// A perception source reports at 10 Hz or more, and heartbeats at 1 Hz.

@@ -339,6 +339,7 @@ pub(crate) struct RawWorld {
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawSim {
     pub seed: Option<S<i64>>,
+    /// Moved to `failsafe.max_mission_s`: read only to say so.
     pub max_duration_s: Option<S<f64>>,
     pub latency_ms: Option<S<f64>>,
     pub loss: Option<S<f64>>,
@@ -351,4 +352,5 @@ pub(crate) struct RawFailsafe {
     pub hold_then_land_s: Option<S<f64>>,
     pub on_interrupt: Option<S<String>>,
     pub perception_timeout_s: Option<S<f64>>,
+    pub max_mission_s: Option<S<f64>>,
 }

@@ -409,8 +409,8 @@ impl<'a> Ctx<'a> {
         let avoidance = self.avoidance(&raw.avoidance, &ugv)?;
         let world = self.world(&raw.world, &avoidance, &ugv)?;
         self.formations_above_platform(&raw.formations, &formations, &world.platform)?;
-        let sim = self.sim(&raw.sim, &phases)?;
-        let failsafe = self.failsafe(&raw.failsafe)?;
+        let sim = self.sim(&raw.sim)?;
+        let failsafe = self.failsafe(&raw.failsafe, &phases)?;
         let perception = match &raw.perception {
             None => PerceptionConfig {
                 connection: None,
@@ -1248,11 +1248,11 @@ impl<'a> Ctx<'a> {
             }
         };
         let mut state = if uav.start.is_flying() {
-            UavState::Flying
+            UavWhere::Flying
         } else if uav.start == UavStart::Platform {
-            UavState::OnPlatform
+            UavWhere::OnPlatform
         } else {
-            UavState::OnGround
+            UavWhere::OnGround
         };
         let mut cause = "uav.start".to_string();
         let mut out = Vec::with_capacity(list.len());
@@ -1475,9 +1475,9 @@ impl<'a> Ctx<'a> {
         prefix: &str,
         line: usize,
         kind: &PhaseKind,
-        state: UavState,
+        state: UavWhere,
         cause: &str,
-    ) -> Result<UavState> {
+    ) -> Result<UavWhere> {
         let key = join(prefix, "kind");
         let refuse = |needs: &str, fix: &str| {
             Err(self.invalid(
@@ -1491,19 +1491,19 @@ impl<'a> Ctx<'a> {
             ))
         };
         match (kind, state) {
-            (PhaseKind::TakeOff { .. }, UavState::Flying) => {
+            (PhaseKind::TakeOff { .. }, UavWhere::Flying) => {
                 refuse("landed", "land it first or remove this take-off")
             }
-            (PhaseKind::TakeOff { .. }, _) => Ok(UavState::Flying),
-            (PhaseKind::Navigate { .. }, UavState::Flying) => Ok(UavState::Flying),
+            (PhaseKind::TakeOff { .. }, _) => Ok(UavWhere::Flying),
+            (PhaseKind::Navigate { .. }, UavWhere::Flying) => Ok(UavWhere::Flying),
             (PhaseKind::Navigate { .. }, _) => {
                 refuse("flying", "add a takeoff before it, or use a ride phase")
             }
-            (PhaseKind::Land { .. }, UavState::Flying) => Ok(UavState::OnPlatform),
+            (PhaseKind::Land { .. }, UavWhere::Flying) => Ok(UavWhere::OnPlatform),
             (PhaseKind::Land { .. }, _) => {
                 refuse("flying", "add a takeoff before it or remove this landing")
             }
-            (PhaseKind::Ride { .. }, UavState::OnPlatform) => Ok(UavState::OnPlatform),
+            (PhaseKind::Ride { .. }, UavWhere::OnPlatform) => Ok(UavWhere::OnPlatform),
             (PhaseKind::Ride { .. }, _) => refuse(
                 "on the UGV's platform",
                 "add a land phase before it, or use navigate",
@@ -2185,7 +2185,7 @@ impl<'a> Ctx<'a> {
         })
     }
 
-    fn sim(&self, raw: &Option<S<RawSim>>, phases: &[Phase]) -> Result<SimConfig> {
+    fn sim(&self, raw: &Option<S<RawSim>>) -> Result<SimConfig> {
         let line = self.table_line(raw);
         let s = raw.as_ref().map(|t| t.get_ref());
         let seed = match s.and_then(|s| s.seed.as_ref()) {
@@ -2198,39 +2198,11 @@ impl<'a> Ctx<'a> {
             })?,
             None => DEFAULT_SEED,
         };
-        let no_value = None;
-        let max_raw = s.map(|s| &s.max_duration_s).unwrap_or(&no_value);
-        let max_field = max_raw.as_ref();
-        let max_duration_s = self.num(
-            "sim",
-            "max_duration_s",
-            max_raw,
-            Rule::Positive,
-            Some(DEFAULT_MAX_DURATION_S),
-            "s",
-            line,
-        )?;
-        let timed_s: f64 = phases
-            .iter()
-            .map(|p| match &p.kind {
-                PhaseKind::Navigate {
-                    until: Until::Duration { s },
-                    ..
-                }
-                | PhaseKind::Ride {
-                    until: Until::Duration { s },
-                }
-                | PhaseKind::Hold {
-                    until: Until::Duration { s },
-                } => *s,
-                _ => 0.0,
-            })
-            .sum();
-        if timed_s > max_duration_s {
+        if let Some(v) = s.and_then(|s| s.max_duration_s.as_ref()) {
             return Err(self.invalid(
                 "sim.max_duration_s",
-                max_field.map(|v| self.line(v)).unwrap_or(line),
-                format!("{max_duration_s} s is shorter than the {timed_s} s the timed phases need: raise it"),
+                self.line(v),
+                "has moved to failsafe.max_mission_s (the mission's time limit holds on real vehicles too): write `max_mission_s = ...` under [failsafe] instead",
             ));
         }
         let none = None;
@@ -2254,15 +2226,14 @@ impl<'a> Ctx<'a> {
         )?;
         Ok(SimConfig {
             seed,
-            max_duration_s,
             latency_ms,
             loss,
         })
     }
 
-    fn failsafe(&self, raw: &Option<S<RawFailsafe>>) -> Result<FailsafeConfig> {
+    fn failsafe(&self, raw: &Option<S<RawFailsafe>>, phases: &[Phase]) -> Result<FailsafeConfig> {
         let line = self.table_line(raw);
-        let (timeout, hold, interrupt, perception) = match raw {
+        let (timeout, hold, interrupt, perception, max_mission) = match raw {
             Some(t) => {
                 let f = t.get_ref();
                 (
@@ -2270,11 +2241,45 @@ impl<'a> Ctx<'a> {
                     &f.hold_then_land_s,
                     &f.on_interrupt,
                     &f.perception_timeout_s,
+                    &f.max_mission_s,
                 )
             }
-            None => (&None, &None, &None, &None),
+            None => (&None, &None, &None, &None, &None),
         };
+        let max_mission_s = self.num(
+            "failsafe",
+            "max_mission_s",
+            max_mission,
+            Rule::Positive,
+            Some(DEFAULT_MAX_MISSION_S),
+            "s",
+            line,
+        )?;
+        let timed_s: f64 = phases
+            .iter()
+            .map(|p| match &p.kind {
+                PhaseKind::Navigate {
+                    until: Until::Duration { s },
+                    ..
+                }
+                | PhaseKind::Ride {
+                    until: Until::Duration { s },
+                }
+                | PhaseKind::Hold {
+                    until: Until::Duration { s },
+                } => *s,
+                _ => 0.0,
+            })
+            .sum();
+        if timed_s > max_mission_s {
+            return Err(self.invalid(
+                "failsafe.max_mission_s",
+                max_mission.as_ref().map(|v| self.line(v)).unwrap_or(line),
+                format!("{max_mission_s} s is shorter than the {timed_s} s the timed phases need: raise it"),
+            ));
+        }
         Ok(FailsafeConfig {
+            max_mission_s,
             telemetry_timeout_s: self.num(
                 "failsafe",
                 "telemetry_timeout_s",
@@ -2315,20 +2320,20 @@ impl<'a> Ctx<'a> {
     }
 }
 
-/// The UAV's state while the phase order is checked.
+/// Where the UAV is while the phase order is checked.
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum UavState {
+enum UavWhere {
     OnPlatform,
     OnGround,
     Flying,
 }
 
-impl UavState {
+impl UavWhere {
     fn describe(self) -> &'static str {
         match self {
-            UavState::OnPlatform => "landed on the UGV",
-            UavState::OnGround => "on the ground",
-            UavState::Flying => "flying",
+            UavWhere::OnPlatform => "landed on the UGV",
+            UavWhere::OnGround => "on the ground",
+            UavWhere::Flying => "flying",
         }
     }
 }

@@ -12,6 +12,7 @@
 use crate::avoid::moving::MoveChoice;
 pub use crate::avoid::trace::{trace_arc, ArcTrace, EllipseTrace};
 use crate::core::control::LandedState;
+use crate::core::frames::Enu;
 use crate::executor::{Observation, Stage, Step, UavAction, UavActionKind};
 use crate::mission::{Mission, PhaseTag};
 use crate::report::summary::RunSummary;
@@ -194,8 +195,8 @@ impl Row {
         let h1 = obs.ugv.control_point(a_m);
         let (cmd_v, cmd_yaw) = match step.uav {
             UavAction::Velocity(c) => (c.velocity, c.yaw_rate_radps),
-            UavAction::Trajectory(t) => (t.velocity, t.yaw_rate_radps),
-            _ => ([0.0; 3], 0.0),
+            UavAction::Trajectory(t) => (t.velocity_enu(), t.yaw_rate_radps),
+            _ => (Enu::default(), 0.0),
         };
         let action = step.uav.kind();
         let target = match step.uav {
@@ -227,9 +228,9 @@ impl Row {
             uav_landed: obs.uav.landed,
             cmd_ugv_speed_mps: step.ugv.speed_mps,
             cmd_ugv_turn_rate_radps: step.ugv.turn_rate_radps,
-            cmd_uav_vx_mps: cmd_v[0],
-            cmd_uav_vy_mps: cmd_v[1],
-            cmd_uav_vz_mps: cmd_v[2],
+            cmd_uav_vx_mps: cmd_v.east(),
+            cmd_uav_vy_mps: cmd_v.north(),
+            cmd_uav_vz_mps: cmd_v.up(),
             cmd_uav_yaw_rate_radps: cmd_yaw,
             cmd_uav_x_m: target.map(|p| p[0]),
             cmd_uav_y_m: target.map(|p| p[1]),
@@ -413,15 +414,11 @@ impl StepRecorder {
     /// An event: kept in the summary unless it is start-up progress or a
     /// vehicle's routine words (those go to the log).
     pub fn event(&mut self, event: &crate::supervisor::events::Event) {
+        use crate::link::codec::Severity;
         use crate::supervisor::events::EventKind;
         let keep = match &event.kind {
             EventKind::StartupWaiting { .. } => false,
-            EventKind::VehicleSaid { severity, .. } => {
-                matches!(
-                    severity.as_str(),
-                    "EMERGENCY" | "ALERT" | "CRITICAL" | "ERROR" | "WARNING"
-                )
-            }
+            EventKind::VehicleSaid { severity, .. } => *severity <= Severity::Warning,
             _ => true,
         };
         if keep {

@@ -232,8 +232,8 @@ fn drive(
     let mut wire: Wire<(MavHeader, mavlink::dialects::ardupilotmega::MavMessage)> =
         Wire::new(config.link.clone());
     let our = MavHeader {
-        system_id: u32::from(SupervisorConfig::default().our_system_id),
-        component_id: SupervisorConfig::default().our_component_id,
+        system_id: u32::from(sup.config().our_system_id),
+        component_id: sup.config().our_component_id,
         sequence: 0,
     };
     let mut tlog =
@@ -254,9 +254,7 @@ fn drive(
     let mut truth = tandem_sitl::physics::Truth::default();
     let mut counts = LinkCounts::default();
     // Start-up (the SITL's EKF delay, arming) plus the mission's own limit.
-    let give_up_s = mission.sim.max_duration_s
-        + crate::supervisor::DEFAULT_STARTUP_TIMEOUT_S
-        + crate::supervisor::DEFAULT_CONNECT_TIMEOUT_S;
+    let give_up_s = sup.config().longest_run_s(mission);
     let mut end = None;
     let mut script: Vec<Scripted> = options.script.clone();
     script.sort_by(|a, b| a.at_s().total_cmp(&b.at_s()));
@@ -331,7 +329,7 @@ fn drive(
         if t > give_up_s {
             end = Some(Ok(Outcome::Failed(
                 crate::executor::outcome::FailReason::MaxDuration {
-                    limit_s: mission.sim.max_duration_s,
+                    limit_s: mission.failsafe.max_mission_s,
                 },
             )));
             break;

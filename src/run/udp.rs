@@ -614,13 +614,15 @@ fn recorder_start(sup: &Supervisor) -> Option<f64> {
 /// The log level an event deserves: a vehicle's EMERGENCY to CRITICAL and
 /// ERROR are errors, failsafes warnings, phases debug.
 fn event_level(e: &crate::supervisor::events::Event) -> tracing::Level {
+    use crate::link::codec::Severity;
     use crate::supervisor::events::EventKind;
     match &e.kind {
-        EventKind::VehicleSaid { severity, .. } => match severity.as_str() {
-            "EMERGENCY" | "ALERT" | "CRITICAL" | "ERROR" => tracing::Level::ERROR,
-            "WARNING" => tracing::Level::WARN,
-            _ => tracing::Level::INFO,
-        },
+        EventKind::VehicleSaid { severity, .. } if severity.is_error() => tracing::Level::ERROR,
+        EventKind::VehicleSaid {
+            severity: Severity::Warning,
+            ..
+        } => tracing::Level::WARN,
+        EventKind::VehicleSaid { .. } => tracing::Level::INFO,
         EventKind::TelemetryStale { .. }
         | EventKind::TelemetryImplausible { .. }
         | EventKind::PerceptionStale
@@ -628,7 +630,7 @@ fn event_level(e: &crate::supervisor::events::Event) -> tracing::Level {
         | EventKind::StreamRefused { .. }
         | EventKind::FramesRefused { .. }
         | EventKind::SignalDuringSafeEnd { .. } => tracing::Level::WARN,
-        EventKind::Phase { .. } => tracing::Level::DEBUG,
+        EventKind::Phase { .. } | EventKind::IdentifyStage { .. } => tracing::Level::DEBUG,
         _ => tracing::Level::INFO,
     }
 }
@@ -721,11 +723,7 @@ pub async fn fly_on_sitl(
     }
     // Start-up, the mission, and the safe end, at the speed-up, with room
     // for a slow machine.
-    let budget_s = (m.sim.max_duration_s
-        + crate::supervisor::DEFAULT_STARTUP_TIMEOUT_S
-        + crate::supervisor::DEFAULT_CONNECT_TIMEOUT_S)
-        / opts.speedup.max(0.1)
-        * 3.0;
+    let budget_s = options.supervisor.longest_run_s(m) / opts.speedup.max(0.1) * 3.0;
     options.max_wall_s = Some(budget_s.max(60.0));
     // The world's obstacles run in mission time: tandem-sitl's boot time is
     // its world time, so the mission started at that world time.
@@ -755,20 +753,28 @@ mod tests {
     use super::*;
     use crate::supervisor::events::{Event, EventKind};
 
-    /// Issue 10, row 9: a vehicle's EMERGENCY is logged as an error, not INFO.
+    /// A vehicle's EMERGENCY is logged as an error, not INFO: the operator
+    /// must not miss it among routine words.
     #[test]
     fn a_vehicle_emergency_is_an_error() {
-        let said = |severity: &str| Event {
+        use crate::link::codec::Severity;
+        let said = |severity| Event {
             t_s: 1.0,
             kind: EventKind::VehicleSaid {
                 vehicle: crate::executor::outcome::Vehicle::Uav,
-                severity: severity.into(),
+                severity,
                 text: "x".into(),
             },
         };
-        assert_eq!(event_level(&said("EMERGENCY")), tracing::Level::ERROR);
-        assert_eq!(event_level(&said("CRITICAL")), tracing::Level::ERROR);
-        assert_eq!(event_level(&said("WARNING")), tracing::Level::WARN);
-        assert_eq!(event_level(&said("INFO")), tracing::Level::INFO);
+        assert_eq!(
+            event_level(&said(Severity::Emergency)),
+            tracing::Level::ERROR
+        );
+        assert_eq!(
+            event_level(&said(Severity::Critical)),
+            tracing::Level::ERROR
+        );
+        assert_eq!(event_level(&said(Severity::Warning)), tracing::Level::WARN);
+        assert_eq!(event_level(&said(Severity::Info)), tracing::Level::INFO);
     }
 }

@@ -3,8 +3,10 @@
 //! terminal, the summary's human form); the serialised form (`{"t_s": 12.3,
 //! "kind": "telemetry_stale", ...}`) is what the summary and tools read.
 
+use crate::executor::identify::IdentifyStage;
 use crate::executor::outcome::{join, Signal, Vehicle};
 use crate::link::codec::Severity;
+use crate::mission::PhaseTag;
 use serde::Serialize;
 use std::fmt;
 
@@ -51,7 +53,7 @@ pub enum EventKind {
     /// A STATUSTEXT from a vehicle (control characters removed).
     VehicleSaid {
         vehicle: Vehicle,
-        severity: String,
+        severity: Severity,
         text: String,
     },
     /// The start-up waits for these (each a short phrase).
@@ -90,8 +92,10 @@ pub enum EventKind {
         link: crate::supervisor::LinkId,
         refusal: crate::link::signing::Refusal,
     },
-    /// The mission moved to a new phase.
-    Phase { index: usize, phase: String },
+    /// The mission moved to a new phase (`index` counts from 0).
+    Phase { index: usize, phase: PhaseTag },
+    /// `tandem identify` moved to a new stage.
+    IdentifyStage { stage: IdentifyStage },
     /// The operator asked to stop.
     Interrupted { signal: Signal },
     /// A signal came while the safe end was running: ignored.
@@ -195,13 +199,10 @@ impl fmt::Display for EventKind {
             EventKind::FramesRefused { link, refusal } => write!(
                 f,
                 "signing refused a frame on the {} link ({refusal}); more are counted in the summary (link.signing)",
-                match link {
-                    crate::supervisor::LinkId::Ugv => "ugv",
-                    crate::supervisor::LinkId::Uav => "uav",
-                    crate::supervisor::LinkId::Perception => "perception",
-                }
+                link.name()
             ),
             EventKind::Phase { index, phase } => write!(f, "phase {}: {phase}", index + 1),
+            EventKind::IdentifyStage { stage } => write!(f, "identify: {stage}"),
             EventKind::Interrupted { signal } => {
                 write!(f, "interrupted by the operator ({signal})")
             }
@@ -230,20 +231,6 @@ impl fmt::Display for EventKind {
                 }
             }
         }
-    }
-}
-
-/// The severity name for events.
-pub fn severity_name(s: Severity) -> &'static str {
-    match s {
-        Severity::Emergency => "EMERGENCY",
-        Severity::Alert => "ALERT",
-        Severity::Critical => "CRITICAL",
-        Severity::Error => "ERROR",
-        Severity::Warning => "WARNING",
-        Severity::Notice => "NOTICE",
-        Severity::Info => "INFO",
-        Severity::Debug => "DEBUG",
     }
 }
 

@@ -708,7 +708,7 @@ fn numbers(m: &Mission) -> Vec<(String, f64)> {
             "world.noise.yaw_sigma_rad".into(),
             m.world.noise.yaw_sigma_rad,
         ),
-        ("sim.max_duration_s".into(), m.sim.max_duration_s),
+        ("failsafe.max_mission_s".into(), m.failsafe.max_mission_s),
         (
             "failsafe.telemetry_timeout_s".into(),
             m.failsafe.telemetry_timeout_s,
@@ -984,7 +984,7 @@ fn the_mutators_change_the_missions() {
 /// Where flights that failed are kept (`tests/fuzz_regressions/mission_flight/`).
 pub const FLIGHT_TARGET: &str = "mission_flight";
 
-/// A mission is flown in lockstep to its end: its `sim.max_duration_s`
+/// A mission is flown in lockstep to its end: its `failsafe.max_mission_s`
 /// plus the start-up, at most this much sim time (s; lockstep flies a
 /// minute of it in about 10 ms).
 pub const MAX_FLIGHT_S: f64 = 700.0;
@@ -994,7 +994,7 @@ const STARTUP_S: f64 = 60.0;
 
 /// How long to fly `m` in lockstep: to its end, within [`MAX_FLIGHT_S`].
 pub fn flight_s(m: &Mission) -> f64 {
-    (m.sim.max_duration_s + STARTUP_S).min(MAX_FLIGHT_S)
+    (m.failsafe.max_mission_s + STARTUP_S).min(MAX_FLIGHT_S)
 }
 
 // ---- mutated missions, flown ---------------------------------------------------

@@ -81,11 +81,9 @@ fn check_decoded(d: &Decoded) -> Result<(), String> {
             finite_within("min_distance", o.min_distance_m, MAX_OBSTACLE_RANGE_M)?;
             finite_within("max_distance", o.max_distance_m, MAX_OBSTACLE_RANGE_M)?;
             let xyz = match o.position {
-                codec::ObstaclePosition::BodyFrd {
-                    forward_m,
-                    right_m,
-                    down_m,
-                } => [forward_m, right_m, down_m],
+                codec::ObstaclePosition::BodyFrd(frd) => {
+                    [frd.forward_m(), frd.right_m(), frd.down_m()]
+                }
                 codec::ObstaclePosition::LocalNed(n) => [n.north(), n.east(), n.down()],
             };
             for x in xyz {

@@ -248,10 +248,11 @@ pub struct UgvCommand {
     pub turn_rate_radps: f64,
 }
 
-/// The UAV command: world ENU velocity and yaw rate (counter-clockwise).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+/// The UAV command: a velocity in the mission frame and a yaw rate
+/// (counter-clockwise).
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UavCommand {
-    pub velocity: [f64; 3],
+    pub velocity: Enu,
     pub yaw_rate_radps: f64,
 }
 
@@ -596,15 +597,15 @@ impl Controller {
         self.previous_vr2 = Some(vr2);
 
         // Back to the world frame for a LOCAL_NED-style setpoint.
-        let vel = [
+        let vel = Enu::new(
             c * setpoint_body[0] - s * setpoint_body[1],
             s * setpoint_body[0] + c * setpoint_body[1],
             setpoint_body[2],
-        ];
-        if !(vel.iter().all(|v| v.is_finite()) && setpoint_body[3].is_finite()) {
+        );
+        if !(vel.is_finite() && setpoint_body[3].is_finite()) {
             // Never send NaN: hover in place instead.
             return UavCommand {
-                velocity: [0.0; 3],
+                velocity: Enu::default(),
                 yaw_rate_radps: 0.0,
             };
         }
@@ -831,11 +832,11 @@ mod tests {
         assert!(out.ugv.speed_mps.abs() <= l.ugv_max_speed_mps + 1e-12);
         assert!(out.ugv.turn_rate_radps.abs() <= l.ugv_max_turn_rate_radps + 1e-12);
         let uav = velocity_of(out.uav);
-        assert!(uav.velocity.iter().all(|v| v.is_finite()));
+        assert!(uav.velocity.is_finite());
         assert!(uav.yaw_rate_radps.is_finite());
         let b = c.setpoint_bounds();
-        assert!(uav.velocity[0].hypot(uav.velocity[1]) <= b[0].max(b[1]) + 1e-9);
-        assert!(uav.velocity[2].abs() <= b[2] + 1e-9 && uav.yaw_rate_radps.abs() <= b[3] + 1e-9);
+        assert!(uav.velocity.east().hypot(uav.velocity.north()) <= b[0].max(b[1]) + 1e-9);
+        assert!(uav.velocity.up().abs() <= b[2] + 1e-9 && uav.yaw_rate_radps.abs() <= b[3] + 1e-9);
     }
 
     #[test]
@@ -869,7 +870,7 @@ mod tests {
                     speed_limit_mps: f64::INFINITY,
                 },
             );
-            Vector3::from_row_slice(&velocity_of(out.uav).velocity)
+            velocity_of(out.uav).velocity.0
         };
         // WHEN the UAV is a millimetre off, THEN the Cartesian command is a
         // millimetre-sized correction towards straight above, either side.

@@ -35,7 +35,8 @@ pub fn axis_limits(m: &crate::mission::Mission) -> [f64; 4] {
     ]
 }
 
-use crate::core::control::LandedState;
+use crate::core::control::{LandedState, UavCommand};
+use crate::core::frames::Enu;
 use serde::Serialize;
 
 /// Steps flown.
@@ -223,10 +224,10 @@ impl Axis {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UavSample {
     pub t_s: f64,
-    /// Mission ENU, m.
-    pub position: [f64; 3],
-    /// Mission ENU, m/s.
-    pub velocity: [f64; 3],
+    /// In the mission frame, m.
+    pub position: Enu,
+    /// In the mission frame, m/s.
+    pub velocity: Enu,
     pub yaw_rad: f64,
     pub yaw_rate_radps: f64,
     pub armed: bool,
@@ -241,13 +242,33 @@ pub enum IdentifyAction {
     TakeOff {
         altitude_m: f64,
     },
-    /// World ENU velocity and yaw rate.
-    Velocity {
-        velocity: [f64; 3],
-        yaw_rate_radps: f64,
-    },
+    /// A velocity setpoint (mission frame) and yaw rate.
+    Velocity(UavCommand),
     /// The steps are over (or stopped): hover while the supervisor lands it.
     Done(SequenceEnd),
+}
+
+/// Where an identification is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IdentifyStage {
+    Arming,
+    TakingOff,
+    Settling,
+    Steps,
+    Done,
+}
+
+impl std::fmt::Display for IdentifyStage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            IdentifyStage::Arming => "arming",
+            IdentifyStage::TakingOff => "taking off",
+            IdentifyStage::Settling => "settling",
+            IdentifyStage::Steps => "steps",
+            IdentifyStage::Done => "done",
+        })
+    }
 }
 
 /// How the steps ended.
@@ -285,7 +306,7 @@ enum Stage {
     },
     Steps {
         started_s: f64,
-        start: [f64; 3],
+        start: Enu,
         yaw0_rad: f64,
     },
     Done,
@@ -329,23 +350,23 @@ impl Sequence {
         self.records.last()
     }
 
-    /// A short name of where it is, for the live display.
-    pub fn stage_name(&self) -> &'static str {
+    /// Where it is, for events and the live display.
+    pub fn stage(&self) -> IdentifyStage {
         match self.stage {
-            Stage::Arming => "arming",
-            Stage::TakingOff { .. } => "taking off",
-            Stage::Settling { .. } => "settling",
-            Stage::Steps { .. } => "steps",
-            Stage::Done => "done",
+            Stage::Arming => IdentifyStage::Arming,
+            Stage::TakingOff { .. } => IdentifyStage::TakingOff,
+            Stage::Settling { .. } => IdentifyStage::Settling,
+            Stage::Steps { .. } => IdentifyStage::Steps,
+            Stage::Done => IdentifyStage::Done,
         }
     }
 
     /// One control period.
     pub fn step(&mut self, s: &UavSample) -> IdentifyAction {
-        let hover = IdentifyAction::Velocity {
-            velocity: [0.0; 3],
+        let hover = IdentifyAction::Velocity(UavCommand {
+            velocity: Enu::default(),
             yaw_rate_radps: 0.0,
-        };
+        });
         match self.stage {
             Stage::Arming => match (s.armed, s.landed) {
                 (_, LandedState::InAir) => {
@@ -396,9 +417,7 @@ impl Sequence {
                 start,
                 yaw0_rad,
             } => {
-                let away = ((s.position[0] - start[0]).powi(2)
-                    + (s.position[1] - start[1]).powi(2))
-                .sqrt();
+                let away = (s.position.xy() - start.xy()).norm();
                 if away > self.plan.max_distance_m {
                     return self.finish(SequenceEnd::Stopped {
                         why: format!(
@@ -415,15 +434,16 @@ impl Sequence {
                 setpoint[axis.index()] = level;
                 let (sn, cs) = yaw0_rad.sin_cos();
                 // Body (forward, left) → world ENU at the steps' heading.
-                let world = [
+                let world = Enu::new(
                     cs * setpoint[0] - sn * setpoint[1],
                     sn * setpoint[0] + cs * setpoint[1],
                     setpoint[2],
-                ];
+                );
+                let v = s.velocity;
                 let measured = [
-                    cs * s.velocity[0] + sn * s.velocity[1],
-                    -sn * s.velocity[0] + cs * s.velocity[1],
-                    s.velocity[2],
+                    cs * v.east() + sn * v.north(),
+                    -sn * v.east() + cs * v.north(),
+                    v.up(),
                     s.yaw_rate_radps,
                 ];
                 self.records.push(Record {
@@ -433,10 +453,10 @@ impl Sequence {
                     setpoint,
                     measured,
                 });
-                IdentifyAction::Velocity {
+                IdentifyAction::Velocity(UavCommand {
                     velocity: world,
                     yaw_rate_radps: setpoint[3],
-                }
+                })
             }
             Stage::Done => IdentifyAction::Done(self.end.clone().unwrap_or(SequenceEnd::Completed)),
         }
@@ -456,8 +476,8 @@ mod tests {
     fn sample(t_s: f64, landed: LandedState, armed: bool) -> UavSample {
         UavSample {
             t_s,
-            position: [0.0, 0.0, 5.0],
-            velocity: [0.0; 3],
+            position: Enu::new(0.0, 0.0, 5.0),
+            velocity: Enu::default(),
             yaw_rad: 0.0,
             yaw_rate_radps: 0.0,
             armed,
@@ -483,11 +503,11 @@ mod tests {
         );
         // In the air: hover for the settle time, then +0.5 m/s forward.
         let hover = seq.step(&sample(8.0, LandedState::InAir, true));
-        assert!(matches!(hover, IdentifyAction::Velocity { velocity, .. } if velocity == [0.0; 3]));
+        assert!(matches!(hover, IdentifyAction::Velocity(c) if c.velocity == Enu::default()));
         let t0 = 8.0 + plan.settle_s;
         let first = seq.step(&sample(t0, LandedState::InAir, true));
         assert!(
-            matches!(first, IdentifyAction::Velocity { velocity, .. } if velocity == [0.5, 0.0, 0.0])
+            matches!(first, IdentifyAction::Velocity(c) if c.velocity == Enu::new(0.5, 0.0, 0.0))
         );
         // Each segment for `hold_s`, then done after all of them.
         let mut axes = std::collections::BTreeSet::new();
@@ -510,7 +530,7 @@ mod tests {
         seq.step(&sample(0.0, LandedState::InAir, true));
         seq.step(&sample(5.0, LandedState::InAir, true));
         let mut far = sample(6.0, LandedState::InAir, true);
-        far.position = [25.0, 0.0, 5.0];
+        far.position = Enu::new(25.0, 0.0, 5.0);
         assert!(matches!(
             seq.step(&far),
             IdentifyAction::Done(SequenceEnd::Stopped { .. })
