@@ -109,16 +109,17 @@ impl Frd {
         self.0.iter().all(|v| v.is_finite())
     }
 
-    /// The same offset in ENU from a level vehicle heading `yaw` (a rover:
-    /// its roll and pitch are taken as zero).
-    pub fn level_to_enu(self, yaw: YawEnu) -> Enu {
+    /// Where this point is in ENU, seen from a level vehicle (a rover: its
+    /// roll and pitch taken as zero) at `position` heading `yaw`.
+    pub fn level_to_enu(self, position: Enu, yaw: YawEnu) -> Enu {
         let (s, c) = yaw.0.sin_cos();
         // FRD's right is ENU's −left.
         let left = -self.right_m();
+        let (f, p) = (self.forward_m(), position.0);
         Enu::new(
-            c * self.forward_m() - s * left,
-            s * self.forward_m() + c * left,
-            -self.down_m(),
+            p.x + c * f - s * left,
+            p.y + s * f + c * left,
+            p.z - self.down_m(),
         )
     }
 
@@ -187,11 +188,15 @@ mod tests {
     #[test]
     fn a_point_ahead_of_a_rover_is_ahead_in_enu() {
         // Facing north, 2 m ahead and 0.5 m left (right = −0.5).
-        let p = Frd::new(2.0, -0.5, 0.0).level_to_enu(YawEnu::NORTH);
-        assert!((p.0 - Vector3::new(-0.5, 2.0, 0.0)).norm() < 1e-12, "{p:?}");
+        let at = Enu::new(10.0, 20.0, 0.0);
+        let p = Frd::new(2.0, -0.5, 0.0).level_to_enu(at, YawEnu::NORTH);
+        assert!((p.0 - Vector3::new(9.5, 22.0, 0.0)).norm() < 1e-12, "{p:?}");
         // Facing east, 1 m to the right is 1 m south.
-        let p = Frd::new(0.0, 1.0, 0.0).level_to_enu(YawEnu(0.0));
-        assert!((p.0 - Vector3::new(0.0, -1.0, 0.0)).norm() < 1e-12, "{p:?}");
+        let p = Frd::new(0.0, 1.0, 0.0).level_to_enu(at, YawEnu(0.0));
+        assert!(
+            (p.0 - Vector3::new(10.0, 19.0, 0.0)).norm() < 1e-12,
+            "{p:?}"
+        );
     }
 
     #[test]

@@ -6,8 +6,8 @@
 //!
 //! In: the vehicles' views (updated by [`super::intake`]), the mission frame
 //! and run time. Out: the [`Observation`] of a control step; the offset the
-//! UAV's targets are shifted by. Work is done when a report arrives (once
-//! per report), and the tick only reads it.
+//! UAV's targets are shifted by. Each report is estimated on once, after
+//! the frame that brings it; the tick only reads the estimates.
 
 use super::context::Context;
 use super::view::At;
@@ -70,31 +70,33 @@ impl Estimate {
 }
 
 impl Context {
-    /// A new position report from `v`: through its smoother and, before the
-    /// flight, into the pre-flight offset.
-    pub fn on_position_report(&mut self, v: Vehicle) {
-        self.smooth_position(v);
-        if v == Vehicle::Uav {
-            self.sample_preflight_offset();
+    /// After each frame: a position report not yet through its vehicle's
+    /// smoother goes through (a report that came before the UGV's origin
+    /// does once the origin comes), and before the flight the UAV's newest
+    /// report on the platform is a pre-flight offset measurement (once the
+    /// UGV's pose is known). Each report is taken once.
+    pub fn update_estimates(&mut self) {
+        for v in Vehicle::BOTH {
+            self.smooth_position(v);
         }
+        self.sample_preflight_offset();
     }
 
     fn smooth_position(&mut self, v: Vehicle) {
+        let Some(report) = self.view(v).local_position else {
+            return;
+        };
+        if self.estimate.smoothed[v].is_some_and(|s| s.at_s == report.at_s) {
+            return;
+        }
         let Some(frame) = self.frame_or_provisional() else {
             return;
         };
         let view = self.view(v);
-        let (Some(report), Some(pos), Some(vel)) = (
-            view.local_position,
-            view.position_in(&frame),
-            view.velocity_enu(),
-        ) else {
+        let (Some(pos), Some(vel)) = (view.position_in(&frame), view.velocity_enu()) else {
             return;
         };
         let e = &mut self.estimate;
-        if e.smoothed[v].is_some_and(|s| s.at_s == report.at_s) {
-            return;
-        }
         let value = e.smoothers[v].report(report.at_s, pos, vel);
         e.smoothed[v] = Some(At {
             value,
@@ -105,7 +107,8 @@ impl Context {
     /// Before the UAV first arms, with it on the platform: each new UAV
     /// report is a measurement of the offset between the two sources.
     fn sample_preflight_offset(&mut self) {
-        if !self.mission.relative.estimates()
+        if !self.estimate.preflight_open
+            || !self.mission.relative.estimates()
             || self.mission.uav.start != UavStart::Platform
             || !self.uses(Vehicle::Ugv)
         {

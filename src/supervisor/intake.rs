@@ -57,6 +57,11 @@ impl Context {
     }
 
     pub fn on_frame(&mut self, link: LinkId, header: &MavHeader, msg: &MavMessage) {
+        self.take_frame(link, header, msg);
+        self.update_estimates();
+    }
+
+    fn take_frame(&mut self, link: LinkId, header: &MavHeader, msg: &MavMessage) {
         self.counters(link).received += 1;
         let sender = self.vehicle_of_sysid(header.system_id);
         let decoded = codec::decode(msg);
@@ -165,7 +170,6 @@ impl Context {
                 // Once the vehicles fly, a teleport is lost telemetry for good.
                 let in_flight = self.mission_start_s.is_some();
                 view.apply_local_position(p, now, max_speed_mps, in_flight);
-                self.on_position_report(vehicle);
             }
             Decoded::Attitude(a) => {
                 view.attitude = Some(At {

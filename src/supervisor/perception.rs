@@ -139,7 +139,7 @@ fn place(o: &ObstacleReport, ugv: &VehicleView, frame: &MissionFrame) -> Option<
             let turn = ugv.yaw_rate_enu_radps().unwrap_or(0.0).abs();
             swing_m = turn * frd.forward_m().hypot(frd.right_m()) * POSE_SKEW_S;
             let pos = ugv.position_in(frame)?;
-            pos.xy() + frd.level_to_enu(ugv.yaw_enu()?).xy()
+            frd.level_to_enu(pos, ugv.yaw_enu()?).xy()
         }
         // Local NED positions are relative to the UGV's EKF origin.
         ObstaclePosition::LocalNed(ned) => frame.local_to_mission(&ugv.ekf_origin?.value, ned).xy(),
