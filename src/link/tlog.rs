@@ -65,7 +65,29 @@ pub enum TlogError {
     },
 }
 
+/// A frame for the log: a message to encode, or the bytes as they crossed
+/// the link (a signed frame: re-encoding would drop its signature).
+// By value: boxing each frame costs an allocation for nothing at a few
+// hundred frames a second.
+#[allow(clippy::large_enum_variant)]
+pub enum TlogFrame {
+    Message(MavHeader, MavMessage),
+    Raw(Vec<u8>),
+}
+
 impl TlogWriter {
+    /// Logs a frame seen at run time `t_s` (negative times are 0), as it
+    /// crossed the link.
+    pub fn write(&mut self, t_s: f64, frame: &TlogFrame) -> Result<(), String> {
+        let t_us = (t_s.max(0.0) * 1e6) as u64;
+        match frame {
+            TlogFrame::Message(header, msg) => self
+                .write_message(t_us, header, msg)
+                .map_err(|e| e.to_string()),
+            TlogFrame::Raw(bytes) => self.write_frame(t_us, bytes).map_err(|e| e.to_string()),
+        }
+    }
+
     /// Creates (or truncates) the log at `path`.
     pub fn create(path: &Path) -> io::Result<TlogWriter> {
         let file = std::fs::File::create(path)?;

@@ -16,15 +16,16 @@
 //! due on the downlink reach the supervisor, and the supervisor gets a tick
 //! when its deadline has come.
 
-use crate::executor::outcome::{Outcome, Vehicle};
+use super::shell::{EventLog, Shell, TlogFrame, TlogOut, Todo};
+use crate::executor::outcome::Vehicle;
+use crate::link::codec::MavMessage;
 use crate::mission::Mission;
-use crate::report::record::StepRecorder;
 pub use crate::report::record::{ArcTrace, ObstacleTrace, Row, SimRun};
-use crate::report::summary::LinkCounts;
 use crate::report::truth::{trails_from_truth, world_truth};
-use crate::supervisor::{Action, Input, LinkId, Supervisor, SupervisorConfig};
+use crate::supervisor::{Input, LinkId, RunEnd, Supervisor, SupervisorConfig};
 use mavlink::MavHeader;
 use nalgebra::Vector3;
+use std::collections::VecDeque;
 use tandem_sitl::config::{SitlConfig, VehicleId, PHYSICS_STEP_S};
 use tandem_sitl::vehicle::companion::COMPANION_COMPONENT_ID;
 use tandem_sitl::vehicle::precland::PRECLAND_COMPONENT_ID;
@@ -156,32 +157,24 @@ pub fn sitl_config_for(m: &Mission, opts: &SimOptions) -> SitlConfig {
     config
 }
 
-/// The lockstep `.tlog`: the first write error is kept, later frames are
-/// dropped, and the run goes on.
+/// The lockstep `.tlog`: frames are written at once; the first write error
+/// is kept, later frames are dropped, and the run goes on.
 struct TlogSink {
     writer: Option<crate::link::tlog::TlogWriter>,
     error: Option<String>,
 }
 
-impl TlogSink {
-    fn write(
-        &mut self,
-        t_s: f64,
-        header: &MavHeader,
-        msg: &mavlink::dialects::ardupilotmega::MavMessage,
-    ) {
-        if self.error.is_some() {
+impl TlogOut for TlogSink {
+    fn log(&mut self, t_s: f64, frame: TlogFrame) {
+        let (Some(w), None) = (self.writer.as_mut(), &self.error) else {
             return;
-        }
-        if let Some(w) = self.writer.as_mut() {
-            if let Err(e) = w.write_message((t_s.max(0.0) * 1e6) as u64, header, msg) {
-                self.error = Some(e.to_string());
-            }
+        };
+        if let Err(e) = w.write(t_s, &frame) {
+            self.error = Some(e);
         }
     }
 
-    /// Flushes; the first error, if any.
-    fn finish(mut self) -> Option<String> {
+    fn close(mut self: Box<Self>) -> Option<String> {
         if let (None, Some(w)) = (&self.error, self.writer.take()) {
             if let Err(e) = w.finish() {
                 self.error = Some(e.to_string());
@@ -220,224 +213,74 @@ pub fn identify_lockstep(
     Ok((run, sup.identify_records().to_vec()))
 }
 
+/// One lockstep run: the supervisor, tandem-sitl's vehicles and the virtual
+/// link between them, in sim time.
+struct Lockstep<'a> {
+    sup: Supervisor,
+    sim: Sim,
+    wire: Wire<(MavHeader, MavMessage)>,
+    shell: Shell<'a, dyn FnMut(&Row) + 'a>,
+    truth: tandem_sitl::physics::Truth,
+    /// The vehicles' own sequence numbers (UGV, UAV), and the companion's
+    /// on its own link.
+    vehicle_sequences: [u8; 2],
+    perception_sequence: u8,
+    /// What happens from outside, in mission-time order.
+    script: VecDeque<Scripted>,
+    /// Until when (sim time) the companion computer is silent.
+    perception_silent_until_s: f64,
+    perception_link: bool,
+}
+
 fn drive(
     mission: &Mission,
     options: &SimOptions,
-    mut sup: Supervisor,
+    sup: Supervisor,
     on_row: &mut dyn FnMut(&Row),
 ) -> Result<(SimRun, Supervisor), SimError> {
     let seed = options.seed.unwrap_or(mission.sim.seed);
     let config = sitl_config_for(mission, options);
-    let mut sim = Sim::new(&config.sim).map_err(|e| SimError::World(e.to_string()))?;
-    let mut wire: Wire<(MavHeader, mavlink::dialects::ardupilotmega::MavMessage)> =
-        Wire::new(config.link.clone());
-    let our = MavHeader {
-        system_id: u32::from(sup.config().our_system_id),
-        component_id: sup.config().our_component_id,
-        sequence: 0,
-    };
-    let mut tlog =
-        TlogSink {
-            writer: match &options.tlog {
-                Some(path) => Some(crate::link::tlog::TlogWriter::create(path).map_err(|e| {
-                    SimError::Tlog {
-                        path: path.display().to_string(),
-                        error: e.to_string(),
-                    }
-                })?),
-                None => None,
-            },
+    let sim = Sim::new(&config.sim).map_err(|e| SimError::World(e.to_string()))?;
+    let tlog: Option<Box<dyn TlogOut>> = match &options.tlog {
+        Some(path) => Some(Box::new(TlogSink {
+            writer: Some(crate::link::tlog::TlogWriter::create(path).map_err(|e| {
+                SimError::Tlog {
+                    path: path.display().to_string(),
+                    error: e.to_string(),
+                }
+            })?),
             error: None,
-        };
-    let mut sequences = SequenceCounters::default();
-    let mut recorder = StepRecorder::new(mission);
-    let mut truth = tandem_sitl::physics::Truth::default();
-    let mut counts = LinkCounts::default();
-    // Start-up (the SITL's EKF delay, arming) plus the mission's own limit.
-    let give_up_s = sup.config().longest_run_s(mission);
-    let mut end = None;
+        })),
+        None => None,
+    };
     let mut script: Vec<Scripted> = options.script.clone();
     script.sort_by(|a, b| a.at_s().total_cmp(&b.at_s()));
-    let mut script = std::collections::VecDeque::from(script);
-    // Until when (sim time) the companion computer is silent.
-    let mut perception_silent_until_s = f64::NEG_INFINITY;
-    sup.handle(0.0, Input::Tick);
-    while end.is_none() {
-        let t = sim.t_s();
-        // What the script says happens now (mission time).
-        while let (Some(next), Some(t0)) = (script.front(), sup.mission_start_s()) {
-            if t - t0 < next.at_s() {
-                break;
-            }
-            match script.pop_front() {
-                Some(Scripted::Foreign {
-                    vehicle,
-                    header,
-                    msg,
-                    ..
-                }) => sim.receive(sitl_vehicle(vehicle), &header, &msg),
-                Some(Scripted::Signal { signal, .. }) => sup.handle(t, Input::Shutdown(signal)),
-                Some(Scripted::PerceptionSilent { for_s, .. }) => {
-                    perception_silent_until_s = t + for_s;
-                }
-                Some(Scripted::PositionJump {
-                    vehicle, by_enu_m, ..
-                }) => sim.glitch_position(sitl_vehicle(vehicle), by_enu_m),
-                Some(Scripted::OriginMove {
-                    vehicle, by_enu_m, ..
-                }) => sim.move_origin(sitl_vehicle(vehicle), by_enu_m),
-                Some(Scripted::GpsError { vehicle, model, .. }) => sim
-                    .set_gps_error(sitl_vehicle(vehicle), model)
-                    .map_err(|e| SimError::World(e.to_string()))?,
-                None => {}
-            }
-        }
-        // The supervisor's actions at t.
-        while let Some(action) = sup.poll_action() {
-            match action {
-                Action::Send { link, msg } => {
-                    let Some(v) = link.vehicle() else { continue };
-                    let header = MavHeader {
-                        sequence: sequences.next(link),
-                        ..our
-                    };
-                    counts.sent += 1;
-                    tlog.write(t, &header, &msg);
-                    wire.push(sitl_vehicle(v), Direction::Up, t, (header, msg));
-                }
-                Action::Step(rec) => {
-                    // The world's truth of the offset the controller estimates.
-                    let d = sim.report_error_m(VehicleId::Uav) - sim.report_error_m(VehicleId::Ugv);
-                    recorder.step(&rec, &mut |row: &Row| {
-                        let mut row = row.clone();
-                        row.true_offset_east_m = Some(d.x);
-                        row.true_offset_north_m = Some(d.y);
-                        row.true_offset_up_m = Some(d.z);
-                        on_row(&row)
-                    })
-                }
-                Action::Event(e) => {
-                    tracing::debug!("{e}");
-                    recorder.event(&e);
-                }
-                Action::Finished(e) => end = Some(e),
-            }
-        }
-        if end.is_some() {
-            break;
-        }
-        if t > give_up_s {
-            end = Some(Ok(Outcome::Failed(
-                crate::executor::outcome::FailReason::MaxDuration {
-                    limit_s: mission.failsafe.max_mission_s,
-                },
-            )));
-            break;
-        }
-        // Uplink, physics, downlink.
-        for v in Vehicle::BOTH {
-            let id = sitl_vehicle(v);
-            while let Some((header, msg)) = wire.pop_due(id, Direction::Up, t) {
-                sim.receive(id, &header, &msg);
-            }
-        }
-        let events = sim.step(PHYSICS_STEP_S);
-        truth.record(&events);
-        let t = sim.t_s();
-        let companion_silent = t < perception_silent_until_s;
-        for v in Vehicle::BOTH {
-            let id = sitl_vehicle(v);
-            // The rover's companion computer talks on the rover's link
-            // (or on its own, below).
-            let mut companion = match v {
-                Vehicle::Ugv if !options.perception_link => sim.drain_companion(),
-                _ => Vec::new(),
-            };
-            if companion_silent {
-                companion.clear();
-            }
-            let from_vehicle = sim.drain(id).into_iter().map(|m| (COMPONENT_ID, m));
-            let from_companion = companion.into_iter().map(|m| (COMPANION_COMPONENT_ID, m));
-            // The UAV's landing-target camera talks on the UAV's link.
-            let from_camera = match v {
-                Vehicle::Uav => sim.drain_landing_target(),
-                Vehicle::Ugv => Vec::new(),
-            }
-            .into_iter()
-            .map(|m| (PRECLAND_COMPONENT_ID, m));
-            for (component_id, msg) in from_vehicle.chain(from_companion).chain(from_camera) {
-                let header = MavHeader {
-                    system_id: u32::from(sim.system_id(id)),
-                    component_id,
-                    sequence: sequences.next_vehicle(v),
-                };
-                wire.push(id, Direction::Down, t, (header, msg));
-            }
-        }
-        if options.perception_link {
-            let mut companion = sim.drain_companion();
-            if companion_silent {
-                companion.clear();
-            }
-            for msg in companion {
-                let header = MavHeader {
-                    system_id: u32::from(sim.system_id(VehicleId::Ugv)),
-                    component_id: COMPANION_COMPONENT_ID,
-                    sequence: sequences.next(LinkId::Perception),
-                };
-                counts.received += 1;
-                tlog.write(t, &header, &msg);
-                sup.handle(
-                    t,
-                    Input::Frame {
-                        link: LinkId::Perception,
-                        header: &header,
-                        msg: &msg,
-                    },
-                );
-            }
-        }
-        for v in Vehicle::BOTH {
-            let id = sitl_vehicle(v);
-            while let Some((header, msg)) = wire.pop_due(id, Direction::Down, t) {
-                counts.received += 1;
-                tlog.write(t, &header, &msg);
-                sup.handle(
-                    t,
-                    Input::Frame {
-                        link: v.into(),
-                        header: &header,
-                        msg: &msg,
-                    },
-                );
-            }
-        }
-        if t >= sup.next_deadline_s() {
-            sup.handle(t, Input::Tick);
-        }
-        // The world's obstacles run in mission time: start its clock at the
-        // supervisor's mission start (sim time is the supervisor's time).
-        if let (None, Some(t0)) = (sim.world().mission_clock_start_s(), sup.mission_start_s()) {
-            sim.start_mission_clock_at(t0);
-        }
-    }
-    if let Some(error) = tlog.finish() {
-        // The flight is judged all the same; the log says where it stops.
-        recorder.event(&crate::supervisor::events::Event {
-            t_s: recorder.last_t_s(),
-            kind: crate::supervisor::events::EventKind::LogIncomplete {
-                file: crate::report::record::TLOG_FILE.into(),
-                error,
-            },
-        });
-    }
-    counts.dropped = wire.stats.lost + wire.stats.cut;
-    let outcome = match end {
-        Some(Ok(o)) => o,
-        Some(Err(e)) => return Err(SimError::Start(e)),
-        None => unreachable!("the loop ends with an end"),
+    let shell = Shell::new(mission, sup.config(), tlog, EventLog::Debug, on_row);
+    let mut run = Lockstep {
+        sup,
+        sim,
+        wire: Wire::new(config.link.clone()),
+        shell,
+        truth: tandem_sitl::physics::Truth::default(),
+        vehicle_sequences: [0; 2],
+        perception_sequence: 0,
+        script: VecDeque::from(script),
+        perception_silent_until_s: f64::NEG_INFINITY,
+        perception_link: options.perception_link,
     };
-    let mut run = recorder.finish(mission, outcome, Some(seed), Some(counts));
+    let end = run.fly(mission)?;
+    let Lockstep {
+        sup,
+        wire,
+        mut shell,
+        truth,
+        ..
+    } = run;
+    let log_error = shell.take_tlog().and_then(|t| t.close());
+    shell.counts_mut().dropped = wire.stats.lost + wire.stats.cut;
+    let mut run = shell
+        .finish(mission, end, Some(seed), log_error)
+        .map_err(SimError::Start)?;
     // Lockstep: sim time is the supervisor's run time.
     let t0 = sup.mission_start_s().unwrap_or(0.0);
     run.summary.judge_by_world(&world_truth(&truth, t0));
@@ -445,31 +288,169 @@ fn drive(
     Ok((run, sup))
 }
 
-/// MAVLink sequence numbers, per sender and link.
-#[derive(Debug, Default)]
-struct SequenceCounters {
-    ours: [u8; 3],
-    vehicles: [u8; 2],
+impl Lockstep<'_> {
+    /// Each physics step until the supervisor finishes: the script, the
+    /// supervisor's actions, the uplink, the physics, the downlink, a tick
+    /// when due.
+    fn fly(&mut self, mission: &Mission) -> Result<RunEnd, SimError> {
+        self.sup.handle(0.0, Input::Tick);
+        loop {
+            let t = self.sim.t_s();
+            self.play_script(t)?;
+            if let Some(end) = self.carry_actions(t) {
+                return Ok(end);
+            }
+            if self.shell.given_up(t) {
+                return Ok(Shell::<dyn FnMut(&Row)>::gave_up(mission));
+            }
+            for v in Vehicle::BOTH {
+                let id = sitl_vehicle(v);
+                while let Some((header, msg)) = self.wire.pop_due(id, Direction::Up, t) {
+                    self.sim.receive(id, &header, &msg);
+                }
+            }
+            let events = self.sim.step(PHYSICS_STEP_S);
+            self.truth.record(&events);
+            let t = self.sim.t_s();
+            self.downlink(t);
+            if t >= self.sup.next_deadline_s() {
+                self.sup.handle(t, Input::Tick);
+            }
+            // The world's obstacles run in mission time: start its clock at
+            // the supervisor's mission start (sim time is the supervisor's).
+            if let (None, Some(t0)) = (
+                self.sim.world().mission_clock_start_s(),
+                self.sup.mission_start_s(),
+            ) {
+                self.sim.start_mission_clock_at(t0);
+            }
+        }
+    }
+
+    /// What the script says happens by now (mission time).
+    fn play_script(&mut self, t: f64) -> Result<(), SimError> {
+        while let (Some(next), Some(t0)) = (self.script.front(), self.sup.mission_start_s()) {
+            if t - t0 < next.at_s() {
+                break;
+            }
+            let Some(s) = self.script.pop_front() else {
+                break;
+            };
+            match s {
+                Scripted::Foreign {
+                    vehicle,
+                    header,
+                    msg,
+                    ..
+                } => self.sim.receive(sitl_vehicle(vehicle), &header, &msg),
+                Scripted::Signal { signal, .. } => self.sup.handle(t, Input::Shutdown(signal)),
+                Scripted::PerceptionSilent { for_s, .. } => {
+                    self.perception_silent_until_s = t + for_s;
+                }
+                Scripted::PositionJump {
+                    vehicle, by_enu_m, ..
+                } => self.sim.glitch_position(sitl_vehicle(vehicle), by_enu_m),
+                Scripted::OriginMove {
+                    vehicle, by_enu_m, ..
+                } => self.sim.move_origin(sitl_vehicle(vehicle), by_enu_m),
+                Scripted::GpsError { vehicle, model, .. } => self
+                    .sim
+                    .set_gps_error(sitl_vehicle(vehicle), model)
+                    .map_err(|e| SimError::World(e.to_string()))?,
+            }
+        }
+        Ok(())
+    }
+
+    /// The supervisor's actions at `t`: frames onto the uplink; its end.
+    fn carry_actions(&mut self, t: f64) -> Option<RunEnd> {
+        // The world's truth of the offset the controller estimates.
+        let d = self.sim.report_error_m(VehicleId::Uav) - self.sim.report_error_m(VehicleId::Ugv);
+        self.shell.set_true_offset([d.x, d.y, d.z]);
+        while let Some(todo) = self.shell.next(&mut self.sup) {
+            match todo {
+                Todo::Send { link, header, msg } => {
+                    // Nothing listens on a perception link in lockstep.
+                    let Some(v) = link.vehicle() else { continue };
+                    self.shell.sent(t, &header, &msg, None);
+                    self.wire
+                        .push(sitl_vehicle(v), Direction::Up, t, (header, msg));
+                }
+                Todo::Finished(end) => return Some(end),
+            }
+        }
+        None
+    }
+
+    /// The vehicles' telemetry (and the companion's and the camera's) onto
+    /// the downlink, and what is due of it to the supervisor.
+    fn downlink(&mut self, t: f64) {
+        let companion_silent = t < self.perception_silent_until_s;
+        for v in Vehicle::BOTH {
+            let id = sitl_vehicle(v);
+            // The rover's companion computer talks on the rover's link (or
+            // on its own, below); the UAV's landing-target camera on the
+            // UAV's.
+            let companion = match v {
+                Vehicle::Ugv if !self.perception_link && !companion_silent => {
+                    self.sim.drain_companion()
+                }
+                Vehicle::Ugv if !self.perception_link => {
+                    self.sim.drain_companion();
+                    Vec::new()
+                }
+                _ => Vec::new(),
+            };
+            let camera = match v {
+                Vehicle::Uav => self.sim.drain_landing_target(),
+                Vehicle::Ugv => Vec::new(),
+            };
+            let from_vehicle = self.sim.drain(id).into_iter().map(|m| (COMPONENT_ID, m));
+            let from_companion = companion.into_iter().map(|m| (COMPANION_COMPONENT_ID, m));
+            let from_camera = camera.into_iter().map(|m| (PRECLAND_COMPONENT_ID, m));
+            for (component_id, msg) in from_vehicle.chain(from_companion).chain(from_camera) {
+                let slot = &mut self.vehicle_sequences[vehicle_slot(v)];
+                let header = MavHeader {
+                    system_id: u32::from(self.sim.system_id(id)),
+                    component_id,
+                    sequence: *slot,
+                };
+                *slot = slot.wrapping_add(1);
+                self.wire.push(id, Direction::Down, t, (header, msg));
+            }
+        }
+        if self.perception_link {
+            let companion = self.sim.drain_companion();
+            if !companion_silent {
+                let system_id = u32::from(self.sim.system_id(VehicleId::Ugv));
+                for msg in companion {
+                    let header = MavHeader {
+                        system_id,
+                        component_id: COMPANION_COMPONENT_ID,
+                        sequence: self.perception_sequence,
+                    };
+                    self.perception_sequence = self.perception_sequence.wrapping_add(1);
+                    self.deliver(LinkId::Perception, t, &header, &msg);
+                }
+            }
+        }
+        for v in Vehicle::BOTH {
+            let id = sitl_vehicle(v);
+            while let Some((header, msg)) = self.wire.pop_due(id, Direction::Down, t) {
+                self.deliver(v.into(), t, &header, &msg);
+            }
+        }
+    }
+
+    fn deliver(&mut self, link: LinkId, t: f64, header: &MavHeader, msg: &MavMessage) {
+        self.shell.received(t, header, msg, None);
+        self.sup.handle(t, Input::Frame { link, header, msg });
+    }
 }
 
-impl SequenceCounters {
-    fn next(&mut self, link: LinkId) -> u8 {
-        let i = match link {
-            LinkId::Ugv => 0,
-            LinkId::Uav => 1,
-            LinkId::Perception => 2,
-        };
-        let s = self.ours[i];
-        self.ours[i] = s.wrapping_add(1);
-        s
-    }
-    fn next_vehicle(&mut self, v: Vehicle) -> u8 {
-        let i = match v {
-            Vehicle::Ugv => 0,
-            Vehicle::Uav => 1,
-        };
-        let s = self.vehicles[i];
-        self.vehicles[i] = s.wrapping_add(1);
-        s
+fn vehicle_slot(v: Vehicle) -> usize {
+    match v {
+        Vehicle::Ugv => 0,
+        Vehicle::Uav => 1,
     }
 }

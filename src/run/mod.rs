@@ -10,4 +10,5 @@
 pub mod batch;
 pub mod folder;
 pub mod lockstep;
+pub mod shell;
 pub mod udp;

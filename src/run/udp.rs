@@ -11,8 +11,9 @@
 //! time, sends what the supervisor asks, and wakes it at its next deadline.
 //! Time is the vehicles' ([`VehicleClock`]): their `time_boot_ms`, so a
 //! SITL at N× real time is flown at N× with every period, timeout and
-//! phase duration in its time. The `.tlog` is written by a task of its own
-//! through a channel, with the sequence numbers that went on the wire.
+//! phase duration in its time. What is done with each action (counts,
+//! records, the `.tlog`, written by a task of its own through a channel) is
+//! the [`super::shell`]'s, shared with lockstep.
 //!
 //! Signing ([`crate::link::signing`]): with a key every frame sent is
 //! signed, and each link's reader checks every frame heard before it is
@@ -20,16 +21,17 @@
 //! [`Input::Refused`] and is counted per link in the summary's
 //! `link.signing`.
 
+use super::shell::{EventLog, Shell, TlogFrame, TlogOut, Todo};
 use crate::executor::outcome::Signal;
 use crate::link::clock::VehicleClock;
 use crate::link::codec::MavMessage;
 use crate::link::connection::{self, Endpoint, MavConnection, OpenError};
 use crate::link::signing::{LinkSigner, Refusal, SigningSetup};
-use crate::report::record::{Row, SimRun, StepRecorder};
-use crate::report::summary::{LinkCounts, SigningCounts};
+use crate::mission::Mission;
+use crate::report::record::{Row, SimRun};
+use crate::report::summary::SigningCounts;
 use crate::run::lockstep::SimOptions;
-use crate::supervisor::events::{Event, EventKind};
-use crate::supervisor::{Action, Input, LinkId, StartError, Supervisor, SupervisorConfig};
+use crate::supervisor::{Input, LinkId, RunEnd, StartError, Supervisor, SupervisorConfig};
 use mavlink::error::MessageReadError;
 use mavlink::{AsyncMavConnection, MAVLinkMessageRaw, MavHeader, Message};
 use std::sync::Arc;
@@ -169,7 +171,6 @@ enum Incoming {
 struct Link {
     id: LinkId,
     connection: Arc<MavConnection>,
-    sequence: u8,
     signer: Option<Arc<LinkSigner>>,
     reader: tokio::task::JoinHandle<()>,
 }
@@ -277,7 +278,6 @@ async fn open_link(
     Ok(Link {
         id,
         connection,
-        sequence: 0,
         signer,
         reader,
     })
@@ -294,83 +294,51 @@ fn stamp_of(msg: &MavMessage) -> Option<u32> {
     }
 }
 
-/// A frame for the `.tlog`: a message to encode, or signed bytes as they
-/// crossed the link (re-encoding would drop the signature).
-// By value, as the supervisor's actions carry messages: boxing each frame
-// costs an allocation for nothing at a few hundred frames a second.
-#[allow(clippy::large_enum_variant)]
-enum TlogFrame {
-    Message(MavHeader, MavMessage),
-    Raw(Vec<u8>),
+/// The `.tlog` behind a channel: written by a task of its own, so that a
+/// slow disk never holds up a setpoint. Keeps taking frames after a failure
+/// (the flight goes on) and flushes whenever the channel is drained, so a
+/// killed run keeps its log up to its last moment.
+struct ChannelTlog(mpsc::UnboundedSender<(f64, TlogFrame)>);
+
+impl TlogOut for ChannelTlog {
+    fn log(&mut self, t_s: f64, frame: TlogFrame) {
+        let _ = self.0.send((t_s, frame));
+    }
+
+    /// The writer task says its own error when it ends.
+    fn close(self: Box<Self>) -> Option<String> {
+        None
+    }
 }
 
-/// The `.tlog` behind a channel: written by its own task.
-struct TlogTask {
-    tx: mpsc::UnboundedSender<(u64, TlogFrame)>,
-    task: tokio::task::JoinHandle<Result<u64, String>>,
-}
-
-impl TlogTask {
-    fn start(path: &std::path::Path) -> Result<TlogTask, RunError> {
-        let mut writer = crate::link::tlog::TlogWriter::create(path)
-            .map_err(|e| RunError::Tlog(format!("{}: {e}", path.display())))?;
-        let (tx, mut rx) = mpsc::unbounded_channel::<(u64, TlogFrame)>();
-        let task = tokio::task::spawn_blocking(move || {
-            // Keep taking frames after a failure (the flight goes on);
-            // flush whenever the channel is drained, so a killed run keeps
-            // its log up to its last moment.
-            let mut first_error = None;
-            while let Some(first) = rx.blocking_recv() {
-                let mut next = Some(first);
-                while let Some((t_us, frame)) = next {
-                    if first_error.is_none() {
-                        let written = match &frame {
-                            TlogFrame::Message(header, msg) => writer
-                                .write_message(t_us, header, msg)
-                                .map_err(|e| e.to_string()),
-                            TlogFrame::Raw(bytes) => {
-                                writer.write_frame(t_us, bytes).map_err(|e| e.to_string())
-                            }
-                        };
-                        if let Err(e) = written {
-                            first_error = Some(e);
-                        }
-                    }
-                    next = rx.try_recv().ok();
-                }
+/// Starts the writer task: the channel's end, and the task that returns the
+/// frames written or the first error.
+fn start_tlog(
+    path: &std::path::Path,
+) -> Result<(ChannelTlog, tokio::task::JoinHandle<Result<u64, String>>), RunError> {
+    let mut writer = crate::link::tlog::TlogWriter::create(path)
+        .map_err(|e| RunError::Tlog(format!("{}: {e}", path.display())))?;
+    let (tx, mut rx) = mpsc::unbounded_channel::<(f64, TlogFrame)>();
+    let task = tokio::task::spawn_blocking(move || {
+        let mut first_error = None;
+        while let Some(first) = rx.blocking_recv() {
+            let mut next = Some(first);
+            while let Some((t_s, frame)) = next {
                 if first_error.is_none() {
-                    if let Err(e) = writer.flush() {
-                        first_error = Some(e.to_string());
-                    }
+                    first_error = writer.write(t_s, &frame).err();
                 }
+                next = rx.try_recv().ok();
             }
-            match first_error {
-                Some(e) => Err(e),
-                None => writer.finish().map_err(|e| e.to_string()),
+            if first_error.is_none() {
+                first_error = writer.flush().err().map(|e| e.to_string());
             }
-        });
-        Ok(TlogTask { tx, task })
-    }
-
-    fn log(&self, t_s: f64, header: &MavHeader, msg: &MavMessage) {
-        let frame = TlogFrame::Message(*header, msg.clone());
-        let _ = self.tx.send(((t_s.max(0.0) * 1e6) as u64, frame));
-    }
-
-    fn log_raw(&self, t_s: f64, bytes: Vec<u8>) {
-        let _ = self
-            .tx
-            .send(((t_s.max(0.0) * 1e6) as u64, TlogFrame::Raw(bytes)));
-    }
-
-    async fn finish(self) -> Result<u64, RunError> {
-        drop(self.tx);
-        match self.task.await {
-            Ok(Ok(n)) => Ok(n),
-            Ok(Err(e)) => Err(RunError::Tlog(e)),
-            Err(e) => Err(RunError::Tlog(e.to_string())),
         }
-    }
+        match first_error {
+            Some(e) => Err(e),
+            None => writer.finish().map_err(|e| e.to_string()),
+        }
+    });
+    Ok((ChannelTlog(tx), task))
 }
 
 /// What a flight over MAVLink leaves besides the run.
@@ -409,9 +377,55 @@ pub async fn identify(
     Ok((run, sup.identify_records().to_vec()))
 }
 
+/// The vehicles' clock, read on this host: run time from the vehicles'
+/// `time_boot_ms` stamps, carried between them by the local clock.
+struct RunClock {
+    clock: VehicleClock,
+    /// The first link whose vehicle stamps a message drives the clock.
+    source: Option<LinkId>,
+    local0: Instant,
+}
+
+impl RunClock {
+    fn local_s(&self) -> f64 {
+        self.local0.elapsed().as_secs_f64()
+    }
+
+    /// Run time now (vehicle s).
+    fn now_s(&mut self) -> f64 {
+        let local_s = self.local_s();
+        self.clock.now_s(local_s)
+    }
+
+    /// A frame received at `at`: its stamp, if it carries one from the
+    /// vehicle of its own link, moves the clock.
+    fn observe(
+        &mut self,
+        mission: &Mission,
+        link: LinkId,
+        header: &MavHeader,
+        msg: &MavMessage,
+        at: Instant,
+    ) {
+        let Some(stamp) = stamp_of(msg) else {
+            return;
+        };
+        let source = *self.source.get_or_insert(link);
+        let from_vehicle = match link {
+            LinkId::Ugv => u32::from(mission.ugv.system_id) == header.system_id,
+            LinkId::Uav => u32::from(mission.uav.system_id) == header.system_id,
+            LinkId::Perception => false,
+        };
+        if source == link && from_vehicle {
+            let local = at.duration_since(self.local0).as_secs_f64();
+            self.clock.observe(local, stamp);
+        }
+    }
+}
+
 /// The loop: carries out the supervisor's actions until it finishes.
 async fn drive(
-    mission: &crate::mission::Mission,
+    mission: &Mission,
     options: &RunOptions,
     mut sup: Supervisor,
     mut shutdown: Shutdown,
@@ -427,27 +441,23 @@ async fn drive(
         links.push(open_link(LinkId::Perception, "perception", p, signing, &tx).await?);
     }
     drop(tx);
-    let tlog = match &options.tlog {
-        Some(path) => Some(TlogTask::start(path)?),
-        None => None,
+    let (tlog, tlog_task) = match &options.tlog {
+        Some(path) => {
+            let (out, task) = start_tlog(path)?;
+            (Some(Box::new(out) as Box<dyn TlogOut>), Some(task))
+        }
+        None => (None, None),
     };
-    let our = MavHeader {
-        system_id: u32::from(options.supervisor.our_system_id),
-        component_id: options.supervisor.our_component_id,
-        sequence: 0,
+    let mut shell = Shell::new(mission, sup.config(), tlog, EventLog::Levelled, on_row);
+    shell.counts_mut().signing = signing.map(|_| SigningCounts::default());
+    let mut clock = RunClock {
+        clock: VehicleClock::new(),
+        source: None,
+        local0: Instant::now(),
     };
-    let mut recorder = StepRecorder::new(mission);
-    let mut clock = VehicleClock::new();
-    let mut clock_source: Option<LinkId> = None;
-    let local0 = Instant::now();
-    let local_s = move || local0.elapsed().as_secs_f64();
-    let mut counts = LinkCounts::default();
-    let mut signed = signing.map(|_| SigningCounts::default());
-    let mut shutting_down = false;
-
-    sup.handle(clock.now_s(local_s()), Input::Tick);
+    sup.handle(clock.now_s(), Input::Tick);
     let mut mission_start_told = false;
-    let end = 'run: loop {
+    let end = loop {
         // The mission has just started (in the last input handled): say
         // when, in the vehicles' boot time, to whoever asked.
         if let (false, Some(t0), Some(hook)) = (
@@ -456,192 +466,151 @@ async fn drive(
             &options.on_mission_start,
         ) {
             mission_start_told = true;
-            if let Some(boot_s) = clock.boot_s_at(t0) {
+            if let Some(boot_s) = clock.clock.boot_s_at(t0) {
                 (hook.0)(boot_s);
             }
         }
-        // Carry out what the supervisor asked.
-        while let Some(action) = sup.poll_action() {
-            match action {
-                Action::Send { link, msg } => {
-                    let now = clock.now_s(local_s());
-                    let Some(l) = links.iter_mut().find(|l| l.id == link) else {
-                        continue;
-                    };
-                    let header = MavHeader {
-                        sequence: l.sequence,
-                        ..our
-                    };
-                    l.sequence = l.sequence.wrapping_add(1);
-                    let mut signed_frame = None;
-                    let sent = match &l.signer {
-                        Some(signer) => {
-                            let raw = MAVLinkMessageRaw::V2(signer.sign(header, &msg));
-                            let sent = l.connection.send_raw(&raw).await;
-                            signed_frame = Some(raw);
-                            sent
-                        }
-                        None => l.connection.send(&header, &msg).await,
-                    };
-                    match sent {
-                        Ok(n) if n > 0 => {
-                            counts.sent += 1;
-                            if let Some(g) = signed.as_mut() {
-                                g.signed_sent += 1;
-                            }
-                            if let Some(t) = &tlog {
-                                match &signed_frame {
-                                    Some(raw) => t.log_raw(now, frame_bytes(raw).to_vec()),
-                                    None => t.log(now, &header, &msg),
-                                }
-                            }
-                        }
-                        // A udpin link cannot send before the vehicle spoke.
-                        Ok(_) => counts.dropped += 1,
-                        Err(e) => {
-                            counts.dropped += 1;
-                            tracing::debug!(error = %e, ?link, "send failed");
-                        }
-                    }
-                }
-                Action::Step(rec) => recorder.step(&rec, on_row),
-                Action::Event(e) => {
-                    log_event(&e);
-                    recorder.event(&e);
-                }
-                Action::Finished(end) => break 'run end,
-            }
+        if let Some(end) = carry_actions(&mut sup, &mut shell, &links, &mut clock).await {
+            break end;
         }
         if let Some(limit) = options.max_wall_s {
-            if local_s() > limit {
+            if clock.local_s() > limit {
                 return Err(RunError::WallClock(limit));
             }
         }
         let delay = Duration::from_secs_f64(
             clock
-                .local_delay_s(local_s(), sup.next_deadline_s())
+                .clock
+                .local_delay_s(clock.local_s(), sup.next_deadline_s())
                 .min(MAX_SLEEP.as_secs_f64()),
         );
         tokio::select! {
             incoming = rx.recv() => match incoming {
-                Some(Incoming::Frame { link, header, msg, at, verified, signed_raw }) => {
-                    let local = at.duration_since(local0).as_secs_f64();
-                    if let Some(stamp) = stamp_of(&msg) {
-                        // The first vehicle to stamp a message drives the clock.
-                        let source = *clock_source.get_or_insert(link);
-                        let from_vehicle = link.vehicle().is_some()
-                            && u32::from(match link {
-                                LinkId::Ugv => mission.ugv.system_id,
-                                _ => mission.uav.system_id,
-                            }) == header.system_id;
-                        if source == link && from_vehicle {
-                            clock.observe(local, stamp);
-                        }
-                    }
-                    let now = clock.now_s(local_s());
-                    counts.received += 1;
-                    if let (Some(g), true) = (signed.as_mut(), verified) {
-                        g.signed_received += 1;
-                    }
-                    if let Some(t) = &tlog {
-                        match signed_raw {
-                            Some(bytes) => t.log_raw(now, bytes),
-                            None => t.log(now, &header, &msg),
-                        }
-                    }
-                    sup.handle(now, Input::Frame { link, header: &header, msg: &msg });
-                }
-                Some(Incoming::Undecodable { link }) => {
-                    counts.dropped += 1;
-                    sup.handle(clock.now_s(local_s()), Input::Undecodable { link });
-                }
-                Some(Incoming::Refused { link, refusal }) => {
-                    if let Some(g) = signed.as_mut() {
-                        match link {
-                            LinkId::Ugv => g.refused.ugv.count(refusal),
-                            LinkId::Uav => g.refused.uav.count(refusal),
-                            LinkId::Perception => g.refused.perception.count(refusal),
-                        }
-                    }
-                    sup.handle(clock.now_s(local_s()), Input::Refused { link, refusal });
-                }
-                None => sup.handle(clock.now_s(local_s()), Input::Tick),
+                Some(incoming) => take_incoming(mission, &mut sup, &mut shell, &mut clock, incoming),
+                None => sup.handle(clock.now_s(), Input::Tick),
             },
             signal = shutdown.next() => {
-                shutting_down = true;
                 tracing::warn!("{signal}: stopping the UGV and making the UAV safe");
-                sup.handle(clock.now_s(local_s()), Input::Shutdown(signal));
+                sup.handle(clock.now_s(), Input::Shutdown(signal));
             }
-            _ = tokio::time::sleep(delay) => {
-                sup.handle(clock.now_s(local_s()), Input::Tick);
-            }
+            _ = tokio::time::sleep(delay) => sup.handle(clock.now_s(), Input::Tick),
         }
     };
-    let _ = shutting_down;
     drop(links);
-    if let Some(t) = tlog {
-        match t.finish().await {
+    drop(shell.take_tlog());
+    let log_error = match tlog_task {
+        None => None,
+        Some(task) => match task.await {
             // The summary's counts are the log's, so the two always agree.
-            Ok(frames) => debug_assert_eq!(frames, counts.sent + counts.received),
-            // A full disk must not cost the summary of a flight that flew.
-            Err(e) => {
-                tracing::error!("the telemetry log is incomplete: {e}");
-                let event = Event {
-                    t_s: recorder.last_t_s(),
-                    kind: EventKind::LogIncomplete {
-                        file: crate::run::folder::TLOG_FILE.into(),
-                        error: e.to_string(),
-                    },
-                };
-                recorder.event(&event);
+            Ok(Ok(frames)) => {
+                let c = shell.counts_mut();
+                debug_assert_eq!(frames, c.sent + c.received);
+                None
             }
-        }
-    }
-    let flown = Flown {
-        mission_start_s: recorder_start(&sup),
-        boot_at_zero_s: clock.boot_s_at(0.0),
+            // A full disk must not cost the summary of a flight that flew.
+            Ok(Err(e)) => Some(e),
+            Err(e) => Some(e.to_string()),
+        },
     };
-    let outcome = end?;
-    counts.signing = signed;
-    let run = recorder.finish(mission, outcome, None, Some(counts));
+    let flown = Flown {
+        mission_start_s: sup.mission_start_s(),
+        boot_at_zero_s: clock.clock.boot_s_at(0.0),
+    };
+    let run = shell.finish(mission, end, None, log_error)?;
     Ok((run, flown, sup))
 }
 
-fn recorder_start(sup: &Supervisor) -> Option<f64> {
-    sup.mission_start_s()
-}
-
-/// The log level an event deserves: a vehicle's EMERGENCY to CRITICAL and
-/// ERROR are errors, failsafes warnings, phases debug.
-fn event_level(e: &crate::supervisor::events::Event) -> tracing::Level {
-    use crate::link::codec::Severity;
-    use crate::supervisor::events::EventKind;
-    match &e.kind {
-        EventKind::VehicleSaid { severity, .. } if severity.is_error() => tracing::Level::ERROR,
-        EventKind::VehicleSaid {
-            severity: Severity::Warning,
-            ..
-        } => tracing::Level::WARN,
-        EventKind::VehicleSaid { .. } => tracing::Level::INFO,
-        EventKind::TelemetryStale { .. }
-        | EventKind::TelemetryImplausible { .. }
-        | EventKind::PerceptionStale
-        | EventKind::SetpointRefused { .. }
-        | EventKind::StreamRefused { .. }
-        | EventKind::FramesRefused { .. }
-        | EventKind::SignalDuringSafeEnd { .. } => tracing::Level::WARN,
-        EventKind::Phase { .. } | EventKind::IdentifyStage { .. } => tracing::Level::DEBUG,
-        _ => tracing::Level::INFO,
+/// Sends what the supervisor asks (signed when the link signs) until it
+/// asks for nothing more; its end, once it finished.
+async fn carry_actions<F: FnMut(&Row) + ?Sized>(
+    sup: &mut Supervisor,
+    shell: &mut Shell<'_, F>,
+    links: &[Link],
+    clock: &mut RunClock,
+) -> Option<RunEnd> {
+    while let Some(todo) = shell.next(sup) {
+        let (link, header, msg) = match todo {
+            Todo::Send { link, header, msg } => (link, header, msg),
+            Todo::Finished(end) => return Some(end),
+        };
+        let Some(l) = links.iter().find(|l| l.id == link) else {
+            continue;
+        };
+        let now = clock.now_s();
+        let (sent, raw) = match &l.signer {
+            Some(signer) => {
+                let raw = MAVLinkMessageRaw::V2(signer.sign(header, &msg));
+                (
+                    l.connection.send_raw(&raw).await,
+                    Some(frame_bytes(&raw).to_vec()),
+                )
+            }
+            None => (l.connection.send(&header, &msg).await, None),
+        };
+        match sent {
+            Ok(n) if n > 0 => {
+                if let Some(g) = shell.counts_mut().signing.as_mut() {
+                    g.signed_sent += 1;
+                }
+                shell.sent(now, &header, &msg, raw);
+            }
+            // A udpin link cannot send before the vehicle spoke.
+            Ok(_) => shell.dropped(),
+            Err(e) => {
+                shell.dropped();
+                tracing::debug!(error = %e, ?link, "send failed");
+            }
+        }
     }
+    None
 }
 
-/// Logs an event at the level it deserves.
-fn log_event(e: &crate::supervisor::events::Event) {
-    match event_level(e) {
-        tracing::Level::ERROR => tracing::error!("{e}"),
-        tracing::Level::WARN => tracing::warn!("{e}"),
-        tracing::Level::DEBUG => tracing::debug!("{e}"),
-        _ => tracing::info!("{e}"),
+/// A frame (or a refusal) from a link reader, to the supervisor.
+fn take_incoming<F: FnMut(&Row) + ?Sized>(
+    mission: &Mission,
+    sup: &mut Supervisor,
+    shell: &mut Shell<'_, F>,
+    clock: &mut RunClock,
+    incoming: Incoming,
+) {
+    match incoming {
+        Incoming::Frame {
+            link,
+            header,
+            msg,
+            at,
+            verified,
+            signed_raw,
+        } => {
+            clock.observe(mission, link, &header, &msg, at);
+            let now = clock.now_s();
+            if let (Some(g), true) = (shell.counts_mut().signing.as_mut(), verified) {
+                g.signed_received += 1;
+            }
+            shell.received(now, &header, &msg, signed_raw);
+            sup.handle(
+                now,
+                Input::Frame {
+                    link,
+                    header: &header,
+                    msg: &msg,
+                },
+            );
+        }
+        Incoming::Undecodable { link } => {
+            shell.dropped();
+            sup.handle(clock.now_s(), Input::Undecodable { link });
+        }
+        Incoming::Refused { link, refusal } => {
+            if let Some(g) = shell.counts_mut().signing.as_mut() {
+                match link {
+                    LinkId::Ugv => g.refused.ugv.count(refusal),
+                    LinkId::Uav => g.refused.uav.count(refusal),
+                    LinkId::Perception => g.refused.perception.count(refusal),
+                }
+            }
+            sup.handle(clock.now_s(), Input::Refused { link, refusal });
+        }
     }
 }
 
@@ -746,35 +715,4 @@ pub async fn fly_on_sitl(
         .judge_by_world(&crate::report::truth::world_truth(&stats.truth, world_t0));
     crate::report::truth::trails_from_truth(&mut run, &stats.truth);
     Ok((run, stats))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::supervisor::events::{Event, EventKind};
-
-    /// A vehicle's EMERGENCY is logged as an error, not INFO: the operator
-    /// must not miss it among routine words.
-    #[test]
-    fn a_vehicle_emergency_is_an_error() {
-        use crate::link::codec::Severity;
-        let said = |severity| Event {
-            t_s: 1.0,
-            kind: EventKind::VehicleSaid {
-                vehicle: crate::executor::outcome::Vehicle::Uav,
-                severity,
-                text: "x".into(),
-            },
-        };
-        assert_eq!(
-            event_level(&said(Severity::Emergency)),
-            tracing::Level::ERROR
-        );
-        assert_eq!(
-            event_level(&said(Severity::Critical)),
-            tracing::Level::ERROR
-        );
-        assert_eq!(event_level(&said(Severity::Warning)), tracing::Level::WARN);
-        assert_eq!(event_level(&said(Severity::Info)), tracing::Level::INFO);
-    }
 }
