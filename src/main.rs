@@ -2,8 +2,10 @@
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use tandem::mission::Mission;
+use tandem::run::flight::{self, FlightRequest, RealLinks, Vehicles};
 use tandem::run::lockstep::{Row, SimOptions};
 
 /// `println!` that returns the write error instead of panicking: output
@@ -256,6 +258,8 @@ fn is_broken_pipe(e: &anyhow::Error) -> bool {
     })
 }
 
+/// Logs go to stderr, coloured only when it is a terminal: a log written to
+/// a file or a pipe (`tandem run … 2> log.txt`) carries no escape codes.
 fn init_tracing(verbose: u8) {
     let default = match verbose {
         0 => "warn,tandem=info",
@@ -267,6 +271,7 @@ fn init_tracing(verbose: u8) {
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
         .with_target(false)
         .init();
 }
@@ -275,24 +280,7 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
     match cli.command {
         Command::Sim {
             mission,
-            lockstep: true,
-            json,
-            csv,
-            seed,
-            out,
-            signing_key_file,
-            ..
-        } => {
-            // Lockstep carries decoded messages, not frames: nothing to sign.
-            anyhow::ensure!(
-                signing_key_file.is_none(),
-                "--signing-key-file signs real MAVLink frames: drop --lockstep (or the key)"
-            );
-            sim_command(&mission, json, csv.as_deref(), seed, out)
-        }
-        Command::Sim {
-            mission,
-            lockstep: false,
+            lockstep,
             speedup,
             latency_ms,
             loss,
@@ -303,34 +291,30 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
             signing_key_file,
             out,
         } => {
-            let link = tandem_sitl::config::LinkConfig {
-                uplink_latency_ms: latency_ms,
-                downlink_latency_ms: latency_ms,
-                loss,
-                seed: seed.unwrap_or(1),
-                cuts: cut
-                    .iter()
-                    .map(|c| c.parse().map_err(|e| anyhow::anyhow!("--cut '{c}': {e}")))
-                    .collect::<anyhow::Result<_>>()?,
-            };
-            let opts = tandem::run::udp::SitlRunOptions {
-                speedup,
-                sim: SimOptions {
-                    link,
-                    seed,
-                    ..SimOptions::default()
+            let sim = SimOptions {
+                link: tandem_sitl::config::LinkConfig {
+                    uplink_latency_ms: latency_ms,
+                    downlink_latency_ms: latency_ms,
+                    loss,
+                    seed: seed.unwrap_or(1),
+                    cuts: cut
+                        .iter()
+                        .map(|c| c.parse().map_err(|e| anyhow::anyhow!("--cut '{c}': {e}")))
+                        .collect::<anyhow::Result<_>>()?,
                 },
-                ..tandem::run::udp::SitlRunOptions::default()
-            };
-            flight_command(
-                &mission,
-                signing_key_file.as_deref(),
-                Flight::Sitl(opts),
-                json,
-                csv.as_deref(),
                 seed,
-                out,
-            )
+                ..SimOptions::default()
+            };
+            let vehicles = if lockstep {
+                Vehicles::Lockstep(sim)
+            } else {
+                Vehicles::Sitl(tandem::run::udp::SitlRunOptions {
+                    speedup,
+                    sim,
+                    ..tandem::run::udp::SitlRunOptions::default()
+                })
+            };
+            fly_command(&mission, vehicles, seed, signing_key_file, out, csv, json)
         }
         Command::Run {
             mission,
@@ -342,21 +326,24 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
             signing_key_file,
             json,
             out,
-        } => flight_command(
-            &mission,
-            signing_key_file.as_deref(),
-            Flight::Real {
+        } => {
+            let links = RealLinks {
                 ugv,
                 uav,
                 perception,
-                sysid,
+                our_system_id: sysid,
                 startup_timeout_s,
-            },
-            json,
-            None,
-            None,
-            out,
-        ),
+            };
+            fly_command(
+                &mission,
+                Vehicles::Real(links),
+                None,
+                signing_key_file,
+                out,
+                None,
+                json,
+            )
+        }
         Command::Identify {
             mission,
             uav,
@@ -381,16 +368,17 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
                 max_distance_m,
                 ..tandem::executor::identify::Plan::default()
             };
-            identify_command(
-                &mission,
+            let links = (!sim).then_some(RealLinks {
+                ugv: None,
                 uav,
-                sim,
-                plan,
-                sysid,
+                perception: None,
+                our_system_id: sysid,
                 startup_timeout_s,
-                json,
-                out,
-            )
+            });
+            let dir = out.unwrap_or_else(|| {
+                flight::default_dir(&mission, Some("identify"), wall_clock_unix_s())
+            });
+            identify_command(&mission, plan, links, &dir, json)
         }
         Command::Report { runs, json } => report_command(&runs, json),
         Command::Batch {
@@ -434,12 +422,10 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
     }
 }
 
-/// A progress bar over mission time, hidden when stderr is not a terminal.
-fn progress_bar(max_s: f64) -> indicatif::ProgressBar {
-    let bar = indicatif::ProgressBar::with_draw_target(
-        Some(max_s.max(1.0) as u64),
-        indicatif::ProgressDrawTarget::stderr(),
-    );
+/// A spinner over mission time, hidden when stderr is not a terminal.
+fn progress_bar() -> indicatif::ProgressBar {
+    let bar =
+        indicatif::ProgressBar::with_draw_target(None, indicatif::ProgressDrawTarget::stderr());
     if let Ok(style) =
         indicatif::ProgressStyle::with_template("{spinner} mission time {pos} s  {msg}")
     {
@@ -455,92 +441,35 @@ fn wall_clock_unix_s() -> u64 {
         .map_or(0, |d| d.as_secs())
 }
 
-/// `tandem sim`: fly in lockstep, write the run folder, print the summary.
-fn sim_command(
+/// A tokio runtime for the commands that speak MAVLink.
+fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")
+}
+
+/// `tandem sim` and `tandem run`: one flight into its run folder, the phase
+/// and the errors live, then the summary. A folder that could not be
+/// written (a full disk) never hides the summary: its error follows it.
+fn fly_command(
     mission: &std::path::Path,
-    json: bool,
-    csv: Option<&std::path::Path>,
+    vehicles: Vehicles,
     seed: Option<u64>,
+    signing_key_file: Option<PathBuf>,
     out: Option<PathBuf>,
+    csv: Option<PathBuf>,
+    json: bool,
 ) -> anyhow::Result<std::process::ExitCode> {
-    let m = Mission::load(mission)?;
-    let dir =
-        out.unwrap_or_else(|| tandem::run::folder::default_run_dir(mission, wall_clock_unix_s()));
-    let bar = progress_bar(m.failsafe.max_mission_s);
-    let options = SimOptions {
+    let request = FlightRequest {
+        mission_file: mission.to_path_buf(),
+        vehicles,
         seed,
-        ..SimOptions::default()
+        signing_key_file,
+        out: out.unwrap_or_else(|| flight::default_dir(mission, None, wall_clock_unix_s())),
+        csv,
     };
-    let mut folder = tandem::run::folder::FlightFolder::create_with_csv(&dir, &m, csv)?;
-    let options = SimOptions {
-        tlog: Some(folder.tlog_path()),
-        ..options
-    };
-    let run = tandem::run::lockstep::run_lockstep(&m, &options, &mut |row: &Row| {
-        folder.row(row);
-        bar.set_position(row.t_s as u64);
-        bar.set_message(format!(
-            "phase {} {} ({:?})",
-            row.phase_index + 1,
-            row.phase,
-            row.stage
-        ));
-    })?;
-    bar.finish_and_clear();
-    finish_and_print(folder, &run, &dir, json)
-}
-
-/// Writes what is left of the run folder, then prints the summary: a
-/// folder that could not be written (a full disk) never hides the summary;
-/// its error follows it.
-fn finish_and_print(
-    folder: tandem::run::folder::FlightFolder,
-    run: &tandem::run::lockstep::SimRun,
-    dir: &std::path::Path,
-    json: bool,
-) -> anyhow::Result<std::process::ExitCode> {
-    let written = folder.finish(run);
-    let code = print_summary(&run.summary, dir, json)?;
-    written.with_context(|| format!("the run folder {} is incomplete", dir.display()))?;
-    Ok(code)
-}
-
-/// Where a MAVLink flight goes.
-enum Flight {
-    Sitl(tandem::run::udp::SitlRunOptions),
-    Real {
-        ugv: Option<String>,
-        uav: Option<String>,
-        perception: Option<String>,
-        sysid: u8,
-        startup_timeout_s: f64,
-    },
-}
-
-/// `tandem sim` over UDP and `tandem run`: fly through the MAVLink runner,
-/// write the run folder, print the summary.
-fn flight_command(
-    mission: &std::path::Path,
-    signing_key_file: Option<&std::path::Path>,
-    flight: Flight,
-    json: bool,
-    csv: Option<&std::path::Path>,
-    seed: Option<u64>,
-    out: Option<PathBuf>,
-) -> anyhow::Result<std::process::ExitCode> {
-    let mut m = Mission::load(mission)?;
-    if let Some(seed) = seed {
-        m.sim.seed = seed;
-    }
-    let signing = tandem::mission::signing::flight_signing(&m, mission, signing_key_file)?;
-    if let Some(s) = &signing {
-        tracing::info!("signing with key fingerprint {}", s.key.fingerprint());
-    }
-    let dir =
-        out.unwrap_or_else(|| tandem::run::folder::default_run_dir(mission, wall_clock_unix_s()));
-    let mut folder = tandem::run::folder::FlightFolder::create_with_csv(&dir, &m, csv)?;
-    let tlog_path = folder.tlog_path();
-    let bar = progress_bar(m.failsafe.max_mission_s);
+    let bar = progress_bar();
     let mut last_phase = None;
     let mut on_row = |row: &Row| {
         if last_phase != Some(row.phase_index) {
@@ -554,7 +483,6 @@ fn flight_command(
                 )
             });
         }
-        folder.row(row);
         bar.set_position(row.t_s as u64);
         bar.set_message(format!(
             "phase {} {} ({:?})  path error {:.3} m  UAV error {:.3} m",
@@ -565,59 +493,20 @@ fn flight_command(
             row.uav_error_m
         ));
     };
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .context("cannot start the async runtime")?;
-    let run = runtime.block_on(async {
+    let flown = runtime()?.block_on(async {
         let shutdown = signals()?;
-        match flight {
-            Flight::Sitl(mut opts) => {
-                opts.sim.tlog = Some(tlog_path.clone());
-                opts.signing = signing;
-                tandem::run::udp::fly_on_sitl(&m, &opts, shutdown, &mut on_row)
-                    .await
-                    .map(|(run, _)| run)
-            }
-            Flight::Real {
-                ugv,
-                uav,
-                perception,
-                sysid,
-                startup_timeout_s,
-            } => {
-                let endpoint = |given: Option<String>, from_file: &Option<String>, key: &str| {
-                    let text = given.or_else(|| from_file.clone()).ok_or_else(|| {
-                        anyhow::anyhow!("no connection for the {key}: give --{key} or set {key}.connection in the mission")
-                    })?;
-                    text.parse::<tandem::link::Endpoint>()
-                        .with_context(|| format!("{key} connection '{text}'"))
-                };
-                let mut options = tandem::run::udp::RunOptions::new(
-                    endpoint(ugv, &m.ugv.connection, "ugv")?,
-                    endpoint(uav, &m.uav.connection, "uav")?,
-                );
-                options.perception = match perception.or_else(|| m.perception.connection.clone()) {
-                    Some(text) => Some(
-                        text.parse::<tandem::link::Endpoint>()
-                            .with_context(|| format!("perception connection '{text}'"))?,
-                    ),
-                    None => None,
-                };
-                options.supervisor.our_system_id = sysid;
-                options.supervisor.startup_timeout_s = startup_timeout_s;
-                options.tlog = Some(tlog_path.clone());
-                options.signing = signing;
-                Ok(tandem::run::udp::fly(&m, &options, shutdown, &mut on_row)
-                    .await?
-                    .0)
-            }
-        }
-        .map_err(anyhow::Error::from)
+        Ok::<_, anyhow::Error>(flight::fly(&request, shutdown, &mut on_row).await?)
     });
     bar.finish_and_clear();
-    let run = run?;
-    finish_and_print(folder, &run, &dir, json)
+    let flown = flown?;
+    let code = print_summary(&flown.run.summary, &flown.dir, json)?;
+    if let Some(e) = flown.folder_error {
+        return Err(anyhow::Error::new(e).context(format!(
+            "the run folder {} is incomplete",
+            flown.dir.display()
+        )));
+    }
+    Ok(code)
 }
 
 /// Ctrl-C, SIGTERM and SIGHUP all stop a run the same way: the supervisor
@@ -667,107 +556,30 @@ fn print_summary(
     })
 }
 
-/// `tandem identify`.
-#[allow(clippy::too_many_arguments)]
+/// `tandem identify`: fly the steps, print the fit and the lines to paste.
 fn identify_command(
     mission: &std::path::Path,
-    uav: Option<String>,
-    sim: bool,
     plan: tandem::executor::identify::Plan,
-    sysid: u8,
-    startup_timeout_s: f64,
+    uav: Option<RealLinks>,
+    dir: &std::path::Path,
     json: bool,
-    out: Option<PathBuf>,
 ) -> anyhow::Result<std::process::ExitCode> {
-    let m = Mission::load(mission)?;
-    plan.validate(
-        m.uav.max_speed_mps,
-        m.uav.max_climb_mps,
-        m.uav.max_yaw_rate_radps,
-    )
-    .context("the identification steps do not fit the mission's [uav] limits")?;
-    let dir = out.unwrap_or_else(|| {
-        let stem = mission.file_stem().map_or_else(
-            || "mission".to_string(),
-            |s| s.to_string_lossy().into_owned(),
-        );
-        PathBuf::from(tandem::run::folder::DEFAULT_RUNS_DIR).join(format!(
-            "{stem}-identify-{}",
-            tandem::run::folder::utc_stamp(wall_clock_unix_s())
-        ))
-    });
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let tlog = dir.join(tandem::run::folder::TLOG_FILE);
-    tracing::info!(
-        "identify: {} steps of {:.0} s each ({:.0} s of steps)",
-        plan.segments().len(),
-        plan.hold_s,
-        plan.duration_s()
-    );
-    let (run, records) = if sim {
-        let options = SimOptions {
-            tlog: Some(tlog),
-            ..SimOptions::default()
-        };
-        tandem::run::lockstep::identify_lockstep(&m, &options, plan)?
-    } else {
-        let text = uav.or_else(|| m.uav.connection.clone()).ok_or_else(|| {
-            anyhow::anyhow!(
-                "no connection for the uav: give --uav or set uav.connection in the mission"
-            )
-        })?;
-        let endpoint = text
-            .parse::<tandem::link::Endpoint>()
-            .with_context(|| format!("uav connection '{text}'"))?;
-        let mut options = tandem::run::udp::RunOptions::new(endpoint.clone(), endpoint);
-        options.ugv = None;
-        options.signing = tandem::mission::signing::mission_signing(&m, mission)?;
-        options.supervisor.our_system_id = sysid;
-        options.supervisor.startup_timeout_s = startup_timeout_s;
-        options.tlog = Some(tlog);
-        let runtime = tokio::runtime::Builder::new_multi_thread()
-            .enable_all()
-            .build()
-            .context("cannot start the async runtime")?;
-        runtime.block_on(async {
-            let shutdown = signals()?;
-            Ok::<_, anyhow::Error>(tandem::run::udp::identify(&m, &options, plan, shutdown).await?)
-        })?
-    };
-    let limits = tandem::executor::identify::axis_limits(&m);
-    let report = tandem::executor::identify::fit(&records, limits);
-    let mut csv = csv::Writer::from_path(dir.join("records.csv"))
-        .with_context(|| format!("cannot write {}", dir.join("records.csv").display()))?;
-    for r in &records {
-        csv.serialize((
-            r.t_s,
-            r.segment,
-            r.axis,
-            r.setpoint[0],
-            r.setpoint[1],
-            r.setpoint[2],
-            r.setpoint[3],
-            r.measured[0],
-            r.measured[1],
-            r.measured[2],
-            r.measured[3],
-        ))?;
-    }
-    csv.flush()?;
-    std::fs::write(
-        dir.join("fit.json"),
-        serde_json::to_string_pretty(&report)? + "\n",
-    )?;
-    let lines = report.mission_lines();
-    std::fs::write(dir.join("mission_lines.toml"), &lines)?;
-    // The mission with the lines in it, ready to fly.
-    if let Ok(merged) = report.merged_into(&m.source) {
-        std::fs::write(dir.join(tandem::run::folder::MISSION_FILE), merged)?;
-    }
+    use tandem::executor::identify::Axis;
+    let done = runtime()?.block_on(async {
+        let shutdown = signals()?;
+        Ok::<_, anyhow::Error>(
+            tandem::run::identify::identify(mission, plan, uav, dir, shutdown).await?,
+        )
+    })?;
+    let report = &done.report;
     if json {
-        out!("{}", serde_json::to_string_pretty(&report)?);
+        out!("{}", serde_json::to_string_pretty(report)?);
     } else {
-        out!("identification of {}: {}", m.name, run.summary.outcome);
+        out!(
+            "identification of {}: {}",
+            done.mission.name,
+            done.run.summary.outcome
+        );
         for a in &report.axes {
             let m = &a.arducopter;
             out!(
@@ -778,7 +590,7 @@ fn identify_command(
                 a.k_even,
                 100.0 * a.nrmse_first_order,
                 m.accel_max,
-                if a.axis == tandem::executor::identify::Axis::Yaw { "input tc" } else { "jerk" },
+                if a.axis == Axis::Yaw { "input tc" } else { "jerk" },
                 m.jerk_max,
                 m.delay_s,
                 m.lag_s,
@@ -788,14 +600,14 @@ fn identify_command(
                 out!("      step {step:+.2}: 63 % in {t:.2} s");
             }
         }
-        out!("\nmission lines to paste:\n{lines}");
+        out!("\nmission lines to paste:\n{}", done.mission_lines);
         out!("folder: {}", dir.display());
     }
-    if report.axes.len() < tandem::executor::identify::Axis::ALL.len() {
+    if report.axes.len() < Axis::ALL.len() {
         anyhow::bail!(
             "only {} of 4 axes were flown ({}): nothing to paste for the others",
             report.axes.len(),
-            run.summary.outcome
+            done.run.summary.outcome
         );
     }
     Ok(std::process::ExitCode::SUCCESS)
@@ -846,16 +658,8 @@ fn batch_command(
 ) -> anyhow::Result<std::process::ExitCode> {
     use tandem::run::batch;
     let m = Mission::load(mission)?;
-    let dir = out.unwrap_or_else(|| {
-        let stem = mission.file_stem().map_or_else(
-            || "mission".to_string(),
-            |s| s.to_string_lossy().into_owned(),
-        );
-        PathBuf::from(tandem::run::folder::DEFAULT_RUNS_DIR).join(format!(
-            "{stem}-batch-{}",
-            tandem::run::folder::utc_stamp(wall_clock_unix_s())
-        ))
-    });
+    let dir =
+        out.unwrap_or_else(|| flight::default_dir(mission, Some("batch"), wall_clock_unix_s()));
     let bar = indicatif::ProgressBar::with_draw_target(
         Some(runs as u64),
         indicatif::ProgressDrawTarget::stderr(),

@@ -5,10 +5,16 @@
 //!   tandem-sitl over UDP).
 //! - [`lockstep`]: the supervisor against tandem-sitl's vehicles in
 //!   simulated time, no sockets.
+//! - [`shell`]: what carries out the supervisor's actions, for both.
+//! - [`flight`]: a flight into its run folder, whatever flies it (`tandem
+//!   sim`, `tandem run`).
+//! - [`identify`]: `tandem identify` into its folder.
 //! - [`folder`]: run folders (mission, steps CSV, tlog, summary, arcs, plots).
 //! - [`batch`]: seeded variations of a mission flown in parallel.
 pub mod batch;
+pub mod flight;
 pub mod folder;
+pub mod identify;
 pub mod lockstep;
 pub mod shell;
 pub mod udp;
