@@ -133,10 +133,10 @@ fn thesis_missions_carry_the_thesis_settings() {
         assert_eq!(m.controller.ld, [2.0, 2.0, 1.8, 5.0], "{file}: Ld");
         assert_eq!(m.uav.start, UavStart::Platform, "{file}: UAV start");
         assert!(m.path.is_closed(), "{file}: path closed");
-        let cruise = m.formation("cruise").expect("cruise formation");
+        let cruise = m.formation(&m.formation_id("cruise").expect("cruise formation"));
         assert_eq!(cruise.rho_m, 1.2);
         assert!((cruise.beta.at(0.0) - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
-        let landing = m.formation("landing").expect("landing formation");
+        let landing = m.formation(&m.formation_id("landing").expect("landing formation"));
         assert_eq!(landing.rho_m, 0.75);
         assert!((landing.alpha.at(0.3) - (0.3 + std::f64::consts::PI)).abs() < 1e-9);
         assert!((landing.beta.at(0.3) - 4.0 * std::f64::consts::PI / 9.0).abs() < 1e-12);

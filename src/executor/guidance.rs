@@ -19,7 +19,7 @@ use crate::avoid::planner::StopCause;
 use crate::core::control::{PathRef, ShapeGoal, UgvState};
 use crate::core::frames::Enu;
 use crate::core::path::{Closest, Path, PathTracker, DEFAULT_HALF_WINDOW_M};
-use crate::mission::{Mission, PhaseKind};
+use crate::mission::{FormationId, Mission, PhaseKind};
 
 /// Where the virtual robot is on the paths it follows.
 #[derive(Debug, Clone)]
@@ -131,21 +131,18 @@ impl Guide {
     }
 }
 
-/// The shape goal of formation `name` for the UGV's pose.
-pub(super) fn formation_goal(mission: &Mission, name: &str, ugv: &UgvState) -> ShapeGoal {
-    match mission.formation(name) {
-        Some(f) => ShapeGoal::Formation {
-            rho_m: f.rho_m,
-            alpha_rad: f.alpha.at(ugv.yaw_rad),
-            beta_rad: f.beta.at(ugv.yaw_rad),
-            alpha_rate_radps: if f.alpha.depends_on_heading() {
-                ugv.turn_rate_radps
-            } else {
-                0.0
-            },
+/// The shape goal of a phase's formation for the UGV's pose.
+pub(super) fn formation_goal(mission: &Mission, id: &FormationId, ugv: &UgvState) -> ShapeGoal {
+    let f = mission.formation(id);
+    ShapeGoal::Formation {
+        rho_m: f.rho_m,
+        alpha_rad: f.alpha.at(ugv.yaw_rad),
+        beta_rad: f.beta.at(ugv.yaw_rad),
+        alpha_rate_radps: if f.alpha.depends_on_heading() {
+            ugv.turn_rate_radps
+        } else {
+            0.0
         },
-        // Validation refuses unknown formations; hold where it is otherwise.
-        None => ShapeGoal::None,
     }
 }
 
@@ -156,11 +153,11 @@ pub(super) fn hold_goal(mission: &Mission, index: usize, ugv: &UgvState) -> Shap
         .iter()
         .rev()
         .find_map(|p| match &p.kind {
-            PhaseKind::Navigate { formation, .. } => Some(formation.clone()),
+            PhaseKind::Navigate { formation, .. } => Some(formation),
             _ => None,
         });
     match last {
-        Some(name) => formation_goal(mission, &name, ugv),
+        Some(id) => formation_goal(mission, id, ugv),
         None => ShapeGoal::None,
     }
 }

@@ -19,7 +19,7 @@ use super::{platform_centre, Executor};
 use crate::core::control::{LandedState, ShapeGoal};
 use crate::core::frames::Enu;
 use crate::core::path::Closest;
-use crate::mission::{Mission, PhaseKind, UgvMotion, Until};
+use crate::mission::{FormationId, Mission, PhaseKind, UgvMotion, Until};
 
 /// Take-offs are excluded from the UAV formation error for this long (DESIGN.md 7).
 pub const SETTLE_AFTER_TAKEOFF_S: f64 = 5.0;
@@ -207,7 +207,7 @@ impl Executor {
     fn land(
         &mut self,
         obs: &Observation,
-        formation: &str,
+        formation: &FormationId,
         moving: bool,
         h1: Enu,
         dt_s: f64,

@@ -33,7 +33,6 @@ pub use error::MissionError;
 use crate::core::expr::{Expr, ExprError};
 use crate::core::frames::wrap_pi;
 use crate::core::path::{Path, PathSpec};
-use std::collections::BTreeMap;
 
 /// A validated mission.
 #[derive(Debug, Clone)]
@@ -46,7 +45,9 @@ pub struct Mission {
     /// The path built from `path_spec` at load (sampled once).
     pub path: Path,
     pub controller: ControllerConfig,
-    pub formations: BTreeMap<String, FormationSpec>,
+    /// The `[formations.<name>]` tables, in name order; a phase names one
+    /// by its [`FormationId`].
+    pub formations: Vec<Formation>,
     /// At least one; their order is possible for the UAV (see [`PhaseKind`]).
     pub phases: Vec<Phase>,
     pub avoidance: AvoidanceConfig,
@@ -212,7 +213,33 @@ pub struct ControllerConfig {
     pub landing_settle_s: f64,
 }
 
-/// A named formation shape (the virtual structure's ρ, α, β, 2.14–2.19).
+/// One `[formations.<name>]` table.
+#[derive(Debug, Clone)]
+pub struct Formation {
+    /// Its name in the file.
+    pub name: String,
+    pub spec: FormationSpec,
+}
+
+/// The formation a phase flies, resolved from its name when the mission is
+/// validated: the index into [`Mission::formations`] is what the executor
+/// reads ([`Mission::formation`], no lookup by name), the name is what
+/// people read. Only validation makes one, so it always names a formation
+/// of the mission it came from.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct FormationId {
+    index: usize,
+    name: String,
+}
+
+impl FormationId {
+    /// The formation's name in the file.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+}
+
+/// A formation shape (the virtual structure's ρ, α, β, 2.14–2.19).
 #[derive(Debug, Clone)]
 pub struct FormationSpec {
     /// Distance UGV control point → UAV, m, > 0.
@@ -292,11 +319,20 @@ pub enum Until {
 #[derive(Debug, Clone, PartialEq)]
 pub enum PhaseKind {
     /// Lift off, then fly `formation`.
-    TakeOff { ugv: UgvMotion, formation: String },
+    TakeOff {
+        ugv: UgvMotion,
+        formation: FormationId,
+    },
     /// Follow the path flying `formation`.
-    Navigate { formation: String, until: Until },
+    Navigate {
+        formation: FormationId,
+        until: Until,
+    },
     /// Align with the landing `formation`, then descend onto the platform.
-    Land { ugv: UgvMotion, formation: String },
+    Land {
+        ugv: UgvMotion,
+        formation: FormationId,
+    },
     /// UAV landed on the UGV, UGV follows the path.
     Ride { until: Until },
     /// UGV stopped, UAV (if flying) holds the formation; `Until::Duration` only.
@@ -755,10 +791,28 @@ impl Mission {
         Mission::from_toml_str(&text).map_err(|e| e.in_file(&file))
     }
 
-    /// The formation a phase names (validated at load, so present).
-    pub fn formation(&self, name: &str) -> Option<&FormationSpec> {
-        self.formations.get(name)
+    /// The formation a phase flies.
+    pub fn formation(&self, id: &FormationId) -> &FormationSpec {
+        &self.formations[id.index].spec
     }
+
+    /// The id of the formation called `name`, if the mission defines one
+    /// (validation resolves the phases' names with it; nothing looks a
+    /// formation up by name once the mission is loaded).
+    pub fn formation_id(&self, name: &str) -> Option<FormationId> {
+        formation_id(&self.formations, name)
+    }
+}
+
+/// The id of the formation called `name` among `formations`.
+fn formation_id(formations: &[Formation], name: &str) -> Option<FormationId> {
+    formations
+        .iter()
+        .position(|f| f.name == name)
+        .map(|index| FormationId {
+            index,
+            name: name.to_string(),
+        })
 }
 
 #[cfg(test)]

@@ -107,7 +107,7 @@ fn base_mission_loads_with_defaults() {
     assert_eq!(
         m.phases[1].kind,
         PhaseKind::Navigate {
-            formation: "cruise".into(),
+            formation: m.formation_id("cruise").unwrap(),
             until: Until::Duration { s: 30.0 }
         }
     );
@@ -116,10 +116,10 @@ fn base_mission_loads_with_defaults() {
 #[test]
 fn formation_angles_fixed_and_of_ugv_heading() {
     let m = Mission::from_toml_str(BASE).unwrap();
-    let cruise = m.formation("cruise").unwrap();
+    let cruise = m.formation(&m.formation_id("cruise").unwrap());
     assert!((cruise.beta.at(0.3) - PI / 2.0).abs() < 1e-12);
     assert!(!cruise.alpha.depends_on_heading());
-    let landing = m.formation("landing").unwrap();
+    let landing = m.formation(&m.formation_id("landing").unwrap());
     assert!(landing.alpha.depends_on_heading());
     assert!((landing.alpha.at(0.5) - (0.5 + PI)).abs() < 1e-12);
     // ψ1 is wrapped before evaluation: 0.5 + 2π reads as 0.5.
@@ -419,7 +419,7 @@ fn path_end_needs_an_open_path_and_laps_a_closed_one() {
     assert_eq!(
         m.phases[1].kind,
         PhaseKind::Navigate {
-            formation: "cruise".into(),
+            formation: m.formation_id("cruise").unwrap(),
             until: Until::Laps { n: 1.5 }
         }
     );
@@ -483,7 +483,7 @@ fn a_full_moving_landing_sequence_is_accepted() {
         m.phases[6].kind,
         PhaseKind::Land {
             ugv: UgvMotion::Moving,
-            formation: "landing".into()
+            formation: m.formation_id("landing").unwrap()
         }
     );
     assert_eq!(m.phases[3].line, line_of(&text, "kind = \"ride\"") - 1);

@@ -7,6 +7,7 @@ use super::limits::{limit_for, Limit, MAX_EXTENT_M};
 use super::raw::*;
 use super::*;
 use crate::core::path::PathError;
+use std::collections::BTreeMap;
 use std::f64::consts::{FRAC_PI_2, PI};
 
 type Result<T> = std::result::Result<T, MissionError>;
@@ -1126,8 +1127,8 @@ impl<'a> Ctx<'a> {
     fn formations(
         &self,
         raw: &Option<S<BTreeMap<String, S<RawFormation>>>>,
-    ) -> Result<BTreeMap<String, FormationSpec>> {
-        let mut out = BTreeMap::new();
+    ) -> Result<Vec<Formation>> {
+        let mut out = Vec::new();
         let Some(map) = raw else { return Ok(out) };
         for (name, f) in map.get_ref() {
             let prefix = format!("formations.{name}");
@@ -1159,7 +1160,10 @@ impl<'a> Ctx<'a> {
                     ))
                 }
             };
-            out.insert(name.clone(), FormationSpec { rho_m, alpha, beta });
+            out.push(Formation {
+                name: name.clone(),
+                spec: FormationSpec { rho_m, alpha, beta },
+            });
         }
         Ok(out)
     }
@@ -1170,12 +1174,12 @@ impl<'a> Ctx<'a> {
     fn formations_above_platform(
         &self,
         raw: &Option<S<BTreeMap<String, S<RawFormation>>>>,
-        formations: &BTreeMap<String, FormationSpec>,
+        formations: &[Formation],
         platform: &PlatformConfig,
     ) -> Result<()> {
         let Some(map) = raw else { return Ok(()) };
         let least = platform.height_m + MIN_FORMATION_CLEARANCE_M;
-        for (name, f) in formations {
+        for Formation { name, spec: f } in formations {
             let lowest_m = match &f.beta {
                 Angle::Fixed(b) => f.rho_m * b.sin(),
                 beta @ Angle::OfUgvHeading(_) => (0..HEADING_CHECK_SAMPLES)
@@ -1233,7 +1237,7 @@ impl<'a> Ctx<'a> {
     fn phases(
         &self,
         raw: &Option<S<Vec<S<RawPhase>>>>,
-        formations: &BTreeMap<String, FormationSpec>,
+        formations: &[Formation],
         path: &Path,
         uav: &UavConfig,
     ) -> Result<Vec<Phase>> {
@@ -1272,7 +1276,7 @@ impl<'a> Ctx<'a> {
         prefix: &str,
         line: usize,
         p: &RawPhase,
-        formations: &BTreeMap<String, FormationSpec>,
+        formations: &[Formation],
         path: &Path,
     ) -> Result<PhaseKind> {
         let kind_key = format!("{prefix}.kind");
@@ -1371,13 +1375,14 @@ impl<'a> Ctx<'a> {
         prefix: &str,
         line: usize,
         value: &Option<S<String>>,
-        formations: &BTreeMap<String, FormationSpec>,
-    ) -> Result<String> {
+        formations: &[Formation],
+    ) -> Result<FormationId> {
         let key = join(prefix, "formation");
         let defined = if formations.is_empty() {
             "none: add a [formations.<name>] table".to_string()
         } else {
-            formations.keys().cloned().collect::<Vec<_>>().join(", ")
+            let names: Vec<&str> = formations.iter().map(|f| f.name.as_str()).collect();
+            names.join(", ")
         };
         let Some(v) = value else {
             return Err(self.invalid(
@@ -1387,15 +1392,13 @@ impl<'a> Ctx<'a> {
             ));
         };
         let name = v.get_ref();
-        if formations.contains_key(name) {
-            Ok(name.clone())
-        } else {
-            Err(self.invalid(
+        formation_id(formations, name).ok_or_else(|| {
+            self.invalid(
                 key,
                 self.line(v),
                 format!("unknown formation '{name}' (defined: {defined})"),
-            ))
-        }
+            )
+        })
     }
 
     /// Exactly one end condition among duration_s, distance_m, laps, until.

@@ -746,7 +746,7 @@ fn numbers(m: &Mission) -> Vec<(String, f64)> {
                 .map(|(i, v)| (format!("{key}[{i}]"), *v)),
         );
     }
-    for (name, f) in &m.formations {
+    for tandem::mission::Formation { name, spec: f } in &m.formations {
         out.push((format!("formations.{name}.rho_m"), f.rho_m));
         for (angle, a) in [("alpha_rad", &f.alpha), ("beta_rad", &f.beta)] {
             for psi1 in [-3.0, -1.0, 0.0, 1.0, 3.0] {
