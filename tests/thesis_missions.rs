@@ -90,7 +90,7 @@ fn constant_speed_runs_are_faster_in_the_curves_than_speed_reduction() {
     // Vd stays at 0.45 without the reduction and drops below it with it.
     let min_vd = |rows: &[tandem::run::lockstep::Row]| {
         rows.iter()
-            .filter(|r| r.phase == "navigate")
+            .filter(|r| r.phase == tandem::mission::PhaseTag::Navigate)
             .map(|r| r.vd_mps)
             .fold(f64::INFINITY, f64::min)
     };

@@ -352,6 +352,14 @@ pub enum PhaseTag {
 }
 
 impl PhaseTag {
+    pub const ALL: [PhaseTag; 5] = [
+        PhaseTag::TakeOff,
+        PhaseTag::Navigate,
+        PhaseTag::Land,
+        PhaseTag::Ride,
+        PhaseTag::Hold,
+    ];
+
     /// The mission file's name of the kind.
     pub fn name(self) -> &'static str {
         match self {
@@ -370,11 +378,23 @@ impl std::fmt::Display for PhaseTag {
     }
 }
 
-impl PartialEq<&str> for PhaseTag {
-    fn eq(&self, other: &&str) -> bool {
-        self.name() == *other
+/// A phase kind written as the mission file (and a run's `steps.csv`)
+/// writes it, for readers of text files; the text is read nowhere else.
+impl std::str::FromStr for PhaseTag {
+    type Err = UnknownPhaseTag;
+
+    fn from_str(text: &str) -> Result<PhaseTag, UnknownPhaseTag> {
+        PhaseTag::ALL
+            .into_iter()
+            .find(|t| t.name() == text)
+            .ok_or_else(|| UnknownPhaseTag(text.to_string()))
     }
 }
+
+/// Text that names no phase kind.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("'{0}' is not a phase kind: takeoff, navigate, land, ride or hold")]
+pub struct UnknownPhaseTag(pub String);
 
 impl PhaseKind {
     pub fn tag(&self) -> PhaseTag {

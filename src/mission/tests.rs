@@ -952,3 +952,14 @@ fn bad_world_gps_landing_target_and_ugv_values_are_refused_by_key() {
         assert!(msg.contains(says), "{table}: expected {says:?} in: {msg}");
     }
 }
+
+#[test]
+fn phase_kinds_read_back_from_the_text_they_are_written_as() {
+    for tag in PhaseTag::ALL {
+        assert_eq!(tag.name().parse::<PhaseTag>(), Ok(tag));
+        // A run's steps.csv writes the kind through serde: the same words.
+        let written = serde_json::to_string(&tag).expect("serialises");
+        assert_eq!(written, format!("\"{}\"", tag.name()));
+    }
+    assert!("landing".parse::<PhaseTag>().is_err());
+}

@@ -28,7 +28,7 @@
 //! text is laid out with plotters' built-in size estimate (no font files),
 //! so legends may be a little wider than their text.
 
-use crate::mission::Mission;
+use crate::mission::{Mission, PhaseTag};
 use crate::report::record::{ArcsFile, ARCS_FILE, MISSION_FILE, PLOTS_DIR, STEPS_FILE};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -180,6 +180,15 @@ impl StepTable {
             .rows
             .iter()
             .map(|r| r.get(i).map(String::as_str).unwrap_or(""))
+            .collect())
+    }
+
+    /// The `phase` column as phase kinds (`None`: a cell that names none).
+    pub fn phases(&self) -> Result<Vec<Option<PhaseTag>>, PlotError> {
+        Ok(self
+            .text("phase")?
+            .iter()
+            .map(|cell| cell.parse().ok())
             .collect())
     }
 
@@ -1138,7 +1147,7 @@ pub fn render_approach(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
     let s = &input.steps;
     let m = &input.mission;
     let t = s.numbers("t_s")?;
-    let phase = s.text("phase")?;
+    let phase = s.phases()?;
     let (ux, uy, yaw) = (
         s.numbers("ugv_x_m")?,
         s.numbers("ugv_y_m")?,
@@ -1149,7 +1158,7 @@ pub fn render_approach(input: &PlotInput, out: &Path) -> Result<(), PlotError> {
         s.numbers("uav_y_m")?,
         s.numbers("uav_z_m")?,
     );
-    let landing: Vec<bool> = phase.iter().map(|p| *p == "land").collect();
+    let landing: Vec<bool> = phase.iter().map(|p| *p == Some(PhaseTag::Land)).collect();
     let f = m.world.platform.offset_forward_m;
     let only_landing = |v: f64, i: usize| if landing[i] { v } else { f64::NAN };
     let distance: Vec<f64> = (0..t.len())
