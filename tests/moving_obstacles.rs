@@ -6,9 +6,11 @@
 
 mod common;
 
+use nalgebra::Vector2;
 use tandem::mission::Mission;
 use tandem::run::lockstep::{self, SimOptions};
 use tandem::supervisor::events::EventKind;
+use tandem_sitl::physics::motion::{Motion, MotionKind, WalkArea};
 
 /// Mission time the obstacle appears, s.
 const APPEARS_S: f64 = 8.0;
@@ -163,15 +165,18 @@ async fn an_appearing_obstacle_is_first_reported_at_its_mission_time_over_udp() 
 fn a_walking_obstacle_follows_the_run_seed() {
     let mut m = appearing_obstacle_mission();
     m.world.obstacles[0].appears_after_s = 0.0;
-    m.world.obstacles[0].motion = tandem::mission::ObstacleMotion {
-        kind: tandem::mission::ObstacleMotionKind::Walk {
+    m.world.obstacles[0].motion = Motion {
+        kind: MotionKind::Walk {
             speed_mps: 0.6,
-            walk_leg_s: 2.0,
-            walk_area_m: [1.0, -1.5, 5.0, 2.0],
-            walk_seed: None,
+            leg_mean_s: 2.0,
+            area: WalkArea {
+                min_m: Vector2::new(1.0, -1.5),
+                max_m: Vector2::new(5.0, 2.0),
+            },
         },
         start_after_s: 2.0,
         start_jitter_s: 1.0,
+        seed: None,
         gives_way: false,
     };
     let clearance = |seed: u64| {

@@ -5,6 +5,14 @@
 //! The table is also the mission-file reference: `tandem keys` prints it and
 //! `missions/KEYS.md` is that output (a test keeps the two the same).
 
+// An obstacle's motion keys are read by tandem-sitl's one reader of them
+// (`tandem_sitl::config::read_motion`), which refuses what lies beyond its
+// own limits: the table quotes them, so `tandem keys` says what it enforces.
+use tandem_sitl::config::{
+    DEFAULT_WALK_LEG_S, MAX_OBSTACLE_EXTENT_M, MAX_OBSTACLE_SPEED_MPS, MAX_START_AFTER_S,
+    MAX_START_JITTER_S, MAX_WALK_LEG_S, MIN_WALK_LEG_S,
+};
+
 /// A formation mission is local to the UGV's EKF origin: ±10 km keeps
 /// float32 telemetry (LOCAL_POSITION_NED) at about a millimetre.
 pub const MAX_EXTENT_M: f64 = 10_000.0;
@@ -12,8 +20,6 @@ pub const MAX_EXTENT_M: f64 = 10_000.0;
 pub const MAX_ALTITUDE_M: f64 = 120.0;
 /// A day of mission time.
 pub const MAX_TIME_S: f64 = 86_400.0;
-/// Fastest a simulated obstacle moves: a running person, a slow cart.
-pub const MAX_OBSTACLE_SPEED_MPS: f64 = 10.0;
 
 /// The range of one key.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -143,13 +149,13 @@ pub const LIMITS: &[Limit] = &[
     lim("world.obstacles[].r_avd_m", 0.1, true, 100.0, "m", "as avoidance.r_avd_m"),
     lim("world.obstacles[].appears_after_s", 0.0, true, MAX_TIME_S, "s", "mission time"),
     lim("world.obstacles[].disappears_after_s", 0.0, true, MAX_TIME_S, "s", "mission time"),
-    lim("world.obstacles[].velocity_mps", -MAX_OBSTACLE_SPEED_MPS, true, MAX_OBSTACLE_SPEED_MPS, "m/s", "motion = \"line\": [east, north], at most 10 m/s in all (a running person, a slow cart)"),
-    lim("world.obstacles[].waypoints[]", -MAX_EXTENT_M, true, MAX_EXTENT_M, "m", "motion = \"loop\": [x, y] visited in turn from (x_m, y_m) and back; as the mission's extent"),
+    lim("world.obstacles[].velocity_mps", -MAX_OBSTACLE_SPEED_MPS, true, MAX_OBSTACLE_SPEED_MPS, "m/s", "motion = \"line\": [east, north], and the speed the two make together within the same bound (a running person, a slow cart)"),
+    lim("world.obstacles[].waypoints[]", -MAX_OBSTACLE_EXTENT_M, true, MAX_OBSTACLE_EXTENT_M, "m", "motion = \"loop\": [x, y] visited in turn from (x_m, y_m) and back; as the mission's extent"),
     lim("world.obstacles[].speed_mps", 0.0, false, MAX_OBSTACLE_SPEED_MPS, "m/s", "motion = \"loop\" or \"walk\": a walking person 1–1.5, a running one 3–5"),
-    lim("world.obstacles[].walk_leg_s", 0.5, true, 3600.0, "s", "motion = \"walk\": mean leg between random turns (legs last 0.5–1.5 × it); default 5"),
-    lim("world.obstacles[].walk_area_m", -MAX_EXTENT_M, true, MAX_EXTENT_M, "m", "motion = \"walk\": [x_min, y_min, x_max, y_max], holding (x_m, y_m); the walk reflects at its border"),
-    lim("world.obstacles[].start_after_s", 0.0, true, MAX_TIME_S, "s", "mission time the motion starts; it stands at (x_m, y_m) before"),
-    lim("world.obstacles[].start_jitter_s", 0.0, true, MAX_TIME_S, "s", "a seeded extra start delay, uniform in [0, it]: seeded runs meet a crossing at different phases"),
+    lim("world.obstacles[].walk_leg_s", MIN_WALK_LEG_S, true, MAX_WALK_LEG_S, "s", "motion = \"walk\": mean leg between random turns (each leg lasts from half to one and a half of it); shorter legs would make a walk of a day more legs than the simulator precomputes"),
+    lim("world.obstacles[].walk_area_m", -MAX_OBSTACLE_EXTENT_M, true, MAX_OBSTACLE_EXTENT_M, "m", "motion = \"walk\": [x_min, y_min, x_max, y_max], holding (x_m, y_m); the walk reflects at its border"),
+    lim("world.obstacles[].start_after_s", 0.0, true, MAX_START_AFTER_S, "s", "mission time the motion starts; it stands at (x_m, y_m) before"),
+    lim("world.obstacles[].start_jitter_s", 0.0, true, MAX_START_JITTER_S, "s", "a seeded extra start delay, uniform in [0, it]: seeded runs meet a crossing at different phases"),
     lim("world.platform.height_m", 0.0, true, 3.0, "m", "a landing platform on a ground vehicle"),
     lim("world.platform.radius_m", 0.05, true, 5.0, "m", "a landing platform on a ground vehicle"),
     lim("world.platform.offset_forward_m", -5.0, true, 5.0, "m", "the platform centre ahead of the axle, on the vehicle"),
@@ -255,6 +261,10 @@ pub fn markdown() -> String {
             l.why
         );
     }
+    s += &format!(
+        "\nAn obstacle's motion keys are read by tandem-sitl with the limits above; `walk_leg_s` is {} s when not given.\n",
+        number_text(DEFAULT_WALK_LEG_S)
+    );
     s += "\nChecked together, where both keys are known:\n\n\
           - `controller.vmax_mps` ≤ `ugv.max_speed_mps`.\n\
           - Every formation keeps the UAV 0.2 m above the platform's top: \

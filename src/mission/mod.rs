@@ -33,6 +33,7 @@ pub use error::MissionError;
 use crate::core::expr::{Expr, ExprError};
 use crate::core::frames::wrap_pi;
 use crate::core::path::{Path, PathSpec};
+use tandem_sitl::physics::motion::Motion;
 
 /// A validated mission.
 #[derive(Debug, Clone)]
@@ -421,55 +422,6 @@ pub struct Phase {
     pub line: usize,
 }
 
-/// How a world obstacle moves, in mission time (`motion` and its keys).
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct ObstacleMotion {
-    pub kind: ObstacleMotionKind,
-    /// Mission time the motion starts, s, ≥ 0 (`start_after_s`); before it
-    /// the obstacle stands at (x_m, y_m).
-    pub start_after_s: f64,
-    /// A seeded extra start delay, uniform in [0, this], s, ≥ 0
-    /// (`start_jitter_s`): seeded runs meet it at different phases.
-    pub start_jitter_s: f64,
-    /// It stops for the UGV close ahead of it and, after a while, walks
-    /// round it, as a person who sees it does (`gives_way`, default false:
-    /// it walks on blind).
-    pub gives_way: bool,
-}
-
-impl ObstacleMotion {
-    /// Whether it moves at all.
-    pub fn moves(&self) -> bool {
-        self.kind != ObstacleMotionKind::Static
-    }
-}
-
-/// The path of a moving obstacle (`motion = "static" | "line" | "loop" | "walk"`).
-#[derive(Debug, Clone, PartialEq, Default)]
-pub enum ObstacleMotionKind {
-    /// It stands at (x_m, y_m).
-    #[default]
-    Static,
-    /// A constant velocity from (x_m, y_m), m/s (`velocity_mps = [east, north]`).
-    Line { velocity_mps: [f64; 2] },
-    /// (x_m, y_m) → each waypoint → (x_m, y_m), forever, at `speed_mps`; one
-    /// waypoint is a back-and-forth.
-    Loop {
-        waypoints_m: Vec<[f64; 2]>,
-        speed_mps: f64,
-    },
-    /// A seeded random walk at `speed_mps` inside `walk_area_m = [x_min,
-    /// y_min, x_max, y_max]`: straight legs of random heading lasting
-    /// uniformly 0.5–1.5 × `walk_leg_s`, reflected at the border. `walk_seed`
-    /// `None`: drawn from the run's seed and the obstacle's index.
-    Walk {
-        speed_mps: f64,
-        walk_leg_s: f64,
-        walk_area_m: [f64; 4],
-        walk_seed: Option<u64>,
-    },
-}
-
 /// A circular obstacle in the mission frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Obstacle {
@@ -487,9 +439,12 @@ pub struct Obstacle {
     /// `None`: it stays (`disappears_after_s`). The planner keeps an obstacle
     /// it has detected after it is gone.
     pub disappears_after_s: Option<f64>,
-    /// How it moves; (x_m, y_m) is then its start point. World obstacles
-    /// only (a known obstacle is a fixed map).
-    pub motion: ObstacleMotion,
+    /// How it moves (`motion` and the keys of its kind, read by
+    /// tandem-sitl's reader); (x_m, y_m) is then its start point. The
+    /// simulated world's, never the controller's: it is kept as the world
+    /// runs it. World obstacles only (a known obstacle is a fixed map,
+    /// [`Motion::default`]: it stands).
+    pub motion: Motion,
 }
 
 impl Obstacle {

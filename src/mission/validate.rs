@@ -9,6 +9,8 @@ use super::*;
 use crate::core::path::PathError;
 use std::collections::BTreeMap;
 use std::f64::consts::{FRAC_PI_2, PI};
+use tandem_sitl::config::{read_motion, ConfigError, MotionField, MotionKeys};
+use tandem_sitl::physics::motion::Motion;
 
 type Result<T> = std::result::Result<T, MissionError>;
 
@@ -75,6 +77,11 @@ fn fmt_list(items: &[f64]) -> String {
 impl<'a> Ctx<'a> {
     fn line<T>(&self, v: &S<T>) -> usize {
         self.lines.line(v.span().start)
+    }
+
+    /// Line of an optional value, if it is written.
+    fn key_line<T>(&self, v: &Option<S<T>>) -> Option<usize> {
+        v.as_ref().map(|v| self.line(v))
     }
 
     /// Line of an optional table, or 1 when the table is absent.
@@ -1582,9 +1589,11 @@ impl<'a> Ctx<'a> {
         })
     }
 
-    /// A world obstacle's motion (`motion` and the keys of its kind). A key
-    /// of another kind is refused by name and line; a known obstacle does
-    /// not move.
+    /// A world obstacle's motion (`motion` and the keys of its kind), read
+    /// by tandem-sitl's one reader of them ([`read_motion`]): its error
+    /// names the key by type, and is put on that key's line (on the
+    /// obstacle's table when the key is missing). A known obstacle does not
+    /// move: any motion key is refused by name and line.
     fn obstacle_motion(
         &self,
         key: &str,
@@ -1592,253 +1601,75 @@ impl<'a> Ctx<'a> {
         timed: bool,
         line: usize,
         start_m: [f64; 2],
-    ) -> Result<ObstacleMotion> {
-        const KINDS: [&str; 4] = ["static", "line", "loop", "walk"];
-        // Each motion key, where it is written, and the kinds that take it.
-        let given: [(&str, Option<usize>, &[&str]); 10] = [
-            ("motion", o.motion.as_ref().map(|v| self.line(v)), &KINDS),
-            (
-                "velocity_mps",
-                o.velocity_mps.as_ref().map(|v| self.line(v)),
-                &["line"],
-            ),
-            (
-                "waypoints",
-                o.waypoints.as_ref().map(|v| self.line(v)),
-                &["loop"],
-            ),
-            (
-                "speed_mps",
-                o.speed_mps.as_ref().map(|v| self.line(v)),
-                &["loop", "walk"],
-            ),
-            (
-                "walk_leg_s",
-                o.walk_leg_s.as_ref().map(|v| self.line(v)),
-                &["walk"],
-            ),
-            (
-                "walk_area_m",
-                o.walk_area_m.as_ref().map(|v| self.line(v)),
-                &["walk"],
-            ),
-            (
-                "walk_seed",
-                o.walk_seed.as_ref().map(|v| self.line(v)),
-                &["walk"],
-            ),
-            (
-                "start_after_s",
-                o.start_after_s.as_ref().map(|v| self.line(v)),
-                &["line", "loop", "walk"],
-            ),
-            (
-                "start_jitter_s",
-                o.start_jitter_s.as_ref().map(|v| self.line(v)),
-                &["line", "loop", "walk"],
-            ),
-            (
-                "gives_way",
-                o.gives_way.as_ref().map(|v| self.line(v)),
-                &["line", "loop", "walk"],
-            ),
-        ];
+    ) -> Result<Motion> {
         if !timed {
-            if let Some((field, Some(l), _)) = given.iter().find(|(_, l, _)| l.is_some()) {
+            let given = MotionField::ALL
+                .into_iter()
+                .find_map(|field| Some((field, self.motion_key_line(o, field, None)?)));
+            if let Some((field, l)) = given {
                 return Err(self.invalid(
-                    join(key, field),
-                    *l,
+                    join(key, field.name()),
+                    l,
                     "a known obstacle is a fixed map and cannot move: remove the key, or list it under [[world.obstacles]]",
                 ));
             }
-            return Ok(ObstacleMotion::default());
+            return Ok(Motion::default());
         }
-        let kind = self.choice(
-            &join(key, "motion"),
-            &o.motion,
-            &[
-                ("static", "static"),
-                ("line", "line"),
-                ("loop", "loop"),
-                ("walk", "walk"),
-            ],
-            "static",
-        )?;
-        for (field, l, kinds) in &given {
-            if let (Some(l), false) = (l, kinds.contains(&kind)) {
-                let takers: Vec<String> = kinds.iter().map(|k| format!("\"{k}\"")).collect();
-                return Err(self.invalid(
-                    join(key, field),
-                    *l,
-                    format!(
-                        "is a key of motion = {}, not of motion = \"{kind}\": remove it or change the motion",
-                        takers.join(" or ")
-                    ),
-                ));
+        let value = |v: &Option<S<f64>>| v.as_ref().map(|v| *v.get_ref());
+        let keys = MotionKeys {
+            motion: o.motion.as_ref().map(|v| v.get_ref().clone()),
+            velocity_mps: o.velocity_mps.as_ref().map(|v| v.get_ref().clone()),
+            waypoints: o
+                .waypoints
+                .as_ref()
+                .map(|list| list.get_ref().iter().map(|w| w.get_ref().clone()).collect()),
+            speed_mps: value(&o.speed_mps),
+            walk_leg_s: value(&o.walk_leg_s),
+            walk_area_m: o.walk_area_m.as_ref().map(|v| v.get_ref().clone()),
+            walk_seed: o.walk_seed.as_ref().map(|v| *v.get_ref()),
+            start_after_s: value(&o.start_after_s),
+            start_jitter_s: value(&o.start_jitter_s),
+            gives_way: o.gives_way.as_ref().map(|v| *v.get_ref()),
+        };
+        read_motion(key, &keys, start_m).map_err(|e| match e {
+            ConfigError::Motion {
+                key: full,
+                field,
+                waypoint,
+                message,
+            } => {
+                let l = self.motion_key_line(o, field, waypoint).unwrap_or(line);
+                self.invalid(full, l, message)
             }
+            ConfigError::WorldKey { key: full, message } => self.invalid(full, line, message),
+            other => self.invalid(key, line, other.to_string()),
+        })
+    }
+
+    /// The line of an obstacle's motion key `field` (of waypoint
+    /// `waypoint` when given), if the key is written.
+    fn motion_key_line(
+        &self,
+        o: &RawObstacle,
+        field: MotionField,
+        waypoint: Option<usize>,
+    ) -> Option<usize> {
+        match field {
+            MotionField::Motion => self.key_line(&o.motion),
+            MotionField::VelocityMps => self.key_line(&o.velocity_mps),
+            MotionField::Waypoints => o.waypoints.as_ref().map(|list| {
+                waypoint
+                    .and_then(|i| list.get_ref().get(i))
+                    .map_or_else(|| self.line(list), |w| self.line(w))
+            }),
+            MotionField::SpeedMps => self.key_line(&o.speed_mps),
+            MotionField::WalkLegS => self.key_line(&o.walk_leg_s),
+            MotionField::WalkAreaM => self.key_line(&o.walk_area_m),
+            MotionField::WalkSeed => self.key_line(&o.walk_seed),
+            MotionField::StartAfterS => self.key_line(&o.start_after_s),
+            MotionField::StartJitterS => self.key_line(&o.start_jitter_s),
+            MotionField::GivesWay => self.key_line(&o.gives_way),
         }
-        let missing = |field: &str, what: &str| {
-            self.invalid(
-                join(key, field),
-                line,
-                format!("missing: motion = \"{kind}\" needs `{field} = {what}`"),
-            )
-        };
-        // A list of numbers, each within the limit of `field` (or `field[]`).
-        let numbers = |field: &str, v: &S<Vec<f64>>, n: usize, form: &str| -> Result<Vec<f64>> {
-            let k = join(key, field);
-            let l = self.line(v);
-            let xs = v.get_ref();
-            if xs.len() != n || xs.iter().any(|x| !x.is_finite()) {
-                return Err(self.invalid(
-                    &k,
-                    l,
-                    format!(
-                        "{} is not valid: write {form} with finite numbers",
-                        fmt_list(xs)
-                    ),
-                ));
-            }
-            for x in xs {
-                self.within(&k, l, *x)?;
-            }
-            Ok(xs.clone())
-        };
-        let speed = || {
-            if o.speed_mps.is_none() {
-                return Err(missing("speed_mps", "<m/s>"));
-            }
-            self.num(
-                key,
-                "speed_mps",
-                &o.speed_mps,
-                Rule::Positive,
-                None,
-                "m/s",
-                line,
-            )
-        };
-        let motion_kind = match kind {
-            "line" => {
-                let v = o
-                    .velocity_mps
-                    .as_ref()
-                    .ok_or_else(|| missing("velocity_mps", "[east_mps, north_mps]"))?;
-                let xs = numbers("velocity_mps", v, 2, "[east_mps, north_mps]")?;
-                let speed_mps = xs[0].hypot(xs[1]);
-                self.within(&join(key, "speed_mps"), self.line(v), speed_mps)
-                    .map_err(|_| {
-                        self.invalid(
-                            join(key, "velocity_mps"),
-                            self.line(v),
-                            format!(
-                                "is {speed_mps} m/s fast: an obstacle moves at most 10 m/s; give a slower velocity"
-                            ),
-                        )
-                    })?;
-                ObstacleMotionKind::Line {
-                    velocity_mps: [xs[0], xs[1]],
-                }
-            }
-            "loop" => {
-                let list = o
-                    .waypoints
-                    .as_ref()
-                    .ok_or_else(|| missing("waypoints", "[[x_m, y_m], ...]"))?;
-                if list.get_ref().is_empty() {
-                    return Err(self.invalid(
-                        join(key, "waypoints"),
-                        self.line(list),
-                        "is empty: a loop needs at least one waypoint [x_m, y_m] (one is a back-and-forth)",
-                    ));
-                }
-                let mut waypoints_m = Vec::with_capacity(list.get_ref().len());
-                for (i, w) in list.get_ref().iter().enumerate() {
-                    let xs = numbers(&format!("waypoints[{i}]"), w, 2, "[x_m, y_m]")?;
-                    waypoints_m.push([xs[0], xs[1]]);
-                }
-                ObstacleMotionKind::Loop {
-                    waypoints_m,
-                    speed_mps: speed()?,
-                }
-            }
-            "walk" => {
-                let a = o
-                    .walk_area_m
-                    .as_ref()
-                    .ok_or_else(|| missing("walk_area_m", "[x_min, y_min, x_max, y_max]"))?;
-                let xs = numbers("walk_area_m", a, 4, "[x_min, y_min, x_max, y_max]")?;
-                let walk_seed = match &o.walk_seed {
-                    None => None,
-                    Some(v) => Some(u64::try_from(*v.get_ref()).map_err(|_| {
-                        self.invalid(
-                            join(key, "walk_seed"),
-                            self.line(v),
-                            format!("{} is not valid: give a seed ≥ 0", v.get_ref()),
-                        )
-                    })?),
-                };
-                ObstacleMotionKind::Walk {
-                    speed_mps: speed()?,
-                    walk_leg_s: self.num(
-                        key,
-                        "walk_leg_s",
-                        &o.walk_leg_s,
-                        Rule::Positive,
-                        Some(tandem_sitl::config::DEFAULT_WALK_LEG_S),
-                        "s",
-                        line,
-                    )?,
-                    walk_area_m: [xs[0], xs[1], xs[2], xs[3]],
-                    walk_seed,
-                }
-            }
-            _ => ObstacleMotionKind::Static,
-        };
-        let motion = ObstacleMotion {
-            kind: motion_kind,
-            start_after_s: self.num(
-                key,
-                "start_after_s",
-                &o.start_after_s,
-                Rule::NonNegative,
-                Some(0.0),
-                "s",
-                line,
-            )?,
-            start_jitter_s: self.num(
-                key,
-                "start_jitter_s",
-                &o.start_jitter_s,
-                Rule::NonNegative,
-                Some(0.0),
-                "s",
-                line,
-            )?,
-            gives_way: self.flag(&o.gives_way, false),
-        };
-        // What only the whole motion can tell (a walk's start inside its
-        // area, a loop of some length), as the simulator will build it.
-        if let Err(e) = crate::mission::world::obstacle_track(start_m, &motion, 0, 0) {
-            let (field, l) = match &motion.kind {
-                ObstacleMotionKind::Walk { .. } => {
-                    ("walk_area_m", o.walk_area_m.as_ref().map(|v| self.line(v)))
-                }
-                ObstacleMotionKind::Loop { .. } => {
-                    ("waypoints", o.waypoints.as_ref().map(|v| self.line(v)))
-                }
-                _ => ("motion", o.motion.as_ref().map(|v| self.line(v))),
-            };
-            let why = match &e {
-                tandem_sitl::physics::PhysicsError::Inconsistent { why, .. } => why.to_string(),
-                tandem_sitl::physics::PhysicsError::NotPositive { .. } => {
-                    "the loop has no length: give a waypoint away from (x_m, y_m)".to_string()
-                }
-                other => other.to_string(),
-            };
-            return Err(self.invalid(join(key, field), l.unwrap_or(line), why));
-        }
-        Ok(motion)
     }
 
     /// The mission-time window in which an obstacle stands: `[appears,
@@ -2446,14 +2277,16 @@ until = "path_end"
 /// World obstacles' motions (`motion` and the keys of each kind).
 #[cfg(test)]
 mod obstacle_motion_tests {
-    use crate::mission::{Mission, ObstacleMotion, ObstacleMotionKind};
+    use crate::mission::Mission;
+    use nalgebra::Vector2;
+    use tandem_sitl::physics::motion::{Motion, MotionKind, WalkArea};
 
     fn with_obstacle(table: &str, keys: &str) -> String {
         let base = super::obstacle_window_tests::BASE;
         format!("{base}\n[[{table}]]\nx_m = 5\ny_m = 0.3\nradius_m = 0.2\n{keys}")
     }
 
-    fn motion_of(keys: &str) -> ObstacleMotion {
+    fn motion_of(keys: &str) -> Motion {
         Mission::from_toml_str(&with_obstacle("world.obstacles", keys))
             .expect("valid mission")
             .world
@@ -2464,12 +2297,12 @@ mod obstacle_motion_tests {
 
     #[test]
     fn each_motion_kind_is_read_with_its_keys() {
-        assert_eq!(motion_of(""), ObstacleMotion::default());
+        assert_eq!(motion_of(""), Motion::default());
         let m = motion_of("motion = \"line\"\nvelocity_mps = [0, -1.2]\nstart_after_s = 4\n");
         assert_eq!(
             m.kind,
-            ObstacleMotionKind::Line {
-                velocity_mps: [0.0, -1.2]
+            MotionKind::Line {
+                velocity_mps: Vector2::new(0.0, -1.2)
             }
         );
         assert_eq!(m.start_after_s, 4.0);
@@ -2478,24 +2311,27 @@ mod obstacle_motion_tests {
         );
         assert_eq!(
             m.kind,
-            ObstacleMotionKind::Loop {
-                waypoints_m: vec![[8.0, 0.3], [8.0, 3.0]],
+            MotionKind::Loop {
+                waypoints_m: vec![Vector2::new(8.0, 0.3), Vector2::new(8.0, 3.0)],
                 speed_mps: 1.0
             }
         );
         assert_eq!(m.start_jitter_s, 6.0);
         let m = motion_of(
-            "motion = \"walk\"\nspeed_mps = 0.8\nwalk_area_m = [3, -2, 7, 2]\nwalk_leg_s = 3\nwalk_seed = 11\n",
+            "motion = \"walk\"\nspeed_mps = 0.8\nwalk_area_m = [3, -2, 7, 2]\nwalk_leg_s = 3\nwalk_seed = 11\ngives_way = true\n",
         );
         assert_eq!(
             m.kind,
-            ObstacleMotionKind::Walk {
+            MotionKind::Walk {
                 speed_mps: 0.8,
-                walk_leg_s: 3.0,
-                walk_area_m: [3.0, -2.0, 7.0, 2.0],
-                walk_seed: Some(11)
+                leg_mean_s: 3.0,
+                area: WalkArea {
+                    min_m: Vector2::new(3.0, -2.0),
+                    max_m: Vector2::new(7.0, 2.0),
+                },
             }
         );
+        assert_eq!((m.seed, m.gives_way), (Some(11), true));
     }
 
     #[test]
@@ -2517,7 +2353,7 @@ mod obstacle_motion_tests {
                 "motion = \"fly\"\n",
                 "world.obstacles[0].motion",
                 "motion",
-                "is not one of",
+                "write \"static\", \"line\", \"loop\" or \"walk\"",
             ),
             (
                 "motion = \"line\"\n",
@@ -2541,13 +2377,19 @@ mod obstacle_motion_tests {
                 "motion = \"loop\"\nwaypoints = [[5, 20000]]\nspeed_mps = 1\n",
                 "world.obstacles[0].waypoints[0]",
                 "waypoints = [[5",
-                "plausible range",
+                "each coordinate must be -10000 to 10000 m",
+            ),
+            (
+                "motion = \"loop\"\nwaypoints = [\n  [8, 0.3],\n  [8, nan],\n]\nspeed_mps = 1\n",
+                "world.obstacles[0].waypoints[1]",
+                "[8, nan]",
+                "with 2 finite numbers",
             ),
             (
                 "motion = \"walk\"\nspeed_mps = 11\nwalk_area_m = [0, 0, 9, 9]\n",
                 "world.obstacles[0].speed_mps",
                 "speed_mps",
-                "plausible range",
+                "at most 10 m/s",
             ),
             (
                 "motion = \"walk\"\nspeed_mps = 1\nwalk_area_m = [6, 0, 9, 9]\n",
@@ -2560,6 +2402,12 @@ mod obstacle_motion_tests {
                 "world.obstacles[0].walk_area_m",
                 "walk_area_m",
                 "[x_min, y_min, x_max, y_max]",
+            ),
+            (
+                "motion = \"line\"\nvelocity_mps = [1, 0]\nstart_jitter_s = -1\n",
+                "world.obstacles[0].start_jitter_s",
+                "start_jitter_s",
+                "give 0 to 86400 s",
             ),
         ] {
             let text = with_obstacle("world.obstacles", keys);

@@ -6,10 +6,10 @@
 //! [`WorldConfig`] and [`SitlConfig`]. The controller never reads these:
 //! they are the simulated world's truth, which judges a run.
 
-use crate::mission::{Mission, ObstacleMotion, ObstacleMotionKind, UavStart};
+use crate::mission::{Mission, UavStart};
 use nalgebra::{Vector2, Vector3};
 use tandem_sitl::config::{SimConfig, SitlConfig, VehicleSetup};
-use tandem_sitl::physics::motion::{Motion, MotionKind, Track, WalkArea};
+use tandem_sitl::physics::motion::{Motion, Track};
 use tandem_sitl::physics::rover::{RoverParams, RoverState};
 use tandem_sitl::physics::world::{CopterStart, Obstacle, Platform, World, WorldConfig};
 
@@ -88,7 +88,7 @@ pub fn world_config_for(m: &Mission, seed: u64) -> WorldConfig {
             // supervisor's mission starts (lockstep and UDP alike).
             appears_s: o.appears_after_s,
             disappears_s: o.disappears_after_s,
-            motion: sitl_motion(&o.motion),
+            motion: o.motion.clone(),
         })
         .collect();
     WorldConfig {
@@ -103,67 +103,15 @@ pub fn world_config_for(m: &Mission, seed: u64) -> WorldConfig {
     }
 }
 
-/// A mission obstacle's motion as tandem-sitl's world runs it.
-pub fn sitl_motion(m: &ObstacleMotion) -> Motion {
-    let v = |p: &[f64; 2]| Vector2::new(p[0], p[1]);
-    let (kind, seed) = match &m.kind {
-        ObstacleMotionKind::Static => (MotionKind::Static, None),
-        ObstacleMotionKind::Line { velocity_mps } => (
-            MotionKind::Line {
-                velocity_mps: v(velocity_mps),
-            },
-            None,
-        ),
-        ObstacleMotionKind::Loop {
-            waypoints_m,
-            speed_mps,
-        } => (
-            MotionKind::Loop {
-                waypoints_m: waypoints_m.iter().map(v).collect(),
-                speed_mps: *speed_mps,
-            },
-            None,
-        ),
-        ObstacleMotionKind::Walk {
-            speed_mps,
-            walk_leg_s,
-            walk_area_m: [x0, y0, x1, y1],
-            walk_seed,
-        } => (
-            MotionKind::Walk {
-                speed_mps: *speed_mps,
-                leg_mean_s: *walk_leg_s,
-                area: WalkArea {
-                    min_m: Vector2::new(*x0, *y0),
-                    max_m: Vector2::new(*x1, *y1),
-                },
-            },
-            *walk_seed,
-        ),
-    };
-    Motion {
-        kind,
-        start_after_s: m.start_after_s,
-        start_jitter_s: m.start_jitter_s,
-        seed,
-        gives_way: m.gives_way,
-    }
-}
-
 /// Where obstacle `index` of a run seeded `seed` is over mission time: the
 /// same track the simulated world moves it on (for plots and checks).
 pub fn obstacle_track(
     start_m: [f64; 2],
-    motion: &ObstacleMotion,
+    motion: &Motion,
     seed: u64,
     index: usize,
 ) -> Result<Track, tandem_sitl::physics::PhysicsError> {
-    Track::new(
-        Vector2::new(start_m[0], start_m[1]),
-        &sitl_motion(motion),
-        seed,
-        index,
-    )
+    Track::new(Vector2::new(start_m[0], start_m[1]), motion, seed, index)
 }
 
 /// The simulated vehicles a mission describes (system ids, sensor range,

@@ -350,7 +350,7 @@ pub fn obstacle_traces(mission: &Mission, seed: u64, end_s: f64) -> Vec<Obstacle
 }
 
 fn trail(o: &crate::mission::Obstacle, seed: u64, index: usize, end_s: f64) -> Vec<[f64; 3]> {
-    if !o.motion.moves() || !end_s.is_finite() {
+    if o.motion.is_static() || !end_s.is_finite() {
         return Vec::new();
     }
     // A motion the mission validated always builds; none drawn otherwise.

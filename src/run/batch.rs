@@ -126,13 +126,9 @@ pub fn vary_mission(base: &Mission, seed: u64) -> (Mission, Variation) {
         o.x_m += rng.symmetric(OBSTACLE_JITTER_M);
         o.y_m += rng.symmetric(OBSTACLE_JITTER_M);
         // A walk starts inside its area: a start jittered out is put back.
-        if let crate::mission::ObstacleMotionKind::Walk {
-            walk_area_m: [x0, y0, x1, y1],
-            ..
-        } = o.motion.kind
-        {
-            o.x_m = o.x_m.clamp(x0, x1);
-            o.y_m = o.y_m.clamp(y0, y1);
+        if let tandem_sitl::physics::motion::MotionKind::Walk { area, .. } = &o.motion.kind {
+            o.x_m = o.x_m.clamp(area.min_m.x, area.max_m.x);
+            o.y_m = o.y_m.clamp(area.min_m.y, area.max_m.y);
         }
     }
     let noise_added = m.world.noise.position_sigma_m <= 0.0;
