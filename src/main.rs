@@ -415,7 +415,7 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
                 if m.path.is_closed() { "closed" } else { "open" }
             );
             for (i, p) in m.phases.iter().enumerate() {
-                out!("phase {}: {:?} (line {})", i + 1, p.kind, p.line);
+                out!("phase {}: {} (line {})", i + 1, p.kind, p.line);
             }
             if let (Some(s), Some(setup)) = (&m.signing, &signing) {
                 out!(

@@ -414,6 +414,54 @@ impl PhaseKind {
     }
 }
 
+/// As the mission file says it: `stopped`, `moving`.
+impl std::fmt::Display for UgvMotion {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            UgvMotion::Stopped => "stopped",
+            UgvMotion::Moving => "moving",
+        })
+    }
+}
+
+/// As the end condition's key says it: `for 60 s`, `for 25 m`,
+/// `for 2 laps`, `until the path end`.
+impl std::fmt::Display for Until {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Until::Duration { s } => write!(f, "for {s} s"),
+            Until::Distance { m } => write!(f, "for {m} m"),
+            Until::Laps { n } if *n == 1.0 => f.write_str("for 1 lap"),
+            Until::Laps { n } => write!(f, "for {n} laps"),
+            Until::PathEnd => f.write_str("until the path end"),
+        }
+    }
+}
+
+/// A phase as the mission file's keys say it, for people (`tandem check`):
+/// `takeoff, UGV stopped, formation "cruise"`; `navigate for 60 s,
+/// formation "cruise"`; `land on the moving UGV (formation "landing")`;
+/// `ride for 10 s`; `hold for 5 s`.
+impl std::fmt::Display for PhaseKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let kind = self.name();
+        match self {
+            PhaseKind::TakeOff { ugv, formation } => {
+                write!(f, "{kind}, UGV {ugv}, formation \"{}\"", formation.name())
+            }
+            PhaseKind::Navigate { formation, until } => {
+                write!(f, "{kind} {until}, formation \"{}\"", formation.name())
+            }
+            PhaseKind::Land { ugv, formation } => write!(
+                f,
+                "{kind} on the {ugv} UGV (formation \"{}\")",
+                formation.name()
+            ),
+            PhaseKind::Ride { until } | PhaseKind::Hold { until } => write!(f, "{kind} {until}"),
+        }
+    }
+}
+
 /// One phase of the mission.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Phase {

@@ -963,3 +963,46 @@ fn phase_kinds_read_back_from_the_text_they_are_written_as() {
     }
     assert!("landing".parse::<PhaseTag>().is_err());
 }
+
+#[test]
+fn phases_read_as_the_mission_file_says_them() {
+    let m = Mission::from_toml_str(BASE).unwrap();
+    let cruise = m.formation_id("cruise").unwrap();
+    let said = |kind: PhaseKind| kind.to_string();
+    assert_eq!(
+        said(PhaseKind::TakeOff {
+            ugv: UgvMotion::Moving,
+            formation: cruise.clone()
+        }),
+        "takeoff, UGV moving, formation \"cruise\""
+    );
+    for (until, words) in [
+        (Until::Duration { s: 60.0 }, "for 60 s"),
+        (Until::Distance { m: 12.5 }, "for 12.5 m"),
+        (Until::Laps { n: 1.0 }, "for 1 lap"),
+        (Until::Laps { n: 2.0 }, "for 2 laps"),
+        (Until::PathEnd, "until the path end"),
+    ] {
+        assert_eq!(
+            said(PhaseKind::Navigate {
+                formation: cruise.clone(),
+                until
+            }),
+            format!("navigate {words}, formation \"cruise\"")
+        );
+        assert_eq!(said(PhaseKind::Ride { until }), format!("ride {words}"));
+    }
+    assert_eq!(
+        said(PhaseKind::Hold {
+            until: Until::Duration { s: 5.0 }
+        }),
+        "hold for 5 s"
+    );
+    assert_eq!(
+        said(PhaseKind::Land {
+            ugv: UgvMotion::Stopped,
+            formation: m.formation_id("landing").unwrap()
+        }),
+        "land on the stopped UGV (formation \"landing\")"
+    );
+}
