@@ -1,4 +1,5 @@
-//! Speed figures (issue 2): one controller step, one executor step, and a
+//! Speed figures, to see that a control period is far from the 100 ms it
+//! has: one controller step, one executor step, and a
 //! whole 60 s mission in-process. `cargo bench --bench controller`.
 
 use criterion::{criterion_group, criterion_main, Criterion};

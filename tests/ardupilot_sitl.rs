@@ -55,7 +55,7 @@ async fn fly_cold(dir: &std::path::Path, m: &Mission) -> RunSummary {
     run.summary
 }
 
-/// The thresholds of the firmware issue (8).
+/// The figure eight's thresholds on the real firmware.
 fn assert_figure_eight_figures(s: &RunSummary) {
     assert!(s.completed, "{}", s.human());
     assert!(s.path_error_rms_m <= 0.03, "{}", s.human());
@@ -72,7 +72,7 @@ fn assert_figure_eight_figures(s: &RunSummary) {
 /// acceleration and jerk limits come out near the firmware's own
 /// WPNAV_ACCEL (2.5 m/s²) and PSC_JERK_XY (5 m/s³), AND the mission with the
 /// printed lines in it flies the figure eight on a fresh pair within the
-/// firmware issue's thresholds.
+/// thresholds of [`assert_figure_eight_figures`].
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn identify_on_arducopter_then_fly_its_model() {
     let dir = firmware_or_skip!();

@@ -1,4 +1,4 @@
-//! Issue 12, part 4: `avoidance.cluster = "ellipse"` against the thesis
+//! `avoidance.cluster = "ellipse"` against the thesis
 //! circles (3.15 chains), flown in lockstep and judged on the simulated
 //! world's truth (DESIGN.md section 7).
 //!

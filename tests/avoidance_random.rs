@@ -2,7 +2,7 @@
 //! overlapping) on a line, an L-shaped polyline and the lemniscate (4.10),
 //! WHEN the formation flies each one in lockstep,
 //! THEN it never collides, and every run either completes or stops safely
-//! (outcome `Stopped` with a reason, the UGV at rest) — issue 4.
+//! (outcome `Stopped` with a reason, the UGV at rest).
 
 mod common;
 

@@ -1,6 +1,6 @@
 //! The obstacle-avoidance scenarios of thesis 4.3.1 (Figure 30) and the
 //! experiment of 4.3.2, flown in-process against the `tandem-sitl` physics,
-//! plus the cases the thesis leaves open (issue 4): each must either complete
+//! plus the cases the thesis leaves open: each must either complete
 //! clear of every obstacle and back on the mission path, or stop safely
 //! before the obstacle and say why.
 

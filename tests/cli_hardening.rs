@@ -1,5 +1,5 @@
-//! The `tandem` binary against a careless user and a hostile environment
-//! (issue 10): output piped into `head`, signals, kill -9, an unwritable
+//! The `tandem` binary against a careless user and a hostile environment:
+//! output piped into `head`, signals, kill -9, an unwritable
 //! CSV, a CSV that fails mid-run, an existing run folder.
 
 use std::io::{BufRead, BufReader};
@@ -89,7 +89,7 @@ impl Flight {
     }
 }
 
-/// Row 2: SIGHUP (and SIGTERM), sent twice, do what Ctrl-C does: the UGV in
+/// SIGHUP (and SIGTERM), sent twice, do what Ctrl-C does: the UGV in
 /// HOLD, the UAV landed, a summary saying so; the second is no way to skip
 /// the safe end.
 #[test]
@@ -130,8 +130,8 @@ fn sighup_and_sigterm_end_the_run_safely_even_sent_twice() {
     }
 }
 
-/// Row 12: kill -9 mid-run keeps the steps up to its last moment (the CSV
-/// lost up to 64 KiB before).
+/// kill -9 mid-run keeps the steps up to its last moment: a buffered CSV
+/// would lose up to 64 KiB of them.
 #[test]
 fn kill_9_keeps_the_steps_written_so_far() {
     let _one_at_a_time = common::udp_flight_lock();
@@ -160,7 +160,7 @@ fn kill_9_keeps_the_steps_written_so_far() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
-/// Row 8: output into a closed pipe ends quietly, not with a panic.
+/// Output into a closed pipe ends quietly, not with a panic.
 #[test]
 fn output_into_a_closed_pipe_is_not_a_crash() {
     for args in [vec!["check", "missions/thesis_4_3_2.toml"], vec!["--help"]] {
@@ -179,7 +179,7 @@ fn output_into_a_closed_pipe_is_not_a_crash() {
     }
 }
 
-/// Row 11: a --csv that cannot be written fails before the flight and
+/// A --csv that cannot be written fails before the flight and
 /// leaves no run folder.
 #[test]
 fn an_unwritable_csv_fails_before_the_flight() {
@@ -204,7 +204,7 @@ fn an_unwritable_csv_fails_before_the_flight() {
     assert!(started.elapsed() < Duration::from_secs(30));
 }
 
-/// Row 11: a CSV that fails in the middle of the run (a reader that goes
+/// A CSV that fails in the middle of the run (a reader that goes
 /// away) still gives the summary on stdout and in the run folder, and says
 /// the folder is incomplete.
 #[test]
@@ -252,7 +252,7 @@ fn a_csv_failing_mid_run_still_gives_the_summary() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Row 12: `--out` over an earlier run's folder is refused, not overwritten.
+/// `--out` over an earlier run's folder is refused, not overwritten.
 #[test]
 fn an_existing_run_folder_is_not_overwritten() {
     let out = fresh_dir("exists");
@@ -274,7 +274,7 @@ fn an_existing_run_folder_is_not_overwritten() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
-/// Issue 10, row 9, found by the mission fuzz target: a key with an escape
+/// Found by the mission fuzz target: a key with an escape
 /// sequence in it is quoted by the parse error; the terminal must get it
 /// without the escape.
 #[test]

@@ -428,7 +428,7 @@ fn the_world_judges_a_landing_the_controller_saw_otherwise() {
     );
 }
 
-/// Issue 10, row 13: a vehicle whose GPS_GLOBAL_ORIGIN is out of range (a
+/// A vehicle whose GPS_GLOBAL_ORIGIN is out of range (a
 /// latitude of 214.7°) fails the start saying its origin was refused and
 /// why, not "no EKF origin yet".
 #[test]
@@ -461,7 +461,7 @@ fn max_uav_command_mps(rows: &[tandem::run::lockstep::Row]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Issue 10, row 7: telemetry no vehicle could produce — a 1000 m position
+/// Telemetry no vehicle could produce — a 1000 m position
 /// jump, an EKF origin moved 100 m, ±20 m jitter — is treated as lost: the
 /// UGV holds, the UAV hovers, then lands, with an event that says what
 /// jumped; the UAV is never commanded beyond its limits.

@@ -1,4 +1,4 @@
-//! Issue 11, the simulator side: each vehicle's position comes from its own
+//! Two GPS receivers, the simulator side: each vehicle's position comes from its own
 //! GPS-fed EKF, and two receivers disagree. tandem places the UAV relative
 //! to the UGV by differencing the two reported positions, so a GPS bias
 //! between the vehicles moves the real landing point by the bias while the

@@ -1,4 +1,4 @@
-//! Issue 11: thesis 4.1.2 flown as in the field — two GPS receivers 1.5 m
+//! Thesis 4.1.2 flown as in the field — two GPS receivers 1.5 m
 //! horizontally and 1 m vertically apart drifting 0.3 m a minute, 50 ms of
 //! latency and 5 % loss each way — in the three cases of
 //! `missions/field_4_1_2_*.toml`, each a `tandem batch` over seeded runs,
@@ -29,7 +29,7 @@ fn touchdowns(r: &BatchReport) -> (usize, usize) {
 }
 
 /// GIVEN the reports taken as they are, THEN no touchdown is on the
-/// platform: the problem the issue shows.
+/// platform: why the offset must be estimated.
 #[test]
 fn without_an_estimate_no_landing_is_on_the_platform() {
     let r = batch_of("field_4_1_2_blind.toml");

@@ -1,5 +1,6 @@
 //! The thesis missions flown over MAVLink/UDP against the in-process
-//! `tandem-sitl`, through the same runner as real vehicles (issue 3).
+//! `tandem-sitl`, through the same runner as real vehicles, so that what
+//! lockstep shows also holds over a real link.
 
 mod common;
 
@@ -16,7 +17,8 @@ async fn fly_udp(m: &tandem::mission::Mission, opts: SitlRunOptions) -> RunSumma
     run.summary
 }
 
-/// The same mission in lockstep gives the same figures (issue 9): UAV
+/// The same mission in lockstep gives the same figures (the link adds
+/// no error of its own): UAV
 /// formation and path error rms within 10 % (measured within 7 % at 10× and
 /// 1× on 4.1.1, 4.1.2 and 4.3.2).
 fn assert_agrees_with_lockstep(m: &tandem::mission::Mission, udp: &RunSummary) {
@@ -61,7 +63,7 @@ fn opts() -> SitlRunOptions {
 }
 
 /// GIVEN the figure eight at Vmax 0.65 (thesis 4.1.1), no latency or noise,
-/// WHEN flown over UDP, THEN the issue-2 thresholds hold.
+/// WHEN flown over UDP, THEN the thresholds of the lockstep thesis tests hold.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn figure_eight_vmax065_over_udp() {
     let _one_at_a_time = common::udp_flight_lock();
@@ -78,7 +80,7 @@ async fn figure_eight_vmax065_over_udp() {
 
 /// GIVEN thesis 4.1.2 over UDP (default link: no latency, no noise) THEN it
 /// lands on the moving UGV at ≥ 0.3 m/s and on the stopped UGV at the end,
-/// both on the platform, with the issue-2 error thresholds.
+/// both on the platform, with the error thresholds of the lockstep thesis tests.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn moving_landing_over_udp() {
     let _one_at_a_time = common::udp_flight_lock();

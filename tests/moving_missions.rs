@@ -1,4 +1,4 @@
-//! Issue 12: moving obstacles. GIVEN the moving-obstacle missions (a person
+//! Moving obstacles. GIVEN the moving-obstacle missions (a person
 //! crossing at 0.5 and 1.2 m/s, one coming head-on, a cart overtaking, five
 //! random walkers on the lemniscate), WHEN each is flown over seeded
 //! variations in lockstep (`tandem batch`'s: start pose, noise, the
@@ -19,7 +19,8 @@ use tandem::mission::Mission;
 use tandem::run::batch::{self, BatchRow};
 use tandem::run::lockstep::{self, SimOptions};
 
-/// Smallest UGV-body to obstacle-body clearance any run may have, m (issue 12).
+/// Smallest UGV-body to obstacle-body clearance any run may have, m: closer
+/// than this, a person walking by is brushed, not avoided.
 const MIN_CLEARANCE_M: f64 = 0.3;
 
 fn runs() -> usize {
@@ -89,7 +90,7 @@ fn show(label: &str, f: &Figures, n: usize) {
     );
 }
 
-/// Flies `file` with its obstacles (asserting the issue's thresholds), then
+/// Flies `file` with its obstacles (asserting the thresholds above), then
 /// without them and with stop-and-wait only (printing the comparison).
 fn flies_safely(file: &str) -> Figures {
     let m = common::mission(file);

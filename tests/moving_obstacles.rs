@@ -1,4 +1,4 @@
-//! Obstacles in mission time (issue 12): an obstacle's time window and its
+//! Obstacles in mission time: an obstacle's time window and its
 //! motion run on the world's mission clock, which starts when tandem's
 //! mission starts, in lockstep and over UDP alike. The oracle is what
 //! reached tandem (the telemetry log of every frame it received) against

@@ -1,4 +1,4 @@
-//! Obstacles over real links (firmware issue, item 5) and the streams the
+//! Obstacles over real links and the streams the
 //! start-up asks for: a perception source on the rover's link or on its own,
 //! sending OBSTACLE_DISTANCE_3D or a ring of OBSTACLE_DISTANCE sectors; a
 //! refused stream the mission needs, and one it does not.

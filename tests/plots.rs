@@ -158,7 +158,7 @@ fn obstacles_are_drawn_with_their_avoidance_circles_and_arcs() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// Issue 10, row 4: a run folder whose steps hold inf, NaN and ±1e308 (a
+/// A run folder whose steps hold inf, NaN and ±1e308 (a
 /// run from before the plausibility limits, or an edited file) is redrawn
 /// without a panic: plots of the finite values, or an error.
 #[test]
@@ -214,7 +214,7 @@ fn the_offset_estimate_and_the_approach_are_drawn_with_the_sightings() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Issue 12: GIVEN thesis 4.1.2 with an obstacle walking a straight line
+/// GIVEN thesis 4.1.2 with an obstacle walking a straight line
 /// away from the path from mission time 5 s WHEN flown THEN the run carries
 /// its trail (start point until 5 s, then the line, to the run's end), and
 /// path.svg draws that trail as one polyline with the body faint at the
@@ -317,7 +317,7 @@ fn arcs_round_a_cluster_ellipse_plot_the_ellipse_they_follow() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Issue 12: GIVEN the head-on mission (a person walking along the path at
+/// GIVEN the head-on mission (a person walking along the path at
 /// the formation) WHEN flown THEN spacetime.svg is drawn: the formation's
 /// progress as one line and the person's occupied stretches as bands that
 /// move down the path over time; a run without moving obstacles has none.

@@ -1,7 +1,7 @@
 //! GIVEN random start poses of the UGV and UAV positions within 3 m,
 //! WHEN the formation navigates the thesis figure eight,
 //! THEN the virtual robot enters the corridor and the UAV reaches the
-//! formation, from every start (issue 2, randomized test).
+//! formation, from every start (the thesis flies from one start only).
 
 mod common;
 

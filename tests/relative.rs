@@ -1,4 +1,4 @@
-//! Two GPS receivers (issue 11): the offset between the UAV's and the
+//! Two GPS receivers, which disagree by metres: the offset between the UAV's and the
 //! UGV's position sources, measured before the flight and from the landing
 //! target, judged by the simulated world's truth.
 
@@ -13,7 +13,7 @@ fn fly(m: &Mission, o: &SimOptions) -> SimRun {
 }
 
 /// The UAV's receiver 1.5 m off horizontally and 1 m vertically (the
-/// issue's constant part).
+/// constant part of what two standalone receivers disagree by).
 fn biased() -> SimOptions {
     SimOptions {
         adjust: Some(|c| c.sim.uav.position_bias_m = [1.2, -0.9, 1.0]),

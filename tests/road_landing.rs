@@ -1,4 +1,4 @@
-//! Issue 11: landings at road speed — the car-sized UGV (tandem-sitl's car
+//! Landings at road speed — the car-sized UGV (tandem-sitl's car
 //! profile) drives a straight road at 2, 3 and 4.2 m/s and the
 //! ArduCopter-like UAV lands on its roof while it drives, with the GPS
 //! offset, the landing-target camera, 50 ms latency and 5 % loss

@@ -1,5 +1,6 @@
 //! MAVLink 2 signing between tandem and tandem-sitl over real UDP, and whom
-//! the simulated vehicles listen to (issue 10, "Hardening").
+//! the simulated vehicles listen to: a link anyone in radio range can
+//! write to must refuse what tandem did not sign.
 //!
 //! - a signed flight of thesis 4.1.2 completes with nothing refused and
 //!   every frame signed, both ways;

@@ -1,5 +1,6 @@
 //! The thesis experiments of chapter 4, flown in-process against the
-//! `tandem-sitl` physics, with their run summaries asserted (issue 2).
+//! `tandem-sitl` physics, with their run summaries asserted against the
+//! thesis figures.
 
 mod common;
 

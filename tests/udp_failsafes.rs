@@ -47,7 +47,8 @@ async fn two_second_uav_cut_over_udp() {
     );
     assert!(s.completed, "{}", s.human());
     common::assert_landings_on_platform(s, 0.08);
-    // No flood while stale (issue 10, row 1: 38,121 frames once): one
+    // No flood while stale (a resend on every stale tick once sent 38,121
+    // frames in a run): one
     // setpoint per control period per vehicle and a heartbeat each per
     // second, 22 frames/s; measured 20.2/s with the cut.
     let sent_per_s = s.link.as_ref().expect("link counts").sent as f64 / s.duration_s;

@@ -1,5 +1,5 @@
-//! Planning against time for moving obstacles (issue 12, part 3; thesis
-//! chapter 5: "stop the robots and wait on the path until the moving
+//! Planning against time for moving obstacles, as the thesis proposes for
+//! them in chapter 5: "stop the robots and wait on the path until the moving
 //! obstacles no longer pose a risk, or even change the formation's speed so
 //! that the formation and the moving obstacle do not occupy the path at the
 //! same time").

@@ -64,7 +64,7 @@
 //!   point) inside a known circle while the robot is outside (for example the
 //!   start of the mission path lies in a circle): stop where it is, outside.
 //!
-//! Cluster model (`avoidance.cluster`, [`ClusterModel`]; issue 12): with
+//! Cluster model (`avoidance.cluster`, [`ClusterModel`]): with
 //! `circles` (the default, the thesis) each circle is its own shape. With
 //! `ellipse`, each connected component of known circles whose avoidance
 //! circles overlap (centres closer than the sum of the radii) becomes one

@@ -1,6 +1,6 @@
 //! Obstacle tracks: the perception source's reports, associated across
 //! reports into tracks with an estimated velocity, aged out when no longer
-//! seen (issue 12, part 2).
+//! seen, so that a moving obstacle can be told from one that stands.
 //!
 //! In: each control step, the reports of the step (centre in the mission
 //! frame, the mission time each was taken). Out: the tracks, each with a

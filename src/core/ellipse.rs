@@ -1,4 +1,5 @@
-//! Ellipses for the avoidance planner's cluster model (issue 12, part 4).
+//! Ellipses for the avoidance planner's cluster model: a cluster of close
+//! obstacles gone round as one smooth shape instead of a chain of circles.
 //!
 //! In: circles (centre, radius) in the ENU mission frame. Out: an
 //! [`Ellipse`] that encloses all of them ([`enclosing_ellipse`]), and the

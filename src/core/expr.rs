@@ -168,7 +168,7 @@ pub fn constant(text: &str) -> Result<f64, ExprError> {
 #[cfg(test)]
 mod tests {
 
-    /// Issue 10, row 13: exponents are numbers, not the variable `e`.
+    /// Exponents are numbers, not the variable `e`: `8e-1*s` means 0.8·s.
     #[test]
     fn exponent_literals_are_numbers() {
         for (text, want) in [

@@ -519,7 +519,7 @@ pub struct AvoidanceConfig {
     pub max_wait_s: f64,
     /// How a cluster of overlapping avoidance circles is gone round:
     /// `"circles"` (default, the thesis chain 3.15) or `"ellipse"` (one
-    /// enclosing ellipse per cluster, issue 12).
+    /// enclosing ellipse per cluster).
     pub cluster: crate::avoid::planner::ClusterModel,
 }
 
@@ -779,7 +779,7 @@ pub const DEFAULT_SINGULAR_BAND_RAD: f64 = 0.35;
 pub const DEFAULT_CARTESIAN_GAINS: [f64; 3] = [1.5, 1.5, 1.5];
 /// Default slope of the Cartesian law: with the default saturation, 3 m/s per
 /// metre of UAV offset error — twice the thesis' β gain at ρ = 1, which keeps
-/// the UAV within the issue's 8 cm at Vmax 0.65 while the velocity loop
+/// the UAV within 8 cm of its formation at Vmax 0.65 while the velocity loop
 /// (Ld = 2 rad/s) keeps about 40° of phase margin.
 pub const DEFAULT_CARTESIAN_L2: [f64; 3] = [2.0, 2.0, 2.0];
 pub const DEFAULT_LANDING_TOLERANCE_M: f64 = 0.05;

@@ -573,7 +573,8 @@ fn one_connection_needs_two_system_ids() {
     );
 }
 
-/// Issue 10, rows 3–6: values a careless user or an attacker gives, each
+/// Values a careless user or an attacker gives (a formation 1000 km wide,
+/// a period of 1e-300 s), each
 /// refused at load with the key, the line and the plausible range.
 #[test]
 fn implausible_values_are_refused_with_their_range() {
@@ -661,7 +662,8 @@ fn angles_beyond_two_turns_are_refused() {
     assert!(Mission::from_toml_str(&text).is_ok(), "within two turns");
 }
 
-/// Row 4: waypoints 1e308 apart, and world noise of 1e308 m.
+/// Waypoints 1e308 apart, and world noise of 1e308 m: numbers that overflow
+/// the path's length and the simulator's noise.
 #[test]
 fn unbounded_waypoints_and_noise_are_refused() {
     let text = BASE.replace(
@@ -690,7 +692,7 @@ fn unbounded_waypoints_and_noise_are_refused() {
     );
 }
 
-/// Row 6: a landing formation under the platform's top, and a path that
+/// A landing formation under the platform's top, and a path that
 /// reads as a point because an even grid sampled a sine at whole periods.
 #[test]
 fn a_formation_under_the_platform_and_an_aliased_path_are_refused() {
@@ -709,8 +711,8 @@ fn a_formation_under_the_platform_and_an_aliased_path_are_refused() {
     assert!(msg.contains("path"), "{msg}");
 }
 
-/// Issue 10, row 13: a connection that cannot be opened fails `check`, not
-/// take-off.
+/// A connection that cannot be opened fails `check`, not take-off, when
+/// the operator can still fix the file.
 #[test]
 fn connections_are_parsed_at_load() {
     for (conn, says) in [
@@ -736,7 +738,7 @@ fn connections_are_parsed_at_load() {
     assert!(Mission::from_toml_str(&text).is_ok(), "a host name is fine");
 }
 
-/// Issue 10, row 9: an escape sequence in the name or the description
+/// An escape sequence in the name or the description
 /// would reach the operator's terminal raw.
 #[test]
 fn control_characters_in_names_are_refused() {
@@ -812,7 +814,8 @@ fn signing_names_where_the_key_is_never_the_key() {
     );
 }
 
-/// The simulator's field tables (issue 11): `[world.gps.ugv]`,
+/// The simulator's field tables (two GPS receivers, a landing-target camera,
+/// a car-like rover): `[world.gps.ugv]`,
 /// `[world.gps.uav]`, `[world.landing_target]` and `[world.ugv]` load and
 /// are kept for the simulator, and are absent by default.
 #[test]

@@ -1285,7 +1285,8 @@ fn unwrap_progress(progress_m: &[f64], length_m: f64, closed: bool) -> Vec<f64> 
 /// Time step of the obstacles' occupied intervals in `spacetime.svg`, s.
 const SPACETIME_STEP_S: f64 = 0.5;
 
-/// Distance along the mission path against time (issue 12): the formation's
+/// Distance along the mission path against time, to judge the planner
+/// against time by eye: the formation's
 /// progress, and the stretches of path each obstacle occupies (the path
 /// within r_avd of its centre) at each instant. Where the formation's line
 /// would cross an obstacle's band they were on the same stretch at once.

@@ -478,7 +478,7 @@ mod tests {
         (obs, step)
     }
 
-    /// Issue 10, row 5: a run whose figures went infinite is not
+    /// A run whose figures went infinite is not
     /// "completed" on the finite ones (path error 0.0000 m with inf in the
     /// CSV); it fails, naming the figure.
     #[test]

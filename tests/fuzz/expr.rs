@@ -159,7 +159,7 @@ fn saved_expression_inputs_still_pass() {
     let n = budget::replay(TARGET, &check, &PERSIST);
     assert!(
         n >= 1,
-        "tests/fuzz_regressions/{TARGET}/ holds the issue's `8e-1*s` ({n} found)"
+        "tests/fuzz_regressions/{TARGET}/ holds `8e-1*s` ({n} found)"
     );
 }
 
@@ -185,7 +185,7 @@ fn non_finite_values_are_errors_of_the_expression_and_of_the_path() {
 
 #[test]
 fn an_exponent_is_read_as_the_number_it_spells() {
-    // The issue's `8e-1*s` (meant: 0.8 s): exmex has no exponent notation,
+    // `8e-1*s` (meant: 0.8 s): exmex has no exponent notation,
     // so tandem expands exponent literals before parsing; the text must be
     // read as 0.8 s, never as some other expression.
     let e = Expr::parse("8e-1*s", &["s"]).expect("an exponent literal is a number");

@@ -1,4 +1,4 @@
-//! Fuzzing, bounded in time (issue 10, "Hardening"): property-based fuzz
+//! Fuzzing, bounded in time, against careless and hostile input: property-based fuzz
 //! targets with proptest strategies and shrinking, run for N cases or T
 //! seconds, whichever first (`budget`).
 //!
@@ -17,7 +17,7 @@
 //!   (`sitl_link`).
 //!
 //! Inputs that failed once are kept in `tests/fuzz_regressions/<target>/`
-//! and replayed by each target's `saved_*` test; the issue's hostile
+//! and replayed by each target's `saved_*` test; the hand-written hostile
 //! missions and what the fuzzing found have tests of their own
 //! (`regressions`).
 //!

@@ -795,8 +795,8 @@ fn is_derived(key: &str) -> bool {
 }
 
 /// Whether a non-finite value of an accepted mission is the nonsense already
-/// known: validation has no plausibility limits yet (issue 10, being added
-/// apart from this work), so finite but enormous (1e308) or tiny (5e-324)
+/// known: a key without a plausibility limit (limits.rs) accepts any finite
+/// number, so finite but enormous (1e308) or tiny (5e-324)
 /// inputs are accepted and what is computed from them overflows. Counted
 /// (class `accepted, known non-finite`) instead of failing the target; a
 /// non-finite value with any other cause fails it.
@@ -920,7 +920,7 @@ fn saved_mission_inputs_still_pass() {
     let n = budget::replay(TARGET, &check, &PERSIST);
     assert!(
         n >= 7,
-        "the issue's hostile missions are in tests/fuzz_regressions/{TARGET}/ ({n} found)"
+        "the hostile missions are in tests/fuzz_regressions/{TARGET}/ ({n} found)"
     );
 }
 

@@ -1,4 +1,4 @@
-//! The issue's hostile missions, and what the fuzz targets found, as tests
+//! Hand-written hostile missions, and what the fuzz targets found, as tests
 //! of their own.
 //!
 //! The hostile missions live in `tests/fuzz_regressions/mission/issue10_*`
