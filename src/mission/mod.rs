@@ -33,7 +33,7 @@ pub use error::MissionError;
 use crate::core::expr::{Expr, ExprError};
 use crate::core::frames::wrap_pi;
 use crate::core::path::{Path, PathSpec};
-use std::collections::BTreeMap;
+use tandem_sitl::physics::motion::Motion;
 
 /// A validated mission.
 #[derive(Debug, Clone)]
@@ -46,7 +46,9 @@ pub struct Mission {
     /// The path built from `path_spec` at load (sampled once).
     pub path: Path,
     pub controller: ControllerConfig,
-    pub formations: BTreeMap<String, FormationSpec>,
+    /// The `[formations.<name>]` tables, in name order; a phase names one
+    /// by its [`FormationId`].
+    pub formations: Vec<Formation>,
     /// At least one; their order is possible for the UAV (see [`PhaseKind`]).
     pub phases: Vec<Phase>,
     pub avoidance: AvoidanceConfig,
@@ -212,7 +214,33 @@ pub struct ControllerConfig {
     pub landing_settle_s: f64,
 }
 
-/// A named formation shape (the virtual structure's ρ, α, β, 2.14–2.19).
+/// One `[formations.<name>]` table.
+#[derive(Debug, Clone)]
+pub struct Formation {
+    /// Its name in the file.
+    pub name: String,
+    pub spec: FormationSpec,
+}
+
+/// The formation a phase flies, resolved from its name when the mission is
+/// validated: the index into [`Mission::formations`] is what the executor
+/// reads ([`Mission::formation`], no lookup by name), the name is what
+/// people read. Only validation makes one, so it always names a formation
+/// of the mission it came from.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct FormationId {
+    index: usize,
+    name: String,
+}
+
+impl FormationId {
+    /// The formation's name in the file.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+}
+
+/// A formation shape (the virtual structure's ρ, α, β, 2.14–2.19).
 #[derive(Debug, Clone)]
 pub struct FormationSpec {
     /// Distance UGV control point → UAV, m, > 0.
@@ -292,11 +320,20 @@ pub enum Until {
 #[derive(Debug, Clone, PartialEq)]
 pub enum PhaseKind {
     /// Lift off, then fly `formation`.
-    TakeOff { ugv: UgvMotion, formation: String },
+    TakeOff {
+        ugv: UgvMotion,
+        formation: FormationId,
+    },
     /// Follow the path flying `formation`.
-    Navigate { formation: String, until: Until },
+    Navigate {
+        formation: FormationId,
+        until: Until,
+    },
     /// Align with the landing `formation`, then descend onto the platform.
-    Land { ugv: UgvMotion, formation: String },
+    Land {
+        ugv: UgvMotion,
+        formation: FormationId,
+    },
     /// UAV landed on the UGV, UGV follows the path.
     Ride { until: Until },
     /// UGV stopped, UAV (if flying) holds the formation; `Until::Duration` only.
@@ -316,6 +353,14 @@ pub enum PhaseTag {
 }
 
 impl PhaseTag {
+    pub const ALL: [PhaseTag; 5] = [
+        PhaseTag::TakeOff,
+        PhaseTag::Navigate,
+        PhaseTag::Land,
+        PhaseTag::Ride,
+        PhaseTag::Hold,
+    ];
+
     /// The mission file's name of the kind.
     pub fn name(self) -> &'static str {
         match self {
@@ -334,11 +379,23 @@ impl std::fmt::Display for PhaseTag {
     }
 }
 
-impl PartialEq<&str> for PhaseTag {
-    fn eq(&self, other: &&str) -> bool {
-        self.name() == *other
+/// A phase kind written as the mission file (and a run's `steps.csv`)
+/// writes it, for readers of text files; the text is read nowhere else.
+impl std::str::FromStr for PhaseTag {
+    type Err = UnknownPhaseTag;
+
+    fn from_str(text: &str) -> Result<PhaseTag, UnknownPhaseTag> {
+        PhaseTag::ALL
+            .into_iter()
+            .find(|t| t.name() == text)
+            .ok_or_else(|| UnknownPhaseTag(text.to_string()))
     }
 }
+
+/// Text that names no phase kind.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("'{0}' is not a phase kind: takeoff, navigate, land, ride or hold")]
+pub struct UnknownPhaseTag(pub String);
 
 impl PhaseKind {
     pub fn tag(&self) -> PhaseTag {
@@ -357,61 +414,60 @@ impl PhaseKind {
     }
 }
 
+/// As the mission file says it: `stopped`, `moving`.
+impl std::fmt::Display for UgvMotion {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            UgvMotion::Stopped => "stopped",
+            UgvMotion::Moving => "moving",
+        })
+    }
+}
+
+/// As the end condition's key says it: `for 60 s`, `for 25 m`,
+/// `for 2 laps`, `until the path end`.
+impl std::fmt::Display for Until {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Until::Duration { s } => write!(f, "for {s} s"),
+            Until::Distance { m } => write!(f, "for {m} m"),
+            Until::Laps { n } if *n == 1.0 => f.write_str("for 1 lap"),
+            Until::Laps { n } => write!(f, "for {n} laps"),
+            Until::PathEnd => f.write_str("until the path end"),
+        }
+    }
+}
+
+/// A phase as the mission file's keys say it, for people (`tandem check`):
+/// `takeoff, UGV stopped, formation "cruise"`; `navigate for 60 s,
+/// formation "cruise"`; `land on the moving UGV (formation "landing")`;
+/// `ride for 10 s`; `hold for 5 s`.
+impl std::fmt::Display for PhaseKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let kind = self.name();
+        match self {
+            PhaseKind::TakeOff { ugv, formation } => {
+                write!(f, "{kind}, UGV {ugv}, formation \"{}\"", formation.name())
+            }
+            PhaseKind::Navigate { formation, until } => {
+                write!(f, "{kind} {until}, formation \"{}\"", formation.name())
+            }
+            PhaseKind::Land { ugv, formation } => write!(
+                f,
+                "{kind} on the {ugv} UGV (formation \"{}\")",
+                formation.name()
+            ),
+            PhaseKind::Ride { until } | PhaseKind::Hold { until } => write!(f, "{kind} {until}"),
+        }
+    }
+}
+
 /// One phase of the mission.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Phase {
     pub kind: PhaseKind,
     /// 1-based line of the `[[phases]]` table in the file.
     pub line: usize,
-}
-
-/// How a world obstacle moves, in mission time (`motion` and its keys).
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct ObstacleMotion {
-    pub kind: ObstacleMotionKind,
-    /// Mission time the motion starts, s, ≥ 0 (`start_after_s`); before it
-    /// the obstacle stands at (x_m, y_m).
-    pub start_after_s: f64,
-    /// A seeded extra start delay, uniform in [0, this], s, ≥ 0
-    /// (`start_jitter_s`): seeded runs meet it at different phases.
-    pub start_jitter_s: f64,
-    /// It stops for the UGV close ahead of it and, after a while, walks
-    /// round it, as a person who sees it does (`gives_way`, default false:
-    /// it walks on blind).
-    pub gives_way: bool,
-}
-
-impl ObstacleMotion {
-    /// Whether it moves at all.
-    pub fn moves(&self) -> bool {
-        self.kind != ObstacleMotionKind::Static
-    }
-}
-
-/// The path of a moving obstacle (`motion = "static" | "line" | "loop" | "walk"`).
-#[derive(Debug, Clone, PartialEq, Default)]
-pub enum ObstacleMotionKind {
-    /// It stands at (x_m, y_m).
-    #[default]
-    Static,
-    /// A constant velocity from (x_m, y_m), m/s (`velocity_mps = [east, north]`).
-    Line { velocity_mps: [f64; 2] },
-    /// (x_m, y_m) → each waypoint → (x_m, y_m), forever, at `speed_mps`; one
-    /// waypoint is a back-and-forth.
-    Loop {
-        waypoints_m: Vec<[f64; 2]>,
-        speed_mps: f64,
-    },
-    /// A seeded random walk at `speed_mps` inside `walk_area_m = [x_min,
-    /// y_min, x_max, y_max]`: straight legs of random heading lasting
-    /// uniformly 0.5–1.5 × `walk_leg_s`, reflected at the border. `walk_seed`
-    /// `None`: drawn from the run's seed and the obstacle's index.
-    Walk {
-        speed_mps: f64,
-        walk_leg_s: f64,
-        walk_area_m: [f64; 4],
-        walk_seed: Option<u64>,
-    },
 }
 
 /// A circular obstacle in the mission frame.
@@ -431,9 +487,12 @@ pub struct Obstacle {
     /// `None`: it stays (`disappears_after_s`). The planner keeps an obstacle
     /// it has detected after it is gone.
     pub disappears_after_s: Option<f64>,
-    /// How it moves; (x_m, y_m) is then its start point. World obstacles
-    /// only (a known obstacle is a fixed map).
-    pub motion: ObstacleMotion,
+    /// How it moves (`motion` and the keys of its kind, read by
+    /// tandem-sitl's reader); (x_m, y_m) is then its start point. The
+    /// simulated world's, never the controller's: it is kept as the world
+    /// runs it. World obstacles only (a known obstacle is a fixed map,
+    /// [`Motion::default`]: it stands).
+    pub motion: Motion,
 }
 
 impl Obstacle {
@@ -460,7 +519,7 @@ pub struct AvoidanceConfig {
     pub max_wait_s: f64,
     /// How a cluster of overlapping avoidance circles is gone round:
     /// `"circles"` (default, the thesis chain 3.15) or `"ellipse"` (one
-    /// enclosing ellipse per cluster, issue 12).
+    /// enclosing ellipse per cluster).
     pub cluster: crate::avoid::planner::ClusterModel,
 }
 
@@ -720,7 +779,7 @@ pub const DEFAULT_SINGULAR_BAND_RAD: f64 = 0.35;
 pub const DEFAULT_CARTESIAN_GAINS: [f64; 3] = [1.5, 1.5, 1.5];
 /// Default slope of the Cartesian law: with the default saturation, 3 m/s per
 /// metre of UAV offset error — twice the thesis' β gain at ρ = 1, which keeps
-/// the UAV within the issue's 8 cm at Vmax 0.65 while the velocity loop
+/// the UAV within 8 cm of its formation at Vmax 0.65 while the velocity loop
 /// (Ld = 2 rad/s) keeps about 40° of phase margin.
 pub const DEFAULT_CARTESIAN_L2: [f64; 3] = [2.0, 2.0, 2.0];
 pub const DEFAULT_LANDING_TOLERANCE_M: f64 = 0.05;
@@ -755,10 +814,28 @@ impl Mission {
         Mission::from_toml_str(&text).map_err(|e| e.in_file(&file))
     }
 
-    /// The formation a phase names (validated at load, so present).
-    pub fn formation(&self, name: &str) -> Option<&FormationSpec> {
-        self.formations.get(name)
+    /// The formation a phase flies.
+    pub fn formation(&self, id: &FormationId) -> &FormationSpec {
+        &self.formations[id.index].spec
     }
+
+    /// The id of the formation called `name`, if the mission defines one
+    /// (validation resolves the phases' names with it; nothing looks a
+    /// formation up by name once the mission is loaded).
+    pub fn formation_id(&self, name: &str) -> Option<FormationId> {
+        formation_id(&self.formations, name)
+    }
+}
+
+/// The id of the formation called `name` among `formations`.
+fn formation_id(formations: &[Formation], name: &str) -> Option<FormationId> {
+    formations
+        .iter()
+        .position(|f| f.name == name)
+        .map(|index| FormationId {
+            index,
+            name: name.to_string(),
+        })
 }
 
 #[cfg(test)]

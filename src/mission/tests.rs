@@ -107,7 +107,7 @@ fn base_mission_loads_with_defaults() {
     assert_eq!(
         m.phases[1].kind,
         PhaseKind::Navigate {
-            formation: "cruise".into(),
+            formation: m.formation_id("cruise").unwrap(),
             until: Until::Duration { s: 30.0 }
         }
     );
@@ -116,10 +116,10 @@ fn base_mission_loads_with_defaults() {
 #[test]
 fn formation_angles_fixed_and_of_ugv_heading() {
     let m = Mission::from_toml_str(BASE).unwrap();
-    let cruise = m.formation("cruise").unwrap();
+    let cruise = m.formation(&m.formation_id("cruise").unwrap());
     assert!((cruise.beta.at(0.3) - PI / 2.0).abs() < 1e-12);
     assert!(!cruise.alpha.depends_on_heading());
-    let landing = m.formation("landing").unwrap();
+    let landing = m.formation(&m.formation_id("landing").unwrap());
     assert!(landing.alpha.depends_on_heading());
     assert!((landing.alpha.at(0.5) - (0.5 + PI)).abs() < 1e-12);
     // ψ1 is wrapped before evaluation: 0.5 + 2π reads as 0.5.
@@ -419,7 +419,7 @@ fn path_end_needs_an_open_path_and_laps_a_closed_one() {
     assert_eq!(
         m.phases[1].kind,
         PhaseKind::Navigate {
-            formation: "cruise".into(),
+            formation: m.formation_id("cruise").unwrap(),
             until: Until::Laps { n: 1.5 }
         }
     );
@@ -483,7 +483,7 @@ fn a_full_moving_landing_sequence_is_accepted() {
         m.phases[6].kind,
         PhaseKind::Land {
             ugv: UgvMotion::Moving,
-            formation: "landing".into()
+            formation: m.formation_id("landing").unwrap()
         }
     );
     assert_eq!(m.phases[3].line, line_of(&text, "kind = \"ride\"") - 1);
@@ -573,7 +573,8 @@ fn one_connection_needs_two_system_ids() {
     );
 }
 
-/// Issue 10, rows 3–6: values a careless user or an attacker gives, each
+/// Values a careless user or an attacker gives (a formation 1000 km wide,
+/// a period of 1e-300 s), each
 /// refused at load with the key, the line and the plausible range.
 #[test]
 fn implausible_values_are_refused_with_their_range() {
@@ -661,7 +662,8 @@ fn angles_beyond_two_turns_are_refused() {
     assert!(Mission::from_toml_str(&text).is_ok(), "within two turns");
 }
 
-/// Row 4: waypoints 1e308 apart, and world noise of 1e308 m.
+/// Waypoints 1e308 apart, and world noise of 1e308 m: numbers that overflow
+/// the path's length and the simulator's noise.
 #[test]
 fn unbounded_waypoints_and_noise_are_refused() {
     let text = BASE.replace(
@@ -690,7 +692,7 @@ fn unbounded_waypoints_and_noise_are_refused() {
     );
 }
 
-/// Row 6: a landing formation under the platform's top, and a path that
+/// A landing formation under the platform's top, and a path that
 /// reads as a point because an even grid sampled a sine at whole periods.
 #[test]
 fn a_formation_under_the_platform_and_an_aliased_path_are_refused() {
@@ -709,8 +711,8 @@ fn a_formation_under_the_platform_and_an_aliased_path_are_refused() {
     assert!(msg.contains("path"), "{msg}");
 }
 
-/// Issue 10, row 13: a connection that cannot be opened fails `check`, not
-/// take-off.
+/// A connection that cannot be opened fails `check`, not take-off, when
+/// the operator can still fix the file.
 #[test]
 fn connections_are_parsed_at_load() {
     for (conn, says) in [
@@ -736,7 +738,7 @@ fn connections_are_parsed_at_load() {
     assert!(Mission::from_toml_str(&text).is_ok(), "a host name is fine");
 }
 
-/// Issue 10, row 9: an escape sequence in the name or the description
+/// An escape sequence in the name or the description
 /// would reach the operator's terminal raw.
 #[test]
 fn control_characters_in_names_are_refused() {
@@ -812,7 +814,8 @@ fn signing_names_where_the_key_is_never_the_key() {
     );
 }
 
-/// The simulator's field tables (issue 11): `[world.gps.ugv]`,
+/// The simulator's field tables (two GPS receivers, a landing-target camera,
+/// a car-like rover): `[world.gps.ugv]`,
 /// `[world.gps.uav]`, `[world.landing_target]` and `[world.ugv]` load and
 /// are kept for the simulator, and are absent by default.
 #[test]
@@ -951,4 +954,58 @@ fn bad_world_gps_landing_target_and_ugv_values_are_refused_by_key() {
         assert!(msg.contains("line "), "{table}: a line in: {msg}");
         assert!(msg.contains(says), "{table}: expected {says:?} in: {msg}");
     }
+}
+
+#[test]
+fn phase_kinds_read_back_from_the_text_they_are_written_as() {
+    for tag in PhaseTag::ALL {
+        assert_eq!(tag.name().parse::<PhaseTag>(), Ok(tag));
+        // A run's steps.csv writes the kind through serde: the same words.
+        let written = serde_json::to_string(&tag).expect("serialises");
+        assert_eq!(written, format!("\"{}\"", tag.name()));
+    }
+    assert!("landing".parse::<PhaseTag>().is_err());
+}
+
+#[test]
+fn phases_read_as_the_mission_file_says_them() {
+    let m = Mission::from_toml_str(BASE).unwrap();
+    let cruise = m.formation_id("cruise").unwrap();
+    let said = |kind: PhaseKind| kind.to_string();
+    assert_eq!(
+        said(PhaseKind::TakeOff {
+            ugv: UgvMotion::Moving,
+            formation: cruise.clone()
+        }),
+        "takeoff, UGV moving, formation \"cruise\""
+    );
+    for (until, words) in [
+        (Until::Duration { s: 60.0 }, "for 60 s"),
+        (Until::Distance { m: 12.5 }, "for 12.5 m"),
+        (Until::Laps { n: 1.0 }, "for 1 lap"),
+        (Until::Laps { n: 2.0 }, "for 2 laps"),
+        (Until::PathEnd, "until the path end"),
+    ] {
+        assert_eq!(
+            said(PhaseKind::Navigate {
+                formation: cruise.clone(),
+                until
+            }),
+            format!("navigate {words}, formation \"cruise\"")
+        );
+        assert_eq!(said(PhaseKind::Ride { until }), format!("ride {words}"));
+    }
+    assert_eq!(
+        said(PhaseKind::Hold {
+            until: Until::Duration { s: 5.0 }
+        }),
+        "hold for 5 s"
+    );
+    assert_eq!(
+        said(PhaseKind::Land {
+            ugv: UgvMotion::Stopped,
+            formation: m.formation_id("landing").unwrap()
+        }),
+        "land on the stopped UGV (formation \"landing\")"
+    );
 }
