@@ -278,40 +278,18 @@ fn random_cluster(rng: &mut SplitMix, path: TestPath) -> Vec<(f64, f64, f64)> {
 }
 
 fn mission_for(path: TestPath, field: &[(f64, f64, f64)]) -> Mission {
-    let mut text = format!(
-        r#"
-name = "random cluster on the {path:?}"
-[ugv]
-start = {{ x_m = -0.15, y_m = 0.0, yaw_rad = 0.0 }}
-sensor_range_m = 2.0
-[uav]
-start = {{ x_m = -0.15, y_m = 0.0, z_m = 1.5 }}
-[path]
-waypoints = {}
-[controller]
-vmax_mps = 0.4
-[formations.cruise]
-rho_m = 1.5
-alpha_rad = 0
-beta_rad = "pi/2"
-[[phases]]
-kind = "navigate"
-formation = "cruise"
-until = "path_end"
-[avoidance]
-r_det_m = 1.2
-r_avd_m = 0.8
-[failsafe]
-max_mission_s = 150
-"#,
-        path.waypoints()
-    );
-    for (x, y, r) in field {
-        text.push_str(&format!(
-            "[[world.obstacles]]\nx_m = {x}\ny_m = {y}\nradius_m = {r}\n"
-        ));
-    }
-    Mission::from_toml_str(&text).unwrap_or_else(|e| panic!("{e}\n{text}"))
+    common::mission_from(
+        &common::MissionText::waypoints(
+            &format!("random cluster on the {path:?}"),
+            path.waypoints(),
+        )
+        .ugv_start(-0.15, 0.0, 0.0)
+        .ugv("sensor_range_m = 2.0")
+        .uav_start(-0.15, 0.0, 1.5)
+        .avoidance(1.2, 0.8)
+        .max_mission_s(150.0)
+        .obstacles(field),
+    )
 }
 
 #[test]

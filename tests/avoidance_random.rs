@@ -2,7 +2,7 @@
 //! overlapping) on a line, an L-shaped polyline and the lemniscate (4.10),
 //! WHEN the formation flies each one in lockstep,
 //! THEN it never collides, and every run either completes or stops safely
-//! (outcome `Stopped` with a reason, the UGV at rest) — issue 4.
+//! (outcome `Stopped` with a reason, the UGV at rest).
 
 mod common;
 
@@ -120,39 +120,16 @@ fn random_field(rng: &mut SplitMix, path: TestPath) -> Vec<(f64, f64, f64)> {
 fn mission_for(path: TestPath, field: &[(f64, f64, f64)]) -> Mission {
     let (path_toml, until) = path.toml();
     let (x, y, yaw) = path.start();
-    let mut text = format!(
-        r#"
-name = "random obstacle field on the {path:?}"
-[ugv]
-start = {{ x_m = {x}, y_m = {y}, yaw_rad = {yaw} }}
-sensor_range_m = 2.0
-[uav]
-start = {{ x_m = {x}, y_m = {y}, z_m = 1.5 }}
-[path]
-{path_toml}
-[controller]
-vmax_mps = 0.4
-[formations.cruise]
-rho_m = 1.5
-alpha_rad = 0
-beta_rad = "pi/2"
-[[phases]]
-kind = "navigate"
-formation = "cruise"
-{until}
-[avoidance]
-r_det_m = 1.2
-r_avd_m = 0.8
-[failsafe]
-max_mission_s = 150
-"#
-    );
-    for (ox, oy, r) in field {
-        text.push_str(&format!(
-            "[[world.obstacles]]\nx_m = {ox}\ny_m = {oy}\nradius_m = {r}\n"
-        ));
-    }
-    Mission::from_toml_str(&text).unwrap_or_else(|e| panic!("{e}\n{text}"))
+    common::mission_from(
+        &common::MissionText::navigate(&format!("random obstacle field on the {path:?}"), path_toml)
+            .until(until)
+            .ugv_start(x, y, yaw)
+            .ugv("sensor_range_m = 2.0")
+            .uav_start(x, y, 1.5)
+            .avoidance(1.2, 0.8)
+            .max_mission_s(150.0)
+            .obstacles(field),
+    )
 }
 
 /// The planner's stop case, for the tally.

@@ -407,43 +407,20 @@ fn line_mission(
     r_det_m: f64,
     obstacles: &[(f64, f64, f64)],
 ) -> Mission {
-    let mut text = format!(
-        r#"
-name = "{name}"
-[ugv]
-start = {{ x_m = {start_x_m}, y_m = 0.0, yaw_rad = 0.0 }}
-sensor_range_m = {r_det_m}
-[uav]
-start = {{ x_m = {start_x_m}, y_m = 0.0, z_m = 1.5 }}
-[path]
-waypoints = [[0, 0], [{end_x_m}, 0]]
-[controller]
-vmax_mps = 0.4
-[formations.cruise]
-rho_m = 1.5
-alpha_rad = 0
-beta_rad = "pi/2"
-[[phases]]
-kind = "navigate"
-formation = "cruise"
-until = "path_end"
-[avoidance]
-r_det_m = {r_det_m}
-r_avd_m = 0.8
-[failsafe]
-max_mission_s = 120
-"#
-    );
-    for (x, y, r) in obstacles {
-        text.push_str(&format!(
-            "[[world.obstacles]]\nx_m = {x}\ny_m = {y}\nradius_m = {r}\n"
-        ));
-    }
-    Mission::from_toml_str(&text).unwrap_or_else(|e| panic!("{e}"))
+    mission_from(
+        &MissionText::waypoints(name, &format!("[[0, 0], [{end_x_m}, 0]]"))
+            .ugv_start(start_x_m, 0.0, 0.0)
+            .ugv(&format!("sensor_range_m = {r_det_m}"))
+            .uav_start(start_x_m, 0.0, 1.5)
+            .avoidance(r_det_m, 0.8)
+            .max_mission_s(120.0)
+            .obstacles(obstacles),
+    )
 }
 
-/// Asserts a run stopped safely: outcome `Stopped` with a reason containing
-/// `because`, nothing hit, the UGV at rest and short of the obstacle at `x_m`.
+/// Asserts a run stopped safely: outcome `Stopped` for no safe way, with a
+/// cause `because` accepts (typed), nothing hit by the world's truth, the
+/// UGV at rest and short of the obstacle at `x_m`.
 fn assert_stopped_safely(
     m: &Mission,
     because: fn(&StopCause) -> bool,

@@ -18,47 +18,31 @@ const SENSOR_PERIOD_S: f64 = 0.1;
 /// A straight line with one obstacle beside it, within the sensor's range
 /// of the whole first part of the line, that is put down at `APPEARS_S`.
 fn appearing_obstacle_mission() -> Mission {
-    let text = format!(
-        r#"name = "an obstacle put down at {APPEARS_S} s"
-[ugv]
-control_point_m = 0.15
-max_speed_mps = 0.75
-body_radius_m = 0.25
-sensor_range_m = 5.0
-start = {{ x_m = 0.0, y_m = 0.0, yaw_rad = 0.0 }}
-[uav]
-model_k = [0.8417, 0.18227, 0.8354, 0.17095, 3.966, 4.001, 9.8524, 4.7295]
-command = "velocity"
-start = {{ x_m = 0.0, y_m = -1.0, z_m = 1.0 }}
-[path]
-waypoints = [[0, 0], [6, 0]]
-[controller]
-vmax_mps = 0.4
-[formations.cruise]
-rho_m = 1.5
-alpha_rad = 0
-beta_rad = "pi/2"
-[[phases]]
-kind = "navigate"
-formation = "cruise"
-until = "path_end"
-[avoidance]
-r_det_m = 1.2
-r_avd_m = 0.8
-[[world.obstacles]]
-x_m = 3.0
-y_m = 1.6
-radius_m = 0.2
-appears_after_s = {APPEARS_S}
-[world.uav]
-dynamics = "bebop"
-[failsafe]
-max_mission_s = 60
-[sim]
-seed = 1
-"#
-    );
-    Mission::from_toml_str(&text).expect("valid mission")
+    common::mission_from(
+        &common::MissionText::waypoints(
+            &format!("an obstacle put down at {APPEARS_S} s"),
+            "[[0, 0], [6, 0]]",
+        )
+        .ugv("control_point_m = 0.15")
+        .ugv("max_speed_mps = 0.75")
+        .ugv("body_radius_m = 0.25")
+        .ugv("sensor_range_m = 5.0")
+        .ugv_start(0.0, 0.0, 0.0)
+        .uav("model_k = [0.8417, 0.18227, 0.8354, 0.17095, 3.966, 4.001, 9.8524, 4.7295]")
+        .uav("command = \"velocity\"")
+        .uav_start(0.0, -1.0, 1.0)
+        .avoidance(1.2, 0.8)
+        .obstacle_in(
+            "world.obstacles",
+            3.0,
+            1.6,
+            0.2,
+            &format!("appears_after_s = {APPEARS_S}"),
+        )
+        .table("[world.uav]\ndynamics = \"bebop\"")
+        .max_mission_s(60.0)
+        .table("[sim]\nseed = 1"),
+    )
 }
 
 /// Mission time of the first OBSTACLE_DISTANCE_3D tandem received, from a

@@ -2338,30 +2338,26 @@ impl UavWhere {
     }
 }
 
+/// The integration tests' mission texts (one builder for both).
+#[cfg(test)]
+#[path = "../../tests/common/mission_text.rs"]
+mod mission_text;
+
 /// The time window of world obstacles (`appears_after_s`, `disappears_after_s`).
 #[cfg(test)]
 mod obstacle_window_tests {
     use crate::mission::Mission;
 
-    pub(super) const BASE: &str = r#"name = "window"
-[uav]
-start = { x_m = 0.0, y_m = 0.0, z_m = 1.0 }
-[path]
-waypoints = [[0, 0], [10, 0]]
-[controller]
-vmax_mps = 0.4
-[formations.cruise]
-rho_m = 1.5
-alpha_rad = 0
-beta_rad = "pi/2"
-[[phases]]
-kind = "navigate"
-formation = "cruise"
-until = "path_end"
-"#;
+    /// A 10 m line with the UAV flying from the start.
+    pub(super) fn base() -> String {
+        super::mission_text::MissionText::waypoints("window", "[[0, 0], [10, 0]]")
+            .uav_start(0.0, 0.0, 1.0)
+            .text()
+    }
 
     fn with_obstacle(table: &str, keys: &str) -> String {
-        format!("{BASE}\n[[{table}]]\nx_m = 5\ny_m = 0.3\nradius_m = 0.2\n{keys}")
+        let base = base();
+        format!("{base}\n[[{table}]]\nx_m = 5\ny_m = 0.3\nradius_m = 0.2\n{keys}")
     }
 
     pub(super) fn refusal(text: &str) -> String {
@@ -2446,7 +2442,7 @@ mod obstacle_motion_tests {
     use crate::mission::{Mission, ObstacleMotion, ObstacleMotionKind};
 
     fn with_obstacle(table: &str, keys: &str) -> String {
-        let base = super::obstacle_window_tests::BASE;
+        let base = super::obstacle_window_tests::base();
         format!("{base}\n[[{table}]]\nx_m = 5\ny_m = 0.3\nradius_m = 0.2\n{keys}")
     }
 

@@ -2,7 +2,9 @@
 #![allow(dead_code)]
 
 pub mod ardupilot;
+pub mod mission_text;
 
+pub use mission_text::MissionText;
 use std::path::{Path, PathBuf};
 use tandem::mission::Mission;
 use tandem::report::summary::RunSummary;
@@ -41,6 +43,13 @@ pub fn fly_rows(m: &Mission) -> (RunSummary, Vec<Row>) {
     let run = lockstep::run_lockstep(m, &SimOptions::default(), &mut |r| rows.push(r.clone()))
         .expect("mission simulates");
     (run.summary, rows)
+}
+
+/// A mission from a test's text, panicking with the loader's message and
+/// the text if it is refused.
+pub fn mission_from(text: &MissionText) -> Mission {
+    let text = text.text();
+    Mission::from_toml_str(&text).unwrap_or_else(|e| panic!("{e}\n{text}"))
 }
 
 /// Asserts every landing of a run is on the platform within `max_offset_m`.
