@@ -55,12 +55,13 @@ async fn fly_cold(dir: &std::path::Path, m: &Mission) -> RunSummary {
     run.summary
 }
 
-/// The thresholds of the firmware issue (8).
+/// The firmware thresholds: path error rms ≤ 3 cm, UAV formation error rms
+/// ≤ 10 cm and max ≤ 30 cm, the one landing within 10 cm.
 fn assert_figure_eight_figures(s: &RunSummary) {
     assert!(s.completed, "{}", s.human());
-    assert!(s.path_error_rms_m <= 0.03, "{}", s.human());
-    assert!(s.uav_formation_error_rms_m <= 0.10, "{}", s.human());
-    assert!(s.uav_formation_error_max_m <= 0.30, "{}", s.human());
+    common::assert_at_most(s, "path error rms", s.path_error_rms_m, 0.03);
+    common::assert_at_most(s, "UAV formation error rms", s.uav_formation_error_rms_m, 0.10);
+    common::assert_at_most(s, "UAV formation error max", s.uav_formation_error_max_m, 0.30);
     assert_eq!(s.landings.len(), 1, "{}", s.human());
     assert!(s.landings[0].offset_m <= 0.10, "{}", s.human());
     // A real run's figures are the controller's view, and say so.

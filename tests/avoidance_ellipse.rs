@@ -1,6 +1,6 @@
-//! Issue 12, part 4: `avoidance.cluster = "ellipse"` against the thesis
-//! circles (3.15 chains), flown in lockstep and judged on the simulated
-//! world's truth (DESIGN.md section 7).
+//! `avoidance.cluster = "ellipse"` against the thesis circles (3.15
+//! chains), flown in lockstep and judged on the simulated world's truth
+//! (DESIGN.md section 7).
 //!
 //! For each model and layout: the detour (UGV distance travelled in the
 //! navigate phases minus the same mission flown without obstacles), the peak path error (virtual robot
@@ -8,6 +8,8 @@
 //! stops (outcome `Stopped` with a reason, the UGV at rest) and collisions.
 //! The table is printed; rerun with
 //! `cargo test --release --test avoidance_ellipse -- --nocapture --test-threads 1`.
+//! Lockstep is deterministic, so the figures README quotes are asserted as
+//! measured (`THESIS_LAYOUTS`, `RANDOM_CLUSTERS`).
 
 mod common;
 
@@ -22,27 +24,59 @@ use tandem::mission::{Mission, PhaseTag};
 const AT_REST_MPS: f64 = 0.02;
 /// Random clusters flown.
 const CLUSTERS: usize = 100;
+/// A measured detour is asserted within this, m (README rounds them to
+/// centimetres).
+const DETOUR_MARGIN_M: f64 = 0.005;
+/// A measured clearance is asserted within this, m.
+const CLEARANCE_MARGIN_M: f64 = 0.0005;
+
+/// Figure 30's clusters as measured: file, then per model (circles,
+/// ellipse) the detour and the minimum clearance, m.
+const THESIS_LAYOUTS: [(&str, [(f64, f64); 2]); 3] = [
+    ("avoid_4_two_close.toml", [(1.964, 0.2987), (2.077, 0.3327)]),
+    ("avoid_5_three_close.toml", [(1.435, 0.3278), (1.857, 0.3367)]),
+    ("avoid_6_two_clusters.toml", [(2.840, 0.3278), (3.664, 0.3360)]),
+];
+
+/// The 100 random clusters as measured, per model (circles, ellipse): runs
+/// stopped, and the worst detour of the completed ones, m.
+const RANDOM_CLUSTERS: [(usize, f64); 2] = [(3, 13.712), (0, 5.409)];
 
 /// What one flight measured.
 #[derive(Debug, Clone, Copy, Default)]
 struct Figures {
     distance_m: f64,
     path_error_max_m: f64,
-    min_clearance_m: f64,
+    /// `None` only without obstacles.
+    min_clearance_m: Option<f64>,
     completed: bool,
     stopped: bool,
     collisions: usize,
 }
 
-fn fly(m: &Mission) -> Figures {
-    let (s, rows) = common::fly_rows(m);
-    // Navigate phases only: the landing of 4.3.2 (on the moving UGV) lasts
-    // as long as it lasts and is no detour.
-    let distance_m = rows
-        .windows(2)
+/// UGV distance travelled in the navigate phases, m.
+fn distance_m(rows: &[tandem::run::lockstep::Row]) -> f64 {
+    rows.windows(2)
         .filter(|w| w.iter().all(|r| r.phase == PhaseTag::Navigate))
         .map(|w| (w[1].ugv_x_m - w[0].ugv_x_m).hypot(w[1].ugv_y_m - w[0].ugv_y_m))
-        .sum();
+        .sum()
+}
+
+/// The distance of `m` flown without its obstacles, m (what a detour is
+/// measured against).
+fn baseline_m(m: &Mission) -> f64 {
+    let f = fly(&without_obstacles(m));
+    assert!(f.completed, "{}: the baseline did not complete", m.name);
+    f.distance_m
+}
+
+fn fly(m: &Mission) -> Figures {
+    let (s, rows) = common::fly_rows(m);
+    assert!(!rows.is_empty(), "{}: no step flown", m.name);
+    common::assert_judged_by_world(&s);
+    // Navigate phases only: the landing of 4.3.2 (on the moving UGV) lasts
+    // as long as it lasts and is no detour.
+    let distance_m = distance_m(&rows);
     let last_speed = rows.last().map_or(0.0, |r| r.ugv_speed_mps);
     let stopped = match &s.outcome {
         Outcome::Completed => false,
@@ -56,10 +90,20 @@ fn fly(m: &Mission) -> Figures {
         }
         other => panic!("{}: {other:?}\n{}", m.name, s.human()),
     };
+    // With obstacles in the world, a run without a clearance measured no
+    // clearance: it fails, it does not read as infinitely clear.
+    let min_clearance_m = s.min_obstacle_clearance_m;
+    assert_eq!(
+        min_clearance_m.is_some(),
+        !m.world.obstacles.is_empty(),
+        "{}: clearance {min_clearance_m:?} with {} obstacles",
+        m.name,
+        m.world.obstacles.len()
+    );
     Figures {
         distance_m,
-        path_error_max_m: s.path_error_max_m,
-        min_clearance_m: s.min_obstacle_clearance_m.unwrap_or(f64::INFINITY),
+        path_error_max_m: common::measured(&s, "path error max", s.path_error_max_m),
+        min_clearance_m,
         completed: s.completed,
         stopped,
         collisions: s.collisions,
@@ -110,7 +154,8 @@ impl Tally {
             self.completed += 1;
         }
         self.path_error_max_m = self.path_error_max_m.max(f.path_error_max_m);
-        self.min_clearance_m = self.min_clearance_m.min(f.min_clearance_m);
+        let clearance = f.min_clearance_m.expect("a run among obstacles has a clearance");
+        self.min_clearance_m = self.min_clearance_m.min(clearance);
         self.stops += usize::from(f.stopped);
         self.collisions += f.collisions;
     }
@@ -119,17 +164,17 @@ impl Tally {
         let detour = if self.completed == 0 {
             "-".to_string()
         } else if self.runs == 1 {
-            format!("{:.2}", self.detour_sum_m)
+            format!("{:.3}", self.detour_sum_m)
         } else {
             format!(
-                "{:.2} mean / {:.2} max ({} completed)",
+                "{:.3} mean / {:.3} max ({} completed)",
                 self.detour_sum_m / self.completed as f64,
                 self.detour_max_m,
                 self.completed
             )
         };
         format!(
-            "{detour} | {:.3} | {:.3} | {} | {}",
+            "{detour} | {:.3} | {:.4} | {} | {}",
             self.path_error_max_m, self.min_clearance_m, self.stops, self.collisions
         )
     }
@@ -147,6 +192,14 @@ fn print_row(layout: &str, circles: &Tally, ellipse: &Tally) {
     println!("| {layout} | ellipse | {} |", ellipse.cells());
 }
 
+#[track_caller]
+fn assert_near(what: &str, got: f64, measured: f64, margin: f64) {
+    assert!(
+        (got - measured).abs() <= margin,
+        "{what}: {got:.4}, measured {measured} ± {margin}"
+    );
+}
+
 #[test]
 fn thesis_layouts_with_circles_and_with_the_ellipse() {
     // GIVEN the Figure 30 scenarios 4–6 and the 4.3.2 lap with the cluster,
@@ -158,7 +211,7 @@ fn thesis_layouts_with_circles_and_with_the_ellipse() {
         "thesis_4_3_2.toml",
     ] {
         let m = common::mission(name);
-        let baseline = fly(&without_obstacles(&m)).distance_m;
+        let baseline = baseline_m(&m);
         let mut tallies = [Tally::new(), Tally::new()];
         // WHEN each is flown with either cluster model,
         for (t, model) in tallies
@@ -169,10 +222,25 @@ fn thesis_layouts_with_circles_and_with_the_ellipse() {
             // THEN neither collides, and both finish (as the thesis did).
             assert_eq!(f.collisions, 0, "{name} {model:?}: {f:?}");
             assert!(f.completed, "{name} {model:?}: {f:?}");
-            assert!(f.min_clearance_m > 0.0, "{name} {model:?}: {f:?}");
+            assert!(
+                f.min_clearance_m.is_some_and(|c| c > 0.0),
+                "{name} {model:?}: {f:?}"
+            );
             t.add(&f, baseline);
         }
         print_row(name, &tallies[0], &tallies[1]);
+        // The detours and clearances README quotes, as measured.
+        if let Some((_, measured)) = THESIS_LAYOUTS.iter().find(|(f, _)| *f == name) {
+            for (t, (detour_m, clearance_m)) in tallies.iter().zip(measured) {
+                assert_near(&format!("{name} detour"), t.detour_sum_m, *detour_m, DETOUR_MARGIN_M);
+                assert_near(
+                    &format!("{name} clearance"),
+                    t.min_clearance_m,
+                    *clearance_m,
+                    CLEARANCE_MARGIN_M,
+                );
+            }
+        }
     }
 }
 
@@ -192,7 +260,7 @@ fn long_thin_and_crosswise_clusters_with_circles_and_with_the_ellipse() {
             (0..3).map(|i| (5.0, 0.1 + (i as f64 - 1.0), 0.2)).collect(),
         ),
     ];
-    let baseline = fly(&mission_for(TestPath::Line, &[])).distance_m;
+    let baseline = baseline_m(&mission_for(TestPath::Line, &[]));
     print_header();
     let mut figures = Vec::new();
     for (name, field) in &layouts {
@@ -299,7 +367,7 @@ fn random_clusters_with_circles_and_with_the_ellipse() {
     let paths = [TestPath::Line, TestPath::LShape];
     let baselines: Vec<f64> = paths
         .iter()
-        .map(|&p| fly(&mission_for(p, &[])).distance_m)
+        .map(|&p| baseline_m(&mission_for(p, &[])))
         .collect();
     let mut tallies = [Tally::new(), Tally::new()];
     let (mut ellipse_only, mut circles_only) = (0, 0);
@@ -350,9 +418,15 @@ fn random_clusters_with_circles_and_with_the_ellipse() {
     );
     assert_eq!(tallies[0].collisions + tallies[1].collisions, 0);
     // Measured: the ellipse got through the 3 clusters where the chain of
-    // circles stopped (no free arc / wall), and stopped nowhere the circles passed.
+    // circles stopped (no free arc / wall), and stopped nowhere the circles
+    // passed; the worst detours README quotes.
     assert_eq!(circles_only, 0);
-    assert!(ellipse_only >= 1 && tallies[1].stops < tallies[0].stops);
+    assert_eq!(ellipse_only, RANDOM_CLUSTERS[0].0);
+    for (t, (stops, worst_detour_m)) in tallies.iter().zip(RANDOM_CLUSTERS) {
+        assert_eq!(t.runs, CLUSTERS);
+        assert_eq!((t.stops, t.completed), (stops, CLUSTERS - stops));
+        assert_near("worst detour", t.detour_max_m, worst_detour_m, DETOUR_MARGIN_M);
+    }
 }
 
 #[test]

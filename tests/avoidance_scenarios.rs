@@ -1,6 +1,6 @@
 //! The obstacle-avoidance scenarios of thesis 4.3.1 (Figure 30) and the
 //! experiment of 4.3.2, flown in-process against the `tandem-sitl` physics,
-//! plus the cases the thesis leaves open (issue 4): each must either complete
+//! plus the cases the thesis leaves open: each must either complete
 //! clear of every obstacle and back on the mission path, or stop safely
 //! before the obstacle and say why.
 
@@ -93,6 +93,7 @@ fn fly_scenario(file: &str) -> (SimRun, Vec<Row>) {
     let (run, rows) = fly_all(&m);
     let s = &run.summary;
     assert!(s.completed, "{file}: {:?}\n{}", s.outcome, s.human());
+    assert_judged_by_world(s);
     assert_eq!(s.collisions, 0, "{file}: {}", s.human());
     let clearance = s
         .min_obstacle_clearance_m
@@ -162,14 +163,19 @@ fn scenario_2_obstacles_on_either_side_are_passed_on_opposite_sides() {
     assert!(below.centre_m[1] < 0.0 && above.centre_m[1] > 0.0);
     assert!(!is_long(below) && !is_long(above));
     assert_ne!(counter_clockwise(below), counter_clockwise(above));
-    // h1 on each arc is on the far side of the line from the centre.
-    let on_arc_near = |x_m: f64| {
+    // h1 on each arc is on the far side of the line from the centre (and
+    // each arc was followed near its obstacle: an empty stretch would pass
+    // any side).
+    let on_arc_near = |x_m: f64| -> Vec<f64> {
         rows.iter()
-            .filter(move |r| r.on_arc && (r.h1_x_m - x_m).abs() < 0.3)
+            .filter(|r| r.on_arc && (r.h1_x_m - x_m).abs() < 0.3)
             .map(|r| r.h1_y_m)
+            .collect()
     };
-    assert!(on_arc_near(below.centre_m[0]).all(|y| y > 0.0));
-    assert!(on_arc_near(above.centre_m[0]).all(|y| y < 0.0));
+    let (near_below, near_above) = (on_arc_near(below.centre_m[0]), on_arc_near(above.centre_m[0]));
+    assert!(!near_below.is_empty() && !near_above.is_empty(), "no arc step near an obstacle");
+    assert!(near_below.iter().all(|&y| y > 0.0), "{near_below:?}");
+    assert!(near_above.iter().all(|&y| y < 0.0), "{near_above:?}");
 }
 
 /// GIVEN a path heading south that turns right, and an obstacle to the
@@ -313,14 +319,16 @@ fn thesis_4_3_2_lemniscate_with_obstacles_lands_on_the_moving_ugv() {
         s.landings
     );
     assert!(s.completed, "{:?}\n{}", s.outcome, s.human());
+    assert_judged_by_world(s);
     assert_eq!(s.collisions, 0, "{}", s.human());
     assert!(s
         .min_obstacle_clearance_m
         .is_some_and(|c| c > MIN_CLEARANCE_M));
-    assert!(
-        s.path_error_max_m <= THESIS_4_3_2_PATH_ERROR_PEAK_M,
-        "{}",
-        s.human()
+    assert_at_most(
+        s,
+        "path error max",
+        s.path_error_max_m,
+        THESIS_4_3_2_PATH_ERROR_PEAK_M,
     );
 
     // Which world obstacle an arc goes round (ids are the planner's own).
@@ -395,7 +403,7 @@ fn thesis_4_3_2_lemniscate_with_obstacles_lands_on_the_moving_ugv() {
         "{}",
         s.human()
     );
-    assert_landings_on_platform(s, 0.05);
+    assert_lands_every_time(&m, s, 0.05);
 }
 
 /// A line along x with `obstacles` (x, y, body radius) and the thesis radii,
@@ -441,6 +449,7 @@ fn assert_stopped_safely(
         panic!("{}: expected a safe stop, got {:?}", m.name, s.outcome);
     };
     assert!(because(reason), "{}: {reason}", m.name);
+    assert_judged_by_world(s);
     assert_eq!(s.collisions, 0, "{}", s.human());
     assert!(
         s.min_obstacle_clearance_m.is_some_and(|c| c > 0.0),

@@ -40,19 +40,28 @@ fn safe_state(run: &SimRun, vehicle: Vehicle, action: SafeAction) -> bool {
     )
 }
 
-/// GIVEN 4.1.2 WHEN the UAV's link is cut for 2 s (world time 20–22 s) while
-/// it flies in formation THEN the UGV stops and the UAV holds, the mission
-/// resumes when the link is back, and completes with every landing on the
-/// platform.
-#[test]
-fn two_second_uav_cut_holds_then_resumes() {
+/// Asserts `vehicle` was put in `action` and it took.
+#[track_caller]
+fn assert_safe_state(run: &SimRun, vehicle: Vehicle, action: SafeAction) {
+    assert!(
+        safe_state(run, vehicle, action),
+        "{vehicle} not in {action}: {}",
+        run.summary.human()
+    );
+}
+
+/// GIVEN 4.1.2 WHEN `vehicle`'s link is cut for 2 s (world time 20–22 s)
+/// while the UAV flies in formation THEN its telemetry goes stale (the UGV
+/// stops and the UAV holds), comes back, the mission resumes, and it
+/// completes landing every time on the platform. Returns the run.
+fn a_two_second_cut_holds_then_resumes(vehicle: Vehicle) -> SimRun {
     let m = common::mission("thesis_4_1_2.toml");
-    let run = fly(&m, &cut("uav:20:2"));
+    let run = fly(&m, &cut(&format!("{vehicle}:20:2")));
     let s = &run.summary;
     assert!(
         has(
             &run,
-            |k| matches!(k, EventKind::TelemetryStale { vehicles } if vehicles == &[Vehicle::Uav])
+            |k| matches!(k, EventKind::TelemetryStale { vehicles } if vehicles.contains(&vehicle))
         ),
         "{}",
         s.human()
@@ -63,25 +72,27 @@ fn two_second_uav_cut_holds_then_resumes() {
         s.human()
     );
     assert!(s.completed, "{}", s.human());
-    common::assert_landings_on_platform(s, 0.08);
+    common::assert_lands_every_time(&m, s, 0.08);
+    run
 }
 
-/// The same with the UGV's link cut for 2 s.
 #[test]
-fn two_second_ugv_cut_holds_then_resumes() {
-    let m = common::mission("thesis_4_1_2.toml");
-    let run = fly(&m, &cut("ugv:20:2"));
-    let s = &run.summary;
+fn two_second_uav_cut_holds_then_resumes() {
+    let run = a_two_second_cut_holds_then_resumes(Vehicle::Uav);
+    // The UAV alone went stale: the UGV's telemetry kept coming.
     assert!(
         has(
             &run,
-            |k| matches!(k, EventKind::TelemetryStale { vehicles } if vehicles.contains(&Vehicle::Ugv))
+            |k| matches!(k, EventKind::TelemetryStale { vehicles } if vehicles == &[Vehicle::Uav])
         ),
         "{}",
-        s.human()
+        run.summary.human()
     );
-    assert!(s.completed, "{}", s.human());
-    common::assert_landings_on_platform(s, 0.08);
+}
+
+#[test]
+fn two_second_ugv_cut_holds_then_resumes() {
+    a_two_second_cut_holds_then_resumes(Vehicle::Ugv);
 }
 
 /// A cut longer than failsafe.hold_then_land_s: the mission ends failed
@@ -96,16 +107,8 @@ fn long_uav_cut_lands_the_uav() {
         "{}",
         s.human()
     );
-    assert!(
-        safe_state(&run, Vehicle::Uav, SafeAction::Land),
-        "{}",
-        s.human()
-    );
-    assert!(
-        safe_state(&run, Vehicle::Ugv, SafeAction::Hold),
-        "{}",
-        s.human()
-    );
+    assert_safe_state(&run, Vehicle::Uav, SafeAction::Land);
+    assert_safe_state(&run, Vehicle::Ugv, SafeAction::Hold);
 }
 
 /// A stale link is met with one safe-state setpoint per control period per
@@ -191,11 +194,7 @@ fn mode_change_by_someone_else_ends_the_mission() {
         "{}",
         s.human()
     );
-    assert!(
-        safe_state(&run, Vehicle::Ugv, SafeAction::Hold),
-        "{}",
-        s.human()
-    );
+    assert_safe_state(&run, Vehicle::Ugv, SafeAction::Hold);
     // The UAV is someone else's now: no LAND from us.
     assert!(
         !safe_state(&run, Vehicle::Uav, SafeAction::Land),
@@ -228,16 +227,8 @@ fn every_signal_stops_the_ugv_and_lands_the_uav() {
             "{signal}: {}",
             s.human()
         );
-        assert!(
-            safe_state(&run, Vehicle::Ugv, SafeAction::Hold),
-            "{}",
-            s.human()
-        );
-        assert!(
-            safe_state(&run, Vehicle::Uav, SafeAction::Land),
-            "{}",
-            s.human()
-        );
+        assert_safe_state(&run, Vehicle::Ugv, SafeAction::Hold);
+        assert_safe_state(&run, Vehicle::Uav, SafeAction::Land);
         assert!(
             has(&run, |k| matches!(k, EventKind::SignalDuringSafeEnd { .. })),
             "{}",
@@ -259,21 +250,34 @@ fn interrupt_can_hold_the_uav_instead() {
         ..SimOptions::default()
     };
     let run = fly(&m, &o);
-    assert!(
-        safe_state(&run, Vehicle::Uav, SafeAction::Loiter),
-        "{}",
-        run.summary.human()
-    );
+    assert_safe_state(&run, Vehicle::Uav, SafeAction::Loiter);
 }
 
+/// What the impaired link's runs measured (lockstep with a fixed seed:
+/// deterministic, the same figures every run): file, path error rms and UAV
+/// formation error rms, m.
+const IMPAIRED_LINK_MEASURED: [(&str, f64, f64); 2] = [
+    ("thesis_4_1_1_vmax065.toml", PATH_4_1_1, UAV_4_1_1),
+    ("thesis_4_1_2.toml", PATH_4_1_2, UAV_4_1_2),
+];
+const PATH_4_1_1: f64 = 0.0217;
+const UAV_4_1_1: f64 = 0.0587;
+const PATH_4_1_2: f64 = 0.0177;
+const UAV_4_1_2: f64 = 0.0442;
+/// Each bound is the measured figure plus this share of it: room for the
+/// rounding above and for changes that move a figure a little, none for one
+/// that makes the formation worse.
+const MEASURED_MARGIN: f64 = 0.10;
+
 /// GIVEN 50 ms latency, 5 % packet loss each way and 1 cm position noise
-/// WHEN 4.1.1 (Vmax 0.65) and 4.1.2 fly THEN they complete within looser
-/// thresholds: path rms ≤ 5 cm, UAV formation rms ≤ 22 cm, every landing on
-/// the platform within 15 cm (radius 25 cm), 4.1.2's first landing on the
-/// still-moving UGV (≥ 0.1 m/s).
+/// WHEN 4.1.1 (Vmax 0.65) and 4.1.2 fly THEN they complete with the path
+/// and UAV formation error rms they measured (`IMPAIRED_LINK_MEASURED`,
+/// plus `MEASURED_MARGIN`), every landing on the platform within 15 cm
+/// (radius 25 cm), 4.1.2's first landing on the still-moving UGV
+/// (≥ 0.1 m/s).
 #[test]
 fn thesis_missions_over_an_impaired_link() {
-    for file in ["thesis_4_1_1_vmax065.toml", "thesis_4_1_2.toml"] {
+    for (file, path_rms_m, uav_rms_m) in IMPAIRED_LINK_MEASURED {
         let mut m = common::mission(file);
         m.world.noise.position_sigma_m = 0.01;
         let o = SimOptions {
@@ -290,9 +294,19 @@ fn thesis_missions_over_an_impaired_link() {
         let s = &run.summary;
         eprintln!("{file} over an impaired link:\n{}", s.human());
         assert!(s.completed, "{file}: {}", s.human());
-        assert!(s.path_error_rms_m <= 0.05, "{file}: {}", s.human());
-        assert!(s.uav_formation_error_rms_m <= 0.22, "{file}: {}", s.human());
-        common::assert_landings_on_platform(s, 0.15);
+        common::assert_at_most(
+            s,
+            "path error rms",
+            s.path_error_rms_m,
+            path_rms_m * (1.0 + MEASURED_MARGIN),
+        );
+        common::assert_at_most(
+            s,
+            "UAV formation error rms",
+            s.uav_formation_error_rms_m,
+            uav_rms_m * (1.0 + MEASURED_MARGIN),
+        );
+        common::assert_lands_every_time(&m, s, 0.15);
         if file == "thesis_4_1_2.toml" {
             assert!(s.landings[0].ugv_speed_mps >= 0.1, "{}", s.human());
         }
@@ -384,8 +398,9 @@ fn the_world_judges_a_landing_the_controller_saw_otherwise() {
         },
     );
     let s = &run.summary;
-    assert_eq!(s.source, tandem::report::summary::FigureSource::World);
-    let l = s.landings.first().expect("a landing");
+    common::assert_judged_by_world(s);
+    assert_eq!(s.landings.len(), 1, "{}", s.human());
+    let l = &s.landings[0];
     assert!(
         (l.offset_m - 0.2).abs() < 0.03 && l.on_platform,
         "{}",
@@ -402,7 +417,8 @@ fn the_world_judges_a_landing_the_controller_saw_otherwise() {
         },
     );
     let s = &missed.summary;
-    let l = s.landings.first().expect("a touchdown");
+    assert_eq!(s.landings.len(), 1, "one touchdown: {}", s.human());
+    let l = &s.landings[0];
     assert!(!l.on_platform, "the world saw it miss: {}", s.human());
     assert!(
         l.estimated.is_some_and(|e| e.on_platform),
@@ -418,7 +434,8 @@ fn the_world_judges_a_landing_the_controller_saw_otherwise() {
         },
     );
     let s = &measured.summary;
-    let l = s.landings.first().expect("a landing");
+    assert_eq!(s.landings.len(), 1, "{}", s.human());
+    let l = &s.landings[0];
     assert!(l.on_platform && l.offset_m < 0.05, "{}", s.human());
     assert!(
         s.events.iter().any(|e| matches!(e.kind,
@@ -428,7 +445,7 @@ fn the_world_judges_a_landing_the_controller_saw_otherwise() {
     );
 }
 
-/// Issue 10, row 13: a vehicle whose GPS_GLOBAL_ORIGIN is out of range (a
+/// A vehicle whose GPS_GLOBAL_ORIGIN is out of range (a
 /// latitude of 214.7°) fails the start saying its origin was refused and
 /// why, not "no EKF origin yet".
 #[test]
@@ -461,7 +478,7 @@ fn max_uav_command_mps(rows: &[tandem::run::lockstep::Row]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Issue 10, row 7: telemetry no vehicle could produce — a 1000 m position
+/// Telemetry no vehicle could produce — a 1000 m position
 /// jump, an EKF origin moved 100 m, ±20 m jitter — is treated as lost: the
 /// UGV holds, the UAV hovers, then lands, with an event that says what
 /// jumped; the UAV is never commanded beyond its limits.

@@ -1,4 +1,4 @@
-//! Issue 11, the simulator side: each vehicle's position comes from its own
+//! The simulator side of two GPS receivers: each vehicle's position comes from its own
 //! GPS-fed EKF, and two receivers disagree. tandem places the UAV relative
 //! to the UGV by differencing the two reported positions, so a GPS bias
 //! between the vehicles moves the real landing point by the bias while the
@@ -91,9 +91,7 @@ fn a_gps_bias_from_power_on_is_seen_on_the_platform_before_take_off() {
     let s = fly(&m, &SimOptions::default());
     println!("measured on the platform: {}", describe(&s));
     assert!(s.completed, "{}", s.human());
-    for l in &s.landings {
-        assert!(l.on_platform && l.offset_m < 0.05, "{}", describe(&s));
-    }
+    common::assert_lands_every_time(&m, &s, 0.05);
 }
 
 /// GIVEN thesis 4.1.2 (two landings on the UGV, moving then stopped) and
@@ -121,14 +119,15 @@ fn a_gps_bias_between_the_vehicles_moves_the_real_landing_by_the_bias() {
     );
     println!("unbiased: {}", describe(&plain));
     println!("biased:   {}", describe(&biased));
-    assert!(!plain.landings.is_empty() && !biased.landings.is_empty());
-    for l in &plain.landings {
-        assert!(
-            l.on_platform && l.offset_m < 0.15,
-            "unbiased: {}",
-            describe(&plain)
-        );
-    }
+    common::assert_lands_every_time(&m, &plain, 0.15);
+    // Biased, the UAV touches down as often, each time where its GPS says
+    // the platform is.
+    assert_eq!(
+        biased.landings.len(),
+        common::planned_landings(&m),
+        "biased: {}",
+        describe(&biased)
+    );
     let worst_plain = plain
         .landings
         .iter()
@@ -165,7 +164,7 @@ fn rtk_errors_keep_the_landings_on_the_platform_and_repeat() {
     let a = fly(&m, &SimOptions::default());
     let b = fly(&m, &SimOptions::default());
     println!("rtk: {}", describe(&a));
-    common::assert_landings_on_platform(&a, 0.2);
+    common::assert_lands_every_time(&m, &a, 0.2);
     let offsets = |s: &RunSummary| s.landings.iter().map(|l| l.offset_m).collect::<Vec<_>>();
     assert_eq!(offsets(&a), offsets(&b), "seeded: the same landings");
 }
@@ -192,7 +191,7 @@ fn the_landing_target_camera_reports_over_the_lockstep_link() {
         &mut |_| {},
     )
     .expect("mission simulates");
-    common::assert_landings_on_platform(&run.summary, 0.15);
+    common::assert_lands_every_time(&m, &run.summary, 0.15);
     let log = tandem::link::tlog::read_tlog(&tlog).expect("log");
     let _ = std::fs::remove_dir_all(&dir);
     let reports: Vec<_> = log

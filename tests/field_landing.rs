@@ -1,4 +1,4 @@
-//! Issue 11: thesis 4.1.2 flown as in the field — two GPS receivers 1.5 m
+//! Thesis 4.1.2 flown as in the field — two GPS receivers 1.5 m
 //! horizontally and 1 m vertically apart drifting 0.3 m a minute, 50 ms of
 //! latency and 5 % loss each way — in the three cases of
 //! `missions/field_4_1_2_*.toml`, each a `tandem batch` over seeded runs,
@@ -9,6 +9,7 @@
 
 mod common;
 
+use tandem::executor::outcome::{FailReason, Outcome};
 use tandem::run::batch::{self, BatchReport};
 
 const RUNS: usize = 25;
@@ -54,6 +55,7 @@ fn a_preflight_estimate_alone_loses_landings_to_the_drift() {
 #[test]
 fn with_the_landing_target_every_landing_is_on_the_platform() {
     let r = batch_of("field_4_1_2_target.toml");
+    assert_eq!(r.rows.len(), RUNS);
     for row in &r.rows {
         assert!(row.completed, "seed {}: {}", row.seed, row.outcome);
         assert_eq!(row.landings, 2, "seed {}: {}", row.seed, row.outcome);
@@ -82,14 +84,23 @@ fn without_sightings_the_descent_never_goes_below_the_safe_height() {
     )
     .unwrap_or_else(|e| panic!("{e:#}"));
     let s = &run.summary;
-    assert!(!s.completed, "{}", s.human());
+    assert!(
+        matches!(
+            &s.outcome,
+            Outcome::Failed(FailReason::LandingTimeout { .. })
+        ),
+        "the landing ends as a timeout: {}",
+        s.human()
+    );
     assert!(s.landings.is_empty(), "{}", s.human());
     let platform_m = m.world.platform.height_m;
-    let lowest = rows
+    let landing: Vec<f64> = rows
         .iter()
         .filter(|r| r.phase == tandem::mission::PhaseTag::Land)
         .map(|r| r.uav_z_m - platform_m)
-        .fold(f64::INFINITY, f64::min);
+        .collect();
+    assert!(!landing.is_empty(), "no step of the landing was flown");
+    let lowest = landing.iter().copied().fold(f64::INFINITY, f64::min);
     eprintln!("lowest over the platform while landing: {lowest:.3} m");
     assert!(
         lowest >= m.relative.safe_height_m - 0.1,

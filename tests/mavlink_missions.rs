@@ -1,5 +1,6 @@
 //! The thesis missions flown over MAVLink/UDP against the in-process
-//! `tandem-sitl`, through the same runner as real vehicles (issue 3).
+//! `tandem-sitl`, through the same runner as real vehicles, judged by the
+//! simulated world (`summary.source`).
 
 mod common;
 
@@ -13,10 +14,11 @@ async fn fly_udp(m: &tandem::mission::Mission, opts: SitlRunOptions) -> RunSumma
         udp::fly_on_sitl(m, &opts, tandem::run::udp::Shutdown::never(), &mut |_| {})
             .await
             .unwrap_or_else(|e| panic!("{e:#}"));
+    common::assert_judged_by_world(&run.summary);
     run.summary
 }
 
-/// The same mission in lockstep gives the same figures (issue 9): UAV
+/// The same mission in lockstep gives the same figures: UAV
 /// formation and path error rms within 10 % (measured within 7 % at 10× and
 /// 1× on 4.1.1, 4.1.2 and 4.3.2).
 fn assert_agrees_with_lockstep(m: &tandem::mission::Mission, udp: &RunSummary) {
@@ -33,14 +35,18 @@ fn assert_agrees_with_lockstep(m: &tandem::mission::Mission, udp: &RunSummary) {
     for (what, a, b, tolerance) in [
         (
             "UAV formation error rms",
-            udp.uav_formation_error_rms_m,
-            lockstep.uav_formation_error_rms_m,
+            common::measured(udp, "UAV formation error rms", udp.uav_formation_error_rms_m),
+            common::measured(
+                &lockstep,
+                "UAV formation error rms",
+                lockstep.uav_formation_error_rms_m,
+            ),
             0.10,
         ),
         (
             "path error rms",
-            udp.path_error_rms_m,
-            lockstep.path_error_rms_m,
+            common::measured(udp, "path error rms", udp.path_error_rms_m),
+            common::measured(&lockstep, "path error rms", lockstep.path_error_rms_m),
             0.15,
         ),
     ] {
@@ -61,16 +67,16 @@ fn opts() -> SitlRunOptions {
 }
 
 /// GIVEN the figure eight at Vmax 0.65 (thesis 4.1.1), no latency or noise,
-/// WHEN flown over UDP, THEN the issue-2 thresholds hold.
+/// WHEN flown over UDP, THEN the thresholds of the lockstep run hold.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn figure_eight_vmax065_over_udp() {
     let _one_at_a_time = common::udp_flight_lock();
     let m = common::mission("thesis_4_1_1_vmax065.toml");
     let s = fly_udp(&m, opts()).await;
     assert!(s.completed, "{}", s.human());
-    assert!(s.path_error_rms_m <= 0.02, "{}", s.human());
-    assert!(s.uav_formation_error_rms_m <= 0.08, "{}", s.human());
-    common::assert_landings_on_platform(&s, 0.05);
+    common::assert_at_most(&s, "path error rms", s.path_error_rms_m, 0.02);
+    common::assert_at_most(&s, "UAV formation error rms", s.uav_formation_error_rms_m, 0.08);
+    common::assert_lands_every_time(&m, &s, 0.05);
     let link = s.link.as_ref().expect("link counts");
     assert!(link.sent > 500 && link.received > 1000, "{link:?}");
     assert_agrees_with_lockstep(&m, &s);
@@ -78,7 +84,7 @@ async fn figure_eight_vmax065_over_udp() {
 
 /// GIVEN thesis 4.1.2 over UDP (default link: no latency, no noise) THEN it
 /// lands on the moving UGV at ≥ 0.3 m/s and on the stopped UGV at the end,
-/// both on the platform, with the issue-2 error thresholds.
+/// both on the platform, with the lockstep run's error thresholds.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn moving_landing_over_udp() {
     let _one_at_a_time = common::udp_flight_lock();
@@ -87,9 +93,9 @@ async fn moving_landing_over_udp() {
     assert!(s.completed, "{}", s.human());
     assert_eq!(s.landings.len(), 2, "{}", s.human());
     assert!(s.landings[0].ugv_speed_mps >= 0.3, "{}", s.human());
-    common::assert_landings_on_platform(&s, 0.05);
-    assert!(s.path_error_rms_m <= 0.02, "{}", s.human());
-    assert!(s.uav_formation_error_rms_m <= 0.08, "{}", s.human());
+    common::assert_lands_every_time(&m, &s, 0.05);
+    common::assert_at_most(&s, "path error rms", s.path_error_rms_m, 0.02);
+    common::assert_at_most(&s, "UAV formation error rms", s.uav_formation_error_rms_m, 0.08);
     assert_agrees_with_lockstep(&m, &s);
 }
 
@@ -124,6 +130,7 @@ async fn avoidance_over_udp() {
         .unwrap_or_else(|e| panic!("{}: {e:#}", file.display()));
         let s = &run.summary;
         assert!(s.completed, "{}: {}", file.display(), s.human());
+        common::assert_judged_by_world(s);
         assert_eq!(s.collisions, 0, "{}", file.display());
         let clearance = s.min_obstacle_clearance_m.expect("the world has obstacles");
         assert!(
@@ -137,12 +144,7 @@ async fn avoidance_over_udp() {
             "{}: no avoidance arc taken",
             file.display()
         );
-        assert!(
-            s.path_error_max_m < 0.2,
-            "{}: {}",
-            file.display(),
-            s.human()
-        );
+        common::assert_at_most(s, "path error max", s.path_error_max_m, 0.2);
         eprintln!(
             "{}: clearance {clearance:.3} m, path max {:.3} m",
             file.display(),

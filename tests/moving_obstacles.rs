@@ -1,4 +1,4 @@
-//! Obstacles in mission time (issue 12): an obstacle's time window and its
+//! Obstacles in mission time: an obstacle's time window and its
 //! motion run on the world's mission clock, which starts when tandem's
 //! mission starts, in lockstep and over UDP alike. The oracle is what
 //! reached tandem (the telemetry log of every frame it received) against
@@ -121,6 +121,7 @@ async fn an_appearing_obstacle_is_first_reported_at_its_mission_time_over_udp() 
             .await
             .unwrap_or_else(|e| panic!("{e:#}"));
     assert!(run.summary.completed, "{}", run.summary.human());
+    common::assert_judged_by_world(&run.summary);
     assert!(
         stats.mission_clock_start_s.is_some(),
         "the SITL's mission clock started"

@@ -128,6 +128,7 @@ async fn a_perception_link_of_its_own_over_udp() {
             .unwrap_or_else(|e| panic!("{e:#}"));
     let s = &run.summary;
     assert!(s.completed, "{}", s.human());
+    common::assert_judged_by_world(s);
     assert!(!run.arcs.is_empty(), "no avoidance arc: {}", s.human());
     assert_eq!(s.collisions, 0);
 }

@@ -76,6 +76,7 @@ async fn the_setpoint_rate_follows_period_s_over_udp() {
         .await
         .unwrap_or_else(|e| panic!("{e:#}"));
         assert!(run.summary.completed, "{period_s}: {}", run.summary.human());
+        common::assert_judged_by_world(&run.summary);
         let rate = ugv_setpoint_rate(&dir, &m, run.summary.duration_s);
         assert!(
             (rate / hz - 1.0).abs() < 0.1,

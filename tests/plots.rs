@@ -235,9 +235,15 @@ fn a_moving_obstacle_is_drawn_as_its_trail() {
         trail[0]
     );
     let last = trail[trail.len() - 1];
-    assert!((last[0] - end_s).abs() <= 0.1 + 1e-9, "{last:?} vs {end_s}");
+    // The last sample is the world's last 0.1 s sample before the end (at
+    // 68.91 s for 69.0 s, measured), where the line puts the obstacle
+    // exactly (measured: no error).
+    assert!(
+        last[0] <= end_s && end_s - last[0] < 0.1 + 1e-9,
+        "{last:?} vs {end_s}"
+    );
     let moved_m = 0.05 * (last[0] - 5.0);
-    assert!((last[2] - (-3.0 - moved_m)).abs() < 1e-6, "{last:?}");
+    assert!((last[2] - (-3.0 - moved_m)).abs() < 1e-9, "{last:?}");
     assert!(trail
         .iter()
         .filter(|p| p[0] <= 5.0)

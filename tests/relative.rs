@@ -1,9 +1,10 @@
-//! Two GPS receivers (issue 11): the offset between the UAV's and the
+//! Two GPS receivers: the offset between the UAV's and the
 //! UGV's position sources, measured before the flight and from the landing
 //! target, judged by the simulated world's truth.
 
 mod common;
 
+use tandem::executor::outcome::{FailReason, Outcome};
 use tandem::mission::{Mission, OffsetEstimation};
 use tandem::run::lockstep::{self, SimOptions, SimRun};
 use tandem::supervisor::events::EventKind;
@@ -25,8 +26,9 @@ fn biased() -> SimOptions {
 /// one) and a UAV whose source is 1.5 m / 1 m off the UGV's, WHEN tandem
 /// takes the reports as they are, THEN the pre-flight check refuses the
 /// start (the UAV seems off the platform), and with the check widened the
-/// landings miss the platform; WHEN it measures the offset on the platform
-/// first (the default), THEN both landings are on it, within 5 cm.
+/// first landing never touches down on the platform: it times out aligning
+/// over where the biased source puts it; WHEN it measures the offset on the
+/// platform first (the default), THEN both landings are on it, within 5 cm.
 #[test]
 fn a_constant_offset_is_measured_before_the_flight() {
     let m = common::mission("thesis_4_1_2.toml");
@@ -47,8 +49,16 @@ fn a_constant_offset_is_measured_before_the_flight() {
     let s = &run.summary;
     eprintln!("reports as they are: {}", s.human());
     assert!(
+        matches!(
+            &s.outcome,
+            Outcome::Failed(FailReason::LandingTimeout { .. })
+        ),
+        "without the estimate the landing times out: {}",
+        s.human()
+    );
+    assert!(
         s.landings.iter().all(|l| !l.on_platform),
-        "without the estimate the UAV lands where its source says: {}",
+        "no touchdown on the platform: {}",
         s.human()
     );
 
@@ -56,10 +66,8 @@ fn a_constant_offset_is_measured_before_the_flight() {
     let s = &run.summary;
     eprintln!("pre-flight estimate: {}", s.human());
     assert!(s.completed, "{}", s.human());
-    assert_eq!(s.landings.len(), 2, "{}", s.human());
-    for l in &s.landings {
-        assert!(l.on_platform && l.offset_m < 0.05, "{}", s.human());
-    }
+    common::assert_judged_by_world(s);
+    common::assert_lands_every_time(&m, s, 0.05);
     let estimated = s
         .events
         .iter()

@@ -1,4 +1,4 @@
-//! Issue 11: landings at road speed — the car-sized UGV (tandem-sitl's car
+//! Landings at road speed — the car-sized UGV (tandem-sitl's car
 //! profile) drives a straight road at 2, 3 and 4.2 m/s and the
 //! ArduCopter-like UAV lands on its roof while it drives, with the GPS
 //! offset, the landing-target camera, 50 ms latency and 5 % loss
@@ -9,6 +9,7 @@
 
 mod common;
 
+use tandem::executor::outcome::{FailReason, Outcome};
 use tandem::run::batch;
 use tandem::run::lockstep::{self, SimOptions};
 
@@ -21,7 +22,9 @@ fn lands_every_time_at_speed(file: &str, speed_mps: f64) {
         .unwrap_or_else(|e| panic!("{file}: {e:#}"));
     let s = &run.summary;
     assert!(s.completed, "{}", s.human());
-    let l = s.landings.first().expect("a landing");
+    common::assert_judged_by_world(s);
+    common::assert_lands_every_time(&m, s, 0.08);
+    let l = &s.landings[0];
     assert!(
         (l.ugv_speed_mps - speed_mps).abs() < 0.1 * speed_mps,
         "touchdown at {:.2} m/s: {}",
@@ -33,8 +36,10 @@ fn lands_every_time_at_speed(file: &str, speed_mps: f64) {
     let report = batch::run_batch(&m, RUNS, 1, batch::default_jobs(), &|_| {})
         .unwrap_or_else(|e| panic!("{file}: {e}"));
     eprintln!("{file}: {}", report.aggregate.table());
+    assert_eq!(report.rows.len(), RUNS);
     for row in &report.rows {
         assert!(row.completed, "seed {}: {}", row.seed, row.outcome);
+        assert_eq!(row.landings, 1, "seed {}", row.seed);
         assert_eq!(row.landings_on_platform, 1, "seed {}", row.seed);
         let worst = row.worst_landing_offset_m.expect("a landing");
         assert!(worst <= 0.08, "seed {}: {worst:.3} m", row.seed);
@@ -51,9 +56,10 @@ fn lands_on_the_car_at_4_2_mps() {
     lands_every_time_at_speed("road_landing_4_2mps.toml", 4.2);
 }
 
-/// Without the lag correction the UAV trails the roof by about 6 cm per m/s
-/// at 4.2 m/s (latency and the autopilot's response): it never gets close
-/// enough to descend, and the landing times out.
+/// GIVEN the 4.2 m/s road without the lag correction WHEN flown THEN the
+/// UAV trails the roof by about 6 cm per m/s (latency and the autopilot's
+/// response): it never gets close enough to descend, there is no
+/// touchdown, and the landing times out.
 #[test]
 fn without_the_lag_correction_the_uav_trails_the_car() {
     let mut m = common::mission("road_landing_4_2mps.toml");
@@ -62,11 +68,12 @@ fn without_the_lag_correction_the_uav_trails_the_car() {
         .unwrap_or_else(|e| panic!("{e:#}"));
     let s = &run.summary;
     assert!(
-        !s.completed
-            && s.landings
-                .iter()
-                .all(|l| !l.on_platform || l.offset_m > 0.08),
+        matches!(
+            &s.outcome,
+            Outcome::Failed(FailReason::LandingTimeout { .. })
+        ),
         "{}",
         s.human()
     );
+    assert!(s.landings.is_empty(), "it never descended: {}", s.human());
 }

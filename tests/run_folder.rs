@@ -7,6 +7,12 @@ use tandem::run::folder::{
 };
 use tandem::run::lockstep::SimOptions;
 
+/// The last frame of 4.1.2's log comes this long after its mission's end
+/// (the safe end's frames), s, measured ...
+const SAFE_END_S: f64 = 0.9;
+/// ... to within this (lockstep time is exact; float sums are not).
+const SAFE_END_MARGIN_S: f64 = 0.001;
+
 fn fresh_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("tandem-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -130,11 +136,22 @@ fn a_sim_run_folder_has_every_file_and_consistent_counts() {
         ugv.len()
     );
     // Run time comes back from the stamps: the log spans the start-up, the
-    // mission and the safe end.
+    // mission and the safe end (lockstep: the same every run; measured
+    // `SAFE_END_S` after the mission's end).
     let last_t_s = log.entries.last().map_or(0.0, |e| e.t_us as f64 / 1e6);
+    let start_s = run
+        .summary
+        .events
+        .iter()
+        .find_map(|e| match e.kind {
+            tandem::supervisor::events::EventKind::Ready { after_s } => Some(after_s),
+            _ => None,
+        })
+        .expect("the mission started");
+    let safe_end_s = last_t_s - start_s - run.summary.duration_s;
     assert!(
-        last_t_s > run.summary.duration_s && last_t_s < run.summary.duration_s + 30.0,
-        "last frame at {last_t_s} s for a {:.1} s mission",
+        (safe_end_s - SAFE_END_S).abs() <= SAFE_END_MARGIN_S,
+        "last frame at {last_t_s} s: {safe_end_s:.3} s after a {:.1} s mission that started at {start_s:.1} s (measured {SAFE_END_S} s)",
         run.summary.duration_s
     );
     std::fs::remove_dir_all(&dir).ok();

@@ -81,7 +81,7 @@ async fn signed_moving_landing_over_udp() {
     let s = run.summary;
     assert!(s.completed, "{}", s.human());
     assert_eq!(s.landings.len(), 2, "{}", s.human());
-    common::assert_landings_on_platform(&s, 0.05);
+    common::assert_lands_every_time(&m, &s, 0.05);
     let link = s.link.expect("link counts");
     let signing = link.signing.expect("signing counts");
     eprintln!(

@@ -1,17 +1,19 @@
 //! The thesis experiments of chapter 4, flown in-process against the
-//! `tandem-sitl` physics, with their run summaries asserted (issue 2).
+//! `tandem-sitl` physics, with their run summaries asserted.
 
 mod common;
 
 use common::*;
 use tandem::mission::Priority;
+use tandem::report::summary::RunSummary;
 
 /// The field cases that show what the offset estimate is for: without it
 /// (or with the pre-flight one alone) landings miss the platform.
 const SHOW_A_FAILURE: [&str; 2] = ["field_4_1_2_blind.toml", "field_4_1_2_preflight.toml"];
 
 /// GIVEN every mission in missions/, WHEN flown in lockstep, THEN each
-/// completes, collides with nothing, and lands every time on the platform.
+/// completes, collides with nothing, and lands every time on the platform:
+/// as many touchdowns as it has land phases.
 #[test]
 fn every_mission_completes_and_lands_on_the_platform() {
     let files = all_mission_files();
@@ -35,7 +37,15 @@ fn every_mission_completes_and_lands_on_the_platform() {
             s.outcome,
             s.human()
         );
+        assert_judged_by_world(&s);
         assert_eq!(s.collisions, 0, "{}", file.display());
+        assert_eq!(
+            s.landings.len(),
+            planned_landings(&m),
+            "{}: {}",
+            file.display(),
+            s.human()
+        );
         for l in &s.landings {
             assert!(
                 l.on_platform,
@@ -43,12 +53,7 @@ fn every_mission_completes_and_lands_on_the_platform() {
                 file.display()
             );
         }
-        assert!(
-            s.path_error_max_m < 0.3,
-            "{}: {}",
-            file.display(),
-            s.human()
-        );
+        assert_at_most(&s, "path error max", s.path_error_max_m, 0.3);
     }
 }
 
@@ -59,33 +64,38 @@ fn figure_eight_at_vmax_065_meets_the_issue_thresholds() {
     assert_eq!(m.world.noise.position_sigma_m, 0.0);
     let s = fly(&m).summary;
     assert!(s.completed, "{}", s.human());
-    assert!(s.path_error_rms_m <= 0.02, "{}", s.human());
-    assert!(s.uav_formation_error_rms_m <= 0.08, "{}", s.human());
-    assert_landings_on_platform(&s, 0.05);
+    assert_at_most(&s, "path error rms", s.path_error_rms_m, 0.02);
+    assert_at_most(&s, "UAV formation error rms", s.uav_formation_error_rms_m, 0.08);
+    assert_lands_every_time(&m, &s, 0.05);
     // The formation really travelled: a 30 s navigate at up to 0.65 m/s.
-    assert!(s.ugv_mean_speed_mps > 0.4, "{}", s.human());
+    assert!(s.ugv_mean_speed_mps.at_least(0.4), "{}", s.human());
 }
 
 /// Thesis 4.1.1 at Vmax 0.45 with speed reduction: the same thresholds.
 #[test]
 fn figure_eight_at_vmax_045() {
-    let s = fly(&mission("thesis_4_1_1_vmax045.toml")).summary;
+    let m = mission("thesis_4_1_1_vmax045.toml");
+    let s = fly(&m).summary;
     assert!(s.completed, "{}", s.human());
-    assert!(s.path_error_rms_m <= 0.02, "{}", s.human());
-    assert!(s.uav_formation_error_rms_m <= 0.08, "{}", s.human());
-    assert_landings_on_platform(&s, 0.05);
+    assert_at_most(&s, "path error rms", s.path_error_rms_m, 0.02);
+    assert_at_most(&s, "UAV formation error rms", s.uav_formation_error_rms_m, 0.08);
+    assert_lands_every_time(&m, &s, 0.05);
 }
 
 /// Thesis 4.1.1 without speed reduction (Vd 0.45 and 0.5): the speed
 /// reduction of 2.37 lowers the speed in the sharp lobes.
 #[test]
 fn constant_speed_runs_are_faster_in_the_curves_than_speed_reduction() {
-    let fixed = fly_rows(&mission("thesis_4_1_1_vd045.toml"));
-    let reduced = fly_rows(&mission("thesis_4_1_1_vmax045.toml"));
-    for (s, _) in [&fixed, &reduced] {
+    let (fixed_m, reduced_m) = (
+        mission("thesis_4_1_1_vd045.toml"),
+        mission("thesis_4_1_1_vmax045.toml"),
+    );
+    let fixed = fly_rows(&fixed_m);
+    let reduced = fly_rows(&reduced_m);
+    for (m, (s, _)) in [(&fixed_m, &fixed), (&reduced_m, &reduced)] {
         assert!(s.completed, "{}", s.human());
-        assert!(s.path_error_rms_m <= 0.03, "{}", s.human());
-        assert_landings_on_platform(s, 0.05);
+        assert_at_most(s, "path error rms", s.path_error_rms_m, 0.03);
+        assert_lands_every_time(m, s, 0.05);
     }
     // Vd stays at 0.45 without the reduction and drops below it with it.
     let min_vd = |rows: &[tandem::run::lockstep::Row]| {
@@ -96,7 +106,10 @@ fn constant_speed_runs_are_faster_in_the_curves_than_speed_reduction() {
     };
     assert!((min_vd(&fixed.1) - 0.45).abs() < 1e-9);
     assert!(min_vd(&reduced.1) < 0.35, "speed reduction never acted");
-    assert!(fixed.0.ugv_mean_speed_mps > reduced.0.ugv_mean_speed_mps);
+    assert!(
+        measured(&fixed.0, "UGV mean speed", fixed.0.ugv_mean_speed_mps)
+            > measured(&reduced.0, "UGV mean speed", reduced.0.ugv_mean_speed_mps)
+    );
     let s = fly(&mission("thesis_4_1_1_vd050.toml")).summary;
     assert!(s.completed, "{}", s.human());
 }
@@ -105,15 +118,16 @@ fn constant_speed_runs_are_faster_in_the_curves_than_speed_reduction() {
 /// ride, take off from the moving UGV, land on the stopped UGV.
 #[test]
 fn moving_landing_touches_down_at_speed_on_the_platform() {
-    let s = fly(&mission("thesis_4_1_2.toml")).summary;
+    let m = mission("thesis_4_1_2.toml");
+    let s = fly(&m).summary;
     assert!(s.completed, "{}", s.human());
     assert_eq!(s.takeoffs, 2, "{}", s.human());
     assert_eq!(s.landings.len(), 2, "{}", s.human());
     assert!(s.landings[0].ugv_speed_mps >= 0.3, "{}", s.human());
     assert!(s.landings[1].ugv_speed_mps < 0.05, "{}", s.human());
-    assert_landings_on_platform(&s, 0.05);
-    assert!(s.path_error_rms_m <= 0.02, "{}", s.human());
-    assert!(s.uav_formation_error_rms_m <= 0.08, "{}", s.human());
+    assert_lands_every_time(&m, &s, 0.05);
+    assert_at_most(&s, "path error rms", s.path_error_rms_m, 0.02);
+    assert_at_most(&s, "UAV formation error rms", s.uav_formation_error_rms_m, 0.08);
 }
 
 /// Thesis 4.2: shape priority (2.43) holds the formation tighter than no
@@ -128,19 +142,21 @@ fn shape_priority_trades_ugv_speed_for_formation_error() {
         let s = fly(&shape).summary;
         let n = fly(&none).summary;
         assert!(s.completed && n.completed, "{}\n{}", s.human(), n.human());
+        let uav = |s: &RunSummary| measured(s, "UAV formation error rms", s.uav_formation_error_rms_m);
+        let speed = |s: &RunSummary| measured(s, "UGV mean speed", s.ugv_mean_speed_mps);
         assert!(
-            s.uav_formation_error_rms_m < n.uav_formation_error_rms_m,
+            uav(&s) < uav(&n),
             "{file}: shape {:.4} vs none {:.4}",
-            s.uav_formation_error_rms_m,
-            n.uav_formation_error_rms_m
+            uav(&s),
+            uav(&n)
         );
         assert!(
-            s.ugv_mean_speed_mps < n.ugv_mean_speed_mps,
+            speed(&s) < speed(&n),
             "{file}: shape {:.3} vs none {:.3}",
-            s.ugv_mean_speed_mps,
-            n.ugv_mean_speed_mps
+            speed(&s),
+            speed(&n)
         );
-        assert_landings_on_platform(&s, 0.05);
+        assert_lands_every_time(&shape, &s, 0.05);
     }
 }
 
@@ -155,6 +171,7 @@ fn lockstep_is_deterministic_for_a_seed() {
     assert_eq!(a, b);
     m.sim.seed += 1;
     let c = fly(&m).summary;
+    assert!(a.path_error_rms_m.is_measured());
     assert_ne!(a.path_error_rms_m, c.path_error_rms_m);
 }
 
@@ -173,6 +190,6 @@ fn different_ekf_origins_land_in_one_frame() {
         .expect("mission simulates")
         .summary;
     assert!(s.completed, "{}", s.human());
-    assert!(s.uav_formation_error_rms_m <= 0.08, "{}", s.human());
-    assert_landings_on_platform(&s, 0.05);
+    assert_at_most(&s, "UAV formation error rms", s.uav_formation_error_rms_m, 0.08);
+    assert_lands_every_time(&m, &s, 0.05);
 }

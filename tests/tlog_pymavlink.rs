@@ -74,6 +74,11 @@ async fn pymavlink_reads_a_udp_flight_tlog_with_the_summary_counts() {
         .expect("flies");
     folder.finish(&run).expect("folder finishes");
     assert!(run.summary.completed, "{}", run.summary.human());
+    assert_eq!(
+        run.summary.source,
+        tandem::report::summary::FigureSource::World,
+        "a simulated flight is judged by the world"
+    );
     for f in [
         "mission.toml",
         "steps.csv",

@@ -46,8 +46,9 @@ async fn two_second_uav_cut_over_udp() {
         s.human()
     );
     assert!(s.completed, "{}", s.human());
-    common::assert_landings_on_platform(s, 0.08);
-    // No flood while stale (issue 10, row 1: 38,121 frames once): one
+    common::assert_judged_by_world(s);
+    common::assert_lands_every_time(&m, s, 0.08);
+    // No flood while stale (38,121 frames once): one
     // setpoint per control period per vehicle and a heartbeat each per
     // second, 22 frames/s; measured 20.2/s with the cut.
     let sent_per_s = s.link.as_ref().expect("link counts").sent as f64 / s.duration_s;
@@ -73,6 +74,7 @@ async fn sigterm_over_udp_makes_both_safe() {
         .await
         .unwrap_or_else(|e| panic!("{e:#}"));
     let s = &run.summary;
+    common::assert_judged_by_world(s);
     assert!(
         matches!(
             &s.outcome,

@@ -17,8 +17,9 @@ for m in "${missions[@]}"; do
             --out "$out/${m%.toml}$(echo $mode | tr -d ' -')" 2>/dev/null)
         echo "${m%.toml} $mode $(echo "$json" | python3 -c 'import json,sys
 d=json.load(sys.stdin)
-print(d["completed"], round(d["path_error_rms_m"],4), round(d["uav_formation_error_rms_m"],4),
-      round(d["path_error_max_m"],4), round(d["uav_formation_error_max_m"],4),
+f=lambda k: "none" if d[k] is None else round(d[k],4)  # null: not measured
+print(d["completed"], f("path_error_rms_m"), f("uav_formation_error_rms_m"),
+      f("path_error_max_m"), f("uav_formation_error_max_m"),
       [round(l["offset_m"],3) for l in d["landings"]], d["min_obstacle_clearance_m"])')"
     done
 done

@@ -18,12 +18,93 @@
 //!   `on_platform` says whether that is within the platform radius.
 //! - `min_obstacle_clearance_m`: UGV body to obstacle body (null without
 //!   obstacles); `collisions`: how many times the bodies started to overlap.
+//!
+//! A figure computed over samples (the rms and max errors, the mean speed)
+//! is a [`Figure`]: over no sample it is none, `null` in the JSON, and it
+//! meets no bound. DESIGN.md section 7 says that a figure that is not
+//! finite is a failed run; a figure that was never measured is not a
+//! small one: a run that never navigated must not pass `rms <= 0.02`.
 
 use crate::core::control::LandedState;
 use crate::executor::{Observation, Outcome, Step};
 use crate::mission::PhaseTag;
 use crate::supervisor::events::Event;
 use serde::Serialize;
+
+/// A figure computed over samples (an rms, a maximum, a mean): its value,
+/// or none when there was no sample to compute it from.
+///
+/// It serialises as the number or as `null`, prints as the number or
+/// `none`, and offers no order: a bound is checked with [`Figure::at_most`]
+/// or [`Figure::at_least`], which a missing figure never meets (an
+/// `Option<f64>` would not do: `None <= Some(x)` is true in Rust).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Figure(Option<f64>);
+
+impl Figure {
+    /// Nothing was measured.
+    pub const NONE: Figure = Figure(None);
+
+    /// A measured value.
+    pub fn measured(value: f64) -> Figure {
+        Figure(Some(value))
+    }
+
+    /// The root mean square of samples whose squares sum to `sum_sq`.
+    pub fn rms(sum_sq: f64, n: usize) -> Figure {
+        Figure((n > 0).then(|| (sum_sq / n as f64).sqrt()))
+    }
+
+    /// The mean of `n` samples summing to `sum`.
+    pub fn mean(sum: f64, n: usize) -> Figure {
+        Figure((n > 0).then(|| sum / n as f64))
+    }
+
+    /// The value, when there is one.
+    pub fn value(self) -> Option<f64> {
+        self.0
+    }
+
+    pub fn is_measured(self) -> bool {
+        self.0.is_some()
+    }
+
+    /// Measured, and at most `bound`: a missing figure meets no bound.
+    pub fn at_most(self, bound: f64) -> bool {
+        matches!(self.0, Some(v) if v <= bound)
+    }
+
+    /// Measured, and at least `bound`: a missing figure meets no bound.
+    pub fn at_least(self, bound: f64) -> bool {
+        matches!(self.0, Some(v) if v >= bound)
+    }
+
+    /// The larger of the two (a maximum over more samples): none only when
+    /// both are none.
+    pub fn max(self, other: Figure) -> Figure {
+        match (self.0, other.0) {
+            (Some(a), Some(b)) => Figure(Some(a.max(b))),
+            (a, b) => Figure(a.or(b)),
+        }
+    }
+}
+
+impl Serialize for Figure {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        self.0.serialize(serializer)
+    }
+}
+
+impl std::fmt::Display for Figure {
+    /// The value with the precision asked for (`{:.4}`), or `none`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match (self.0, f.precision()) {
+            (Some(v), Some(p)) => write!(f, "{v:.p$}"),
+            (Some(v), None) => write!(f, "{v}"),
+            (None, _) => f.pad("none"),
+        }
+    }
+}
 
 /// One touchdown of the UAV.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -64,11 +145,11 @@ pub struct RunSummary {
     pub completed: bool,
     pub outcome: Outcome,
     pub duration_s: f64,
-    pub path_error_rms_m: f64,
-    pub path_error_max_m: f64,
-    pub uav_formation_error_rms_m: f64,
-    pub uav_formation_error_max_m: f64,
-    pub ugv_mean_speed_mps: f64,
+    pub path_error_rms_m: Figure,
+    pub path_error_max_m: Figure,
+    pub uav_formation_error_rms_m: Figure,
+    pub uav_formation_error_max_m: Figure,
+    pub ugv_mean_speed_mps: Figure,
     pub landings: Vec<Landing>,
     pub takeoffs: usize,
     pub min_obstacle_clearance_m: Option<f64>,
@@ -153,10 +234,10 @@ pub struct Recorder {
     entered_corridor: bool,
     path_sq_sum: f64,
     path_n: usize,
-    path_max: f64,
+    path_max: Figure,
     uav_sq_sum: f64,
     uav_n: usize,
-    uav_max: f64,
+    uav_max: Figure,
     speed_sum: f64,
     speed_n: usize,
     landings: Vec<Landing>,
@@ -215,12 +296,12 @@ impl Recorder {
         if self.entered_corridor {
             self.path_sq_sum += step.path_error_m.powi(2);
             self.path_n += 1;
-            self.path_max = self.path_max.max(step.path_error_m);
+            self.path_max = self.path_max.max(Figure::measured(step.path_error_m));
         }
         if let Some(e) = step.uav_formation_error_m {
             self.uav_sq_sum += e * e;
             self.uav_n += 1;
-            self.uav_max = self.uav_max.max(e);
+            self.uav_max = self.uav_max.max(Figure::measured(e));
         }
         if step.phase == PhaseTag::Navigate {
             self.speed_sum += obs.ugv.speed_mps.abs();
@@ -294,7 +375,6 @@ impl Recorder {
         seed: Option<u64>,
         link: Option<LinkCounts>,
     ) -> RunSummary {
-        let rms = |sum: f64, n: usize| if n == 0 { 0.0 } else { (sum / n as f64).sqrt() };
         let outcome = match (self.non_finite, outcome) {
             (Some(figure), o) if !matches!(o, Outcome::Failed(_)) => {
                 Outcome::Failed(crate::executor::outcome::FailReason::NonFinite {
@@ -309,15 +389,11 @@ impl Recorder {
             completed: outcome.is_completed(),
             outcome,
             duration_s: self.last_t_s - self.first_t_s.unwrap_or(self.last_t_s),
-            path_error_rms_m: rms(self.path_sq_sum, self.path_n),
+            path_error_rms_m: Figure::rms(self.path_sq_sum, self.path_n),
             path_error_max_m: self.path_max,
-            uav_formation_error_rms_m: rms(self.uav_sq_sum, self.uav_n),
+            uav_formation_error_rms_m: Figure::rms(self.uav_sq_sum, self.uav_n),
             uav_formation_error_max_m: self.uav_max,
-            ugv_mean_speed_mps: if self.speed_n == 0 {
-                0.0
-            } else {
-                self.speed_sum / self.speed_n as f64
-            },
+            ugv_mean_speed_mps: Figure::mean(self.speed_sum, self.speed_n),
             landings: self.landings,
             takeoffs: self.takeoffs,
             min_obstacle_clearance_m: self.min_clearance,
@@ -328,6 +404,14 @@ impl Recorder {
             link,
             events: self.events,
         }
+    }
+}
+
+/// `0.0074 m`, or `none` for a figure that was not measured.
+fn with_unit(f: Figure, precision: usize, unit: &str) -> String {
+    match f.value() {
+        Some(v) => format!("{v:.precision$} {unit}"),
+        None => "none".to_string(),
     }
 }
 
@@ -387,7 +471,7 @@ impl RunSummary {
     /// A few human lines for the terminal.
     pub fn human(&self) -> String {
         let mut s = format!(
-            "mission {}: {}\n  duration {:.1} s, {} steps\n  path error rms {:.4} m, max {:.4} m\n  UAV formation error rms {:.4} m, max {:.4} m\n  UGV mean speed {:.3} m/s\n  take-offs {}, landings {}",
+            "mission {}: {}\n  duration {:.1} s, {} steps\n  path error rms {}, max {}\n  UAV formation error rms {}, max {}\n  UGV mean speed {}\n  take-offs {}, landings {}",
             self.mission,
             match &self.outcome {
                 Outcome::Failed(r) => format!("FAILED: {r}"),
@@ -395,11 +479,11 @@ impl RunSummary {
             },
             self.duration_s,
             self.steps,
-            self.path_error_rms_m,
-            self.path_error_max_m,
-            self.uav_formation_error_rms_m,
-            self.uav_formation_error_max_m,
-            self.ugv_mean_speed_mps,
+            with_unit(self.path_error_rms_m, 4, "m"),
+            with_unit(self.path_error_max_m, 4, "m"),
+            with_unit(self.uav_formation_error_rms_m, 4, "m"),
+            with_unit(self.uav_formation_error_max_m, 4, "m"),
+            with_unit(self.ugv_mean_speed_mps, 3, "m/s"),
             self.takeoffs,
             self.landings.len()
         );
@@ -478,7 +562,54 @@ mod tests {
         (obs, step)
     }
 
-    /// Issue 10, row 5: a run whose figures went infinite is not
+    /// GIVEN a recorder that saw steps but no navigate step, no corridor
+    /// entry and no UAV in formation WHEN the summary is made THEN its
+    /// figures over samples are none: `null` in the JSON, "none" for people,
+    /// and no bound is met by them (a run that never navigated is not a
+    /// run with no error).
+    #[test]
+    fn a_figure_over_no_sample_is_none_and_meets_no_bound() {
+        let (obs, mut step) = first_step();
+        let centre = nalgebra::Vector2::new(0.0, 0.0);
+        step.phase = PhaseTag::TakeOff;
+        step.path_error_m = 5.0;
+        step.uav_formation_error_m = None;
+        let mut r = Recorder::new();
+        for _ in 0..3 {
+            r.record(&obs, &step, 0.15, centre, 0.25);
+        }
+        let s = r.finish("m", Outcome::Completed, None, None);
+        assert_eq!(s.steps, 3);
+        for (name, f) in [
+            ("path_error_rms_m", s.path_error_rms_m),
+            ("path_error_max_m", s.path_error_max_m),
+            ("uav_formation_error_rms_m", s.uav_formation_error_rms_m),
+            ("uav_formation_error_max_m", s.uav_formation_error_max_m),
+            ("ugv_mean_speed_mps", s.ugv_mean_speed_mps),
+        ] {
+            assert_eq!(f, Figure::NONE, "{name}");
+            assert!(!f.at_most(0.02) && !f.at_most(f64::INFINITY), "{name}");
+            assert!(!f.at_least(0.0) && !f.at_least(f64::NEG_INFINITY), "{name}");
+        }
+        let json = serde_json::to_value(&s).expect("serialises");
+        assert!(json["path_error_rms_m"].is_null(), "{json}");
+        assert!(json["ugv_mean_speed_mps"].is_null(), "{json}");
+        assert!(
+            s.human().contains("path error rms none, max none"),
+            "{}",
+            s.human()
+        );
+        // A measured zero is a number, and meets the bounds it should.
+        let zero = Figure::measured(0.0);
+        assert!(zero.at_most(0.02) && zero.at_least(0.0) && zero.is_measured());
+        assert_eq!(serde_json::to_value(zero).expect("json"), serde_json::json!(0.0));
+        assert_eq!(format!("{:.3}", zero), "0.000");
+        assert_eq!(Figure::NONE.max(zero), zero);
+        assert_eq!(Figure::rms(8.0, 2), Figure::measured(2.0));
+        assert_eq!(Figure::mean(3.0, 0), Figure::NONE);
+    }
+
+    /// A run whose figures went infinite is not
     /// "completed" on the finite ones (path error 0.0000 m with inf in the
     /// CSV); it fails, naming the figure.
     #[test]

@@ -3,8 +3,9 @@
 //!
 //! In: a validated mission, N, a base seed S and a number of worker threads.
 //! Out: one [`BatchRow`] per run and an [`Aggregate`] (success rate; min /
-//! p50 / p90 / p99 / max of each error figure); [`write_batch`] writes them as
-//! `batch.csv` and `aggregate.json`.
+//! p50 / p90 / p99 / max of each error figure over the runs that measured
+//! it, and how many did not); [`write_batch`] writes them as `batch.csv` and
+//! `aggregate.json`.
 //!
 //! Run i uses seed S + i, both for its variation and for the simulator's
 //! noise. Each variation edits the validated mission:
@@ -19,7 +20,7 @@
 
 use crate::core::frames::wrap_pi;
 use crate::mission::{Mission, UavStart};
-use crate::report::summary::RunSummary;
+use crate::report::summary::{Figure, RunSummary};
 use crate::run::lockstep::{self, SimOptions};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -156,11 +157,12 @@ pub struct BatchRow {
     pub seed: u64,
     pub completed: bool,
     pub duration_s: f64,
-    pub path_error_rms_m: f64,
-    pub path_error_max_m: f64,
-    pub uav_formation_error_rms_m: f64,
-    pub uav_formation_error_max_m: f64,
-    pub ugv_mean_speed_mps: f64,
+    /// The run summary's figures: empty in the CSV where none was measured.
+    pub path_error_rms_m: Figure,
+    pub path_error_max_m: Figure,
+    pub uav_formation_error_rms_m: Figure,
+    pub uav_formation_error_max_m: Figure,
+    pub ugv_mean_speed_mps: Figure,
     pub takeoffs: usize,
     pub landings: usize,
     pub landings_on_platform: usize,
@@ -210,11 +212,11 @@ impl BatchRow {
             seed,
             completed: false,
             duration_s: f64::NAN,
-            path_error_rms_m: f64::NAN,
-            path_error_max_m: f64::NAN,
-            uav_formation_error_rms_m: f64::NAN,
-            uav_formation_error_max_m: f64::NAN,
-            ugv_mean_speed_mps: f64::NAN,
+            path_error_rms_m: Figure::NONE,
+            path_error_max_m: Figure::NONE,
+            uav_formation_error_rms_m: Figure::NONE,
+            uav_formation_error_max_m: Figure::NONE,
+            ugv_mean_speed_mps: Figure::NONE,
             takeoffs: 0,
             landings: 0,
             landings_on_platform: 0,
@@ -232,33 +234,40 @@ impl BatchRow {
     }
 
     /// The figures the aggregate takes percentiles of (a run that did not
-    /// start has none).
+    /// start has none; a run that never navigated has no path error).
     fn figures(&self) -> [(&'static str, Option<f64>); 8] {
-        let some = |v: f64| v.is_finite().then_some(v);
         [
-            ("path_error_rms_m", some(self.path_error_rms_m)),
-            ("path_error_max_m", some(self.path_error_max_m)),
+            ("path_error_rms_m", self.path_error_rms_m.value()),
+            ("path_error_max_m", self.path_error_max_m.value()),
             (
                 "uav_formation_error_rms_m",
-                some(self.uav_formation_error_rms_m),
+                self.uav_formation_error_rms_m.value(),
             ),
             (
                 "uav_formation_error_max_m",
-                some(self.uav_formation_error_max_m),
+                self.uav_formation_error_max_m.value(),
             ),
             ("worst_landing_offset_m", self.worst_landing_offset_m),
             ("min_obstacle_clearance_m", self.min_obstacle_clearance_m),
-            ("ugv_mean_speed_mps", some(self.ugv_mean_speed_mps)),
-            ("duration_s", some(self.duration_s)),
+            ("ugv_mean_speed_mps", self.ugv_mean_speed_mps.value()),
+            (
+                "duration_s",
+                Some(self.duration_s).filter(|d| d.is_finite()),
+            ),
         ]
     }
 }
 
 /// Percentiles of one figure over the runs that have it (nearest rank),
-/// and its smallest value (for a clearance, the one that matters).
+/// its smallest value (for a clearance, the one that matters), and how many
+/// runs have none (never measured, or not a finite number): those are
+/// counted apart, never taken as 0.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Percentiles {
+    /// Runs with the figure.
     pub n: usize,
+    /// Runs without it.
+    pub missing: usize,
     pub min: f64,
     pub p50: f64,
     pub p90: f64,
@@ -273,14 +282,22 @@ fn nearest_rank(sorted: &[f64], p: f64) -> f64 {
 }
 
 impl Percentiles {
-    pub fn of(values: &[f64]) -> Option<Percentiles> {
-        let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    /// Over one value per run, `None` where the run has none; `None` when
+    /// no run has one.
+    pub fn of(values: &[Option<f64>]) -> Option<Percentiles> {
+        let mut v: Vec<f64> = values
+            .iter()
+            .flatten()
+            .copied()
+            .filter(|x| x.is_finite())
+            .collect();
         if v.is_empty() {
             return None;
         }
         v.sort_by(f64::total_cmp);
         Some(Percentiles {
             n: v.len(),
+            missing: values.len() - v.len(),
             min: v[0],
             p50: nearest_rank(&v, 50.0),
             p90: nearest_rank(&v, 90.0),
@@ -318,7 +335,7 @@ impl Aggregate {
         let mut figures = BTreeMap::new();
         if let Some(first) = rows.first() {
             for (k, (name, _)) in first.figures().iter().enumerate() {
-                let values: Vec<f64> = rows.iter().filter_map(|r| r.figures()[k].1).collect();
+                let values: Vec<Option<f64>> = rows.iter().map(|r| r.figures()[k].1).collect();
                 if let Some(p) = Percentiles::of(&values) {
                     figures.insert(name.to_string(), p);
                 }
@@ -365,13 +382,13 @@ impl Aggregate {
             }
         );
         s += &format!(
-            "\n{:<28} {:>5} {:>10} {:>10} {:>10} {:>10} {:>10}",
-            "figure", "n", "min", "p50", "p90", "p99", "max"
+            "\n{:<28} {:>5} {:>5} {:>10} {:>10} {:>10} {:>10} {:>10}",
+            "figure", "n", "none", "min", "p50", "p90", "p99", "max"
         );
         for (name, p) in &self.figures {
             s += &format!(
-                "\n{name:<28} {:>5} {:>10.4} {:>10.4} {:>10.4} {:>10.4} {:>10.4}",
-                p.n, p.min, p.p50, p.p90, p.p99, p.max
+                "\n{name:<28} {:>5} {:>5} {:>10.4} {:>10.4} {:>10.4} {:>10.4} {:>10.4}",
+                p.n, p.missing, p.min, p.p50, p.p90, p.p99, p.max
             );
         }
         s
@@ -538,14 +555,52 @@ mod tests {
 
     #[test]
     fn percentiles_use_nearest_rank() {
-        let v: Vec<f64> = (1..=100).map(f64::from).collect();
+        let v: Vec<Option<f64>> = (1..=100).map(|i| Some(f64::from(i))).collect();
         let p = Percentiles::of(&v).expect("values");
         assert_eq!(
             (p.min, p.p50, p.p90, p.p99, p.max),
             (1.0, 50.0, 90.0, 99.0, 100.0)
         );
-        let one = Percentiles::of(&[3.0]).expect("one value");
-        assert_eq!((one.p50, one.max), (3.0, 3.0));
-        assert!(Percentiles::of(&[f64::NAN]).is_none());
+        let one = Percentiles::of(&[Some(3.0)]).expect("one value");
+        assert_eq!((one.p50, one.max, one.missing), (3.0, 3.0, 0));
+        assert!(Percentiles::of(&[Some(f64::NAN), None]).is_none());
+    }
+
+    /// GIVEN four runs of which one never navigated (no path error) and one
+    /// did not start WHEN the aggregate is made THEN the path error's
+    /// percentiles are over the two runs that measured it, with two
+    /// missing: a missing figure is neither a 0 nor left out unsaid.
+    #[test]
+    fn percentiles_count_runs_without_a_figure_apart() {
+        let row = |seed: u64, rms: Figure| BatchRow {
+            path_error_rms_m: rms,
+            ..BatchRow::not_started(seed, "x")
+        };
+        let rows = [
+            row(1, Figure::measured(0.02)),
+            row(2, Figure::NONE),
+            row(3, Figure::measured(0.04)),
+            BatchRow::not_started(4, "a lost GUIDED ack"),
+        ];
+        let variation = Variation {
+            seed: 1,
+            ugv_dx_m: 0.0,
+            ugv_dy_m: 0.0,
+            ugv_dyaw_rad: 0.0,
+            position_sigma_m: DEFAULT_BATCH_NOISE_M,
+            noise_added: true,
+        };
+        let a = Aggregate::of("m", 1, &rows, &variation);
+        let p = a.figures["path_error_rms_m"];
+        assert_eq!((p.n, p.missing), (2, 2), "{p:?}");
+        assert_eq!((p.min, p.max), (0.02, 0.04), "{p:?}");
+        assert!(!a.figures.contains_key("uav_formation_error_rms_m"));
+        let table = a.table();
+        let line = table
+            .lines()
+            .find(|l| l.starts_with("path_error_rms_m"))
+            .expect("a line per figure");
+        let cells: Vec<&str> = line.split_whitespace().collect();
+        assert_eq!(cells[1..3], ["2", "2"], "n and none: {table}");
     }
 }

@@ -166,8 +166,9 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, RunLogErr
 }
 
 /// The numeric figures of a summary, flattened (`link.sent`, `landings` as a
-/// count, `worst_landing_offset_m` from the landings), in key order.
-pub fn summary_figures(summary: &serde_json::Value) -> Vec<(String, f64)> {
+/// count, `worst_landing_offset_m` from the landings), in key order; a
+/// figure that was not measured (`null`) is there as `None`.
+pub fn summary_figures(summary: &serde_json::Value) -> Vec<(String, Option<f64>)> {
     let mut out = Vec::new();
     let Some(obj) = summary.as_object() else {
         return out;
@@ -176,29 +177,30 @@ pub fn summary_figures(summary: &serde_json::Value) -> Vec<(String, f64)> {
         match value {
             serde_json::Value::Number(n) => {
                 if let Some(v) = n.as_f64() {
-                    out.push((key.clone(), v));
+                    out.push((key.clone(), Some(v)));
                 }
             }
-            serde_json::Value::Bool(b) => out.push((key.clone(), f64::from(u8::from(*b)))),
+            serde_json::Value::Null => out.push((key.clone(), None)),
+            serde_json::Value::Bool(b) => out.push((key.clone(), Some(f64::from(u8::from(*b))))),
             serde_json::Value::Array(items) if key == "landings" => {
-                out.push(("landings".to_string(), items.len() as f64));
+                out.push(("landings".to_string(), Some(items.len() as f64)));
                 let offsets: Vec<f64> = items
                     .iter()
                     .filter_map(|l| l.get("offset_m").and_then(|v| v.as_f64()))
                     .collect();
                 if let Some(worst) = offsets.iter().copied().reduce(f64::max) {
-                    out.push(("worst_landing_offset_m".to_string(), worst));
+                    out.push(("worst_landing_offset_m".to_string(), Some(worst)));
                 }
                 let on = items
                     .iter()
                     .filter(|l| l.get("on_platform").and_then(|v| v.as_bool()) == Some(true))
                     .count();
-                out.push(("landings_on_platform".to_string(), on as f64));
+                out.push(("landings_on_platform".to_string(), Some(on as f64)));
             }
             serde_json::Value::Object(inner) => {
                 for (k, v) in inner {
                     if let Some(x) = v.as_f64() {
-                        out.push((format!("{key}.{k}"), x));
+                        out.push((format!("{key}.{k}"), Some(x)));
                     }
                 }
             }
@@ -291,7 +293,11 @@ pub fn human_summary(summary: &serde_json::Value) -> String {
     s
 }
 
-fn fmt_figure(v: f64) -> String {
+/// A figure for people: `none` when it was not measured.
+fn fmt_figure(v: Option<f64>) -> String {
+    let Some(v) = v else {
+        return "none".to_string();
+    };
     if v.fract() == 0.0 && v.abs() < 1e12 {
         format!("{v:.0}")
     } else {
@@ -314,14 +320,17 @@ pub fn compare_summaries(
             keys.push(k.clone());
         }
     }
-    let get = |f: &[(String, f64)], k: &str| f.iter().find(|(n, _)| n == k).map(|(_, v)| *v);
+    // `None`: the summary has no such figure; `Some(None)`: not measured.
+    let get = |f: &[(String, Option<f64>)], k: &str| {
+        f.iter().find(|(n, _)| n == k).map(|(_, v)| *v)
+    };
     let mut s = format!("A: {a_name}\nB: {b_name}\n");
     s += &format!("{:<28} {:>14} {:>14} {:>14}", "figure", "A", "B", "B - A");
     for k in keys {
         let (va, vb) = (get(&fa, &k), get(&fb, &k));
-        let cell = |v: Option<f64>| v.map(fmt_figure).unwrap_or_else(|| "-".to_string());
-        let diff = match (va, vb) {
-            (Some(x), Some(y)) => fmt_figure(y - x),
+        let cell = |v: Option<Option<f64>>| v.map(fmt_figure).unwrap_or_else(|| "-".to_string());
+        let diff = match (va.flatten(), vb.flatten()) {
+            (Some(x), Some(y)) => fmt_figure(Some(y - x)),
             _ => "-".to_string(),
         };
         s += &format!("\n{k:<28} {:>14} {:>14} {:>14}", cell(va), cell(vb), diff);
@@ -519,13 +528,42 @@ mod tests {
         });
         let f = summary_figures(&v);
         let get = |k: &str| f.iter().find(|(n, _)| n == k).map(|(_, v)| *v);
-        assert_eq!(get("completed"), Some(1.0));
-        assert_eq!(get("landings"), Some(2.0));
-        assert_eq!(get("worst_landing_offset_m"), Some(0.3));
-        assert_eq!(get("landings_on_platform"), Some(1.0));
-        assert_eq!(get("link.received"), Some(20.0));
-        assert_eq!(get("min_obstacle_clearance_m"), None);
+        assert_eq!(get("completed"), Some(Some(1.0)));
+        assert_eq!(get("landings"), Some(Some(2.0)));
+        assert_eq!(get("worst_landing_offset_m"), Some(Some(0.3)));
+        assert_eq!(get("landings_on_platform"), Some(Some(1.0)));
+        assert_eq!(get("link.received"), Some(Some(20.0)));
+        assert_eq!(get("min_obstacle_clearance_m"), Some(None));
+        assert_eq!(get("uav_formation_error_rms_m"), None);
         let table = compare_summaries("a", &v, "b", &v);
         assert!(table.contains("path_error_rms_m"));
+    }
+
+    /// GIVEN a summary of a run that never navigated (its figures over
+    /// samples are `null`) WHEN it is shown to people or compared THEN each
+    /// reads "none", not 0 and not a blank.
+    #[test]
+    fn a_figure_not_measured_reads_none() {
+        let v = serde_json::json!({
+            "mission": "m", "completed": false, "path_error_rms_m": null,
+            "uav_formation_error_max_m": null, "ugv_mean_speed_mps": 0.25,
+        });
+        let text = human_summary(&v);
+        let line = |k: &str| {
+            text.lines()
+                .find(|l| l.trim_start().starts_with(k))
+                .unwrap_or_else(|| panic!("no {k} in {text}"))
+                .split_whitespace()
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(line("path_error_rms_m"), ["path_error_rms_m", "none"]);
+        assert_eq!(line("uav_formation_error_max_m")[1], "none");
+        assert_eq!(line("ugv_mean_speed_mps")[1], "0.2500");
+        let table = compare_summaries("a", &v, "b", &v);
+        let row = table
+            .lines()
+            .find(|l| l.starts_with("path_error_rms_m"))
+            .expect("a row");
+        assert!(row.split_whitespace().eq(["path_error_rms_m", "none", "none", "-"]), "{row}");
     }
 }

@@ -6,8 +6,8 @@ pub mod mission_text;
 
 pub use mission_text::MissionText;
 use std::path::{Path, PathBuf};
-use tandem::mission::Mission;
-use tandem::report::summary::RunSummary;
+use tandem::mission::{Mission, PhaseTag};
+use tandem::report::summary::{Figure, FigureSource, RunSummary};
 use tandem::run::lockstep::{self, Row, SimOptions, SimRun};
 
 /// The repository's `missions/` folder.
@@ -52,12 +52,49 @@ pub fn mission_from(text: &MissionText) -> Mission {
     Mission::from_toml_str(&text).unwrap_or_else(|e| panic!("{e}\n{text}"))
 }
 
-/// Asserts every landing of a run is on the platform within `max_offset_m`.
-pub fn assert_landings_on_platform(s: &RunSummary, max_offset_m: f64) {
+/// The value of a figure the run must have measured: a figure that is
+/// none fails the test, naming it.
+#[track_caller]
+pub fn measured(s: &RunSummary, what: &str, figure: Figure) -> f64 {
+    figure
+        .value()
+        .unwrap_or_else(|| panic!("{}: {what} was not measured:\n{}", s.mission, s.human()))
+}
+
+/// Asserts a figure was measured and is at most `bound`.
+#[track_caller]
+pub fn assert_at_most(s: &RunSummary, what: &str, figure: Figure, bound: f64) {
     assert!(
-        !s.landings.is_empty(),
-        "{}: no landing at all: {s:#?}",
-        s.mission
+        figure.at_most(bound),
+        "{}: {what} {figure:.4} m, bound {bound}:\n{}",
+        s.mission,
+        s.human()
+    );
+}
+
+/// How many landings the mission's phases plan: one per land phase.
+pub fn planned_landings(m: &Mission) -> usize {
+    m.phases
+        .iter()
+        .filter(|p| p.kind.tag() == PhaseTag::Land)
+        .count()
+}
+
+/// Asserts the run landed as often as its mission plans (at least once)
+/// and every touchdown was on the platform within `max_offset_m`: a run
+/// that landed less often than planned does not pass by having fewer
+/// touchdowns to judge.
+#[track_caller]
+pub fn assert_lands_every_time(m: &Mission, s: &RunSummary, max_offset_m: f64) {
+    let planned = planned_landings(m);
+    assert!(planned > 0, "{}: the mission plans no landing", m.name);
+    assert_eq!(
+        s.landings.len(),
+        planned,
+        "{}: {} touchdowns for {planned} planned landings:\n{}",
+        s.mission,
+        s.landings.len(),
+        s.human()
     );
     for l in &s.landings {
         assert!(
@@ -68,6 +105,56 @@ pub fn assert_landings_on_platform(s: &RunSummary, max_offset_m: f64) {
             l.offset_m
         );
     }
+}
+
+/// Asserts a simulated run's figures are the simulated world's (where the
+/// vehicles really were), not the controller's view (DESIGN.md section 7).
+#[track_caller]
+pub fn assert_judged_by_world(s: &RunSummary) {
+    assert_eq!(
+        s.source,
+        FigureSource::World,
+        "{}: a simulated run judged by {:?}",
+        s.mission,
+        s.source
+    );
+}
+
+/// The runs `tandem batch` flies for `m` from `base_seed` (its seeded
+/// variations of start pose, noise and obstacles, each flown with its
+/// seed), on every core, as whole summaries: typed outcomes and figures,
+/// where the batch's rows keep text.
+pub fn fly_variations(m: &Mission, runs: usize, base_seed: u64) -> Vec<RunSummary> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let next = AtomicUsize::new(0);
+    let flown = std::sync::Mutex::new(vec![None; runs]);
+    let worker = || loop {
+        let i = next.fetch_add(1, Ordering::Relaxed);
+        if i >= runs {
+            break;
+        }
+        let seed = base_seed + i as u64;
+        let (varied, _) = tandem::run::batch::vary_mission(m, seed);
+        let options = SimOptions {
+            seed: Some(seed),
+            ..SimOptions::default()
+        };
+        let s = lockstep::run_lockstep(&varied, &options, &mut |_| {})
+            .unwrap_or_else(|e| panic!("{} seed {seed}: {e}", m.name))
+            .summary;
+        flown.lock().unwrap_or_else(|p| p.into_inner())[i] = Some(s);
+    };
+    std::thread::scope(|scope| {
+        for _ in 0..tandem::run::batch::default_jobs().clamp(1, runs.max(1)) {
+            scope.spawn(&worker);
+        }
+    });
+    flown
+        .into_inner()
+        .unwrap_or_else(|p| p.into_inner())
+        .into_iter()
+        .map(|s| s.expect("every run was flown"))
+        .collect()
 }
 
 /// A test's turn: held for the whole of an async test on purpose (each test
