@@ -1,7 +1,9 @@
 //! tandem against the real firmware: ArduRover and ArduCopter SITL
 //! (`../shared/ardupilot`, found through `$TANDEM_ARDUPILOT_DIR`), started
 //! cold by the test at 10× real time, flown by `tandem run`'s runner exactly
-//! as real vehicles are. Without the firmware the tests say they skipped.
+//! as real vehicles are. Without `TANDEM_ARDUPILOT_DIR` the tests skip
+//! (`.ci/run` says so in its log); set to a folder that does not hold the
+//! firmware they fail, naming what is missing.
 
 mod common;
 
@@ -13,16 +15,56 @@ use tandem::run::udp::{self, RunOptions, Shutdown};
 /// SITL speed-up: 10 runs fine on 2 cores (about 15 % CPU per SITL).
 const SPEEDUP: f64 = 10.0;
 
+/// The firmware's folder; without `TANDEM_ARDUPILOT_DIR` the test returns
+/// (`.ci/run` says in its log that the firmware tests skipped, since the
+/// harness captures this line); a folder set that lacks the firmware fails
+/// the test, naming what is missing.
 macro_rules! firmware_or_skip {
     () => {
         match firmware_dir() {
-            Ok(dir) => dir,
-            Err(why) => {
-                eprintln!("SKIPPED: the real-firmware test needs ArduPilot SITL: {why}");
+            Ok(Some(dir)) => dir,
+            Ok(None) => {
+                eprintln!("SKIPPED: the real-firmware test needs ArduPilot SITL: TANDEM_ARDUPILOT_DIR is not set (point it at a folder like ../shared/ardupilot)");
                 return;
             }
+            Err(why) => panic!("{why}"),
         }
     };
+}
+
+/// GIVEN a folder with the copter's binary only, and one with every file
+/// but a rover binary that cannot be run, WHEN the firmware tests look for
+/// the firmware there THEN they refuse it, naming each file missing.
+#[test]
+fn a_folder_without_the_firmware_is_refused_naming_what_is_missing() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = std::env::temp_dir().join(format!("tandem-no-firmware-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("bin")).expect("a folder");
+    let copter = dir.join("bin/arducopter");
+    std::fs::write(&copter, "").expect("a file");
+    std::fs::set_permissions(&copter, std::fs::Permissions::from_mode(0o755)).expect("chmod");
+    let why = common::ardupilot::firmware_in(&dir).expect_err("no rover, no parameters");
+    for f in &common::ardupilot::FIRMWARE_FILES[1..] {
+        assert!(why.contains(f), "{f} not named: {why}");
+    }
+    assert!(!why.contains("bin/arducopter"), "{why}");
+    std::fs::create_dir_all(dir.join("params")).expect("a folder");
+    for f in &common::ardupilot::FIRMWARE_FILES[1..] {
+        std::fs::write(dir.join(f), "").expect("a file");
+    }
+    let why = common::ardupilot::firmware_in(&dir).expect_err("a rover that cannot run");
+    assert!(
+        why.contains("bin/ardurover (not an executable file)"),
+        "{why}"
+    );
+    std::fs::set_permissions(
+        dir.join("bin/ardurover"),
+        std::fs::Permissions::from_mode(0o755),
+    )
+    .expect("chmod");
+    assert_eq!(common::ardupilot::firmware_in(&dir), Ok(dir.clone()));
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// GIVEN ArduRover and ArduCopter SITL just launched, with the same home

@@ -7,18 +7,55 @@ use std::net::UdpSocket;
 use std::path::PathBuf;
 use std::process::Command;
 
-/// Where the firmware is, or why the test is skipped.
-pub fn firmware_dir() -> Result<PathBuf, String> {
-    let dir = std::env::var_os("TANDEM_ARDUPILOT_DIR").ok_or_else(|| {
-        "TANDEM_ARDUPILOT_DIR is not set (point it at a folder with bin/arducopter, bin/ardurover, params/ and start.sh, e.g. ../shared/ardupilot)".to_string()
-    })?;
-    let dir = PathBuf::from(dir);
-    for f in ["bin/arducopter", "bin/ardurover", "params/copter.parm"] {
-        if !dir.join(f).exists() {
-            return Err(format!("{} has no {f}", dir.display()));
-        }
+/// What the tests start the firmware from, inside `$TANDEM_ARDUPILOT_DIR`
+/// (the binaries and the parameter files of `start.sh`).
+pub const FIRMWARE_FILES: [&str; 5] = [
+    "bin/arducopter",
+    "bin/ardurover",
+    "params/copter.parm",
+    "params/rover.parm",
+    "params/rover-skid.parm",
+];
+
+/// Where the firmware is: `Ok(None)` when `TANDEM_ARDUPILOT_DIR` is not set
+/// (the tests skip, saying so), the folder when it holds the firmware, and
+/// an error naming what is missing when it does not: a folder given that
+/// cannot be flown is a broken set-up, not a reason to pass.
+pub fn firmware_dir() -> Result<Option<PathBuf>, String> {
+    match std::env::var_os("TANDEM_ARDUPILOT_DIR") {
+        None => Ok(None),
+        Some(dir) => firmware_in(&PathBuf::from(dir)).map(Some),
     }
-    Ok(dir)
+}
+
+/// `dir` if it holds every one of [`FIRMWARE_FILES`] (the binaries
+/// executable), else every one that is missing, named.
+pub fn firmware_in(dir: &std::path::Path) -> Result<PathBuf, String> {
+    use std::os::unix::fs::PermissionsExt;
+    let missing: Vec<String> = FIRMWARE_FILES
+        .iter()
+        .filter_map(|f| {
+            let meta = std::fs::metadata(dir.join(f));
+            let usable = match &meta {
+                Ok(m) if f.starts_with("bin/") => m.is_file() && m.permissions().mode() & 0o111 != 0,
+                Ok(m) => m.is_file(),
+                Err(_) => false,
+            };
+            (!usable).then(|| match meta {
+                Ok(_) => format!("{f} (not an executable file)"),
+                Err(_) => f.to_string(),
+            })
+        })
+        .collect();
+    if missing.is_empty() {
+        Ok(dir.to_path_buf())
+    } else {
+        Err(format!(
+            "TANDEM_ARDUPILOT_DIR={} does not hold the firmware: missing {} (point it at a folder like ../shared/ardupilot, or unset it to skip the firmware tests)",
+            dir.display(),
+            missing.join(", ")
+        ))
+    }
 }
 
 /// A free UDP port on loopback (the SITL sends to it; we listen there).
