@@ -253,3 +253,69 @@ fn the_field_tables_reach_the_simulator_configuration() {
     assert_eq!(plain.sim.landing_target, None);
     assert_eq!(plain.sim.world.rover_params.min_turn_radius_m, 0.0);
 }
+
+/// The known obstacle of the clearance test: (x, y, body radius), m.
+const MAPPED_OBSTACLE: (f64, f64, f64) = (5.0, -0.9, 0.2);
+/// The UGV's GPS error there: its reports read this far north of where it
+/// is, m.
+const UGV_BIAS_NORTH_M: f64 = 0.6;
+
+/// GIVEN a 10 m line with a mapped obstacle 0.9 m to its right (its 0.8 m
+/// avoidance circle clear of the line), the world's obstacle where the map
+/// says, no perception source, and the UGV's GPS reading 0.6 m north of
+/// the truth from power-on WHEN the formation flies the line in lockstep
+/// THEN the controller believes the UGV passed the obstacle 0.45 m clear
+/// (its own reported positions), while the world's UGV, 0.6 m south of
+/// that, touched it: the summary's clearance and collisions are the
+/// world's (one collision, a negative clearance), not the controller's.
+#[test]
+fn the_world_judges_a_clearance_the_controller_saw_otherwise() {
+    let (ox, oy, radius_m) = MAPPED_OBSTACLE;
+    let m = common::mission_from(
+        &common::MissionText::waypoints("a mapped obstacle and a biased GPS", "[[0, 0], [10, 0]]")
+            .ugv_start(-0.15, 0.0, 0.0)
+            .uav_start(-0.15, 0.0, 1.5)
+            .avoidance(1.2, 0.8)
+            .obstacle_in("avoidance.known_obstacles", ox, oy, radius_m, "")
+            .obstacle(ox, oy, radius_m)
+            .table("[perception]\nrequired = false")
+            .table(&format!(
+                "[world.gps.ugv]\nbias_north_m = {UGV_BIAS_NORTH_M}"
+            ))
+            .max_mission_s(120.0),
+    );
+    let o = SimOptions {
+        // No perception source: the map is all the controller knows.
+        adjust: Some(|c| c.sim.companion_hz = 0.0),
+        ..SimOptions::default()
+    };
+    let mut rows = Vec::new();
+    let run = lockstep::run_lockstep(&m, &o, &mut |r| rows.push(r.clone()))
+        .unwrap_or_else(|e| panic!("{e:#}"));
+    let s = &run.summary;
+    assert!(s.completed, "{}", s.human());
+    assert!(!rows.is_empty());
+    // The controller's view: its rows hold the UGV where its GPS said.
+    let seen_clearance_m = rows
+        .iter()
+        .map(|r| (r.ugv_x_m - ox).hypot(r.ugv_y_m - oy) - radius_m - m.ugv.body_radius_m)
+        .fold(f64::INFINITY, f64::min);
+    eprintln!(
+        "controller's clearance {seen_clearance_m:.3} m; summary: {}",
+        s.human()
+    );
+    assert!(
+        seen_clearance_m > 0.4,
+        "the controller saw the UGV pass {seen_clearance_m:.3} m clear"
+    );
+    // The summary's: the world's.
+    common::assert_judged_by_world(s);
+    let clearance_m = s
+        .min_obstacle_clearance_m
+        .expect("the world measured a clearance");
+    assert!(
+        clearance_m < 0.0 && (clearance_m - (seen_clearance_m - UGV_BIAS_NORTH_M)).abs() < 0.05,
+        "the world's clearance {clearance_m:.3} m, the controller's {seen_clearance_m:.3} m"
+    );
+    assert_eq!(s.collisions, 1, "{}", s.human());
+}
