@@ -245,3 +245,51 @@ fn avoidance_without_a_perception_source_does_not_start_unless_told() {
     let run = lockstep::run_lockstep(&m, &o, &mut |_| {}).expect("flies blind when told to");
     assert!(run.summary.completed, "{}", run.summary.human());
 }
+
+/// GIVEN the lone-obstacle scenario (a 0.2 m obstacle at (5, −0.3))
+/// reported as a ring of range sectors, whose centre tandem puts
+/// `perception.obstacle_radius_m` beyond the nearest return, WHEN it is
+/// flown with that radius set to the obstacle's own 0.2 m and to 0.6 m
+/// THEN the planner's arc goes round a centre near the obstacle (within a
+/// sector's width of it) with the first, and 0.4 m farther out along the
+/// line of sight with the second: the mission's radius is the one the
+/// supervisor places sector obstacles with.
+#[test]
+fn the_missions_sector_obstacle_radius_places_the_obstacle() {
+    let base = common::mission("avoid_1_lone.toml");
+    let truth = base.world.obstacles[0].clone();
+    let arc_centre = |radius_m: f64| {
+        let mut m = base.clone();
+        m.perception.obstacle_radius_m = radius_m;
+        let o = SimOptions {
+            adjust: Some(sectors),
+            ..SimOptions::default()
+        };
+        let run = lockstep::run_lockstep(&m, &o, &mut |_| {}).expect("flies");
+        let s = &run.summary;
+        assert!(s.completed, "radius {radius_m}: {}", s.human());
+        common::assert_judged_by_world(s);
+        assert_eq!(s.collisions, 0, "radius {radius_m}: {}", s.human());
+        let arc = run
+            .arcs
+            .first()
+            .unwrap_or_else(|| panic!("radius {radius_m}: no arc"));
+        eprintln!(
+            "sector radius {radius_m} m: arc centre {:?}, clearance {:?}",
+            arc.centre_m, s.min_obstacle_clearance_m
+        );
+        arc.centre_m
+    };
+    let [x, y] = arc_centre(truth.radius_m);
+    let [x_far, y_far] = arc_centre(0.6);
+    // Measured 0.077 m: the sector's direction, not the return's.
+    let off_m = (x - truth.x_m).hypot(y - truth.y_m);
+    assert!(off_m < 0.1, "{off_m:.3} m off the obstacle");
+    let moved_m = (x_far - x).hypot(y_far - y);
+    assert!(
+        (moved_m - (0.6 - truth.radius_m)).abs() < 0.02,
+        "a 0.4 m larger radius moved the centre {moved_m:.3} m"
+    );
+    // Farther from the rover, which comes from the left (x < 5).
+    assert!(x_far > x, "{x_far} <= {x}");
+}
