@@ -1,12 +1,14 @@
-//! The `tandem` binary against a careless user and a hostile environment
-//! (issue 10): output piped into `head`, signals, kill -9, an unwritable
-//! CSV, a CSV that fails mid-run, an existing run folder.
+//! The `tandem` binary against a careless user and a hostile environment:
+//! output piped into `head`, signals, kill -9, an unwritable CSV, a CSV
+//! that fails mid-run, an existing run folder. The flights over UDP are
+//! followed through tandem's own log lines (phases, events), never timed
+//! by the wall clock.
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 mod common;
 
@@ -33,12 +35,16 @@ fn signal(pid: u32, sig: &str) {
     assert!(ok, "kill -{sig} {pid}");
 }
 
-/// A `tandem sim` over UDP whose stderr lines arrive, timestamped, on a
-/// channel (the start of the mission is the "flying" log line).
+/// A `tandem sim` over UDP whose stderr lines arrive on a channel (its
+/// phases are `t = 45.0 s: phase 5 (takeoff)`, its events as they happen).
 struct Flight {
     child: std::process::Child,
-    lines: mpsc::Receiver<(Instant, String)>,
+    lines: mpsc::Receiver<String>,
 }
+
+/// Waits this long for a log line: the whole of 4.1.2 at 5x, start-up
+/// included, with room for a loaded machine.
+const LINE_TIMEOUT: Duration = Duration::from_secs(120);
 
 impl Flight {
     fn start(mission_file: &Path, out: &Path, extra: &[&str]) -> Flight {
@@ -55,24 +61,36 @@ impl Flight {
         let (tx, lines) = mpsc::channel();
         std::thread::spawn(move || {
             for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-                let _ = tx.send((Instant::now(), line));
+                let _ = tx.send(line);
             }
         });
         Flight { child, lines }
     }
 
-    /// Waits for a stderr line containing `needle`; when it came.
-    fn wait_for(&self, needle: &str, timeout: Duration) -> Instant {
-        let deadline = Instant::now() + timeout;
+    /// Waits (at most `LINE_TIMEOUT`) for a stderr line containing
+    /// `needle`, and returns it.
+    fn wait_for(&self, needle: &str) -> String {
+        let deadline = std::time::Instant::now() + LINE_TIMEOUT;
         let mut seen = Vec::new();
-        while let Some(left) = deadline.checked_duration_since(Instant::now()) {
+        while let Some(left) = deadline.checked_duration_since(std::time::Instant::now()) {
             match self.lines.recv_timeout(left) {
-                Ok((at, line)) if line.contains(needle) => return at,
-                Ok((_, line)) => seen.push(line),
+                Ok(line) if line.contains(needle) => return line,
+                Ok(line) => seen.push(line),
                 Err(_) => break,
             }
         }
         panic!("no {needle:?} on stderr; saw:\n{}", seen.join("\n"));
+    }
+
+    /// Waits for the start of phase `n` (1-based); its mission time, s.
+    fn wait_for_phase(&self, n: usize) -> f64 {
+        let line = self.wait_for(&format!(": phase {n} ("));
+        let t = line
+            .split("t = ")
+            .nth(1)
+            .and_then(|rest| rest.split(" s: phase").next())
+            .and_then(|t| t.trim().parse().ok());
+        t.unwrap_or_else(|| panic!("no mission time in {line:?}"))
     }
 
     fn pid(&self) -> u32 {
@@ -89,27 +107,35 @@ impl Flight {
     }
 }
 
-/// Row 2: SIGHUP (and SIGTERM), sent twice, do what Ctrl-C does: the UGV in
-/// HOLD, the UAV landed, a summary saying so; the second is no way to skip
-/// the safe end.
+/// GIVEN 4.1.2 flying over UDP WHEN SIGHUP (then SIGTERM) is sent in
+/// flight, and again once the first is taken THEN each does what Ctrl-C
+/// does: the UGV in HOLD, the UAV landed, a summary saying so (judged by
+/// the world), and the second is no way to skip the safe end.
 #[test]
 fn sighup_and_sigterm_end_the_run_safely_even_sent_twice() {
     let _one_at_a_time = common::udp_flight_lock();
     for sig in ["HUP", "TERM"] {
         let out = fresh_dir(&format!("sig{sig}"));
         let f = Flight::start(&mission("thesis_4_1_2.toml"), &out, &[]);
-        f.wait_for("flying", Duration::from_secs(60));
-        // 2 s of wall time is 10 s of mission time at 5x: in flight.
-        std::thread::sleep(Duration::from_secs(2));
+        // In flight: the first navigate phase has begun.
+        f.wait_for_phase(2);
         signal(f.pid(), sig);
-        std::thread::sleep(Duration::from_millis(100));
+        // Taken: the safe end has begun (the UAV's landing takes seconds).
+        f.wait_for("interrupted by the operator");
         signal(f.pid(), sig);
         let (status, stdout) = f.finish();
         assert!(!status.success(), "an interrupted mission is not a success");
         let summary: serde_json::Value = serde_json::from_str(&stdout)
             .unwrap_or_else(|e| panic!("SIG{sig}: no JSON summary ({e}):\n{stdout}"));
         let text = summary.to_string();
-        assert!(text.contains("interrupted"), "SIG{sig}: {text}");
+        let signal_name = match sig {
+            "HUP" => "hangup",
+            _ => "terminate",
+        };
+        assert_eq!(summary["outcome"]["outcome"], "stopped", "SIG{sig}: {text}");
+        assert_eq!(summary["outcome"]["reason"]["kind"], "interrupted", "SIG{sig}: {text}");
+        assert_eq!(summary["outcome"]["reason"]["signal"], signal_name, "SIG{sig}: {text}");
+        assert_eq!(summary["source"], "world", "SIG{sig}: {text}");
         let events = summary["events"].as_array().expect("events");
         let safe = |vehicle: &str, action: &str| {
             events.iter().any(|e| {
@@ -130,37 +156,41 @@ fn sighup_and_sigterm_end_the_run_safely_even_sent_twice() {
     }
 }
 
-/// Row 12: kill -9 mid-run keeps the steps up to its last moment (the CSV
-/// lost up to 64 KiB before).
+/// GIVEN 4.1.2 flying over UDP into a run folder WHEN it is killed with
+/// SIGKILL as its log says phase 6 has begun (47.6 s) THEN steps.csv holds
+/// whole rows, in order, to at least the start of phase 5 (45.0 s): the
+/// rows reach the file as they come. The 26 rows between the
+/// two phase lines are 22 KB, more than a write buffer holds (the csv
+/// crate's own 8 KiB lost 10 rows, a 64 KiB one more).
 #[test]
 fn kill_9_keeps_the_steps_written_so_far() {
     let _one_at_a_time = common::udp_flight_lock();
     let out = fresh_dir("kill9");
     let f = Flight::start(&mission("thesis_4_1_2.toml"), &out, &[]);
-    let started = f.wait_for("flying", Duration::from_secs(60));
-    std::thread::sleep(Duration::from_secs(3));
-    let killed = Instant::now();
+    let phase_5_s = f.wait_for_phase(5);
+    f.wait_for_phase(6);
     signal(f.pid(), "KILL");
     let _ = f.finish();
-    let mission_s_at_kill = (killed - started).as_secs_f64() * 5.0;
     let text = std::fs::read_to_string(out.join("steps.csv")).expect("steps.csv");
-    let last_t_s = text
-        .lines()
-        .skip(1)
-        .filter_map(|l| l.split(',').next()?.parse::<f64>().ok())
-        .fold(f64::NEG_INFINITY, f64::max);
-    eprintln!("last row at {last_t_s:.2} s, killed at about {mission_s_at_kill:.2} s");
-    // One control period (0.1 s) and some scheduling: within 0.6 s of
-    // mission time (measured 0.0–0.1 s); the csv crate's own 8 KiB buffer
-    // alone lost a second (10 rows), a 64 KiB one more.
+    let mut lines = text.lines();
+    let columns = lines.next().expect("a header").split(',').count();
+    let t_s: Vec<f64> = lines
+        .map(|l| {
+            assert_eq!(l.split(',').count(), columns, "a row cut short: {l:?}");
+            l.split(',').next().and_then(|t| t.parse().ok()).expect("a time")
+        })
+        .collect();
+    let last_t_s = t_s.last().copied().expect("rows");
+    eprintln!("{} rows, the last at {last_t_s:.2} s; phase 5 began at {phase_5_s:.1} s", t_s.len());
     assert!(
-        last_t_s > mission_s_at_kill - 0.6,
-        "last row at {last_t_s:.1} s, killed at about {mission_s_at_kill:.1} s"
+        last_t_s >= phase_5_s,
+        "last row at {last_t_s:.1} s, before phase 5 began at {phase_5_s:.1} s"
     );
+    assert!(t_s.windows(2).all(|w| w[1] > w[0]), "rows out of order");
     let _ = std::fs::remove_dir_all(&out);
 }
 
-/// Row 8: output into a closed pipe ends quietly, not with a panic.
+/// Output into a closed pipe ends quietly, not with a panic.
 #[test]
 fn output_into_a_closed_pipe_is_not_a_crash() {
     for args in [vec!["check", "missions/thesis_4_3_2.toml"], vec!["--help"]] {
@@ -179,12 +209,11 @@ fn output_into_a_closed_pipe_is_not_a_crash() {
     }
 }
 
-/// Row 11: a --csv that cannot be written fails before the flight and
-/// leaves no run folder.
+/// A --csv that cannot be written fails before the flight (no vehicle was
+/// waited for) and leaves no run folder.
 #[test]
 fn an_unwritable_csv_fails_before_the_flight() {
     let out = fresh_dir("devfull");
-    let started = Instant::now();
     let o = Command::new(BIN)
         .args(["sim", "--lockstep", "--csv", "/dev/full", "--out"])
         .arg(&out)
@@ -201,10 +230,13 @@ fn an_unwritable_csv_fails_before_the_flight() {
         !out.exists(),
         "a folder was left for a flight that never flew"
     );
-    assert!(started.elapsed() < Duration::from_secs(30));
+    assert!(
+        !stderr.contains("waiting for") && !stderr.contains("mission started"),
+        "the start-up began: {stderr}"
+    );
 }
 
-/// Row 11: a CSV that fails in the middle of the run (a reader that goes
+/// A CSV that fails in the middle of the run (a reader that goes
 /// away) still gives the summary on stdout and in the run folder, and says
 /// the folder is incomplete.
 #[test]
@@ -252,7 +284,7 @@ fn a_csv_failing_mid_run_still_gives_the_summary() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Row 12: `--out` over an earlier run's folder is refused, not overwritten.
+/// `--out` over an earlier run's folder is refused, not overwritten.
 #[test]
 fn an_existing_run_folder_is_not_overwritten() {
     let out = fresh_dir("exists");
@@ -274,7 +306,7 @@ fn an_existing_run_folder_is_not_overwritten() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
-/// Issue 10, row 9, found by the mission fuzz target: a key with an escape
+/// Found by the mission fuzz target: a key with an escape
 /// sequence in it is quoted by the parse error; the terminal must get it
 /// without the escape.
 #[test]

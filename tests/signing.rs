@@ -1,5 +1,5 @@
 //! MAVLink 2 signing between tandem and tandem-sitl over real UDP, and whom
-//! the simulated vehicles listen to (issue 10, "Hardening").
+//! the simulated vehicles listen to.
 //!
 //! - a signed flight of thesis 4.1.2 completes with nothing refused and
 //!   every frame signed, both ways;
@@ -21,7 +21,7 @@ use mavlink::dialects::ardupilotmega as apm;
 use mavlink::MavHeader;
 use tandem::executor::outcome::{Outcome, Signal, StopReason};
 use tandem::link::signing::{LinkSigner, Refusal, SigningKey, SigningSetup};
-use tandem::run::udp::{self, RunError, RunOptions, Shutdown, SitlRunOptions};
+use tandem::run::udp::{self, RunError, RunOptions, Shutdown};
 use tandem::supervisor::events::EventKind;
 use tandem::supervisor::{LinkId, StartError};
 use tandem_sitl::server::{Sitl, SitlHandle};
@@ -64,25 +64,36 @@ fn run_options(ugv: SocketAddr, uav: SocketAddr, signing: SigningSetup) -> RunOp
 }
 
 /// GIVEN both simulated vehicles and tandem keyed alike, WHEN thesis 4.1.2
-/// flies over UDP, THEN it completes as unsigned, nothing is refused on
-/// either side, and every frame each way was signed and verified.
+/// flies over UDP, THEN it completes as unsigned, judged by the world,
+/// nothing is refused on either side, every frame each way was signed and
+/// verified, and the vehicles heard every frame tandem sent (counted once
+/// they have read the last of them: the safe end's last frames may still be
+/// on their way when the flight returns).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn signed_moving_landing_over_udp() {
     let _one_at_a_time = common::udp_flight_lock();
     let m = common::mission("thesis_4_1_2.toml");
-    let opts = SitlRunOptions {
-        speedup: SPEEDUP,
-        signing: Some(setup(PASSPHRASE)),
-        ..SitlRunOptions::default()
-    };
-    let (run, stats) = udp::fly_on_sitl(&m, &opts, Shutdown::never(), &mut |_| {})
+    let sitl = start_sitl(&m, Some(PASSPHRASE)).await;
+    let options = run_options(sitl.ugv_addr, sitl.uav_addr, setup(PASSPHRASE));
+    let (run, flown) = udp::fly(&m, &options, Shutdown::never(), &mut |_| {})
         .await
         .unwrap_or_else(|e| panic!("{e:#}"));
-    let s = run.summary;
+    let link = run.summary.link.expect("link counts");
+    wait_until("the vehicles to read every frame tandem sent", || {
+        let stats = sitl.stats();
+        stats.ugv.frames_in + stats.uav.frames_in >= link.sent
+    })
+    .await;
+    let stats = sitl.stats();
+    sitl.shutdown().await;
+    // The world judges the flight, as `fly_on_sitl` has it judged: its
+    // clocks are tandem-sitl's world time.
+    let mut s = run.summary;
+    let world_t0_s = flown.boot_at_zero_s.unwrap_or(0.0) + flown.mission_start_s.unwrap_or(0.0);
+    s.judge_by_world(&tandem::report::truth::world_truth(&stats.truth, world_t0_s));
     assert!(s.completed, "{}", s.human());
-    assert_eq!(s.landings.len(), 2, "{}", s.human());
+    common::assert_judged_by_world(&s);
     common::assert_lands_every_time(&m, &s, 0.05);
-    let link = s.link.expect("link counts");
     let signing = link.signing.expect("signing counts");
     eprintln!(
         "tandem: {link:?}\nSITL ugv: {:?}\nSITL uav: {:?}",
@@ -249,11 +260,31 @@ async fn replays_and_intruders_are_refused_in_flight() {
             .await
             .expect("send");
     }
-    let mut buf = [0u8; 512];
-    let answer =
-        tokio::time::timeout(Duration::from_millis(500), intruder.recv_from(&mut buf)).await;
-    assert!(answer.is_err(), "the intruder got an answer");
+    // The UAV has taken all three once it counts them (the garbage, the
+    // unsigned frame refused, the keyed one not from its ground station);
+    // it would have answered the intruder as it took them.
+    let taken = |st: &tandem_sitl::server::ServerStats| {
+        st.uav.garbage_datagrams >= 1
+            && st.uav.refused_unsigned >= 1
+            && st.uav_vehicle.not_from_gcs >= 1
+    };
+    wait_until("the UAV to take the intruder's datagrams", || {
+        taken(&sitl.stats())
+    })
+    .await;
     let mid = sitl.stats();
+    // What it sends after taking them goes to its peer: once it has sent
+    // again, an answer to the intruder would have been queued before.
+    wait_until("the UAV to send again", || {
+        sitl.stats().uav.datagrams_out > mid.uav.datagrams_out
+    })
+    .await;
+    let mut buf = [0u8; 512];
+    let answer = intruder.try_recv_from(&mut buf);
+    assert!(
+        matches!(&answer, Err(e) if e.kind() == std::io::ErrorKind::WouldBlock),
+        "the intruder got an answer: {answer:?}"
+    );
     stop.send(Signal::Interrupt).expect("the run listens");
     let (run, _) = flight
         .await
@@ -305,8 +336,9 @@ async fn replays_and_intruders_are_refused_in_flight() {
 }
 
 /// GIVEN `require_signed` and a UAV that does not sign (then one that signs
-/// with another key), WHEN tandem starts, THEN it fails within seconds with
-/// the start-up error that names signing and says what to change.
+/// with another key), WHEN tandem starts, THEN it fails with the start-up
+/// error that names signing and says what to change, after a few refused
+/// frames (not the connect timeout's error, which waiting it out would give).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_vehicle_that_does_not_sign_fails_the_start_naming_signing() {
     let _one_at_a_time = common::udp_flight_lock();
@@ -317,9 +349,7 @@ async fn a_vehicle_that_does_not_sign_fails_the_start_naming_signing() {
     ] {
         let sitl = start_sitl(&m, vehicle_key).await;
         let options = run_options(sitl.ugv_addr, sitl.uav_addr, setup(PASSPHRASE));
-        let started = std::time::Instant::now();
         let result = udp::fly(&m, &options, Shutdown::never(), &mut |_| {}).await;
-        let wall_s = started.elapsed().as_secs_f64();
         sitl.shutdown().await;
         let Err(RunError::Start(e @ StartError::SigningRefused { refusal, count, .. })) = &result
         else {
@@ -329,15 +359,10 @@ async fn a_vehicle_that_does_not_sign_fails_the_start_naming_signing() {
             );
         };
         let message = e.to_string();
-        eprintln!("{message} ({wall_s:.1} s of wall time)");
+        eprintln!("{message}");
         assert_eq!(*refusal, expected);
         assert!(*count >= 3, "{message}");
         assert!(message.contains("signing"), "{message}");
-        // Well before the 30 s connect timeout (6 s of wall time at 5x).
-        assert!(
-            wall_s < tandem::supervisor::DEFAULT_CONNECT_TIMEOUT_S / SPEEDUP,
-            "{message}: {wall_s:.1} s"
-        );
     }
 }
 

@@ -342,9 +342,17 @@ fn the_udp_server_survives_hostile_datagrams() {
             std::thread::sleep(std::time::Duration::from_millis(2));
         }
     }
-    std::thread::sleep(std::time::Duration::from_millis(500));
-    // THEN it counted every one, still answers with HEARTBEATs, and its
-    // vehicles are where finite numbers say
+    // THEN it counts every one (waited for, as the server reads them),
+    // still answers with HEARTBEATs, and its vehicles are where finite
+    // numbers say
+    let counted = || {
+        let stats = sitl.stats();
+        stats.ugv.datagrams_in + stats.uav.datagrams_in
+    };
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    while counted() < datagrams.len() as u64 && std::time::Instant::now() < deadline {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
     let stats = sitl.stats();
     assert_eq!(
         stats.ugv.datagrams_in + stats.uav.datagrams_in,
