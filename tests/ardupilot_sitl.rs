@@ -248,7 +248,18 @@ async fn tandem_and_arducopter_sign_and_check_alike() {
         .send_to(&unsigned(&key_it), vehicle)
         .await
         .expect("send");
-    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    // Keyed once it signs what it sends (MAVLink 2, incompat flag 1).
+    let deadline = tokio::time::Instant::now() + std::time::Duration::from_secs(10);
+    loop {
+        let left = deadline
+            .checked_duration_since(tokio::time::Instant::now())
+            .expect("ArduCopter signs its frames within 10 s of SETUP_SIGNING");
+        if let Ok(Ok((n, _))) = tokio::time::timeout(left, socket.recv_from(&mut buf)).await {
+            if n > 2 && buf[0] == 0xFD && buf[2] & 0x01 != 0 {
+                break;
+            }
+        }
+    }
 
     socket
         .send_to(&unsigned(&request), vehicle)

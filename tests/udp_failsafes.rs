@@ -4,7 +4,6 @@
 
 mod common;
 
-use std::time::Duration;
 use tandem::executor::outcome::{Outcome, Signal, StopReason, Vehicle};
 use tandem::run::lockstep::SimOptions;
 use tandem::run::udp::{self, Shutdown, SitlRunOptions};
@@ -59,18 +58,25 @@ async fn two_second_uav_cut_over_udp() {
     );
 }
 
-/// SIGTERM mid-mission over UDP: the UGV goes to HOLD and the UAV lands.
+/// Mission time the SIGTERM is sent at, s: in flight, in formation.
+const SIGTERM_AT_S: f64 = 15.0;
+
+/// GIVEN 4.1.2 over UDP WHEN SIGTERM comes 15 s into the mission (sent as
+/// the run's rows reach that mission time) THEN the UGV goes to HOLD and the
+/// UAV lands.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn sigterm_over_udp_makes_both_safe() {
     let _one_at_a_time = common::udp_flight_lock();
     let m = common::mission("thesis_4_1_2.toml");
     let (tx, shutdown) = Shutdown::channel();
-    // About 15 s of the SITL's time after the start-up.
-    tokio::spawn(async move {
-        tokio::time::sleep(Duration::from_secs_f64(20.0 / SPEEDUP)).await;
-        let _ = tx.send(Signal::Terminate);
-    });
-    let (run, _) = udp::fly_on_sitl(&m, &opts(LinkConfig::default()), shutdown, &mut |_| {})
+    let mut sent = false;
+    let mut on_row = |row: &tandem::run::lockstep::Row| {
+        if !sent && row.t_s >= SIGTERM_AT_S {
+            sent = true;
+            let _ = tx.send(Signal::Terminate);
+        }
+    };
+    let (run, _) = udp::fly_on_sitl(&m, &opts(LinkConfig::default()), shutdown, &mut on_row)
         .await
         .unwrap_or_else(|e| panic!("{e:#}"));
     let s = &run.summary;

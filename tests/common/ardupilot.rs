@@ -221,8 +221,22 @@ fn spawn(
         .stderr(out)
         .spawn()
         .unwrap_or_else(|e| panic!("cannot start {binary}: {e}"));
-    // Its ports are taken once it runs: the next one looks again.
-    std::thread::sleep(std::time::Duration::from_millis(300));
+    // The next one looks for a free instance again: wait until this one
+    // holds its TCP ports (the serial ports not given as UDP listen there
+    // from its start), so two never pick the same.
+    let ports: Vec<u16> = (0..4).map(|k| 5760 + 10 * instance as u16 + k).collect();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    while ports
+        .iter()
+        .all(|p| std::net::TcpListener::bind(("0.0.0.0", *p)).is_ok())
+    {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "{binary} took none of TCP ports {ports:?} within 30 s (see {})",
+            cwd.join("out.txt").display()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
     child
 }
 
