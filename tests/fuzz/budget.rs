@@ -417,29 +417,41 @@ pub fn sample<S: Strategy>(strategy: &S, seed: u64, n: u64) -> Vec<S::Value> {
         .collect()
 }
 
-/// Runs `check` on every saved input of `target`; returns how many there were.
+/// Runs `check` on every saved input of `target` (its corpus,
+/// `tests/fuzz_regressions/<target>/`), failing on the first that breaks
+/// the target's property; returns each input's file name and class, in
+/// name order. A corpus that is missing or holds no input fails the
+/// replay: a replay of nothing would pass without checking anything.
 pub fn replay<T: Debug>(
     target: &str,
     check: &dyn Fn(&T) -> Verdict,
     persist: &Persist<T>,
-) -> usize {
+) -> Vec<(String, Class)> {
     let dir = regressions_dir(target);
-    let mut files: Vec<PathBuf> = match std::fs::read_dir(&dir) {
-        Ok(entries) => entries
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|x| x == persist.ext))
-            .collect(),
-        Err(_) => Vec::new(),
-    };
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{target}: no corpus to replay at {}: {e}", dir.display()))
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == persist.ext))
+        .collect();
     files.sort();
-    for file in &files {
-        let bytes = std::fs::read(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
-        let value = (persist.load)(&bytes);
-        if let Err(why) = guarded(check, &value) {
-            panic!("{}: {why}\ninput: {value:?}", file.display());
-        }
-    }
-    files.len()
+    assert!(
+        !files.is_empty(),
+        "{target}: no *.{} input in {} to replay",
+        persist.ext,
+        dir.display()
+    );
+    files
+        .iter()
+        .map(|file| {
+            let bytes =
+                std::fs::read(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+            let value = (persist.load)(&bytes);
+            let class = guarded(check, &value)
+                .unwrap_or_else(|why| panic!("{}: {why}\ninput: {value:?}", file.display()));
+            let name = file.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+            (name, class)
+        })
+        .collect()
 }
 
 /// Hex text of bytes (saved byte inputs stay readable in a diff).

@@ -156,7 +156,7 @@ fn fuzz_expression_evaluator() {
 
 #[test]
 fn saved_expression_inputs_still_pass() {
-    let n = budget::replay(TARGET, &check, &PERSIST);
+    let n = budget::replay(TARGET, &check, &PERSIST).len();
     assert!(
         n >= 1,
         "tests/fuzz_regressions/{TARGET}/ holds the issue's `8e-1*s` ({n} found)"

@@ -16,10 +16,11 @@
 //! - `sitl`: tandem-sitl's datagram decoding and vehicles, physics stepped
 //!   (`sitl_link`).
 //!
-//! Inputs that failed once are kept in `tests/fuzz_regressions/<target>/`
-//! and replayed by each target's `saved_*` test; the hostile
-//! missions and what the fuzzing found have tests of their own
-//! (`regressions`).
+//! Each target's corpus is `tests/fuzz_regressions/<target>/`: the inputs
+//! that failed once and hostile ones picked by hand, replayed by the
+//! target's `saved_*` test, which fails without a corpus (a replay of
+//! nothing checks nothing); the hostile missions and what the fuzzing
+//! found have tests of their own (`regressions`).
 //!
 //! Short (default, ~5 s per target): `cargo test --test fuzz`.
 //! Longer: `TANDEM_FUZZ_SECONDS=600 cargo test --release --test fuzz -- --nocapture`;

@@ -917,7 +917,7 @@ fn fuzz_mission_parser() {
 
 #[test]
 fn saved_mission_inputs_still_pass() {
-    let n = budget::replay(TARGET, &check, &PERSIST);
+    let n = budget::replay(TARGET, &check, &PERSIST).len();
     assert!(
         n >= 7,
         "the issue's hostile missions are in tests/fuzz_regressions/{TARGET}/ ({n} found)"
@@ -1044,7 +1044,7 @@ fn fuzz_mission_flights() {
 
 #[test]
 fn saved_flight_inputs_still_pass() {
-    let n = budget::replay(FLIGHT_TARGET, &check_flight, &PERSIST);
+    let n = budget::replay(FLIGHT_TARGET, &check_flight, &PERSIST).len();
     assert!(
         n >= 1,
         "tests/fuzz_regressions/{FLIGHT_TARGET}/ holds the hang found ({n} found)"

@@ -293,10 +293,18 @@ fn fuzz_sitl_datagrams() {
     report.assert_share_at_least("handled", 0.5);
 }
 
+/// GIVEN the corpus (`tests/fuzz_regressions/sitl/`: NaN, infinite and
+/// huge setpoints and take-offs to the flying vehicles, an unknown mode, a
+/// NaN arm and a stream flood to the cold copter, and what fuzzing saved)
+/// WHEN each input is replayed THEN the property holds, and each reached a
+/// vehicle (an input that decodes to nothing tests nothing).
 #[test]
 fn saved_sitl_inputs_still_pass() {
-    let n = budget::replay(TARGET, &check, &PERSIST);
-    eprintln!("replayed {n} sitl inputs");
+    let replayed = budget::replay(TARGET, &check, &PERSIST);
+    eprintln!("replayed {} sitl inputs: {replayed:?}", replayed.len());
+    for (file, class) in &replayed {
+        assert_eq!(*class, "handled", "{file} reached no vehicle");
+    }
 }
 
 /// Datagrams sent to the UDP server by the test below.

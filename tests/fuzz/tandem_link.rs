@@ -323,9 +323,37 @@ fn fuzz_supervisor_in_flight() {
     report.assert_share_at_least("run ended", 0.005);
 }
 
+/// GIVEN the decode corpus (`tests/fuzz_regressions/link_decode/`: NaN and
+/// out-of-range positions among good ones, sectors of no width, a landing
+/// target at infinity, a position beyond the poles, and what fuzzing saved)
+/// WHEN each is replayed THEN the property holds, and each reached the
+/// codec and was refused there, in part at least.
 #[test]
-fn saved_link_inputs_still_pass() {
-    let decode = budget::replay(DECODE_TARGET, &check_stream, &STREAM_PERSIST);
-    let supervisor = budget::replay(SUPERVISOR_TARGET, &check_supervisor, &SUPERVISOR_PERSIST);
-    eprintln!("replayed {decode} decode and {supervisor} supervisor inputs");
+fn saved_link_decode_inputs_still_pass() {
+    let replayed = budget::replay(DECODE_TARGET, &check_stream, &STREAM_PERSIST);
+    eprintln!("replayed {} decode inputs: {replayed:?}", replayed.len());
+    for (file, class) in &replayed {
+        assert!(
+            matches!(*class, "rejected" | "decoded and rejected"),
+            "{file}: {class}"
+        );
+    }
+}
+
+/// GIVEN the supervisor corpus (`tests/fuzz_regressions/supervisor/`: a
+/// NaN then a 1000 m jump of the UAV on the figure eight, obstacles at
+/// 1e30 m and sectors of no width among the lemniscate's obstacles, the
+/// UAV switched to LOITER on the figure eight, and what fuzzing saved) WHEN
+/// each is replayed THEN the property holds, every input's frames were
+/// parsed, and they reached decisions: some end the run, some do not.
+#[test]
+fn saved_supervisor_inputs_still_pass() {
+    let replayed = budget::replay(SUPERVISOR_TARGET, &check_supervisor, &SUPERVISOR_PERSIST);
+    eprintln!("replayed {} supervisor inputs: {replayed:?}", replayed.len());
+    let classes: Vec<&str> = replayed.iter().map(|(_, c)| *c).collect();
+    assert!(!classes.contains(&"no frame parsed"), "{replayed:?}");
+    assert!(
+        classes.contains(&"run ended") && classes.contains(&"still running"),
+        "{replayed:?}"
+    );
 }
