@@ -101,9 +101,13 @@ async fn fly_cold(dir: &std::path::Path, m: &Mission) -> RunSummary {
 /// ≤ 10 cm and max ≤ 30 cm, the one landing within 10 cm.
 fn assert_figure_eight_figures(s: &RunSummary) {
     assert!(s.completed, "{}", s.human());
-    common::assert_at_most(s, "path error rms", s.path_error_rms_m, 0.03);
-    common::assert_at_most(s, "UAV formation error rms", s.uav_formation_error_rms_m, 0.10);
-    common::assert_at_most(s, "UAV formation error max", s.uav_formation_error_max_m, 0.30);
+    common::assert_rms_at_most(s, (0.03, 0.10));
+    common::assert_at_most(
+        s,
+        "UAV formation error max",
+        s.uav_formation_error_max_m,
+        0.30,
+    );
     assert_eq!(s.landings.len(), 1, "{}", s.human());
     assert!(s.landings[0].offset_m <= 0.10, "{}", s.human());
     // A real run's figures are the controller's view, and say so.

@@ -34,8 +34,14 @@ const CLEARANCE_MARGIN_M: f64 = 0.0005;
 /// ellipse) the detour and the minimum clearance, m.
 const THESIS_LAYOUTS: [(&str, [(f64, f64); 2]); 3] = [
     ("avoid_4_two_close.toml", [(1.964, 0.2987), (2.077, 0.3327)]),
-    ("avoid_5_three_close.toml", [(1.435, 0.3278), (1.857, 0.3367)]),
-    ("avoid_6_two_clusters.toml", [(2.840, 0.3278), (3.664, 0.3360)]),
+    (
+        "avoid_5_three_close.toml",
+        [(1.435, 0.3278), (1.857, 0.3367)],
+    ),
+    (
+        "avoid_6_two_clusters.toml",
+        [(2.840, 0.3278), (3.664, 0.3360)],
+    ),
 ];
 
 /// The 100 random clusters as measured, per model (circles, ellipse): runs
@@ -154,7 +160,9 @@ impl Tally {
             self.completed += 1;
         }
         self.path_error_max_m = self.path_error_max_m.max(f.path_error_max_m);
-        let clearance = f.min_clearance_m.expect("a run among obstacles has a clearance");
+        let clearance = f
+            .min_clearance_m
+            .expect("a run among obstacles has a clearance");
         self.min_clearance_m = self.min_clearance_m.min(clearance);
         self.stops += usize::from(f.stopped);
         self.collisions += f.collisions;
@@ -232,7 +240,12 @@ fn thesis_layouts_with_circles_and_with_the_ellipse() {
         // The detours and clearances README quotes, as measured.
         if let Some((_, measured)) = THESIS_LAYOUTS.iter().find(|(f, _)| *f == name) {
             for (t, (detour_m, clearance_m)) in tallies.iter().zip(measured) {
-                assert_near(&format!("{name} detour"), t.detour_sum_m, *detour_m, DETOUR_MARGIN_M);
+                assert_near(
+                    &format!("{name} detour"),
+                    t.detour_sum_m,
+                    *detour_m,
+                    DETOUR_MARGIN_M,
+                );
                 assert_near(
                     &format!("{name} clearance"),
                     t.min_clearance_m,
@@ -425,7 +438,12 @@ fn random_clusters_with_circles_and_with_the_ellipse() {
     for (t, (stops, worst_detour_m)) in tallies.iter().zip(RANDOM_CLUSTERS) {
         assert_eq!(t.runs, CLUSTERS);
         assert_eq!((t.stops, t.completed), (stops, CLUSTERS - stops));
-        assert_near("worst detour", t.detour_max_m, worst_detour_m, DETOUR_MARGIN_M);
+        assert_near(
+            "worst detour",
+            t.detour_max_m,
+            worst_detour_m,
+            DETOUR_MARGIN_M,
+        );
     }
 }
 

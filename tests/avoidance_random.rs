@@ -121,14 +121,17 @@ fn mission_for(path: TestPath, field: &[(f64, f64, f64)]) -> Mission {
     let (path_toml, until) = path.toml();
     let (x, y, yaw) = path.start();
     common::mission_from(
-        &common::MissionText::navigate(&format!("random obstacle field on the {path:?}"), path_toml)
-            .until(until)
-            .ugv_start(x, y, yaw)
-            .ugv("sensor_range_m = 2.0")
-            .uav_start(x, y, 1.5)
-            .avoidance(1.2, 0.8)
-            .max_mission_s(150.0)
-            .obstacles(field),
+        &common::MissionText::navigate(
+            &format!("random obstacle field on the {path:?}"),
+            path_toml,
+        )
+        .until(until)
+        .ugv_start(x, y, yaw)
+        .ugv("sensor_range_m = 2.0")
+        .uav_start(x, y, 1.5)
+        .avoidance(1.2, 0.8)
+        .max_mission_s(150.0)
+        .obstacles(field),
     )
 }
 

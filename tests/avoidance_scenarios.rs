@@ -172,8 +172,14 @@ fn scenario_2_obstacles_on_either_side_are_passed_on_opposite_sides() {
             .map(|r| r.h1_y_m)
             .collect()
     };
-    let (near_below, near_above) = (on_arc_near(below.centre_m[0]), on_arc_near(above.centre_m[0]));
-    assert!(!near_below.is_empty() && !near_above.is_empty(), "no arc step near an obstacle");
+    let (near_below, near_above) = (
+        on_arc_near(below.centre_m[0]),
+        on_arc_near(above.centre_m[0]),
+    );
+    assert!(
+        !near_below.is_empty() && !near_above.is_empty(),
+        "no arc step near an obstacle"
+    );
     assert!(near_below.iter().all(|&y| y > 0.0), "{near_below:?}");
     assert!(near_above.iter().all(|&y| y < 0.0), "{near_above:?}");
 }

@@ -26,6 +26,18 @@ fn fresh_dir(name: &str) -> PathBuf {
     d
 }
 
+/// `tandem sim --lockstep EXTRA --out OUT` of 4.1.2, to its end.
+fn sim_in_lockstep(extra: &[&std::ffi::OsStr], out: &Path) -> std::process::Output {
+    Command::new(BIN)
+        .args(["sim", "--lockstep"])
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .arg(mission("thesis_4_1_2.toml"))
+        .output()
+        .expect("tandem runs")
+}
+
 fn signal(pid: u32, sig: &str) {
     let ok = Command::new("kill")
         .args([format!("-{sig}"), pid.to_string()])
@@ -133,8 +145,14 @@ fn sighup_and_sigterm_end_the_run_safely_even_sent_twice() {
             _ => "terminate",
         };
         assert_eq!(summary["outcome"]["outcome"], "stopped", "SIG{sig}: {text}");
-        assert_eq!(summary["outcome"]["reason"]["kind"], "interrupted", "SIG{sig}: {text}");
-        assert_eq!(summary["outcome"]["reason"]["signal"], signal_name, "SIG{sig}: {text}");
+        assert_eq!(
+            summary["outcome"]["reason"]["kind"], "interrupted",
+            "SIG{sig}: {text}"
+        );
+        assert_eq!(
+            summary["outcome"]["reason"]["signal"], signal_name,
+            "SIG{sig}: {text}"
+        );
         assert_eq!(summary["source"], "world", "SIG{sig}: {text}");
         let events = summary["events"].as_array().expect("events");
         let safe = |vehicle: &str, action: &str| {
@@ -177,11 +195,17 @@ fn kill_9_keeps_the_steps_written_so_far() {
     let t_s: Vec<f64> = lines
         .map(|l| {
             assert_eq!(l.split(',').count(), columns, "a row cut short: {l:?}");
-            l.split(',').next().and_then(|t| t.parse().ok()).expect("a time")
+            l.split(',')
+                .next()
+                .and_then(|t| t.parse().ok())
+                .expect("a time")
         })
         .collect();
     let last_t_s = t_s.last().copied().expect("rows");
-    eprintln!("{} rows, the last at {last_t_s:.2} s; phase 5 began at {phase_5_s:.1} s", t_s.len());
+    eprintln!(
+        "{} rows, the last at {last_t_s:.2} s; phase 5 began at {phase_5_s:.1} s",
+        t_s.len()
+    );
     assert!(
         last_t_s >= phase_5_s,
         "last row at {last_t_s:.1} s, before phase 5 began at {phase_5_s:.1} s"
@@ -214,12 +238,7 @@ fn output_into_a_closed_pipe_is_not_a_crash() {
 #[test]
 fn an_unwritable_csv_fails_before_the_flight() {
     let out = fresh_dir("devfull");
-    let o = Command::new(BIN)
-        .args(["sim", "--lockstep", "--csv", "/dev/full", "--out"])
-        .arg(&out)
-        .arg(mission("thesis_4_1_2.toml"))
-        .output()
-        .expect("tandem runs");
+    let o = sim_in_lockstep(&["--csv".as_ref(), "/dev/full".as_ref()], &out);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success());
     assert!(
@@ -260,14 +279,10 @@ fn a_csv_failing_mid_run_still_gives_the_summary() {
             let _ = f.read(&mut buf);
         })
     };
-    let o = Command::new(BIN)
-        .args(["sim", "--lockstep", "--json", "--csv"])
-        .arg(&fifo)
-        .arg("--out")
-        .arg(&out)
-        .arg(mission("thesis_4_1_2.toml"))
-        .output()
-        .expect("tandem runs");
+    let o = sim_in_lockstep(
+        &["--json".as_ref(), "--csv".as_ref(), fifo.as_os_str()],
+        &out,
+    );
     reader.join().expect("reader");
     let stdout = String::from_utf8_lossy(&o.stdout);
     let stderr = String::from_utf8_lossy(&o.stderr);
@@ -290,12 +305,7 @@ fn an_existing_run_folder_is_not_overwritten() {
     let out = fresh_dir("exists");
     std::fs::create_dir_all(&out).expect("dir");
     std::fs::write(out.join("summary.json"), "{\"earlier\": true}").expect("write");
-    let o = Command::new(BIN)
-        .args(["sim", "--lockstep", "--out"])
-        .arg(&out)
-        .arg(mission("thesis_4_1_2.toml"))
-        .output()
-        .expect("tandem runs");
+    let o = sim_in_lockstep(&[], &out);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success());
     assert!(stderr.contains("already exists"), "{stderr}");

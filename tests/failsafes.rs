@@ -294,17 +294,12 @@ fn thesis_missions_over_an_impaired_link() {
         let s = &run.summary;
         eprintln!("{file} over an impaired link:\n{}", s.human());
         assert!(s.completed, "{file}: {}", s.human());
-        common::assert_at_most(
+        common::assert_rms_at_most(
             s,
-            "path error rms",
-            s.path_error_rms_m,
-            path_rms_m * (1.0 + MEASURED_MARGIN),
-        );
-        common::assert_at_most(
-            s,
-            "UAV formation error rms",
-            s.uav_formation_error_rms_m,
-            uav_rms_m * (1.0 + MEASURED_MARGIN),
+            (
+                path_rms_m * (1.0 + MEASURED_MARGIN),
+                uav_rms_m * (1.0 + MEASURED_MARGIN),
+            ),
         );
         common::assert_lands_every_time(&m, s, 0.15);
         if file == "thesis_4_1_2.toml" {
@@ -409,13 +404,12 @@ fn the_world_judges_a_landing_the_controller_saw_otherwise() {
     let seen = l.estimated.expect("the controller's view");
     assert!(seen.offset_m < 0.05 && seen.on_platform, "{seen:?}");
 
-    let missed = fly(
-        &m,
-        &SimOptions {
-            adjust: Some(|c| c.sim.uav.position_bias_m = [0.35, 0.0, 0.0]),
-            ..SimOptions::default()
-        },
-    );
+    // The UAV's reports 0.35 m east of where it is.
+    let biased_0_35 = SimOptions {
+        adjust: Some(|c| c.sim.uav.position_bias_m = [0.35, 0.0, 0.0]),
+        ..SimOptions::default()
+    };
+    let missed = fly(&m, &biased_0_35);
     let s = &missed.summary;
     assert_eq!(s.landings.len(), 1, "one touchdown: {}", s.human());
     let l = &s.landings[0];
@@ -426,13 +420,7 @@ fn the_world_judges_a_landing_the_controller_saw_otherwise() {
         s.human()
     );
 
-    let measured = fly(
-        &estimating,
-        &SimOptions {
-            adjust: Some(|c| c.sim.uav.position_bias_m = [0.35, 0.0, 0.0]),
-            ..SimOptions::default()
-        },
-    );
+    let measured = fly(&estimating, &biased_0_35);
     let s = &measured.summary;
     assert_eq!(s.landings.len(), 1, "{}", s.human());
     let l = &s.landings[0];
@@ -485,43 +473,42 @@ fn max_uav_command_mps(rows: &[tandem::run::lockstep::Row]) -> f64 {
 #[test]
 fn implausible_telemetry_is_treated_as_lost() {
     let m = common::mission("ardupilot_figure_eight.toml");
+    let scripted = |script: Vec<Scripted>| SimOptions {
+        script,
+        ..SimOptions::default()
+    };
+    let jump = |at_s: f64, east_m: f64| Scripted::PositionJump {
+        at_s,
+        vehicle: Vehicle::Uav,
+        by_enu_m: [east_m, 0.0, 0.0],
+    };
     let cases: Vec<(&str, SimOptions, &str)> = vec![
         (
             "a 1000 m jump of the UAV",
-            SimOptions {
-                script: vec![Scripted::PositionJump {
-                    at_s: 20.0,
-                    vehicle: Vehicle::Uav,
-                    by_enu_m: [1000.0, 0.0, 0.0],
-                }],
-                ..SimOptions::default()
-            },
+            scripted(vec![jump(20.0, 1000.0)]),
             "jumped",
         ),
         (
             "the UGV's origin moved 100 m",
-            SimOptions {
-                script: vec![Scripted::OriginMove {
-                    at_s: 20.0,
-                    vehicle: Vehicle::Ugv,
-                    by_enu_m: [0.0, 100.0, 0.0],
-                }],
-                ..SimOptions::default()
-            },
+            scripted(vec![Scripted::OriginMove {
+                at_s: 20.0,
+                vehicle: Vehicle::Ugv,
+                by_enu_m: [0.0, 100.0, 0.0],
+            }]),
             "origin moved",
         ),
         (
             "±20 m jitter on the UAV in flight",
-            SimOptions {
-                script: (0..6)
-                    .map(|k| Scripted::PositionJump {
-                        at_s: 20.0 + 0.1 * f64::from(k),
-                        vehicle: Vehicle::Uav,
-                        by_enu_m: [if k % 2 == 0 { 20.0 } else { -20.0 }, 0.0, 0.0],
+            scripted(
+                (0..6)
+                    .map(|k| {
+                        jump(
+                            20.0 + 0.1 * f64::from(k),
+                            if k % 2 == 0 { 20.0 } else { -20.0 },
+                        )
                     })
                     .collect(),
-                ..SimOptions::default()
-            },
+            ),
             "jumped",
         ),
         (
@@ -574,6 +561,7 @@ fn implausible_telemetry_is_treated_as_lost() {
             "{what}: {}",
             s.human()
         );
+        assert!(!rows.is_empty(), "{what}: no step flown");
         let limit = m.uav.max_speed_mps.hypot(m.uav.max_climb_mps) + 1e-9;
         eprintln!(
             "{what}: {:?}; UAV commanded at most {:.2} m/s (limit {limit:.2})",

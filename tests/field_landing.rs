@@ -9,7 +9,6 @@
 
 mod common;
 
-use tandem::executor::outcome::{FailReason, Outcome};
 use tandem::run::batch::{self, BatchReport};
 
 const RUNS: usize = 25;
@@ -84,14 +83,7 @@ fn without_sightings_the_descent_never_goes_below_the_safe_height() {
     )
     .unwrap_or_else(|e| panic!("{e:#}"));
     let s = &run.summary;
-    assert!(
-        matches!(
-            &s.outcome,
-            Outcome::Failed(FailReason::LandingTimeout { .. })
-        ),
-        "the landing ends as a timeout: {}",
-        s.human()
-    );
+    common::assert_landing_timed_out(s);
     assert!(s.landings.is_empty(), "{}", s.human());
     let platform_m = m.world.platform.height_m;
     let landing: Vec<f64> = rows

@@ -58,72 +58,45 @@ struct StopAndWait {
     slower_s: Option<f64>,
 }
 
+/// Stop-and-wait as measured: (completed, blocked, out of time, collisions),
+/// and where README quotes them, its smallest clearance and how much slower
+/// it is.
+const fn stop_and_wait(
+    ends: (usize, usize, usize, usize),
+    min_clearance_m: Option<f64>,
+    slower_s: Option<f64>,
+) -> StopAndWait {
+    StopAndWait {
+        completed: ends.0,
+        blocked: ends.1,
+        out_of_time: ends.2,
+        collisions: ends.3,
+        min_clearance_m,
+        slower_s,
+    }
+}
+
+const fn measured(
+    file: &'static str,
+    min_clearance_m: f64,
+    time_lost_s: f64,
+    stop_and_wait: StopAndWait,
+) -> Measured {
+    Measured {
+        file,
+        min_clearance_m,
+        time_lost_s,
+        stop_and_wait,
+    }
+}
+
+#[rustfmt::skip]
 const MEASURED: [Measured; 5] = [
-    Measured {
-        file: "moving_crossing_0_5mps.toml",
-        min_clearance_m: 0.4448,
-        time_lost_s: 4.372,
-        stop_and_wait: StopAndWait {
-            completed: RUNS,
-            blocked: 0,
-            out_of_time: 0,
-            collisions: 0,
-            min_clearance_m: Some(0.1390),
-            slower_s: Some(1.415),
-        },
-    },
-    Measured {
-        file: "moving_crossing_1_2mps.toml",
-        min_clearance_m: 0.3753,
-        time_lost_s: 2.480,
-        stop_and_wait: StopAndWait {
-            completed: RUNS,
-            blocked: 0,
-            out_of_time: 0,
-            collisions: 14,
-            min_clearance_m: None,
-            slower_s: None,
-        },
-    },
-    Measured {
-        file: "moving_head_on.toml",
-        min_clearance_m: 0.6478,
-        time_lost_s: 8.981,
-        stop_and_wait: StopAndWait {
-            completed: RUNS,
-            blocked: 0,
-            out_of_time: 0,
-            collisions: 100,
-            min_clearance_m: None,
-            slower_s: None,
-        },
-    },
-    Measured {
-        file: "moving_overtaking.toml",
-        min_clearance_m: 0.5146,
-        time_lost_s: 8.030,
-        stop_and_wait: StopAndWait {
-            completed: RUNS,
-            blocked: 0,
-            out_of_time: 0,
-            collisions: 100,
-            min_clearance_m: None,
-            slower_s: None,
-        },
-    },
-    Measured {
-        file: "moving_walkers_lemniscate.toml",
-        min_clearance_m: 0.3939,
-        time_lost_s: 67.082,
-        stop_and_wait: StopAndWait {
-            completed: 92,
-            blocked: 4,
-            out_of_time: 4,
-            collisions: 0,
-            min_clearance_m: None,
-            slower_s: Some(120.017),
-        },
-    },
+    measured("moving_crossing_0_5mps.toml", 0.4448, 4.372, stop_and_wait((RUNS, 0, 0, 0), Some(0.1390), Some(1.415))),
+    measured("moving_crossing_1_2mps.toml", 0.3753, 2.480, stop_and_wait((RUNS, 0, 0, 14), None, None)),
+    measured("moving_head_on.toml", 0.6478, 8.981, stop_and_wait((RUNS, 0, 0, 100), None, None)),
+    measured("moving_overtaking.toml", 0.5146, 8.030, stop_and_wait((RUNS, 0, 0, 100), None, None)),
+    measured("moving_walkers_lemniscate.toml", 0.3939, 67.082, stop_and_wait((92, 4, 4, 0), None, Some(120.017))),
 ];
 
 /// The mean duration of the completed runs (there must be some), s.
@@ -239,7 +212,8 @@ fn flies_as_measured(file: &str) -> Vec<RunSummary> {
     );
     // and stop-and-wait ends and hits as README says.
     let w = &want.stop_and_wait;
-    let count = |pred: fn(&Outcome) -> bool| stop_and_wait.iter().filter(|s| pred(&s.outcome)).count();
+    let count =
+        |pred: fn(&Outcome) -> bool| stop_and_wait.iter().filter(|s| pred(&s.outcome)).count();
     let completed = count(|o| matches!(o, Outcome::Completed));
     let blocked = count(|o| matches!(o, Outcome::Stopped(StopReason::Blocked { .. })));
     let out_of_time = count(|o| matches!(o, Outcome::Failed(FailReason::MaxDuration { .. })));
@@ -249,7 +223,11 @@ fn flies_as_measured(file: &str) -> Vec<RunSummary> {
         (w.completed, w.blocked, w.out_of_time, w.collisions),
         "{file} stop-and-wait: (completed, blocked, out of time, collisions)"
     );
-    assert_eq!(completed + blocked + out_of_time, RUNS, "{file}: other ends");
+    assert_eq!(
+        completed + blocked + out_of_time,
+        RUNS,
+        "{file}: other ends"
+    );
     if let Some(c) = w.min_clearance_m {
         assert_near(
             "stop-and-wait min clearance",
@@ -324,29 +302,28 @@ async fn moving_obstacles_over_udp() {
         ("moving_walkers_lemniscate.toml", false),
     ] {
         let m = common::mission(file);
-        let opts = tandem::run::udp::SitlRunOptions {
-            speedup: common::UDP_TEST_SPEEDUP,
-            ..tandem::run::udp::SitlRunOptions::default()
-        };
-        let (run, _) = tandem::run::udp::fly_on_sitl(
+        let (run, _) = common::fly_over_udp(
             &m,
-            &opts,
+            SimOptions::default(),
             tandem::run::udp::Shutdown::never(),
             &mut |_| {},
         )
-        .await
-        .unwrap_or_else(|e| panic!("{file}: {e:#}"));
+        .await;
         let s = &run.summary;
         eprintln!("{file} over UDP: {}", s.human());
         assert!(s.completed, "{file}: {}", s.human());
-        common::assert_judged_by_world(s);
         assert_eq!(s.collisions, 0, "{file}: {}", s.human());
         let clearance = s.min_obstacle_clearance_m.expect("obstacles in the world");
         assert!(
             clearance >= MIN_CLEARANCE_M,
             "{file}: clearance {clearance:.3} m"
         );
-        common::assert_at_most(s, "UAV formation error max", s.uav_formation_error_max_m, 0.5);
+        common::assert_at_most(
+            s,
+            "UAV formation error max",
+            s.uav_formation_error_max_m,
+            0.5,
+        );
         common::assert_lands_every_time(&m, s, 0.1);
         let l = s.landings.last().expect("a landing");
         assert!(

@@ -108,20 +108,13 @@ async fn an_appearing_obstacle_is_first_reported_at_its_mission_time_over_udp() 
     let _one_at_a_time = common::udp_flight_lock();
     let m = appearing_obstacle_mission();
     let path = tlog_path("appears-udp");
-    let opts = tandem::run::udp::SitlRunOptions {
-        speedup: common::UDP_TEST_SPEEDUP,
-        sim: SimOptions {
-            tlog: Some(path.clone()),
-            ..SimOptions::default()
-        },
-        ..tandem::run::udp::SitlRunOptions::default()
+    let sim = SimOptions {
+        tlog: Some(path.clone()),
+        ..SimOptions::default()
     };
     let (run, stats) =
-        tandem::run::udp::fly_on_sitl(&m, &opts, tandem::run::udp::Shutdown::never(), &mut |_| {})
-            .await
-            .unwrap_or_else(|e| panic!("{e:#}"));
+        common::fly_over_udp(&m, sim, tandem::run::udp::Shutdown::never(), &mut |_| {}).await;
     assert!(run.summary.completed, "{}", run.summary.human());
-    common::assert_judged_by_world(&run.summary);
     assert!(
         stats.mission_clock_start_s.is_some(),
         "the SITL's mission clock started"

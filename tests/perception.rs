@@ -59,20 +59,28 @@ fn obstacles_come_from_any_perception_link_and_either_message() {
     }
 }
 
+/// 4.1.1 flown in lockstep against a SITL changed by `adjust`.
+fn figure_eight_with(
+    adjust: fn(&mut tandem_sitl::config::SitlConfig),
+) -> Result<lockstep::SimRun, lockstep::SimError> {
+    let m = common::mission("thesis_4_1_1_vmax065.toml");
+    let o = SimOptions {
+        adjust: Some(adjust),
+        ..SimOptions::default()
+    };
+    lockstep::run_lockstep(&m, &o, &mut |_| {})
+}
+
 /// GIVEN a firmware that does not produce EKF_STATUS_REPORT (as the rover
 /// does not produce OBSTACLE_DISTANCE_3D) WHEN the start-up asks for it THEN
 /// the refusal is an event and the mission flies without it.
 #[test]
 fn a_refused_stream_the_mission_does_not_need_is_only_an_event() {
-    let m = common::mission("thesis_4_1_1_vmax065.toml");
-    let o = SimOptions {
-        adjust: Some(|c| {
-            c.sim.unsupported_messages =
-                vec![mavlink::dialects::ardupilotmega::EKF_STATUS_REPORT_DATA::ID]
-        }),
-        ..SimOptions::default()
-    };
-    let run = lockstep::run_lockstep(&m, &o, &mut |_| {}).expect("flies");
+    let run = figure_eight_with(|c| {
+        c.sim.unsupported_messages =
+            vec![mavlink::dialects::ardupilotmega::EKF_STATUS_REPORT_DATA::ID]
+    })
+    .expect("flies");
     assert!(run.summary.completed, "{}", run.summary.human());
     assert!(run.summary.events.iter().any(|e| matches!(
         &e.kind,
@@ -85,15 +93,11 @@ fn a_refused_stream_the_mission_does_not_need_is_only_an_event() {
 /// start fails saying which stream and what to configure.
 #[test]
 fn a_refused_stream_the_mission_needs_fails_the_start_saying_what_to_configure() {
-    let m = common::mission("thesis_4_1_1_vmax065.toml");
-    let o = SimOptions {
-        adjust: Some(|c| {
-            c.sim.unsupported_messages =
-                vec![mavlink::dialects::ardupilotmega::EXTENDED_SYS_STATE_DATA::ID]
-        }),
-        ..SimOptions::default()
-    };
-    let e = lockstep::run_lockstep(&m, &o, &mut |_| {}).expect_err("the start fails");
+    let e = figure_eight_with(|c| {
+        c.sim.unsupported_messages =
+            vec![mavlink::dialects::ardupilotmega::EXTENDED_SYS_STATE_DATA::ID]
+    })
+    .expect_err("the start fails");
     match e {
         lockstep::SimError::Start(tandem::supervisor::StartError::StreamRefused {
             message,
@@ -113,22 +117,15 @@ fn a_refused_stream_the_mission_needs_fails_the_start_saying_what_to_configure()
 async fn a_perception_link_of_its_own_over_udp() {
     let _one_at_a_time = common::udp_flight_lock();
     let m = common::mission("avoid_1_lone.toml");
-    let opts = tandem::run::udp::SitlRunOptions {
-        speedup: common::UDP_TEST_SPEEDUP,
-        sim: SimOptions {
-            adjust: Some(sectors),
-            perception_link: true,
-            ..SimOptions::default()
-        },
-        ..tandem::run::udp::SitlRunOptions::default()
+    let sim = SimOptions {
+        adjust: Some(sectors),
+        perception_link: true,
+        ..SimOptions::default()
     };
     let (run, _) =
-        tandem::run::udp::fly_on_sitl(&m, &opts, tandem::run::udp::Shutdown::never(), &mut |_| {})
-            .await
-            .unwrap_or_else(|e| panic!("{e:#}"));
+        common::fly_over_udp(&m, sim, tandem::run::udp::Shutdown::never(), &mut |_| {}).await;
     let s = &run.summary;
     assert!(s.completed, "{}", s.human());
-    common::assert_judged_by_world(s);
     assert!(!run.arcs.is_empty(), "no avoidance arc: {}", s.human());
     assert_eq!(s.collisions, 0);
 }

@@ -22,6 +22,35 @@ fn ugv_setpoint_rate(dir: &std::path::Path, m: &Mission, duration_s: f64) -> f64
     n as f64 / duration_s
 }
 
+/// A fresh folder for one run at `period_s`.
+fn fresh_dir(mode: &str, period_s: f64) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!(
+        "tandem-period-{mode}-{}-{period_s}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// Asserts the run completed with `hz` UGV setpoints per second on the
+/// wire (the mission's steps, plus the safe end's few), then removes its
+/// folder.
+fn assert_setpoint_rate(
+    run: &tandem::run::lockstep::SimRun,
+    dir: &std::path::Path,
+    m: &Mission,
+    hz: f64,
+) {
+    let period_s = m.controller.period_s;
+    assert!(run.summary.completed, "{period_s}: {}", run.summary.human());
+    let rate = ugv_setpoint_rate(dir, m, run.summary.duration_s);
+    assert!(
+        (rate / hz - 1.0).abs() < 0.1,
+        "period {period_s} s: {rate:.2} setpoints/s"
+    );
+    std::fs::remove_dir_all(dir).ok();
+}
+
 fn with_period(period_s: f64) -> Mission {
     let mut m = common::mission("thesis_4_1_1_vmax065.toml");
     m.controller.period_s = period_s;
@@ -32,19 +61,10 @@ fn with_period(period_s: f64) -> Mission {
 fn the_setpoint_rate_follows_period_s_in_lockstep() {
     for (period_s, hz) in [(0.05, 20.0), (0.2, 5.0)] {
         let m = with_period(period_s);
-        let dir =
-            std::env::temp_dir().join(format!("tandem-period-{}-{period_s}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
+        let dir = fresh_dir("lockstep", period_s);
         let run = tandem::run::folder::sim_to_folder(&m, &SimOptions::default(), &dir, &mut |_| {})
             .expect("flies");
-        assert!(run.summary.completed, "{period_s}: {}", run.summary.human());
-        let rate = ugv_setpoint_rate(&dir, &m, run.summary.duration_s);
-        // The mission's steps, plus the safe end's few.
-        assert!(
-            (rate / hz - 1.0).abs() < 0.1,
-            "period {period_s} s: {rate:.2} setpoints/s"
-        );
-        std::fs::remove_dir_all(&dir).ok();
+        assert_setpoint_rate(&run, &dir, &m, hz);
     }
 }
 
@@ -53,35 +73,14 @@ async fn the_setpoint_rate_follows_period_s_over_udp() {
     let _one_at_a_time = common::udp_flight_lock();
     for (period_s, hz) in [(0.05, 20.0), (0.2, 5.0)] {
         let m = with_period(period_s);
-        let dir = std::env::temp_dir().join(format!(
-            "tandem-period-udp-{}-{period_s}",
-            std::process::id()
-        ));
-        let _ = std::fs::remove_dir_all(&dir);
+        let dir = fresh_dir("udp", period_s);
         std::fs::create_dir_all(&dir).expect("dir");
-        let opts = tandem::run::udp::SitlRunOptions {
-            speedup: common::UDP_TEST_SPEEDUP,
-            sim: SimOptions {
-                tlog: Some(dir.join(tandem::run::folder::TLOG_FILE)),
-                ..SimOptions::default()
-            },
-            ..tandem::run::udp::SitlRunOptions::default()
+        let sim = SimOptions {
+            tlog: Some(dir.join(tandem::run::folder::TLOG_FILE)),
+            ..SimOptions::default()
         };
-        let (run, _) = tandem::run::udp::fly_on_sitl(
-            &m,
-            &opts,
-            tandem::run::udp::Shutdown::never(),
-            &mut |_| {},
-        )
-        .await
-        .unwrap_or_else(|e| panic!("{e:#}"));
-        assert!(run.summary.completed, "{period_s}: {}", run.summary.human());
-        common::assert_judged_by_world(&run.summary);
-        let rate = ugv_setpoint_rate(&dir, &m, run.summary.duration_s);
-        assert!(
-            (rate / hz - 1.0).abs() < 0.1,
-            "period {period_s} s: {rate:.2} setpoints/s"
-        );
-        std::fs::remove_dir_all(&dir).ok();
+        let (run, _) =
+            common::fly_over_udp(&m, sim, tandem::run::udp::Shutdown::never(), &mut |_| {}).await;
+        assert_setpoint_rate(&run, &dir, &m, hz);
     }
 }

@@ -51,31 +51,15 @@ fn thesis_4_1_2_plots_show_tracks_errors_speeds_and_landings() {
     // path.svg: one polyline per track (legend entries are bars, not lines)
     let text = parse(&dir, plots::PATH_SVG);
     let doc = roxmltree::Document::parse(&text).expect("path.svg is XML");
-    assert_eq!(
-        count(&doc, "polyline", "stroke", plots::PATH_COLOUR),
-        1,
-        "mission path"
-    );
-    assert_eq!(
-        count(&doc, "polyline", "stroke", plots::UGV_COLOUR),
-        1,
-        "UGV h1 track"
-    );
-    assert_eq!(
-        count(&doc, "polyline", "stroke", plots::UAV_COLOUR),
-        1,
-        "UAV track"
-    );
-    assert_eq!(
-        count(&doc, "polyline", "stroke", plots::ARC_COLOUR),
-        0,
-        "no arcs"
-    );
-    assert_eq!(
-        count(&doc, "polygon", "fill", plots::OBSTACLE_COLOUR),
-        0,
-        "no obstacles"
-    );
+    for (what, tag, attr, colour, n) in [
+        ("mission path", "polyline", "stroke", plots::PATH_COLOUR, 1),
+        ("UGV h1 track", "polyline", "stroke", plots::UGV_COLOUR, 1),
+        ("UAV track", "polyline", "stroke", plots::UAV_COLOUR, 1),
+        ("no arcs", "polyline", "stroke", plots::ARC_COLOUR, 0),
+        ("no obstacles", "polygon", "fill", plots::OBSTACLE_COLOUR, 0),
+    ] {
+        assert_eq!(count(&doc, tag, attr, colour), n, "{what}");
+    }
     // The 7 phases: a UGV triangle and a UAV dot at each start (+1 legend glyph each).
     assert_eq!(count(&doc, "polygon", "fill", plots::UGV_COLOUR), 7 + 1);
     assert_eq!(count(&doc, "circle", "fill", plots::UAV_COLOUR), 7 + 1);

@@ -4,7 +4,6 @@
 
 mod common;
 
-use tandem::executor::outcome::{FailReason, Outcome};
 use tandem::mission::{Mission, OffsetEstimation};
 use tandem::run::lockstep::{self, SimOptions, SimRun};
 use tandem::supervisor::events::EventKind;
@@ -48,19 +47,7 @@ fn a_constant_offset_is_measured_before_the_flight() {
     let run = fly(&blind, &biased());
     let s = &run.summary;
     eprintln!("reports as they are: {}", s.human());
-    assert!(
-        matches!(
-            &s.outcome,
-            Outcome::Failed(FailReason::LandingTimeout { .. })
-        ),
-        "without the estimate the landing times out: {}",
-        s.human()
-    );
-    assert!(
-        s.landings.iter().all(|l| !l.on_platform),
-        "no touchdown on the platform: {}",
-        s.human()
-    );
+    common::assert_landing_timed_out(s);
 
     let run = fly(&m, &biased());
     let s = &run.summary;

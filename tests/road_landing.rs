@@ -9,7 +9,6 @@
 
 mod common;
 
-use tandem::executor::outcome::{FailReason, Outcome};
 use tandem::run::batch;
 use tandem::run::lockstep::{self, SimOptions};
 
@@ -67,13 +66,6 @@ fn without_the_lag_correction_the_uav_trails_the_car() {
     let run = lockstep::run_lockstep(&m, &SimOptions::default(), &mut |_| {})
         .unwrap_or_else(|e| panic!("{e:#}"));
     let s = &run.summary;
-    assert!(
-        matches!(
-            &s.outcome,
-            Outcome::Failed(FailReason::LandingTimeout { .. })
-        ),
-        "{}",
-        s.human()
-    );
+    common::assert_landing_timed_out(s);
     assert!(s.landings.is_empty(), "it never descended: {}", s.human());
 }

@@ -90,7 +90,10 @@ async fn signed_moving_landing_over_udp() {
     // clocks are tandem-sitl's world time.
     let mut s = run.summary;
     let world_t0_s = flown.boot_at_zero_s.unwrap_or(0.0) + flown.mission_start_s.unwrap_or(0.0);
-    s.judge_by_world(&tandem::report::truth::world_truth(&stats.truth, world_t0_s));
+    s.judge_by_world(&tandem::report::truth::world_truth(
+        &stats.truth,
+        world_t0_s,
+    ));
     assert!(s.completed, "{}", s.human());
     common::assert_judged_by_world(&s);
     common::assert_lands_every_time(&m, &s, 0.05);
@@ -185,6 +188,20 @@ impl Relay {
             task,
         }
     }
+}
+
+/// Asserts the flight ended as the test's Ctrl-C ended it, not before:
+/// `why` says what that shows.
+#[track_caller]
+fn assert_interrupted(s: &tandem::report::summary::RunSummary, why: &str) {
+    assert_eq!(
+        s.outcome,
+        Outcome::Stopped(StopReason::Interrupted {
+            signal: Signal::Interrupt
+        }),
+        "{why}: {}",
+        s.human()
+    );
 }
 
 async fn wait_until(what: &str, mut done: impl FnMut() -> bool) {
@@ -295,14 +312,7 @@ async fn replays_and_intruders_are_refused_in_flight() {
     sitl.shutdown().await;
 
     let s = run.summary;
-    assert_eq!(
-        s.outcome,
-        Outcome::Stopped(StopReason::Interrupted {
-            signal: Signal::Interrupt
-        }),
-        "the UAV stayed in GUIDED until stopped: {}",
-        s.human()
-    );
+    assert_interrupted(&s, "the UAV stayed in GUIDED until stopped");
     // tandem refused the replayed UAV frame, once, and said so.
     let signing = s.link.and_then(|l| l.signing).expect("signing counts");
     eprintln!(
@@ -483,14 +493,7 @@ async fn frames_replayed_from_the_tlog_are_refused() {
     sitl.shutdown().await;
     let _ = std::fs::remove_dir_all(&dir);
     let s = run.summary;
-    assert_eq!(
-        s.outcome,
-        Outcome::Stopped(StopReason::Interrupted {
-            signal: Signal::Interrupt
-        }),
-        "the replay did not end the flight: {}",
-        s.human()
-    );
+    assert_interrupted(&s, "the replay did not end the flight");
     eprintln!(
         "replayed {} logged frames to the UAV: {} refused as replayed; {} UAV frames checked again by tandem",
         to_uav.len(),

@@ -64,8 +64,7 @@ fn figure_eight_at_vmax_065_meets_the_issue_thresholds() {
     assert_eq!(m.world.noise.position_sigma_m, 0.0);
     let s = fly(&m).summary;
     assert!(s.completed, "{}", s.human());
-    assert_at_most(&s, "path error rms", s.path_error_rms_m, 0.02);
-    assert_at_most(&s, "UAV formation error rms", s.uav_formation_error_rms_m, 0.08);
+    assert_rms_at_most(&s, THESIS_RMS_M);
     assert_lands_every_time(&m, &s, 0.05);
     // The formation really travelled: a 30 s navigate at up to 0.65 m/s.
     assert!(s.ugv_mean_speed_mps.at_least(0.4), "{}", s.human());
@@ -77,8 +76,7 @@ fn figure_eight_at_vmax_045() {
     let m = mission("thesis_4_1_1_vmax045.toml");
     let s = fly(&m).summary;
     assert!(s.completed, "{}", s.human());
-    assert_at_most(&s, "path error rms", s.path_error_rms_m, 0.02);
-    assert_at_most(&s, "UAV formation error rms", s.uav_formation_error_rms_m, 0.08);
+    assert_rms_at_most(&s, THESIS_RMS_M);
     assert_lands_every_time(&m, &s, 0.05);
 }
 
@@ -126,8 +124,7 @@ fn moving_landing_touches_down_at_speed_on_the_platform() {
     assert!(s.landings[0].ugv_speed_mps >= 0.3, "{}", s.human());
     assert!(s.landings[1].ugv_speed_mps < 0.05, "{}", s.human());
     assert_lands_every_time(&m, &s, 0.05);
-    assert_at_most(&s, "path error rms", s.path_error_rms_m, 0.02);
-    assert_at_most(&s, "UAV formation error rms", s.uav_formation_error_rms_m, 0.08);
+    assert_rms_at_most(&s, THESIS_RMS_M);
 }
 
 /// Thesis 4.2: shape priority (2.43) holds the formation tighter than no
@@ -142,7 +139,8 @@ fn shape_priority_trades_ugv_speed_for_formation_error() {
         let s = fly(&shape).summary;
         let n = fly(&none).summary;
         assert!(s.completed && n.completed, "{}\n{}", s.human(), n.human());
-        let uav = |s: &RunSummary| measured(s, "UAV formation error rms", s.uav_formation_error_rms_m);
+        let uav =
+            |s: &RunSummary| measured(s, "UAV formation error rms", s.uav_formation_error_rms_m);
         let speed = |s: &RunSummary| measured(s, "UGV mean speed", s.ugv_mean_speed_mps);
         assert!(
             uav(&s) < uav(&n),
@@ -190,6 +188,11 @@ fn different_ekf_origins_land_in_one_frame() {
         .expect("mission simulates")
         .summary;
     assert!(s.completed, "{}", s.human());
-    assert_at_most(&s, "UAV formation error rms", s.uav_formation_error_rms_m, 0.08);
+    assert_at_most(
+        &s,
+        "UAV formation error rms",
+        s.uav_formation_error_rms_m,
+        THESIS_RMS_M.1,
+    );
     assert_lands_every_time(&m, &s, 0.05);
 }

@@ -1,24 +1,18 @@
 //! pymavlink reads tandem's .tlog with the message counts the run summary reports.
 
+mod common;
+
 use std::path::Path;
 use tandem::mission::Mission;
 use tandem::run::lockstep::SimOptions;
 
-#[test]
-fn pymavlink_reads_the_tlog_with_the_summary_counts() {
+/// `tests/interop/read_tlog.py` on `tlog`: pymavlink's counts of what it
+/// holds (total, bad data, by system, by type), as JSON.
+fn read_with_pymavlink(tlog: &Path) -> serde_json::Value {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    // GIVEN a lockstep run of thesis 4.1.2 written to a run folder
-    let m = Mission::load(&root.join("missions/thesis_4_1_2.toml")).expect("mission loads");
-    let dir = std::env::temp_dir().join(format!("tandem-pymavlink-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let run = tandem::run::folder::sim_to_folder(&m, &SimOptions::default(), &dir, &mut |_| {})
-        .expect("sim");
-    let link = run.summary.link.expect("link counts");
-    let tlog = dir.join(tandem::run::folder::TLOG_FILE);
-    // WHEN pymavlink's mavlink_connection reads the log
     let out = std::process::Command::new("python3")
         .arg(root.join("tests/interop/read_tlog.py"))
-        .arg(&tlog)
+        .arg(tlog)
         .output()
         .expect("python3 runs");
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -27,8 +21,26 @@ fn pymavlink_reads_the_tlog_with_the_summary_counts() {
         "pymavlink is missing: pip install pymavlink ({stderr})"
     );
     assert!(out.status.success(), "read_tlog.py failed: {stderr}");
-    let counts: serde_json::Value =
-        serde_json::from_slice(&out.stdout).expect("read_tlog.py prints JSON");
+    serde_json::from_slice(&out.stdout).expect("read_tlog.py prints JSON")
+}
+
+fn mission(name: &str) -> Mission {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    Mission::load(&root.join("missions").join(name)).expect("mission loads")
+}
+
+#[test]
+fn pymavlink_reads_the_tlog_with_the_summary_counts() {
+    // GIVEN a lockstep run of thesis 4.1.2 written to a run folder
+    let m = mission("thesis_4_1_2.toml");
+    let dir = std::env::temp_dir().join(format!("tandem-pymavlink-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let run = tandem::run::folder::sim_to_folder(&m, &SimOptions::default(), &dir, &mut |_| {})
+        .expect("sim");
+    let link = run.summary.link.expect("link counts");
+    let tlog = dir.join(tandem::run::folder::TLOG_FILE);
+    // WHEN pymavlink's mavlink_connection reads the log
+    let counts = read_with_pymavlink(&tlog);
     // THEN it sees every frame, none bad, split by sender as the summary says
     assert_eq!(counts["bad_data"].as_u64(), Some(0));
     assert_eq!(counts["total"].as_u64(), Some(link.sent + link.received));
@@ -55,30 +67,19 @@ fn pymavlink_reads_the_tlog_with_the_summary_counts() {
 /// the summary counts as sent and received, and the folder is complete.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn pymavlink_reads_a_udp_flight_tlog_with_the_summary_counts() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let m = Mission::load(&root.join("missions/thesis_4_1_1_vmax065.toml")).expect("mission loads");
+    let _one_at_a_time = common::udp_flight_lock();
+    let m = mission("thesis_4_1_1_vmax065.toml");
     let dir = std::env::temp_dir().join(format!("tandem-udp-tlog-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let mut folder = tandem::run::folder::FlightFolder::create(&dir, &m).expect("folder");
-    let opts = tandem::run::udp::SitlRunOptions {
-        speedup: 5.0,
-        sim: tandem::run::lockstep::SimOptions {
-            tlog: Some(folder.tlog_path()),
-            ..Default::default()
-        },
-        ..tandem::run::udp::SitlRunOptions::default()
+    let sim = SimOptions {
+        tlog: Some(folder.tlog_path()),
+        ..SimOptions::default()
     };
     let shutdown = tandem::run::udp::Shutdown::never();
-    let (run, _) = tandem::run::udp::fly_on_sitl(&m, &opts, shutdown, &mut |row| folder.row(row))
-        .await
-        .expect("flies");
+    let (run, _) = common::fly_over_udp(&m, sim, shutdown, &mut |row| folder.row(row)).await;
     folder.finish(&run).expect("folder finishes");
     assert!(run.summary.completed, "{}", run.summary.human());
-    assert_eq!(
-        run.summary.source,
-        tandem::report::summary::FigureSource::World,
-        "a simulated flight is judged by the world"
-    );
     for f in [
         "mission.toml",
         "steps.csv",
@@ -91,18 +92,7 @@ async fn pymavlink_reads_a_udp_flight_tlog_with_the_summary_counts() {
         assert!(len > 0, "{f} missing or empty");
     }
     let link = run.summary.link.expect("link counts");
-    let out = std::process::Command::new("python3")
-        .arg(root.join("tests/interop/read_tlog.py"))
-        .arg(dir.join(tandem::run::folder::TLOG_FILE))
-        .output()
-        .expect("python3 runs");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        out.status.code() != Some(3),
-        "pymavlink is missing: pip install pymavlink ({stderr})"
-    );
-    assert!(out.status.success(), "read_tlog.py failed: {stderr}");
-    let counts: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let counts = read_with_pymavlink(&dir.join(tandem::run::folder::TLOG_FILE));
     assert_eq!(counts["bad_data"].as_u64(), Some(0));
     assert_eq!(
         counts["total"].as_u64(),

@@ -6,20 +6,14 @@ mod common;
 
 use tandem::executor::outcome::{Outcome, Signal, StopReason, Vehicle};
 use tandem::run::lockstep::SimOptions;
-use tandem::run::udp::{self, Shutdown, SitlRunOptions};
+use tandem::run::udp::Shutdown;
 use tandem::supervisor::events::{EventKind, SafeAction};
 use tandem_sitl::config::{LinkConfig, LinkCut};
 
-const SPEEDUP: f64 = common::UDP_TEST_SPEEDUP;
-
-fn opts(link: LinkConfig) -> SitlRunOptions {
-    SitlRunOptions {
-        speedup: SPEEDUP,
-        sim: SimOptions {
-            link,
-            ..SimOptions::default()
-        },
-        ..SitlRunOptions::default()
+fn with_link(link: LinkConfig) -> SimOptions {
+    SimOptions {
+        link,
+        ..SimOptions::default()
     }
 }
 
@@ -33,9 +27,7 @@ async fn two_second_uav_cut_over_udp() {
         cuts: vec!["uav:20:2".parse::<LinkCut>().expect("cut")],
         ..LinkConfig::default()
     };
-    let (run, _) = udp::fly_on_sitl(&m, &opts(link), Shutdown::never(), &mut |_| {})
-        .await
-        .unwrap_or_else(|e| panic!("{e:#}"));
+    let (run, _) = common::fly_over_udp(&m, with_link(link), Shutdown::never(), &mut |_| {}).await;
     let s = &run.summary;
     assert!(
         s.events
@@ -45,7 +37,6 @@ async fn two_second_uav_cut_over_udp() {
         s.human()
     );
     assert!(s.completed, "{}", s.human());
-    common::assert_judged_by_world(s);
     common::assert_lands_every_time(&m, s, 0.08);
     // No flood while stale (38,121 frames once): one
     // setpoint per control period per vehicle and a heartbeat each per
@@ -76,11 +67,8 @@ async fn sigterm_over_udp_makes_both_safe() {
             let _ = tx.send(Signal::Terminate);
         }
     };
-    let (run, _) = udp::fly_on_sitl(&m, &opts(LinkConfig::default()), shutdown, &mut on_row)
-        .await
-        .unwrap_or_else(|e| panic!("{e:#}"));
+    let (run, _) = common::fly_over_udp(&m, SimOptions::default(), shutdown, &mut on_row).await;
     let s = &run.summary;
-    common::assert_judged_by_world(s);
     assert!(
         matches!(
             &s.outcome,

@@ -602,7 +602,10 @@ mod tests {
         // A measured zero is a number, and meets the bounds it should.
         let zero = Figure::measured(0.0);
         assert!(zero.at_most(0.02) && zero.at_least(0.0) && zero.is_measured());
-        assert_eq!(serde_json::to_value(zero).expect("json"), serde_json::json!(0.0));
+        assert_eq!(
+            serde_json::to_value(zero).expect("json"),
+            serde_json::json!(0.0)
+        );
         assert_eq!(format!("{:.3}", zero), "0.000");
         assert_eq!(Figure::NONE.max(zero), zero);
         assert_eq!(Figure::rms(8.0, 2), Figure::measured(2.0));

@@ -321,9 +321,8 @@ pub fn compare_summaries(
         }
     }
     // `None`: the summary has no such figure; `Some(None)`: not measured.
-    let get = |f: &[(String, Option<f64>)], k: &str| {
-        f.iter().find(|(n, _)| n == k).map(|(_, v)| *v)
-    };
+    let get =
+        |f: &[(String, Option<f64>)], k: &str| f.iter().find(|(n, _)| n == k).map(|(_, v)| *v);
     let mut s = format!("A: {a_name}\nB: {b_name}\n");
     s += &format!("{:<28} {:>14} {:>14} {:>14}", "figure", "A", "B", "B - A");
     for k in keys {
@@ -564,6 +563,10 @@ mod tests {
             .lines()
             .find(|l| l.starts_with("path_error_rms_m"))
             .expect("a row");
-        assert!(row.split_whitespace().eq(["path_error_rms_m", "none", "none", "-"]), "{row}");
+        assert!(
+            row.split_whitespace()
+                .eq(["path_error_rms_m", "none", "none", "-"]),
+            "{row}"
+        );
     }
 }

@@ -37,7 +37,9 @@ pub fn firmware_in(dir: &std::path::Path) -> Result<PathBuf, String> {
         .filter_map(|f| {
             let meta = std::fs::metadata(dir.join(f));
             let usable = match &meta {
-                Ok(m) if f.starts_with("bin/") => m.is_file() && m.permissions().mode() & 0o111 != 0,
+                Ok(m) if f.starts_with("bin/") => {
+                    m.is_file() && m.permissions().mode() & 0o111 != 0
+                }
                 Ok(m) => m.is_file(),
                 Err(_) => false,
             };

@@ -77,8 +77,10 @@ impl MissionText {
     /// Avoidance on, with the detection and avoidance radii (thesis 4.3.1:
     /// 1.2 and 0.8 m).
     pub fn avoidance(mut self, r_det_m: f64, r_avd_m: f64) -> MissionText {
-        self.avoidance
-            .extend([format!("r_det_m = {r_det_m}"), format!("r_avd_m = {r_avd_m}")]);
+        self.avoidance.extend([
+            format!("r_det_m = {r_det_m}"),
+            format!("r_avd_m = {r_avd_m}"),
+        ]);
         self
     }
 
@@ -115,9 +117,7 @@ impl MissionText {
 
     /// Standing world obstacles, (x, y, body radius) each.
     pub fn obstacles(self, field: &[(f64, f64, f64)]) -> MissionText {
-        field
-            .iter()
-            .fold(self, |m, &(x, y, r)| m.obstacle(x, y, r))
+        field.iter().fold(self, |m, &(x, y, r)| m.obstacle(x, y, r))
     }
 
     /// Any table, appended as it is.

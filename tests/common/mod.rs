@@ -72,6 +72,23 @@ pub fn assert_at_most(s: &RunSummary, what: &str, figure: Figure, bound: f64) {
     );
 }
 
+/// The thesis missions' error thresholds: path error rms ≤ 2 cm, UAV
+/// formation error rms ≤ 8 cm.
+pub const THESIS_RMS_M: (f64, f64) = (0.02, 0.08);
+
+/// Asserts the run's path error rms and UAV formation error rms were
+/// measured and are at most `(path, UAV)`, m.
+#[track_caller]
+pub fn assert_rms_at_most(s: &RunSummary, (path_m, uav_m): (f64, f64)) {
+    assert_at_most(s, "path error rms", s.path_error_rms_m, path_m);
+    assert_at_most(
+        s,
+        "UAV formation error rms",
+        s.uav_formation_error_rms_m,
+        uav_m,
+    );
+}
+
 /// How many landings the mission's phases plan: one per land phase.
 pub fn planned_landings(m: &Mission) -> usize {
     m.phases
@@ -105,6 +122,29 @@ pub fn assert_lands_every_time(m: &Mission, s: &RunSummary, max_offset_m: f64) {
             l.offset_m
         );
     }
+}
+
+/// Asserts the run failed because a landing did not complete in its time
+/// (typed: `FailReason::LandingTimeout`), with no touchdown on the
+/// platform.
+#[track_caller]
+pub fn assert_landing_timed_out(s: &RunSummary) {
+    use tandem::executor::outcome::{FailReason, Outcome};
+    assert!(
+        matches!(
+            &s.outcome,
+            Outcome::Failed(FailReason::LandingTimeout { .. })
+        ),
+        "{}: not a landing timeout:\n{}",
+        s.mission,
+        s.human()
+    );
+    assert!(
+        s.landings.iter().all(|l| !l.on_platform),
+        "{}: a touchdown on the platform:\n{}",
+        s.mission,
+        s.human()
+    );
 }
 
 /// Asserts a simulated run's figures are the simulated world's (where the
@@ -146,7 +186,7 @@ pub fn fly_variations(m: &Mission, runs: usize, base_seed: u64) -> Vec<RunSummar
     };
     std::thread::scope(|scope| {
         for _ in 0..tandem::run::batch::default_jobs().clamp(1, runs.max(1)) {
-            scope.spawn(&worker);
+            scope.spawn(worker);
         }
     });
     flown
@@ -173,6 +213,29 @@ pub fn udp_flight_lock() -> OneAtATime {
 /// stale-telemetry timeout is 100 ms of wall time, a margin over scheduling
 /// hiccups of a loaded 2-core machine.
 pub const UDP_TEST_SPEEDUP: f64 = 5.0;
+
+/// Flies `m` over MAVLink/UDP against the in-process tandem-sitl at
+/// [`UDP_TEST_SPEEDUP`] with `sim`'s options (`on_row` sees every step),
+/// panicking with the runner's error; asserts the run is judged by the
+/// world, as every simulated run must be. Returns the run and the SITL's
+/// counters.
+pub async fn fly_over_udp(
+    m: &Mission,
+    sim: SimOptions,
+    shutdown: tandem::run::udp::Shutdown,
+    on_row: &mut (dyn FnMut(&Row) + Send),
+) -> (SimRun, tandem_sitl::server::ServerStats) {
+    let opts = tandem::run::udp::SitlRunOptions {
+        speedup: UDP_TEST_SPEEDUP,
+        sim,
+        ..tandem::run::udp::SitlRunOptions::default()
+    };
+    let (run, stats) = tandem::run::udp::fly_on_sitl(m, &opts, shutdown, on_row)
+        .await
+        .unwrap_or_else(|e| panic!("{}: {e:#}", m.name));
+    assert_judged_by_world(&run.summary);
+    (run, stats)
+}
 
 /// SplitMix64: a tiny deterministic generator, so the cases are the same on
 /// every run and a failure names its seed.

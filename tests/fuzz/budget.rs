@@ -443,15 +443,55 @@ pub fn replay<T: Debug>(
     files
         .iter()
         .map(|file| {
-            let bytes =
-                std::fs::read(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+            let bytes = std::fs::read(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
             let value = (persist.load)(&bytes);
             let class = guarded(check, &value)
                 .unwrap_or_else(|why| panic!("{}: {why}\ninput: {value:?}", file.display()));
-            let name = file.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+            let name = file
+                .file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
             (name, class)
         })
         .collect()
+}
+
+/// A saved case of timed byte chunks as text: a first line `HEAD N`, then
+/// one line per chunk, `WAIT WHERE HEX` (steps to wait, where the bytes go,
+/// the bytes).
+pub fn save_timed_chunks<'a>(
+    head: &str,
+    n: usize,
+    chunks: impl Iterator<Item = (u16, &'a str, Vec<u8>)>,
+) -> Vec<u8> {
+    let mut text = format!("{head} {n}\n");
+    for (wait, to, bytes) in chunks {
+        text += &format!("{wait} {to} {}\n", to_hex(&bytes));
+    }
+    text.into_bytes()
+}
+
+/// What [`save_timed_chunks`] wrote: N, then each chunk's wait, where and
+/// bytes.
+pub fn load_timed_chunks(bytes: &[u8], head: &str) -> (usize, Vec<(u16, String, Vec<u8>)>) {
+    let text = String::from_utf8_lossy(bytes);
+    let mut lines = text.lines();
+    let n = lines
+        .next()
+        .and_then(|l| l.strip_prefix(head))
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or_else(|| panic!("first line: {head} N"));
+    let chunks = lines
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| {
+            let parts: Vec<&str> = l.split_whitespace().collect();
+            (
+                parts[0].parse().expect("steps to wait"),
+                parts.get(1).copied().unwrap_or("").to_string(),
+                from_hex(parts.get(2).copied().unwrap_or("")),
+            )
+        })
+        .collect();
+    (n, chunks)
 }
 
 /// Hex text of bytes (saved byte inputs stay readable in a diff).

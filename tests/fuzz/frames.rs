@@ -13,6 +13,29 @@ use proptest::prelude::*;
 use proptest::sample::select;
 use std::sync::LazyLock;
 
+/// A COMMAND_LONG to component 1 of `target_system`, parameters 1–7 `p`.
+pub fn command_long(
+    command: apm::MavCmd,
+    p: [f32; 7],
+    target_system: u8,
+    confirmation: u8,
+) -> apm::MavMessage {
+    let [param1, param2, param3, param4, param5, param6, param7] = p;
+    apm::MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+        param1,
+        param2,
+        param3,
+        param4,
+        param5,
+        param6,
+        param7,
+        command,
+        target_system,
+        target_component: 1,
+        confirmation,
+    })
+}
+
 /// Floats that break naive code.
 pub const EXTREME_F32: [f32; 16] = [
     0.0,
@@ -349,20 +372,11 @@ pub fn commands() -> BoxedStrategy<apm::MavMessage> {
             target_system(),
             any::<u8>()
         )
-            .prop_map(|(command, p, target_system, confirmation)| M::COMMAND_LONG(
-                apm::COMMAND_LONG_DATA {
-                    param1: p[0],
-                    param2: p[1],
-                    param3: p[2],
-                    param4: p[3],
-                    param5: p[4],
-                    param6: p[5],
-                    param7: p[6],
-                    command,
-                    target_system,
-                    target_component: 1,
-                    confirmation,
-                }
+            .prop_map(|(command, p, target_system, confirmation)| command_long(
+                command,
+                p,
+                target_system,
+                confirmation
             )),
         (
             mav_cmd(),

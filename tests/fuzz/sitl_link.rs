@@ -13,7 +13,7 @@
 //! physics step; everything they send can be written as a frame, with finite
 //! positions and attitudes.
 
-use crate::budget::{self, from_hex, to_hex, Persist, Verdict};
+use crate::budget::{self, Persist, Verdict};
 use crate::frames::{self, Chunk};
 use mavlink::dialects::ardupilotmega as apm;
 use mavlink::MavHeader;
@@ -32,20 +32,7 @@ const GCS: MavHeader = MavHeader {
 };
 
 fn command(sim: &mut Sim, v: VehicleId, command: apm::MavCmd, p: [f32; 7]) {
-    let target_system = sim.system_id(v);
-    let msg = apm::MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
-        param1: p[0],
-        param2: p[1],
-        param3: p[2],
-        param4: p[3],
-        param5: p[4],
-        param6: p[5],
-        param7: p[6],
-        command,
-        target_system,
-        target_component: 1,
-        confirmation: 0,
-    });
+    let msg = frames::command_long(command, p, sim.system_id(v), 0);
     sim.receive(v, &GCS, &msg);
 }
 
@@ -250,35 +237,30 @@ fn vehicle_name(v: VehicleId) -> &'static str {
 pub const PERSIST: Persist<SitlCase> = Persist {
     ext: "txt",
     save: |case| {
-        let mut text = format!("sim {}\n", case.sim);
-        for d in &case.datagrams {
-            let hex = to_hex(&frames::stream_bytes(&d.chunks));
-            text += &format!("{} {} {hex}\n", d.wait_steps, vehicle_name(d.vehicle));
-        }
-        text.into_bytes()
+        budget::save_timed_chunks(
+            "sim",
+            case.sim,
+            case.datagrams.iter().map(|d| {
+                (
+                    d.wait_steps,
+                    vehicle_name(d.vehicle),
+                    frames::stream_bytes(&d.chunks),
+                )
+            }),
+        )
     },
     load: |bytes| {
-        let text = String::from_utf8_lossy(bytes);
-        let mut lines = text.lines();
-        let sim = lines
-            .next()
-            .and_then(|l| l.strip_prefix("sim "))
-            .and_then(|n| n.trim().parse().ok())
-            .expect("first line: sim N");
-        let datagrams = lines
-            .filter(|l| !l.trim().is_empty())
-            .map(|l| {
-                let parts: Vec<&str> = l.split_whitespace().collect();
-                let vehicle = match parts.get(1).copied() {
-                    Some("ugv") => VehicleId::Ugv,
-                    Some("uav") => VehicleId::Uav,
+        let (sim, chunks) = budget::load_timed_chunks(bytes, "sim");
+        let datagrams = chunks
+            .into_iter()
+            .map(|(wait_steps, vehicle, bytes)| Datagram {
+                wait_steps,
+                vehicle: match vehicle.as_str() {
+                    "ugv" => VehicleId::Ugv,
+                    "uav" => VehicleId::Uav,
                     other => panic!("unknown vehicle {other:?}"),
-                };
-                Datagram {
-                    wait_steps: parts[0].parse().expect("wait steps"),
-                    vehicle,
-                    chunks: vec![Chunk::Raw(from_hex(parts.get(2).copied().unwrap_or("")))],
-                }
+                },
+                chunks: vec![Chunk::Raw(bytes)],
             })
             .collect();
         SitlCase { sim, datagrams }

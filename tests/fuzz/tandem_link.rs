@@ -271,36 +271,31 @@ fn link_name(link: LinkId) -> &'static str {
 pub const SUPERVISOR_PERSIST: Persist<SupervisorCase> = Persist {
     ext: "txt",
     save: |case| {
-        let mut text = format!("flight {}\n", case.flight);
-        for inj in &case.injections {
-            let hex = to_hex(&frames::stream_bytes(&inj.chunks));
-            text += &format!("{} {} {hex}\n", inj.wait_steps, link_name(inj.link));
-        }
-        text.into_bytes()
+        budget::save_timed_chunks(
+            "flight",
+            case.flight,
+            case.injections.iter().map(|inj| {
+                (
+                    inj.wait_steps,
+                    link_name(inj.link),
+                    frames::stream_bytes(&inj.chunks),
+                )
+            }),
+        )
     },
     load: |bytes| {
-        let text = String::from_utf8_lossy(bytes);
-        let mut lines = text.lines();
-        let flight = lines
-            .next()
-            .and_then(|l| l.strip_prefix("flight "))
-            .and_then(|n| n.trim().parse().ok())
-            .expect("first line: flight N");
-        let injections = lines
-            .filter(|l| !l.trim().is_empty())
-            .map(|l| {
-                let parts: Vec<&str> = l.split_whitespace().collect();
-                let link = match parts.get(1).copied() {
-                    Some("ugv") => LinkId::Ugv,
-                    Some("uav") => LinkId::Uav,
-                    Some("perception") => LinkId::Perception,
+        let (flight, chunks) = budget::load_timed_chunks(bytes, "flight");
+        let injections = chunks
+            .into_iter()
+            .map(|(wait_steps, link, bytes)| Injection {
+                wait_steps,
+                link: match link.as_str() {
+                    "ugv" => LinkId::Ugv,
+                    "uav" => LinkId::Uav,
+                    "perception" => LinkId::Perception,
                     other => panic!("unknown link {other:?}"),
-                };
-                Injection {
-                    wait_steps: parts[0].parse().expect("wait steps"),
-                    link,
-                    chunks: vec![Chunk::Raw(from_hex(parts.get(2).copied().unwrap_or("")))],
-                }
+                },
+                chunks: vec![Chunk::Raw(bytes)],
             })
             .collect();
         SupervisorCase { flight, injections }
@@ -349,7 +344,10 @@ fn saved_link_decode_inputs_still_pass() {
 #[test]
 fn saved_supervisor_inputs_still_pass() {
     let replayed = budget::replay(SUPERVISOR_TARGET, &check_supervisor, &SUPERVISOR_PERSIST);
-    eprintln!("replayed {} supervisor inputs: {replayed:?}", replayed.len());
+    eprintln!(
+        "replayed {} supervisor inputs: {replayed:?}",
+        replayed.len()
+    );
     let classes: Vec<&str> = replayed.iter().map(|(_, c)| *c).collect();
     assert!(!classes.contains(&"no frame parsed"), "{replayed:?}");
     assert!(
