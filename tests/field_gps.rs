@@ -91,9 +91,7 @@ fn a_gps_bias_from_power_on_is_seen_on_the_platform_before_take_off() {
     let s = fly(&m, &SimOptions::default());
     println!("measured on the platform: {}", describe(&s));
     assert!(s.completed, "{}", s.human());
-    for l in &s.landings {
-        assert!(l.on_platform && l.offset_m < 0.05, "{}", describe(&s));
-    }
+    common::assert_lands_every_time(&m, &s, 0.05);
 }
 
 /// GIVEN thesis 4.1.2 (two landings on the UGV, moving then stopped) and
@@ -121,14 +119,15 @@ fn a_gps_bias_between_the_vehicles_moves_the_real_landing_by_the_bias() {
     );
     println!("unbiased: {}", describe(&plain));
     println!("biased:   {}", describe(&biased));
-    assert!(!plain.landings.is_empty() && !biased.landings.is_empty());
-    for l in &plain.landings {
-        assert!(
-            l.on_platform && l.offset_m < 0.15,
-            "unbiased: {}",
-            describe(&plain)
-        );
-    }
+    common::assert_lands_every_time(&m, &plain, 0.15);
+    // Biased, the UAV touches down as often, each time where its GPS says
+    // the platform is.
+    assert_eq!(
+        biased.landings.len(),
+        common::planned_landings(&m),
+        "biased: {}",
+        describe(&biased)
+    );
     let worst_plain = plain
         .landings
         .iter()
@@ -165,7 +164,7 @@ fn rtk_errors_keep_the_landings_on_the_platform_and_repeat() {
     let a = fly(&m, &SimOptions::default());
     let b = fly(&m, &SimOptions::default());
     println!("rtk: {}", describe(&a));
-    common::assert_landings_on_platform(&a, 0.2);
+    common::assert_lands_every_time(&m, &a, 0.2);
     let offsets = |s: &RunSummary| s.landings.iter().map(|l| l.offset_m).collect::<Vec<_>>();
     assert_eq!(offsets(&a), offsets(&b), "seeded: the same landings");
 }
@@ -192,7 +191,7 @@ fn the_landing_target_camera_reports_over_the_lockstep_link() {
         &mut |_| {},
     )
     .expect("mission simulates");
-    common::assert_landings_on_platform(&run.summary, 0.15);
+    common::assert_lands_every_time(&m, &run.summary, 0.15);
     let log = tandem::link::tlog::read_tlog(&tlog).expect("log");
     let _ = std::fs::remove_dir_all(&dir);
     let reports: Vec<_> = log
@@ -253,4 +252,70 @@ fn the_field_tables_reach_the_simulator_configuration() {
     assert_eq!(plain.sim.uav.gps, GpsErrorModel::default());
     assert_eq!(plain.sim.landing_target, None);
     assert_eq!(plain.sim.world.rover_params.min_turn_radius_m, 0.0);
+}
+
+/// The known obstacle of the clearance test: (x, y, body radius), m.
+const MAPPED_OBSTACLE: (f64, f64, f64) = (5.0, -0.9, 0.2);
+/// The UGV's GPS error there: its reports read this far north of where it
+/// is, m.
+const UGV_BIAS_NORTH_M: f64 = 0.6;
+
+/// GIVEN a 10 m line with a mapped obstacle 0.9 m to its right (its 0.8 m
+/// avoidance circle clear of the line), the world's obstacle where the map
+/// says, no perception source, and the UGV's GPS reading 0.6 m north of
+/// the truth from power-on WHEN the formation flies the line in lockstep
+/// THEN the controller believes the UGV passed the obstacle 0.45 m clear
+/// (its own reported positions), while the world's UGV, 0.6 m south of
+/// that, touched it: the summary's clearance and collisions are the
+/// world's (one collision, a negative clearance), not the controller's.
+#[test]
+fn the_world_judges_a_clearance_the_controller_saw_otherwise() {
+    let (ox, oy, radius_m) = MAPPED_OBSTACLE;
+    let m = common::mission_from(
+        &common::MissionText::waypoints("a mapped obstacle and a biased GPS", "[[0, 0], [10, 0]]")
+            .ugv_start(-0.15, 0.0, 0.0)
+            .uav_start(-0.15, 0.0, 1.5)
+            .avoidance(1.2, 0.8)
+            .obstacle_in("avoidance.known_obstacles", ox, oy, radius_m, "")
+            .obstacle(ox, oy, radius_m)
+            .table("[perception]\nrequired = false")
+            .table(&format!(
+                "[world.gps.ugv]\nbias_north_m = {UGV_BIAS_NORTH_M}"
+            ))
+            .max_mission_s(120.0),
+    );
+    let o = SimOptions {
+        // No perception source: the map is all the controller knows.
+        adjust: Some(|c| c.sim.companion_hz = 0.0),
+        ..SimOptions::default()
+    };
+    let mut rows = Vec::new();
+    let run = lockstep::run_lockstep(&m, &o, &mut |r| rows.push(r.clone()))
+        .unwrap_or_else(|e| panic!("{e:#}"));
+    let s = &run.summary;
+    assert!(s.completed, "{}", s.human());
+    assert!(!rows.is_empty());
+    // The controller's view: its rows hold the UGV where its GPS said.
+    let seen_clearance_m = rows
+        .iter()
+        .map(|r| (r.ugv_x_m - ox).hypot(r.ugv_y_m - oy) - radius_m - m.ugv.body_radius_m)
+        .fold(f64::INFINITY, f64::min);
+    eprintln!(
+        "controller's clearance {seen_clearance_m:.3} m; summary: {}",
+        s.human()
+    );
+    assert!(
+        seen_clearance_m > 0.4,
+        "the controller saw the UGV pass {seen_clearance_m:.3} m clear"
+    );
+    // The summary's: the world's.
+    common::assert_judged_by_world(s);
+    let clearance_m = s
+        .min_obstacle_clearance_m
+        .expect("the world measured a clearance");
+    assert!(
+        clearance_m < 0.0 && (clearance_m - (seen_clearance_m - UGV_BIAS_NORTH_M)).abs() < 0.05,
+        "the world's clearance {clearance_m:.3} m, the controller's {seen_clearance_m:.3} m"
+    );
+    assert_eq!(s.collisions, 1, "{}", s.human());
 }

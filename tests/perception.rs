@@ -59,20 +59,28 @@ fn obstacles_come_from_any_perception_link_and_either_message() {
     }
 }
 
+/// 4.1.1 flown in lockstep against a SITL changed by `adjust`.
+fn figure_eight_with(
+    adjust: fn(&mut tandem_sitl::config::SitlConfig),
+) -> Result<lockstep::SimRun, lockstep::SimError> {
+    let m = common::mission("thesis_4_1_1_vmax065.toml");
+    let o = SimOptions {
+        adjust: Some(adjust),
+        ..SimOptions::default()
+    };
+    lockstep::run_lockstep(&m, &o, &mut |_| {})
+}
+
 /// GIVEN a firmware that does not produce EKF_STATUS_REPORT (as the rover
 /// does not produce OBSTACLE_DISTANCE_3D) WHEN the start-up asks for it THEN
 /// the refusal is an event and the mission flies without it.
 #[test]
 fn a_refused_stream_the_mission_does_not_need_is_only_an_event() {
-    let m = common::mission("thesis_4_1_1_vmax065.toml");
-    let o = SimOptions {
-        adjust: Some(|c| {
-            c.sim.unsupported_messages =
-                vec![mavlink::dialects::ardupilotmega::EKF_STATUS_REPORT_DATA::ID]
-        }),
-        ..SimOptions::default()
-    };
-    let run = lockstep::run_lockstep(&m, &o, &mut |_| {}).expect("flies");
+    let run = figure_eight_with(|c| {
+        c.sim.unsupported_messages =
+            vec![mavlink::dialects::ardupilotmega::EKF_STATUS_REPORT_DATA::ID]
+    })
+    .expect("flies");
     assert!(run.summary.completed, "{}", run.summary.human());
     assert!(run.summary.events.iter().any(|e| matches!(
         &e.kind,
@@ -85,15 +93,11 @@ fn a_refused_stream_the_mission_does_not_need_is_only_an_event() {
 /// start fails saying which stream and what to configure.
 #[test]
 fn a_refused_stream_the_mission_needs_fails_the_start_saying_what_to_configure() {
-    let m = common::mission("thesis_4_1_1_vmax065.toml");
-    let o = SimOptions {
-        adjust: Some(|c| {
-            c.sim.unsupported_messages =
-                vec![mavlink::dialects::ardupilotmega::EXTENDED_SYS_STATE_DATA::ID]
-        }),
-        ..SimOptions::default()
-    };
-    let e = lockstep::run_lockstep(&m, &o, &mut |_| {}).expect_err("the start fails");
+    let e = figure_eight_with(|c| {
+        c.sim.unsupported_messages =
+            vec![mavlink::dialects::ardupilotmega::EXTENDED_SYS_STATE_DATA::ID]
+    })
+    .expect_err("the start fails");
     match e {
         lockstep::SimError::Start(tandem::supervisor::StartError::StreamRefused {
             message,
@@ -113,19 +117,13 @@ fn a_refused_stream_the_mission_needs_fails_the_start_saying_what_to_configure()
 async fn a_perception_link_of_its_own_over_udp() {
     let _one_at_a_time = common::udp_flight_lock();
     let m = common::mission("avoid_1_lone.toml");
-    let opts = tandem::run::udp::SitlRunOptions {
-        speedup: common::UDP_TEST_SPEEDUP,
-        sim: SimOptions {
-            adjust: Some(sectors),
-            perception_link: true,
-            ..SimOptions::default()
-        },
-        ..tandem::run::udp::SitlRunOptions::default()
+    let sim = SimOptions {
+        adjust: Some(sectors),
+        perception_link: true,
+        ..SimOptions::default()
     };
     let (run, _) =
-        tandem::run::udp::fly_on_sitl(&m, &opts, tandem::run::udp::Shutdown::never(), &mut |_| {})
-            .await
-            .unwrap_or_else(|e| panic!("{e:#}"));
+        common::fly_over_udp(&m, sim, tandem::run::udp::Shutdown::never(), &mut |_| {}).await;
     let s = &run.summary;
     assert!(s.completed, "{}", s.human());
     assert!(!run.arcs.is_empty(), "no avoidance arc: {}", s.human());
@@ -243,4 +241,52 @@ fn avoidance_without_a_perception_source_does_not_start_unless_told() {
     m.perception.required = false;
     let run = lockstep::run_lockstep(&m, &o, &mut |_| {}).expect("flies blind when told to");
     assert!(run.summary.completed, "{}", run.summary.human());
+}
+
+/// GIVEN the lone-obstacle scenario (a 0.2 m obstacle at (5, −0.3))
+/// reported as a ring of range sectors, whose centre tandem puts
+/// `perception.obstacle_radius_m` beyond the nearest return, WHEN it is
+/// flown with that radius set to the obstacle's own 0.2 m and to 0.6 m
+/// THEN the planner's arc goes round a centre near the obstacle (within a
+/// sector's width of it) with the first, and 0.4 m farther out along the
+/// line of sight with the second: the mission's radius is the one the
+/// supervisor places sector obstacles with.
+#[test]
+fn the_missions_sector_obstacle_radius_places_the_obstacle() {
+    let base = common::mission("avoid_1_lone.toml");
+    let truth = base.world.obstacles[0].clone();
+    let arc_centre = |radius_m: f64| {
+        let mut m = base.clone();
+        m.perception.obstacle_radius_m = radius_m;
+        let o = SimOptions {
+            adjust: Some(sectors),
+            ..SimOptions::default()
+        };
+        let run = lockstep::run_lockstep(&m, &o, &mut |_| {}).expect("flies");
+        let s = &run.summary;
+        assert!(s.completed, "radius {radius_m}: {}", s.human());
+        common::assert_judged_by_world(s);
+        assert_eq!(s.collisions, 0, "radius {radius_m}: {}", s.human());
+        let arc = run
+            .arcs
+            .first()
+            .unwrap_or_else(|| panic!("radius {radius_m}: no arc"));
+        eprintln!(
+            "sector radius {radius_m} m: arc centre {:?}, clearance {:?}",
+            arc.centre_m, s.min_obstacle_clearance_m
+        );
+        arc.centre_m
+    };
+    let [x, y] = arc_centre(truth.radius_m);
+    let [x_far, y_far] = arc_centre(0.6);
+    // Measured 0.077 m: the sector's direction, not the return's.
+    let off_m = (x - truth.x_m).hypot(y - truth.y_m);
+    assert!(off_m < 0.1, "{off_m:.3} m off the obstacle");
+    let moved_m = (x_far - x).hypot(y_far - y);
+    assert!(
+        (moved_m - (0.6 - truth.radius_m)).abs() < 0.02,
+        "a 0.4 m larger radius moved the centre {moved_m:.3} m"
+    );
+    // Farther from the rover, which comes from the left (x < 5).
+    assert!(x_far > x, "{x_far} <= {x}");
 }

@@ -51,31 +51,15 @@ fn thesis_4_1_2_plots_show_tracks_errors_speeds_and_landings() {
     // path.svg: one polyline per track (legend entries are bars, not lines)
     let text = parse(&dir, plots::PATH_SVG);
     let doc = roxmltree::Document::parse(&text).expect("path.svg is XML");
-    assert_eq!(
-        count(&doc, "polyline", "stroke", plots::PATH_COLOUR),
-        1,
-        "mission path"
-    );
-    assert_eq!(
-        count(&doc, "polyline", "stroke", plots::UGV_COLOUR),
-        1,
-        "UGV h1 track"
-    );
-    assert_eq!(
-        count(&doc, "polyline", "stroke", plots::UAV_COLOUR),
-        1,
-        "UAV track"
-    );
-    assert_eq!(
-        count(&doc, "polyline", "stroke", plots::ARC_COLOUR),
-        0,
-        "no arcs"
-    );
-    assert_eq!(
-        count(&doc, "polygon", "fill", plots::OBSTACLE_COLOUR),
-        0,
-        "no obstacles"
-    );
+    for (what, tag, attr, colour, n) in [
+        ("mission path", "polyline", "stroke", plots::PATH_COLOUR, 1),
+        ("UGV h1 track", "polyline", "stroke", plots::UGV_COLOUR, 1),
+        ("UAV track", "polyline", "stroke", plots::UAV_COLOUR, 1),
+        ("no arcs", "polyline", "stroke", plots::ARC_COLOUR, 0),
+        ("no obstacles", "polygon", "fill", plots::OBSTACLE_COLOUR, 0),
+    ] {
+        assert_eq!(count(&doc, tag, attr, colour), n, "{what}");
+    }
     // The 7 phases: a UGV triangle and a UAV dot at each start (+1 legend glyph each).
     assert_eq!(count(&doc, "polygon", "fill", plots::UGV_COLOUR), 7 + 1);
     assert_eq!(count(&doc, "circle", "fill", plots::UAV_COLOUR), 7 + 1);
@@ -235,9 +219,15 @@ fn a_moving_obstacle_is_drawn_as_its_trail() {
         trail[0]
     );
     let last = trail[trail.len() - 1];
-    assert!((last[0] - end_s).abs() <= 0.1 + 1e-9, "{last:?} vs {end_s}");
+    // The last sample is the world's last 0.1 s sample before the end (at
+    // 68.91 s for 69.0 s, measured), where the line puts the obstacle
+    // exactly (measured: no error).
+    assert!(
+        last[0] <= end_s && end_s - last[0] < 0.1 + 1e-9,
+        "{last:?} vs {end_s}"
+    );
     let moved_m = 0.05 * (last[0] - 5.0);
-    assert!((last[2] - (-3.0 - moved_m)).abs() < 1e-6, "{last:?}");
+    assert!((last[2] - (-3.0 - moved_m)).abs() < 1e-9, "{last:?}");
     assert!(trail
         .iter()
         .filter(|p| p[0] <= 5.0)

@@ -25,8 +25,9 @@ fn biased() -> SimOptions {
 /// one) and a UAV whose source is 1.5 m / 1 m off the UGV's, WHEN tandem
 /// takes the reports as they are, THEN the pre-flight check refuses the
 /// start (the UAV seems off the platform), and with the check widened the
-/// landings miss the platform; WHEN it measures the offset on the platform
-/// first (the default), THEN both landings are on it, within 5 cm.
+/// first landing never touches down on the platform: it times out aligning
+/// over where the biased source puts it; WHEN it measures the offset on the
+/// platform first (the default), THEN both landings are on it, within 5 cm.
 #[test]
 fn a_constant_offset_is_measured_before_the_flight() {
     let m = common::mission("thesis_4_1_2.toml");
@@ -46,20 +47,14 @@ fn a_constant_offset_is_measured_before_the_flight() {
     let run = fly(&blind, &biased());
     let s = &run.summary;
     eprintln!("reports as they are: {}", s.human());
-    assert!(
-        s.landings.iter().all(|l| !l.on_platform),
-        "without the estimate the UAV lands where its source says: {}",
-        s.human()
-    );
+    common::assert_landing_timed_out(s);
 
     let run = fly(&m, &biased());
     let s = &run.summary;
     eprintln!("pre-flight estimate: {}", s.human());
     assert!(s.completed, "{}", s.human());
-    assert_eq!(s.landings.len(), 2, "{}", s.human());
-    for l in &s.landings {
-        assert!(l.on_platform && l.offset_m < 0.05, "{}", s.human());
-    }
+    common::assert_judged_by_world(s);
+    common::assert_lands_every_time(&m, s, 0.05);
     let estimated = s
         .events
         .iter()

@@ -4,23 +4,16 @@
 
 mod common;
 
-use std::time::Duration;
 use tandem::executor::outcome::{Outcome, Signal, StopReason, Vehicle};
 use tandem::run::lockstep::SimOptions;
-use tandem::run::udp::{self, Shutdown, SitlRunOptions};
+use tandem::run::udp::Shutdown;
 use tandem::supervisor::events::{EventKind, SafeAction};
 use tandem_sitl::config::{LinkConfig, LinkCut};
 
-const SPEEDUP: f64 = common::UDP_TEST_SPEEDUP;
-
-fn opts(link: LinkConfig) -> SitlRunOptions {
-    SitlRunOptions {
-        speedup: SPEEDUP,
-        sim: SimOptions {
-            link,
-            ..SimOptions::default()
-        },
-        ..SitlRunOptions::default()
+fn with_link(link: LinkConfig) -> SimOptions {
+    SimOptions {
+        link,
+        ..SimOptions::default()
     }
 }
 
@@ -34,9 +27,7 @@ async fn two_second_uav_cut_over_udp() {
         cuts: vec!["uav:20:2".parse::<LinkCut>().expect("cut")],
         ..LinkConfig::default()
     };
-    let (run, _) = udp::fly_on_sitl(&m, &opts(link), Shutdown::never(), &mut |_| {})
-        .await
-        .unwrap_or_else(|e| panic!("{e:#}"));
+    let (run, _) = common::fly_over_udp(&m, with_link(link), Shutdown::never(), &mut |_| {}).await;
     let s = &run.summary;
     assert!(
         s.events
@@ -46,7 +37,7 @@ async fn two_second_uav_cut_over_udp() {
         s.human()
     );
     assert!(s.completed, "{}", s.human());
-    common::assert_landings_on_platform(s, 0.08);
+    common::assert_lands_every_time(&m, s, 0.08);
     // No flood while stale (a resend on every stale tick once sent 38,121
     // frames in a run): one
     // setpoint per control period per vehicle and a heartbeat each per
@@ -59,20 +50,25 @@ async fn two_second_uav_cut_over_udp() {
     );
 }
 
-/// SIGTERM mid-mission over UDP: the UGV goes to HOLD and the UAV lands.
+/// Mission time the SIGTERM is sent at, s: in flight, in formation.
+const SIGTERM_AT_S: f64 = 15.0;
+
+/// GIVEN 4.1.2 over UDP WHEN SIGTERM comes 15 s into the mission (sent as
+/// the run's rows reach that mission time) THEN the UGV goes to HOLD and the
+/// UAV lands.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn sigterm_over_udp_makes_both_safe() {
     let _one_at_a_time = common::udp_flight_lock();
     let m = common::mission("thesis_4_1_2.toml");
     let (tx, shutdown) = Shutdown::channel();
-    // About 15 s of the SITL's time after the start-up.
-    tokio::spawn(async move {
-        tokio::time::sleep(Duration::from_secs_f64(20.0 / SPEEDUP)).await;
-        let _ = tx.send(Signal::Terminate);
-    });
-    let (run, _) = udp::fly_on_sitl(&m, &opts(LinkConfig::default()), shutdown, &mut |_| {})
-        .await
-        .unwrap_or_else(|e| panic!("{e:#}"));
+    let mut sent = false;
+    let mut on_row = |row: &tandem::run::lockstep::Row| {
+        if !sent && row.t_s >= SIGTERM_AT_S {
+            sent = true;
+            let _ = tx.send(Signal::Terminate);
+        }
+    };
+    let (run, _) = common::fly_over_udp(&m, SimOptions::default(), shutdown, &mut on_row).await;
     let s = &run.summary;
     assert!(
         matches!(
