@@ -296,11 +296,14 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
                     uplink_latency_ms: latency_ms,
                     downlink_latency_ms: latency_ms,
                     loss,
-                    seed: seed.unwrap_or(1),
                     cuts: cut
                         .iter()
                         .map(|c| c.parse().map_err(|e| anyhow::anyhow!("--cut '{c}': {e}")))
                         .collect::<anyhow::Result<_>>()?,
+                    // The radio's draws follow the run's seed (set from
+                    // --seed when the SITL is configured), so a lockstep run
+                    // without --seed is the one `tandem sim` always flew.
+                    ..tandem_sitl::config::LinkConfig::default()
                 },
                 seed,
                 ..SimOptions::default()
