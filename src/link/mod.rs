@@ -15,6 +15,8 @@
 //! - [`signing`]: MAVLink 2 signing as ArduPilot does it: the key (from a
 //!   file or an environment variable), signed frames out, each frame heard
 //!   accepted or refused with why.
+//! - [`tlog`]: `.tlog` telemetry logs (MAVProxy's format) of every frame
+//!   sent and heard.
 //!
 //! What is said on the links and when — heartbeats, streams, commands and
 //! their acks, setpoints, failsafes — is the sans-IO

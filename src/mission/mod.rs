@@ -11,6 +11,11 @@
 //! refused, every value keeps its span), `validate` turns it into the types
 //! below. Pure: no clocks, no I/O besides [`Mission::load`] reading the file.
 //!
+//! - [`limits`]: the range of every number a mission key takes, and why (the
+//!   table `tandem keys` prints).
+//! - [`signing`]: the key the `[signing]` table names, loaded.
+//! - [`world`]: the world the mission describes, as tandem-sitl builds it.
+//!
 //! Conventions: SI units (the key's suffix says which), ENU mission frame,
 //! angles in radians or as expression strings (`"pi/2"`; `"psi1 + pi"` only in
 //! formations). Array indices in error keys count from 0 (`phases[0]` is the

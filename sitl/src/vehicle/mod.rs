@@ -40,6 +40,9 @@
 //! - SYSID_ENFORCE (`enforce_gcs_system_id`): only the ground station's
 //!   system id, the vehicle's own (its companion) and radios are handled;
 //!   the rest is dropped unanswered (`GCS_MAVLINK::accept_packet`).
+//! - The companion computers beside the vehicles: [`companion`] (the
+//!   perception source on the rover) and [`precland`] (the landing-target camera
+//!   on the UAV, LANDING_TARGET unasked).
 //!
 //! # Not reproduced
 //! Parameters (PARAM_* messages go unanswered), missions, RC input and the

@@ -19,6 +19,10 @@
 //! ρ[cαcβ, sαcβ, sβ]: same desired UAV position, same saturated law, but a
 //! Jacobian ([−I I]) that has no singularity, so there is no α error to chase.
 //! Away from the band the thesis' spherical law is used unchanged.
+//!
+//! - [`law`]: the formation law, its layers and saturation.
+//! - [`trajectory`]: the UAV's position, velocity and acceleration target for
+//!   an autopilot that tracks it itself (ArduCopter GUIDED).
 
 pub mod law;
 pub mod trajectory;
