@@ -1,6 +1,8 @@
 //! Speed figures, to see that a control period is far from the 100 ms it
-//! has: one controller step, one executor step, and a
-//! whole 60 s mission in-process. `cargo bench --bench controller`.
+//! has: one controller step, one executor step, the ellipse round a cluster
+//! of five obstacles (`avoidance.cluster = "ellipse"` builds one whenever a
+//! cluster changes), and a whole 60 s mission in-process. `cargo bench
+//! --bench controller`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
@@ -75,5 +77,20 @@ fn whole_mission(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, controller_step, whole_mission);
+/// The smallest ellipse round a chain of five overlapping avoidance circles.
+fn cluster_ellipse(c: &mut Criterion) {
+    use tandem::core::ellipse::enclosing_ellipse;
+    use tandem::core::path::Point;
+    let cluster: Vec<(Point, f64)> = (0..5)
+        .map(|i| {
+            let i = i as f64;
+            (Point::new(1.1 * i, 0.4 * (i * 1.3).sin()), 0.8 + 0.05 * i)
+        })
+        .collect();
+    c.bench_function("enclosing ellipse, 5 circles", |b| {
+        b.iter(|| enclosing_ellipse(black_box(&cluster)).expect("an ellipse"))
+    });
+}
+
+criterion_group!(benches, controller_step, cluster_ellipse, whole_mission);
 criterion_main!(benches);

@@ -448,12 +448,9 @@ mod tests {
     fn enclosing_ellipse_holds_every_circle_of_random_clusters_and_is_near_the_smallest() {
         let mut rng = Rng(0xE11);
         let mut worst_area_ratio: f64 = 0.0;
-        let mut slowest_s: f64 = 0.0;
         for case in 0..100 {
             let cluster = random_cluster(&mut rng);
-            let started = std::time::Instant::now();
             let e = enclosing_ellipse(&cluster).unwrap();
-            slowest_s = slowest_s.max(started.elapsed().as_secs_f64());
             // Every circle inside: checked on 720 points of each, not by the
             // distance routine the construction used.
             for &(c, r) in &cluster {
@@ -490,7 +487,7 @@ mod tests {
                 "case {case}: area {ratio} times the lower bound"
             );
         }
-        println!("worst area ratio to the lower bound: {worst_area_ratio:.5}, slowest construction {slowest_s:.4} s");
+        println!("worst area ratio to the lower bound: {worst_area_ratio:.5}");
     }
 
     #[test]
