@@ -1,6 +1,6 @@
 //! tandem against the real firmware: ArduRover and ArduCopter SITL
 //! (`../shared/ardupilot`, found through `$TANDEM_ARDUPILOT_DIR`), started
-//! cold by the test at 10× real time, flown by `tandem run`'s runner exactly
+//! cold by the test at 5× real time, flown by `tandem run`'s runner exactly
 //! as real vehicles are. Without `TANDEM_ARDUPILOT_DIR` the tests skip
 //! (`.ci/run` says so in its log); set to a folder that does not hold the
 //! firmware they fail, naming what is missing.
@@ -12,8 +12,12 @@ use tandem::mission::Mission;
 use tandem::report::summary::RunSummary;
 use tandem::run::udp::{self, RunOptions, Shutdown};
 
-/// SITL speed-up: 10 runs fine on 2 cores (about 15 % CPU per SITL).
-const SPEEDUP: f64 = 10.0;
+/// SITL speed-up. Six figure eights beside a CI run on 2 cores: at 10× UAV
+/// formation error rms 0.084–0.095 m, max 0.19–0.30 m (bounds 0.10 / 0.30:
+/// a correct build failed now and then); at 5× 0.078–0.088 m, max
+/// 0.16–0.21 m, as at 1× (0.078 / 0.16): a scheduling hiccup of the host
+/// lasts five times longer in vehicle time at 5×, ten times at 10×.
+const SPEEDUP: f64 = 5.0;
 
 /// The firmware's folder; without `TANDEM_ARDUPILOT_DIR` the test returns
 /// (`.ci/run` says in its log that the firmware tests skipped, since the

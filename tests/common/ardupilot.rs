@@ -80,7 +80,7 @@ fn free_instance() -> u32 {
 }
 
 /// One firmware pair at a time per test binary: two tests probing for free
-/// instance numbers at once would pick the same, and two pairs at 10× on
+/// instance numbers at once would pick the same, and two pairs sped up on
 /// two cores starve each other's telemetry.
 pub fn one_at_a_time() -> super::OneAtATime {
     static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
