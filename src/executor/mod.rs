@@ -21,6 +21,7 @@
 //!   formation goal.
 //! - `avoidance`: the chapter-3 planner and planning against time, as the
 //!   executor uses them.
+//! - `operator`: pause, continue and recall.
 //! - [`outcome`]: how a run ends; [`identify`]: `tandem identify`.
 //!
 //! This file holds [`Executor`] and its step: each job's module is asked in
@@ -33,6 +34,7 @@ mod decision;
 mod guidance;
 mod landing;
 mod observation;
+mod operator;
 mod params;
 mod phases;
 mod takeoff;
@@ -46,6 +48,7 @@ pub use landing::{
     MISSED_APPROACH_RADIUS_FRACTION, SEARCH_HEIGHT_GAIN_PER_S, STRAIGHT_WAIT_S,
 };
 pub use observation::{Observation, OffsetSense, SeenObstacle, UavReport};
+pub use operator::Refused;
 pub use outcome::{FailReason, Outcome, StopReason};
 pub use params::{control_params, uav_setpoint_bounds};
 pub use phases::SETTLE_AFTER_TAKEOFF_S;
@@ -76,6 +79,10 @@ pub struct Executor {
     last_takeoff_t_s: Option<f64>,
     last_t_s: Option<f64>,
     outcome: Option<Outcome>,
+    /// Mission time at which the operator paused the formation.
+    paused_since_t_s: Option<f64>,
+    /// The operator recalled the UAV: the next landing starts at the next step.
+    recall_requested: bool,
 }
 
 impl Executor {
@@ -88,6 +95,8 @@ impl Executor {
             last_takeoff_t_s: None,
             last_t_s: None,
             outcome: None,
+            paused_since_t_s: None,
+            recall_requested: false,
             mission,
         }
     }
@@ -147,6 +156,11 @@ impl Executor {
             }
             self.enter_phase(0, obs);
         }
+        if std::mem::take(&mut self.recall_requested) && self.outcome.is_none() {
+            if let Some(land) = self.next_landing(self.phase_index()) {
+                self.enter_phase(land, obs);
+            }
+        }
 
         let h1 = obs.ugv.control_point(self.mission.ugv.control_point_m);
         // Obstacles: accumulate detections, then ask the planner what to follow.
@@ -166,7 +180,7 @@ impl Executor {
         } else {
             PhaseOut::idle()
         };
-        if stop_hold.is_some() {
+        if stop_hold.is_some() || self.paused() {
             phase.ugv_moving = false;
         }
         // Moving obstacles: when to be where on the path being followed.

@@ -157,6 +157,9 @@ pub enum StopReason {
         obstacle: Option<u32>,
         waited_s: f64,
     },
+    /// The operator ended the mission from a ground station (`what`: the
+    /// command or the mode switch, and who sent it).
+    Operator { what: String },
 }
 
 impl fmt::Display for StopReason {
@@ -169,6 +172,7 @@ impl fmt::Display for StopReason {
                 write!(f, "no safe way past an obstacle: {cause}")
             }
             StopReason::Limit { why } => write!(f, "stopped at a limit: {why}"),
+            StopReason::Operator { what } => write!(f, "ended by the operator: {what}"),
             StopReason::Blocked { obstacle, waited_s } => {
                 let which = obstacle.map_or("a moving obstacle".to_string(), |id| {
                     format!("moving obstacle {id}")
@@ -227,8 +231,16 @@ pub enum FailReason {
     PerceptionLost { lost_for_s: f64, timeout_s: f64 },
     /// Telemetry no vehicle could produce (a jump further than it can move).
     TelemetryImplausible { vehicle: Vehicle, what: String },
-    /// Someone else switched a vehicle out of GUIDED.
-    LeftGuided { vehicle: Vehicle, mode: String },
+    /// Someone else switched a vehicle out of GUIDED (`by`: the ground
+    /// station whose frame to it came just before, when one did).
+    LeftGuided {
+        vehicle: Vehicle,
+        mode: String,
+        by: Option<String>,
+    },
+    /// The UAV's battery fell to `failsafe.uav_battery_land_pct`: it landed
+    /// where it was.
+    UavBattery { remaining_pct: f64, land_pct: f64 },
     /// A vehicle disarmed while it should be armed.
     Disarmed { vehicle: Vehicle },
     /// A command the mission needs was refused or not answered.
@@ -281,9 +293,28 @@ impl fmt::Display for FailReason {
                 f,
                 "{vehicle} telemetry is not plausible ({what}): treated as lost, UGV stopped, UAV landed"
             ),
-            FailReason::LeftGuided { vehicle, mode } => write!(
+            FailReason::LeftGuided {
+                vehicle,
+                mode,
+                by: None,
+            } => write!(
                 f,
                 "{vehicle} left GUIDED (now {mode}): someone else took control; mission ended"
+            ),
+            FailReason::LeftGuided {
+                vehicle,
+                mode,
+                by: Some(by),
+            } => write!(
+                f,
+                "{vehicle} left GUIDED (now {mode}): {by} took control; mission ended"
+            ),
+            FailReason::UavBattery {
+                remaining_pct,
+                land_pct,
+            } => write!(
+                f,
+                "UAV battery at {remaining_pct:.0} % (failsafe.uav_battery_land_pct = {land_pct:.0} %): landed where it was"
             ),
             FailReason::Disarmed { vehicle } => {
                 write!(f, "{vehicle} disarmed unexpectedly; mission ended")

@@ -29,7 +29,7 @@ pub const SETTLE_AFTER_TAKEOFF_S: f64 = 5.0;
 #[derive(Debug, Clone)]
 pub(super) struct PhaseRun {
     pub(super) index: usize,
-    start_t_s: f64,
+    pub(super) start_t_s: f64,
     /// The formation's progress along the mission path at the start (m).
     start_progress_m: f64,
     own: PhaseState,
@@ -127,7 +127,9 @@ impl Executor {
     ) -> PhaseOut {
         let mut out = PhaseOut::idle();
         let kind = self.mission.phases[self.phase_index()].kind.clone();
-        let phase_t = obs.t_s - self.phase.as_ref().map_or(obs.t_s, |p| p.start_t_s);
+        // A paused phase's clock stands at the pause.
+        let now_t_s = self.paused_since_t_s.unwrap_or(obs.t_s);
+        let phase_t = now_t_s - self.phase.as_ref().map_or(obs.t_s, |p| p.start_t_s);
         let until = match kind {
             PhaseKind::TakeOff { ugv, .. } => {
                 out.ugv_moving = ugv == UgvMotion::Moving;
@@ -143,8 +145,9 @@ impl Executor {
                 Some(until)
             }
             PhaseKind::Land { ugv, formation } => {
-                out.ugv_moving = ugv == UgvMotion::Moving;
-                let moving = ugv == UgvMotion::Moving;
+                // Paused (the UGV in HOLD), a moving landing lands on the stopped UGV.
+                let moving = ugv == UgvMotion::Moving && !self.paused();
+                out.ugv_moving = moving;
                 (out.shape, out.uav, out.contact) = self.land(obs, &formation, moving, h1, dt_s);
                 None
             }

@@ -203,6 +203,9 @@ pub const LIMITS: &[Limit] = &[
     lim("failsafe.telemetry_timeout_s", 0.1, true, 10.0, "s", "shorter than a telemetry period is a false alarm; longer than 10 s the vehicles fly blind"),
     lim("failsafe.hold_then_land_s", 0.0, true, 120.0, "s", "how long to hold before landing; a hover burns battery"),
     lim("failsafe.perception_timeout_s", 0.1, true, 30.0, "s", "as telemetry_timeout_s, for the perception source"),
+    lim("failsafe.uav_battery_return_pct", 0.0, true, 100.0, "%", "battery left at which the UAV is recalled to the UGV"),
+    lim("failsafe.uav_battery_land_pct", 0.0, true, 100.0, "%", "battery left at which the UAV lands at once; below the return level"),
+    lim("sim.operator[].at_s", 0.0, true, MAX_TIME_S, "s", "mission time of an operator's action"),
 ];
 
 /// The limit of `key` as a validator spells it (`phases[2].duration_s`,

@@ -65,6 +65,8 @@ pub struct Mission {
     pub signing: Option<MissionSigning>,
     /// The offset between the two vehicles' position sources (`[relative]`).
     pub relative: RelativeConfig,
+    /// The operator's ground stations (`[gcs]`).
+    pub gcs: GcsConfig,
     /// The TOML text as loaded (a run folder keeps it).
     pub source: String,
 }
@@ -584,7 +586,7 @@ impl WorldConfig {
 }
 
 /// Simulation settings.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct SimConfig {
     /// Random seed (noise), ≥ 0.
     pub seed: u64,
@@ -593,7 +595,54 @@ pub struct SimConfig {
     /// --latency-ms / --loss` override them.
     pub latency_ms: f64,
     pub loss: f64,
+    /// What a simulated operator does during the mission, in time order
+    /// (`[[sim.operator]]`): lockstep and `tandem sim` play it.
+    pub operator: Vec<OperatorAction>,
 }
+
+/// The operator's ground stations (`[gcs]`; `tandem run --gcs` adds more).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct GcsConfig {
+    /// Connection strings, each a ground station that is forwarded both
+    /// vehicles' frames and shown tandem's own.
+    pub endpoints: Vec<String>,
+}
+
+/// One action of a simulated operator (`[[sim.operator]]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OperatorAction {
+    /// Mission time, s, ≥ 0.
+    pub at_s: f64,
+    pub what: OperatorDoes,
+}
+
+/// What a simulated operator does: a command to tandem from a ground
+/// station, or a mode switch of one vehicle (QGroundControl's mode menu, an
+/// RC switch).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OperatorDoes {
+    /// `pause`, `continue`, `recall`, `land`: a COMMAND_LONG to tandem.
+    Command(crate::link::codec::OperatorCommand),
+    /// `ugv_hold`, `ugv_guided`: the UGV's mode.
+    UgvMode(crate::link::codec::RoverMode),
+    /// `uav_rtl`, `uav_guided`: the UAV's mode.
+    UavMode(crate::link::codec::CopterMode),
+}
+
+/// The `do = "..."` spellings of [`OperatorDoes`].
+pub const OPERATOR_ACTIONS: &[(&str, OperatorDoes)] = {
+    use crate::link::codec::{CopterMode, OperatorCommand as C, RoverMode};
+    &[
+        ("pause", OperatorDoes::Command(C::Pause)),
+        ("continue", OperatorDoes::Command(C::Continue)),
+        ("recall", OperatorDoes::Command(C::Recall)),
+        ("land", OperatorDoes::Command(C::Land)),
+        ("ugv_hold", OperatorDoes::UgvMode(RoverMode::Hold)),
+        ("ugv_guided", OperatorDoes::UgvMode(RoverMode::Guided)),
+        ("uav_rtl", OperatorDoes::UavMode(CopterMode::Rtl)),
+        ("uav_guided", OperatorDoes::UavMode(CopterMode::Guided)),
+    ]
+};
 
 /// What a user interrupt (Ctrl-C) does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -686,7 +735,22 @@ pub struct FailsafeConfig {
     /// With avoidance on, a perception source silent this long is stale:
     /// the formation stops and holds as for stale telemetry, s, > 0.
     pub perception_timeout_s: f64,
+    /// The UAV's battery (%) at or below which it is recalled to the UGV
+    /// (`uav_battery_return_pct`; default [`DEFAULT_UAV_BATTERY_RETURN_PCT`]).
+    pub uav_battery_return_pct: f64,
+    /// … at or below which it lands at once (`uav_battery_land_pct`; default
+    /// [`DEFAULT_UAV_BATTERY_LAND_PCT`]), below the return level.
+    pub uav_battery_land_pct: f64,
+    /// While the UAV flies its home follows the UGV (MAV_CMD_DO_SET_HOME),
+    /// so the copter's own RTL goes to the UGV (`uav_home_follows_ugv`,
+    /// default true).
+    pub uav_home_follows_ugv: bool,
 }
+
+/// Default [`FailsafeConfig::uav_battery_return_pct`].
+pub const DEFAULT_UAV_BATTERY_RETURN_PCT: f64 = 30.0;
+/// Default [`FailsafeConfig::uav_battery_land_pct`].
+pub const DEFAULT_UAV_BATTERY_LAND_PCT: f64 = 15.0;
 
 /// Where obstacle reports come from (`[perception]`). Reports from the UGV's
 /// own system id (a companion computer on the UGV shares it) are always

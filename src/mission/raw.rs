@@ -29,6 +29,23 @@ pub(crate) struct RawMission {
     pub perception: Option<S<RawPerception>>,
     pub signing: Option<S<RawSigning>>,
     pub relative: Option<S<RawRelative>>,
+    pub gcs: Option<S<RawGcs>>,
+}
+
+/// `[gcs]`: the operator's ground stations, forwarded both vehicles' frames.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawGcs {
+    pub endpoints: Option<S<Vec<S<String>>>>,
+}
+
+/// `[[sim.operator]]`: what a simulated operator does, and when.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawOperatorAction {
+    pub at_s: Option<S<f64>>,
+    #[serde(rename = "do")]
+    pub action: Option<S<String>>,
 }
 
 /// `[relative]`: the offset between the two vehicles' position sources.
@@ -343,6 +360,7 @@ pub(crate) struct RawSim {
     pub max_duration_s: Option<S<f64>>,
     pub latency_ms: Option<S<f64>>,
     pub loss: Option<S<f64>>,
+    pub operator: Option<S<Vec<S<RawOperatorAction>>>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -353,4 +371,7 @@ pub(crate) struct RawFailsafe {
     pub on_interrupt: Option<S<String>>,
     pub perception_timeout_s: Option<S<f64>>,
     pub max_mission_s: Option<S<f64>>,
+    pub uav_battery_return_pct: Option<S<f64>>,
+    pub uav_battery_land_pct: Option<S<f64>>,
+    pub uav_home_follows_ugv: Option<S<bool>>,
 }

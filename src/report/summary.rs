@@ -175,8 +175,37 @@ pub struct LinkCounts {
     /// With MAVLink 2 signing on: what was signed and refused.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub signing: Option<SigningCounts>,
+    /// With ground stations attached: what tandem showed them and what it
+    /// forwarded.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gcs: Option<GcsCounts>,
 }
 
+/// The ground stations' traffic of a run (`link.gcs`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct GcsCounts {
+    /// Ground stations attached (a simulated operator counts as one).
+    pub endpoints: u64,
+    /// tandem's own frames to them, by kind.
+    pub heartbeat: u64,
+    pub statustext: u64,
+    pub named_value_float: u64,
+    pub command_ack: u64,
+    /// Frames from them (all of them, whoever they address).
+    pub received: u64,
+    /// Vehicle and perception frames forwarded to them (each ground station
+    /// counts once per frame).
+    pub forwarded_to_gcs: u64,
+    /// Their frames forwarded to a vehicle.
+    pub forwarded_to_vehicles: u64,
+    /// Frames not forwarded because a ground station's queue was full (a
+    /// slow or absent ground station): never a late setpoint.
+    pub dropped: u64,
+    /// Vehicle frame in → ground-station frame out, over UDP (ms); `None`
+    /// in lockstep or when nothing was forwarded.
+    pub latency_p50_ms: Option<f64>,
+    pub latency_p99_ms: Option<f64>,
+}
 /// Signing figures of a run (the frames in `sent` / `received` that were
 /// signed, and the frames refused, which are in neither).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]

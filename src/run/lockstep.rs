@@ -33,6 +33,10 @@ use tandem_sitl::vehicle::{Sim, COMPONENT_ID};
 use tandem_sitl::wire::{Direction, Wire};
 
 /// Why a simulation could not run.
+/// The simulated operator's ground station speaks as this system (not
+/// tandem's 255: README "Flying with a ground station").
+pub const SIMULATED_GCS_SYSTEM_ID: u8 = 254;
+
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
     #[error("the mission's world cannot be simulated: {0}")]
@@ -197,7 +201,12 @@ pub fn run_lockstep(
     options: &SimOptions,
     on_row: &mut dyn FnMut(&Row),
 ) -> Result<SimRun, SimError> {
-    let sup = Supervisor::new(mission.clone(), SupervisorConfig::default());
+    let config = SupervisorConfig {
+        // A simulated operator is a ground station.
+        ground_stations: !mission.sim.operator.is_empty(),
+        ..SupervisorConfig::default()
+    };
+    let sup = Supervisor::new(mission.clone(), config);
     drive(mission, options, sup, on_row).map(|(run, _)| run)
 }
 
@@ -227,6 +236,9 @@ struct Lockstep<'a> {
     perception_sequence: u8,
     /// What happens from outside, in mission-time order.
     script: VecDeque<Scripted>,
+    /// The simulated operator's actions to come (`[[sim.operator]]`).
+    operator: VecDeque<crate::mission::OperatorAction>,
+    gcs_sequence: u8,
     /// Until when (sim time) the companion computer is silent.
     perception_silent_until_s: f64,
     perception_link: bool,
@@ -255,7 +267,13 @@ fn drive(
     };
     let mut script: Vec<Scripted> = options.script.clone();
     script.sort_by(|a, b| a.at_s().total_cmp(&b.at_s()));
-    let shell = Shell::new(mission, sup.config(), tlog, EventLog::Debug, on_row);
+    let mut shell = Shell::new(mission, sup.config(), tlog, EventLog::Debug, on_row);
+    if sup.config().ground_stations {
+        shell.counts_mut().gcs = Some(crate::report::summary::GcsCounts {
+            endpoints: 1,
+            ..Default::default()
+        });
+    }
     let mut run = Lockstep {
         sup,
         sim,
@@ -265,6 +283,8 @@ fn drive(
         vehicle_sequences: [0; 2],
         perception_sequence: 0,
         script: VecDeque::from(script),
+        operator: mission.sim.operator.iter().copied().collect(),
+        gcs_sequence: 0,
         perception_silent_until_s: f64::NEG_INFINITY,
         perception_link: options.perception_link,
     };
@@ -328,7 +348,81 @@ impl Lockstep<'_> {
     }
 
     /// What the script says happens by now (mission time).
+    /// The simulated operator: at each action's mission time, its frame
+    /// from the ground station (system [`SIMULATED_GCS_SYSTEM_ID`]) to
+    /// tandem or, through tandem's router, to a vehicle.
+    fn play_operator(&mut self, t: f64) {
+        use crate::mission::OperatorDoes;
+        use mavlink::dialects::ardupilotmega as apm;
+        while let (Some(next), Some(t0)) = (self.operator.front(), self.sup.mission_start_s()) {
+            if t - t0 < next.at_s {
+                break;
+            }
+            let what = next.what;
+            self.operator.pop_front();
+            let config = self.sup.config();
+            let mission = self.sup.mission();
+            let (target, command, param1, param2) = match what {
+                OperatorDoes::Command(c) => (
+                    (config.our_system_id, config.our_component_id),
+                    c.mav_cmd(),
+                    if c == crate::link::codec::OperatorCommand::Continue {
+                        1.0
+                    } else {
+                        0.0
+                    },
+                    0.0,
+                ),
+                OperatorDoes::UgvMode(m) => (
+                    (mission.ugv.system_id, 1),
+                    apm::MavCmd::MAV_CMD_DO_SET_MODE,
+                    1.0,
+                    m.custom_mode() as f32,
+                ),
+                OperatorDoes::UavMode(m) => (
+                    (mission.uav.system_id, 1),
+                    apm::MavCmd::MAV_CMD_DO_SET_MODE,
+                    1.0,
+                    m.custom_mode() as f32,
+                ),
+            };
+            let msg = MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+                param1,
+                param2,
+                command,
+                target_system: target.0,
+                target_component: target.1,
+                ..Default::default()
+            });
+            let header = MavHeader {
+                system_id: u32::from(SIMULATED_GCS_SYSTEM_ID),
+                component_id: 190,
+                sequence: self.gcs_sequence,
+            };
+            self.gcs_sequence = self.gcs_sequence.wrapping_add(1);
+            self.shell.from_gcs(t, &header, &msg, None);
+            let vehicle = match what {
+                OperatorDoes::Command(_) => None,
+                OperatorDoes::UgvMode(_) => Some(Vehicle::Ugv),
+                OperatorDoes::UavMode(_) => Some(Vehicle::Uav),
+            };
+            // The router forwards it to the vehicle, and shows it to tandem.
+            if let Some(v) = vehicle {
+                self.sim.receive(sitl_vehicle(v), &header, &msg);
+            }
+            self.sup.handle(
+                t,
+                Input::Frame {
+                    link: LinkId::Gcs,
+                    header: &header,
+                    msg: &msg,
+                },
+            );
+        }
+    }
+
     fn play_script(&mut self, t: f64) -> Result<(), SimError> {
+        self.play_operator(t);
         while let (Some(next), Some(t0)) = (self.script.front(), self.sup.mission_start_s()) {
             if t - t0 < next.at_s() {
                 break;
@@ -369,6 +463,12 @@ impl Lockstep<'_> {
         self.shell.set_true_offset([d.x, d.y, d.z]);
         while let Some(todo) = self.shell.next(&mut self.sup) {
             match todo {
+                // The simulated operator reads nothing: counted, logged.
+                Todo::Send {
+                    link: LinkId::Gcs,
+                    header,
+                    msg,
+                } => self.shell.shown(t, &header, &msg),
                 Todo::Send { link, header, msg } => {
                     // Nothing listens on a perception link in lockstep.
                     let Some(v) = link.vehicle() else { continue };

@@ -16,7 +16,7 @@ use crate::link::codec::MavMessage;
 pub use crate::link::tlog::TlogFrame;
 use crate::mission::Mission;
 use crate::report::record::{Row, SimRun, StepRecorder, TLOG_FILE};
-use crate::report::summary::LinkCounts;
+use crate::report::summary::{GcsCounts, LinkCounts};
 use crate::supervisor::events::{Event, EventKind};
 use crate::supervisor::{Action, LinkId, RunEnd, StartError, Supervisor, SupervisorConfig};
 use mavlink::MavHeader;
@@ -59,8 +59,8 @@ pub enum Todo {
 /// The shell of one run; `F` is what sees every control step's row.
 pub struct Shell<'a, F: FnMut(&Row) + ?Sized> {
     our: MavHeader,
-    /// Our next sequence number per link (UGV, UAV, perception).
-    sequences: [u8; 3],
+    /// Our next sequence number per link (UGV, UAV, perception, ground stations).
+    sequences: [u8; 4],
     recorder: StepRecorder,
     counts: LinkCounts,
     tlog: Option<Box<dyn TlogOut + 'a>>,
@@ -87,7 +87,7 @@ impl<'a, F: FnMut(&Row) + ?Sized> Shell<'a, F> {
                 component_id: config.our_component_id,
                 sequence: 0,
             },
-            sequences: [0; 3],
+            sequences: [0; 4],
             recorder: StepRecorder::new(mission),
             counts: LinkCounts::default(),
             tlog,
@@ -139,6 +139,36 @@ impl<'a, F: FnMut(&Row) + ?Sized> Shell<'a, F> {
     /// A frame went out at run time `t_s` (`raw`: its bytes, when signed).
     pub fn sent(&mut self, t_s: f64, header: &MavHeader, msg: &MavMessage, raw: Option<Vec<u8>>) {
         self.counts.sent += 1;
+        self.log(t_s, header, msg, raw);
+    }
+
+    /// One of tandem's frames went to the ground stations at run time `t_s`.
+    pub fn shown(&mut self, t_s: f64, header: &MavHeader, msg: &MavMessage) {
+        let g = self.counts.gcs.get_or_insert_with(GcsCounts::default);
+        match msg {
+            MavMessage::HEARTBEAT(_) => g.heartbeat += 1,
+            MavMessage::STATUSTEXT(_) => g.statustext += 1,
+            MavMessage::NAMED_VALUE_FLOAT(_) => g.named_value_float += 1,
+            MavMessage::COMMAND_ACK(_) => g.command_ack += 1,
+            _ => {}
+        }
+        self.counts.sent += 1;
+        self.log(t_s, header, msg, None);
+    }
+
+    /// A ground station's frame came in at run time `t_s`.
+    pub fn from_gcs(
+        &mut self,
+        t_s: f64,
+        header: &MavHeader,
+        msg: &MavMessage,
+        raw: Option<Vec<u8>>,
+    ) {
+        self.counts
+            .gcs
+            .get_or_insert_with(GcsCounts::default)
+            .received += 1;
+        self.counts.received += 1;
         self.log(t_s, header, msg, raw);
     }
 
@@ -229,6 +259,7 @@ fn link_slot(link: LinkId) -> usize {
         LinkId::Ugv => 0,
         LinkId::Uav => 1,
         LinkId::Perception => 2,
+        LinkId::Gcs => 3,
     }
 }
 

@@ -181,6 +181,7 @@ fn signing_link_id(id: LinkId) -> u8 {
         LinkId::Ugv => 0,
         LinkId::Uav => 1,
         LinkId::Perception => 2,
+        LinkId::Gcs => 3,
     }
 }
 
@@ -414,7 +415,7 @@ impl RunClock {
         let from_vehicle = match link {
             LinkId::Ugv => u32::from(mission.ugv.system_id) == header.system_id,
             LinkId::Uav => u32::from(mission.uav.system_id) == header.system_id,
-            LinkId::Perception => false,
+            LinkId::Perception | LinkId::Gcs => false,
         };
         if source == link && from_vehicle {
             let local = at.duration_since(self.local0).as_secs_f64();
@@ -607,6 +608,8 @@ fn take_incoming<F: FnMut(&Row) + ?Sized>(
                     LinkId::Ugv => g.refused.ugv.count(refusal),
                     LinkId::Uav => g.refused.uav.count(refusal),
                     LinkId::Perception => g.refused.perception.count(refusal),
+                    // Ground stations' frames are forwarded as they came.
+                    LinkId::Gcs => {}
                 }
             }
             sup.handle(clock.now_s(), Input::Refused { link, refusal });

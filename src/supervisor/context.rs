@@ -9,6 +9,7 @@
 use super::commands::CommandQueue;
 use super::estimate::Estimate;
 use super::events::{Event, EventKind};
+use super::operator::Operator;
 use super::perception::Perception;
 use super::view::VehicleView;
 use super::{Action, LinkId, Program, RefusedFrames, SupervisorConfig, HEARTBEAT_PERIOD_S};
@@ -40,6 +41,7 @@ pub(super) struct RefusedByLink {
     pub ugv: Option<RefusedFrames>,
     pub uav: Option<RefusedFrames>,
     pub perception: Option<RefusedFrames>,
+    pub gcs: Option<RefusedFrames>,
 }
 
 impl RefusedByLink {
@@ -48,6 +50,7 @@ impl RefusedByLink {
             LinkId::Ugv => &mut self.ugv,
             LinkId::Uav => &mut self.uav,
             LinkId::Perception => &mut self.perception,
+            LinkId::Gcs => &mut self.gcs,
         }
     }
 
@@ -82,6 +85,8 @@ pub(super) struct Context {
     pub mission_start_s: Option<f64>,
     /// An identification's records, kept once its flight is over.
     pub identify_records: Vec<Record>,
+    /// The operator's ground stations.
+    pub operator: Operator,
 }
 
 impl Context {
@@ -112,6 +117,7 @@ impl Context {
         for v in self.used() {
             self.send(v, hb.clone());
         }
+        self.send_gcs(hb);
     }
 
     pub fn send(&mut self, v: Vehicle, msg: MavMessage) {
@@ -157,7 +163,9 @@ impl Context {
     }
 
     pub fn event_at(&mut self, t_s: f64, kind: EventKind) {
-        self.actions.push_back(Action::Event(Event { t_s, kind }));
+        let event = Event { t_s, kind };
+        self.show_event(&event);
+        self.actions.push_back(Action::Event(event));
     }
 
     // ---- setpoints: encoded within the link limits, or refused ----------

@@ -5,7 +5,7 @@
 
 use crate::executor::identify::IdentifyStage;
 use crate::executor::outcome::{join, Signal, Vehicle};
-use crate::link::codec::Severity;
+use crate::link::codec::{AckResult, Severity};
 use crate::mission::PhaseTag;
 use serde::Serialize;
 use std::fmt;
@@ -121,6 +121,39 @@ pub enum EventKind {
         done: bool,
         error: Option<String>,
     },
+    /// A ground station's command to tandem, and how it was answered.
+    OperatorCommand {
+        command: String,
+        from_system: u8,
+        result: AckResult,
+        why: Option<String>,
+    },
+    /// The formation paused: the UGV stopped, the UAV holding its place.
+    Paused { by: String },
+    /// The formation moves on after a pause of `after_s`.
+    Resumed { after_s: f64, by: String },
+    /// The UAV recalled to the UGV.
+    Recalled { by: String },
+    /// The UAV touched down on the platform (the controller's view).
+    Landed { offset_m: f64, ugv_speed_mps: f64 },
+    /// The UAV's battery reached a failsafe level.
+    BatteryLow {
+        remaining_pct: f64,
+        action: BatteryAction,
+    },
+    /// The UAV's home could not be moved to the UGV: its own RTL goes to
+    /// where it last was.
+    HomeNotMoved { error: String },
+}
+
+/// What a low battery makes tandem do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BatteryAction {
+    /// Recall the UAV to the UGV.
+    Return,
+    /// Land it where it is.
+    Land,
 }
 
 impl fmt::Display for EventKind {
@@ -230,6 +263,48 @@ impl fmt::Display for EventKind {
                     (false, None) => write!(f, "{vehicle} {action} not confirmed in time"),
                 }
             }
+            EventKind::OperatorCommand {
+                command,
+                from_system,
+                result,
+                why,
+            } => {
+                let result = match result {
+                    AckResult::Accepted => "accepted",
+                    AckResult::TemporarilyRejected => "not now",
+                    AckResult::Denied => "denied",
+                    AckResult::Unsupported => "not a command tandem takes",
+                };
+                write!(f, "{command} from system {from_system}: {result}")?;
+                match why {
+                    Some(why) => write!(f, " ({why})"),
+                    None => Ok(()),
+                }
+            }
+            EventKind::Paused { by } => write!(f, "paused by {by}: UGV stopped, UAV holding"),
+            EventKind::Resumed { after_s, by } => {
+                write!(f, "continuing after {after_s:.1} s paused ({by})")
+            }
+            EventKind::Recalled { by } => write!(f, "UAV recalled to the UGV by {by}"),
+            EventKind::Landed {
+                offset_m,
+                ugv_speed_mps,
+            } => write!(
+                f,
+                "UAV landed {offset_m:.3} m from the platform centre, UGV at {ugv_speed_mps:.2} m/s"
+            ),
+            EventKind::BatteryLow {
+                remaining_pct,
+                action: BatteryAction::Return,
+            } => write!(f, "UAV battery at {remaining_pct:.0} %: recalling it to the UGV"),
+            EventKind::BatteryLow {
+                remaining_pct,
+                action: BatteryAction::Land,
+            } => write!(f, "UAV battery at {remaining_pct:.0} %: landing it now"),
+            EventKind::HomeNotMoved { error } => write!(
+                f,
+                "the UAV's home could not be moved to the UGV ({error}): its own RTL goes to its last home"
+            ),
         }
     }
 }

@@ -81,14 +81,45 @@ pub(super) fn uav_in_guided(v: &VehicleView) -> bool {
     v.mode() == Some(VehicleMode::Copter(CopterMode::Guided))
 }
 
-/// A vehicle out of GUIDED, or disarmed while it should be armed. A UGV
-/// the run does not use is passed as a default view (nothing known).
-pub(super) fn control_lost(ugv: &VehicleView, uav: &VehicleView) -> Option<FailReason> {
+/// What the operator may do to a vehicle without ending the mission.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum OperatorMode {
+    /// The UGV in HOLD: the formation pauses.
+    UgvHold,
+    /// The flying UAV in RTL: its own return to its home (the UGV's place).
+    UavRtl,
+}
+
+/// The operator's own controls in the vehicles' modes: the UGV armed in
+/// HOLD, the UAV flying in RTL (each pauses or recalls rather than ending).
+pub(super) fn operator_modes(ugv: &VehicleView, uav: &VehicleView) -> (bool, bool) {
+    let ugv_hold =
+        ugv.mode() == Some(VehicleMode::Rover(RoverMode::Hold)) && ugv.armed() == Some(true);
+    let uav_rtl = uav.mode() == Some(VehicleMode::Copter(CopterMode::Rtl))
+        && uav.armed() == Some(true)
+        && matches!(
+            uav.landed(),
+            Some(LandedState::InAir | LandedState::Landing)
+        );
+    (ugv_hold, uav_rtl)
+}
+
+/// A vehicle out of GUIDED, or disarmed while it should be armed, apart
+/// from the operator's modes in `allowed`. A UGV the run does not use is
+/// passed as a default view (nothing known).
+pub(super) fn control_lost(
+    ugv: &VehicleView,
+    uav: &VehicleView,
+    allowed: &[OperatorMode],
+) -> Option<FailReason> {
     if let Some(mode) = ugv.mode() {
-        if mode != VehicleMode::Rover(RoverMode::Guided) {
+        let hold_allowed =
+            allowed.contains(&OperatorMode::UgvHold) && mode == VehicleMode::Rover(RoverMode::Hold);
+        if mode != VehicleMode::Rover(RoverMode::Guided) && !hold_allowed {
             return Some(FailReason::LeftGuided {
                 vehicle: Vehicle::Ugv,
                 mode: mode.to_string(),
+                by: None,
             });
         }
     }
@@ -98,10 +129,13 @@ pub(super) fn control_lost(ugv: &VehicleView, uav: &VehicleView) -> Option<FailR
         });
     }
     if let Some(mode) = uav.mode() {
-        if mode != VehicleMode::Copter(CopterMode::Guided) {
+        let rtl_allowed =
+            allowed.contains(&OperatorMode::UavRtl) && mode == VehicleMode::Copter(CopterMode::Rtl);
+        if mode != VehicleMode::Copter(CopterMode::Guided) && !rtl_allowed {
             return Some(FailReason::LeftGuided {
                 vehicle: Vehicle::Uav,
                 mode: mode.to_string(),
+                by: None,
             });
         }
     }

@@ -13,7 +13,7 @@
 
 use super::commands::{CommandEnd, Finished};
 use super::context::Context;
-use super::events::EventKind;
+use super::events::{BatteryAction, EventKind};
 use super::failsafe::{self, Staleness};
 use super::startup::{arm_refusal_is_transient, needs_perception, ARM_RETRY_S};
 use super::view::VehicleView;
@@ -23,7 +23,9 @@ use crate::core::control::LandedState;
 use crate::executor::identify::{IdentifyAction, Sequence, SequenceEnd, UavSample};
 use crate::executor::outcome::{CommandKind, FailReason, Outcome, PerVehicle, StopReason, Vehicle};
 use crate::executor::{Executor, UavAction};
-use crate::link::codec::CommandRequest;
+use crate::link::codec::{
+    AckResult, CommandRequest, CopterMode, OperatorCommand, OperatorRequest, RoverMode, VehicleMode,
+};
 use crate::link::frame::MissionFrame;
 
 /// A UAV command is not re-sent within this (vehicle s) after it succeeded:
@@ -53,7 +55,40 @@ pub(super) struct Flight {
     command_retry_after_s: f64,
     last_phase: Option<usize>,
     last_arc: Option<u64>,
+    /// What paused the formation, while it is paused.
+    paused_by: Option<PausedBy>,
+    /// Since when the operator's RTL flies the UAV (run time).
+    uav_rtl_since_s: Option<f64>,
+    /// The battery failsafe's recall happened.
+    battery_recalled: bool,
+    /// The UAV's home as last moved (mission frame), and when.
+    home: HomeFollow,
+    /// The phase whose touchdown was said.
+    landed_said: Option<usize>,
 }
+
+/// What paused the formation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum PausedBy {
+    /// MAV_CMD_DO_PAUSE_CONTINUE: a continue resumes.
+    Command,
+    /// The UGV in HOLD: back in GUIDED resumes.
+    UgvHold,
+    /// The UAV's own RTL: back in GUIDED resumes.
+    UavRtl,
+}
+
+/// The UAV's home following the UGV (`failsafe.uav_home_follows_ugv`).
+#[derive(Debug, Clone, Default)]
+struct HomeFollow {
+    last: Option<(f64, nalgebra::Vector2<f64>)>,
+    refused_said: bool,
+}
+
+/// The home moves when the platform has moved this far from it (m) …
+pub const HOME_MOVE_M: f64 = 1.0;
+/// … at most this often (vehicle s).
+pub const HOME_PERIOD_S: f64 = 1.0;
 
 impl Flight {
     pub fn new(cx: &Context) -> Flight {
@@ -74,6 +109,11 @@ impl Flight {
             command_retry_after_s: 0.0,
             last_phase: None,
             last_arc: None,
+            paused_by: None,
+            uav_rtl_since_s: None,
+            battery_recalled: false,
+            home: HomeFollow::default(),
+            landed_said: None,
         }
     }
 
@@ -104,18 +144,43 @@ impl Flight {
                 land_uav: true,
             });
         }
-        // Someone else took a vehicle, or it disarmed under us.
+        // Someone else took a vehicle, or it disarmed under us; the
+        // operator's HOLD on the UGV pauses, an RTL on the UAV recalls it.
         let unused = VehicleView::default();
         let ugv = if cx.uses(Vehicle::Ugv) {
             cx.view(Vehicle::Ugv)
         } else {
             &unused
         };
-        if let Some(reason) = failsafe::control_lost(ugv, cx.view(Vehicle::Uav)) {
+        let flies_mission = matches!(self.program, FlightProgram::Mission(_));
+        let (ugv_hold, uav_rtl) = match flies_mission {
+            true => failsafe::operator_modes(ugv, cx.view(Vehicle::Uav)),
+            false => (false, false),
+        };
+        let mut allowed = Vec::new();
+        if ugv_hold {
+            allowed.push(failsafe::OperatorMode::UgvHold);
+        }
+        if uav_rtl || self.uav_rtl_since_s.is_some() {
+            allowed.push(failsafe::OperatorMode::UavRtl);
+        }
+        if let Some(mut reason) = failsafe::control_lost(ugv, cx.view(Vehicle::Uav), &allowed) {
+            if let FailReason::LeftGuided { vehicle, by, .. } = &mut reason {
+                *by = cx.taken_by(*vehicle);
+            }
             return Some(Next::SafeEnd {
                 end: Ok(Outcome::Failed(reason)),
                 land_uav: failsafe::uav_in_guided(cx.view(Vehicle::Uav)),
             });
+        }
+        if flies_mission {
+            if let Some(next) = self.operator_modes(cx, t_s, ugv_hold, uav_rtl) {
+                return Some(next);
+            }
+            if let Some(next) = self.battery(cx, t_s) {
+                return Some(next);
+            }
+            self.follow_home(cx);
         }
         let views = PerVehicle::new(cx.view(Vehicle::Ugv), cx.view(Vehicle::Uav));
         let perception_silent = needs_perception(cx)
@@ -201,6 +266,20 @@ impl Flight {
                 phase: step.phase,
             });
         }
+        if step.contact && self.landed_said != Some(step.phase_index) {
+            self.landed_said = Some(step.phase_index);
+            let uav = obs.uav.state.position.0.xy();
+            cx.event(EventKind::Landed {
+                offset_m: (uav - platform_centre_m).norm(),
+                ugv_speed_mps: obs.ugv.speed_mps.abs(),
+            });
+        }
+        cx.operator.figures = Some(super::operator::Figures {
+            formation_error_m: step.uav_formation_error_m,
+            path_error_m: step.path_error_m,
+            ugv_speed_mps: obs.ugv.speed_mps,
+            phase_number: step.phase_index + 1,
+        });
         let outcome = step.outcome.clone();
         let (ugv, uav) = (step.ugv, step.uav);
         cx.actions.push_back(Action::Step(Box::new(StepRecord {
@@ -216,8 +295,237 @@ impl Flight {
             });
         }
         cx.send_ugv_setpoint(ugv.speed_mps, ugv.turn_rate_radps);
-        self.uav_action(cx, uav);
+        // In its own RTL the UAV is the firmware's, not ours.
+        if self.uav_rtl_since_s.is_none() {
+            self.uav_action(cx, uav);
+        }
         None
+    }
+
+    /// A ground station's command to tandem, answered; the mission's end
+    /// when it was a NAV_LAND.
+    pub fn on_operator(
+        &mut self,
+        cx: &mut Context,
+        request: &OperatorRequest,
+        command: OperatorCommand,
+    ) -> Option<Next> {
+        use crate::executor::Refused;
+        let t_s = cx.now_s - self.start_s;
+        let who = format!("the ground station of system {}", request.from_system);
+        let FlightProgram::Mission(ex) = &mut self.program else {
+            let why = "tandem identify takes no operator commands: Ctrl-C ends it safely";
+            cx.answer(request, AckResult::Denied, Some(why.into()));
+            return None;
+        };
+        let refused = |cx: &mut Context, r: Refused| match r {
+            Refused::NotNow(why) => cx.answer(request, AckResult::TemporarilyRejected, Some(why)),
+            Refused::Never(why) => cx.answer(request, AckResult::Denied, Some(why)),
+        };
+        match command {
+            OperatorCommand::Pause => match ex.pause(t_s) {
+                Ok(()) => {
+                    cx.answer(request, AckResult::Accepted, None);
+                    if self.paused_by.is_none() {
+                        self.paused_by = Some(PausedBy::Command);
+                        cx.event(EventKind::Paused { by: who });
+                    }
+                }
+                Err(r) => refused(cx, r),
+            },
+            OperatorCommand::Continue => match self.paused_by {
+                Some(PausedBy::UgvHold) => refused(
+                    cx,
+                    Refused::NotNow(
+                        "the UGV is in HOLD: switch it back to GUIDED to continue".into(),
+                    ),
+                ),
+                Some(PausedBy::UavRtl) => refused(
+                    cx,
+                    Refused::NotNow(
+                        "the UAV flies its own RTL: switch it back to GUIDED to continue".into(),
+                    ),
+                ),
+                Some(PausedBy::Command) | None => match ex.resume(t_s) {
+                    Ok(after_s) => {
+                        self.paused_by = None;
+                        cx.answer(request, AckResult::Accepted, None);
+                        cx.event(EventKind::Resumed { after_s, by: who });
+                    }
+                    Err(r) => refused(cx, r),
+                },
+            },
+            OperatorCommand::Recall => match ex.recall() {
+                Ok(()) => {
+                    cx.answer(request, AckResult::Accepted, None);
+                    cx.event(EventKind::Recalled { by: who });
+                }
+                Err(r) => refused(cx, r),
+            },
+            OperatorCommand::Land => {
+                cx.answer(request, AckResult::Accepted, None);
+                return Some(Next::SafeEnd {
+                    end: Ok(Outcome::Stopped(StopReason::Operator {
+                        what: format!("NAV_LAND from {who}"),
+                    })),
+                    land_uav: true,
+                });
+            }
+        }
+        None
+    }
+
+    /// The operator's modes: the UGV's HOLD pauses the formation and
+    /// GUIDED continues it; the UAV's RTL stops the UGV (its home is the
+    /// UGV's place) and ends the mission once the UAV is down, and GUIDED
+    /// in the air takes it back.
+    fn operator_modes(
+        &mut self,
+        cx: &mut Context,
+        t_s: f64,
+        ugv_hold: bool,
+        uav_rtl: bool,
+    ) -> Option<Next> {
+        let FlightProgram::Mission(ex) = &mut self.program else {
+            return None;
+        };
+        let ugv_guided =
+            cx.view(Vehicle::Ugv).mode() == Some(VehicleMode::Rover(RoverMode::Guided));
+        if ugv_hold && self.paused_by.is_none() {
+            self.paused_by = Some(PausedBy::UgvHold);
+            ex.pause_forced(t_s);
+            let by = match cx.taken_by(Vehicle::Ugv) {
+                Some(who) => format!("the UGV's HOLD ({who})"),
+                None => "the UGV's HOLD".into(),
+            };
+            cx.event(EventKind::Paused { by });
+        } else if ugv_guided && self.paused_by == Some(PausedBy::UgvHold) {
+            self.paused_by = None;
+            if let Ok(after_s) = ex.resume(t_s) {
+                let by = "the UGV back in GUIDED".into();
+                cx.event(EventKind::Resumed { after_s, by });
+            }
+        }
+        let uav = cx.view(Vehicle::Uav);
+        if uav_rtl && self.uav_rtl_since_s.is_none() {
+            self.uav_rtl_since_s = Some(cx.now_s);
+            if self.paused_by.is_none() {
+                self.paused_by = Some(PausedBy::UavRtl);
+            }
+            ex.pause_forced(t_s);
+            let by = match cx.taken_by(Vehicle::Uav) {
+                Some(who) => format!("its RTL ({who})"),
+                None => "its RTL (the operator's switch or its own failsafe)".into(),
+            };
+            cx.event(EventKind::Recalled { by });
+        } else if let Some(since) = self.uav_rtl_since_s {
+            let back_in_guided = uav.mode() == Some(VehicleMode::Copter(CopterMode::Guided))
+                && uav.landed() == Some(LandedState::InAir);
+            let down = uav.armed() == Some(false) || uav.landed() == Some(LandedState::OnGround);
+            if back_in_guided {
+                self.uav_rtl_since_s = None;
+                if self.paused_by == Some(PausedBy::UavRtl) {
+                    self.paused_by = None;
+                    if let FlightProgram::Mission(ex) = &mut self.program {
+                        if let Ok(after_s) = ex.resume(t_s) {
+                            let by = "the UAV back in GUIDED".into();
+                            cx.event(EventKind::Resumed { after_s, by });
+                        }
+                    }
+                }
+            } else if down {
+                let what = format!(
+                    "the UAV's RTL brought it down after {:.1} s",
+                    cx.now_s - since
+                );
+                return Some(Next::SafeEnd {
+                    end: Ok(Outcome::Stopped(StopReason::Operator { what })),
+                    land_uav: false,
+                });
+            }
+        }
+        None
+    }
+
+    /// The battery failsafe: at `uav_battery_return_pct` the UAV is
+    /// recalled once, at `uav_battery_land_pct` it lands where it is.
+    fn battery(&mut self, cx: &mut Context, _t_s: f64) -> Option<Next> {
+        let uav = cx.view(Vehicle::Uav);
+        let flying = uav.landed() == Some(LandedState::InAir);
+        let pct = uav.sys_status.as_ref().and_then(|s| s.value.battery_pct)?;
+        if !flying {
+            return None;
+        }
+        let f = cx.mission.failsafe;
+        if pct <= f.uav_battery_land_pct {
+            cx.event(EventKind::BatteryLow {
+                remaining_pct: pct,
+                action: BatteryAction::Land,
+            });
+            return Some(Next::SafeEnd {
+                end: Ok(Outcome::Failed(FailReason::UavBattery {
+                    remaining_pct: pct,
+                    land_pct: f.uav_battery_land_pct,
+                })),
+                land_uav: true,
+            });
+        }
+        if pct <= f.uav_battery_return_pct && !self.battery_recalled {
+            self.battery_recalled = true;
+            cx.event(EventKind::BatteryLow {
+                remaining_pct: pct,
+                action: BatteryAction::Return,
+            });
+            let FlightProgram::Mission(ex) = &mut self.program else {
+                return None;
+            };
+            match ex.recall() {
+                Ok(()) => cx.event(EventKind::Recalled {
+                    by: format!("its battery ({pct:.0} %)"),
+                }),
+                // No landing to go to: land where it is rather than fly on.
+                Err(_) => {
+                    return Some(Next::SafeEnd {
+                        end: Ok(Outcome::Failed(FailReason::UavBattery {
+                            remaining_pct: pct,
+                            land_pct: f.uav_battery_return_pct,
+                        })),
+                        land_uav: true,
+                    })
+                }
+            }
+        }
+        None
+    }
+
+    /// While the UAV flies, its home follows the platform (moved by more
+    /// than [`HOME_MOVE_M`], at most every [`HOME_PERIOD_S`]), so that the
+    /// copter's own RTL goes to the UGV.
+    fn follow_home(&mut self, cx: &mut Context) {
+        if !cx.mission.failsafe.uav_home_follows_ugv
+            || cx.view(Vehicle::Uav).landed() != Some(LandedState::InAir)
+            || cx.vehicles.uav.commands.busy()
+        {
+            return;
+        }
+        let Some(frame) = cx.frame else { return };
+        let Some(ugv) = cx.ugv_now(&frame) else {
+            return;
+        };
+        let centre = crate::executor::platform_centre(&cx.mission, &ugv);
+        let now = cx.now_s;
+        if let Some((at_s, last)) = self.home.last {
+            if now - at_s < HOME_PERIOD_S || (centre - last).norm() <= HOME_MOVE_M {
+                return;
+            }
+        }
+        let Some(ugv_global) = cx.view(Vehicle::Ugv).global_position.as_ref() else {
+            return;
+        };
+        let mut at = frame.enu_to_geo(crate::core::frames::Enu::new(centre.x, centre.y, 0.0));
+        at.alt_m = ugv_global.value.point.alt_m;
+        self.home.last = Some((now, centre));
+        cx.command(Vehicle::Uav, CommandRequest::SetHome { at });
     }
 
     /// A UAV action: a setpoint goes out at once; a command is queued
@@ -256,6 +564,16 @@ impl Flight {
 
     pub fn on_command(&mut self, cx: &mut Context, v: Vehicle, f: Finished) -> Option<Next> {
         let now = cx.now_s;
+        if matches!(f.request, CommandRequest::SetHome { .. }) {
+            // A refused home costs the firmware's RTL its target, not the mission.
+            if !f.end.is_accepted() && f.end != CommandEnd::Abandoned && !self.home.refused_said {
+                self.home.refused_said = true;
+                cx.event(EventKind::HomeNotMoved {
+                    error: f.end.to_string(),
+                });
+            }
+            return None;
+        }
         let kind = command_kind(&f.request)?;
         if f.end.is_accepted() {
             self.last_command_ok = Some((kind, now));

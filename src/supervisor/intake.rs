@@ -27,9 +27,11 @@ impl Context {
     }
 
     fn counters(&mut self, link: LinkId) -> &mut super::view::LinkCounters {
-        match link.vehicle() {
-            Some(v) => &mut self.vehicles[v].view.counters,
-            None => &mut self.perception.counters,
+        match link {
+            LinkId::Ugv => &mut self.vehicles.ugv.view.counters,
+            LinkId::Uav => &mut self.vehicles.uav.view.counters,
+            LinkId::Perception => &mut self.perception.counters,
+            LinkId::Gcs => &mut self.operator.counters,
         }
     }
 
@@ -57,6 +59,11 @@ impl Context {
     }
 
     pub fn on_frame(&mut self, link: LinkId, header: &MavHeader, msg: &MavMessage) {
+        // A ground station's frames are the operator's, never telemetry.
+        if link == LinkId::Gcs {
+            self.counters(link).received += 1;
+            return self.on_gcs_frame(header, msg);
+        }
         self.take_frame(link, header, msg);
         self.update_estimates();
     }

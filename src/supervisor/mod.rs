@@ -34,6 +34,7 @@ pub mod events;
 mod failsafe;
 mod flight;
 mod intake;
+mod operator;
 mod perception;
 mod safe_end;
 pub mod source_clock;
@@ -105,6 +106,9 @@ pub enum LinkId {
     Uav,
     /// A perception source (a companion computer) on its own connection.
     Perception,
+    /// The operator's ground stations: frames from any of them come in on
+    /// it, frames sent on it go to each.
+    Gcs,
 }
 
 impl From<Vehicle> for LinkId {
@@ -121,7 +125,7 @@ impl LinkId {
         match self {
             LinkId::Ugv => Some(Vehicle::Ugv),
             LinkId::Uav => Some(Vehicle::Uav),
-            LinkId::Perception => None,
+            LinkId::Perception | LinkId::Gcs => None,
         }
     }
 
@@ -130,6 +134,7 @@ impl LinkId {
             LinkId::Ugv => "ugv",
             LinkId::Uav => "uav",
             LinkId::Perception => "perception",
+            LinkId::Gcs => "gcs",
         }
     }
 }
@@ -144,6 +149,10 @@ pub struct SupervisorConfig {
     pub connect_timeout_s: f64,
     pub startup_timeout_s: f64,
     pub commands: CommandTiming,
+    /// Ground stations are attached (the runner's `--gcs` / `[gcs]`, or a
+    /// simulated operator): tandem shows itself to them and takes their
+    /// commands.
+    pub ground_stations: bool,
 }
 
 impl Default for SupervisorConfig {
@@ -155,6 +164,7 @@ impl Default for SupervisorConfig {
             connect_timeout_s: DEFAULT_CONNECT_TIMEOUT_S,
             startup_timeout_s: DEFAULT_STARTUP_TIMEOUT_S,
             commands: CommandTiming::default(),
+            ground_stations: false,
         }
     }
 }
@@ -245,6 +255,8 @@ pub enum StartError {
     Frame(String),
     #[error("interrupted by the operator ({0}) before the mission started")]
     Interrupted(Signal),
+    #[error("ended by the operator's ground station ({0}) before the mission started")]
+    Operator(String),
 }
 
 /// What to change when a vehicle's frames are refused by signing.
@@ -346,6 +358,7 @@ pub fn link_limits(m: &Mission) -> (SetpointLimits, SetpointLimits) {
 
 impl Supervisor {
     pub fn new(mission: Mission, config: SupervisorConfig) -> Supervisor {
+        let ground_stations = config.ground_stations;
         let (ugv_limits, uav_limits) = link_limits(&mission);
         let link = |system_id: u8, limits: SetpointLimits| {
             let target = Target {
@@ -379,6 +392,10 @@ impl Supervisor {
                 events_zero_s: 0.0,
                 mission_start_s: None,
                 identify_records: Vec::new(),
+                operator: operator::Operator {
+                    attached: ground_stations,
+                    ..Default::default()
+                },
             },
             stage: Stage::Startup(Box::new(Startup::new())),
         }
@@ -512,8 +529,61 @@ impl Supervisor {
         if let Some(next) = next {
             self.go(next);
         }
+        self.answer_operator();
+        self.cx.show_figures();
         self.cx.poll_commands();
         self.take_finished_commands();
+    }
+
+    /// The ground stations' commands to tandem, each answered by the stage
+    /// under way: only the flight takes them.
+    fn answer_operator(&mut self) {
+        use crate::link::codec::AckResult;
+        while let Some(request) = self.cx.operator.requests.pop_front() {
+            let Ok(command) = request.command else {
+                self.cx.answer(
+                    &request,
+                    AckResult::Unsupported,
+                    Some(
+                        "tandem takes DO_PAUSE_CONTINUE, NAV_RETURN_TO_LAUNCH and NAV_LAND".into(),
+                    ),
+                );
+                continue;
+            };
+            let cx = &mut self.cx;
+            let next = match &mut self.stage {
+                Stage::Flying(f) => f.on_operator(cx, &request, command),
+                Stage::Startup(_) if command == crate::link::codec::OperatorCommand::Land => {
+                    cx.answer(&request, AckResult::Accepted, None);
+                    Some(Next::SafeEnd {
+                        end: Err(StartError::Operator(format!(
+                            "NAV_LAND from system {}",
+                            request.from_system
+                        ))),
+                        land_uav: false,
+                    })
+                }
+                Stage::Startup(_) => {
+                    cx.answer(
+                        &request,
+                        AckResult::TemporarilyRejected,
+                        Some("the vehicles are still starting up".into()),
+                    );
+                    None
+                }
+                Stage::SafeEnd(_) | Stage::Done => {
+                    cx.answer(
+                        &request,
+                        AckResult::Denied,
+                        Some("the mission is ending: the vehicles are being made safe".into()),
+                    );
+                    None
+                }
+            };
+            if let Some(next) = next {
+                self.go(next);
+            }
+        }
     }
 
     fn take_finished_commands(&mut self) {
@@ -554,6 +624,20 @@ impl Supervisor {
             }
             Next::Finish(end) => {
                 self.cx.clear_commands();
+                let (text, severity) = match &end {
+                    Ok(o @ Outcome::Completed) => {
+                        (format!("mission {o}"), crate::link::codec::Severity::Info)
+                    }
+                    Ok(o) => (
+                        format!("mission {o}"),
+                        crate::link::codec::Severity::Warning,
+                    ),
+                    Err(e) => (
+                        format!("mission did not start: {e}"),
+                        crate::link::codec::Severity::Error,
+                    ),
+                };
+                self.cx.show_end(&text, severity);
                 self.stage = Stage::Done;
                 self.cx.actions.push_back(Action::Finished(end));
             }

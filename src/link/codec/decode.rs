@@ -288,6 +288,9 @@ pub fn decode(msg: &MavMessage) -> Result<Option<Decoded>, DecodeError> {
             let present = st.onboard_control_sensors_present.contains(bit);
             Decoded::SysStatus(SysStatus {
                 prearm_ok: present.then(|| st.onboard_control_sensors_health.contains(bit)),
+                battery_pct: (0..=100)
+                    .contains(&st.battery_remaining)
+                    .then_some(f64::from(st.battery_remaining)),
             })
         }
         M::EKF_STATUS_REPORT(e) => {

@@ -368,6 +368,10 @@ pub enum CommandRequest {
     RequestMessage {
         message: TelemetryMessage,
     },
+    /// Move the UAV's home (its RTL's destination) to `at` (COMMAND_INT).
+    SetHome {
+        at: crate::link::frame::GeoPoint,
+    },
 }
 
 impl CommandRequest {
@@ -379,6 +383,7 @@ impl CommandRequest {
             CommandRequest::SetMode(_) => MavCommand::DoSetMode,
             CommandRequest::SetMessageInterval { .. } => MavCommand::SetMessageInterval,
             CommandRequest::RequestMessage { .. } => MavCommand::RequestMessage,
+            CommandRequest::SetHome { .. } => MavCommand::DoSetHome,
         }
     }
 }
@@ -438,6 +443,26 @@ pub fn encode_command(
             p[1] = (1e6 / rate_hz).round() as f32;
         }
         CommandRequest::RequestMessage { message } => p[0] = message.id() as f32,
+        CommandRequest::SetHome { at } => {
+            for (field, value) in [
+                ("home latitude", at.lat_deg),
+                ("home longitude", at.lon_deg),
+                ("home altitude", at.alt_m),
+            ] {
+                if !value.is_finite() {
+                    return Err(EncodeError::NonFinite { field, value });
+                }
+            }
+            if at.lat_deg.abs() > 90.0 || at.lon_deg.abs() > 180.0 {
+                return Err(EncodeError::OverLimit {
+                    field: "home latitude/longitude",
+                    value: at.lat_deg.abs().max(at.lon_deg.abs()),
+                    limit_name: "90° / 180°",
+                    limit: 180.0,
+                });
+            }
+            return Ok(super::encode_set_home(target, at));
+        }
     }
     let command = request.command();
     let mav_cmd = command

@@ -2,7 +2,8 @@
 //! types. Pure: no sockets, no clocks. Raw MAVLink integers (degE7, mm, cm/s,
 //! cdeg, enum numbers, type-mask bits) appear only in this module:
 //! [`types`] (the domain types), [`decode`] (messages in), [`encode`]
-//! (setpoints and commands out), [`landing_target`] (a camera's sightings).
+//! (setpoints and commands out), [`landing_target`] (a camera's sightings),
+//! [`operator`] (a ground station's commands in, what tandem shows it out).
 //!
 //! In (decode): a `MavMessage` received from a vehicle. Out: `Decoded`
 //! (heartbeat, local position, attitude, global position, EKF origin, landed
@@ -90,11 +91,13 @@ pub fn uav_type_mask() -> apm::PositionTargetTypemask {
 mod decode;
 mod encode;
 mod landing_target;
+mod operator;
 mod types;
 
 pub use decode::*;
 pub use encode::*;
 pub use landing_target::*;
+pub use operator::*;
 pub use types::*;
 
 #[cfg(test)]

@@ -230,6 +230,7 @@ pub enum MavCommand {
     DoSetMode,
     SetMessageInterval,
     RequestMessage,
+    DoSetHome,
     Other(u32),
 }
 
@@ -241,6 +242,7 @@ impl MavCommand {
             apm::MavCmd::MAV_CMD_DO_SET_MODE => MavCommand::DoSetMode,
             apm::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => MavCommand::SetMessageInterval,
             apm::MavCmd::MAV_CMD_REQUEST_MESSAGE => MavCommand::RequestMessage,
+            apm::MavCmd::MAV_CMD_DO_SET_HOME => MavCommand::DoSetHome,
             other => MavCommand::Other(other as u32),
         }
     }
@@ -252,6 +254,7 @@ impl MavCommand {
             MavCommand::DoSetMode => apm::MavCmd::MAV_CMD_DO_SET_MODE,
             MavCommand::SetMessageInterval => apm::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
             MavCommand::RequestMessage => apm::MavCmd::MAV_CMD_REQUEST_MESSAGE,
+            MavCommand::DoSetHome => apm::MavCmd::MAV_CMD_DO_SET_HOME,
             MavCommand::Other(_) => return None,
         })
     }
@@ -263,6 +266,7 @@ impl MavCommand {
             MavCommand::DoSetMode => "MAV_CMD_DO_SET_MODE".into(),
             MavCommand::SetMessageInterval => "MAV_CMD_SET_MESSAGE_INTERVAL".into(),
             MavCommand::RequestMessage => "MAV_CMD_REQUEST_MESSAGE".into(),
+            MavCommand::DoSetHome => "MAV_CMD_DO_SET_HOME".into(),
             MavCommand::Other(id) => format!("MAV_CMD {id}"),
         }
     }
@@ -427,12 +431,15 @@ pub struct ObstacleSectors {
 }
 
 /// SYS_STATUS, the part the start-up reads.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SysStatus {
     /// MAV_SYS_STATUS_PREARM_CHECK: `Some(true)` when the autopilot's pre-arm
     /// checks pass, `Some(false)` while they fail, `None` when it does not
     /// report them (not every firmware sets the bit).
     pub prearm_ok: Option<bool>,
+    /// The battery's charge left (%), when the autopilot knows it
+    /// (battery_remaining = −1: unknown).
+    pub battery_pct: Option<f64>,
 }
 
 /// EKF_STATUS_REPORT, the part the start-up reads.

@@ -12,6 +12,7 @@ impl Ctx<'_> {
         phases: &[Phase],
     ) -> Result<FailsafeConfig> {
         let line = self.table_line(raw);
+        let none = (None, None, None);
         let (timeout, hold, interrupt, perception, max_mission) = match raw {
             Some(t) => {
                 let f = t.get_ref();
@@ -25,6 +26,47 @@ impl Ctx<'_> {
             }
             None => (&None, &None, &None, &None, &None),
         };
+        let (battery_return, battery_land, home_follows) = match raw {
+            Some(t) => {
+                let f = t.get_ref();
+                (
+                    &f.uav_battery_return_pct,
+                    &f.uav_battery_land_pct,
+                    &f.uav_home_follows_ugv,
+                )
+            }
+            None => (&none.0, &none.1, &none.2),
+        };
+        let uav_battery_return_pct = self.num(
+            "failsafe",
+            "uav_battery_return_pct",
+            battery_return,
+            Rule::NonNegative,
+            Some(DEFAULT_UAV_BATTERY_RETURN_PCT),
+            "%",
+            line,
+        )?;
+        let uav_battery_land_pct = self.num(
+            "failsafe",
+            "uav_battery_land_pct",
+            battery_land,
+            Rule::NonNegative,
+            Some(DEFAULT_UAV_BATTERY_LAND_PCT),
+            "%",
+            line,
+        )?;
+        if uav_battery_land_pct > uav_battery_return_pct {
+            let at = battery_land
+                .as_ref()
+                .or(battery_return.as_ref())
+                .map(|v| self.line(v))
+                .unwrap_or(line);
+            return Err(self.invalid(
+                "failsafe.uav_battery_land_pct",
+                at,
+                format!("{uav_battery_land_pct} % is above uav_battery_return_pct = {uav_battery_return_pct} %: the UAV would land before it was recalled; make it lower"),
+            ));
+        }
         let max_mission_s = self.num(
             "failsafe",
             "max_mission_s",
@@ -95,6 +137,9 @@ impl Ctx<'_> {
                 "s",
                 line,
             )?,
+            uav_battery_return_pct,
+            uav_battery_land_pct,
+            uav_home_follows_ugv: self.flag(home_follows, true),
         })
     }
 }

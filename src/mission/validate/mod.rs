@@ -12,13 +12,14 @@
 //! `path`, `vehicles` (`[ugv]`, `[uav]`), `controller`, `formations`,
 //! `phases`, `avoidance`, `obstacles` (known and world obstacles, their
 //! windows and motions), `world`, `sim`, `failsafe`, `perception`,
-//! `signing`, `relative`.
+//! `signing`, `relative`, `gcs`.
 
 mod avoidance;
 mod controller;
 mod ctx;
 mod failsafe;
 mod formations;
+mod gcs;
 mod obstacles;
 mod path;
 mod perception;
@@ -96,6 +97,7 @@ impl Ctx<'_> {
         let perception = self.perception(&raw.perception, &avoidance)?;
         let signing = self.signing(&raw.signing)?;
         let relative = self.relative(&raw.relative, &world.platform)?;
+        let gcs = self.gcs(&raw.gcs)?;
         Ok(Mission {
             name,
             description,
@@ -113,6 +115,7 @@ impl Ctx<'_> {
             perception,
             signing,
             relative,
+            gcs,
             source: text.to_string(),
         })
     }

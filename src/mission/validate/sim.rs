@@ -44,10 +44,58 @@ impl Ctx<'_> {
             "fraction",
             line,
         )?;
+        let operator = match s.and_then(|s| s.operator.as_ref()) {
+            None => Vec::new(),
+            Some(list) => self.operator(list)?,
+        };
         Ok(SimConfig {
             seed,
             latency_ms,
             loss,
+            operator,
         })
     }
+
+    /// `[[sim.operator]]`: each action's time and what it does, in time order.
+    fn operator(&self, list: &S<Vec<S<RawOperatorAction>>>) -> Result<Vec<OperatorAction>> {
+        let mut actions = Vec::new();
+        for (i, entry) in list.get_ref().iter().enumerate() {
+            let prefix = format!("sim.operator[{i}]");
+            let a = entry.get_ref();
+            let line = self.line(entry);
+            let at_s = self.num(&prefix, "at_s", &a.at_s, Rule::NonNegative, None, "s", line)?;
+            let Some(what) = &a.action else {
+                return Err(self.invalid(
+                    &format!("{prefix}.do"),
+                    line,
+                    format!("missing: add `do = \"{}\"`", spellings()),
+                ));
+            };
+            let Some((_, what)) = OPERATOR_ACTIONS
+                .iter()
+                .find(|(name, _)| *name == what.get_ref().as_str())
+            else {
+                return Err(self.invalid(
+                    &format!("{prefix}.do"),
+                    self.line(what),
+                    format!(
+                        "'{}' is not an operator's action: use one of {}",
+                        what.get_ref(),
+                        spellings()
+                    ),
+                ));
+            };
+            actions.push(OperatorAction { at_s, what: *what });
+        }
+        actions.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+        Ok(actions)
+    }
+}
+
+fn spellings() -> String {
+    OPERATOR_ACTIONS
+        .iter()
+        .map(|(name, _)| *name)
+        .collect::<Vec<_>>()
+        .join(", ")
 }
