@@ -64,6 +64,11 @@ enum Command {
         /// e.g. uav:20:2 (repeatable; UDP mode).
         #[arg(long, value_name = "VEHICLE:START_S:DURATION_S")]
         cut: Vec<String>,
+        /// A ground station to show the simulated vehicles to (repeatable;
+        /// UDP mode), e.g. udpout:127.0.0.1:14550 for QGroundControl here;
+        /// added to the mission's [gcs] endpoints.
+        #[arg(long, value_name = "ENDPOINT")]
+        gcs: Vec<String>,
         /// Print the run summary as one JSON object on stdout.
         #[arg(long)]
         json: bool,
@@ -106,6 +111,13 @@ enum Command {
         /// used too.
         #[arg(long)]
         perception: Option<String>,
+        /// A ground station to forward both vehicles' frames to and take the
+        /// operator's commands from (repeatable; same forms as --ugv, e.g.
+        /// udpout:127.0.0.1:14550 for QGroundControl on this computer).
+        /// Added to the mission's [gcs] endpoints. README: "Flying with a
+        /// ground station".
+        #[arg(long, value_name = "ENDPOINT")]
+        gcs: Vec<String>,
         /// Our MAVLink system id (ArduPilot's GCS failsafe listens to SYSID_MYGCS).
         #[arg(long, default_value_t = 255)]
         sysid: u8,
@@ -285,6 +297,7 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
             latency_ms,
             loss,
             cut,
+            gcs,
             json,
             csv,
             seed,
@@ -308,12 +321,16 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
                 seed,
                 ..SimOptions::default()
             };
+            if lockstep && !gcs.is_empty() {
+                anyhow::bail!("--gcs needs MAVLink sockets: drop --lockstep (lockstep plays the mission's [[sim.operator]] instead)");
+            }
             let vehicles = if lockstep {
                 Vehicles::Lockstep(sim)
             } else {
                 Vehicles::Sitl(tandem::run::udp::SitlRunOptions {
                     speedup,
                     sim,
+                    gcs_extra: gcs,
                     ..tandem::run::udp::SitlRunOptions::default()
                 })
             };
@@ -324,6 +341,7 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
             ugv,
             uav,
             perception,
+            gcs,
             sysid,
             startup_timeout_s,
             signing_key_file,
@@ -334,6 +352,7 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
                 ugv,
                 uav,
                 perception,
+                gcs,
                 our_system_id: sysid,
                 startup_timeout_s,
             };
@@ -375,6 +394,7 @@ fn run(cli: Cli) -> anyhow::Result<std::process::ExitCode> {
                 ugv: None,
                 uav,
                 perception: None,
+                gcs: Vec::new(),
                 our_system_id: sysid,
                 startup_timeout_s,
             });

@@ -35,6 +35,8 @@ pub struct RealLinks {
     pub ugv: Option<String>,
     pub uav: Option<String>,
     pub perception: Option<String>,
+    /// Ground stations (`--gcs`), beside the mission's `[gcs] endpoints`.
+    pub gcs: Vec<String>,
     /// Our MAVLink system id.
     pub our_system_id: u8,
     /// How long the vehicles may take to be ready (vehicle s).
@@ -114,6 +116,9 @@ pub async fn fly(
             if request.signing_key_file.is_some() {
                 return Err(FlightError::SigningInLockstep);
             }
+            if !mission.gcs.endpoints.is_empty() {
+                tracing::warn!("lockstep has no sockets: the mission's [gcs] endpoints are not used (its [[sim.operator]] is)");
+            }
             let options = SimOptions {
                 seed: request.seed.or(options.seed),
                 tlog,
@@ -126,6 +131,7 @@ pub async fn fly(
             options.sim.tlog = tlog;
             options.sim.seed = request.seed.or(options.sim.seed);
             options.signing = signing(&mission, request)?;
+            options.gcs = gcs_endpoints(&mission, &options.gcs_extra)?;
             udp::fly_on_sitl(&mission, &options, shutdown, &mut on_step)
                 .await?
                 .0
@@ -184,7 +190,20 @@ fn real_options(mission: &Mission, links: &RealLinks) -> Result<RunOptions, Flig
     };
     options.supervisor.our_system_id = links.our_system_id;
     options.supervisor.startup_timeout_s = links.startup_timeout_s;
+    options.gcs = gcs_endpoints(mission, &links.gcs)?;
     Ok(options)
+}
+
+/// The ground stations: the mission's `[gcs] endpoints`, then `extra`
+/// (`--gcs`).
+fn gcs_endpoints(mission: &Mission, extra: &[String]) -> Result<Vec<Endpoint>, FlightError> {
+    mission
+        .gcs
+        .endpoints
+        .iter()
+        .chain(extra)
+        .map(|text| endpoint("gcs", Some(text)))
+        .collect()
 }
 
 /// A connection string, parsed.

@@ -6,6 +6,7 @@
 //! - [`lockstep`]: the supervisor against tandem-sitl's vehicles in
 //!   simulated time, no sockets.
 //! - [`shell`]: what carries out the supervisor's actions, for both.
+//! - [`router`]: the operator's ground stations beside tandem (forwarding).
 //! - [`flight`]: a flight into its run folder, whatever flies it (`tandem
 //!   sim`, `tandem run`).
 //! - [`identify`]: `tandem identify` into its folder.
@@ -16,5 +17,6 @@ pub mod flight;
 pub mod folder;
 pub mod identify;
 pub mod lockstep;
+pub mod router;
 pub mod shell;
 pub mod udp;

@@ -29,8 +29,9 @@ use crate::link::connection::{self, Endpoint, MavConnection, OpenError};
 use crate::link::signing::{LinkSigner, Refusal, SigningSetup};
 use crate::mission::Mission;
 use crate::report::record::{Row, SimRun};
-use crate::report::summary::SigningCounts;
+use crate::report::summary::{GcsCounts, SigningCounts};
 use crate::run::lockstep::SimOptions;
+use crate::run::router::{Fanout, GcsFrame, Router, VehicleRoutes};
 use crate::supervisor::{Input, LinkId, RunEnd, StartError, Supervisor, SupervisorConfig};
 use mavlink::error::MessageReadError;
 use mavlink::{AsyncMavConnection, MAVLinkMessageRaw, MavHeader, Message};
@@ -67,6 +68,8 @@ pub struct RunOptions {
     pub uav: Endpoint,
     /// A perception source (companion computer) on its own connection.
     pub perception: Option<Endpoint>,
+    /// The operator's ground stations (`--gcs`, `[gcs] endpoints`).
+    pub gcs: Vec<Endpoint>,
     pub supervisor: SupervisorConfig,
     /// Write every frame sent and received here (`.tlog`, timestamps in
     /// vehicle time since the run started).
@@ -97,6 +100,7 @@ impl RunOptions {
             ugv: Some(ugv),
             uav,
             perception: None,
+            gcs: Vec::new(),
             supervisor: SupervisorConfig::default(),
             tlog: None,
             max_wall_s: None,
@@ -143,6 +147,8 @@ const IO_ERROR_BACKOFF: Duration = Duration::from_millis(100);
 /// The loop wakes at least this often (wall), whatever the deadline says.
 const MAX_SLEEP: Duration = Duration::from_millis(100);
 const INCOMING_CAPACITY: usize = 4096;
+/// Ground-station frames waiting for the supervisor.
+const GCS_TO_SUPERVISOR_CAPACITY: usize = 1024;
 
 // Frames by value: each is carried once; a box would allocate per frame.
 #[allow(clippy::large_enum_variant)]
@@ -196,12 +202,16 @@ async fn read_loop(
     conn: Arc<MavConnection>,
     signer: Option<Arc<LinkSigner>>,
     tx: mpsc::Sender<Incoming>,
+    fanout: Fanout,
 ) {
     loop {
         let incoming = match tokio::time::timeout(READ_POLL, conn.recv_raw()).await {
             Err(_) => continue,
             Ok(Ok(raw)) => {
                 let at = Instant::now();
+                // To the ground stations first, as it came: they judge its
+                // signature themselves.
+                fanout.forward(&raw, at);
                 match signer.as_ref().map_or(Ok(false), |s| s.check(&raw)) {
                     Err(refusal) => Incoming::Refused { link: id, refusal },
                     Ok(verified) => match parse(&raw) {
@@ -260,6 +270,7 @@ async fn open_link(
     endpoint: &Endpoint,
     signing: Option<&SigningSetup>,
     tx: &mpsc::Sender<Incoming>,
+    fanout: &Fanout,
 ) -> Result<Link, RunError> {
     let mut opened = connection::open(endpoint, connection::DEFAULT_OPEN_TIMEOUT)
         .await
@@ -275,6 +286,7 @@ async fn open_link(
         connection.clone(),
         signer.clone(),
         tx.clone(),
+        fanout.clone(),
     ));
     Ok(Link {
         id,
@@ -358,7 +370,7 @@ pub async fn fly(
     shutdown: Shutdown,
     on_row: &mut (dyn FnMut(&Row) + Send),
 ) -> Result<(SimRun, Flown), RunError> {
-    let sup = Supervisor::new(mission.clone(), options.supervisor.clone());
+    let sup = Supervisor::new(mission.clone(), supervisor_config(options));
     drive(mission, options, sup, shutdown, on_row)
         .await
         .map(|(run, flown, _)| (run, flown))
@@ -373,9 +385,18 @@ pub async fn identify(
     plan: crate::executor::identify::Plan,
     shutdown: Shutdown,
 ) -> Result<(SimRun, Vec<crate::executor::identify::Record>), RunError> {
-    let sup = Supervisor::identify(mission.clone(), options.supervisor.clone(), plan);
+    let sup = Supervisor::identify(mission.clone(), supervisor_config(options), plan);
     let (run, _, sup) = drive(mission, options, sup, shutdown, &mut |_| {}).await?;
     Ok((run, sup.identify_records().to_vec()))
+}
+
+/// The supervisor's settings for these links: ground stations attached
+/// when any endpoint is given.
+fn supervisor_config(options: &RunOptions) -> SupervisorConfig {
+    SupervisorConfig {
+        ground_stations: options.supervisor.ground_stations || !options.gcs.is_empty(),
+        ..options.supervisor.clone()
+    }
 }
 
 /// The vehicles' clock, read on this host: run time from the vehicles'
@@ -434,14 +455,41 @@ async fn drive(
 ) -> Result<(SimRun, Flown, Supervisor), RunError> {
     let (tx, mut rx) = mpsc::channel::<Incoming>(INCOMING_CAPACITY);
     let signing = options.signing.as_ref();
-    let mut links = vec![open_link(LinkId::Uav, "uav", &options.uav, signing, &tx).await?];
+    // The ground stations first: a wrong endpoint fails before the vehicles
+    // are touched.
+    let mut router = Router::open(&options.gcs)
+        .await
+        .map_err(|source| RunError::Open {
+            link: "gcs",
+            source,
+        })?;
+    let fanout = router.fanout();
+    let mut links = vec![open_link(LinkId::Uav, "uav", &options.uav, signing, &tx, &fanout).await?];
     if let Some(ugv) = &options.ugv {
-        links.push(open_link(LinkId::Ugv, "ugv", ugv, signing, &tx).await?);
+        links.push(open_link(LinkId::Ugv, "ugv", ugv, signing, &tx, &fanout).await?);
     }
     if let Some(p) = &options.perception {
-        links.push(open_link(LinkId::Perception, "perception", p, signing, &tx).await?);
+        links.push(open_link(LinkId::Perception, "perception", p, signing, &tx, &fanout).await?);
     }
     drop(tx);
+    let (gcs_tx, mut gcs_rx) = mpsc::channel::<GcsFrame>(GCS_TO_SUPERVISOR_CAPACITY);
+    router.listen(
+        VehicleRoutes {
+            links: links
+                .iter()
+                .filter_map(|l| {
+                    let id = match l.id {
+                        LinkId::Ugv => mission.ugv.system_id,
+                        LinkId::Uav => mission.uav.system_id,
+                        LinkId::Perception | LinkId::Gcs => return None,
+                    };
+                    Some((id, l.connection.clone()))
+                })
+                .collect(),
+            our_system_id: sup.config().our_system_id,
+        },
+        gcs_tx,
+    );
     let (tlog, tlog_task) = match &options.tlog {
         Some(path) => {
             let (out, task) = start_tlog(path)?;
@@ -451,6 +499,9 @@ async fn drive(
     };
     let mut shell = Shell::new(mission, sup.config(), tlog, EventLog::Levelled, on_row);
     shell.counts_mut().signing = signing.map(|_| SigningCounts::default());
+    if router.attached() {
+        shell.counts_mut().gcs = Some(GcsCounts::default());
+    }
     let mut clock = RunClock {
         clock: VehicleClock::new(),
         source: None,
@@ -471,7 +522,7 @@ async fn drive(
                 (hook.0)(boot_s);
             }
         }
-        if let Some(end) = carry_actions(&mut sup, &mut shell, &links, &mut clock).await {
+        if let Some(end) = carry_actions(&mut sup, &mut shell, &links, &router, &mut clock).await {
             break end;
         }
         if let Some(limit) = options.max_wall_s {
@@ -490,6 +541,11 @@ async fn drive(
                 Some(incoming) => take_incoming(mission, &mut sup, &mut shell, &mut clock, incoming),
                 None => sup.handle(clock.now_s(), Input::Tick),
             },
+            Some(frame) = gcs_rx.recv() => {
+                let now = clock.now_s();
+                shell.from_gcs(now, &frame.header, &frame.msg, None);
+                sup.handle(now, Input::Frame { link: LinkId::Gcs, header: &frame.header, msg: &frame.msg });
+            }
             signal = shutdown.next() => {
                 tracing::warn!("{signal}: stopping the UGV and making the UAV safe");
                 sup.handle(clock.now_s(), Input::Shutdown(signal));
@@ -497,6 +553,17 @@ async fn drive(
             _ = tokio::time::sleep(delay) => sup.handle(clock.now_s(), Input::Tick),
         }
     };
+    if let Some(g) = shell.counts_mut().gcs.as_mut() {
+        // The shell counted what tandem showed; the router what it forwarded.
+        let r = router.counts();
+        g.endpoints = r.endpoints;
+        g.forwarded_to_gcs = r.forwarded_to_gcs;
+        g.forwarded_to_vehicles = r.forwarded_to_vehicles;
+        g.dropped = r.dropped;
+        g.latency_p50_ms = r.latency_p50_ms;
+        g.latency_p99_ms = r.latency_p99_ms;
+    }
+    drop(router);
     drop(links);
     drop(shell.take_tlog());
     let log_error = match tlog_task {
@@ -527,10 +594,20 @@ async fn carry_actions<F: FnMut(&Row) + ?Sized>(
     sup: &mut Supervisor,
     shell: &mut Shell<'_, F>,
     links: &[Link],
+    router: &Router,
     clock: &mut RunClock,
 ) -> Option<RunEnd> {
     while let Some(todo) = shell.next(sup) {
         let (link, header, msg) = match todo {
+            Todo::Send {
+                link: LinkId::Gcs,
+                header,
+                msg,
+            } => {
+                router.show(header, &msg);
+                shell.shown(clock.now_s(), &header, &msg);
+                continue;
+            }
             Todo::Send { link, header, msg } => (link, header, msg),
             Todo::Finished(end) => return Some(end),
         };
@@ -628,8 +705,13 @@ pub struct SitlRunOptions {
     /// on real ones beforehand) and tandem signs and checks with it.
     pub signing: Option<SigningSetup>,
     /// The simulated vehicles obey only tandem's system id (ArduPilot's
-    /// SYSID_ENFORCE = 1 with SYSID_MYGCS = tandem's id), default on.
+    /// SYSID_ENFORCE = 1 with SYSID_MYGCS = tandem's id), default on; off
+    /// when ground stations are attached (they command the vehicles too).
     pub enforce_gcs_system_id: bool,
+    /// Ground stations to forward to (the mission's and `--gcs`).
+    pub gcs: Vec<Endpoint>,
+    /// `--gcs` as given, joined to the mission's by the flight.
+    pub gcs_extra: Vec<String>,
 }
 
 impl Default for SitlRunOptions {
@@ -639,6 +721,8 @@ impl Default for SitlRunOptions {
             sim: SimOptions::default(),
             signing: None,
             enforce_gcs_system_id: true,
+            gcs: Vec::new(),
+            gcs_extra: Vec::new(),
         }
     }
 }
@@ -659,7 +743,7 @@ pub async fn fly_on_sitl(
     config.speedup = opts.speedup;
     let supervisor = SupervisorConfig::default();
     config.sim.gcs_system_id = supervisor.our_system_id;
-    config.sim.enforce_gcs_system_id = opts.enforce_gcs_system_id;
+    config.sim.enforce_gcs_system_id = opts.enforce_gcs_system_id && opts.gcs.is_empty();
     config.signing_key = opts
         .signing
         .as_ref()
@@ -687,6 +771,7 @@ pub async fn fly_on_sitl(
     options.supervisor = supervisor;
     options.tlog = opts.sim.tlog.clone();
     options.signing = opts.signing.clone();
+    options.gcs = opts.gcs.clone();
     if let Some(port) = perception_port {
         options.perception =
             Some(format!("udpin:127.0.0.1:{port}").parse().map_err(
