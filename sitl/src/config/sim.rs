@@ -14,7 +14,7 @@ use nalgebra::Vector3;
 use super::error::physics_key_error;
 use super::sensors::{CompanionReport, LandingTargetConfig, DEFAULT_COMPANION_HZ};
 use super::ConfigError;
-use crate::physics::{GpsErrorModel, NoiseModel, WorldConfig};
+use crate::physics::{BatteryParams, GpsErrorModel, NoiseModel, WorldConfig};
 
 /// ArduPilot SITL's default home (CMAC, Canberra): the geodetic datum of the
 /// world frame unless configured.
@@ -172,6 +172,10 @@ pub struct SimConfig {
     /// What starts the world's mission clock (obstacle windows and motions
     /// run in mission time).
     pub mission_clock: MissionClock,
+    /// The UAV's flight battery ([`crate::physics::battery`]), reported in
+    /// SYS_STATUS and BATTERY_STATUS. Default: an endless 12.6 V pack
+    /// (`capacity_mah = None`) drawing 15 A at hover.
+    pub uav_battery: BatteryParams,
 }
 
 /// What starts the world's mission clock ([`crate::physics::World::start_mission_clock`]).
@@ -213,6 +217,7 @@ impl Default for SimConfig {
             enforce_gcs_system_id: false,
             landing_target: None,
             mission_clock: MissionClock::default(),
+            uav_battery: BatteryParams::default(),
         }
     }
 }
@@ -276,6 +281,9 @@ impl SimConfig {
                     message: format!("is {value}; {expected}"),
                 })?;
         }
+        self.uav_battery
+            .validate()
+            .map_err(|e| physics_key_error("uav_battery", "battery.", &e))?;
         for (vehicle, setup) in [("ugv", &self.ugv), ("uav", &self.uav)] {
             setup
                 .gps

@@ -50,7 +50,10 @@
 //! [`Copter::step`] flies over flat ground at z = 0; the
 //! [`super::world::World`] uses the same pieces to add the rover's platform.
 //!
-//! Known limitations: no wind, drag, battery or attitude (the airframe is a
+//! Its [`Copter::thrust_ratio`] drives the flight battery ([`super::battery`]),
+//! which is the vehicle stand-in's to step.
+//!
+//! Known limitations: no wind, drag or attitude (the airframe is a
 //! point whose acceleration lags the command; tilt is not modelled, so the
 //! lean-angle limit is a limit on the horizontal acceleration); the
 //! vertical velocity loop is one effective gain fitted to the firmware
@@ -750,6 +753,9 @@ pub struct Copter {
     contact_s: f64,
     /// Time spent armed and ON_GROUND, s (auto-disarm).
     on_ground_s: f64,
+    /// The airframe's acceleration over the last sub-step of flight
+    /// (world ENU, m/s²): what the rotors' thrust makes with gravity.
+    flight_accel_mps2: Vector3<f64>,
 }
 
 impl Copter {
@@ -784,6 +790,7 @@ impl Copter {
             loops: Loops::at(&state),
             contact_s: 0.0,
             on_ground_s: 0.0,
+            flight_accel_mps2: Vector3::zeros(),
         })
     }
 
@@ -857,6 +864,20 @@ impl Copter {
             YawTarget::FaceTravel => 0.0,
         };
         (t.vel_mps, rate)
+    }
+
+    /// The rotors' thrust as a fraction of hover thrust: 0 disarmed,
+    /// [`super::battery::GROUND_IDLE_THRUST_RATIO`] armed on a surface,
+    /// and in flight |a + g| / g of the airframe's acceleration a (no
+    /// drag, so thrust is what holds it up and accelerates it).
+    pub fn thrust_ratio(&self) -> f64 {
+        if !self.state.armed {
+            return 0.0;
+        }
+        if self.state.contact != Contact::Airborne {
+            return super::battery::GROUND_IDLE_THRUST_RATIO;
+        }
+        (self.flight_accel_mps2 + Vector3::z() * GRAVITY_MPS2).norm() / GRAVITY_MPS2
     }
 
     /// Arms the motors; refused while airborne. Arming an armed copter is a
@@ -1060,6 +1081,7 @@ impl Copter {
     /// One sub-step of free flight: the autopilot and airframe when armed,
     /// a fall without lift when not.
     pub(crate) fn fly(&mut self, h_s: f64) {
+        let vel_before_mps = self.state.vel_mps;
         if self.state.armed {
             match self.params.dynamics {
                 CopterDynamics::ArduCopter(a) => self.fly_arducopter(&a, h_s),
@@ -1070,6 +1092,9 @@ impl Copter {
             s.pos_m += s.vel_mps * h_s - Vector3::z() * (0.5 * GRAVITY_MPS2 * h_s * h_s);
             s.vel_mps.z -= GRAVITY_MPS2 * h_s;
             s.yaw_rad = wrap_angle_rad(s.yaw_rad + s.yaw_rate_radps * h_s);
+        }
+        if h_s > 0.0 {
+            self.flight_accel_mps2 = (self.state.vel_mps - vel_before_mps) / h_s;
         }
         if self.state.landed_state == LandedState::Takeoff {
             if let Some(takeoff) = self.takeoff {

@@ -22,10 +22,13 @@
 //! - [`motion`]: where a moving obstacle is at a mission time (line, loop,
 //!   seeded walk).
 //! - [`noise`]: seeded Gaussian measurement noise.
+//! - [`battery`]: the copter's flight battery (current growing with
+//!   thrust^1.5, charge and energy drawn, voltage, charge left).
 //! - [`gps`]: seeded GPS error of a vehicle's position estimate (bias,
 //!   random walk, white noise; RTK and standalone presets).
 //!
-//! Known limitations: everything is planar for the rover, the copter is a
+//! Known limitations: the rover has no battery; everything is planar for
+//! the rover, the copter is a
 //! point for contact, and bodies pass through each other (collisions are
 //! measured and reported, not resolved).
 
@@ -36,6 +39,8 @@ pub mod noise;
 pub use noise::{Noise, NoiseModel};
 pub mod gps;
 pub use gps::{GpsError, GpsErrorModel};
+pub mod battery;
+pub use battery::{Battery, BatteryParams};
 pub mod copter;
 pub use copter::{
     ArduCopterParams, Contact, Copter, CopterCommand, CopterDynamics, CopterParams, CopterRefusal,

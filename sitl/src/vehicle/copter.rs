@@ -53,12 +53,14 @@ use nalgebra::{Vector2, Vector3};
 use super::PREARM_NO_POSITION;
 use super::{
     body_frd_to_enu, ned_to_enu, setpoint_is_finite, supported_local_frame, yaw_flip, Command,
-    Core, Inbound, Kinematics, ModeChange, COMMON_STREAMS, FORCE_ARM_MAGIC, FORCE_DISARM_MAGIC,
+    Core, Inbound, Kinematics, ModeChange, PowerReading, COMMON_STREAMS, FORCE_ARM_MAGIC,
+    FORCE_DISARM_MAGIC,
 };
 use crate::config::{ConfigError, SimConfig};
 use crate::physics::{
-    wrap_angle_rad, Contact, CopterCommand, GuidedTarget, LandedState, World, YawTarget,
+    wrap_angle_rad, Battery, Contact, CopterCommand, GuidedTarget, LandedState, World, YawTarget,
 };
+use mavlink::MessageData;
 
 pub const MODE_STABILIZE: u32 = 0;
 pub const MODE_GUIDED: u32 = 4;
@@ -74,6 +76,25 @@ const KNOWN_MODES: [u32; 6] = [
     MODE_LAND,
     MODE_BRAKE,
 ];
+
+/// What the copter can stream: the common messages and its own.
+const COPTER_STREAMS: [u32; 8] = [
+    COMMON_STREAMS[0],
+    COMMON_STREAMS[1],
+    COMMON_STREAMS[2],
+    COMMON_STREAMS[3],
+    COMMON_STREAMS[4],
+    COMMON_STREAMS[5],
+    COMMON_STREAMS[6],
+    apm::BATTERY_STATUS_DATA::ID,
+];
+/// The copter's own messages in REQUEST_DATA_STREAM's groups: ArduCopter
+/// streams BATTERY_STATUS in EXTRA3 (`STREAM_EXTRA3_msgs`,
+/// ArduCopter/GCS_Mavlink.cpp), not in EXTENDED_STATUS.
+const COPTER_GROUPS: [(apm::MavDataStream, u32); 1] = [(
+    apm::MavDataStream::MAV_DATA_STREAM_EXTRA3,
+    apm::BATTERY_STATUS_DATA::ID,
+)];
 
 /// RTL starts its descent within this horizontal distance of home, m.
 const RTL_ARRIVED_M: f64 = 0.5;
@@ -110,6 +131,8 @@ pub struct CopterVehicle {
     home_m: Vector3<f64>,
     disarm_delay_s: f64,
     landed_armed_s: f64,
+    /// The flight battery, stepped after each physics step.
+    battery: Battery,
 }
 
 impl CopterVehicle {
@@ -135,7 +158,9 @@ impl CopterVehicle {
             home_m: start,
             disarm_delay_s: config.disarm_delay_s,
             landed_armed_s: 0.0,
+            battery: Battery::new(config.uav_battery)?,
         };
+        vehicle.core.power = power_reading(&vehicle.battery);
         vehicle.core.armed = world.copter().state.armed;
         if world.copter().state.contact == Contact::Airborne {
             // A copter configured to start flying is in GUIDED, holding.
@@ -181,7 +206,7 @@ impl CopterVehicle {
         t_s: f64,
         world: &mut World,
     ) {
-        match self.core.route(from, msg, t_s, &[]) {
+        match self.core.route(from, msg, t_s, &COPTER_GROUPS) {
             Some(Inbound::SetMode(mode)) => {
                 let result = self.set_mode(mode, world);
                 self.core
@@ -272,10 +297,17 @@ impl CopterVehicle {
             _ => {
                 let kin = Self::kinematics(world);
                 let landed = Self::landed_state(world);
-                self.core
-                    .common_command(from, cmd, t_s, &COMMON_STREAMS, &mut |core, id| {
-                        core.telemetry(id, t_s, &kin, landed)
-                    });
+                let battery = &self.battery;
+                self.core.common_command(
+                    from,
+                    cmd,
+                    t_s,
+                    &COPTER_STREAMS,
+                    &mut |core, id| match id {
+                        apm::BATTERY_STATUS_DATA::ID => Some(battery_status(battery)),
+                        _ => core.telemetry(id, t_s, &kin, landed),
+                    },
+                );
                 return;
             }
         };
@@ -483,6 +515,9 @@ impl CopterVehicle {
     /// spooled down after ON_GROUND, otherwise DISARM_DELAY later.
     pub(crate) fn after_step(&mut self, dt_s: f64, world: &mut World) {
         let state = world.copter().state;
+        self.battery
+            .step(world.copter().thrust_ratio(), state.armed, dt_s);
+        self.core.power = power_reading(&self.battery);
         self.core.armed = state.armed;
         // Spooling up for a take-off is not idling on the ground.
         if !state.armed || !Self::is_landed(world) || world.copter().taking_off() {
@@ -510,16 +545,76 @@ impl CopterVehicle {
         let kin = Self::kinematics(world);
         let landed = Self::landed_state(world);
         for id in self.core.due_streams(t_s) {
-            if let Some(m) = self.core.telemetry(id, t_s, &kin, landed) {
+            let m = match id {
+                apm::BATTERY_STATUS_DATA::ID => Some(battery_status(&self.battery)),
+                _ => self.core.telemetry(id, t_s, &kin, landed),
+            };
+            if let Some(m) = m {
                 self.core.push(m);
             }
         }
+    }
+
+    /// The flight battery (ground truth of what it reports).
+    pub fn battery(&self) -> &Battery {
+        &self.battery
     }
 
     /// Horizontal distance from home, m (for tests and logs).
     pub fn distance_from_home_m(&self, world: &World) -> f64 {
         (world.copter().state.pos_m.xy() - Vector2::new(self.home_m.x, self.home_m.y)).norm()
     }
+}
+
+/// SYS_STATUS's battery fields, as ArduPilot fills them
+/// (GCS_MAVLINK::send_sys_status: mV, cA, %).
+fn power_reading(battery: &Battery) -> PowerReading {
+    PowerReading {
+        voltage_mv: (battery.voltage_v() * 1000.0)
+            .round()
+            .clamp(0.0, u16::MAX as f64) as u16,
+        current_ca: current_ca(battery),
+        remaining_pct: battery.remaining_pct().min(100) as i8,
+    }
+}
+
+/// The current in cA, clamped to ±INT16_MAX as ArduPilot does.
+fn current_ca(battery: &Battery) -> i16 {
+    (battery.current_a() * 100.0).clamp(-(i16::MAX as f64), i16::MAX as f64) as i16
+}
+
+/// BATTERY_STATUS of battery 0 as GCS_MAVLINK::send_battery_status
+/// (libraries/GCS_MAVLink/GCS_Common.cpp) sends it for a monitor without
+/// cell voltages: the pack voltage in voltages[0] (the rest UINT16_MAX),
+/// energy in hJ (Wh × 36), temperature unknown (INT16_MAX), no time left
+/// estimate (0), charge state OK (no battery failsafe here).
+fn battery_status(battery: &Battery) -> apm::MavMessage {
+    const MAX_CELL_MV: f64 = 65_534.0;
+    let mut voltages = [u16::MAX; 10];
+    let mut left_mv = battery.voltage_v() * 1000.0;
+    for cell in voltages.iter_mut() {
+        if left_mv < 0.001 {
+            break;
+        }
+        *cell = left_mv.min(MAX_CELL_MV) as u16;
+        left_mv -= MAX_CELL_MV;
+    }
+    apm::MavMessage::BATTERY_STATUS(apm::BATTERY_STATUS_DATA {
+        current_consumed: battery.consumed_mah() as i32,
+        energy_consumed: (battery.consumed_wh() * 36.0) as i32,
+        temperature: i16::MAX,
+        voltages,
+        current_battery: current_ca(battery),
+        id: 0,
+        battery_function: apm::MavBatteryFunction::MAV_BATTERY_FUNCTION_UNKNOWN,
+        mavtype: apm::MavBatteryType::MAV_BATTERY_TYPE_UNKNOWN,
+        battery_remaining: battery.remaining_pct().min(100) as i8,
+        time_remaining: 0,
+        charge_state: apm::MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK,
+        voltages_ext: [0; 4],
+        mode: apm::MavBatteryMode::MAV_BATTERY_MODE_UNKNOWN,
+        fault_bitmask: apm::MavBatteryFault::empty(),
+    })
 }
 
 #[cfg(test)]
@@ -580,6 +675,116 @@ mod tests {
         run(&mut sim, UAV, 6.0);
         assert_eq!(sim.world().copter().state.landed_state, LandedState::InAir);
         sim
+    }
+
+    fn battery_messages(
+        out: &[apm::MavMessage],
+    ) -> (Vec<apm::BATTERY_STATUS_DATA>, Vec<apm::SYS_STATUS_DATA>) {
+        let mut batteries = Vec::new();
+        let mut statuses = Vec::new();
+        for m in out {
+            match m {
+                apm::MavMessage::BATTERY_STATUS(b) => batteries.push(b.clone()),
+                apm::MavMessage::SYS_STATUS(s) => statuses.push(s.clone()),
+                _ => {}
+            }
+        }
+        (batteries, statuses)
+    }
+
+    /// GIVEN a copter with a 1000 mAh pack, BATTERY_STATUS and SYS_STATUS
+    /// asked for at 1 Hz WHEN it hovers for a minute THEN both report the
+    /// hover current (15 A = 1500 cA), BATTERY_STATUS the charge drawn
+    /// (≈ 250 mAh a minute), the energy in hJ, the pack voltage in
+    /// voltages[0] and 100 × (1 − consumed / capacity) left, the same
+    /// voltage and percentage SYS_STATUS gives; disarmed it draws the idle
+    /// current.
+    #[test]
+    fn battery_status_and_sys_status_report_the_pack_as_arducopter_does() {
+        let mut config = SimConfig {
+            ekf_delay_s: 0.5,
+            ..SimConfig::default()
+        };
+        config.uav_battery.capacity_mah = Some(1000.0);
+        let mut sim = Sim::new(&config).expect("sim");
+        send(&mut sim, interval(apm::BATTERY_STATUS_DATA::ID, 1e6));
+        send(&mut sim, interval(apm::SYS_STATUS_DATA::ID, 1e6));
+        let out = run(&mut sim, UAV, 1.0);
+        let (batteries, statuses) = battery_messages(&out);
+        let idle_ca = (crate::physics::battery::DEFAULT_IDLE_CURRENT_A * 100.0) as i16;
+        assert_eq!(batteries.last().expect("battery").current_battery, idle_ca);
+        assert_eq!(statuses.last().expect("status").current_battery, idle_ca);
+        let mut sim = flying(sim);
+        let drawn_before = sim.copter.battery().consumed_mah();
+        let out = run(&mut sim, UAV, 60.0);
+        let drawn = sim.copter.battery().consumed_mah() - drawn_before;
+        assert!(
+            (drawn - 250.0).abs() < 3.0,
+            "{drawn} mAh in a minute of hover"
+        );
+        let (batteries, statuses) = battery_messages(&out);
+        assert!(batteries.len() >= 59 && statuses.len() >= 59);
+        let b = batteries.last().expect("battery");
+        let st = statuses.last().expect("status");
+        assert!(
+            (b.current_battery - 1500).abs() <= 10,
+            "{}",
+            b.current_battery
+        );
+        assert_eq!(st.current_battery, b.current_battery);
+        assert_eq!(b.id, 0);
+        let consumed = b.current_consumed;
+        assert!(consumed > 250 && consumed < 300, "{consumed}");
+        let remaining = (100.0 * (1.0 - f64::from(consumed) / 1000.0)) as i8;
+        assert!(
+            (b.battery_remaining - remaining).abs() <= 1,
+            "{}",
+            b.battery_remaining
+        );
+        assert_eq!(st.battery_remaining, b.battery_remaining);
+        assert_eq!(b.voltages[0], st.voltage_battery);
+        assert!(b.voltages[1..].iter().all(|v| *v == u16::MAX));
+        assert!(
+            st.voltage_battery < 12_100 && st.voltage_battery > 11_900,
+            "{}",
+            st.voltage_battery
+        );
+        // hJ = Wh × 36; about 12 V × 0.27 Ah.
+        let wh = f64::from(b.energy_consumed) / 36.0;
+        assert!(
+            (wh - f64::from(consumed) * 1e-3 * 12.2).abs() < 0.2,
+            "{wh} Wh"
+        );
+    }
+
+    /// GIVEN a copter WHEN a ground station asks for the EXTRA3 group
+    /// THEN BATTERY_STATUS streams (where ArduCopter puts it); the
+    /// EXTENDED_STATUS group brings SYS_STATUS only. GIVEN the default
+    /// (endless) battery THEN SYS_STATUS still says 12.6 V and 100 %.
+    #[test]
+    fn battery_status_is_in_the_extra3_group_and_the_default_pack_is_full() {
+        let stream = |group| {
+            apm::MavMessage::REQUEST_DATA_STREAM(apm::REQUEST_DATA_STREAM_DATA {
+                req_message_rate: 2,
+                target_system: 1,
+                target_component: 1,
+                req_stream_id: group,
+                start_stop: 1,
+            })
+        };
+        let mut sim = ready_sim();
+        send(
+            &mut sim,
+            stream(apm::MavDataStream::MAV_DATA_STREAM_EXTENDED_STATUS),
+        );
+        let (batteries, statuses) = battery_messages(&run(&mut sim, UAV, 1.0));
+        assert!(batteries.is_empty() && !statuses.is_empty());
+        let st = statuses.last().expect("status");
+        assert_eq!((st.voltage_battery, st.battery_remaining), (12_600, 100));
+        send(&mut sim, stream(apm::MavDataStream::MAV_DATA_STREAM_EXTRA3));
+        let (batteries, _) = battery_messages(&run(&mut sim, UAV, 1.0));
+        assert!(batteries.len() >= 2, "{}", batteries.len());
+        assert_eq!(batteries[0].battery_remaining, 100);
     }
 
     #[test]

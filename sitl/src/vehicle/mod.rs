@@ -40,6 +40,14 @@
 //! - SYSID_ENFORCE (`enforce_gcs_system_id`): only the ground station's
 //!   system id, the vehicle's own (its companion) and radios are handled;
 //!   the rest is dropped unanswered (`GCS_MAVLINK::accept_packet`).
+//! - The copter's flight battery ([`crate::physics::battery`], configured
+//!   by `SimConfig::uav_battery`): SYS_STATUS voltage_battery (mV),
+//!   current_battery (cA) and battery_remaining (%), and BATTERY_STATUS
+//!   (id 0: current_consumed mAh, energy_consumed hJ, voltages[0] the pack,
+//!   current_battery, battery_remaining = 100 × (1 − consumed / capacity),
+//!   truncated) by SET_MESSAGE_INTERVAL and in REQUEST_DATA_STREAM's EXTRA3
+//!   group, where ArduCopter streams it. The rover reports a full 12.6 V
+//!   pack, current −1, as before.
 //! - The companion computers beside the vehicles: [`companion`] (the
 //!   perception source on the rover) and [`precland`] (the landing-target camera
 //!   on the UAV, LANDING_TARGET unasked).
@@ -47,7 +55,8 @@
 //! # Not reproduced
 //! Parameters (PARAM_* messages go unanswered), missions, RC input and the
 //! manual modes' stick handling (STABILIZE / LOITER / BRAKE hold position
-//! when flying), fences, battery, GCS failsafe, COMMAND_LONG
+//! when flying), fences, the battery failsafe (BATT_FS_*), the rover's
+//! battery, the SYS_STATUS battery sensor bit, GCS failsafe, COMMAND_LONG
 //! with a command id unknown to the dialect (the frame cannot be decoded,
 //! so it is counted and not acked), the copter's acceleration-only target
 //! (it stops instead). MAVLink signing is the link's: [`crate::signing`]
@@ -233,6 +242,28 @@ pub(crate) struct Core {
     pub counters: VehicleCounters,
     /// A SETUP_SIGNING the vehicle accepted, for its link to apply.
     signing_setup: Option<SigningSetup>,
+    /// What SYS_STATUS says of the battery.
+    pub power: PowerReading,
+}
+
+/// The battery fields of SYS_STATUS, in MAVLink's units.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct PowerReading {
+    /// voltage_battery, mV.
+    pub voltage_mv: u16,
+    /// current_battery, cA (−1: not measured).
+    pub current_ca: i16,
+    /// battery_remaining, % (−1: not known).
+    pub remaining_pct: i8,
+}
+
+impl PowerReading {
+    /// A vehicle without a battery model: a full 3S pack, current unknown.
+    pub const UNMEASURED: Self = Self {
+        voltage_mv: 12_600,
+        current_ca: -1,
+        remaining_pct: 100,
+    };
 }
 
 /// A signing key and initial timestamp from an accepted SETUP_SIGNING.
@@ -363,6 +394,7 @@ impl Core {
             statustext_id: 0,
             counters: VehicleCounters::default(),
             signing_setup: None,
+            power: PowerReading::UNMEASURED,
         })
     }
 
@@ -523,14 +555,15 @@ impl Core {
     /// acks malformed mode and arming requests itself (as the firmware does:
     /// SET_MODE without CUSTOM_MODE_ENABLED or a bad DO_SET_MODE → FAILED,
     /// an ARM_DISARM param1 other than 0 / 1 → DENIED), serves
-    /// REQUEST_DATA_STREAM (`extra_all_streams` join the ALL group), and
+    /// REQUEST_DATA_STREAM (`extra_streams`: a vehicle's own messages, each
+    /// with its group; they join the ALL group too), and
     /// returns the rest for the vehicle.
     pub fn route<'a>(
         &mut self,
         from: &MavHeader,
         msg: &'a apm::MavMessage,
         t_s: f64,
-        extra_all_streams: &[u32],
+        extra_streams: &[(apm::MavDataStream, u32)],
     ) -> Option<Inbound<'a>> {
         use apm::MavCmd::*;
         use apm::MavResult::*;
@@ -578,7 +611,7 @@ impl Core {
             }
             apm::MavMessage::REQUEST_DATA_STREAM(d) => {
                 if self.addressed(d.target_system) {
-                    self.request_data_stream(d, t_s, extra_all_streams);
+                    self.request_data_stream(d, t_s, extra_streams);
                 }
                 None
             }
@@ -755,9 +788,9 @@ impl Core {
                     onboard_control_sensors_present: SYS_STATUS_SENSORS,
                     onboard_control_sensors_enabled: SYS_STATUS_SENSORS,
                     onboard_control_sensors_health: health,
-                    voltage_battery: 12_600,
-                    current_battery: -1,
-                    battery_remaining: 100,
+                    voltage_battery: self.power.voltage_mv,
+                    current_battery: self.power.current_ca,
+                    battery_remaining: self.power.remaining_pct,
                     ..Default::default()
                 }))
             }
@@ -860,7 +893,7 @@ impl Core {
         &mut self,
         d: &apm::REQUEST_DATA_STREAM_DATA,
         t_s: f64,
-        extra_all: &[u32],
+        extra_streams: &[(apm::MavDataStream, u32)],
     ) {
         use apm::MavDataStream::*;
         let mut ids: Vec<u32> = match d.req_stream_id {
@@ -878,9 +911,14 @@ impl Core {
             ],
             _ => Vec::new(),
         };
-        if d.req_stream_id == MAV_DATA_STREAM_ALL {
-            ids.extend_from_slice(extra_all);
-        }
+        ids.extend(
+            extra_streams
+                .iter()
+                .filter(|(group, _)| {
+                    d.req_stream_id == MAV_DATA_STREAM_ALL || *group == d.req_stream_id
+                })
+                .map(|(_, id)| *id),
+        );
         let interval = (d.start_stop != 0 && d.req_message_rate > 0)
             .then(|| 1.0 / f64::from(d.req_message_rate));
         for id in ids {
