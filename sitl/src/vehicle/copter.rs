@@ -34,20 +34,39 @@
 //!   stops; a position-only target stays (measured: it stops 3.3 s after the
 //!   last velocity setpoint, a 1 m/s position + velocity target travels on
 //!   2.98 m).
+//! - Home (HOME_POSITION): set where the EKF puts the copter when its origin
+//!   is set (Copter::update_home_from_EKF), moved to where it arms
+//!   (AP_Arming_Copter::arm) unless a ground station set it.
+//!   MAV_CMD_DO_SET_HOME by COMMAND_LONG (param1 = 1: here; else params
+//!   5 / 6 / 7 lat / lon degrees and altitude AMSL, MAV_FRAME_GLOBAL) and
+//!   COMMAND_INT (MAV_FRAME_GLOBAL / _INT, or _RELATIVE_ALT(_INT) above the
+//!   old home; x / y = lat / lon × 1e7, z m) is ACCEPTED and locks home,
+//!   with GCS_MAVLINK::handle_command_do_set_home's refusals (see
+//!   `do_set_home`). HOME_POSITION on MAV_CMD_REQUEST_MESSAGE 242 (FAILED
+//!   before home is set, as this stand-in answers GPS_GLOBAL_ORIGIN) and at a
+//!   SET_MESSAGE_INTERVAL rate: lat / lon × 1e7, altitude mm AMSL, x / y / z
+//!   home in the local NED frame of the EKF origin, q NaN
+//!   (GCS_MAVLINK::send_home_position).
 //! - LAND descends at LAND_SPEED (physics `land_descent_mps`) and disarms
-//!   `spool_down_s` after ON_GROUND; RTL flies back over the arming point at
-//!   its altitude, then lands. Landed in GUIDED, DISARM_DELAY +
+//!   `spool_down_s` after ON_GROUND; RTL flies to home at the altitude it
+//!   is at, then lands. The return target is taken when RTL starts: a home
+//!   moved during an RTL is not flown to (ArduCopter/mode_rtl.cpp:
+//!   ModeRTL::init calls build_path, whose compute_return_target copies
+//!   `ahrs.get_home()` into `rtl_path.return_target` once; return_start
+//!   flies to that copy). Landed in GUIDED, DISARM_DELAY +
 //!   `spool_down_s` after ON_GROUND disarms it (measured 10.5 s).
 //! - EXTENDED_SYS_STATE landed_state from the physics: ON_GROUND, TAKEOFF,
 //!   IN_AIR, LANDING.
 //!
 //! Not reproduced: acceleration-only targets (ArduCopter's Accel sub-mode;
-//! here they stop the copter), terrain frames, RTL's climb to RTL_ALT, the
-//! "Disarming motors" STATUSTEXT.
+//! here they stop the copter), terrain frames, RTL's climb to RTL_ALT and
+//! its cone / RTL_ALT_FINAL / RTL_LOITER_TIME (RTL keeps the altitude it
+//! has), rally points, the "Disarming motors" STATUSTEXT, HOME_POSITION on
+//! a home change without being asked, MAV_CMD_GET_HOME_POSITION.
 
 use mavlink::dialects::ardupilotmega as apm;
 use mavlink::MavHeader;
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector3;
 
 #[cfg(test)]
 use super::PREARM_NO_POSITION;
@@ -78,7 +97,7 @@ const KNOWN_MODES: [u32; 6] = [
 ];
 
 /// What the copter can stream: the common messages and its own.
-const COPTER_STREAMS: [u32; 8] = [
+const COPTER_STREAMS: [u32; 9] = [
     COMMON_STREAMS[0],
     COMMON_STREAMS[1],
     COMMON_STREAMS[2],
@@ -87,6 +106,7 @@ const COPTER_STREAMS: [u32; 8] = [
     COMMON_STREAMS[5],
     COMMON_STREAMS[6],
     apm::BATTERY_STATUS_DATA::ID,
+    apm::HOME_POSITION_DATA::ID,
 ];
 /// The copter's own messages in REQUEST_DATA_STREAM's groups: ArduCopter
 /// streams BATTERY_STATUS in EXTRA3 (`STREAM_EXTRA3_msgs`,
@@ -95,6 +115,21 @@ const COPTER_GROUPS: [(apm::MavDataStream, u32); 1] = [(
     apm::MavDataStream::MAV_DATA_STREAM_EXTRA3,
     apm::BATTERY_STATUS_DATA::ID,
 )];
+
+/// ArduCopter refuses a home farther than this from the EKF origin, m
+/// (`EKF_ORIGIN_MAX_DIST_M`, Copter::far_from_EKF_origin).
+const EKF_ORIGIN_MAX_DIST_M: f64 = 50_000.0;
+/// Largest altitude a Location holds, m (`LOCATION_ALT_MAX_M`).
+const LOCATION_ALT_MAX_M: f64 = 83_000.0;
+
+/// Where RTL returns to, in the EKF's frame (world ENU + the GPS error at
+/// the time it was taken, m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Home {
+    pos_m: Vector3<f64>,
+    /// Set by MAV_CMD_DO_SET_HOME: arming no longer moves it.
+    locked: bool,
+}
 
 /// RTL starts its descent within this horizontal distance of home, m.
 const RTL_ARRIVED_M: f64 = 0.5;
@@ -127,8 +162,11 @@ pub struct CopterVehicle {
     setpoint_s: f64,
     /// What the physics has to latch at the next step.
     pending: Option<CopterCommand>,
-    /// Where it was armed (RTL's home), world ENU, m.
-    home_m: Vector3<f64>,
+    /// HOME_POSITION: set with the EKF origin, at arming unless locked, and
+    /// by MAV_CMD_DO_SET_HOME.
+    home: Option<Home>,
+    /// Where this RTL flies (true world ENU, m): home when RTL started.
+    rtl_target_m: Vector3<f64>,
     disarm_delay_s: f64,
     landed_armed_s: f64,
     /// The flight battery, stepped after each physics step.
@@ -155,7 +193,8 @@ impl CopterVehicle {
             guided: Guided::None,
             setpoint_s: 0.0,
             pending: None,
-            home_m: start,
+            home: None,
+            rtl_target_m: start,
             disarm_delay_s: config.disarm_delay_s,
             landed_armed_s: 0.0,
             battery: Battery::new(config.uav_battery)?,
@@ -208,7 +247,7 @@ impl CopterVehicle {
     ) {
         match self.core.route(from, msg, t_s, &COPTER_GROUPS) {
             Some(Inbound::SetMode(mode)) => {
-                let result = self.set_mode(mode, world);
+                let result = self.set_mode(mode, t_s, world);
                 self.core
                     .ack(from, apm::MavCmd::MAV_CMD_DO_SET_MODE, result);
             }
@@ -228,7 +267,7 @@ impl CopterVehicle {
         }
     }
 
-    fn set_mode(&mut self, mode: u32, world: &World) -> apm::MavResult {
+    fn set_mode(&mut self, mode: u32, t_s: f64, world: &World) -> apm::MavResult {
         let change = self.core.set_mode(mode, &KNOWN_MODES);
         if change == ModeChange::Changed {
             self.guided = Guided::None;
@@ -241,9 +280,16 @@ impl CopterVehicle {
                         self.pending = Some(CopterCommand::Guided(GuidedTarget::hold()));
                     }
                     MODE_RTL => {
+                        // ModeRTL::init → build_path → compute_return_target
+                        // reads home once: a home moved later is not flown to.
                         let here = world.copter().state.pos_m;
+                        self.rtl_target_m = match self.home {
+                            Some(home) => home.pos_m - self.core.gps_error_m(t_s),
+                            None => here,
+                        };
+                        let target = self.rtl_target_m;
                         self.pending = Some(CopterCommand::Guided(GuidedTarget {
-                            pos_m: Some(Vector3::new(self.home_m.x, self.home_m.y, here.z)),
+                            pos_m: Some(Vector3::new(target.x, target.y, here.z)),
                             vel_mps: Vector3::zeros(),
                             accel_mps2: Vector3::zeros(),
                             yaw: YawTarget::FaceTravel,
@@ -292,12 +338,14 @@ impl CopterVehicle {
                     }
                 }
             }
-            MAV_CMD_NAV_LAND => self.set_mode(MODE_LAND, world),
-            MAV_CMD_NAV_RETURN_TO_LAUNCH => self.set_mode(MODE_RTL, world),
+            MAV_CMD_NAV_LAND => self.set_mode(MODE_LAND, t_s, world),
+            MAV_CMD_NAV_RETURN_TO_LAUNCH => self.set_mode(MODE_RTL, t_s, world),
+            MAV_CMD_DO_SET_HOME => self.do_set_home(cmd, t_s, world),
             _ => {
                 let kin = Self::kinematics(world);
                 let landed = Self::landed_state(world);
                 let battery = &self.battery;
+                let home = self.home;
                 self.core.common_command(
                     from,
                     cmd,
@@ -305,6 +353,7 @@ impl CopterVehicle {
                     &COPTER_STREAMS,
                     &mut |core, id| match id {
                         apm::BATTERY_STATUS_DATA::ID => Some(battery_status(battery)),
+                        apm::HOME_POSITION_DATA::ID => home_position(core, home, t_s),
                         _ => core.telemetry(id, t_s, &kin, landed),
                     },
                 );
@@ -353,7 +402,14 @@ impl CopterVehicle {
             Ok(()) => {
                 self.core.armed = true;
                 self.landed_armed_s = 0.0;
-                self.home_m = world.copter().state.pos_m;
+                // AP_Arming_Copter::arm: home moves to where it arms unless
+                // a ground station locked it (DO_SET_HOME).
+                if self.core.ekf_ready(t_s) && !self.home.is_some_and(|h| h.locked) {
+                    self.home = Some(Home {
+                        pos_m: self.ekf_position_m(t_s, world),
+                        locked: false,
+                    });
+                }
                 self.guided = Guided::None;
                 self.pending = None;
                 apm::MavResult::MAV_RESULT_ACCEPTED
@@ -493,8 +549,7 @@ impl CopterVehicle {
         match self.core.mode {
             MODE_LAND if flying => return CopterCommand::Land,
             MODE_RTL if flying => {
-                let home = Vector2::new(self.home_m.x, self.home_m.y);
-                if (home - state.pos_m.xy()).norm() < RTL_ARRIVED_M {
+                if (self.rtl_target_m.xy() - state.pos_m.xy()).norm() < RTL_ARRIVED_M {
                     return CopterCommand::Land;
                 }
             }
@@ -542,11 +597,19 @@ impl CopterVehicle {
     /// Queues the heartbeat and the due telemetry.
     pub(crate) fn emit(&mut self, t_s: f64, world: &World) {
         self.core.emit_heartbeat_and_origin(t_s, MODE_GUIDED);
+        if self.home.is_none() && self.core.ekf_ready(t_s) {
+            // Copter::update_home_from_EKF: home at the first position fix.
+            self.home = Some(Home {
+                pos_m: self.ekf_position_m(t_s, world),
+                locked: false,
+            });
+        }
         let kin = Self::kinematics(world);
         let landed = Self::landed_state(world);
         for id in self.core.due_streams(t_s) {
             let m = match id {
                 apm::BATTERY_STATUS_DATA::ID => Some(battery_status(&self.battery)),
+                apm::HOME_POSITION_DATA::ID => home_position(&self.core, self.home, t_s),
                 _ => self.core.telemetry(id, t_s, &kin, landed),
             };
             if let Some(m) = m {
@@ -560,10 +623,119 @@ impl CopterVehicle {
         &self.battery
     }
 
-    /// Horizontal distance from home, m (for tests and logs).
-    pub fn distance_from_home_m(&self, world: &World) -> f64 {
-        (world.copter().state.pos_m.xy() - Vector2::new(self.home_m.x, self.home_m.y)).norm()
+    /// Horizontal distance from home (in the EKF's frame) to where the
+    /// copter truly is, m; `None` before home is set (for tests and logs).
+    pub fn distance_from_home_m(&self, world: &World) -> Option<f64> {
+        self.home
+            .map(|h| (world.copter().state.pos_m.xy() - h.pos_m.xy()).norm())
     }
+
+    /// Home in the world's geodetic frame (the datum mapping every
+    /// position message uses); `None` before it is set.
+    pub fn home(&self) -> Option<crate::config::Geodetic> {
+        self.home.map(|h| self.core.datum.offset(h.pos_m))
+    }
+
+    /// Where the EKF believes the copter is (world ENU, m): the truth plus
+    /// its GPS error, as a local target reads it.
+    fn ekf_position_m(&mut self, t_s: f64, world: &World) -> Vector3<f64> {
+        world.copter().state.pos_m + self.core.gps_error_m(t_s)
+    }
+
+    /// MAV_CMD_DO_SET_HOME as GCS_MAVLINK::handle_command_do_set_home
+    /// (GCS_Common.cpp) and Copter::set_home take it: param1 = 1, or x = y
+    /// = 0, is the current position; param1 other than 0 / 1 FAILED; a bad
+    /// latitude / longitude, a NaN or out-of-range altitude or a frame other
+    /// than the global ones DENIED; without an EKF origin, more than 50 km
+    /// from it, or a terrain altitude (no terrain here) FAILED. COMMAND_LONG
+    /// carries lat / lon (degrees) in params 5 / 6 in MAV_FRAME_GLOBAL, as
+    /// ArduPilot converts it (param × 1e7); COMMAND_INT x / y exactly. An
+    /// accepted home is locked: arming no longer moves it.
+    fn do_set_home(&mut self, cmd: &Command, t_s: f64, world: &World) -> apm::MavResult {
+        use apm::MavFrame::*;
+        use apm::MavResult::*;
+        let p = cmd.params;
+        let to_e7 = |deg: f32| {
+            if deg.is_nan() {
+                0
+            } else {
+                (f64::from(deg) * 1e7) as i32
+            }
+        };
+        let (frame, x, y) =
+            cmd.int_location
+                .unwrap_or((MAV_FRAME_GLOBAL, to_e7(p[4]), to_e7(p[5])));
+        if p[0] == 1.0 || (x == 0 && y == 0) {
+            if !self.core.ekf_ready(t_s) {
+                return MAV_RESULT_FAILED;
+            }
+            self.home = Some(Home {
+                pos_m: self.ekf_position_m(t_s, world),
+                locked: true,
+            });
+            return MAV_RESULT_ACCEPTED;
+        }
+        if p[0] != 0.0 {
+            return MAV_RESULT_FAILED;
+        }
+        let alt_m = f64::from(p[6]);
+        let lat_ok = x.unsigned_abs() <= 900_000_000;
+        let lon_ok = y.unsigned_abs() <= 1_800_000_000;
+        if !lat_ok || !lon_ok || alt_m.is_nan() || alt_m.abs() > LOCATION_ALT_MAX_M {
+            return MAV_RESULT_DENIED;
+        }
+        let alt_amsl_m = match frame {
+            MAV_FRAME_GLOBAL | MAV_FRAME_GLOBAL_INT => Some(alt_m),
+            MAV_FRAME_GLOBAL_RELATIVE_ALT | MAV_FRAME_GLOBAL_RELATIVE_ALT_INT => self
+                .home
+                .map(|h| self.core.datum.offset(h.pos_m).alt_m + alt_m),
+            // A terrain altitude needs terrain data to become absolute.
+            MAV_FRAME_GLOBAL_TERRAIN_ALT | MAV_FRAME_GLOBAL_TERRAIN_ALT_INT => None,
+            _ => return MAV_RESULT_DENIED,
+        };
+        let Some(alt_amsl_m) = alt_amsl_m else {
+            return MAV_RESULT_FAILED;
+        };
+        let geo = crate::config::Geodetic {
+            lat_deg: f64::from(x) * 1e-7,
+            lon_deg: f64::from(y) * 1e-7,
+            alt_m: alt_amsl_m,
+        };
+        let pos_m = self.core.datum.enu_to(&geo);
+        let from_origin_m = (pos_m - self.core.origin_enu_m).xy().norm();
+        if !self.core.ekf_ready(t_s) || from_origin_m > EKF_ORIGIN_MAX_DIST_M {
+            return MAV_RESULT_FAILED;
+        }
+        self.home = Some(Home {
+            pos_m,
+            locked: true,
+        });
+        MAV_RESULT_ACCEPTED
+    }
+}
+
+/// HOME_POSITION as GCS_MAVLINK::send_home_position (GCS_Common.cpp)
+/// sends it: latitude / longitude × 1e7 and altitude in mm AMSL through the
+/// world datum (GLOBAL_POSITION_INT's mapping), x / y / z home in the local
+/// NED frame of the EKF origin, q unknown (NaN), no approach vector. The
+/// reporting bias (`position_bias_m`) is not on it: home is the EKF's.
+fn home_position(core: &Core, home: Option<Home>, t_s: f64) -> Option<apm::MavMessage> {
+    let home = home?;
+    let geo = core.datum.offset(home.pos_m);
+    let local = super::enu_to_ned(home.pos_m - core.origin_enu_m);
+    Some(apm::MavMessage::HOME_POSITION(apm::HOME_POSITION_DATA {
+        latitude: (geo.lat_deg * 1e7).round() as i32,
+        longitude: (geo.lon_deg * 1e7).round() as i32,
+        altitude: (geo.alt_m * 1000.0).round() as i32,
+        x: local.x as f32,
+        y: local.y as f32,
+        z: local.z as f32,
+        q: [f32::NAN; 4],
+        approach_x: 0.0,
+        approach_y: 0.0,
+        approach_z: 0.0,
+        time_usec: (t_s.max(0.0) * 1e6) as u64,
+    }))
 }
 
 /// SYS_STATUS's battery fields, as ArduPilot fills them
@@ -785,6 +957,340 @@ mod tests {
         let (batteries, _) = battery_messages(&run(&mut sim, UAV, 1.0));
         assert!(batteries.len() >= 2, "{}", batteries.len());
         assert_eq!(batteries[0].battery_remaining, 100);
+    }
+
+    fn command_int(
+        command: apm::MavCmd,
+        frame: apm::MavFrame,
+        param1: f32,
+        lat_e7: i32,
+        lon_e7: i32,
+        alt_m: f32,
+    ) -> apm::MavMessage {
+        apm::MavMessage::COMMAND_INT(apm::COMMAND_INT_DATA {
+            param1,
+            param2: 0.0,
+            param3: 0.0,
+            param4: 0.0,
+            x: lat_e7,
+            y: lon_e7,
+            z: alt_m,
+            command,
+            target_system: 1,
+            target_component: 1,
+            frame,
+            current: 0,
+            autocontinue: 0,
+        })
+    }
+
+    fn homes(out: &[apm::MavMessage]) -> Vec<apm::HOME_POSITION_DATA> {
+        out.iter()
+            .filter_map(|m| match m {
+                apm::MavMessage::HOME_POSITION(h) => Some(h.clone()),
+                _ => None,
+            })
+            .collect()
+    }
+
+    fn request_home() -> apm::MavMessage {
+        command_long(
+            MAV_CMD_REQUEST_MESSAGE,
+            [
+                apm::HOME_POSITION_DATA::ID as f32,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
+        )
+    }
+
+    /// The geodetic point `enu_m` from the copter's EKF origin, × 1e7.
+    fn from_origin_e7(sim: &Sim, enu_m: [f64; 3]) -> (i32, i32, crate::config::Geodetic) {
+        let geo = sim.copter.core.origin_geo.offset(Vector3::from(enu_m));
+        (
+            (geo.lat_deg * 1e7).round() as i32,
+            (geo.lon_deg * 1e7).round() as i32,
+            geo,
+        )
+    }
+
+    /// HOME_POSITION in the copter's local NED frame, m.
+    fn home_local(sim: &mut Sim) -> Vector3<f64> {
+        let h = homes(&send(sim, request_home()))
+            .pop()
+            .expect("HOME_POSITION");
+        Vector3::new(f64::from(h.x), f64::from(h.y), f64::from(h.z))
+    }
+
+    /// GIVEN a copter before its EKF origin THEN it has no home (the
+    /// request FAILS, DO_SET_HOME FAILS). WHEN the origin is set THEN home
+    /// is where it stands; WHEN it flies 6 m east, lands and arms again
+    /// THEN home moved to where it armed (AP_Arming_Copter::arm); WHEN a
+    /// ground station sets home (locked) THEN the next arming keeps it.
+    #[test]
+    fn home_is_set_with_the_origin_moved_at_arming_and_kept_once_locked() {
+        let mut sim = Sim::new(&SimConfig {
+            ekf_delay_s: 0.5,
+            ..SimConfig::default()
+        })
+        .expect("sim");
+        assert_eq!(
+            acks(&send(&mut sim, request_home()), MAV_CMD_REQUEST_MESSAGE),
+            vec![MAV_RESULT_FAILED]
+        );
+        let here = command_long(MAV_CMD_DO_SET_HOME, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(
+            acks(&send(&mut sim, here), MAV_CMD_DO_SET_HOME),
+            vec![MAV_RESULT_FAILED]
+        );
+        run(&mut sim, UAV, 1.0);
+        let out = send(&mut sim, request_home());
+        assert_eq!(
+            acks(&out, MAV_CMD_REQUEST_MESSAGE),
+            vec![MAV_RESULT_ACCEPTED]
+        );
+        let h = homes(&out).pop().expect("HOME_POSITION");
+        // On the rover's platform, above the origin (set at ground level).
+        let stands = local_ned(&sim);
+        let (lat, lon, geo) = from_origin_e7(&sim, [stands.y, stands.x, -stands.z]);
+        assert_eq!((h.latitude, h.longitude), (lat, lon));
+        assert_eq!(h.altitude, (geo.alt_m * 1000.0).round() as i32);
+        let local = Vector3::new(f64::from(h.x), f64::from(h.y), f64::from(h.z));
+        assert!((local - stands).norm() < 1e-3, "{local:?}");
+        // Fly 6 m east, land, disarm.
+        let mut sim = flying(sim);
+        for _ in 0..60 {
+            send(&mut sim, setpoint(LOCAL, 1479, [0.0, 1.0, 0.0], 0.0));
+            run(&mut sim, UAV, 0.1);
+        }
+        send(&mut sim, set_mode(MODE_LAND));
+        run(&mut sim, UAV, 20.0);
+        assert!(!sim.world().copter().state.armed);
+        let landed_east = local_ned(&sim).y;
+        assert!(landed_east > 5.0, "{landed_east}");
+        assert!(
+            home_local(&mut sim).y.abs() < 1e-3,
+            "home stays until it arms"
+        );
+        send(&mut sim, set_mode(MODE_GUIDED));
+        send(&mut sim, arm(true, 0.0));
+        let home = home_local(&mut sim);
+        assert!((home.y - landed_east).abs() < 0.01, "{home:?}");
+        // Locked: a set home survives arming.
+        let (lat, lon, _) = from_origin_e7(&sim, [0.0, 3.0, 0.0]);
+        let set = command_int(
+            MAV_CMD_DO_SET_HOME,
+            apm::MavFrame::MAV_FRAME_GLOBAL_INT,
+            0.0,
+            lat,
+            lon,
+            584.0,
+        );
+        assert_eq!(
+            acks(&send(&mut sim, set), MAV_CMD_DO_SET_HOME),
+            vec![MAV_RESULT_ACCEPTED]
+        );
+        send(&mut sim, arm(false, 0.0));
+        send(&mut sim, arm(true, 0.0));
+        assert!(sim.armed(UAV));
+        let home = home_local(&mut sim);
+        assert!(
+            (home.x - 3.0).abs() < 0.01 && home.y.abs() < 0.01,
+            "{home:?}"
+        );
+    }
+
+    /// GIVEN a copter with its origin WHEN DO_SET_HOME comes by COMMAND_INT
+    /// (x / y = lat / lon × 1e7, z m) THEN it is ACCEPTED and HOME_POSITION
+    /// gives exactly that point, in the local frame too; by COMMAND_LONG
+    /// (params 5 / 6 degrees) too, to the f32 precision ArduPilot has; a
+    /// relative altitude is above the old home; param1 = 1 is here; a
+    /// local frame, a latitude past 90° or NaN altitude DENIED, param1 = 2
+    /// or 60 km away FAILED; HOME_POSITION streams on SET_MESSAGE_INTERVAL.
+    #[test]
+    fn do_set_home_by_command_int_and_command_long_moves_home() {
+        use apm::MavFrame::*;
+        let mut sim = ready_sim();
+        let (lat, lon, _) = from_origin_e7(&sim, [5.0, 3.0, 0.0]);
+        let set = command_int(
+            MAV_CMD_DO_SET_HOME,
+            MAV_FRAME_GLOBAL_INT,
+            0.0,
+            lat,
+            lon,
+            600.0,
+        );
+        assert_eq!(
+            acks(&send(&mut sim, set), MAV_CMD_DO_SET_HOME),
+            vec![MAV_RESULT_ACCEPTED]
+        );
+        let h = homes(&send(&mut sim, request_home())).pop().expect("home");
+        assert!((h.latitude - lat).abs() <= 1 && (h.longitude - lon).abs() <= 1);
+        assert_eq!(h.altitude, 600_000);
+        let origin_alt_m = sim.copter.core.origin_geo.alt_m;
+        let z = -(600.0 - origin_alt_m);
+        assert!((f64::from(h.x) - 3.0).abs() < 0.01 && (f64::from(h.y) - 5.0).abs() < 0.01);
+        assert!((f64::from(h.z) - z).abs() < 0.01, "{}", h.z);
+        // Relative altitude: 10 m above the home just set.
+        let set = command_int(
+            MAV_CMD_DO_SET_HOME,
+            MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            0.0,
+            lat,
+            lon,
+            10.0,
+        );
+        assert_eq!(
+            acks(&send(&mut sim, set), MAV_CMD_DO_SET_HOME),
+            vec![MAV_RESULT_ACCEPTED]
+        );
+        assert_eq!(homes(&send(&mut sim, request_home()))[0].altitude, 610_000);
+        // COMMAND_LONG: degrees in f32 params 5 / 6, MAV_FRAME_GLOBAL.
+        let (_, _, geo) = from_origin_e7(&sim, [-4.0, 2.0, 0.0]);
+        let (p5, p6) = (geo.lat_deg as f32, geo.lon_deg as f32);
+        let set = command_long(MAV_CMD_DO_SET_HOME, [0.0, 0.0, 0.0, 0.0, p5, p6, 590.0]);
+        assert_eq!(
+            acks(&send(&mut sim, set), MAV_CMD_DO_SET_HOME),
+            vec![MAV_RESULT_ACCEPTED]
+        );
+        let h = homes(&send(&mut sim, request_home())).pop().expect("home");
+        assert!((h.latitude - (f64::from(p5) * 1e7) as i32).abs() <= 1);
+        assert!((h.longitude - (f64::from(p6) * 1e7) as i32).abs() <= 1);
+        assert_eq!(h.altitude, 590_000);
+        // param1 = 1: where it is now.
+        let here = command_long(MAV_CMD_DO_SET_HOME, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(
+            acks(&send(&mut sim, here), MAV_CMD_DO_SET_HOME),
+            vec![MAV_RESULT_ACCEPTED]
+        );
+        assert!((home_local(&mut sim) - local_ned(&sim)).norm() < 1e-3);
+        // Refusals, home unchanged.
+        let (far_lat, far_lon, _) = from_origin_e7(&sim, [60_000.0, 0.0, 0.0]);
+        for (msg, result) in [
+            (
+                command_int(
+                    MAV_CMD_DO_SET_HOME,
+                    MAV_FRAME_LOCAL_NED,
+                    0.0,
+                    lat,
+                    lon,
+                    600.0,
+                ),
+                MAV_RESULT_DENIED,
+            ),
+            (
+                command_int(
+                    MAV_CMD_DO_SET_HOME,
+                    MAV_FRAME_GLOBAL_INT,
+                    0.0,
+                    910_000_000,
+                    lon,
+                    600.0,
+                ),
+                MAV_RESULT_DENIED,
+            ),
+            (
+                command_int(
+                    MAV_CMD_DO_SET_HOME,
+                    MAV_FRAME_GLOBAL_INT,
+                    0.0,
+                    lat,
+                    lon,
+                    f32::NAN,
+                ),
+                MAV_RESULT_DENIED,
+            ),
+            (
+                command_int(
+                    MAV_CMD_DO_SET_HOME,
+                    MAV_FRAME_GLOBAL_INT,
+                    2.0,
+                    lat,
+                    lon,
+                    600.0,
+                ),
+                MAV_RESULT_FAILED,
+            ),
+            (
+                command_int(
+                    MAV_CMD_DO_SET_HOME,
+                    MAV_FRAME_GLOBAL_INT,
+                    0.0,
+                    far_lat,
+                    far_lon,
+                    600.0,
+                ),
+                MAV_RESULT_FAILED,
+            ),
+        ] {
+            assert_eq!(
+                acks(&send(&mut sim, msg), MAV_CMD_DO_SET_HOME),
+                vec![result]
+            );
+        }
+        assert!((home_local(&mut sim) - local_ned(&sim)).norm() < 1e-3);
+        // Streamed at 2 Hz.
+        send(&mut sim, interval(apm::HOME_POSITION_DATA::ID, 500_000.0));
+        let n = homes(&run(&mut sim, UAV, 2.0)).len();
+        assert!((4..=5).contains(&n), "{n}");
+    }
+
+    /// GIVEN a flying copter whose home is set 8 m east WHEN it goes to RTL
+    /// and, on the way, home is moved 8 m north THEN it still returns to
+    /// the home it had when RTL started and lands there (ArduCopter builds
+    /// its return path once, in ModeRTL::init → build_path →
+    /// compute_return_target), at its own altitude, while HOME_POSITION
+    /// reports the new home.
+    #[test]
+    fn rtl_returns_to_the_home_it_started_with() {
+        use apm::MavFrame::*;
+        let mut sim = flying_sim();
+        let start = local_ned(&sim);
+        let (lat, lon, _) = from_origin_e7(&sim, [8.0, 0.0, 0.0]);
+        let set = command_int(
+            MAV_CMD_DO_SET_HOME,
+            MAV_FRAME_GLOBAL_INT,
+            0.0,
+            lat,
+            lon,
+            584.0,
+        );
+        assert_eq!(
+            acks(&send(&mut sim, set), MAV_CMD_DO_SET_HOME),
+            vec![MAV_RESULT_ACCEPTED]
+        );
+        send(&mut sim, set_mode(MODE_RTL));
+        run(&mut sim, UAV, 2.0);
+        assert!(
+            (local_ned(&sim).z - start.z).abs() < 0.1,
+            "no climb to RTL_ALT"
+        );
+        let (lat, lon, _) = from_origin_e7(&sim, [0.0, 8.0, 0.0]);
+        let set = command_int(
+            MAV_CMD_DO_SET_HOME,
+            MAV_FRAME_GLOBAL_INT,
+            0.0,
+            lat,
+            lon,
+            584.0,
+        );
+        assert_eq!(
+            acks(&send(&mut sim, set), MAV_CMD_DO_SET_HOME),
+            vec![MAV_RESULT_ACCEPTED]
+        );
+        run(&mut sim, UAV, 40.0);
+        let s = sim.world().copter().state;
+        assert!(!s.armed && s.landed_state == LandedState::OnGround);
+        let landed = local_ned(&sim);
+        assert!(
+            (landed.y - 8.0).abs() < 0.6 && landed.x.abs() < 0.6,
+            "{landed:?}"
+        );
+        assert!((home_local(&mut sim).x - 8.0).abs() < 0.01);
     }
 
     #[test]

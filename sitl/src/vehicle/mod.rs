@@ -154,6 +154,10 @@ pub struct VehicleCounters {
 pub(crate) struct Command {
     pub command: apm::MavCmd,
     pub params: [f32; 7],
+    /// COMMAND_INT's frame and x / y as sent (lat / lon × 1e7 for the
+    /// global frames): params 5 / 6 hold them as `f32`, which loses up to
+    /// half a metre of a latitude. `None` for COMMAND_LONG.
+    pub int_location: Option<(apm::MavFrame, i32, i32)>,
 }
 
 /// An inbound message after what both vehicles handle the same way
@@ -948,6 +952,7 @@ pub(crate) fn as_command(msg: &apm::MavMessage) -> Option<(u8, Command)> {
                 params: [
                     c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
                 ],
+                int_location: None,
             },
         )),
         apm::MavMessage::COMMAND_INT(c) => Some((
@@ -957,6 +962,7 @@ pub(crate) fn as_command(msg: &apm::MavMessage) -> Option<(u8, Command)> {
                 params: [
                     c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
                 ],
+                int_location: Some((c.frame, c.x, c.y)),
             },
         )),
         _ => None,
