@@ -38,6 +38,34 @@ pub const PHYSICS_STEP_S: f64 = 0.01;
 /// station's system id.
 pub const DEFAULT_GCS_SYSTEM_ID: u8 = 255;
 
+/// ArduPilot's default FS_GCS_TIMEOUT, s: the ground station's HEARTBEAT
+/// missing this long is a GCS failsafe.
+pub const DEFAULT_FS_GCS_TIMEOUT_S: f64 = 5.0;
+
+/// What the flying copter does on a GCS failsafe (ArduCopter FS_GCS_ENABLE).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum GcsFailsafeAction {
+    /// FS_GCS_ENABLE = 1: RTL.
+    #[default]
+    Rtl,
+    /// FS_GCS_ENABLE = 5: LAND.
+    Land,
+}
+
+impl FromStr for GcsFailsafeAction {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "rtl" => Ok(Self::Rtl),
+            "land" => Ok(Self::Land),
+            _ => Err(ConfigError::WorldKey {
+                key: "fs_gcs_action".into(),
+                message: format!("is {s:?}; write `rtl` or `land`"),
+            }),
+        }
+    }
+}
+
 /// Which simulated vehicle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum VehicleId {
@@ -176,6 +204,14 @@ pub struct SimConfig {
     /// SYS_STATUS and BATTERY_STATUS. Default: an endless 12.6 V pack
     /// (`capacity_mah = None`) drawing 15 A at hover.
     pub uav_battery: BatteryParams,
+    /// FS_GCS_TIMEOUT, s (> 0): once a HEARTBEAT from `gcs_system_id` has
+    /// been heard, none for this long is a GCS failsafe (the rover HOLDs,
+    /// the flying copter does `fs_gcs_action`). `None` (the default):
+    /// FS_GCS_ENABLE = 0, no GCS failsafe. ArduPilot's default timeout is
+    /// [`DEFAULT_FS_GCS_TIMEOUT_S`].
+    pub fs_gcs_timeout_s: Option<f64>,
+    /// What the flying copter does on a GCS failsafe.
+    pub fs_gcs_action: GcsFailsafeAction,
 }
 
 /// What starts the world's mission clock ([`crate::physics::World::start_mission_clock`]).
@@ -218,6 +254,8 @@ impl Default for SimConfig {
             landing_target: None,
             mission_clock: MissionClock::default(),
             uav_battery: BatteryParams::default(),
+            fs_gcs_timeout_s: None,
+            fs_gcs_action: GcsFailsafeAction::default(),
         }
     }
 }
@@ -280,6 +318,14 @@ impl SimConfig {
                     key: format!("world.landing_target.{field}"),
                     message: format!("is {value}; {expected}"),
                 })?;
+        }
+        if let Some(timeout_s) = self.fs_gcs_timeout_s {
+            check(
+                "fs_gcs_timeout_s",
+                timeout_s,
+                timeout_s > 0.0,
+                "give more than 0 s",
+            )?;
         }
         self.uav_battery
             .validate()

@@ -55,6 +55,14 @@
 //!   `ahrs.get_home()` into `rtl_path.return_target` once; return_start
 //!   flies to that copy). Landed in GUIDED, DISARM_DELAY +
 //!   `spool_down_s` after ON_GROUND disarms it (measured 10.5 s).
+//! - RTL ignores SET_POSITION_TARGET_LOCAL_NED (only GUIDED takes them).
+//! - GCS failsafe (Copter::failsafe_gcs_on_event, ArduCopter/events.cpp,
+//!   FS_OPTIONS at its default 16): disarmed, "GCS Failsafe" and nothing
+//!   else; landed and armed, disarm with "GCS Failsafe - Disarming" (the
+//!   firmware's should_disarm_on_failsafe); flying in STABILIZE / LOITER /
+//!   BRAKE, "GCS Failsafe - Continuing Pilot Control"; in GUIDED, RTL or
+//!   LAND, "GCS Failsafe" and RTL (FS_GCS_ENABLE 1) or LAND (5),
+//!   `SimConfig::fs_gcs_action`.
 //! - EXTENDED_SYS_STATE landed_state from the physics: ON_GROUND, TAKEOFF,
 //!   IN_AIR, LANDING.
 //!
@@ -73,9 +81,9 @@ use super::PREARM_NO_POSITION;
 use super::{
     body_frd_to_enu, ned_to_enu, setpoint_is_finite, supported_local_frame, yaw_flip, Command,
     Core, Inbound, Kinematics, ModeChange, PowerReading, COMMON_STREAMS, FORCE_ARM_MAGIC,
-    FORCE_DISARM_MAGIC,
+    FORCE_DISARM_MAGIC, GCS_FAILSAFE, GCS_FAILSAFE_CLEARED,
 };
-use crate::config::{ConfigError, SimConfig};
+use crate::config::{ConfigError, GcsFailsafeAction, SimConfig};
 use crate::physics::{
     wrap_angle_rad, Battery, Contact, CopterCommand, GuidedTarget, LandedState, World, YawTarget,
 };
@@ -171,6 +179,9 @@ pub struct CopterVehicle {
     landed_armed_s: f64,
     /// The flight battery, stepped after each physics step.
     battery: Battery,
+    /// Whether the GCS failsafe is on (failsafe.gcs).
+    gcs_failsafe: bool,
+    fs_gcs_action: GcsFailsafeAction,
 }
 
 impl CopterVehicle {
@@ -198,6 +209,8 @@ impl CopterVehicle {
             disarm_delay_s: config.disarm_delay_s,
             landed_armed_s: 0.0,
             battery: Battery::new(config.uav_battery)?,
+            gcs_failsafe: false,
+            fs_gcs_action: config.fs_gcs_action,
         };
         vehicle.core.power = power_reading(&vehicle.battery);
         vehicle.core.armed = world.copter().state.armed;
@@ -548,10 +561,10 @@ impl CopterVehicle {
         let flying = Self::is_flying(world);
         match self.core.mode {
             MODE_LAND if flying => return CopterCommand::Land,
-            MODE_RTL if flying => {
-                if (self.rtl_target_m.xy() - state.pos_m.xy()).norm() < RTL_ARRIVED_M {
-                    return CopterCommand::Land;
-                }
+            MODE_RTL
+                if flying && (self.rtl_target_m.xy() - state.pos_m.xy()).norm() < RTL_ARRIVED_M =>
+            {
+                return CopterCommand::Land;
             }
             MODE_GUIDED => {
                 if let Guided::Target { timed_out: false } = self.guided {
@@ -591,6 +604,54 @@ impl CopterVehicle {
             self.core.armed = false;
             self.guided = Guided::None;
             self.pending = None;
+        }
+    }
+
+    /// The GCS failsafe as Copter::failsafe_gcs_check and
+    /// failsafe_gcs_on_event (ArduCopter/events.cpp) take it, with
+    /// FS_OPTIONS at its default (16: continue in pilot-controlled modes):
+    /// disarmed, "GCS Failsafe" only; landed, disarm ("GCS Failsafe -
+    /// Disarming"); STABILIZE / LOITER / BRAKE carry on ("GCS Failsafe -
+    /// Continuing Pilot Control"); otherwise (GUIDED, RTL, LAND) "GCS
+    /// Failsafe" and RTL or LAND. "GCS Failsafe Cleared" when the ground
+    /// station is heard again; the mode stays.
+    pub(crate) fn gcs_failsafe(&mut self, t_s: f64, world: &mut World) {
+        let Some(lost) = self.core.gcs_link_lost(t_s) else {
+            return;
+        };
+        let warning = apm::MavSeverity::MAV_SEVERITY_WARNING;
+        if !lost {
+            if self.gcs_failsafe {
+                self.gcs_failsafe = false;
+                self.core.statustext(warning, GCS_FAILSAFE_CLEARED);
+            }
+            return;
+        }
+        if self.gcs_failsafe {
+            return;
+        }
+        self.gcs_failsafe = true;
+        if !self.core.armed {
+            self.core.statustext(warning, GCS_FAILSAFE);
+        } else if Self::is_landed(world) {
+            world.disarm_copter();
+            self.core.armed = false;
+            self.guided = Guided::None;
+            self.pending = None;
+            self.core
+                .statustext(warning, &format!("{GCS_FAILSAFE} - Disarming"));
+        } else if matches!(self.core.mode, MODE_STABILIZE | MODE_LOITER | MODE_BRAKE) {
+            self.core.statustext(
+                warning,
+                &format!("{GCS_FAILSAFE} - Continuing Pilot Control"),
+            );
+        } else {
+            self.core.statustext(warning, GCS_FAILSAFE);
+            let mode = match self.fs_gcs_action {
+                GcsFailsafeAction::Rtl => MODE_RTL,
+                GcsFailsafeAction::Land => MODE_LAND,
+            };
+            self.set_mode(mode, t_s, world);
         }
     }
 
@@ -797,7 +858,6 @@ mod tests {
     use crate::config::VehicleId;
     use apm::MavCmd::*;
     use apm::MavResult::*;
-    use mavlink::MessageData;
 
     const UAV: VehicleId = VehicleId::Uav;
 
@@ -1291,6 +1351,155 @@ mod tests {
             "{landed:?}"
         );
         assert!((home_local(&mut sim).x - 8.0).abs() < 0.01);
+    }
+
+    /// A config with FS_GCS on (5 s) and the origin after 0.5 s.
+    fn fs_gcs_config(action: GcsFailsafeAction) -> SimConfig {
+        SimConfig {
+            ekf_delay_s: 0.5,
+            fs_gcs_timeout_s: Some(crate::config::DEFAULT_FS_GCS_TIMEOUT_S),
+            fs_gcs_action: action,
+            ..SimConfig::default()
+        }
+    }
+
+    /// Another ground station's system id: its HEARTBEATs do not count.
+    const OTHER_GCS: MavHeader = MavHeader {
+        system_id: 7,
+        component_id: 190,
+        sequence: 0,
+    };
+
+    /// GIVEN FS_GCS on with 5 s and a copter flying in GUIDED that hears the
+    /// ground station WHEN only another system id's HEARTBEATs come on
+    /// THEN 5 s after the ground station's last it says "GCS Failsafe",
+    /// switches to RTL (not before) and lands at home; WHEN the ground
+    /// station is heard again THEN "GCS Failsafe Cleared" and the mode stays.
+    #[test]
+    fn a_flying_copter_that_loses_its_ground_station_returns_home() {
+        let mut sim = Sim::new(&fs_gcs_config(GcsFailsafeAction::Rtl)).expect("sim");
+        run(&mut sim, UAV, 1.0);
+        let mut sim = flying(sim);
+        // Away from home first.
+        for _ in 0..40 {
+            sim.receive(UAV, &GCS, &gcs_heartbeat());
+            send(&mut sim, setpoint(LOCAL, 1479, [0.0, 1.0, 0.0], 0.0));
+            run(&mut sim, UAV, 0.1);
+        }
+        let mut out = Vec::new();
+        for _ in 0..48 {
+            sim.receive(UAV, &OTHER_GCS, &gcs_heartbeat());
+            out.extend(run(&mut sim, UAV, 0.1));
+        }
+        assert_eq!(sim.copter.core.mode, MODE_GUIDED, "4.8 s: not yet");
+        assert!(!texts(&out).iter().any(|t| t.contains(GCS_FAILSAFE)));
+        let out = run(&mut sim, UAV, 0.5);
+        assert_eq!(sim.copter.core.mode, MODE_RTL);
+        assert_eq!(texts(&out), vec![GCS_FAILSAFE.to_string()]);
+        run(&mut sim, UAV, 40.0);
+        let s = sim.world().copter().state;
+        assert!(!s.armed && s.landed_state == LandedState::OnGround);
+        assert!(sim.copter.distance_from_home_m(sim.world()).expect("home") < 0.6);
+        sim.receive(UAV, &GCS, &gcs_heartbeat());
+        let out = run(&mut sim, UAV, 0.1);
+        assert_eq!(texts(&out), vec![GCS_FAILSAFE_CLEARED.to_string()]);
+        assert_eq!(sim.copter.core.mode, MODE_RTL);
+    }
+
+    /// GIVEN FS_GCS with the LAND action WHEN the flying copter loses the
+    /// ground station THEN it lands where it is.
+    #[test]
+    fn the_land_action_lands_where_it_is() {
+        // A timeout longer than the take-off.
+        let mut sim = Sim::new(&SimConfig {
+            fs_gcs_timeout_s: Some(10.0),
+            ..fs_gcs_config(GcsFailsafeAction::Land)
+        })
+        .expect("sim");
+        sim.receive(UAV, &GCS, &gcs_heartbeat());
+        run(&mut sim, UAV, 1.0);
+        let mut sim = flying(sim);
+        sim.receive(UAV, &GCS, &gcs_heartbeat());
+        run(&mut sim, UAV, 9.9);
+        assert_eq!(sim.copter.core.mode, MODE_GUIDED);
+        run(&mut sim, UAV, 0.2);
+        assert_eq!(sim.copter.core.mode, MODE_LAND);
+    }
+
+    /// GIVEN FS_GCS on WHEN a disarmed copter loses the ground station THEN
+    /// it only says "GCS Failsafe"; WHEN an armed copter still on the ground
+    /// does THEN it disarms ("GCS Failsafe - Disarming", as
+    /// should_disarm_on_failsafe has it); WHEN it flies in LOITER THEN it
+    /// carries on (FS_OPTIONS 16); WHEN only another system id was ever
+    /// heard, or FS_GCS is off (the default), THEN nothing happens.
+    #[test]
+    fn the_gcs_failsafe_spares_what_arducopter_spares() {
+        let mut sim = Sim::new(&fs_gcs_config(GcsFailsafeAction::Rtl)).expect("sim");
+        sim.receive(UAV, &GCS, &gcs_heartbeat());
+        let out = run(&mut sim, UAV, 5.2);
+        assert_eq!(texts(&out).last(), Some(&GCS_FAILSAFE.to_string()));
+        assert_eq!(sim.copter.core.mode, MODE_STABILIZE);
+        // Armed on the ground.
+        sim.receive(UAV, &GCS, &gcs_heartbeat());
+        send(&mut sim, set_mode(MODE_GUIDED));
+        send(&mut sim, arm(true, 0.0));
+        assert!(sim.armed(UAV));
+        let out = run(&mut sim, UAV, 5.2);
+        assert!(!sim.armed(UAV));
+        assert!(texts(&out).contains(&format!("{GCS_FAILSAFE} - Disarming")));
+        // Flying in LOITER (a timeout longer than the take-off).
+        let mut sim = Sim::new(&SimConfig {
+            fs_gcs_timeout_s: Some(10.0),
+            ..fs_gcs_config(GcsFailsafeAction::Rtl)
+        })
+        .expect("sim");
+        sim.receive(UAV, &GCS, &gcs_heartbeat());
+        run(&mut sim, UAV, 1.0);
+        let mut sim = flying(sim);
+        sim.receive(UAV, &GCS, &gcs_heartbeat());
+        send(&mut sim, set_mode(MODE_LOITER));
+        let out = run(&mut sim, UAV, 10.2);
+        assert!(texts(&out).contains(&format!("{GCS_FAILSAFE} - Continuing Pilot Control")));
+        assert_eq!(sim.copter.core.mode, MODE_LOITER);
+        assert!(sim.armed(UAV));
+        // Never heard from the ground station's id, or FS_GCS off.
+        for (config, from) in [
+            (fs_gcs_config(GcsFailsafeAction::Rtl), OTHER_GCS),
+            (
+                SimConfig {
+                    ekf_delay_s: 0.5,
+                    ..SimConfig::default()
+                },
+                GCS,
+            ),
+        ] {
+            let mut sim = Sim::new(&config).expect("sim");
+            sim.receive(UAV, &from, &gcs_heartbeat());
+            run(&mut sim, UAV, 1.0);
+            let mut sim = flying(sim);
+            let out = run(&mut sim, UAV, 10.0);
+            assert_eq!(sim.copter.core.mode, MODE_GUIDED);
+            assert!(!texts(&out).iter().any(|t| t.contains(GCS_FAILSAFE)));
+        }
+    }
+
+    /// GIVEN a flying copter in RTL WHEN GUIDED setpoints come THEN they are
+    /// ignored (counted) and it keeps returning home.
+    #[test]
+    fn rtl_ignores_guided_setpoints() {
+        let mut sim = flying_sim();
+        for _ in 0..30 {
+            send(&mut sim, setpoint(LOCAL, 1479, [0.0, 1.0, 0.0], 0.0));
+            run(&mut sim, UAV, 0.1);
+        }
+        send(&mut sim, set_mode(MODE_RTL));
+        let ignored = sim.counters(UAV).setpoints_ignored;
+        for _ in 0..100 {
+            send(&mut sim, setpoint(LOCAL, 1479, [0.0, 2.0, 0.0], 0.0));
+            run(&mut sim, UAV, 0.1);
+        }
+        assert_eq!(sim.counters(UAV).setpoints_ignored, ignored + 100);
+        assert!(sim.copter.distance_from_home_m(sim.world()).expect("home") < 0.6);
     }
 
     #[test]

@@ -40,6 +40,17 @@
 //! - SYSID_ENFORCE (`enforce_gcs_system_id`): only the ground station's
 //!   system id, the vehicle's own (its companion) and radios are handled;
 //!   the rest is dropped unanswered (`GCS_MAVLINK::accept_packet`).
+//! - GCS failsafe (FS_GCS, `SimConfig::fs_gcs_timeout_s`, off by default):
+//!   only a HEARTBEAT from `gcs_system_id` counts as hearing the ground
+//!   station (GCS_MAVLINK::handle_heartbeat calls sysid_mygcs_seen only
+//!   when gcs().sysid_is_gcs(msg.sysid), MAV_GCS_SYSID; any component id,
+//!   any MAV_TYPE), and nothing happens before it was heard once. After
+//!   FS_GCS_TIMEOUT without one: the rover, after FS_TIMEOUT (1.5 s) more
+//!   and unless in HOLD, says "GCS Failsafe" and HOLDs; the copter as
+//!   [`copter`] says (RTL or LAND when flying in GUIDED / RTL / LAND,
+//!   disarms when landed, only speaks when disarmed). Both say "GCS
+//!   Failsafe Cleared" when heard again and keep the mode. Checked every
+//!   physics step (the firmware checks at 3-10 Hz).
 //! - The copter's flight battery ([`crate::physics::battery`], configured
 //!   by `SimConfig::uav_battery`): SYS_STATUS voltage_battery (mV),
 //!   current_battery (cA) and battery_remaining (%), and BATTERY_STATUS
@@ -56,7 +67,10 @@
 //! Parameters (PARAM_* messages go unanswered), missions, RC input and the
 //! manual modes' stick handling (STABILIZE / LOITER / BRAKE hold position
 //! when flying), fences, the battery failsafe (BATT_FS_*), the rover's
-//! battery, the SYS_STATUS battery sensor bit, GCS failsafe, COMMAND_LONG
+//! battery, the SYS_STATUS battery sensor bit, MANUAL_CONTROL and
+//! RC_CHANNELS_OVERRIDE as signs of the ground station (ArduCopter takes
+//! them as such), MAV_GCS_SYSID_HI ranges, FS_OPTIONS other than the
+//! default, the rover's RTL / SmartRTL failsafe actions, COMMAND_LONG
 //! with a command id unknown to the dialect (the frame cannot be decoded,
 //! so it is counted and not acked), the copter's acceleration-only target
 //! (it stops instead). MAVLink signing is the link's: [`crate::signing`]
@@ -126,6 +140,12 @@ const SYS_STATUS_SENSORS: apm::MavSysStatusSensor = apm::MavSysStatusSensor::fro
         | apm::MavSysStatusSensor::MAV_SYS_STATUS_AHRS.bits()
         | apm::MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK.bits(),
 );
+
+/// The GCS failsafe's words (Copter::announce_failsafe("GCS"), Rover's
+/// "%s Failsafe"; in both 4.7 binaries).
+pub const GCS_FAILSAFE: &str = "GCS Failsafe";
+/// When the ground station is heard again.
+pub const GCS_FAILSAFE_CLEARED: &str = "GCS Failsafe Cleared";
 
 /// ArduRover's rejection of a mask without the acceleration-ignore bits.
 pub const ROVER_ACC_IGNORE_TEXT: &str =
@@ -248,6 +268,10 @@ pub(crate) struct Core {
     signing_setup: Option<SigningSetup>,
     /// What SYS_STATUS says of the battery.
     pub power: PowerReading,
+    /// When the ground station's last HEARTBEAT came (sim time, s).
+    pub gcs_heard_s: Option<f64>,
+    /// FS_GCS_TIMEOUT; `None`: no GCS failsafe.
+    fs_gcs_timeout_s: Option<f64>,
 }
 
 /// The battery fields of SYS_STATUS, in MAVLink's units.
@@ -399,6 +423,8 @@ impl Core {
             counters: VehicleCounters::default(),
             signing_setup: None,
             power: PowerReading::UNMEASURED,
+            gcs_heard_s: None,
+            fs_gcs_timeout_s: config.fs_gcs_timeout_s,
         })
     }
 
@@ -422,6 +448,15 @@ impl Core {
     /// GPS error and the reporting bias, before per-message noise.
     fn estimated_position_m(&mut self, true_m: Vector3<f64>, t_s: f64) -> Vector3<f64> {
         true_m + self.position_bias_m + self.gps_error_m(t_s)
+    }
+
+    /// FS_GCS (Copter::failsafe_gcs_check, Rover::gcs_failsafe_check):
+    /// `None` while off or before the ground station was ever heard, else
+    /// whether its HEARTBEAT has been missing longer than FS_GCS_TIMEOUT.
+    pub fn gcs_link_lost(&self, t_s: f64) -> Option<bool> {
+        let timeout_s = self.fs_gcs_timeout_s?;
+        let heard_s = self.gcs_heard_s?;
+        Some(t_s - heard_s > timeout_s)
     }
 
     pub fn ekf_ready(&self, t_s: f64) -> bool {
@@ -1105,6 +1140,14 @@ impl Sim {
             self.core_mut(vehicle).counters.not_from_gcs += 1;
             return;
         }
+        if matches!(msg, apm::MavMessage::HEARTBEAT(_))
+            && header.system_id == u32::from(self.gcs_system_id)
+        {
+            // GCS_MAVLINK::handle_heartbeat: only the ground station's
+            // system id (gcs().sysid_is_gcs) keeps the GCS failsafe away.
+            let t_s = self.world.t_s();
+            self.core_mut(vehicle).gcs_heard_s = Some(t_s);
+        }
         if let apm::MavMessage::SETUP_SIGNING(setup) = msg {
             // The key store is the link's: the vehicle only decides.
             let core = self.core_mut(vehicle);
@@ -1153,6 +1196,8 @@ impl Sim {
         ];
         self.rover.emit(t_s, &self.world);
         self.copter.emit(t_s, &self.world);
+        self.rover.gcs_failsafe(t_s);
+        self.copter.gcs_failsafe(t_s, &mut self.world);
         let beat = [
             self.rover.core.next_heartbeat_s != beats_before[0],
             self.copter.core.next_heartbeat_s != beats_before[1],
@@ -1302,6 +1347,18 @@ pub(crate) mod test_util {
             target_component: 1,
             coordinate_frame: frame,
             ..Default::default()
+        })
+    }
+
+    /// A ground station's HEARTBEAT.
+    pub fn gcs_heartbeat() -> apm::MavMessage {
+        apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: apm::MavType::MAV_TYPE_GCS,
+            autopilot: apm::MavAutopilot::MAV_AUTOPILOT_INVALID,
+            base_mode: apm::MavModeFlag::empty(),
+            system_status: apm::MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
         })
     }
 

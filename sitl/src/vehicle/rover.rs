@@ -15,6 +15,10 @@
 //!   point and stop within WP_RADIUS.
 //! - GUID_TIMEOUT: no setpoint for 3 s → stop. HOLD and MANUAL (no RC
 //!   input here) stop; disarmed, it stops.
+//! - SET_MODE / MAV_CMD_DO_SET_MODE between HOLD and GUIDED while armed
+//!   (from any system id without SYSID_ENFORCE); a GUIDED setpoint after
+//!   returning to GUIDED is obeyed at once.
+//! - GCS failsafe: HOLD with "GCS Failsafe" (see [`super`]).
 //! - EXTENDED_SYS_STATE landed_state 0 (UNDEFINED), as ArduRover reports.
 //! - No OBSTACLE_DISTANCE_3D: asking for it is DENIED with "No ap_message
 //!   for mavlink id (11037)", as the firmware answers (companions send it
@@ -29,7 +33,8 @@ use nalgebra::{Vector2, Vector3};
 use super::FORCE_ARM_MAGIC;
 use super::{
     body_frd_to_enu, ned_to_enu, setpoint_is_finite, supported_local_frame, Command, Core, Inbound,
-    Kinematics, ModeChange, COMMON_STREAMS, ROVER_ACC_IGNORE_TEXT,
+    Kinematics, ModeChange, COMMON_STREAMS, GCS_FAILSAFE, GCS_FAILSAFE_CLEARED,
+    ROVER_ACC_IGNORE_TEXT,
 };
 use crate::config::{ConfigError, SimConfig};
 use crate::physics::{wrap_angle_rad, RoverCommand, World};
@@ -38,6 +43,10 @@ pub const MODE_MANUAL: u32 = 0;
 pub const MODE_HOLD: u32 = 4;
 pub const MODE_GUIDED: u32 = 15;
 const KNOWN_MODES: [u32; 3] = [MODE_MANUAL, MODE_HOLD, MODE_GUIDED];
+
+/// ArduRover FS_TIMEOUT default, s: a failsafe condition acts once it has
+/// lasted this long (Rover::failsafe_trigger).
+const FS_TIMEOUT_S: f64 = 1.5;
 
 /// ArduRover WP_RADIUS-like arrival distance of position targets, m.
 const WP_RADIUS_M: f64 = 0.3;
@@ -70,6 +79,10 @@ pub struct RoverVehicle {
     pub(crate) core: Core,
     guided: Guided,
     setpoint_s: f64,
+    /// Since when the GCS failsafe condition holds (sim time, s).
+    gcs_lost_since_s: Option<f64>,
+    /// Whether the GCS failsafe has acted.
+    gcs_failsafe: bool,
 }
 
 impl RoverVehicle {
@@ -93,6 +106,8 @@ impl RoverVehicle {
             core,
             guided: Guided::None,
             setpoint_s: 0.0,
+            gcs_lost_since_s: None,
+            gcs_failsafe: false,
         })
     }
 
@@ -300,6 +315,33 @@ impl RoverVehicle {
         }
     }
 
+    /// The GCS failsafe (Rover::gcs_failsafe_check → failsafe_trigger,
+    /// Rover/failsafe.cpp): the condition must last FS_TIMEOUT, and then,
+    /// unless it is in HOLD already, "GCS Failsafe" and HOLD (FS_ACTION 2),
+    /// armed or not; "GCS Failsafe Cleared" when the ground station is
+    /// heard again. The mode stays.
+    pub(crate) fn gcs_failsafe(&mut self, t_s: f64) {
+        let Some(lost) = self.core.gcs_link_lost(t_s) else {
+            return;
+        };
+        if !lost {
+            if self.gcs_failsafe {
+                self.core
+                    .statustext(apm::MavSeverity::MAV_SEVERITY_INFO, GCS_FAILSAFE_CLEARED);
+            }
+            self.gcs_lost_since_s = None;
+            self.gcs_failsafe = false;
+            return;
+        }
+        let since_s = *self.gcs_lost_since_s.get_or_insert(t_s);
+        if !self.gcs_failsafe && t_s - since_s > FS_TIMEOUT_S && self.core.mode != MODE_HOLD {
+            self.gcs_failsafe = true;
+            self.core
+                .statustext(apm::MavSeverity::MAV_SEVERITY_WARNING, GCS_FAILSAFE);
+            self.set_mode(MODE_HOLD);
+        }
+    }
+
     /// Queues the heartbeat and the due telemetry.
     pub(crate) fn emit(&mut self, t_s: f64, world: &World) {
         self.core.emit_heartbeat_and_origin(t_s, MODE_GUIDED);
@@ -372,6 +414,122 @@ mod tests {
         send(&mut sim, set_mode(MODE_HOLD));
         run(&mut sim, UGV, 1.0);
         assert!(sim.world().rover().state.speed_mps.abs() < 1e-3);
+    }
+
+    /// GIVEN FS_GCS on (5 s) and an armed rover driving in GUIDED that
+    /// hears the ground station WHEN its HEARTBEATs stop THEN after the
+    /// timeout plus FS_TIMEOUT (1.5 s) it says "GCS Failsafe", goes to HOLD
+    /// and stops; WHEN the ground station is heard again THEN "GCS Failsafe
+    /// Cleared" and it stays in HOLD.
+    #[test]
+    fn the_rover_holds_when_its_ground_station_goes_quiet() {
+        let mut sim = Sim::new(&SimConfig {
+            ekf_delay_s: 0.0,
+            fs_gcs_timeout_s: Some(crate::config::DEFAULT_FS_GCS_TIMEOUT_S),
+            ..SimConfig::default()
+        })
+        .expect("sim");
+        sim.receive(UGV, &GCS, &gcs_heartbeat());
+        send(&mut sim, set_mode(MODE_GUIDED));
+        send(&mut sim, arm(true, 0.0));
+        let mut out = Vec::new();
+        for _ in 0..64 {
+            send(&mut sim, setpoint(BODY, 1511, [0.5, 0.0, 0.0], 0.0));
+            out.extend(run(&mut sim, UGV, 0.1));
+        }
+        assert_eq!(sim.rover.core.mode, MODE_GUIDED, "6.4 s: not yet");
+        assert!(sim.world().rover().state.speed_mps > 0.4);
+        for _ in 0..3 {
+            send(&mut sim, setpoint(BODY, 1511, [0.5, 0.0, 0.0], 0.0));
+            out.extend(run(&mut sim, UGV, 0.1));
+        }
+        assert_eq!(sim.rover.core.mode, MODE_HOLD);
+        let said: Vec<String> = texts(&out)
+            .into_iter()
+            .filter(|t| t.starts_with("GCS"))
+            .collect();
+        assert_eq!(said, vec![GCS_FAILSAFE.to_string()]);
+        out.extend(run(&mut sim, UGV, 2.0));
+        assert!(sim.world().rover().state.speed_mps.abs() < 1e-3, "stopped");
+        sim.receive(UGV, &GCS, &gcs_heartbeat());
+        let out = run(&mut sim, UGV, 0.1);
+        assert_eq!(texts(&out), vec![GCS_FAILSAFE_CLEARED.to_string()]);
+        assert_eq!(sim.rover.core.mode, MODE_HOLD);
+    }
+
+    /// GIVEN an armed rover and SYSID_ENFORCE off WHEN an operator on any
+    /// system id switches it to HOLD and back to GUIDED, by SET_MODE and by
+    /// DO_SET_MODE THEN each is ACCEPTED, HOLD stops it and the next GUIDED
+    /// setpoint drives it again at once; GIVEN SYSID_ENFORCE on THEN the
+    /// ground station's id is obeyed and another is dropped.
+    #[test]
+    fn an_operator_switches_the_armed_rover_between_hold_and_guided() {
+        let set_mode_msg = |mode: u32| {
+            apm::MavMessage::SET_MODE(apm::SET_MODE_DATA {
+                custom_mode: mode,
+                target_system: 1,
+                base_mode: apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+            })
+        };
+        let operator = MavHeader {
+            system_id: 42,
+            component_id: 1,
+            sequence: 0,
+        };
+        for enforce in [false, true] {
+            let mut sim = Sim::new(&SimConfig {
+                ekf_delay_s: 0.0,
+                enforce_gcs_system_id: enforce,
+                ..SimConfig::default()
+            })
+            .expect("sim");
+            let who = if enforce { GCS } else { operator };
+            let tell = |sim: &mut Sim, msg: apm::MavMessage| {
+                sim.receive(UGV, &who, &msg);
+                sim.drain(UGV)
+            };
+            tell(&mut sim, set_mode(MODE_GUIDED));
+            tell(&mut sim, arm(true, 0.0));
+            for by_command in [false, true] {
+                let to = |mode| {
+                    if by_command {
+                        set_mode(mode)
+                    } else {
+                        set_mode_msg(mode)
+                    }
+                };
+                for _ in 0..20 {
+                    tell(&mut sim, setpoint(BODY, 1511, [0.5, 0.0, 0.0], 0.0));
+                    run(&mut sim, UGV, 0.1);
+                }
+                assert!(sim.world().rover().state.speed_mps > 0.4);
+                let out = tell(&mut sim, to(MODE_HOLD));
+                assert_eq!(acks(&out, MAV_CMD_DO_SET_MODE), vec![MAV_RESULT_ACCEPTED]);
+                for _ in 0..20 {
+                    tell(&mut sim, setpoint(BODY, 1511, [0.5, 0.0, 0.0], 0.0));
+                    run(&mut sim, UGV, 0.1);
+                }
+                assert!(
+                    sim.world().rover().state.speed_mps.abs() < 1e-3,
+                    "HOLD stops"
+                );
+                let out = tell(&mut sim, to(MODE_GUIDED));
+                assert_eq!(acks(&out, MAV_CMD_DO_SET_MODE), vec![MAV_RESULT_ACCEPTED]);
+                assert!(sim.armed(UGV));
+                tell(&mut sim, setpoint(BODY, 1511, [0.5, 0.0, 0.0], 0.0));
+                run(&mut sim, UGV, 0.5);
+                assert!(
+                    sim.world().rover().state.speed_mps > 0.1,
+                    "obeyed again at once: {}",
+                    sim.world().rover().state.speed_mps
+                );
+            }
+            if enforce {
+                sim.receive(UGV, &operator, &set_mode(MODE_HOLD));
+                assert!(sim.drain(UGV).is_empty());
+                assert_eq!(sim.rover.core.mode, MODE_GUIDED);
+            }
+        }
     }
 
     #[test]
