@@ -8,8 +8,8 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Parser;
 use tandem_sitl::config::{
-    load_world_file, LinkCut, SitlConfig, DEFAULT_EKF_DELAY_S, DEFAULT_GCS_SYSTEM_ID,
-    DEFAULT_UAV_PORT, DEFAULT_UGV_PORT,
+    load_world_file, GcsFailsafeAction, LinkCut, SitlConfig, DEFAULT_EKF_DELAY_S,
+    DEFAULT_GCS_SYSTEM_ID, DEFAULT_UAV_PORT, DEFAULT_UGV_PORT,
 };
 use tandem_sitl::server::Sitl;
 
@@ -97,6 +97,18 @@ struct Args {
     /// radios), as ArduPilot with SYSID_ENFORCE = 1 (MAV_OPTIONS bit 0).
     #[arg(long)]
     enforce_gcs_sysid: bool,
+    /// GCS failsafe: after a HEARTBEAT from --gcs-sysid, none for this long
+    /// (s; ArduPilot's FS_GCS_TIMEOUT default is 5) makes the rover HOLD and
+    /// the flying copter do --fs-gcs-action. Off without it.
+    #[arg(long, value_name = "S")]
+    fs_gcs_timeout_s: Option<f64>,
+    /// What the flying copter does on a GCS failsafe: rtl or land.
+    #[arg(long, default_value = "rtl")]
+    fs_gcs_action: GcsFailsafeAction,
+    /// Capacity of the copter's battery, mAh (BATT_CAPACITY); without it
+    /// the pack never runs down.
+    #[arg(long, value_name = "MAH")]
+    battery_mah: Option<f64>,
     /// More logging (-v debug, -vv trace); RUST_LOG overrides.
     #[arg(short, long, action = clap::ArgAction::Count)]
     verbose: u8,
@@ -132,6 +144,9 @@ fn main() -> anyhow::Result<()> {
     config.sim.ekf_delay_s = args.ekf_delay_s;
     config.sim.gcs_system_id = args.gcs_sysid;
     config.sim.enforce_gcs_system_id = args.enforce_gcs_sysid;
+    config.sim.fs_gcs_timeout_s = args.fs_gcs_timeout_s;
+    config.sim.fs_gcs_action = args.fs_gcs_action;
+    config.sim.uav_battery.capacity_mah = args.battery_mah;
     if let Some(path) = &args.signing_key_file {
         config.signing_key = Some(
             tandem_sitl::signing::SecretKey::from_file(path)
