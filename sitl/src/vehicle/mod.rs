@@ -40,6 +40,25 @@
 //! - SYSID_ENFORCE (`enforce_gcs_system_id`): only the ground station's
 //!   system id, the vehicle's own (its companion) and radios are handled;
 //!   the rest is dropped unanswered (`GCS_MAVLINK::accept_packet`).
+//! - GCS failsafe (FS_GCS, `SimConfig::fs_gcs_timeout_s`, off by default):
+//!   only a HEARTBEAT from `gcs_system_id` counts as hearing the ground
+//!   station (GCS_MAVLINK::handle_heartbeat calls sysid_mygcs_seen only
+//!   when gcs().sysid_is_gcs(msg.sysid), MAV_GCS_SYSID; any component id,
+//!   any MAV_TYPE), and nothing happens before it was heard once. After
+//!   FS_GCS_TIMEOUT without one: the rover, after FS_TIMEOUT (1.5 s) more
+//!   and unless in HOLD, says "GCS Failsafe" and HOLDs; the copter as
+//!   [`copter`] says (RTL or LAND when flying in GUIDED / RTL / LAND,
+//!   disarms when landed, only speaks when disarmed). Both say "GCS
+//!   Failsafe Cleared" when heard again and keep the mode. Checked every
+//!   physics step (the firmware checks at 3-10 Hz).
+//! - The copter's flight battery ([`crate::physics::battery`], configured
+//!   by `SimConfig::uav_battery`): SYS_STATUS voltage_battery (mV),
+//!   current_battery (cA) and battery_remaining (%), and BATTERY_STATUS
+//!   (id 0: current_consumed mAh, energy_consumed hJ, voltages[0] the pack,
+//!   current_battery, battery_remaining = 100 × (1 − consumed / capacity),
+//!   truncated) by SET_MESSAGE_INTERVAL and in REQUEST_DATA_STREAM's EXTRA3
+//!   group, where ArduCopter streams it. The rover reports a full 12.6 V
+//!   pack, current −1, as before.
 //! - The companion computers beside the vehicles: [`companion`] (the
 //!   perception source on the rover) and [`precland`] (the landing-target camera
 //!   on the UAV, LANDING_TARGET unasked).
@@ -47,7 +66,11 @@
 //! # Not reproduced
 //! Parameters (PARAM_* messages go unanswered), missions, RC input and the
 //! manual modes' stick handling (STABILIZE / LOITER / BRAKE hold position
-//! when flying), fences, battery, GCS failsafe, COMMAND_LONG
+//! when flying), fences, the battery failsafe (BATT_FS_*), the rover's
+//! battery, the SYS_STATUS battery sensor bit, MANUAL_CONTROL and
+//! RC_CHANNELS_OVERRIDE as signs of the ground station (ArduCopter takes
+//! them as such), MAV_GCS_SYSID_HI ranges, FS_OPTIONS other than the
+//! default, the rover's RTL / SmartRTL failsafe actions, COMMAND_LONG
 //! with a command id unknown to the dialect (the frame cannot be decoded,
 //! so it is counted and not acked), the copter's acceleration-only target
 //! (it stops instead). MAVLink signing is the link's: [`crate::signing`]
@@ -118,6 +141,12 @@ const SYS_STATUS_SENSORS: apm::MavSysStatusSensor = apm::MavSysStatusSensor::fro
         | apm::MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK.bits(),
 );
 
+/// The GCS failsafe's words (Copter::announce_failsafe("GCS"), Rover's
+/// "%s Failsafe"; in both 4.7 binaries).
+pub const GCS_FAILSAFE: &str = "GCS Failsafe";
+/// When the ground station is heard again.
+pub const GCS_FAILSAFE_CLEARED: &str = "GCS Failsafe Cleared";
+
 /// ArduRover's rejection of a mask without the acceleration-ignore bits.
 pub const ROVER_ACC_IGNORE_TEXT: &str =
     "Ignoring SET_POSITION_TARGET_LOCAL_NED; set ACC_IGNORE in mask";
@@ -145,6 +174,10 @@ pub struct VehicleCounters {
 pub(crate) struct Command {
     pub command: apm::MavCmd,
     pub params: [f32; 7],
+    /// COMMAND_INT's frame and x / y as sent (lat / lon × 1e7 for the
+    /// global frames): params 5 / 6 hold them as `f32`, which loses up to
+    /// half a metre of a latitude. `None` for COMMAND_LONG.
+    pub int_location: Option<(apm::MavFrame, i32, i32)>,
 }
 
 /// An inbound message after what both vehicles handle the same way
@@ -233,6 +266,32 @@ pub(crate) struct Core {
     pub counters: VehicleCounters,
     /// A SETUP_SIGNING the vehicle accepted, for its link to apply.
     signing_setup: Option<SigningSetup>,
+    /// What SYS_STATUS says of the battery.
+    pub power: PowerReading,
+    /// When the ground station's last HEARTBEAT came (sim time, s).
+    pub gcs_heard_s: Option<f64>,
+    /// FS_GCS_TIMEOUT; `None`: no GCS failsafe.
+    fs_gcs_timeout_s: Option<f64>,
+}
+
+/// The battery fields of SYS_STATUS, in MAVLink's units.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct PowerReading {
+    /// voltage_battery, mV.
+    pub voltage_mv: u16,
+    /// current_battery, cA (−1: not measured).
+    pub current_ca: i16,
+    /// battery_remaining, % (−1: not known).
+    pub remaining_pct: i8,
+}
+
+impl PowerReading {
+    /// A vehicle without a battery model: a full 3S pack, current unknown.
+    pub const UNMEASURED: Self = Self {
+        voltage_mv: 12_600,
+        current_ca: -1,
+        remaining_pct: 100,
+    };
 }
 
 /// A signing key and initial timestamp from an accepted SETUP_SIGNING.
@@ -363,6 +422,9 @@ impl Core {
             statustext_id: 0,
             counters: VehicleCounters::default(),
             signing_setup: None,
+            power: PowerReading::UNMEASURED,
+            gcs_heard_s: None,
+            fs_gcs_timeout_s: config.fs_gcs_timeout_s,
         })
     }
 
@@ -386,6 +448,15 @@ impl Core {
     /// GPS error and the reporting bias, before per-message noise.
     fn estimated_position_m(&mut self, true_m: Vector3<f64>, t_s: f64) -> Vector3<f64> {
         true_m + self.position_bias_m + self.gps_error_m(t_s)
+    }
+
+    /// FS_GCS (Copter::failsafe_gcs_check, Rover::gcs_failsafe_check):
+    /// `None` while off or before the ground station was ever heard, else
+    /// whether its HEARTBEAT has been missing longer than FS_GCS_TIMEOUT.
+    pub fn gcs_link_lost(&self, t_s: f64) -> Option<bool> {
+        let timeout_s = self.fs_gcs_timeout_s?;
+        let heard_s = self.gcs_heard_s?;
+        Some(t_s - heard_s > timeout_s)
     }
 
     pub fn ekf_ready(&self, t_s: f64) -> bool {
@@ -523,14 +594,15 @@ impl Core {
     /// acks malformed mode and arming requests itself (as the firmware does:
     /// SET_MODE without CUSTOM_MODE_ENABLED or a bad DO_SET_MODE → FAILED,
     /// an ARM_DISARM param1 other than 0 / 1 → DENIED), serves
-    /// REQUEST_DATA_STREAM (`extra_all_streams` join the ALL group), and
+    /// REQUEST_DATA_STREAM (`extra_streams`: a vehicle's own messages, each
+    /// with its group; they join the ALL group too), and
     /// returns the rest for the vehicle.
     pub fn route<'a>(
         &mut self,
         from: &MavHeader,
         msg: &'a apm::MavMessage,
         t_s: f64,
-        extra_all_streams: &[u32],
+        extra_streams: &[(apm::MavDataStream, u32)],
     ) -> Option<Inbound<'a>> {
         use apm::MavCmd::*;
         use apm::MavResult::*;
@@ -578,7 +650,7 @@ impl Core {
             }
             apm::MavMessage::REQUEST_DATA_STREAM(d) => {
                 if self.addressed(d.target_system) {
-                    self.request_data_stream(d, t_s, extra_all_streams);
+                    self.request_data_stream(d, t_s, extra_streams);
                 }
                 None
             }
@@ -755,9 +827,9 @@ impl Core {
                     onboard_control_sensors_present: SYS_STATUS_SENSORS,
                     onboard_control_sensors_enabled: SYS_STATUS_SENSORS,
                     onboard_control_sensors_health: health,
-                    voltage_battery: 12_600,
-                    current_battery: -1,
-                    battery_remaining: 100,
+                    voltage_battery: self.power.voltage_mv,
+                    current_battery: self.power.current_ca,
+                    battery_remaining: self.power.remaining_pct,
                     ..Default::default()
                 }))
             }
@@ -860,7 +932,7 @@ impl Core {
         &mut self,
         d: &apm::REQUEST_DATA_STREAM_DATA,
         t_s: f64,
-        extra_all: &[u32],
+        extra_streams: &[(apm::MavDataStream, u32)],
     ) {
         use apm::MavDataStream::*;
         let mut ids: Vec<u32> = match d.req_stream_id {
@@ -878,9 +950,14 @@ impl Core {
             ],
             _ => Vec::new(),
         };
-        if d.req_stream_id == MAV_DATA_STREAM_ALL {
-            ids.extend_from_slice(extra_all);
-        }
+        ids.extend(
+            extra_streams
+                .iter()
+                .filter(|(group, _)| {
+                    d.req_stream_id == MAV_DATA_STREAM_ALL || *group == d.req_stream_id
+                })
+                .map(|(_, id)| *id),
+        );
         let interval = (d.start_stop != 0 && d.req_message_rate > 0)
             .then(|| 1.0 / f64::from(d.req_message_rate));
         for id in ids {
@@ -910,6 +987,7 @@ pub(crate) fn as_command(msg: &apm::MavMessage) -> Option<(u8, Command)> {
                 params: [
                     c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
                 ],
+                int_location: None,
             },
         )),
         apm::MavMessage::COMMAND_INT(c) => Some((
@@ -919,6 +997,7 @@ pub(crate) fn as_command(msg: &apm::MavMessage) -> Option<(u8, Command)> {
                 params: [
                     c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
                 ],
+                int_location: Some((c.frame, c.x, c.y)),
             },
         )),
         _ => None,
@@ -1061,6 +1140,14 @@ impl Sim {
             self.core_mut(vehicle).counters.not_from_gcs += 1;
             return;
         }
+        if matches!(msg, apm::MavMessage::HEARTBEAT(_))
+            && header.system_id == u32::from(self.gcs_system_id)
+        {
+            // GCS_MAVLINK::handle_heartbeat: only the ground station's
+            // system id (gcs().sysid_is_gcs) keeps the GCS failsafe away.
+            let t_s = self.world.t_s();
+            self.core_mut(vehicle).gcs_heard_s = Some(t_s);
+        }
         if let apm::MavMessage::SETUP_SIGNING(setup) = msg {
             // The key store is the link's: the vehicle only decides.
             let core = self.core_mut(vehicle);
@@ -1109,6 +1196,8 @@ impl Sim {
         ];
         self.rover.emit(t_s, &self.world);
         self.copter.emit(t_s, &self.world);
+        self.rover.gcs_failsafe(t_s);
+        self.copter.gcs_failsafe(t_s, &mut self.world);
         let beat = [
             self.rover.core.next_heartbeat_s != beats_before[0],
             self.copter.core.next_heartbeat_s != beats_before[1],
@@ -1258,6 +1347,18 @@ pub(crate) mod test_util {
             target_component: 1,
             coordinate_frame: frame,
             ..Default::default()
+        })
+    }
+
+    /// A ground station's HEARTBEAT.
+    pub fn gcs_heartbeat() -> apm::MavMessage {
+        apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: apm::MavType::MAV_TYPE_GCS,
+            autopilot: apm::MavAutopilot::MAV_AUTOPILOT_INVALID,
+            base_mode: apm::MavModeFlag::empty(),
+            system_status: apm::MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
         })
     }
 
