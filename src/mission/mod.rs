@@ -572,6 +572,9 @@ pub struct WorldConfig {
     /// The simulated UAV's landing-target camera (`[world.landing_target]`),
     /// tandem-sitl's keys, checked at load. `None`: no camera.
     pub landing_target: Option<toml::Table>,
+    /// `[world.uav_battery]`: the simulated UAV's battery (tandem-sitl's
+    /// keys, checked at load); `None`: a pack that never runs down.
+    pub uav_battery: Option<toml::Table>,
 }
 
 impl WorldConfig {

@@ -350,6 +350,8 @@ pub(crate) struct RawWorld {
     /// `[world.landing_target]`: the simulated UAV's landing-target camera,
     /// tandem-sitl's keys.
     pub landing_target: Option<S<toml::Table>>,
+    /// `[world.uav_battery]`: the simulated UAV's battery, tandem-sitl's keys.
+    pub uav_battery: Option<S<toml::Table>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -159,6 +159,14 @@ pub fn sim_config(m: &Mission, seed: u64) -> SimConfig {
         .as_ref()
         .and_then(|t| tandem_sitl::config::landing_target_model(t).ok())
         .flatten();
+    if let Some(battery) = m
+        .world
+        .uav_battery
+        .as_ref()
+        .and_then(|t| tandem_sitl::config::battery_model(t).ok())
+    {
+        sim.uav_battery = battery;
+    }
     sim
 }
 

@@ -40,8 +40,8 @@ pub use mission_file::motion::{
 };
 pub use mission_file::tables::{DYNAMICS_ARDUCOPTER, DYNAMICS_BEBOP, GPS_PRESETS, UGV_PROFILES};
 pub use mission_file::{
-    apply_world_text, gps_models, landing_target_model, load_world_file, read_motion, uav_model,
-    ugv_model, MotionField, MotionKeys, MotionName,
+    apply_world_text, battery_model, gps_models, landing_target_model, load_world_file,
+    read_motion, uav_model, ugv_model, MotionField, MotionKeys, MotionName,
 };
 pub use sensors::{
     CompanionReport, LandingTargetConfig, DEFAULT_ANGLE_SIGMA_RAD, DEFAULT_COMPANION_HZ,

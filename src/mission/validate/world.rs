@@ -138,6 +138,11 @@ impl Ctx<'_> {
             w.and_then(|w| w.landing_target.as_ref()),
             &|t| tandem_sitl::config::landing_target_model(t).map(|_| ()),
         )?;
+        let uav_battery = passthrough(
+            "world.uav_battery",
+            w.and_then(|w| w.uav_battery.as_ref()),
+            &|t| tandem_sitl::config::battery_model(t).map(|_| ()),
+        )?;
         Ok(WorldConfig {
             obstacles,
             platform,
@@ -146,6 +151,7 @@ impl Ctx<'_> {
             ugv_model,
             gps,
             landing_target,
+            uav_battery,
         })
     }
 }

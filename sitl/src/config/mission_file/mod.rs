@@ -30,7 +30,7 @@ pub mod motion;
 pub mod tables;
 
 pub use motion::{read_motion, MotionField, MotionKeys, MotionName};
-pub use tables::{gps_models, landing_target_model, uav_model, ugv_model};
+pub use tables::{battery_model, gps_models, landing_target_model, uav_model, ugv_model};
 
 #[derive(Debug, Default, Deserialize)]
 struct FileRoot {

@@ -15,7 +15,9 @@ use serde::Deserialize;
 use crate::config::error::{key_error, physics_key_error};
 use crate::config::{ConfigError, LandingTargetConfig};
 use crate::physics::copter::TABLE_1_K;
-use crate::physics::{ArduCopterParams, CopterParams, GpsErrorModel, PhysicsError, RoverParams};
+use crate::physics::{
+    ArduCopterParams, BatteryParams, CopterParams, GpsErrorModel, PhysicsError, RoverParams,
+};
 
 /// `[world.uav] dynamics`: the ArduCopter-like copter (default).
 pub const DYNAMICS_ARDUCOPTER: &str = "arducopter";
@@ -299,6 +301,34 @@ pub fn landing_target_model(
         )
     })?;
     Ok(enabled.then_some(c))
+}
+
+/// The simulated copter's battery from a mission's `[world.uav_battery]`:
+/// `capacity_mah` (ArduPilot's BATT_CAPACITY; without it the pack never
+/// runs down), `hover_current_a`, `idle_current_a`, `full_voltage_v`,
+/// `empty_voltage_v` (defaults: [`BatteryParams::default`]).
+pub fn battery_model(table: &toml::Table) -> Result<BatteryParams, ConfigError> {
+    const PREFIX: &str = "world.uav_battery";
+    let mut b = BatteryParams::default();
+    let mut capacity_mah = f64::NAN;
+    set_numbers(
+        PREFIX,
+        table,
+        &[],
+        &mut [
+            ("capacity_mah", &mut capacity_mah),
+            ("hover_current_a", &mut b.hover_current_a),
+            ("idle_current_a", &mut b.idle_current_a),
+            ("full_voltage_v", &mut b.full_voltage_v),
+            ("empty_voltage_v", &mut b.empty_voltage_v),
+        ],
+    )?;
+    if table.contains_key("capacity_mah") {
+        b.capacity_mah = Some(capacity_mah);
+    }
+    b.validate()
+        .map_err(|e| key_error(PREFIX.to_string(), e.to_string()))?;
+    Ok(b)
 }
 
 /// `[world.ugv] profile` names.
