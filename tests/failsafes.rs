@@ -190,7 +190,7 @@ fn mode_change_by_someone_else_ends_the_mission() {
     let run = fly(&m, &o);
     let s = &run.summary;
     assert!(
-        matches!(&s.outcome, Outcome::Failed(FailReason::LeftGuided { vehicle: Vehicle::Uav, mode }) if mode.contains("LOITER")),
+        matches!(&s.outcome, Outcome::Failed(FailReason::LeftGuided { vehicle: Vehicle::Uav, mode, .. }) if mode.contains("LOITER")),
         "{}",
         s.human()
     );

@@ -280,7 +280,10 @@ fn event_level(e: &Event) -> tracing::Level {
         | EventKind::SetpointRefused { .. }
         | EventKind::StreamRefused { .. }
         | EventKind::FramesRefused { .. }
-        | EventKind::SignalDuringSafeEnd { .. } => tracing::Level::WARN,
+        | EventKind::SignalDuringSafeEnd { .. }
+        | EventKind::GcsSharesOurId { .. }
+        | EventKind::BatteryLow { .. }
+        | EventKind::HomeNotMoved { .. } => tracing::Level::WARN,
         EventKind::Phase { .. } | EventKind::IdentifyStage { .. } => tracing::Level::DEBUG,
         _ => tracing::Level::INFO,
     }

@@ -144,6 +144,8 @@ pub enum EventKind {
     /// The UAV's home could not be moved to the UGV: its own RTL goes to
     /// where it last was.
     HomeNotMoved { error: String },
+    /// A ground station speaks as tandem's own system id.
+    GcsSharesOurId { system_id: u8 },
 }
 
 /// What a low battery makes tandem do.
@@ -301,6 +303,10 @@ impl fmt::Display for EventKind {
                 remaining_pct,
                 action: BatteryAction::Land,
             } => write!(f, "UAV battery at {remaining_pct:.0} %: landing it now"),
+            EventKind::GcsSharesOurId { system_id } => write!(
+                f,
+                "a ground station speaks as system {system_id}, tandem's own id: give it another (QGroundControl: Application Settings > MAVLink > MAVLink System ID), or the vehicles' GCS failsafe cannot tell the two apart (README \"Flying with a ground station\")"
+            ),
             EventKind::HomeNotMoved { error } => write!(
                 f,
                 "the UAV's home could not be moved to the UGV ({error}): its own RTL goes to its last home"

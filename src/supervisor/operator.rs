@@ -64,12 +64,23 @@ pub(super) struct Operator {
     pub figures: Option<Figures>,
     /// Frames the ground stations sent.
     pub counters: super::view::LinkCounters,
+    /// A ground station speaking as tandem's own system id was said.
+    pub same_id_said: bool,
 }
 
 impl Context {
     /// A frame a ground station sent.
     pub fn on_gcs_frame(&mut self, header: &MavHeader, msg: &MavMessage) {
         let ours = (self.config.our_system_id, self.config.our_component_id);
+        // Its heartbeats would count as tandem's on the vehicles: a ground
+        // station with a link of its own to them would hide tandem's death.
+        if matches!(msg, MavMessage::HEARTBEAT(_))
+            && header.system_id == u32::from(ours.0)
+            && !self.operator.same_id_said
+        {
+            self.operator.same_id_said = true;
+            self.event(EventKind::GcsSharesOurId { system_id: ours.0 });
+        }
         if let Some(request) = codec::decode_operator(header, msg, ours) {
             if self.operator.requests.len() < MAX_PENDING {
                 self.operator.requests.push_back(request);
@@ -221,7 +232,8 @@ fn gcs_severity(kind: &EventKind) -> Severity {
         | K::StreamRefused { .. }
         | K::FramesRefused { .. }
         | K::SignalDuringSafeEnd { .. }
-        | K::BatteryLow { .. } => Severity::Warning,
+        | K::BatteryLow { .. }
+        | K::GcsSharesOurId { .. } => Severity::Warning,
         K::SafeState { done: false, .. } | K::LogIncomplete { .. } => Severity::Error,
         K::OperatorCommand { result, .. } if *result != AckResult::Accepted => Severity::Warning,
         K::Interrupted { .. } | K::Paused { .. } | K::Recalled { .. } => Severity::Notice,

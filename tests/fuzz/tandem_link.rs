@@ -220,7 +220,12 @@ const SETTLE_STEPS: usize = 100;
 fn injection() -> impl Strategy<Value = Injection> {
     (
         0u16..40,
-        select(vec![LinkId::Ugv, LinkId::Uav, LinkId::Perception]),
+        select(vec![
+            LinkId::Ugv,
+            LinkId::Uav,
+            LinkId::Perception,
+            LinkId::Gcs,
+        ]),
         frames::chunks(messages(), system_ids(), 6),
     )
         .prop_map(|(wait_steps, link, chunks)| Injection {
@@ -264,6 +269,7 @@ fn link_name(link: LinkId) -> &'static str {
         LinkId::Ugv => "ugv",
         LinkId::Uav => "uav",
         LinkId::Perception => "perception",
+        LinkId::Gcs => "gcs",
     }
 }
 
@@ -293,6 +299,7 @@ pub const SUPERVISOR_PERSIST: Persist<SupervisorCase> = Persist {
                     "ugv" => LinkId::Ugv,
                     "uav" => LinkId::Uav,
                     "perception" => LinkId::Perception,
+                    "gcs" => LinkId::Gcs,
                     other => panic!("unknown link {other:?}"),
                 },
                 chunks: vec![Chunk::Raw(bytes)],
