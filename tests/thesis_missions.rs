@@ -10,7 +10,12 @@ use tandem::report::summary::RunSummary;
 
 /// The field cases that show what the offset estimate is for: without it
 /// (or with the pre-flight one alone) landings miss the platform.
-const SHOW_A_FAILURE: [&str; 2] = ["field_4_1_2_blind.toml", "field_4_1_2_preflight.toml"];
+/// The operator's RTL ends its mission on purpose (tests/ground_station.rs).
+const SHOW_A_FAILURE: [&str; 3] = [
+    "field_4_1_2_blind.toml",
+    "field_4_1_2_preflight.toml",
+    "operator_vehicle_modes.toml",
+];
 
 /// GIVEN every mission in missions/, WHEN flown in lockstep, THEN each
 /// completes, collides with nothing, and lands every time on the platform:
@@ -23,8 +28,9 @@ fn every_mission_completes_and_lands_on_the_platform() {
         "expected the thesis missions, found {files:?}"
     );
     for file in files {
-        // Missions that show a failure on purpose are asserted where they
-        // belong (tests/field_landing.rs).
+        // Missions that show a failure (or an operator's end) on purpose
+        // are asserted where they belong (tests/field_landing.rs,
+        // tests/ground_station.rs).
         let name = file.file_name().and_then(|n| n.to_str()).unwrap_or("");
         if SHOW_A_FAILURE.contains(&name) {
             continue;

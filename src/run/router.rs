@@ -280,12 +280,10 @@ async fn read_loop(
         let target = msg.as_ref().and_then(|m| m.target_system_id()).unwrap_or(0);
         if target != routes.our_system_id {
             for (id, link) in &routes.links {
-                if target == 0 || target == *id {
-                    if link.send_raw(&raw).await.is_ok() {
-                        counters
-                            .forwarded_to_vehicles
-                            .fetch_add(1, Ordering::Relaxed);
-                    }
+                if (target == 0 || target == *id) && link.send_raw(&raw).await.is_ok() {
+                    counters
+                        .forwarded_to_vehicles
+                        .fetch_add(1, Ordering::Relaxed);
                 }
             }
         }

@@ -147,6 +147,20 @@ pub fn check_sent(
             }
             Ok(())
         }
+        // The UAV's home moved to the platform: only to the UAV, a real
+        // place, a finite altitude.
+        apm::MavMessage::COMMAND_INT(c) if c.command == apm::MavCmd::MAV_CMD_DO_SET_HOME => {
+            if vehicle != Some(Vehicle::Uav) || c.target_system != ids[1] {
+                return bad(format!("DO_SET_HOME to system {}", c.target_system));
+            }
+            if c.x.unsigned_abs() > 900_000_000 || c.y.unsigned_abs() > 1_800_000_000 {
+                return bad(format!("home at {} / {} degE7", c.x, c.y));
+            }
+            if !c.z.is_finite() || c.frame != apm::MavFrame::MAV_FRAME_GLOBAL {
+                return bad(format!("home altitude {} in {:?}", c.z, c.frame));
+            }
+            Ok(())
+        }
         _ => bad("a message this check does not know: add its limits here".to_string()),
     }
 }

@@ -66,7 +66,7 @@ impl Ctx<'_> {
             let at_s = self.num(&prefix, "at_s", &a.at_s, Rule::NonNegative, None, "s", line)?;
             let Some(what) = &a.action else {
                 return Err(self.invalid(
-                    &format!("{prefix}.do"),
+                    format!("{prefix}.do"),
                     line,
                     format!("missing: add `do = \"{}\"`", spellings()),
                 ));
@@ -76,7 +76,7 @@ impl Ctx<'_> {
                 .find(|(name, _)| *name == what.get_ref().as_str())
             else {
                 return Err(self.invalid(
-                    &format!("{prefix}.do"),
+                    format!("{prefix}.do"),
                     self.line(what),
                     format!(
                         "'{}' is not an operator's action: use one of {}",
