@@ -225,7 +225,7 @@ fn a_battery_at_its_return_level_recalls_the_uav() {
 /// GIVEN the operator switching the flying UAV to RTL (after a HOLD and
 /// GUIDED on the UGV) WHEN flown THEN the mission does not fail: tandem
 /// stops the UGV, keeps the UAV's home on the platform, and the firmware's
-/// RTL lands the UAV within a home-follow step (1 m) and the UGV's braking
+/// RTL lands the UAV within a home-follow step (0.5 m) and the UGV's braking
 /// of the platform; the mission is stopped by the operator, the UGV safe.
 #[test]
 fn the_uavs_rtl_recalls_it_to_where_the_ugv_is() {

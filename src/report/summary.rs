@@ -201,6 +201,8 @@ pub struct GcsCounts {
     /// Frames not forwarded because a ground station's queue was full (a
     /// slow or absent ground station): never a late setpoint.
     pub dropped: u64,
+    /// Their stream-rate requests, not forwarded (tandem owns the rates).
+    pub filtered: u64,
     /// Vehicle frame in → ground-station frame out, over UDP (ms); `None`
     /// in lockstep or when nothing was forwarded.
     pub latency_p50_ms: Option<f64>,

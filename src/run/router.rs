@@ -14,7 +14,10 @@
 //! readers only `try_send` into it, and a full queue (a slow or absent
 //! ground station) costs a counted drop, never a wait. Frames between two
 //! ground stations are not forwarded (each talks to the vehicles, not to
-//! the other).
+//! the other). A ground station's stream-rate requests (REQUEST_DATA_STREAM,
+//! MAV_CMD_SET_MESSAGE_INTERVAL) are not forwarded either: the rates are
+//! the ones tandem flies on, and it asks for GLOBAL_POSITION_INT for the
+//! ground stations' map (counted as `filtered`).
 
 use crate::link::codec::MavMessage;
 use crate::link::connection::{self, Endpoint, MavConnection};
@@ -56,8 +59,26 @@ pub struct VehicleRoutes {
     pub our_system_id: u8,
 }
 
+/// A ground station's request that would change the rates of the streams
+/// tandem flies on (ground stations ask for their own on connecting):
+/// tandem owns the rates, and asks for GLOBAL_POSITION_INT for their map.
+fn sets_stream_rates(msg: &MavMessage) -> bool {
+    #[allow(deprecated)] // REQUEST_DATA_STREAM: superseded, still what ground stations send
+    match msg {
+        MavMessage::REQUEST_DATA_STREAM(_) => true,
+        MavMessage::COMMAND_LONG(c) => {
+            c.command == mavlink::dialects::ardupilotmega::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL
+        }
+        MavMessage::COMMAND_INT(c) => {
+            c.command == mavlink::dialects::ardupilotmega::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL
+        }
+        _ => false,
+    }
+}
+
 #[derive(Default)]
 struct Counters {
+    filtered: AtomicU64,
     forwarded_to_gcs: AtomicU64,
     forwarded_to_vehicles: AtomicU64,
     dropped: AtomicU64,
@@ -207,6 +228,7 @@ impl Router {
             forwarded_to_gcs: c.forwarded_to_gcs.load(Ordering::Relaxed),
             forwarded_to_vehicles: c.forwarded_to_vehicles.load(Ordering::Relaxed),
             dropped: c.dropped.load(Ordering::Relaxed),
+            filtered: c.filtered.load(Ordering::Relaxed),
             latency_p50_ms: pct(0.5),
             latency_p99_ms: pct(0.99),
             ..GcsCounts::default()
@@ -278,7 +300,9 @@ async fn read_loop(
         };
         let msg = MavMessage::parse(raw.version(), raw.message_id(), raw.payload()).ok();
         let target = msg.as_ref().and_then(|m| m.target_system_id()).unwrap_or(0);
-        if target != routes.our_system_id {
+        if msg.as_ref().is_some_and(sets_stream_rates) {
+            counters.filtered.fetch_add(1, Ordering::Relaxed);
+        } else if target != routes.our_system_id {
             for (id, link) in &routes.links {
                 if (target == 0 || target == *id) && link.send_raw(&raw).await.is_ok() {
                     counters

@@ -560,6 +560,7 @@ async fn drive(
         g.forwarded_to_gcs = r.forwarded_to_gcs;
         g.forwarded_to_vehicles = r.forwarded_to_vehicles;
         g.dropped = r.dropped;
+        g.filtered = r.filtered;
         g.latency_p50_ms = r.latency_p50_ms;
         g.latency_p99_ms = r.latency_p99_ms;
     }

@@ -162,6 +162,13 @@ impl Startup {
                 for (message, rate_hz, _) in streams(&cx.mission, v) {
                     cx.command(v, CommandRequest::SetMessageInterval { message, rate_hz });
                 }
+                // The ground stations' map: tandem owns the stream rates (the
+                // router keeps their rate requests from the vehicles).
+                if cx.operator.attached {
+                    let message = TelemetryMessage::GlobalPositionInt;
+                    let rate_hz = GCS_POSITION_HZ;
+                    cx.command(v, CommandRequest::SetMessageInterval { message, rate_hz });
+                }
             }
         }
         let unheard: Vec<Vehicle> = cx
@@ -452,6 +459,9 @@ fn vehicle_missing(cx: &Context, v: Vehicle, missing: &mut Vec<String>) {
         missing.push(format!("{v}: pre-arm checks failing{words}"));
     }
 }
+
+/// GLOBAL_POSITION_INT for the ground stations' map, per vehicle (Hz).
+pub const GCS_POSITION_HZ: f64 = 5.0;
 
 /// The streams a mission needs from a vehicle (`true`) and the ones that help.
 fn streams(m: &Mission, v: Vehicle) -> Vec<(TelemetryMessage, f64, bool)> {

@@ -87,10 +87,22 @@ pub fn one_at_a_time() -> super::OneAtATime {
     super::OneAtATime(LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner()))
 }
 
+/// What a test adds to the firmware's start.
+#[derive(Debug, Clone, Default)]
+pub struct Extras {
+    /// (name, value) set on both vehicles (a name one lacks is ignored by it).
+    pub params: Vec<(String, f64)>,
+    /// SERIAL1 of each vehicle to a port of its own.
+    pub telemetry: bool,
+}
+
 /// A running copter + rover pair.
 pub struct Firmware {
     pub ugv_port: u16,
     pub uav_port: u16,
+    /// Each vehicle's SERIAL1, when started with telemetry (else 0).
+    pub ugv_telemetry_port: u16,
+    pub uav_telemetry_port: u16,
     children: Vec<std::process::Child>,
     run_dir: PathBuf,
 }
@@ -101,14 +113,57 @@ impl Firmware {
     /// instance numbers whose TCP ports (5760 + 10·I …) are free, so two
     /// pairs (two tests, or a developer's own pair) never collide.
     pub fn start(dir: &std::path::Path, speedup: f64) -> Firmware {
+        Firmware::start_with(dir, speedup, &Extras::default())
+    }
+
+    /// [`Firmware::start`] with `extras`: parameters on both vehicles (a
+    /// parameter file after the autotest ones) and, with `telemetry`, each
+    /// vehicle's SERIAL1 to a port of its own (an operator's second radio).
+    pub fn start_with(dir: &std::path::Path, speedup: f64, extras: &Extras) -> Firmware {
         let (ugv_port, uav_port) = (free_port(), free_port());
         let run_dir = run_dir(ugv_port);
+        std::fs::create_dir_all(&run_dir).expect("SITL folder");
+        let extra_parm = run_dir.join("extra.parm");
+        let lines: String = extras
+            .params
+            .iter()
+            .map(|(name, value)| format!("{name} {value}\n"))
+            .collect();
+        std::fs::write(&extra_parm, lines).expect("parameter file");
         let rover = format!(
-            "{0}/params/rover.parm,{0}/params/rover-skid.parm",
-            dir.display()
+            "{0}/params/rover.parm,{0}/params/rover-skid.parm,{1}",
+            dir.display(),
+            extra_parm.display()
         );
+        let copter_defaults = format!(
+            "{}/params/copter.parm,{}",
+            dir.display(),
+            extra_parm.display()
+        );
+        let telemetry = if extras.telemetry {
+            (free_port(), free_port())
+        } else {
+            (0, 0)
+        };
+        let ports = |main: u16, tele: u16| -> Vec<u16> {
+            if extras.telemetry {
+                vec![main, tele]
+            } else {
+                vec![main]
+            }
+        };
         let children = vec![
-            copter(dir, &run_dir, &[uav_port], speedup),
+            spawn(
+                dir,
+                &run_dir,
+                "uav",
+                "arducopter",
+                "+",
+                "2",
+                &copter_defaults,
+                &ports(uav_port, telemetry.1),
+                speedup,
+            ),
             spawn(
                 dir,
                 &run_dir,
@@ -117,13 +172,15 @@ impl Firmware {
                 "rover-skid",
                 "1",
                 &rover,
-                &[ugv_port],
+                &ports(ugv_port, telemetry.0),
                 speedup,
             ),
         ];
         Firmware {
             ugv_port,
             uav_port,
+            ugv_telemetry_port: telemetry.0,
+            uav_telemetry_port: telemetry.1,
             children,
             run_dir,
         }
@@ -138,6 +195,8 @@ impl Firmware {
         let fw = Firmware {
             ugv_port: 0,
             uav_port,
+            ugv_telemetry_port: 0,
+            uav_telemetry_port: telemetry_port,
             children: vec![child],
             run_dir,
         };
