@@ -253,17 +253,22 @@ fn interrupt_can_hold_the_uav_instead() {
     assert_safe_state(&run, Vehicle::Uav, SafeAction::Loiter);
 }
 
-/// What the impaired link's runs measured (lockstep with a fixed seed:
-/// deterministic, the same figures every run): file, path error rms and UAV
-/// formation error rms, m.
+/// What the impaired link's runs measured: the worst over link seeds 1–10
+/// (lockstep, deterministic per seed). The test flies seed 7, but which
+/// frames the link loses shifts with every frame sent, so one seed's figure
+/// is one draw of this spread: the UAV's home following (one DO_SET_HOME a
+/// second at most) moved seed 7's 4.1.1 UAV rms from 0.0587 to 0.0656 m
+/// with the same spread as before (seeds 1–10: 0.0589–0.0687 m with it,
+/// 0.0587–0.0723 m without). File, path error rms and UAV formation error
+/// rms, m.
 const IMPAIRED_LINK_MEASURED: [(&str, f64, f64); 2] = [
     ("thesis_4_1_1_vmax065.toml", PATH_4_1_1, UAV_4_1_1),
     ("thesis_4_1_2.toml", PATH_4_1_2, UAV_4_1_2),
 ];
-const PATH_4_1_1: f64 = 0.0217;
-const UAV_4_1_1: f64 = 0.0587;
-const PATH_4_1_2: f64 = 0.0177;
-const UAV_4_1_2: f64 = 0.0442;
+const PATH_4_1_1: f64 = 0.0236;
+const UAV_4_1_1: f64 = 0.0687;
+const PATH_4_1_2: f64 = 0.0186;
+const UAV_4_1_2: f64 = 0.0496;
 /// Each bound is the measured figure plus this share of it: room for the
 /// rounding above and for changes that move a figure a little, none for one
 /// that makes the formation worse.

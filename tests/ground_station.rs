@@ -243,3 +243,28 @@ fn the_uavs_rtl_recalls_it_to_where_the_ugv_is() {
         "RTL landed {offset_m:.2} m from the platform"
     );
 }
+
+/// GIVEN the figure eight WHEN a ground station sends the UGV a setpoint of
+/// its own at 30 s (a second pilot) THEN the mission ends safely at once,
+/// saying which ground station did it and what it sent; the UAV lands.
+#[test]
+fn a_ground_stations_setpoint_ends_the_mission_naming_who_sent_it() {
+    let mut m = mission("operator_pause_continue.toml");
+    m.sim.operator = vec![tandem::mission::OperatorAction {
+        at_s: 30.0,
+        what: tandem::mission::OperatorDoes::UgvSetpoint,
+    }];
+    let (s, _) = fly_rows(&m);
+    let outcome = serde_json::to_value(&s.outcome).expect("outcome");
+    assert_eq!(
+        outcome["reason"]["kind"], "taken_by_ground_station",
+        "{outcome}"
+    );
+    let by = outcome["reason"]["by"].as_str().unwrap_or("");
+    assert!(by.contains("system 254") && by.contains("setpoint"), "{by}");
+    assert!(
+        (s.duration_s - 30.0).abs() < 10.0,
+        "ended at {:.1} s",
+        s.duration_s
+    );
+}

@@ -238,6 +238,9 @@ pub enum FailReason {
         mode: String,
         by: Option<String>,
     },
+    /// A ground station sent a vehicle a setpoint, an arm or disarm, or
+    /// stick input while tandem flew it.
+    TakenByGroundStation { vehicle: Vehicle, by: String },
     /// The UAV's battery fell to `failsafe.uav_battery_land_pct`: it landed
     /// where it was.
     UavBattery { remaining_pct: f64, land_pct: f64 },
@@ -308,6 +311,10 @@ impl fmt::Display for FailReason {
             } => write!(
                 f,
                 "{vehicle} left GUIDED (now {mode}): {by} took control; mission ended"
+            ),
+            FailReason::TakenByGroundStation { vehicle, by } => write!(
+                f,
+                "{by} flew the {vehicle} while tandem did: mission ended safely"
             ),
             FailReason::UavBattery {
                 remaining_pct,

@@ -630,6 +630,8 @@ pub enum OperatorDoes {
     UgvMode(crate::link::codec::RoverMode),
     /// `uav_rtl`, `uav_guided`: the UAV's mode.
     UavMode(crate::link::codec::CopterMode),
+    /// `ugv_setpoint`: a speed setpoint to the UGV (a second pilot).
+    UgvSetpoint,
 }
 
 /// The `do = "..."` spellings of [`OperatorDoes`].
@@ -644,6 +646,7 @@ pub const OPERATOR_ACTIONS: &[(&str, OperatorDoes)] = {
         ("ugv_guided", OperatorDoes::UgvMode(RoverMode::Guided)),
         ("uav_rtl", OperatorDoes::UavMode(CopterMode::Rtl)),
         ("uav_guided", OperatorDoes::UavMode(CopterMode::Guided)),
+        ("ugv_setpoint", OperatorDoes::UgvSetpoint),
     ]
 };
 

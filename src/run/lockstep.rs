@@ -351,6 +351,8 @@ impl Lockstep<'_> {
     /// The simulated operator: at each action's mission time, its frame
     /// from the ground station (system [`SIMULATED_GCS_SYSTEM_ID`]) to
     /// tandem or, through tandem's router, to a vehicle.
+    // ArduRover's speed setpoints are in MAV_FRAME_BODY_NED, superseded or not.
+    #[allow(deprecated)]
     fn play_operator(&mut self, t: f64) {
         use crate::mission::OperatorDoes;
         use mavlink::dialects::ardupilotmega as apm;
@@ -385,15 +387,34 @@ impl Lockstep<'_> {
                     1.0,
                     m.custom_mode() as f32,
                 ),
+                OperatorDoes::UgvSetpoint => (
+                    (mission.ugv.system_id, 1),
+                    apm::MavCmd::MAV_CMD_DO_SET_MODE,
+                    0.0,
+                    0.0,
+                ),
             };
-            let msg = MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
-                param1,
-                param2,
-                command,
-                target_system: target.0,
-                target_component: target.1,
-                ..Default::default()
-            });
+            let msg = match what {
+                // A second pilot's 0.3 m/s forward, as a ground station's joystick would send it.
+                OperatorDoes::UgvSetpoint => MavMessage::SET_POSITION_TARGET_LOCAL_NED(
+                    apm::SET_POSITION_TARGET_LOCAL_NED_DATA {
+                        vx: 0.3,
+                        type_mask: crate::link::codec::ugv_type_mask(),
+                        target_system: target.0,
+                        target_component: target.1,
+                        coordinate_frame: apm::MavFrame::MAV_FRAME_BODY_NED,
+                        ..Default::default()
+                    },
+                ),
+                _ => MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+                    param1,
+                    param2,
+                    command,
+                    target_system: target.0,
+                    target_component: target.1,
+                    ..Default::default()
+                }),
+            };
             let header = MavHeader {
                 system_id: u32::from(SIMULATED_GCS_SYSTEM_ID),
                 component_id: 190,
@@ -403,7 +424,7 @@ impl Lockstep<'_> {
             self.shell.from_gcs(t, &header, &msg, None);
             let vehicle = match what {
                 OperatorDoes::Command(_) => None,
-                OperatorDoes::UgvMode(_) => Some(Vehicle::Ugv),
+                OperatorDoes::UgvMode(_) | OperatorDoes::UgvSetpoint => Some(Vehicle::Ugv),
                 OperatorDoes::UavMode(_) => Some(Vehicle::Uav),
             };
             // The router forwards it to the vehicle, and shows it to tandem.

@@ -175,6 +175,18 @@ impl Flight {
                 land_uav: failsafe::uav_in_guided(cx.view(Vehicle::Uav)),
             });
         }
+        // A ground station's setpoint, arm/disarm or sticks: two pilots at once.
+        for v in cx.used() {
+            if let Some(by) = cx.fought_by(v) {
+                return Some(Next::SafeEnd {
+                    end: Ok(Outcome::Failed(FailReason::TakenByGroundStation {
+                        vehicle: v,
+                        by,
+                    })),
+                    land_uav: failsafe::uav_in_guided(cx.view(Vehicle::Uav)),
+                });
+            }
+        }
         if flies_mission {
             if let Some(next) = self.operator_modes(cx, t_s, ugv_hold, uav_rtl) {
                 return Some(next);

@@ -10,10 +10,12 @@
 //! not ACCEPTED). The commands themselves are answered by the stage under
 //! way (`Supervisor::answer_operator`): only the flight takes them.
 //!
-//! A ground station's frame that changes who flies a vehicle (a mode
-//! change, an arm or disarm, a setpoint) is remembered for a few seconds,
-//! so that when the vehicle leaves GUIDED the mission's end says who did
-//! it.
+//! A ground station's frame that changes who flies a vehicle is
+//! remembered: a setpoint, an arm or disarm, or stick input fights tandem
+//! and ends the mission safely at the next control step, naming who sent
+//! it; a mode change is judged by the mode it leads to (HOLD pauses, RTL
+//! recalls, any other ends the mission, naming the ground station whose
+//! frame came within [`TAKEN_WITHIN_S`] before).
 
 use super::context::Context;
 use super::events::{Event, EventKind};
@@ -48,6 +50,9 @@ pub(super) struct Taken {
     pub at_s: f64,
     pub from_system: u8,
     pub what: String,
+    /// It fights tandem whatever the vehicle does with it (a setpoint, an
+    /// arm or disarm, stick input); a mode change is judged by the mode.
+    pub fights: bool,
 }
 
 /// The ground stations' side of a run.
@@ -90,7 +95,7 @@ impl Context {
         let Some(target) = msg.target_system_id() else {
             return;
         };
-        let Some(what) = takes_control(msg) else {
+        let Some((what, fights)) = takes_control(msg) else {
             return;
         };
         for v in Vehicle::BOTH {
@@ -100,6 +105,7 @@ impl Context {
                     at_s: self.now_s,
                     from_system: u8::try_from(header.system_id).unwrap_or(0),
                     what: what.clone(),
+                    fights,
                 });
             }
         }
@@ -114,6 +120,18 @@ impl Context {
                 t.from_system, t.what
             )
         })
+    }
+
+    /// A ground station's frame that fights tandem for vehicle `v`, once:
+    /// who sent it and what it was.
+    pub fn fought_by(&mut self, v: Vehicle) -> Option<String> {
+        let fights = self.operator.taken[v].as_ref().is_some_and(|t| t.fights);
+        if !fights {
+            return None;
+        }
+        let who = self.taken_by(v);
+        self.operator.taken[v] = None;
+        who
     }
 
     /// Answers a request: its COMMAND_ACK, and a STATUSTEXT with the reason
@@ -194,28 +212,30 @@ impl Context {
     }
 }
 
-/// What a ground station's frame to a vehicle does to who flies it.
+/// What a ground station's frame to a vehicle does to who flies it, and
+/// whether it fights tandem whatever the vehicle makes of it.
 // SET_MODE is superseded, yet every ground station still sends it.
 #[allow(deprecated)]
-fn takes_control(msg: &MavMessage) -> Option<String> {
+fn takes_control(msg: &MavMessage) -> Option<(String, bool)> {
     use apm::MavCmd as C;
-    let command = |c: C| -> Option<String> {
+    let command = |c: C| -> Option<(String, bool)> {
         match c {
-            C::MAV_CMD_DO_SET_MODE => Some("a mode change".into()),
-            C::MAV_CMD_COMPONENT_ARM_DISARM => Some("an arm/disarm".into()),
-            C::MAV_CMD_NAV_RETURN_TO_LAUNCH => Some("an RTL".into()),
-            C::MAV_CMD_NAV_LAND => Some("a LAND".into()),
+            C::MAV_CMD_DO_SET_MODE => Some(("a mode change".into(), false)),
+            C::MAV_CMD_COMPONENT_ARM_DISARM => Some(("an arm/disarm".into(), true)),
+            C::MAV_CMD_NAV_RETURN_TO_LAUNCH => Some(("an RTL".into(), false)),
+            C::MAV_CMD_NAV_LAND => Some(("a LAND".into(), false)),
             _ => None,
         }
     };
     match msg {
-        MavMessage::SET_MODE(_) => Some("a mode change".into()),
+        MavMessage::SET_MODE(_) => Some(("a mode change".into(), false)),
         MavMessage::COMMAND_LONG(c) => command(c.command),
         MavMessage::COMMAND_INT(c) => command(c.command),
         MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)
-        | MavMessage::SET_POSITION_TARGET_GLOBAL_INT(_) => Some("a setpoint".into()),
+        | MavMessage::SET_POSITION_TARGET_GLOBAL_INT(_)
+        | MavMessage::SET_ATTITUDE_TARGET(_) => Some(("a setpoint".into(), true)),
         MavMessage::MANUAL_CONTROL(_) | MavMessage::RC_CHANNELS_OVERRIDE(_) => {
-            Some("stick input".into())
+            Some(("stick input".into(), true))
         }
         _ => None,
     }
