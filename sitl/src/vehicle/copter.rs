@@ -199,6 +199,10 @@ impl CopterVehicle {
             config.uav.gps,
         )?;
         core.position_bias_m = Vector3::from(config.uav.position_bias_m);
+        if config.fs_gcs_timeout_s.is_some() && config.fs_gcs_action == GcsFailsafeAction::Land {
+            // ArduCopter's FS_GCS_ENABLE 5: LAND.
+            core.set_param("FS_GCS_ENABLE", 5.0);
+        }
         let mut vehicle = Self {
             core,
             guided: Guided::None,

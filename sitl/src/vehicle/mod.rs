@@ -59,12 +59,22 @@
 //!   truncated) by SET_MESSAGE_INTERVAL and in REQUEST_DATA_STREAM's EXTRA3
 //!   group, where ArduCopter streams it. The rover reports a full 12.6 V
 //!   pack, current −1, as before.
+//! - PARAM_REQUEST_READ by name for the GCS-failsafe parameters, answered
+//!   with one PARAM_VALUE (the value as float32, integers as the float of
+//!   the integer, ArduPilot's types) holding what the configuration implies:
+//!   MAV_GCS_SYSID = `gcs_system_id`; MAV_OPTIONS = 1 with
+//!   `enforce_gcs_system_id`, else 0; FS_GCS_ENABLE = 0 without
+//!   `fs_gcs_timeout_s`, else 1 (the copter: 5 when `fs_gcs_action` is
+//!   LAND); FS_GCS_TIMEOUT = `fs_gcs_timeout_s` or 5; the rover's FS_ACTION
+//!   = 2 (HOLD). Any other name (SYSID_MYGCS and the other pre-4.7 names
+//!   among them) gets no answer, as ArduPilot gives none.
 //! - The companion computers beside the vehicles: [`companion`] (the
 //!   perception source on the rover) and [`precland`] (the landing-target camera
 //!   on the UAV, LANDING_TARGET unasked).
 //!
 //! # Not reproduced
-//! Parameters (PARAM_* messages go unanswered), missions, RC input and the
+//! Parameters beyond those few (PARAM_REQUEST_LIST, reads by index and
+//! PARAM_SET go unanswered; the values cannot be changed), missions, RC input and the
 //! manual modes' stick handling (STABILIZE / LOITER / BRAKE hold position
 //! when flying), fences, the battery failsafe (BATT_FS_*), the rover's
 //! battery, the SYS_STATUS battery sensor bit, MANUAL_CONTROL and
@@ -272,6 +282,64 @@ pub(crate) struct Core {
     pub gcs_heard_s: Option<f64>,
     /// FS_GCS_TIMEOUT; `None`: no GCS failsafe.
     fs_gcs_timeout_s: Option<f64>,
+    /// The parameters PARAM_REQUEST_READ is answered for.
+    pub params: Vec<Param>,
+}
+
+/// One onboard parameter the stand-in answers for, as ArduPilot declares it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Param {
+    pub name: &'static str,
+    pub param_type: apm::MavParamType,
+    pub value: f32,
+}
+
+/// FS_GCS_TIMEOUT's default (ArduPilot's 5 s), for a stand-in without a
+/// GCS failsafe.
+const FS_GCS_TIMEOUT_DEFAULT_S: f32 = 5.0;
+
+/// The GCS-failsafe parameters both vehicles have, with the values `config`
+/// implies (ArduPilot 4.7 names and types: AP_Int16 MAV_GCS_SYSID and
+/// MAV_OPTIONS, AP_Int8 FS_GCS_ENABLE, AP_Float FS_GCS_TIMEOUT).
+fn gcs_params(config: &SimConfig) -> Vec<Param> {
+    use apm::MavParamType as T;
+    let p = |name, param_type, value| Param {
+        name,
+        param_type,
+        value,
+    };
+    vec![
+        p(
+            "MAV_GCS_SYSID",
+            T::MAV_PARAM_TYPE_INT16,
+            f32::from(config.gcs_system_id),
+        ),
+        p(
+            "MAV_OPTIONS",
+            T::MAV_PARAM_TYPE_INT16,
+            if config.enforce_gcs_system_id {
+                1.0
+            } else {
+                0.0
+            },
+        ),
+        p(
+            "FS_GCS_ENABLE",
+            T::MAV_PARAM_TYPE_INT8,
+            if config.fs_gcs_timeout_s.is_some() {
+                1.0
+            } else {
+                0.0
+            },
+        ),
+        p(
+            "FS_GCS_TIMEOUT",
+            T::MAV_PARAM_TYPE_REAL32,
+            config
+                .fs_gcs_timeout_s
+                .map_or(FS_GCS_TIMEOUT_DEFAULT_S, |t| t as f32),
+        ),
+    ]
 }
 
 /// The battery fields of SYS_STATUS, in MAVLink's units.
@@ -425,7 +493,46 @@ impl Core {
             power: PowerReading::UNMEASURED,
             gcs_heard_s: None,
             fs_gcs_timeout_s: config.fs_gcs_timeout_s,
+            params: gcs_params(config),
         })
+    }
+
+    /// Sets a parameter the vehicle has (a vehicle's own value for it).
+    pub fn set_param(&mut self, name: &str, value: f32) {
+        if let Some(p) = self.params.iter_mut().find(|p| p.name == name) {
+            p.value = value;
+        }
+    }
+
+    /// PARAM_REQUEST_READ (GCS_MAVLINK::handle_param_request_read): by name
+    /// (param_index −1) one PARAM_VALUE with the value as a float, an
+    /// integer as the float of the integer; a name the vehicle does not have
+    /// gets no answer, as ArduPilot gives none.
+    fn answer_param_read(&mut self, r: &apm::PARAM_REQUEST_READ_DATA) {
+        if r.param_index != -1 {
+            // By index: not reproduced (the indices would not be ArduPilot's).
+            return;
+        }
+        let bytes: &[u8] = &r.param_id[..];
+        let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
+        let name = &bytes[..end];
+        let count = u16::try_from(self.params.len()).unwrap_or(u16::MAX);
+        let Some((index, p)) = self
+            .params
+            .iter()
+            .enumerate()
+            .find(|(_, p)| p.name.as_bytes() == name)
+        else {
+            return;
+        };
+        let answer = apm::MavMessage::PARAM_VALUE(apm::PARAM_VALUE_DATA {
+            param_value: p.value,
+            param_count: count,
+            param_index: u16::try_from(index).unwrap_or(u16::MAX),
+            param_id: p.name.into(),
+            param_type: p.param_type,
+        });
+        self.push(answer);
     }
 
     /// A new GPS error model from `t_s` on (same seed stream, walk from 0).
@@ -595,8 +702,8 @@ impl Core {
     /// SET_MODE without CUSTOM_MODE_ENABLED or a bad DO_SET_MODE → FAILED,
     /// an ARM_DISARM param1 other than 0 / 1 → DENIED), serves
     /// REQUEST_DATA_STREAM (`extra_streams`: a vehicle's own messages, each
-    /// with its group; they join the ALL group too), and
-    /// returns the rest for the vehicle.
+    /// with its group; they join the ALL group too) and PARAM_REQUEST_READ,
+    /// and returns the rest for the vehicle.
     pub fn route<'a>(
         &mut self,
         from: &MavHeader,
@@ -657,6 +764,14 @@ impl Core {
             apm::MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => self
                 .addressed(sp.target_system)
                 .then_some(Inbound::Setpoint(sp)),
+            apm::MavMessage::PARAM_REQUEST_READ(r) => {
+                if self.addressed(r.target_system)
+                    && (r.target_component == 0 || r.target_component == COMPONENT_ID)
+                {
+                    self.answer_param_read(r);
+                }
+                None
+            }
             _ => None,
         }
     }
@@ -1632,5 +1747,120 @@ mod tests {
             * crate::config::EARTH_RADIUS_M
             * config.datum.lat_deg.to_radians().cos();
         assert!((east_m - 11.0).abs() < 0.05, "{east_m}");
+    }
+}
+
+#[cfg(test)]
+mod param_tests {
+    use super::test_util::*;
+    use super::*;
+
+    fn read(target_system: u8, name: &str) -> apm::MavMessage {
+        apm::MavMessage::PARAM_REQUEST_READ(apm::PARAM_REQUEST_READ_DATA {
+            param_index: -1,
+            target_system,
+            target_component: COMPONENT_ID,
+            param_id: name.into(),
+        })
+    }
+
+    /// What `vehicle` answers for each of `names`: (name, type, value).
+    fn answers(
+        sim: &mut Sim,
+        vehicle: VehicleId,
+        names: &[&str],
+    ) -> Vec<(String, apm::MavParamType, f32)> {
+        sim.drain(vehicle);
+        let id = sim.system_id(vehicle);
+        // From the configured ground station (SYSID_ENFORCE lets it through).
+        let from = MavHeader {
+            system_id: 250,
+            ..GCS
+        };
+        for name in names {
+            sim.receive(vehicle, &from, &read(id, name));
+        }
+        sim.drain(vehicle)
+            .into_iter()
+            .filter_map(|m| match m {
+                apm::MavMessage::PARAM_VALUE(p) => Some((
+                    p.param_id.to_str().unwrap_or("").to_string(),
+                    p.param_type,
+                    p.param_value,
+                )),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// The rover as system 1, the copter as 2.
+    fn with_ids(mut config: SimConfig) -> SimConfig {
+        config.ugv.system_id = 1;
+        config.uav.system_id = 2;
+        config
+    }
+
+    const ASKED: [&str; 8] = [
+        "MAV_GCS_SYSID",
+        "SYSID_MYGCS",
+        "MAV_OPTIONS",
+        "SYSID_ENFORCE",
+        "FS_GCS_ENABLE",
+        "FS_GCS_TIMEOUT",
+        "FS_ACTION",
+        "NO_SUCH_PARAM",
+    ];
+
+    /// GIVEN a configuration with a GCS failsafe WHEN each parameter is read
+    /// by name THEN the values it implies come back, typed as ArduPilot
+    /// types them, and names the vehicle does not have get no answer.
+    #[test]
+    fn the_gcs_failsafe_parameters_are_answered_as_configured() {
+        use apm::MavParamType as T;
+        let config = SimConfig {
+            gcs_system_id: 250,
+            enforce_gcs_system_id: true,
+            fs_gcs_timeout_s: Some(7.5),
+            fs_gcs_action: crate::config::GcsFailsafeAction::Land,
+            ..SimConfig::default()
+        };
+        let mut sim = Sim::new(&with_ids(config)).expect("sim");
+        let common = |enable| {
+            vec![
+                ("MAV_GCS_SYSID".to_string(), T::MAV_PARAM_TYPE_INT16, 250.0),
+                ("MAV_OPTIONS".to_string(), T::MAV_PARAM_TYPE_INT16, 1.0),
+                ("FS_GCS_ENABLE".to_string(), T::MAV_PARAM_TYPE_INT8, enable),
+                ("FS_GCS_TIMEOUT".to_string(), T::MAV_PARAM_TYPE_REAL32, 7.5),
+            ]
+        };
+        let mut rover = common(1.0);
+        rover.push(("FS_ACTION".to_string(), T::MAV_PARAM_TYPE_INT8, 2.0));
+        assert_eq!(answers(&mut sim, VehicleId::Ugv, &ASKED), rover);
+        // The copter LANDs on a GCS failsafe: FS_GCS_ENABLE 5; no FS_ACTION.
+        assert_eq!(answers(&mut sim, VehicleId::Uav, &ASKED), common(5.0));
+    }
+
+    /// The defaults: no GCS failsafe, any system id obeyed.
+    #[test]
+    fn by_default_there_is_no_gcs_failsafe() {
+        let mut sim = Sim::new(&with_ids(SimConfig::default())).expect("sim");
+        let got = answers(&mut sim, VehicleId::Uav, &ASKED);
+        let value = |name: &str| got.iter().find(|a| a.0 == name).map(|a| a.2);
+        assert_eq!(value("MAV_GCS_SYSID"), Some(255.0));
+        assert_eq!(value("MAV_OPTIONS"), Some(0.0));
+        assert_eq!(value("FS_GCS_ENABLE"), Some(0.0));
+        assert_eq!(value("FS_GCS_TIMEOUT"), Some(5.0));
+        // Not for the other vehicle, and not by index.
+        let ugv = sim.system_id(VehicleId::Ugv);
+        sim.receive(VehicleId::Uav, &GCS, &read(ugv, "MAV_GCS_SYSID"));
+        let mut by_index = read(sim.system_id(VehicleId::Uav), "");
+        if let apm::MavMessage::PARAM_REQUEST_READ(r) = &mut by_index {
+            r.param_index = 0;
+        }
+        sim.receive(VehicleId::Uav, &GCS, &by_index);
+        assert!(!sim
+            .drain(VehicleId::Uav)
+            .iter()
+            .any(|m| matches!(m, apm::MavMessage::PARAM_VALUE(_))));
     }
 }

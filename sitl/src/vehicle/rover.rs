@@ -102,6 +102,12 @@ impl RoverVehicle {
         // The simulated pre-arm failure is the copter's.
         core.prearm_failure = None;
         core.position_bias_m = Vector3::from(config.ugv.position_bias_m);
+        // What its GCS failsafe does: HOLD (ArduRover's AP_Int8 FS_ACTION 2).
+        core.params.push(super::Param {
+            name: "FS_ACTION",
+            param_type: apm::MavParamType::MAV_PARAM_TYPE_INT8,
+            value: 2.0,
+        });
         Ok(Self {
             core,
             guided: Guided::None,
