@@ -282,6 +282,7 @@ fn event_level(e: &Event) -> tracing::Level {
         | EventKind::FramesRefused { .. }
         | EventKind::SignalDuringSafeEnd { .. }
         | EventKind::GcsSharesOurId { .. }
+        | EventKind::ParameterAdvice { .. }
         | EventKind::BatteryLow { .. }
         | EventKind::HomeNotMoved { .. } => tracing::Level::WARN,
         EventKind::Phase { .. } | EventKind::IdentifyStage { .. } => tracing::Level::DEBUG,

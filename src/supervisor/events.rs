@@ -5,7 +5,7 @@
 
 use crate::executor::identify::IdentifyStage;
 use crate::executor::outcome::{join, Signal, Vehicle};
-use crate::link::codec::{AckResult, Severity};
+use crate::link::codec::{AckResult, ParamNumber, Severity};
 use crate::mission::PhaseTag;
 use serde::Serialize;
 use std::fmt;
@@ -146,6 +146,23 @@ pub enum EventKind {
     HomeNotMoved { error: String },
     /// A ground station speaks as tandem's own system id.
     GcsSharesOurId { system_id: u8 },
+    /// A vehicle's parameter (read at start-up) lets tandem die unnoticed
+    /// by the vehicle's own GCS failsafe; `advice` says what to set.
+    ParameterAdvice {
+        vehicle: Vehicle,
+        parameter: String,
+        value: ParamNumber,
+        advice: String,
+    },
+    /// Parameters a vehicle did not answer for within `waited_s` of the
+    /// first request (or before the flight began); `check` says what they
+    /// should be.
+    ParametersUnread {
+        vehicle: Vehicle,
+        parameters: Vec<String>,
+        waited_s: f64,
+        check: String,
+    },
 }
 
 /// What a low battery makes tandem do.
@@ -306,6 +323,22 @@ impl fmt::Display for EventKind {
             EventKind::GcsSharesOurId { system_id } => write!(
                 f,
                 "a ground station speaks as system {system_id}, tandem's own id: give it another (QGroundControl: Application Settings > MAVLink > MAVLink System ID), or the vehicles' GCS failsafe cannot tell the two apart (README \"Flying with a ground station\")"
+            ),
+            EventKind::ParameterAdvice {
+                vehicle,
+                parameter,
+                value,
+                advice,
+            } => write!(f, "{vehicle} has {parameter} = {value}: {advice}"),
+            EventKind::ParametersUnread {
+                vehicle,
+                parameters,
+                waited_s,
+                check,
+            } => write!(
+                f,
+                "could not read {} from the {vehicle} in {waited_s:.1} s; check by hand that {check}, or its GCS failsafe may not catch tandem dying (README \"Flying with a ground station\")",
+                parameters.join(", ")
             ),
             EventKind::HomeNotMoved { error } => write!(
                 f,

@@ -1,6 +1,7 @@
 //! Frames in: each decoded message to the view of the vehicle that sent it,
 //! obstacle reports to the perception source, acks to the command queue,
-//! STATUSTEXTs to the events; counted per link.
+//! STATUSTEXTs to the events, the parameters the start-up reads to the
+//! view; counted per link.
 //!
 //! In: a frame, the link it came on, run time. Out: the views, the
 //! perception store and the estimates brought up to date.
@@ -232,6 +233,25 @@ impl Context {
                 self.on_landing_target(&report)
             }
             Decoded::LandingTarget(_) => {
+                view.counters.accepted -= 1;
+                view.counters.ignored += 1;
+            }
+            // The autopilot's own parameters, those the start-up reads.
+            Decoded::ParamValue(p)
+                if header.component_id == AUTOPILOT_COMPONENT_ID
+                    && super::param_check::reads(&p.name) =>
+            {
+                view.params.insert(
+                    p.name,
+                    At {
+                        value: p.value,
+                        at_s: now,
+                    },
+                );
+            }
+            // Another component's, or one nobody asked for (a ground
+            // station's parameter download passing through).
+            Decoded::ParamValue(_) => {
                 view.counters.accepted -= 1;
                 view.counters.ignored += 1;
             }

@@ -13,7 +13,8 @@
 //! A run goes through three stages, each a module that owns its progress
 //! and its tick, and hands back what comes next ([`Next`]):
 //! - [`startup`]: the vehicles heard, streaming, with origins and valid
-//!   positions, checked, in GUIDED, the UGV armed;
+//!   positions, checked, in GUIDED, the UGV armed; beside it, their
+//!   GCS-failsafe parameters read and judged ([`param_check`]);
 //! - [`flight`]: the executor stepped every control period, with the
 //!   failsafes around it ([`failsafe`]'s verdicts);
 //! - [`safe_end`]: the UGV to HOLD, the UAV to LAND or LOITER, confirmed.
@@ -35,6 +36,7 @@ mod failsafe;
 mod flight;
 mod intake;
 mod operator;
+mod param_check;
 mod perception;
 mod safe_end;
 pub mod source_clock;
@@ -646,6 +648,9 @@ impl Supervisor {
 
     fn begin_flight(&mut self) {
         let cx = &mut self.cx;
+        if let Stage::Startup(s) = &mut self.stage {
+            s.end(cx);
+        }
         let now = cx.now_s;
         cx.events_zero_s = now;
         cx.event_at(0.0, EventKind::Ready { after_s: now });

@@ -233,7 +233,8 @@ fn gcs_severity(kind: &EventKind) -> Severity {
         | K::FramesRefused { .. }
         | K::SignalDuringSafeEnd { .. }
         | K::BatteryLow { .. }
-        | K::GcsSharesOurId { .. } => Severity::Warning,
+        | K::GcsSharesOurId { .. }
+        | K::ParameterAdvice { .. } => Severity::Warning,
         K::SafeState { done: false, .. } | K::LogIncomplete { .. } => Severity::Error,
         K::OperatorCommand { result, .. } if *result != AckResult::Accepted => Severity::Warning,
         K::Interrupted { .. } | K::Paused { .. } | K::Recalled { .. } => Severity::Notice,

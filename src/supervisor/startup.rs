@@ -5,7 +5,9 @@
 //! absolute position is good when the vehicle sends it), arming possible
 //! (SYS_STATUS's pre-arm bit, when reported) with the firmware's words shown
 //! as they come, the pre-flight check, GUIDED on both, the UGV armed (an
-//! arm refused for a reason that clears by itself is retried).
+//! arm refused for a reason that clears by itself is retried). Beside it,
+//! never holding it up, the vehicles' GCS-failsafe parameters are read and
+//! judged ([`super::param_check`]).
 //!
 //! In: the context, ticks and finished commands. Out: commands, events and,
 //! when the vehicles are ready, [`Next::Fly`]; a [`StartError`] naming what
@@ -14,6 +16,7 @@
 use super::commands::{CommandEnd, Finished};
 use super::context::Context;
 use super::events::{printable, EventKind};
+use super::param_check::ParamCheck;
 use super::view::VehicleView;
 use super::{Next, Program, StartError, REFUSED_SIGNING_GRACE_S, SAID_MAX_CHARS};
 use crate::core::control::{LandedState, UgvState};
@@ -79,6 +82,8 @@ pub(super) struct Startup {
     arm_after_s: f64,
     /// When both vehicles had been heard: the readiness deadline counts from it.
     heard_both_s: Option<f64>,
+    /// The vehicles' GCS-failsafe parameters, read alongside.
+    params: ParamCheck,
 }
 
 fn slot(v: Vehicle) -> usize {
@@ -100,7 +105,14 @@ impl Startup {
             last_missing: Vec::new(),
             arm_after_s: 0.0,
             heard_both_s: None,
+            params: ParamCheck::default(),
         }
+    }
+
+    /// The start-up is over and the flight begins: the parameter check ends
+    /// with what has answered.
+    pub fn end(&mut self, cx: &mut Context) {
+        self.params.conclude(cx);
     }
 
     pub fn tick(&mut self, cx: &mut Context) -> Option<Next> {
@@ -109,6 +121,7 @@ impl Startup {
         if let Some(next) = self.check_links(cx) {
             return Some(next);
         }
+        self.params.tick(cx);
         let ugv_armed = cx.view(Vehicle::Ugv).armed() == Some(true);
         let next = match self.step {
             StartStep::Checklist => self.checklist(cx),

@@ -4,7 +4,8 @@
 //!
 //! In: decoded messages from the vehicle's own system id. Out: the queries
 //! the start-up, the failsafes and the observation need (mode, armed,
-//! position in the mission frame, freshness, the newest words it said).
+//! position in the mission frame, freshness, the newest words it said, the
+//! parameters read from it).
 //!
 //! Plausibility: a LOCAL_POSITION_NED further from the previous one than
 //! the vehicle could have moved (its speed limit with a margin, plus a
@@ -15,8 +16,8 @@
 use crate::core::control::LandedState;
 use crate::core::frames::{yaw_rate_ned_to_enu, Enu, YawEnu};
 use crate::link::codec::{
-    Attitude, EkfStatus, GlobalPosition, Heartbeat, LocalPosition, StatusText, SysStatus,
-    VehicleMode,
+    Attitude, EkfStatus, GlobalPosition, Heartbeat, LocalPosition, ParamNumber, StatusText,
+    SysStatus, VehicleMode,
 };
 use crate::link::frame::{GeoPoint, MissionFrame};
 use std::collections::VecDeque;
@@ -85,6 +86,9 @@ pub struct VehicleView {
     /// while the start-up waits for what it would have given).
     /// By MAVLink message id.
     pub rejected: std::collections::BTreeMap<u32, At<String>>,
+    /// The parameters the supervisor reads (PARAM_VALUE), by name: only
+    /// those it asks for are kept.
+    pub params: std::collections::BTreeMap<String, At<ParamNumber>>,
     pub counters: LinkCounters,
 }
 
@@ -123,6 +127,14 @@ impl VehicleView {
     pub fn position_age_s(&self, now_s: f64) -> f64 {
         self.local_position
             .map_or(f64::INFINITY, |p| (now_s - p.at_s).max(0.0))
+    }
+
+    /// The value of the first of `names` the vehicle has answered for (a
+    /// parameter renamed between firmware versions), with the name.
+    pub fn param<'a>(&self, names: &[&'a str]) -> Option<(&'a str, ParamNumber)> {
+        names
+            .iter()
+            .find_map(|n| self.params.get(*n).map(|p| (*n, p.value)))
     }
 
     pub fn landed(&self) -> Option<LandedState> {

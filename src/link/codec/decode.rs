@@ -302,6 +302,7 @@ pub fn decode(msg: &MavMessage) -> Result<Option<Decoded>, DecodeError> {
             })
         }
         M::LANDING_TARGET(_) => return Ok(decode_landing_target(msg)?.map(Decoded::LandingTarget)),
+        M::PARAM_VALUE(_) => return Ok(decode_param_value(msg)?.map(Decoded::ParamValue)),
         _ => return Ok(None),
     };
     Ok(Some(decoded))

@@ -51,6 +51,10 @@ pub enum EncodeError {
     NotPositive { field: &'static str, value: f64 },
     #[error("{command} is not a command this controller sends")]
     UnknownCommand { command: String },
+    #[error(
+        "{name:?} is not a parameter id (1 to 16 printable ASCII characters); nothing was sent"
+    )]
+    BadParamName { name: String },
 }
 
 fn check_limit(limit_name: &'static str, value: f64) -> Result<f64, EncodeError> {

@@ -3,11 +3,12 @@
 //! cdeg, enum numbers, type-mask bits) appear only in this module:
 //! [`types`] (the domain types), [`decode`] (messages in), [`encode`]
 //! (setpoints and commands out), [`landing_target`] (a camera's sightings),
-//! [`operator`] (a ground station's commands in, what tandem shows it out).
+//! [`operator`] (a ground station's commands in, what tandem shows it out),
+//! [`param`] (parameter reads out, PARAM_VALUE in).
 //!
 //! In (decode): a `MavMessage` received from a vehicle. Out: `Decoded`
 //! (heartbeat, local position, attitude, global position, EKF origin, landed
-//! state, command ack, status text, obstacle), `Ok(None)` for messages the
+//! state, command ack, status text, obstacle, parameter value), `Ok(None)` for messages the
 //! controller does not use, or a `DecodeError` when a field is NaN or absurd
 //! (such a message must not reach the telemetry; the link counts it).
 //!
@@ -92,12 +93,14 @@ mod decode;
 mod encode;
 mod landing_target;
 mod operator;
+mod param;
 mod types;
 
 pub use decode::*;
 pub use encode::*;
 pub use landing_target::*;
 pub use operator::*;
+pub use param::*;
 pub use types::*;
 
 #[cfg(test)]

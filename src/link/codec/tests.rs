@@ -608,3 +608,103 @@ fn controller_heartbeat_is_not_an_autopilot() {
         assert!(hb.base_mode.is_empty());
     }
 }
+
+fn param_value(name: &str, value: f32, param_type: apm::MavParamType) -> MavMessage {
+    MavMessage::PARAM_VALUE(apm::PARAM_VALUE_DATA {
+        param_value: value,
+        param_count: 1354,
+        param_index: 7,
+        param_id: name.into(),
+        param_type,
+    })
+}
+
+#[test]
+fn a_parameter_is_asked_for_by_name() {
+    let Ok(MavMessage::PARAM_REQUEST_READ(r)) = encode_param_request_read(TARGET, "MAV_GCS_SYSID")
+    else {
+        panic!("not encoded");
+    };
+    assert_eq!(r.param_index, -1);
+    assert_eq!(
+        (r.target_system, r.target_component),
+        (1, AUTOPILOT_COMPONENT_ID)
+    );
+    assert_eq!(r.param_id.to_str(), Ok("MAV_GCS_SYSID"));
+    // 16 characters fill the id without a NUL; 17 do not fit.
+    let Ok(MavMessage::PARAM_REQUEST_READ(r)) =
+        encode_param_request_read(TARGET, "ABCDEFGHIJKLMNOP")
+    else {
+        panic!("not encoded");
+    };
+    assert_eq!(&r.param_id[..], b"ABCDEFGHIJKLMNOP");
+    for bad in ["", "ABCDEFGHIJKLMNOPQ", "FS GCS", "FS_\u{1b}"] {
+        assert!(
+            matches!(
+                encode_param_request_read(TARGET, bad),
+                Err(EncodeError::BadParamName { .. })
+            ),
+            "{bad:?}"
+        );
+    }
+}
+
+#[test]
+fn parameter_values_decode_typed() {
+    use apm::MavParamType as T;
+    // ArduPilot sends an integer parameter as the float of the integer.
+    let d = decode(&param_value(
+        "MAV_GCS_SYSID",
+        255.0,
+        T::MAV_PARAM_TYPE_INT16,
+    ));
+    assert_eq!(
+        d,
+        Ok(Some(Decoded::ParamValue(ParamValue {
+            name: "MAV_GCS_SYSID".into(),
+            value: ParamNumber::Integer(255),
+        })))
+    );
+    let d = decode(&param_value(
+        "FS_GCS_TIMEOUT",
+        5.5,
+        T::MAV_PARAM_TYPE_REAL32,
+    ));
+    assert_eq!(
+        d,
+        Ok(Some(Decoded::ParamValue(ParamValue {
+            name: "FS_GCS_TIMEOUT".into(),
+            value: ParamNumber::Real(5.5),
+        })))
+    );
+    // A full 16-character id has no NUL.
+    let Ok(Some(Decoded::ParamValue(p))) = decode(&param_value(
+        "ABCDEFGHIJKLMNOP",
+        1.0,
+        T::MAV_PARAM_TYPE_UINT8,
+    )) else {
+        panic!("not decoded");
+    };
+    assert_eq!(p.name, "ABCDEFGHIJKLMNOP");
+    assert_eq!(p.value.integer(), Some(1));
+}
+
+#[test]
+fn absurd_parameter_values_are_refused() {
+    use apm::MavParamType as T;
+    for (name, value, t) in [
+        ("FS_GCS_TIMEOUT", f32::NAN, T::MAV_PARAM_TYPE_REAL32),
+        ("FS_GCS_ENABLE", f32::INFINITY, T::MAV_PARAM_TYPE_INT8),
+        // Not a whole number, or beyond its type.
+        ("FS_GCS_ENABLE", 1.5, T::MAV_PARAM_TYPE_INT8),
+        ("FS_GCS_ENABLE", 300.0, T::MAV_PARAM_TYPE_INT8),
+        ("MAV_GCS_SYSID", -1.0, T::MAV_PARAM_TYPE_UINT8),
+        // A byte-wise integer 1 (PX4's encoding) is a denormal float.
+        ("MAV_OPTIONS", f32::from_bits(1), T::MAV_PARAM_TYPE_INT32),
+        ("", 1.0, T::MAV_PARAM_TYPE_INT8),
+        ("FS\u{1b}[31m", 1.0, T::MAV_PARAM_TYPE_INT8),
+    ] {
+        let d = decode(&param_value(name, value, t));
+        assert!(d.is_err(), "{name:?} = {value} ({t:?}): {d:?}");
+    }
+}

@@ -413,6 +413,8 @@ pub enum Decoded {
     ObstacleSectors(ObstacleSectors),
     /// LANDING_TARGET: the platform's marker seen by the UAV's camera.
     LandingTarget(LandingTargetReport),
+    /// PARAM_VALUE: one of the vehicle's parameters.
+    ParamValue(ParamValue),
 }
 
 /// OBSTACLE_DISTANCE: distances in sectors around the sensor.
