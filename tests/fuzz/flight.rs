@@ -161,6 +161,38 @@ pub fn check_sent(
             }
             Ok(())
         }
+        // The start-up reads the GCS-failsafe parameters: only of the two
+        // vehicles, by name, a name from the README's table (4.7 or older),
+        // FS_ACTION of the rover alone.
+        apm::MavMessage::PARAM_REQUEST_READ(r) => {
+            const KNOWN: [&str; 7] = [
+                "MAV_GCS_SYSID",
+                "SYSID_MYGCS",
+                "MAV_OPTIONS",
+                "SYSID_ENFORCE",
+                "FS_GCS_ENABLE",
+                "FS_GCS_TIMEOUT",
+                "FS_ACTION",
+            ];
+            let Some(v) = vehicle else {
+                return bad("a parameter read off the vehicles' links".to_string());
+            };
+            let i = usize::from(v == Vehicle::Uav);
+            if r.target_system != ids[i] || r.target_component != 1 {
+                return bad(format!(
+                    "target {}/{} (the {v} is {}/1)",
+                    r.target_system, r.target_component, ids[i]
+                ));
+            }
+            let name = r.param_id.to_str().unwrap_or("");
+            if r.param_index != -1 || !KNOWN.contains(&name) {
+                return bad(format!("parameter {name:?} index {}", r.param_index));
+            }
+            if name == "FS_ACTION" && v != Vehicle::Ugv {
+                return bad("FS_ACTION (ArduRover's) asked of the copter".to_string());
+            }
+            Ok(())
+        }
         _ => bad("a message this check does not know: add its limits here".to_string()),
     }
 }

@@ -109,6 +109,13 @@ fn check_decoded(d: &Decoded) -> Result<(), String> {
                 finite_within("target", *x, codec::MAX_LANDING_TARGET_RANGE_M)?;
             }
         }
+        // A name that can be printed and asked for again; a finite value.
+        Decoded::ParamValue(p) => {
+            if !codec::valid_param_name(&p.name) {
+                return Err(format!("decoded parameter name {:?}", p.name));
+            }
+            finite_within("parameter", p.value.as_f64(), f64::MAX)?;
+        }
         Decoded::Heartbeat(_)
         | Decoded::LandedState(_)
         | Decoded::CommandAck(_)
