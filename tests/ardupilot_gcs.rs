@@ -5,9 +5,11 @@
 //! the tests skip (`.ci/run` says so); set to a folder without the
 //! firmware they fail.
 
+#[macro_use]
 mod common;
 
-use common::ardupilot::{firmware_dir, one_at_a_time, Extras, Firmware};
+use common::ardupilot::{free_port, one_at_a_time, Extras, Firmware};
+use common::events_of;
 use std::io::{BufRead, Write};
 use std::process::{Command, Stdio};
 use tandem::mission::Mission;
@@ -17,26 +19,6 @@ use tandem::run::udp::{self, RunOptions, Shutdown};
 
 /// As tests/ardupilot_sitl.rs (its speed-up's spread is measured there).
 const SPEEDUP: f64 = 5.0;
-
-macro_rules! firmware_or_skip {
-    () => {
-        match firmware_dir() {
-            Ok(Some(dir)) => dir,
-            Ok(None) => {
-                eprintln!("SKIPPED: the real-firmware test needs ArduPilot SITL: TANDEM_ARDUPILOT_DIR is not set (point it at a folder like ../shared/ardupilot)");
-                return;
-            }
-            Err(why) => panic!("{why}"),
-        }
-    };
-}
-
-fn free_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
-}
 
 /// The pymavlink ground station, listening on a free port; its JSON goes
 /// to the returned path.
@@ -79,16 +61,6 @@ async fn fly_with_gcs(fw: &Firmware, m: &Mission, gcs_port: u16) -> (RunSummary,
     .await
     .unwrap_or_else(|e| panic!("{e:#}"));
     (run.summary, rows)
-}
-
-fn events_of(s: &RunSummary, kind: &str) -> Vec<serde_json::Value> {
-    let v = serde_json::to_value(&s.events).expect("events");
-    v.as_array()
-        .into_iter()
-        .flatten()
-        .filter(|e| e["kind"] == kind)
-        .cloned()
-        .collect()
 }
 
 /// GIVEN the figure eight on the firmware with a pymavlink ground station

@@ -5,9 +5,10 @@
 //! (`.ci/run` says so in its log); set to a folder that does not hold the
 //! firmware they fail, naming what is missing.
 
+#[macro_use]
 mod common;
 
-use common::ardupilot::{firmware_dir, one_at_a_time, Firmware};
+use common::ardupilot::{one_at_a_time, Firmware};
 use tandem::mission::Mission;
 use tandem::report::summary::RunSummary;
 use tandem::run::udp::{self, RunOptions, Shutdown};
@@ -18,23 +19,6 @@ use tandem::run::udp::{self, RunOptions, Shutdown};
 /// 0.16–0.21 m, as at 1× (0.078 / 0.16): a scheduling hiccup of the host
 /// lasts five times longer in vehicle time at 5×, ten times at 10×.
 const SPEEDUP: f64 = 5.0;
-
-/// The firmware's folder; without `TANDEM_ARDUPILOT_DIR` the test returns
-/// (`.ci/run` says in its log that the firmware tests skipped, since the
-/// harness captures this line); a folder set that lacks the firmware fails
-/// the test, naming what is missing.
-macro_rules! firmware_or_skip {
-    () => {
-        match firmware_dir() {
-            Ok(Some(dir)) => dir,
-            Ok(None) => {
-                eprintln!("SKIPPED: the real-firmware test needs ArduPilot SITL: TANDEM_ARDUPILOT_DIR is not set (point it at a folder like ../shared/ardupilot)");
-                return;
-            }
-            Err(why) => panic!("{why}"),
-        }
-    };
-}
 
 /// GIVEN a folder with the copter's binary only, and one with every file
 /// but a rover binary that cannot be run, WHEN the firmware tests look for

@@ -8,20 +8,8 @@
 
 mod common;
 
-use common::{assert_judged_by_world, assert_rms_at_most, fly_rows, mission};
+use common::{assert_judged_by_world, assert_rms_at_most, events_of, fly_rows, mission};
 use tandem::report::record::Row;
-use tandem::report::summary::RunSummary;
-
-/// The run's events of one kind, as the summary serialises them.
-fn events_of(s: &RunSummary, kind: &str) -> Vec<serde_json::Value> {
-    let v = serde_json::to_value(&s.events).expect("events serialise");
-    v.as_array()
-        .into_iter()
-        .flatten()
-        .filter(|e| e["kind"] == kind)
-        .cloned()
-        .collect()
-}
 
 /// The rows of mission time [from_s, to_s).
 fn rows_between(rows: &[Row], from_s: f64, to_s: f64) -> Vec<&Row> {

@@ -61,7 +61,7 @@ pub fn firmware_in(dir: &std::path::Path) -> Result<PathBuf, String> {
 }
 
 /// A free UDP port on loopback (the SITL sends to it; we listen there).
-fn free_port() -> u16 {
+pub fn free_port() -> u16 {
     UdpSocket::bind("127.0.0.1:0")
         .and_then(|s| s.local_addr())
         .map(|a| a.port())

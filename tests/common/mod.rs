@@ -1,6 +1,24 @@
 //! Shared helpers of the integration tests: load missions, fly them in-process.
 #![allow(dead_code)]
 
+/// The firmware's folder; without `TANDEM_ARDUPILOT_DIR` the test returns
+/// (`.ci/run` says in its log that the firmware tests skipped, since the
+/// harness captures this line); a folder set that lacks the firmware fails
+/// the test, naming what is missing. (`#[macro_use] mod common;`)
+#[allow(unused_macros)]
+macro_rules! firmware_or_skip {
+    () => {
+        match common::ardupilot::firmware_dir() {
+            Ok(Some(dir)) => dir,
+            Ok(None) => {
+                eprintln!("SKIPPED: the real-firmware test needs ArduPilot SITL: TANDEM_ARDUPILOT_DIR is not set (point it at a folder like ../shared/ardupilot)");
+                return;
+            }
+            Err(why) => panic!("{why}"),
+        }
+    };
+}
+
 pub mod ardupilot;
 pub mod mission_text;
 
@@ -9,6 +27,17 @@ use std::path::{Path, PathBuf};
 use tandem::mission::{Mission, PhaseTag};
 use tandem::report::summary::{Figure, FigureSource, RunSummary};
 use tandem::run::lockstep::{self, Row, SimOptions, SimRun};
+
+/// The run's events of one kind, as the summary serialises them.
+pub fn events_of(s: &RunSummary, kind: &str) -> Vec<serde_json::Value> {
+    let v = serde_json::to_value(&s.events).expect("events serialise");
+    v.as_array()
+        .into_iter()
+        .flatten()
+        .filter(|e| e["kind"] == kind)
+        .cloned()
+        .collect()
+}
 
 /// The repository's `missions/` folder.
 pub fn missions_dir() -> PathBuf {
