@@ -168,6 +168,14 @@ async fn the_ground_station_sees_both_and_pauses_and_continues_the_formation() {
     );
     let worst = flying.iter().cloned().fold(0.0, f64::max);
     assert!(worst <= 1.0, "the UAV's home {worst:.2} m from the UGV");
+    // tandem's own readback says the same.
+    let home = events_of(&s, "home_followed");
+    assert_eq!(home.len(), 1, "{:?}", s.events);
+    let tandem_worst = home[0]["max_offset_m"].as_f64().unwrap_or(f64::NAN);
+    assert!(
+        tandem_worst <= 1.0,
+        "tandem saw the home {tandem_worst:.2} m from the platform"
+    );
     eprintln!(
         "home within {worst:.2} m of the UGV over {} readings; UAV {uav_max:.3} m while paused",
         flying.len()

@@ -22,8 +22,10 @@ fn rows_between(rows: &[Row], from_s: f64, to_s: f64) -> Vec<&Row> {
 /// (pause) at 30 s and (continue) at 40 s WHEN it is flown THEN both are
 /// ACCEPTED; the UGV is below 0.05 m/s within 2 s of the pause and stays
 /// so; the UAV holds the formation within 0.15 m while paused; the mission
-/// completes with path error rms ≤ 0.03 m, UAV rms ≤ 0.10 m, and the
-/// navigation lasted its 60 s of moving (the pause did not eat into it).
+/// completes with path error rms ≤ 0.03 m, UAV rms ≤ 0.10 m, the
+/// navigation lasted its 60 s of moving (the pause did not eat into it),
+/// and the UAV's home read back from the copter (HOME_POSITION) stayed
+/// within 1 m of the platform while it flew.
 #[test]
 fn a_pause_stops_the_ugv_holds_the_uav_and_continue_resumes_where_it_was() {
     let m = mission("operator_pause_continue.toml");
@@ -70,6 +72,16 @@ fn a_pause_stops_the_ugv_holds_the_uav_and_continue_resumes_where_it_was() {
     let land = phases.iter().find(|p| p["phase"] == "land").expect("land");
     let nav_s = land["t_s"].as_f64().unwrap() - nav["t_s"].as_f64().unwrap();
     let pause_s = resumed[0]["after_s"].as_f64().unwrap();
+    // The UAV's home, read back from the copter, followed the UGV.
+    let home = events_of(&s, "home_followed");
+    assert_eq!(home.len(), 1, "{:?}", s.events);
+    let readbacks = home[0]["readbacks"].as_u64().unwrap_or(0);
+    let max_offset_m = home[0]["max_offset_m"].as_f64().unwrap_or(f64::NAN);
+    assert!(readbacks >= 60, "{readbacks} readings of HOME_POSITION");
+    assert!(
+        max_offset_m <= 1.0,
+        "the UAV's home {max_offset_m:.2} m from the UGV"
+    );
     assert!(
         (nav_s - pause_s - 60.0).abs() < 0.2,
         "navigate {nav_s:.2} s, paused {pause_s:.2} s"

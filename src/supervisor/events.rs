@@ -146,6 +146,9 @@ pub enum EventKind {
     HomeNotMoved { error: String },
     /// A ground station speaks as tandem's own system id.
     GcsSharesOurId { system_id: u8 },
+    /// The UAV's home, read back (HOME_POSITION) while it flew, at most
+    /// `max_offset_m` from the platform (the UGV's report), over the flight.
+    HomeFollowed { readbacks: u64, max_offset_m: f64 },
     /// A vehicle's parameter (read at start-up) lets tandem die unnoticed
     /// by the vehicle's own GCS failsafe; `advice` says what to set.
     ParameterAdvice {
@@ -320,6 +323,13 @@ impl fmt::Display for EventKind {
                 remaining_pct,
                 action: BatteryAction::Land,
             } => write!(f, "UAV battery at {remaining_pct:.0} %: landing it now"),
+            EventKind::HomeFollowed {
+                readbacks,
+                max_offset_m,
+            } => write!(
+                f,
+                "the UAV's home stayed within {max_offset_m:.2} m of the platform while it flew ({readbacks} readings of HOME_POSITION): its own RTL goes to the UGV"
+            ),
             EventKind::GcsSharesOurId { system_id } => write!(
                 f,
                 "a ground station speaks as system {system_id}, tandem's own id: give it another (QGroundControl: Application Settings > MAVLink > MAVLink System ID), or the vehicles' GCS failsafe cannot tell the two apart (README \"Flying with a ground station\")"

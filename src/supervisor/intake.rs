@@ -255,6 +255,15 @@ impl Context {
                 view.counters.accepted -= 1;
                 view.counters.ignored += 1;
             }
+            Decoded::Home(home) => {
+                view.home = Some(At {
+                    value: home,
+                    at_s: now,
+                });
+                if vehicle == Vehicle::Uav {
+                    self.watch_home(home);
+                }
+            }
             // From a system that is not the perception source.
             Decoded::Obstacle(_) | Decoded::ObstacleSectors(_) => {}
         }

@@ -615,6 +615,13 @@ impl Supervisor {
                 if !matches!(self.stage, Stage::Flying(_)) {
                     self.cx.events_zero_s = self.cx.now_s;
                 }
+                if matches!(self.stage, Stage::Flying(_)) && self.cx.operator.home_readbacks > 0 {
+                    let kind = EventKind::HomeFollowed {
+                        readbacks: self.cx.operator.home_readbacks,
+                        max_offset_m: self.cx.operator.home_offset_max_m,
+                    };
+                    self.cx.event(kind);
+                }
                 // Commands still queued are of the old stage.
                 self.cx.clear_commands();
                 let mut safe_end = SafeEnd::new(&self.cx, end, land_uav);

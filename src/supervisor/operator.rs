@@ -71,6 +71,10 @@ pub(super) struct Operator {
     pub counters: super::view::LinkCounters,
     /// A ground station speaking as tandem's own system id was said.
     pub same_id_said: bool,
+    /// The UAV's home read back while it flew: how often, and its largest
+    /// distance from the platform (m).
+    pub home_readbacks: u64,
+    pub home_offset_max_m: f64,
 }
 
 impl Context {
@@ -109,6 +113,25 @@ impl Context {
                 });
             }
         }
+    }
+
+    /// The UAV's home read back (HOME_POSITION): while it flies, how far it
+    /// is from the platform, as the UGV reports itself.
+    pub fn watch_home(&mut self, home: crate::link::frame::GeoPoint) {
+        let flying =
+            self.view(Vehicle::Uav).landed() == Some(crate::core::control::LandedState::InAir);
+        let Some(frame) = self.frame else { return };
+        let Some(ugv) = self.ugv_now(&frame) else {
+            return;
+        };
+        if !flying {
+            return;
+        }
+        let centre = crate::executor::platform_centre(&self.mission, &ugv);
+        let at = frame.geo_to_enu(&home);
+        let offset_m = (nalgebra::Vector2::new(at.east(), at.north()) - centre).norm();
+        self.operator.home_readbacks += 1;
+        self.operator.home_offset_max_m = self.operator.home_offset_max_m.max(offset_m);
     }
 
     /// Who took vehicle `v` just now, if a ground station did.

@@ -177,6 +177,12 @@ impl Startup {
                 }
                 // The ground stations' map: tandem owns the stream rates (the
                 // router keeps their rate requests from the vehicles).
+                // Its home read back while it flies: does it follow the UGV?
+                if v == Vehicle::Uav && cx.mission.failsafe.uav_home_follows_ugv {
+                    let message = TelemetryMessage::HomePosition;
+                    let rate_hz = HOME_READBACK_HZ;
+                    cx.command(v, CommandRequest::SetMessageInterval { message, rate_hz });
+                }
                 if cx.operator.attached {
                     let message = TelemetryMessage::GlobalPositionInt;
                     let rate_hz = GCS_POSITION_HZ;
@@ -473,6 +479,8 @@ fn vehicle_missing(cx: &Context, v: Vehicle, missing: &mut Vec<String>) {
     }
 }
 
+/// HOME_POSITION from the UAV (Hz), to see its home follow the UGV.
+pub const HOME_READBACK_HZ: f64 = 1.0;
 /// GLOBAL_POSITION_INT for the ground stations' map, per vehicle (Hz).
 pub const GCS_POSITION_HZ: f64 = 5.0;
 
@@ -505,6 +513,7 @@ fn seen(cx: &Context, v: Vehicle, kind: TelemetryMessage) -> bool {
         TelemetryMessage::ExtendedSysState => view.landed_state.is_some(),
         TelemetryMessage::SysStatus => view.sys_status.is_some(),
         TelemetryMessage::EkfStatusReport => view.ekf_status.is_some(),
+        TelemetryMessage::HomePosition => view.home.is_some(),
         TelemetryMessage::GpsGlobalOrigin => view.ekf_origin.is_some(),
         TelemetryMessage::GlobalPositionInt => view.global_position.is_some(),
         TelemetryMessage::Heartbeat => view.heartbeat.is_some(),

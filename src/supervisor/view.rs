@@ -89,6 +89,8 @@ pub struct VehicleView {
     /// The parameters the supervisor reads (PARAM_VALUE), by name: only
     /// those it asks for are kept.
     pub params: std::collections::BTreeMap<String, At<ParamNumber>>,
+    /// HOME_POSITION: where the vehicle's RTL goes.
+    pub home: Option<At<GeoPoint>>,
     pub counters: LinkCounters,
 }
 

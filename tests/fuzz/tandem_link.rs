@@ -73,9 +73,9 @@ fn check_decoded(d: &Decoded) -> Result<(), String> {
                 finite_within("heading", h.0, std::f64::consts::PI + 1e-9)?;
             }
         }
-        Decoded::EkfOrigin(o) => {
-            finite_within("origin lat", o.lat_deg, 90.0)?;
-            finite_within("origin lon", o.lon_deg, 180.0)?;
+        Decoded::EkfOrigin(o) | Decoded::Home(o) => {
+            finite_within("origin/home lat", o.lat_deg, 90.0)?;
+            finite_within("origin/home lon", o.lon_deg, 180.0)?;
         }
         Decoded::Obstacle(o) => {
             finite_within("min_distance", o.min_distance_m, MAX_OBSTACLE_RANGE_M)?;

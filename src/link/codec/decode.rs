@@ -177,6 +177,12 @@ pub fn decode(msg: &MavMessage) -> Result<Option<Decoded>, DecodeError> {
             o.longitude,
             o.altitude,
         )?),
+        M::HOME_POSITION(h) => Decoded::Home(geo_point(
+            "HOME_POSITION",
+            h.latitude,
+            h.longitude,
+            h.altitude,
+        )?),
         M::EXTENDED_SYS_STATE(s) => {
             use apm::MavLandedState as L;
             Decoded::LandedState(match s.landed_state {

@@ -318,6 +318,7 @@ pub enum TelemetryMessage {
     ObstacleDistance3d,
     SysStatus,
     EkfStatusReport,
+    HomePosition,
 }
 
 impl TelemetryMessage {
@@ -333,6 +334,7 @@ impl TelemetryMessage {
             TelemetryMessage::ObstacleDistance3d => apm::OBSTACLE_DISTANCE_3D_DATA::ID,
             TelemetryMessage::SysStatus => apm::SYS_STATUS_DATA::ID,
             TelemetryMessage::EkfStatusReport => apm::EKF_STATUS_REPORT_DATA::ID,
+            TelemetryMessage::HomePosition => apm::HOME_POSITION_DATA::ID,
         }
     }
 
@@ -348,6 +350,7 @@ impl TelemetryMessage {
             TelemetryMessage::ObstacleDistance3d => "OBSTACLE_DISTANCE_3D",
             TelemetryMessage::SysStatus => "SYS_STATUS",
             TelemetryMessage::EkfStatusReport => "EKF_STATUS_REPORT",
+            TelemetryMessage::HomePosition => "HOME_POSITION",
         }
     }
 }

@@ -415,6 +415,8 @@ pub enum Decoded {
     LandingTarget(LandingTargetReport),
     /// PARAM_VALUE: one of the vehicle's parameters.
     ParamValue(ParamValue),
+    /// HOME_POSITION: where the vehicle's RTL goes.
+    Home(GeoPoint),
 }
 
 /// OBSTACLE_DISTANCE: distances in sectors around the sensor.
